@@ -1,0 +1,38 @@
+"""Where caches live and how headless rendering is set up, decided once at import.
+
+Set *before* librosa (numba) or pyvista are imported, so ``import m3g_lite``
+comes first in every notebook. Values already in the environment win (the
+Makefile and the Jupyter kernel set the same ones).
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+
+
+def project_root() -> Path | None:
+    """The course checkout (the folder holding pyproject.toml next to the package), or None when installed."""
+    root = PACKAGE_DIR.parent
+    return root if (root / "pyproject.toml").exists() else None
+
+
+def cache_dir() -> Path:
+    """``<checkout>/.cache`` (gitignored), else ``~/.cache/m3g_lite`` for a plain install."""
+    root = project_root()
+    return root / ".cache" if root is not None else Path.home() / ".cache" / "m3g_lite"
+
+
+def configure_environment() -> None:
+    cache = cache_dir()
+    defaults = {
+        "NUMBA_CACHE_DIR": cache / "numba",          # librosa's JIT cache: ~30 s saved per fresh kernel
+        "MPLCONFIGDIR": cache / "matplotlib",        # font cache
+        "PYVISTA_USERDATA_PATH": cache / "pyvista",
+        "VTK_DEFAULT_OPENGL_WINDOW": "vtkEGLRenderWindow",  # skip the X attempt: no display here (TOOLING.md)
+    }
+    for key, value in defaults.items():
+        os.environ.setdefault(key, str(value))
+    for key in ("NUMBA_CACHE_DIR", "MPLCONFIGDIR", "PYVISTA_USERDATA_PATH"):
+        Path(os.environ[key]).mkdir(parents=True, exist_ok=True)

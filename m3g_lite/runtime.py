@@ -1,0 +1,49 @@
+"""The one setup call at the top of every notebook: seeds, threads, headless settings.
+
+CPU results in torch are bitwise reproducible only at a fixed thread count
+(TOOLING.md: 1 vs 2 threads differ at ~1e-7), so the course always runs at the
+same count. ``setup`` returns what it set, so a notebook can print it.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import random
+
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class Runtime:
+    seed: int
+    threads: int
+    torch_version: str
+    jupyter_backend: str
+
+
+def setup(seed: int = 0, threads: int = 2, headless: bool | None = None) -> Runtime:
+    """Seed python/numpy/torch, fix torch's thread count, configure plotting and 3D rendering.
+
+    headless: use the ``static`` pyvista Jupyter backend and matplotlib's inline
+    PNGs (what nbval and CI need). Default: headless when ``CI`` or
+    ``PYVISTA_OFF_SCREEN`` is set, i.e. under ``make test``.
+    """
+    import torch
+
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+    torch.set_num_threads(threads)
+    if headless is None:
+        headless = bool(os.environ.get("CI")) or os.environ.get("PYVISTA_OFF_SCREEN", "").lower() == "true"
+    backend = "static" if headless else os.environ.get("PYVISTA_JUPYTER_BACKEND", "static")
+    os.environ["PYVISTA_JUPYTER_BACKEND"] = backend
+    try:
+        import matplotlib
+
+        matplotlib.rcParams.update({"figure.dpi": 80, "savefig.dpi": 80, "figure.max_open_warning": 50,
+                                    "axes.spines.top": False, "axes.spines.right": False})
+    except ImportError:  # matplotlib is a dependency; tolerate its absence for library-only use
+        pass
+    return Runtime(seed=seed, threads=torch.get_num_threads(), torch_version=torch.__version__.split("+")[0],
+                   jupyter_backend=backend)
