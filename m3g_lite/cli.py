@@ -8,6 +8,7 @@ traceback.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 
@@ -46,6 +47,17 @@ def _render(args) -> int:
     return 0
 
 
+def _doctor(args) -> int:
+    from .doctor import report, run_checks
+
+    checks = run_checks(render=not args.no_render)
+    if args.json:
+        print(json.dumps({"checks": [dataclasses.asdict(c) for c in checks]}))
+    else:
+        print(report(checks))
+    return 0 if all(c.ok for c in checks) else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m m3g_lite", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
@@ -64,6 +76,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--every", type=int, default=1, help="render every N-th frame (default 1)")
     p.add_argument("--seconds", type=float, default=None, help="only the first S seconds")
     p.set_defaults(func=_render)
+
+    p = sub.add_parser("doctor", help="check the course environment and say how to fix it",
+                       description="Python and package versions, librosa's JIT cache, ffmpeg, the corpus, 3D rendering.")
+    p.add_argument("--no-render", action="store_true", help="skip the rendering probe")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_doctor)
 
     try:
         from .corpus import add_cli as add_corpus_cli

@@ -260,7 +260,7 @@ def summarize(path: str | Path) -> dict:
     Problems are collected, not raised, so one bad file does not hide the others.
     """
     path = Path(path)
-    if path.is_file():
+    if path.is_file() or path.suffix == ".npz":
         return _summarize_file(path)
     problems: list[str] = []
     try:

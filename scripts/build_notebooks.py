@@ -1,0 +1,85 @@
+"""Build the course notebooks from their plain-text sources, and run them to store outputs.
+
+Sources live in ``notebooks/src/NAME.py`` in the "percent" format (readable
+diffs, easy review): a line ``# %%`` starts a code cell, ``# %% [markdown]``
+a markdown cell whose lines are prefixed by ``# ``. Tags for nbval go on the
+cell's first line as usual (``# NBVAL_IGNORE_OUTPUT``).
+
+    python scripts/build_notebooks.py            # every notebook: convert, then execute in place
+    python scripts/build_notebooks.py 01 --no-run
+
+Executing stores the outputs that nbval later compares, so run it with the
+same settings as ``make test`` (the Makefile's ``notebooks`` target does).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import nbformat
+
+ROOT = Path(__file__).resolve().parents[1]
+SRC, OUT = ROOT / "notebooks" / "src", ROOT / "notebooks"
+
+
+def parse_percent(text: str) -> list:
+    cells, kind, lines = [], None, []
+
+    def flush():
+        if kind is None:
+            return
+        body = "\n".join(lines).strip("\n")
+        if kind == "markdown":
+            body = "\n".join(line[2:] if line.startswith("# ") else line.lstrip("#") for line in body.splitlines())
+            cells.append(nbformat.v4.new_markdown_cell(body))
+        elif body.strip():
+            cells.append(nbformat.v4.new_code_cell(body))
+
+    for line in text.splitlines():
+        if line.startswith("# %%"):
+            flush()
+            kind, lines = ("markdown" if "[markdown]" in line else "code"), []
+        elif kind is not None:
+            lines.append(line)
+    flush()
+    return cells
+
+
+def build(src: Path, run: bool, timeout: int) -> Path:
+    nb = nbformat.v4.new_notebook()
+    nb.cells = parse_percent(src.read_text())
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3 (m3g_lite)", "language": "python"}
+    nb.metadata["language_info"] = {"name": "python"}
+    out = OUT / f"{src.stem}.ipynb"
+    if run:
+        from nbclient import NotebookClient
+
+        NotebookClient(nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(OUT)}}).execute()
+        nb.metadata.pop("widgets", None)  # widget state: machine-specific, large, not compared
+    for cell in nb.cells:  # ids stable across rebuilds keep diffs small
+        cell.pop("id", None)
+    nb.nbformat, nb.nbformat_minor = 4, 4
+    tmp = out.with_suffix(".ipynb.tmp")
+    nbformat.write(nb, str(tmp))
+    tmp.replace(out)
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("names", nargs="*", help="notebook name prefixes (default: all)")
+    ap.add_argument("--no-run", action="store_true", help="convert only, do not execute")
+    ap.add_argument("--timeout", type=int, default=600, help="seconds per cell")
+    args = ap.parse_args(argv)
+    sources = sorted(SRC.glob("*.py"))
+    if args.names:
+        sources = [s for s in sources if any(s.stem.startswith(n) for n in args.names)]
+    for src in sources:
+        print(f"building {src.stem} ...", flush=True)
+        build(src, run=not args.no_run, timeout=args.timeout)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
