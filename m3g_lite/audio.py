@@ -1,0 +1,237 @@
+"""Audio in, rhythm out: loading speech and the per-frame rhythmic features r.
+
+M3G's token predictor (paper Eq. 8; FACTS.md section 1) turns speech into
+*rhythmic features* ``r`` = onset strength ``o`` and amplitude ``a``, one
+vector per motion frame. BEAT2 stores 16 kHz mono wav and 30 fps motion
+(FACTS.md section 2), so one motion frame pairs with 16000 / 30 = 533.3 audio
+samples -- not an integer, which is why the features are computed on a fine
+10 ms grid and then pooled into motion frames (see :func:`frame_features`).
+
+The beat-consistency metric needs audio onsets exactly as the field computes
+them: ``librosa.onset.onset_detect`` at 16 kHz with hop 512 (FACTS.md
+section 5); :func:`onset_times` is that call.
+
+librosa compiles numba code on its first call (~30 s). Set ``NUMBA_CACHE_DIR``
+to a folder that survives between runs and call :func:`warm_up` once.
+
+Shapes: N audio samples, T motion frames, C channels.
+"""
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import soundfile as sf
+
+from .errors import DataError
+from .fileio import atomic_write
+
+__all__ = ["SAMPLE_RATE", "FPS", "FEATURE_NAMES", "Audio", "load_audio", "n_motion_frames",
+           "frame_features", "onset_times", "mel_spectrogram", "write_wav", "warm_up"]
+
+SAMPLE_RATE = 16000  # BEAT2's wave16k/ folder: every clip is resampled to this
+FPS = 30             # BEAT2 motion frame rate (mocap_frame_rate in the npz)
+FEATURE_NAMES = ("onset", "amplitude")  # the two columns of frame_features
+
+# Fine analysis grid: 160 samples = 10 ms at 16 kHz. A motion frame (33.3 ms)
+# always holds 3 or 4 of these, so pooling never meets an empty frame.
+_FINE_HOP = 160
+_FINE_NFFT = 1024    # 64 ms window: enough frequency resolution for speech onsets
+_RMS_FRAME = 512     # 32 ms RMS window, about one motion frame
+_N_MELS = 64         # 128 mel bands would leave empty filters at n_fft=1024, 16 kHz
+_ONSET_HOP = 512     # the field's beat-consistency setting (FACTS.md section 5)
+
+
+class Audio(NamedTuple):
+    samples: np.ndarray  # (N,) float32 in [-1, 1], mono
+    sr: int              # always SAMPLE_RATE
+
+
+def _to_float(x: np.ndarray, path) -> np.ndarray:
+    """Integer PCM to float in [-1, 1]; floats pass through as float32."""
+    if x.dtype.kind == "f":
+        return x.astype(np.float32, copy=False)
+    if x.dtype.kind == "i":
+        return (x / float(2 ** (8 * x.dtype.itemsize - 1))).astype(np.float32)
+    if x.dtype.kind == "u":  # 8-bit wav is unsigned with its zero at 128
+        half = float(2 ** (8 * x.dtype.itemsize - 1))
+        return ((x - half) / half).astype(np.float32)
+    raise DataError(path, "samples", "a numeric audio array", got=f"dtype {x.dtype}")
+
+
+def _mono(x: np.ndarray, path, channel_axis: int | None = None) -> np.ndarray:
+    """(N,), (N, C) or (C, N) -> (N,). Unless told, the shorter axis of a 2-D
+    array is the channel axis: soundfile gives (N, C), librosa gives (C, N)."""
+    if x.ndim == 1:
+        return x
+    if x.ndim != 2:
+        raise DataError(path, "samples", "a 1-D or 2-D (samples x channels) array", got=f"shape {x.shape}")
+    if channel_axis is None:
+        channel_axis = 0 if x.shape[0] < x.shape[1] else 1
+    return x.mean(axis=channel_axis)  # mix-down: the average keeps the level in [-1, 1]
+
+
+def _check_samples(x: np.ndarray, path) -> None:
+    if x.size == 0:
+        raise DataError(path, "samples", "at least one audio sample", got="empty audio")
+    bad = ~np.isfinite(x)
+    if bad.any():
+        n_nan = int(np.isnan(x).sum())
+        raise DataError(path, "samples", "finite values", got=f"{n_nan} NaN and {int(bad.sum()) - n_nan} inf")
+
+
+def _read_file(path: Path) -> tuple[np.ndarray, int]:
+    """(N,) mono samples and rate. soundfile first; librosa (audioread) after."""
+    if not path.is_file():
+        raise DataError(path, "file", "an existing audio file", got="no such file")
+    try:
+        x, sr = sf.read(str(path), dtype="float32", always_2d=True)  # (N, C)
+        return _mono(x, path, channel_axis=1), int(sr)
+    except Exception as sf_err:  # soundfile raises LibsndfileError / RuntimeError
+        try:
+            import librosa
+            with warnings.catch_warnings():  # its "PySoundFile failed" notice; we report below
+                warnings.simplefilter("ignore")
+                x, sr = librosa.load(str(path), sr=None, mono=False)  # (C, N) or (N,)
+            return _mono(np.asarray(x, dtype=np.float32), path, channel_axis=0), int(sr)
+        except Exception as lr_err:
+            raise DataError(path, "file", "an audio file soundfile or librosa can read (wav, flac, ogg)",
+                            got=f"{type(sf_err).__name__}: {sf_err}; librosa: {lr_err}") from lr_err
+
+
+def load_audio(path_or_array, sr: int | None = None) -> Audio:
+    """Load a file (wav/flac/...) or a raw array as 16 kHz mono float32.
+
+    Stereo is mixed down by averaging channels; other rates are resampled with
+    librosa's soxr resampler. A raw array needs its rate ``sr``; for a file the
+    header gives the rate, so ``sr`` must be left out. Returns ``Audio(samples,
+    16000)``, which unpacks like ``samples, sr = load_audio(...)``.
+    """
+    if isinstance(path_or_array, (str, Path)):
+        path = Path(path_or_array)
+        if sr is not None:
+            raise ValueError(f"load_audio({path}): a file carries its own sample rate; leave sr out "
+                             f"(the result is always {SAMPLE_RATE} Hz)")
+        x, sr = _read_file(path)
+    else:
+        path = None
+        if sr is None:
+            raise DataError(None, "sr", "the sample rate of a raw audio array (e.g. sr=16000)", got="None")
+        if not (np.isscalar(sr) and float(sr) > 0 and float(sr) == int(sr)):
+            raise DataError(None, "sr", "a positive integer sample rate in Hz", got=repr(sr))
+        sr = int(sr)
+        x = _mono(_to_float(np.asarray(path_or_array), None), None)
+    _check_samples(x, path)  # before resampling, which would smear a NaN everywhere
+    if sr != SAMPLE_RATE:
+        import librosa
+        x = librosa.resample(x, orig_sr=sr, target_sr=SAMPLE_RATE, res_type="soxr_hq")
+    return Audio(np.ascontiguousarray(x, dtype=np.float32), SAMPLE_RATE)
+
+
+def n_motion_frames(n_samples: int, fps: int = FPS, sr: int = SAMPLE_RATE) -> int:
+    """Motion frames that ``n_samples`` of audio pair with: round(N * fps / sr),
+    halves rounded up (integer arithmetic, so no float or banker's rounding).
+
+    BEAT2 pairs 16000/30 samples with one frame; a 63.5 s clip gives 1905.
+    BEAT2's own npz may hold one frame more or less than this: a data loader
+    crops both streams to the shorter.
+    """
+    return (2 * n_samples * fps + sr) // (2 * sr)
+
+
+def frame_features(wav_path_or_array, sr: int | None = None, fps: int = FPS) -> np.ndarray:
+    """Rhythmic features r = (onset o, amplitude a) per motion frame (Eq. 8).
+
+    Returns (T, 2) float32 with T = :func:`n_motion_frames` (N), N the number of
+    samples at 16 kHz. Motion frame t covers the time span [t/fps, (t+1)/fps).
+    Both features are computed on a fine 10 ms grid (hop 160) and pooled over
+    the fine frames whose centres fall inside that span:
+
+    - column 0, onset: ``librosa.onset.onset_strength`` (spectral flux of the
+      log-mel spectrogram, in dB, >= 0), left as librosa gives it -- no
+      per-clip rescaling, so a 64-frame training window and the full clip see
+      the same numbers. Pooled by the **max**: an onset is a peak, and an
+      average would blur it.
+    - column 1, amplitude: RMS of the waveform (samples in [-1, 1], so RMS is
+      in [0, 1]), pooled as the root of the mean power over the span. Its 32 ms
+      windows are centred, so a sound reaches the frame before it by <= 16 ms.
+    """
+    import librosa
+    samples, _ = load_audio(wav_path_or_array, sr=sr)
+    if not (0 < fps <= SAMPLE_RATE // _FINE_HOP):
+        raise ValueError(f"fps must be in (0, {SAMPLE_RATE // _FINE_HOP}] so that every motion frame "
+                         f"holds a 10 ms analysis frame, got {fps}")
+    T = n_motion_frames(samples.size, fps)
+    if T == 0:  # under half a frame of audio
+        return np.zeros((0, 2), np.float32)
+
+    if samples.size < _FINE_NFFT:  # trailing zeros spare librosa's short-signal warning;
+        samples = np.pad(samples, (0, _FINE_NFFT - samples.size))  # frames past T are dropped
+    # (K,) fine frames, K = 1 + N // 160, fine frame k centred at sample k * 160
+    onset = librosa.onset.onset_strength(y=samples, sr=SAMPLE_RATE, hop_length=_FINE_HOP,
+                                         n_fft=_FINE_NFFT, n_mels=_N_MELS)
+    rms = librosa.feature.rms(y=samples, frame_length=_RMS_FRAME, hop_length=_FINE_HOP)[0]
+    K = min(onset.size, rms.size)
+    onset, rms = onset[:K], rms[:K]
+
+    # motion frame of each fine frame: floor(k * hop * fps / sr), integer math
+    frame_of = (np.arange(K) * _FINE_HOP * fps) // SAMPLE_RATE  # (K,) non-decreasing
+    keep = frame_of < T                   # fine frames past the last motion frame
+    frame_of, onset, rms = frame_of[keep], onset[keep], rms[keep]
+    starts = np.searchsorted(frame_of, np.arange(T))  # (T,) first fine frame of each motion frame
+    assert np.array_equal(frame_of[starts], np.arange(T)), "a motion frame without a fine frame"
+    o = np.maximum.reduceat(onset, starts)                                   # (T,)
+    counts = np.diff(np.append(starts, frame_of.size))                       # (T,) fine frames each
+    a = np.sqrt(np.add.reduceat(rms.astype(np.float64) ** 2, starts) / counts)  # (T,)
+    return np.stack([o, a], axis=1).astype(np.float32)  # (T, 2)
+
+
+def onset_times(samples, sr: int = SAMPLE_RATE) -> np.ndarray:
+    """Audio onsets in seconds, as the beat-consistency metric uses them:
+    ``librosa.onset.onset_detect`` at 16 kHz, hop 512, other settings librosa's
+    defaults (FACTS.md section 5). ``samples`` may also be a file path."""
+    import librosa
+    if isinstance(samples, (str, Path)):
+        y, _ = load_audio(samples)
+    else:
+        y, _ = load_audio(samples, sr=sr)
+    return librosa.onset.onset_detect(y=y, sr=SAMPLE_RATE, hop_length=_ONSET_HOP, units="time")
+
+
+def mel_spectrogram(samples, sr: int = SAMPLE_RATE, n_mels: int = _N_MELS) -> np.ndarray:
+    """Log-mel spectrogram for plots: (n_mels, frames) in dB, 0 dB = the loudest
+    bin, floor at -80 dB. Frame k is centred at k * 10 ms (hop 160 at 16 kHz)."""
+    import librosa
+    y, _ = load_audio(samples, sr=sr)
+    S = librosa.feature.melspectrogram(y=y, sr=SAMPLE_RATE, n_fft=_FINE_NFFT, hop_length=_FINE_HOP,
+                                       n_mels=n_mels)  # (n_mels, frames) power
+    return librosa.power_to_db(S, ref=np.max, top_db=80.0).astype(np.float32)
+
+
+def write_wav(path: str | Path, samples, sr: int = SAMPLE_RATE) -> Path:
+    """Write 16-bit PCM wav atomically (temp file beside ``path``, then rename).
+
+    ``samples`` is (N,) mono or (N, C); values outside [-1, 1] are clipped,
+    since 16-bit PCM cannot hold them.
+    """
+    path = Path(path)
+    x = _to_float(np.asarray(samples), path)
+    if x.ndim not in (1, 2):
+        raise DataError(path, "samples", "a 1-D or (samples x channels) array", got=f"shape {x.shape}")
+    _check_samples(x, path)
+    with atomic_write(path, "wb") as f:
+        sf.write(f, np.clip(x, -1.0, 1.0), int(sr), format="WAV", subtype="PCM_16")
+    return path
+
+
+def warm_up() -> None:
+    """Run every librosa call of this module once on 1 s of synthetic audio, so
+    numba compiles (and caches, with ``NUMBA_CACHE_DIR`` set) before real work."""
+    t = np.arange(22050) / 22050.0
+    y = (0.1 * np.sin(2 * np.pi * 220.0 * t) * (t % 0.25 < 0.05)).astype(np.float32)
+    samples, _ = load_audio(y, sr=22050)  # resample path
+    frame_features(samples, sr=SAMPLE_RATE)
+    onset_times(samples)
+    mel_spectrogram(samples)

@@ -1,0 +1,247 @@
+# %% [markdown]
+# # 01 · Motion as data
+#
+# **Learning goals**
+# - read a BEAT2 motion file and know what every array in it means;
+# - see why networks get rotations as Rot6D rather than axis-angle;
+# - turn rotations into joint positions with forward kinematics, and split the body into the
+#   four parts M3G tokenizes separately;
+# - compute foot contacts, and put audio onsets, amplitude and words under the motion.
+#
+# **Modules explained:** `m3g_lite.motion` (the clip and its feature vector), `m3g_lite.rotations`,
+# `m3g_lite.skeleton` (joints, parents, parts, forward kinematics), `m3g_lite.audio`,
+# `m3g_lite.text`, `m3g_lite.data` (BEAT2 folders), `m3g_lite.viz` / `m3g_lite.render` (pictures).
+#
+# The data are the course corpus in `data_samples/`: synthesized speech and procedurally generated
+# gestures in exactly the BEAT2 layout (its card, `data_samples/README.md`, says how it was made).
+# Everything here works unchanged on a real BEAT2 download.
+
+# %%
+import m3g_lite
+
+m3g_lite.setup(seed=0, threads=2)
+
+import numpy as np
+import matplotlib.pyplot as plt
+from pathlib import Path
+
+DATA = Path("../data_samples")
+
+# %% [markdown]
+# ## 1. A BEAT2 clip on disk
+#
+# A BEAT2 language folder holds `smplxflame_30/<id>.npz` (motion), `wave16k/<id>.wav` (speech at
+# 16 kHz), `textgrid/<id>.TextGrid` (word timings) and `train_test_split.csv`. The id reads
+# `{speaker}_{name}_{type}_{start}_{end}`. Let us open one motion file with plain NumPy first.
+
+# %%
+from m3g_lite.data import Beat2Folder
+
+folder = Beat2Folder(DATA)
+clip_id = folder.ids("test")[0]
+paths = folder.paths(clip_id)
+print("clip:", clip_id)
+with np.load(paths.npz) as z:
+    for key in z.files:
+        print(f"{key:17s} {str(z[key].dtype):8s} {z[key].shape}")
+
+# %% [markdown]
+# - `poses` (T, 165): 55 joints x 3 numbers, each joint's rotation **relative to its parent**, as an
+#   axis-angle vector (the direction is the axis, the length the angle in radians);
+# - `trans` (T, 3): where the pelvis is, in metres, y up;
+# - `expressions` (T, 100): FLAME face coefficients; `betas` (300,): body shape; 30 frames per second.
+#
+# `Motion.load` reads the same file, checks every field (shapes, finite values, the frame rate) and
+# unpacks the joints. Bad files fail with a message naming the file, the field and what was expected:
+
+# %%
+from m3g_lite.motion import Motion
+
+motion = Motion.load(paths.npz)
+print(f"{len(motion)} frames, {motion.duration:.1f} s, poses {motion.poses.shape}")
+try:
+    Motion(np.zeros((10, 54, 3)), np.zeros((10, 100)), np.zeros((10, 3)))
+except m3g_lite.DataError as e:
+    print("DataError:", e)
+
+# %% [markdown]
+# ## 2. Axis-angle or Rot6D?
+#
+# Axis-angle is compact but not continuous: turning a joint steadily about one axis, the vector
+# grows to length π and then **jumps** to the opposite side (a rotation by π + ε is a rotation by
+# π − ε about the reversed axis). A network that must output that jump has to learn a
+# discontinuous function. Zhou et al. (CVPR 2019) showed that any representation in fewer than 5
+# dimensions has such jumps, and proposed 6 numbers: two rows of the rotation matrix, turned back
+# into a matrix by Gram-Schmidt. M3G feeds all 55 joints to its tokenizer as Rot6D.
+#
+# m3g_lite stores the first two **rows** (the convention of pytorch3d and EMAGE's evaluators).
+
+# %%
+from m3g_lite import rotations as R
+
+angle = np.linspace(0, 2 * np.pi, 200)
+axis = np.array([0.0, 0.6, 0.8])
+aa = R.matrix_to_axis_angle(R.axis_angle_to_matrix(angle[:, None] * axis))  # what a file would store
+d6 = R.axis_angle_to_rot6d(angle[:, None] * axis)
+
+fig, axes = plt.subplots(1, 2, figsize=(9, 3), sharex=True)
+axes[0].plot(angle, aa)
+axes[0].set(title="axis-angle (3 numbers)", xlabel="true rotation angle (rad)", ylabel="value")
+axes[1].plot(angle, d6)
+axes[1].set(title="Rot6D (6 numbers)", xlabel="true rotation angle (rad)")
+plt.tight_layout()
+plt.show()
+jump_aa = np.abs(np.diff(aa, axis=0)).max()
+jump_6d = np.abs(np.diff(d6, axis=0)).max()
+print(f"largest step between neighbouring samples: axis-angle {jump_aa:.3f}, Rot6D {jump_6d:.3f}")
+
+# %% [markdown]
+# *Takeaway:* at angle π the axis-angle curves jump (a step over 1.5 where neighbouring samples are
+# 0.03 rad apart), while Rot6D moves smoothly all the way round.
+
+# %% [markdown]
+# ## 3. Forward kinematics and the skeleton
+#
+# Rotations are local, so to know where the wrist is we walk the tree from the pelvis:
+# `G_j = G_parent · R_j` and `p_j = p_parent + G_parent · (rest_j − rest_parent)`. m3g_lite uses
+# a rest skeleton of its own (human proportions in metres, T-pose, y up, facing +z, the
+# character's left = +x) because the SMPL-X body model is licensed. Bone lengths are close to
+# SMPL-X's, rotations exact; `skeleton.rest_joints_from_smplx(model_file, betas)` swaps in a real
+# body if you have the model.
+
+# %%
+from m3g_lite import skeleton as S
+
+joints = motion.joints()  # (T, 55, 3) metres
+lengths = S.bone_lengths(joints)
+print("joints:", joints.shape, "| bone length spread over the clip (m):", float(np.ptp(lengths, axis=0).max().round(9)))
+for part, idx in S.PARTS.items():
+    print(f"{part:6s} {len(idx):2d} joints: {', '.join(S.JOINT_NAMES[j] for j in idx[:4])}{', ...' if len(idx) > 4 else ''}")
+
+# %% [markdown]
+# The bone lengths never change: FK only rotates bones. The four parts are the ones EMAGE splits
+# and M3G follows; each later gets a tokenizer of its own (the eyes belong to none).
+
+# %%
+from m3g_lite.viz import skeleton_frames_matplotlib
+
+fig = skeleton_frames_matplotlib(motion, frames=np.linspace(0, len(motion) - 1, 5).astype(int))
+plt.show()
+
+# %% [markdown]
+# *Takeaway:* five moments of the clip, bones coloured by part: the arms move most, the legs
+# barely (a speaker standing), and the hands change shape with the gestures.
+
+# %% [markdown]
+# ## 4. The feature vector of the paper
+#
+# M3G's input per frame is `55 × 6 + 100 + 4 + 3 = 437` numbers: Rot6D of every joint, the
+# expressions, four foot-contact labels and the translation. The parts take slices of it:
+# upper 13 × 6 = 78, hands 30 × 6 = 180, lower 9 × 6 + 3 + 4 = 61 and face 6 + 100 = 106.
+# Which part carries the translation is a choice the paper leaves open; m3g_lite gives it,
+# with the contacts, to the lower body, as EMAGE does.
+
+# %%
+features = motion.to_features()
+parts = motion.parts()
+print("features", features.shape, {name: x.shape[1] for name, x in parts.items()})
+back = Motion.from_features(features)
+err = R.geodesic_distance(R.axis_angle_to_matrix(back.poses), R.axis_angle_to_matrix(motion.poses), eps=0.0)
+print(f"round trip through features: largest rotation error {err.max():.1e} rad")
+
+# %% [markdown]
+# ## 5. Foot contacts
+#
+# A foot is in contact where its ankle or toe joint moves less than 1 cm to the next frame (at
+# 30 fps, FACTS.md). The labels are derived from FK, so they are only as good as the skeleton:
+# with m3g_lite's bones they match SMPL-X's to a few millimetres of motion.
+
+# %%
+contacts = motion.foot_contacts()
+t = np.arange(len(motion)) / motion.fps
+fig, ax = plt.subplots(figsize=(9, 2.2))
+for k, name in enumerate(["L ankle", "R ankle", "L foot", "R foot"]):
+    ax.fill_between(t, k, k + 0.8 * contacts[:, k], step="post", label=name)
+ax.set(yticks=np.arange(4) + 0.4, yticklabels=["L ankle", "R ankle", "L foot", "R foot"], xlabel="time (s)",
+       title="foot contact (filled = planted)")
+plt.tight_layout()
+plt.show()
+print("fraction of frames in contact per joint:", contacts.mean(0).round(3))
+
+# %% [markdown]
+# *Takeaway:* the feet are planted almost all the time; the gaps are the few steps and weight
+# shifts of the speaker. (Real BEAT2 speakers: 86% of frames in contact.)
+
+# %% [markdown]
+# ## 6. Audio and words under the motion
+#
+# M3G listens to two audio features per motion frame (Eq. 8's rhythmic features): the **onset
+# strength** (how suddenly the sound changes: syllables, stressed beats) and the **amplitude**.
+# `audio.frame_features` computes both with librosa and returns exactly one row per 30 fps frame.
+# The transcript comes from the TextGrid's word tier.
+
+# %%
+from m3g_lite import audio, text
+
+samples, sr = audio.load_audio(paths.wav)
+feats = audio.frame_features(samples, sr=sr)
+tiers = text.read_textgrid(paths.textgrid)
+words = [w for w in tiers["words"] if w[2].strip()]
+print(f"audio {len(samples) / sr:.2f} s at {sr} Hz -> features {feats.shape}; motion {len(motion)} frames")
+print("tiers:", list(tiers), "| first words:", " ".join(w[2] for w in words[:8]))
+
+# %%
+from m3g_lite.viz import plot_speed_audio
+
+fig = plot_speed_audio(motion.slice(0, 300), audio=(samples[: 10 * sr], sr), words=[w for w in words if w[0] < 10])
+plt.show()
+
+# %% [markdown]
+# *Takeaway:* the wrist speeds up and slows down with the syllables: motion beats (speed minima)
+# tend to sit near audio onsets, and bigger movements come with stressed words. That co-timing is
+# what the token predictor must learn, and what the BC metric (notebook 07) measures.
+
+# %% [markdown]
+# ## 7. The clip in 3D
+#
+# The skeleton rendered with pyvista (offscreen, through EGL) or, where VTK cannot render, with
+# matplotlib. The animation plays with the audio.
+
+# %%
+# NBVAL_IGNORE_OUTPUT
+from m3g_lite.render import show_animation
+
+show_animation(motion.slice(0, 150), audio=paths.wav, every=2)
+
+# %% [markdown]
+# ## 8. Scrub through it yourself
+#
+# The frame scrubber: drag the slider (or press play) to step through the clip; the cursor on the
+# waveform marks the current frame. (Widgets need a live kernel: in a static page you see nothing.)
+
+# %%
+# NBVAL_IGNORE_OUTPUT
+from m3g_lite.widgets import scrubber
+
+scrubber(motion.slice(0, 150), audio=paths.wav)
+
+# %% [markdown]
+# ## Summary
+# - A BEAT2 clip is local joint rotations (axis-angle), translation, expressions and body shape at
+#   30 fps; `Motion` loads, checks and saves it with the exact keys and dtypes.
+# - Rot6D is continuous where axis-angle jumps: networks read and write Rot6D.
+# - Forward kinematics gives positions; bone lengths stay fixed; the body splits into upper,
+#   hands, lower and face.
+# - Foot contacts come from FK; audio onsets, amplitude and words align frame by frame.
+#
+# ## Exercises
+# 1. **Rotation composition.** Rotate the right elbow (joint 19) by 0.5 rad about x and then by
+#    0.5 rad about z, by multiplying matrices. Compare with *adding* the two axis-angle vectors:
+#    how far apart are the results (`rotations.geodesic_distance`)? Why do the corpus generator's
+#    docs insist on composing, never adding?
+# 2. **Contacts.** Change the 1 cm threshold to 0.5 cm and 2 cm in a copy of `Motion.foot_contacts`
+#    and plot the fraction in contact. Which threshold would you trust for a speaker who sways?
+# 3. **Rot6D by hand.** Write `my_rot6d_to_matrix(d6)` with Gram-Schmidt and check it against
+#    `rotations.rot6d_to_matrix` on random inputs (also inputs that are not rotations at all).
+# 4. *(Conceptual)* The paper's feature vector carries both the rotations and the foot contacts,
+#    although the contacts follow from the rotations. Why might a generator still want them?

@@ -1,0 +1,146 @@
+"""Tests of m3g_lite.audio: loading, per-frame rhythmic features, onsets."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+from m3g_lite import audio
+from m3g_lite.errors import DataError
+
+SR = audio.SAMPLE_RATE
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _warm():
+    audio.warm_up()  # numba compile once (cached with NUMBA_CACHE_DIR)
+
+
+def tone(freq, seconds, sr, amp=0.5):
+    t = np.arange(int(round(seconds * sr))) / sr
+    return (amp * np.sin(2 * np.pi * freq * t)).astype(np.float32)
+
+
+def click_train(clicks, seconds=5.0, seed=0):
+    rng = np.random.default_rng(seed)
+    y = 1e-3 * rng.standard_normal(int(seconds * SR)).astype(np.float32)  # quiet floor
+    for c in clicks:
+        i = int(c * SR)
+        y[i:i + 80] += 0.8 * np.hanning(80) * np.sign(rng.standard_normal(80))  # 5 ms burst
+    return y
+
+
+@pytest.mark.parametrize("seconds", [0.5, 1.0, 2.37, 10.0])
+@pytest.mark.parametrize("sr", [8000, 16000, 22050, 44100, 48000])
+def test_one_feature_row_per_motion_frame(seconds, sr):
+    f = audio.frame_features(tone(220, seconds, sr), sr=sr)
+    assert f.shape == (round(seconds * audio.FPS), 2)
+    assert f.dtype == np.float32 and np.isfinite(f).all()
+    assert (f[:, 0] >= 0).all() and (f[:, 1] >= 0).all() and (f[:, 1] <= 1).all()
+
+
+def test_frame_count_rule():
+    # round(N * 30 / 16000), halves up; BEAT2 pairs 16000/30 samples with a frame
+    assert audio.n_motion_frames(1_016_000) == 1905      # 63.5 s
+    assert audio.n_motion_frames(800) == 2               # 1.5 frames -> 2 (half up)
+    assert audio.n_motion_frames(799) == 1
+    assert audio.n_motion_frames(266) == 0
+    for n in [1, 533, 534, 16000, 12345, 160001]:
+        assert audio.frame_features(np.full(n, 0.1, np.float32), sr=SR).shape[0] == audio.n_motion_frames(n)
+
+
+def test_amplitude_is_rms():
+    f = audio.frame_features(tone(200, 2.0, SR, amp=0.5), sr=SR)
+    # a sine of amplitude A has RMS A / sqrt(2); the edges see librosa's zero padding
+    np.testing.assert_allclose(f[2:-2, 1], 0.5 / np.sqrt(2), rtol=0.02)
+
+
+def test_stereo_mixed_down(tmp_path):
+    left, right = tone(440, 1.0, 44100, 0.4), tone(440, 1.0, 44100, 0.2)
+    stereo = np.stack([left, right], axis=1)   # (N, 2), as soundfile gives it
+    mono, sr = audio.load_audio(stereo, sr=44100)
+    mono_ref, _ = audio.load_audio((left + right) / 2, sr=44100)
+    assert sr == SR and mono.ndim == 1
+    np.testing.assert_allclose(mono, mono_ref, atol=1e-6)
+    # (2, N), as librosa gives it, and a stereo file
+    np.testing.assert_allclose(audio.load_audio(stereo.T, sr=44100).samples, mono_ref, atol=1e-6)
+    path = tmp_path / "stereo.wav"
+    sf.write(path, stereo, 44100, subtype="FLOAT")
+    np.testing.assert_allclose(audio.load_audio(path).samples, mono_ref, atol=1e-6)
+    assert audio.frame_features(path).shape == (30, 2)
+
+
+def test_resampling_keeps_frequency():
+    for sr in (8000, 44100, 48000):
+        y, out_sr = audio.load_audio(tone(440, 1.0, sr), sr=sr)
+        assert out_sr == SR and abs(y.size - SR) <= 1
+        spectrum = np.abs(np.fft.rfft(y * np.hanning(y.size)))
+        peak_hz = np.argmax(spectrum) * SR / y.size
+        assert abs(peak_hz - 440) <= 1.0
+
+
+def test_int16_and_file_round_trip(tmp_path):
+    y = tone(300, 0.5, SR, 0.5)
+    pcm = (y * 32767).astype(np.int16)
+    np.testing.assert_allclose(audio.load_audio(pcm, sr=SR).samples, y, atol=1e-4)
+    path = audio.write_wav(tmp_path / "sub" / "t.wav", y)
+    info = sf.info(path)
+    assert (info.samplerate, info.channels, info.subtype) == (SR, 1, "PCM_16")
+    np.testing.assert_allclose(audio.load_audio(path).samples, y, atol=1e-4)
+    assert [p.name for p in path.parent.iterdir()] == ["t.wav"]  # no temp file left
+
+
+def test_onsets_land_on_clicks():
+    clicks = np.arange(0.5, 4.6, 0.5)
+    onsets = audio.onset_times(click_train(clicks))
+    hop_s = 512 / SR
+    assert np.abs(onsets[:, None] - clicks[None]).min(axis=0).max() <= 2 * hop_s  # every click found
+    assert np.abs(onsets[:, None] - clicks[None]).min(axis=1).max() <= 2 * hop_s  # no stray onsets
+
+
+def test_onset_feature_peaks_at_click_frame():
+    clicks = np.arange(0.5, 4.6, 0.5)
+    f = audio.frame_features(click_train(clicks), sr=SR)
+    for c in clicks:
+        t = int(c * audio.FPS)
+        window = f[t - 5:t + 6, 0]
+        assert abs(int(np.argmax(window)) - 5) <= 1          # peak within one motion frame
+        assert window.max() > 10 * np.median(f[:, 0])         # and it stands out
+
+
+def test_mel_spectrogram_shape():
+    m = audio.mel_spectrogram(tone(440, 1.0, SR))
+    assert m.shape == (64, 1 + SR // 160)
+    assert m.max() == pytest.approx(0.0) and m.min() >= -80.0
+
+
+@pytest.mark.parametrize("bad,field", [
+    (np.zeros(0, np.float32), "samples"),
+    (np.array([0.0, np.nan, 0.1], np.float32), "samples"),
+    (np.array([0.0, np.inf], np.float32), "samples"),
+])
+def test_bad_arrays(bad, field):
+    with pytest.raises(DataError, match=f"field '{field}'"):
+        audio.load_audio(bad, sr=SR)
+
+
+def test_array_needs_rate():
+    with pytest.raises(DataError, match="field 'sr'"):
+        audio.load_audio(np.zeros(100, np.float32))
+
+
+def test_missing_and_unreadable_files(tmp_path):
+    missing = tmp_path / "nope.wav"
+    with pytest.raises(DataError, match="field 'file'") as e:
+        audio.load_audio(missing)
+    assert str(missing) in str(e.value)
+    junk = tmp_path / "junk.wav"
+    junk.write_bytes(b"not audio at all")
+    with pytest.raises(DataError, match="field 'file'") as e:
+        audio.load_audio(junk)
+    assert str(junk) in str(e.value)
+    empty = tmp_path / "empty.wav"
+    sf.write(empty, np.zeros(0, np.float32), SR)
+    with pytest.raises(DataError, match="field 'samples'") as e:
+        audio.load_audio(empty)
+    assert str(empty) in str(e.value)
