@@ -5,11 +5,12 @@ diffs, easy review): a line ``# %%`` starts a code cell, ``# %% [markdown]``
 a markdown cell whose lines are prefixed by ``# ``. Tags for nbval go on the
 cell's first line as usual (``# NBVAL_IGNORE_OUTPUT``).
 
-    python scripts/build_notebooks.py            # every notebook: convert, then execute in place
-    python scripts/build_notebooks.py 01 --no-run
+    python scripts/build_notebooks.py            # every notebook
+    python scripts/build_notebooks.py 01         # those whose name starts with 01
 
-Executing stores the outputs that nbval later compares, so run it with the
-same settings as ``make test`` (the Makefile's ``notebooks`` target does).
+Converting drops stored outputs; ``make notebooks`` converts and then runs
+every notebook in place (``make refresh-notebooks``) in the same headless
+settings as ``make test``, so the stored outputs are those nbval compares.
 """
 from __future__ import annotations
 
@@ -46,17 +47,12 @@ def parse_percent(text: str) -> list:
     return cells
 
 
-def build(src: Path, run: bool, timeout: int) -> Path:
+def build(src: Path) -> Path:
     nb = nbformat.v4.new_notebook()
     nb.cells = parse_percent(src.read_text())
-    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3 (m3g_lite)", "language": "python"}
+    nb.metadata["kernelspec"] = {"name": "m3g_lite", "display_name": "Python (m3g_lite)", "language": "python"}
     nb.metadata["language_info"] = {"name": "python"}
     out = OUT / f"{src.stem}.ipynb"
-    if run:
-        from nbclient import NotebookClient
-
-        NotebookClient(nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(OUT)}}).execute()
-        nb.metadata.pop("widgets", None)  # widget state: machine-specific, large, not compared
     for cell in nb.cells:  # ids stable across rebuilds keep diffs small
         cell.pop("id", None)
     nb.nbformat, nb.nbformat_minor = 4, 4
@@ -69,15 +65,12 @@ def build(src: Path, run: bool, timeout: int) -> Path:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("names", nargs="*", help="notebook name prefixes (default: all)")
-    ap.add_argument("--no-run", action="store_true", help="convert only, do not execute")
-    ap.add_argument("--timeout", type=int, default=600, help="seconds per cell")
     args = ap.parse_args(argv)
     sources = sorted(SRC.glob("*.py"))
     if args.names:
         sources = [s for s in sources if any(s.stem.startswith(n) for n in args.names)]
     for src in sources:
-        print(f"building {src.stem} ...", flush=True)
-        build(src, run=not args.no_run, timeout=args.timeout)
+        print(f"wrote {build(src).relative_to(ROOT)}", flush=True)
     return 0
 
 

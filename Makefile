@@ -1,0 +1,96 @@
+# The course's two commands (see README.md):
+#   make lab    set up .venv if needed, then open JupyterLab on notebooks/
+#   make test   set up .venv if needed, then run the unit tests and every notebook (nbval)
+# Helpers: make setup | make refresh-notebooks | make clean-cache | make help
+#
+# Set-up lives in scripts/setup_env.sh (idempotent: about a second when done).
+
+SHELL := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
+.DEFAULT_GOAL := help
+
+VENV := $(CURDIR)/.venv
+PY := $(VENV)/bin/python
+CACHE := $(CURDIR)/.cache
+
+# Cache folders, kept between runs in the gitignored .cache/ (same names as
+# m3g_lite/_env.py). NUMBA_CACHE_DIR matters most: without it every fresh
+# process spends ~30 s compiling librosa's numba code.
+export NUMBA_CACHE_DIR := $(CACHE)/numba
+export MPLCONFIGDIR := $(CACHE)/matplotlib
+export PYVISTA_USERDATA_PATH := $(CACHE)/pyvista
+export PYDEVD_DISABLE_FILE_VALIDATION := 1
+
+# Extra arguments for JupyterLab, e.g. make lab LAB_ARGS="--no-browser --port 8899"
+LAB_ARGS ?=
+# Extra arguments for both pytest runs, e.g. make test PYTEST_ARGS="-x -q"
+PYTEST_ARGS ?=
+
+NBVAL_FLAGS := --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg \
+               --nbval-cell-timeout 600 -p no:cacheprovider
+
+.PHONY: help setup lab test notebooks refresh-notebooks clean-cache
+
+help:
+	@echo "make lab          set up .venv (first time ~2-3 min), open JupyterLab on notebooks/"
+	@echo "make test         set up .venv, run unit tests (pytest tests) and all notebooks (nbval)"
+	@echo "make setup        only the set-up (scripts/setup_env.sh)"
+	@echo "make notebooks    rebuild notebooks/*.ipynb from notebooks/src/*.py and run them"
+	@echo "make refresh-notebooks  re-run all notebooks in place in the test environment"
+	@echo "make clean-cache  delete .cache/ (numba, matplotlib, pyvista caches)"
+
+setup:
+	@bash scripts/setup_env.sh
+
+# A person's JupyterLab: on-screen rendering allowed, the Jupyter backend of
+# pyvista left to its default (interactive). The course kernel is the default
+# for new notebooks.
+# JupyterLab refuses to run as root unless told (containers, CI machines).
+ROOT_FLAG := $(if $(filter 0,$(shell id -u)),--allow-root)
+lab: export PYVISTA_OFF_SCREEN := false
+lab: setup
+	$(VENV)/bin/jupyter lab --ServerApp.root_dir="$(CURDIR)" \
+	    --LabApp.default_url=/lab/tree/notebooks \
+	    --MappingKernelManager.default_kernel_name=m3g_lite $(ROOT_FLAG) $(LAB_ARGS)
+
+# Tests run headless and deterministic: Agg for matplotlib, EGL offscreen for
+# VTK, pyvista's static (PNG) backend in notebooks.
+# Inside notebook kernels matplotlib must stay on the inline backend (what
+# JupyterLab uses when the stored outputs are made): under Agg a figure cell
+# yields no image output and nbval reports "Missing output fields".
+INLINE_MPL := module://matplotlib_inline.backend_inline
+NOTEBOOK_DIR ?= notebooks
+NOTEBOOKS = $(shell find $(NOTEBOOK_DIR) -name '*.ipynb' -not -path '*/.ipynb_checkpoints/*' 2>/dev/null | sort)
+
+test refresh-notebooks: export MPLBACKEND := Agg
+test refresh-notebooks: export VTK_DEFAULT_OPENGL_WINDOW := vtkEGLRenderWindow
+test refresh-notebooks: export PYVISTA_OFF_SCREEN := true
+test refresh-notebooks: export PYVISTA_JUPYTER_BACKEND := static
+
+test: setup
+	@echo "== unit tests: pytest tests"
+	$(PY) -m pytest tests $(PYTEST_ARGS)
+	@echo "== notebooks: pytest --nbval $(NOTEBOOK_DIR)"
+	@if [[ -n "$(NOTEBOOKS)" ]]; then \
+	    echo "MPLBACKEND=$(INLINE_MPL) $(PY) -m pytest --nbval $(NOTEBOOK_DIR) $(NBVAL_FLAGS) $(PYTEST_ARGS)"; \
+	    MPLBACKEND=$(INLINE_MPL) $(PY) -m pytest --nbval $(NOTEBOOK_DIR) $(NBVAL_FLAGS) $(PYTEST_ARGS); \
+	else \
+	    echo "no notebooks in $(NOTEBOOK_DIR) yet: nbval step skipped"; \
+	fi
+
+# Re-execute every notebook in place, in the same headless environment that
+# `make test` compares against, so the stored outputs are the ones nbval expects.
+refresh-notebooks: setup
+	@for nb in $(NOTEBOOKS); do \
+	    echo "== executing $$nb"; \
+	    MPLBACKEND=$(INLINE_MPL) $(VENV)/bin/jupyter nbconvert --to notebook --execute --inplace \
+	        --ExecutePreprocessor.kernel_name=m3g_lite --ExecutePreprocessor.timeout=600 "$$nb"; \
+	done
+
+# Rebuild the notebooks from their sources in notebooks/src/, then store fresh outputs.
+notebooks: setup
+	$(PY) scripts/build_notebooks.py
+	$(MAKE) refresh-notebooks
+
+clean-cache:
+	rm -rf "$(CACHE)"
