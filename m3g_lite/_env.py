@@ -7,6 +7,7 @@ Makefile and the Jupyter kernel set the same ones).
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 PACKAGE_DIR = Path(__file__).resolve().parent
@@ -30,8 +31,11 @@ def configure_environment() -> None:
         "NUMBA_CACHE_DIR": cache / "numba",          # librosa's JIT cache: ~30 s saved per fresh kernel
         "MPLCONFIGDIR": cache / "matplotlib",        # font cache
         "PYVISTA_USERDATA_PATH": cache / "pyvista",
-        "VTK_DEFAULT_OPENGL_WINDOW": "vtkEGLRenderWindow",  # skip the X attempt: no display here (TOOLING.md)
     }
+    if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+        # No screen: go straight to EGL offscreen instead of trying X first (TOOLING.md).
+        # (The window class exists only in Linux builds of VTK.)
+        defaults["VTK_DEFAULT_OPENGL_WINDOW"] = "vtkEGLRenderWindow"
     for key, value in defaults.items():
         os.environ.setdefault(key, str(value))
     for key in ("NUMBA_CACHE_DIR", "MPLCONFIGDIR", "PYVISTA_USERDATA_PATH"):

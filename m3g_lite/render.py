@@ -1,0 +1,419 @@
+"""3D renders of a motion clip: frames, GIF/MP4 files, notebook animations.
+
+The skeleton is drawn as bones (tubes) and joint spheres coloured by body part
+(:data:`m3g_lite.viz.PART_COLORS`) over a checkerboard floor at the feet; the
+camera stands in front of the body (on +z, looking toward -z, y up) and
+follows the pelvis horizontally when it travels (more than 1 m; a speaker
+swaying in place gets a still camera); the checkerboard shows the translation.
+
+Two renderers give frames of the same size:
+
+* VTK through pyvista, offscreen (EGL / Mesa llvmpipe, no display or GPU needed);
+* matplotlib 3D (Agg), the fallback where VTK cannot render.
+
+Without a working OpenGL, VTK does not raise: it *segfaults* and kills the
+notebook kernel (TOOLING.md). So :func:`can_render_offscreen` first renders a
+sphere in a child process, and VTK is only touched in-process after that
+child succeeded. ``M3G_LITE_RENDERER=matplotlib`` (or ``pyvista``) overrides
+the automatic choice.
+
+Shapes: T frames, N rendered frames, H x W pixels, J = 55 joints.
+"""
+from __future__ import annotations
+
+import base64
+import dataclasses
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import wave
+from pathlib import Path
+
+import numpy as np
+
+from .errors import DataError
+from .fileio import atomic_path
+from .skeleton import FOOT_JOINTS, REST_JOINTS
+from .viz import FLOOR_COLORS, HEAD_RADIUS, JOINT_PART, PART_COLORS, _BONES, _load_audio_any, head_center, plot_pose
+
+__all__ = ["Camera", "can_render_offscreen", "render_frames", "still_image", "save_animation", "show_animation"]
+
+DEFAULT_SIZE = (480, 368)  # (width, height) pixels; multiples of 16 (H.264 macroblocks)
+SMALL_SIZE = (320, 240)    # notebook animations: ~10 s stays well under 500 KB
+BACKGROUND = (1.0, 1.0, 1.0)
+_SOLE_BELOW_FOOT_JOINT = 0.04  # metres from the lowest foot joint down to the floor (the sole)
+
+
+@dataclasses.dataclass(frozen=True)
+class Camera:
+    """Where the virtual camera stands, relative to the pelvis (``follow``) or to the clip's centre."""
+
+    distance: float = 4.8    # metres from the look-at point: a raised hand (2.2 m) stays in frame
+    elevation: float = 10.0  # degrees above the horizontal
+    azimuth: float = 0.0     # degrees about y: 0 = in front (+z), 90 = at the character's left (+x)
+    fov: float = 30.0        # vertical field of view, degrees
+    target_height: float = 1.0   # look-at point, metres above the floor (a little above mid-body)
+    # Keep the pelvis centred horizontally: True, False (fixed camera aimed at the middle of the
+    # pelvis path), or "auto": follow only when the pelvis moves more than 1 m; a speaker who
+    # stays in place gets a still camera, so the floor does not shift and GIFs stay ~2.5x smaller.
+    follow: bool | str = "auto"
+
+
+# ------------------------------------------------------------ the probe
+_PROBE: tuple[bool, str] | None = None
+_FALLBACK_SAID = False
+
+_PROBE_CODE = r"""
+import pyvista as pv
+p = pv.Plotter(off_screen=True, window_size=(64, 48))
+p.add_mesh(pv.Sphere(), color="red")
+img = p.screenshot(return_img=True)
+p.close()
+print("RENDER-OK" if img.shape == (48, 64, 3) and img.std() > 0 else f"BLANK {img.shape}")
+"""
+
+
+def _vtk_env() -> dict:
+    env = dict(os.environ)
+    if sys.platform.startswith("linux"):
+        env.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")  # skip the X attempt
+    return env
+
+
+def can_render_offscreen(timeout: float = 60) -> tuple[bool, str]:
+    """Can VTK render offscreen here? ``(ok, reason)``, probed once per process.
+
+    Renders a sphere with pyvista in a *child* process: a missing OpenGL makes
+    VTK segfault, which would otherwise kill the caller (a notebook kernel).
+    A crash, a blank image, an import error or a timeout gives ``(False, why)``.
+    """
+    global _PROBE
+    if _PROBE is not None:
+        return _PROBE
+    try:
+        r = subprocess.run([sys.executable, "-c", _PROBE_CODE], env=_vtk_env(), capture_output=True,
+                           text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        _PROBE = (False, f"the VTK probe did not finish within {timeout:g} s")
+        return _PROBE
+    if r.returncode == 0 and "RENDER-OK" in r.stdout:
+        _PROBE = (True, "VTK renders offscreen")
+    elif r.returncode < 0:
+        name = signal.Signals(-r.returncode).name if -r.returncode in signal.valid_signals() else str(-r.returncode)
+        _PROBE = (False, f"VTK crashed ({name}): no usable OpenGL; install libegl1 libegl-mesa0 libgl1-mesa-dri "
+                         f"or libosmesa6")
+    else:
+        lines = (r.stderr.strip() or r.stdout.strip() or f"exit code {r.returncode}").splitlines()
+        _PROBE = (False, f"VTK probe failed: {lines[-1][:200]}")
+    return _PROBE
+
+
+def _choose_backend(backend: str) -> str:
+    """'pyvista' or 'matplotlib' for backend 'auto' | 'pyvista' | 'matplotlib' (prints once why it fell back)."""
+    global _FALLBACK_SAID
+    if backend == "auto":
+        backend = os.environ.get("M3G_LITE_RENDERER", "auto").strip().lower() or "auto"
+    if backend not in ("auto", "pyvista", "matplotlib"):
+        raise ValueError(f"backend must be 'auto', 'pyvista' or 'matplotlib', got {backend!r}")
+    if backend == "matplotlib":
+        return backend
+    ok, why = can_render_offscreen()
+    if ok:
+        return "pyvista"
+    if not _FALLBACK_SAID:
+        print(f"render: using matplotlib instead of VTK ({why})")
+        _FALLBACK_SAID = True
+    return "matplotlib"
+
+
+# -------------------------------------------------------------- scene
+def _check_size(size) -> tuple[int, int]:
+    w, h = (int(v) for v in size)
+    if w <= 0 or h <= 0 or w % 16 or h % 16:
+        raise ValueError(f"size (width, height) must be positive multiples of 16 (video codecs need it), got {size}")
+    return w, h
+
+
+def _floor_height(joints: np.ndarray) -> float:
+    """Floor y (m): just under the lowest foot joint of the whole clip."""
+    return float(joints[:, list(FOOT_JOINTS), 1].min() - _SOLE_BELOW_FOOT_JOINT)
+
+
+def _eye(root, floor_y: float, cam: Camera):
+    """Camera position and look-at point (model coordinates) for a pelvis position ``root``."""
+    target = np.array([root[0], floor_y + cam.target_height, root[2]])
+    el, az = np.radians(cam.elevation), np.radians(cam.azimuth)
+    offset = cam.distance * np.array([np.cos(el) * np.sin(az), np.sin(el), np.cos(el) * np.cos(az)])
+    return target + offset, target
+
+
+def _rgb(hex_color: str) -> tuple[int, int, int]:
+    h = hex_color.lstrip("#")
+    return tuple(int(h[i:i + 2], 16) for i in (0, 2, 4))
+
+
+class _VtkScene:
+    """One pyvista offscreen plotter, reused for every frame: meshes are replaced in place."""
+
+    BONE_R = {"body": 0.022, "hands": 0.006}    # tube radii, metres
+    JOINT_R = {"body": 0.032, "hands": 0.009}   # sphere radii, metres
+
+    def __init__(self, size, floor_y: float, clip_root: np.ndarray, cam: Camera):
+        for k, v in _vtk_env().items():
+            os.environ.setdefault(k, v)  # the same window class the probe used
+        import pyvista as pv
+
+        self.pv, self.cam, self.floor_y = pv, cam, floor_y
+        self.plotter = pv.Plotter(off_screen=True, window_size=list(size))
+        self.plotter.set_background(BACKGROUND)
+        # Bones: one line per (parent, child), grouped body / hands for the two radii.
+        self.groups = {}
+        for g, parts in (("body", ("upper", "lower", "face")), ("hands", ("hands",))):
+            bones = [(a, b, p) for p in parts for a, b in _BONES[p]]
+            skel = pv.PolyData(np.asarray(REST_JOINTS, dtype=np.float64),
+                               lines=np.array([[2, a, b] for a, b, _ in bones]).ravel())
+            skel.cell_data["rgb"] = np.array([_rgb(PART_COLORS[p]) for _, _, p in bones], dtype=np.uint8)
+            ids = sorted({b for _, b, _ in bones} | ({0} if g == "body" else set()))
+            rgb = np.array([_rgb(PART_COLORS[JOINT_PART[j]]) for j in ids], dtype=np.uint8)
+            ball = pv.Sphere(radius=self.JOINT_R[g], theta_resolution=12, phi_resolution=12)
+            self.groups[g] = dict(skel=skel, ids=ids, rgb=rgb, ball=ball, tube=pv.PolyData(), balls=pv.PolyData())
+        self.head = pv.PolyData()
+        self._update(np.asarray(REST_JOINTS, dtype=np.float64))  # non-degenerate meshes before add_mesh
+        for grp in self.groups.values():
+            for m in (grp["tube"], grp["balls"]):
+                self.plotter.add_mesh(m, scalars="rgb", rgb=True, smooth_shading=True, specular=0.2,
+                                      show_scalar_bar=False)
+        self.plotter.add_mesh(self.head, color=PART_COLORS["face"], smooth_shading=True, specular=0.2)
+        # Checkerboard floor fixed in the world, big enough for the whole clip's path.
+        lo, hi = clip_root.min(0) - 4.0, clip_root.max(0) + 4.0
+        tile = 0.5
+        nx, nz = int(np.ceil((hi[0] - lo[0]) / tile)) + 1, int(np.ceil((hi[2] - lo[2]) / tile)) + 1
+        x0, z0 = np.floor(lo[0] / tile) * tile, np.floor(lo[2] / tile) * tile
+        floor = pv.Plane(center=(x0 + nx * tile / 2, floor_y, z0 + nz * tile / 2), direction=(0, 1, 0),
+                         i_size=nx * tile, j_size=nz * tile, i_resolution=nx, j_resolution=nz)
+        c = floor.cell_centers().points
+        parity = (np.floor(c[:, 0] / tile).astype(int) + np.floor(c[:, 2] / tile).astype(int)) % 2
+        floor.cell_data["rgb"] = np.array([_rgb(FLOOR_COLORS[k]) for k in parity], dtype=np.uint8)
+        self.plotter.add_mesh(floor, scalars="rgb", rgb=True, show_scalar_bar=False, lighting=False)  # exact tile colours
+
+    def _update(self, joints_t: np.ndarray) -> None:
+        pv = self.pv
+        for g, grp in self.groups.items():
+            grp["skel"].points = joints_t
+            grp["tube"].copy_from(grp["skel"].tube(radius=self.BONE_R[g], n_sides=12, capping=True))
+            pts = pv.PolyData(joints_t[grp["ids"]])
+            pts.point_data["rgb"] = grp["rgb"]
+            grp["balls"].copy_from(pts.glyph(geom=grp["ball"], scale=False, orient=False))
+        self.head.copy_from(pv.Sphere(radius=HEAD_RADIUS, center=head_center(joints_t), theta_resolution=20,
+                                      phi_resolution=20))
+
+    def frame(self, joints_t: np.ndarray, root: np.ndarray) -> np.ndarray:
+        self._update(joints_t)
+        eye, target = _eye(root, self.floor_y, self.cam)
+        self.plotter.camera_position = [tuple(eye), tuple(target), (0.0, 1.0, 0.0)]
+        self.plotter.camera.view_angle = self.cam.fov
+        self.plotter.reset_camera_clipping_range()
+        self.plotter.render()  # screenshot() alone would not redraw changed meshes
+        return np.asarray(self.plotter.screenshot(return_img=True))[..., :3].copy()
+
+    def close(self) -> None:
+        self.plotter.close()
+
+
+class _MplScene:
+    """The matplotlib fallback: one Agg figure of exactly W x H pixels, artists moved per frame."""
+
+    def __init__(self, size, floor_y: float, first: np.ndarray, cam: Camera):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        w, h = size
+        self.size = size
+        dpi = 80
+        self.fig = Figure(figsize=(w / dpi, h / dpi), dpi=dpi, facecolor=BACKGROUND)
+        FigureCanvasAgg(self.fig)
+        ax = self.fig.add_axes((0, 0, 1, 1), projection="3d")
+        ax.set_facecolor(BACKGROUND)
+        # Matplotlib has no metric camera: a ~2.1 m box around the pelvis at the same elevation/azimuth.
+        ax.set_proj_type("persp", focal_length=1 / np.tan(np.radians(cam.fov) / 2))
+        self.art = plot_pose(ax, first, floor_y=floor_y, elev=cam.elevation, azim=cam.azimuth,
+                             half_width=1.15, aspect=w / h, lw=3.0 * h / 368, zoom=1.6)
+        # mplot3d clips to a square axes box; the whole figure is the frame here, so draw unclipped
+        # and make the floor wider than the view, so no floor edge shows at the sides.
+        for artist in [self.art.floor, self.art.head, *self.art.dots.values(), *sum(self.art.lines.values(), [])]:
+            if artist is not None:
+                artist.set_clip_on(False)
+        self.art.floor_half_x = 2.5 * self.art.half_x
+        self.art.update(first)
+
+    def frame(self, joints_t: np.ndarray, root: np.ndarray) -> np.ndarray:
+        self.art.update(joints_t, root=root)
+        self.fig.canvas.draw()
+        img = np.asarray(self.fig.canvas.buffer_rgba())[..., :3]
+        w, h = self.size
+        out = np.full((h, w, 3), 255, np.uint8)  # pad/crop, in case of rounding in the canvas size
+        out[: min(h, img.shape[0]), : min(w, img.shape[1])] = img[:h, :w]
+        return out
+
+    def close(self) -> None:
+        self.fig.clear()
+
+
+def _render(joints: np.ndarray, frame_ids, size, cam: Camera, backend: str) -> np.ndarray:
+    """(T, J, 3) joints -> (N, H, W, 3) uint8 for the given frame indices."""
+    w, h = _check_size(size)
+    if len(joints) == 0:
+        raise ValueError("cannot render an empty clip (0 frames)")
+    cam = cam or Camera()
+    floor_y = _floor_height(joints)
+    roots = joints[:, 0]  # (T, 3) pelvis
+    which = _choose_backend(backend)
+    follow = cam.follow
+    if follow == "auto":
+        follow = bool(np.ptp(roots[:, [0, 2]], axis=0).max() > 1.0) if len(roots) else False
+    centre = (roots.min(0) + roots.max(0)) / 2  # fixed camera: aim at the middle of the pelvis path
+    if which == "pyvista":
+        scene = _VtkScene((w, h), floor_y, roots, cam)
+    else:
+        scene = _MplScene((w, h), floor_y, joints[frame_ids[0] if len(frame_ids) else 0], cam)
+    out = np.empty((len(frame_ids), h, w, 3), np.uint8)
+    try:
+        for n, t in enumerate(frame_ids):
+            out[n] = scene.frame(joints[t], roots[t] if follow else centre)
+    finally:
+        scene.close()
+    return out
+
+
+def render_frames(motion, size=DEFAULT_SIZE, every: int = 1, camera: Camera | None = None,
+                  backend: str = "auto") -> np.ndarray:
+    """Render frames 0, every, 2*every, ... of ``motion``: (N, H, W, 3) uint8, ``size`` = (W, H).
+
+    backend: ``"auto"`` (VTK if :func:`can_render_offscreen`, else matplotlib, saying why
+    once per process), ``"pyvista"`` (VTK, still only after the probe passed: never a crashed
+    kernel) or ``"matplotlib"``. Same input, same pixels, run to run.
+    """
+    if every < 1:
+        raise ValueError(f"every must be >= 1, got {every}")
+    return _render(motion.joints(), list(range(0, len(motion), every)), size, camera or Camera(), backend)
+
+
+def still_image(motion, frame: int = 0, size=DEFAULT_SIZE, camera: Camera | None = None,
+                backend: str = "auto") -> np.ndarray:
+    """One rendered frame (H, W, 3) uint8 (floor from the whole clip), for figures and ``plt.imsave``."""
+    if not 0 <= frame < len(motion):
+        raise ValueError(f"frame {frame} outside the clip's {len(motion)} frames")
+    return _render(motion.joints(), [int(frame)], size, camera or Camera(), backend)[0]
+
+
+# ------------------------------------------------------------ encoders
+def _gif_durations_ms(n: int, fps: float) -> list[int]:
+    """Per-frame delays in whole centiseconds (GIF's unit) whose running sum tracks n / fps.
+
+    33.3 ms frames cannot be stored exactly: a constant 30 ms plays 11 % fast, so
+    the delays alternate (e.g. 60/70/70 ms at 15 fps) and the clip keeps its length.
+    """
+    ends = np.round(np.arange(1, n + 1) * 100.0 / fps).astype(int)  # centiseconds
+    cs = np.diff(np.concatenate([[0], ends]))
+    return [int(max(2, c)) * 10 for c in cs]  # browsers slow delays under 20 ms down to 100 ms
+
+
+def _encode_gif(frames: np.ndarray, path: Path, fps: float) -> None:
+    """Looping GIF, one palette for the whole clip (no dithering: flat colours compress well)."""
+    from PIL import Image
+
+    # Palette from a montage of up to 8 frames spread over the clip, so all frames share it.
+    pick = frames[np.linspace(0, len(frames) - 1, min(8, len(frames))).astype(int)]
+    montage = Image.fromarray(np.concatenate(list(pick), axis=0))
+    palette = montage.quantize(colors=64, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    images = [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
+    images[0].save(path, format="GIF", save_all=True, append_images=images[1:], loop=0,
+                   duration=_gif_durations_ms(len(frames), fps), optimize=False, disposal=1)
+
+
+def _write_wav(samples: np.ndarray, sr: int, path: Path) -> None:
+    pcm = (np.clip(samples, -1, 1) * 32767).astype("<i2")
+    with wave.open(str(path), "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(sr)
+        w.writeframes(pcm.tobytes())
+
+
+def _ffmpeg_exe() -> str:
+    import imageio_ffmpeg
+
+    return os.environ.get("IMAGEIO_FFMPEG_EXE") or imageio_ffmpeg.get_ffmpeg_exe()
+
+
+def _encode_mp4(frames: np.ndarray, path: Path, fps: float, audio=None) -> None:
+    """H.264 yuv420p (plays everywhere), optional AAC audio cut to the video's length.
+
+    One encoder thread and bit-exact flags: the same frames give the same bytes
+    on the same machine (nbval compares embedded videos byte for byte).
+    """
+    import imageio_ffmpeg
+
+    n, h, w, _ = frames.shape
+    with tempfile.TemporaryDirectory(prefix="m3g_mp4_") as tmp:
+        audio_path, params = None, []
+        if audio is not None:
+            samples, sr = _load_audio_any(audio)
+            keep = int(round(n / fps * sr))  # trim (or pad with silence) to exactly the video's duration
+            samples = np.pad(samples[:keep], (0, max(0, keep - len(samples))))
+            audio_path = str(Path(tmp) / "audio.wav")
+            _write_wav(samples, sr, Path(audio_path))
+            params += ["-c:a", "aac", "-b:a", "64k"]  # no -shortest: it can drop the last video frame
+        params += ["-threads", "1", "-preset", "medium", "-crf", "23", "-movflags", "+faststart",
+                   "-fflags", "+bitexact", "-flags:v", "+bitexact", "-flags:a", "+bitexact", "-map_metadata", "-1"]
+        writer = imageio_ffmpeg.write_frames(str(path), (w, h), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
+                                             quality=None, macro_block_size=16, ffmpeg_log_level="error",
+                                             output_params=params, audio_path=audio_path)
+        writer.send(None)  # start ffmpeg
+        try:
+            for f in frames:
+                writer.send(np.ascontiguousarray(f))
+        finally:
+            writer.close()
+
+
+def save_animation(motion, out_path, audio=None, fps: float | None = None, size=DEFAULT_SIZE, every: int = 1,
+                   camera: Camera | None = None, backend: str = "auto") -> Path:
+    """Render ``motion`` to ``.gif`` (looping) or ``.mp4`` (H.264, with AAC ``audio`` if given).
+
+    audio: a path or (samples, sr); it is cut to the video's length. Ignored for GIFs.
+    fps: playback rate, default real time (``motion.fps / every``).
+    Written atomically: a failure leaves any existing file untouched.
+    """
+    out = Path(out_path)
+    ext = out.suffix.lower()
+    if ext not in (".gif", ".mp4"):
+        raise DataError(out, "out", ".gif or .mp4", repr(out.suffix or "no extension"))
+    fps = float(fps or motion.fps / every)
+    frames = render_frames(motion, size=size, every=every, camera=camera, backend=backend)
+    with atomic_path(out) as tmp:
+        if ext == ".gif":
+            _encode_gif(frames, tmp, fps)
+        else:
+            _encode_mp4(frames, tmp, fps, audio)
+    return out
+
+
+def show_animation(motion, audio=None, every: int = 2, size=SMALL_SIZE, camera: Camera | None = None,
+                   backend: str = "auto"):
+    """A notebook animation: a looping GIF (``IPython.display.Image``) or, with ``audio``,
+    an HTML5 ``<video>`` with sound (base64 MP4). Same input, same bytes (for nbval)."""
+    from IPython.display import HTML, Image
+
+    with tempfile.TemporaryDirectory(prefix="m3g_anim_") as tmp:
+        path = Path(tmp) / ("clip.mp4" if audio is not None else "clip.gif")
+        save_animation(motion, path, audio=audio, size=size, every=every, camera=camera, backend=backend)
+        data = path.read_bytes()
+    if audio is None:
+        return Image(data=data, format="gif")
+    b64 = base64.b64encode(data).decode("ascii")
+    w, h = _check_size(size)
+    return HTML(f'<video width="{w}" height="{h}" controls loop>'
+                f'<source src="data:video/mp4;base64,{b64}" type="video/mp4"></video>')
