@@ -27,7 +27,7 @@ class Check:
 
 def check_python() -> Check:
     v = sys.version_info
-    return Check("python 3.11", (v.major, v.minor) == (3, 11), f"{v.major}.{v.minor}.{v.micro}",
+    return Check("python 3.11", (v.major, v.minor) == (3, 11), f"{v.major}.{v.minor}",
                  "install Python 3.11, then `make lab` (it creates .venv with it)")
 
 

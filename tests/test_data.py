@@ -59,8 +59,9 @@ def test_small_mismatch_crops_large_one_refuses(tmp_path):
         load_clip(tmp_path / "smplxflame_30/1_b_0_1_1.npz", tmp_path / "wave16k/1_b_0_1_1.wav")
 
 
-def test_textgrid_longer_than_audio_is_an_error(tmp_path):
-    make_clip(tmp_path, "1_c_0_1_1", seconds=3.0, tg_seconds=4.0)
+@pytest.mark.parametrize("tg_seconds", [4.0, 2.0])
+def test_textgrid_longer_or_shorter_than_audio_is_an_error(tmp_path, tg_seconds):
+    make_clip(tmp_path, "1_c_0_1_1", seconds=3.0, tg_seconds=tg_seconds)
     with pytest.raises(DataError, match="1_c_0_1_1.TextGrid"):
         load_clip(tmp_path / "smplxflame_30/1_c_0_1_1.npz", tmp_path / "wave16k/1_c_0_1_1.wav",
                   tmp_path / "textgrid/1_c_0_1_1.TextGrid")

@@ -1,0 +1,48 @@
+"""The command line: every verb has --help, render writes files, bad input is one clear line."""
+import subprocess
+import sys
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+from m3g_lite.cli import build_parser, main
+from m3g_lite.motion import Motion
+
+
+def verbs():
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "verb")
+    return sorted(sub.choices)
+
+
+def test_expected_verbs_exist():
+    assert {"info", "render", "doctor"} <= set(verbs())
+
+
+@pytest.mark.parametrize("verb", verbs())
+def test_every_verb_has_help(verb, capsys):
+    with pytest.raises(SystemExit) as e:
+        main([verb, "--help"])
+    assert e.value.code == 0
+    assert "usage:" in capsys.readouterr().out
+
+
+def test_render_gif_from_the_command_line(tmp_path):
+    m = Motion.rest(12)
+    m.poses[:, 19, 2] = np.linspace(0, 1.2, 12)  # bend the right elbow
+    npz = m.save(tmp_path / "1_test_0_1_1.npz")
+    out = tmp_path / "clip.gif"
+    assert main(["render", str(npz), "-o", str(out), "--every", "3"]) == 0
+    frames = iio.imread(out, index=None)
+    assert frames.shape[0] == 4 and frames.shape[-1] in (3, 4)
+
+
+def test_bad_input_is_one_line_and_exit_2(tmp_path):
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, poses=np.zeros((5, 3)))
+    proc = subprocess.run([sys.executable, "-m", "m3g_lite", "render", str(bad), "-o", str(tmp_path / "x.gif")],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("error: ") and "bad.npz" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "x.gif").exists()
