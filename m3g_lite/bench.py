@@ -1,0 +1,98 @@
+"""Micro-benchmarks behind ``python -m m3g_lite bench NAME [--json]``.
+
+Each benchmark is a function returning a flat dict of figures, registered in
+:data:`BENCHES`; later parts of the course add their own. Timings are medians
+of several repeats after warm-up, at the course's 2 torch threads, and every
+benchmark that makes a claim compares against a baseline measured in the same
+run (so a slower or busier machine changes both numbers, not the ratio).
+
+``quantizer``: nearest-code search of Eq. 4 (M3G paper) for 1e5 vectors of
+width 128 against 512 codes, against the bare matrix product of the same
+shapes (``z @ C.T``). The search is that product plus ``||c||^2`` and an argmin,
+so its cost should stay within about twice the product's (target ratio <= 2).
+"""
+from __future__ import annotations
+
+import json
+import statistics
+import sys
+import time
+from typing import Callable
+
+import torch
+
+__all__ = ["BENCHES", "bench_quantizer", "format_figures", "main_bench", "timeit_ms"]
+
+
+def timeit_ms(*fns: Callable[[], object], repeats: int = 7, warmup: int = 2) -> list[float]:
+    """Median wall time of each ``fn()`` in milliseconds, after ``warmup`` untimed calls
+    (first calls pay for allocation and lazy initialisation). The functions are
+    timed in turn within each repeat, so a burst of load on a shared machine hits
+    all of them alike."""
+    for _ in range(warmup):
+        for fn in fns:
+            fn()
+    times: list[list[float]] = [[] for _ in fns]
+    for _ in range(repeats):
+        for fn, ts in zip(fns, times):
+            t0 = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t0)
+    return [statistics.median(ts) * 1e3 for ts in times]
+
+
+def bench_quantizer(n: int = 100_000, K: int = 512, D: int = 128, repeats: int = 7, threads: int = 2,
+                    seed: int = 0) -> dict:
+    """Time ``VectorQuantizer.nearest`` for n vectors (n, D) vs ``z @ C.T`` with C (K, D)."""
+    from .quantize import QuantizerConfig, VectorQuantizer
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        g = torch.Generator().manual_seed(seed)
+        z = torch.randn(n, D, generator=g)                        # (N, D)
+        vq = VectorQuantizer(QuantizerConfig(codebook_size=K, dim=D)).eval()
+        with torch.no_grad():
+            vq.codebook.copy_(torch.randn(K, D, generator=g))     # (K, D), spread like the data
+            C = vq.codebook.detach()
+            s, m = timeit_ms(lambda: vq.nearest(z), lambda: z @ C.T, repeats=repeats)
+    finally:
+        torch.set_num_threads(before)
+    return {"search_ms": round(s, 2), "matmul_ms": round(m, 2), "search_over_matmul": round(s / m, 3),
+            "n": n, "K": K, "D": D, "threads": threads}
+
+
+# name -> function returning a flat dict of figures; other modules add theirs here.
+BENCHES: dict[str, Callable[[], dict]] = {"quantizer": bench_quantizer}
+
+
+def format_figures(name: str, figures: dict) -> str:
+    """A two-column text table of one benchmark's figures."""
+    width = max(len(k) for k in figures)
+    lines = [f"bench {name}"] + [f"  {k:<{width}}  {v}" for k, v in figures.items()]
+    return "\n".join(lines)
+
+
+def main_bench(names: list[str] | str, as_json: bool = False) -> int:
+    """Run the named benchmarks; print a table each, or with ``as_json`` one JSON
+    object per benchmark (exactly one line for one name). Returns an exit code
+    (2 for an unknown name, as the CLI's other bad-input errors)."""
+    names = [names] if isinstance(names, str) else list(names)
+    unknown = [n for n in names if n not in BENCHES]
+    if unknown:
+        print(f"error: unknown bench {', '.join(unknown)}; known: {', '.join(sorted(BENCHES))}",
+              file=sys.stderr)
+        return 2
+    for name in names:
+        figures = BENCHES[name]()
+        print(json.dumps({"bench": name, "figures": figures}) if as_json else format_figures(name, figures))
+    return 0
+
+
+def add_cli(sub) -> None:
+    """Register the ``bench`` verb on the CLI's subparsers (for m3g_lite.cli, should it want it)."""
+    p = sub.add_parser("bench", help="time a piece of the library against a baseline",
+                       description="Micro-benchmarks: " + ", ".join(sorted(BENCHES)) + ".")
+    p.add_argument("names", nargs="+", metavar="NAME", help=f"one or more of: {', '.join(sorted(BENCHES))}")
+    p.add_argument("--json", action="store_true", help="print one JSON object per benchmark")
+    p.set_defaults(func=lambda args: main_bench(args.names, args.json))

@@ -1,0 +1,456 @@
+"""One training loop for every model of the course, with checkpoints and resume.
+
+The M3G paper trains two models (the MGVQ-VAE with Eq. 7, the token predictor
+with Eq. 17) and gives no recipe beyond the losses; the recipe here follows
+EMAGE (FACTS.md section 6): Adam, lr 3e-4, batches of 64 windows.
+
+A model of the course is any ``nn.Module`` with
+
+* ``loss(batch) -> LossOutput``: ``total`` (a scalar tensor to minimise) and
+  ``terms`` (named numbers to log: the parts of the loss, codebook usage, ...);
+* ``config``: its frozen dataclass config, stored in every checkpoint so a
+  checkpoint is never loaded into a model of another shape or recipe.
+
+:func:`train` runs the loop; :func:`save_checkpoint` / :func:`load_checkpoint`
+write and read the one checkpoint format; :func:`load_or_train` is what a
+notebook calls: load the shipped checkpoint when it fits, else train on the CPU.
+
+Data: a map-style dataset (``len`` and ``[i]``) of dict items holding numpy
+arrays, tensors, numbers or strings, e.g. :class:`m3g_lite.data.Windows`;
+:func:`collate` stacks B items into one batch dict.
+
+Reproducibility: at a fixed seed and thread count (TOOLING.md) two runs give
+bit-identical loss histories, and an interrupted run resumed from its
+checkpoint ends where the uninterrupted one does: the data order is a pure
+function of (seed, step) and the checkpoint stores torch's RNG state.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import sys
+import time
+import warnings
+from pathlib import Path
+from typing import Any, Callable, Iterator, NamedTuple
+
+import numpy as np
+import torch
+from torch import nn
+
+from .errors import DataError
+from .fileio import atomic_write
+
+__all__ = ["TrainConfig", "LossOutput", "TrainResult", "Checkpoint", "train", "evaluate", "collate",
+           "epoch_batches", "save_checkpoint", "load_checkpoint", "load_or_train", "FORMAT", "VERSION"]
+
+FORMAT = "m3g_lite.checkpoint"  # marks our files among other torch pickles
+VERSION = 1                     # bump when the payload's keys change meaning
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    steps: int = 1000                # optimizer steps in total (a resumed run continues up to this)
+    batch_size: int = 64             # windows per step, EMAGE's 64 (FACTS.md 6)
+    lr: float = 3e-4                 # EMAGE's Adam learning rate (the paper gives none)
+    weight_decay: float = 0.0        # 0 makes AdamW plain Adam, as EMAGE
+    grad_clip: float | None = 1.0    # max global grad norm, None = off; our safety net, the paper is silent
+    val_every: int = 100             # steps between validation passes (when val_data is given)
+    log_every: int = 50              # steps between history entries (mean of the terms since the last one)
+    save_every: int = 0              # steps between saves, 0 = only at the end; a multiple of log_every resumes exactly
+    seed: int = 0                    # seeds torch (model randomness) and the data order
+    threads: int = 2                 # torch CPU threads: results are bit-reproducible only at a fixed count
+
+    def __post_init__(self):
+        for name in ("batch_size", "val_every", "log_every", "threads"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"TrainConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if self.steps < 0 or self.save_every < 0:
+            raise ValueError(f"TrainConfig: steps and save_every must be >= 0, got {self.steps}, {self.save_every}")
+
+
+class LossOutput(NamedTuple):
+    total: torch.Tensor                      # () what the optimizer minimises
+    terms: dict[str, float | torch.Tensor]   # named scalars to log (parts of total, usage, perplexity, ...)
+
+
+class TrainResult(NamedTuple):
+    history: list[dict]        # [{"step", "loss", <terms>..., "val_loss", "val_<terms>"...}, ...]
+    steps_done: int            # the step the model is at (== cfg.steps unless interrupted)
+    seconds: float             # wall time of this call (0 when nothing was left to train)
+    checkpoint: Path | None    # where the final state was saved, if anywhere
+
+
+@dataclasses.dataclass(frozen=True)
+class Checkpoint:
+    """What :func:`load_checkpoint` read. Configs are plain dicts (``dataclasses.asdict``)."""
+
+    path: Path
+    step: int
+    model_class: str
+    model_config: dict | None
+    train_config: dict | None
+    history: list[dict] = dataclasses.field(repr=False)
+    model_state: dict = dataclasses.field(repr=False)
+    optimizer_state: dict | None = dataclasses.field(repr=False)
+    rng_state: torch.Tensor | None = dataclasses.field(repr=False)
+    extra: dict = dataclasses.field(repr=False)
+    version: int = VERSION
+
+
+# ---- data -------------------------------------------------------------------------------
+
+def collate(items: list[dict]) -> dict:
+    """Stack B dict items into one batch: arrays -> (B, ...) tensors, ints -> (B,) int64,
+    floats -> (B,) float32, anything else (clip ids) -> a list."""
+    batch = {}
+    for key, first in items[0].items():
+        values = [item[key] for item in items]
+        if isinstance(first, torch.Tensor):
+            batch[key] = torch.stack(values)
+        elif isinstance(first, np.ndarray):
+            batch[key] = torch.from_numpy(np.stack(values))
+        elif isinstance(first, (bool, int, np.integer)):
+            batch[key] = torch.tensor([int(v) for v in values], dtype=torch.int64)
+        elif isinstance(first, (float, np.floating)):
+            batch[key] = torch.tensor([float(v) for v in values], dtype=torch.float32)
+        else:
+            batch[key] = values
+    return batch
+
+
+def epoch_batches(n: int, batch_size: int, seed: int, start_step: int = 0) -> Iterator[torch.Tensor]:
+    """Endless index batches over ``n`` items: a fresh permutation per epoch, from ``seed`` alone.
+
+    The ragged tail of an epoch is dropped (every step sees a full batch; with
+    fewer than ``batch_size`` items one batch holds them all). The sequence
+    depends only on (n, batch_size, seed), so a resumed run skips to
+    ``start_step`` and sees exactly the batches the uninterrupted run would.
+    """
+    g = torch.Generator().manual_seed(seed)  # its own generator: the model's RNG use cannot shift the data order
+    per_epoch = max(1, n // batch_size)
+    epoch, skip = divmod(start_step, per_epoch)
+    for _ in range(epoch):
+        torch.randperm(n, generator=g)  # replay the finished epochs' draws
+    while True:
+        perm = torch.randperm(n, generator=g)
+        for b in range(skip, per_epoch):
+            yield perm[b * batch_size:(b + 1) * batch_size]
+        skip = 0
+
+
+def _to(batch: dict, device: torch.device) -> dict:
+    return {k: v.to(device) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
+
+
+def _number(v) -> float:
+    return float(v.detach()) if isinstance(v, torch.Tensor) else float(v)
+
+
+def _device(model: nn.Module) -> torch.device:
+    p = next(model.parameters(), None)
+    return p.device if p is not None else torch.device("cpu")
+
+
+# ---- progress -----------------------------------------------------------------------------
+
+def _in_notebook() -> bool:
+    ipython = sys.modules.get("IPython")
+    shell = ipython.get_ipython() if ipython is not None else None
+    return type(shell).__name__ == "ZMQInteractiveShell"
+
+
+def show_progress(progress: bool | None = None) -> bool:
+    """Whether to draw a progress bar. None = auto: off under CI, pytest and the
+    headless runs of ``make test`` / ``make refresh-notebooks`` (PYVISTA_OFF_SCREEN=true,
+    the same marker as :func:`m3g_lite.setup`), where a bar would be noise in logs and in
+    nbval's stored outputs; on in a notebook or a terminal."""
+    if progress is not None:
+        return progress
+    if os.environ.get("CI") or os.environ.get("PYTEST_CURRENT_TEST"):
+        return False
+    if os.environ.get("PYVISTA_OFF_SCREEN", "").lower() == "true":
+        return False
+    return _in_notebook() or sys.stdout.isatty()
+
+
+def _shown(path: Path) -> str:
+    """``path`` relative to the current directory: notebook outputs must not carry machine paths."""
+    try:
+        return os.path.relpath(path)
+    except ValueError:  # another drive on Windows
+        return str(path)
+
+
+# ---- the loop -------------------------------------------------------------------------------
+
+def _check_model(model: nn.Module) -> None:
+    if not callable(getattr(model, "loss", None)):
+        raise TypeError(f"{type(model).__name__} has no loss(batch) -> LossOutput method: train() cannot train it")
+
+
+@torch.no_grad()
+def evaluate(model: nn.Module, data, batch_size: int = 64) -> dict[str, float]:
+    """Mean of ``loss`` and every term over ``data`` (in order, eval mode), weighted by batch size.
+
+    torch's RNG state is put back afterwards, so validating does not change the
+    training run that follows.
+    """
+    was_training, rng = model.training, torch.get_rng_state()
+    model.eval()
+    sums: dict[str, float] = {}
+    device = _device(model)
+    for s in range(0, len(data), batch_size):
+        items = [data[i] for i in range(s, min(s + batch_size, len(data)))]
+        out = model.loss(_to(collate(items), device))
+        for k, v in {"loss": out.total, **out.terms}.items():
+            sums[k] = sums.get(k, 0.0) + _number(v) * len(items)
+    model.train(was_training)
+    torch.set_rng_state(rng)
+    return {k: v / len(data) for k, v in sums.items()}
+
+
+def train(model: nn.Module, train_data, val_data=None, cfg: TrainConfig = TrainConfig(),
+          checkpoint: str | Path | None = None, resume: bool = True,
+          progress: bool | None = None) -> TrainResult:
+    """Train ``model`` with AdamW for ``cfg.steps`` steps; return the history.
+
+    checkpoint: where to save (at the end, every ``cfg.save_every`` steps, and
+    on Ctrl-C). When it exists and ``resume`` is true, training continues from
+    its step, weights, optimizer state and RNG state (its config must match the
+    model's). The model is left in eval mode.
+    """
+    _check_model(model)
+    if len(train_data) == 0:
+        raise ValueError("train(): train_data is empty")
+    torch.set_num_threads(cfg.threads)
+    params = [p for p in model.parameters() if p.requires_grad]
+    opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+    step, history = 0, []
+    checkpoint = Path(checkpoint) if checkpoint is not None else None
+    if checkpoint is not None and resume and checkpoint.exists():
+        ck = load_checkpoint(checkpoint, model)  # checks the config, loads the weights
+        if ck.optimizer_state is not None:
+            opt.load_state_dict(ck.optimizer_state)
+        if ck.rng_state is not None:
+            torch.set_rng_state(ck.rng_state)
+        step, history = ck.step, list(ck.history)
+        _warn_recipe_change(ck, cfg)
+        if step >= cfg.steps:
+            model.eval()
+            return TrainResult(history, step, 0.0, checkpoint)
+    else:
+        torch.manual_seed(cfg.seed)
+
+    def save() -> None:
+        if checkpoint is not None:
+            save_checkpoint(checkpoint, model, opt, step, history, train_config=cfg)
+
+    from tqdm.auto import tqdm  # imported here: tqdm.auto loads ipywidgets in a notebook
+
+    bar = tqdm(total=cfg.steps, initial=step, desc=f"training {type(model).__name__}",
+               disable=not show_progress(progress), leave=True)
+    batches = epoch_batches(len(train_data), cfg.batch_size, cfg.seed, start_step=step)
+    device, sums, n_sums = _device(model), {}, 0
+    start = time.perf_counter()
+    model.train()
+    try:
+        while step < cfg.steps:
+            batch = _to(collate([train_data[int(i)] for i in next(batches)]), device)
+            out = model.loss(batch)
+            opt.zero_grad(set_to_none=True)
+            out.total.backward()
+            if cfg.grad_clip:
+                torch.nn.utils.clip_grad_norm_(params, cfg.grad_clip)
+            opt.step()
+            step += 1
+            for k, v in {"loss": out.total, **out.terms}.items():
+                sums[k] = sums.get(k, 0.0) + _number(v)
+            n_sums += 1
+            bar.update(1)
+            validate = val_data is not None and (step % cfg.val_every == 0 or step == cfg.steps)
+            if step % cfg.log_every == 0 or validate or step == cfg.steps:
+                entry = {"step": step, **{k: v / n_sums for k, v in sums.items()}}
+                if validate:
+                    entry.update({f"val_{k}": v for k, v in evaluate(model, val_data, cfg.batch_size).items()})
+                history.append(entry)
+                sums, n_sums = {}, 0
+                bar.set_postfix({k: f"{entry[k]:.4g}" for k in ("loss", "val_loss") if k in entry})
+            if cfg.save_every and step % cfg.save_every == 0 and step < cfg.steps:
+                save()
+    except KeyboardInterrupt:
+        save()  # a notebook user's Ctrl-C keeps the progress: train() again resumes here
+        if checkpoint is not None:
+            print(f"interrupted at step {step}: saved {_shown(checkpoint)}")
+        raise
+    finally:
+        bar.close()
+    seconds = time.perf_counter() - start
+    save()
+    model.eval()
+    return TrainResult(history, step, seconds, checkpoint)
+
+
+def _warn_recipe_change(ck: Checkpoint, cfg: TrainConfig) -> None:
+    """Resuming with another seed or batch size is allowed but no longer reproduces one run."""
+    stored = ck.train_config or {}
+    now = _plain(cfg)
+    changed = [k for k in now if k not in ("steps", "val_every", "log_every", "save_every") and k in stored
+               and stored[k] != now[k]]
+    if changed:
+        warnings.warn(f"resuming {_shown(ck.path)} with a changed TrainConfig: "
+                      + ", ".join(f"{k} {stored[k]} -> {now[k]}" for k in changed), stacklevel=3)
+
+
+# ---- checkpoints ----------------------------------------------------------------------------
+
+def _plain(config: Any) -> dict | None:
+    """A config as plain JSON values (what ``torch.load(weights_only=True)`` accepts):
+    dataclass -> dict, tuples -> lists, anything odd (paths, enums) -> str."""
+    if config is None:
+        return None
+    if dataclasses.is_dataclass(config) and not isinstance(config, type):
+        config = dataclasses.asdict(config)
+    return json.loads(json.dumps(config, default=str))
+
+
+def _flatten(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def save_checkpoint(path: str | Path, model: nn.Module, optimizer: torch.optim.Optimizer | None, step: int,
+                    history: list[dict], extra: dict | None = None, *,
+                    train_config: TrainConfig | None = None) -> Path:
+    """Write one checkpoint atomically (a crash never leaves half a file). Returns the path.
+
+    Everything in it is a tensor or a plain value, so it loads with
+    ``weights_only=True`` (no arbitrary code runs when a student opens a file).
+    ``extra``: more plain values to keep (e.g. normalisation statistics as lists).
+    """
+    path = Path(path)
+    payload = {
+        "format": FORMAT,
+        "version": VERSION,
+        "model_class": type(model).__name__,
+        "model_config": _plain(getattr(model, "config", None)),
+        "model_state": model.state_dict(),
+        "optimizer_state": optimizer.state_dict() if optimizer is not None else None,
+        "step": int(step),
+        "train_config": _plain(train_config),
+        "history": _plain(list(history)),
+        "rng_state": torch.get_rng_state(),
+        "extra": _plain(extra or {}),
+    }
+    with atomic_write(path, "wb") as f:
+        torch.save(payload, f)
+    return path
+
+
+def load_checkpoint(path: str | Path, model: nn.Module | None = None) -> Checkpoint:
+    """Read a checkpoint; with ``model``, check it fits and load its weights into it.
+
+    Raises DataError when the file is missing or unreadable, when the model's
+    class differs, or when its ``config`` differs (naming every differing field).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(path, "file", "a checkpoint written by m3g_lite.train.save_checkpoint", "no such file")
+    try:
+        raw = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # truncated zip, not a torch file, unpickling refused, ...
+        raise DataError(path, "file", "a torch checkpoint readable with weights_only=True",
+                        f"{type(e).__name__}: {str(e).splitlines()[0][:200] if str(e) else ''}") from e
+    if not isinstance(raw, dict) or raw.get("format") != FORMAT:
+        raise DataError(path, "format", repr(FORMAT), repr(raw.get("format") if isinstance(raw, dict) else type(raw)))
+    if int(raw.get("version", 0)) > VERSION:
+        raise DataError(path, "version", f"<= {VERSION} (update m3g_lite to read it)", str(raw["version"]))
+    ck = Checkpoint(path=path, step=int(raw["step"]), model_class=raw["model_class"],
+                    model_config=raw["model_config"], train_config=raw["train_config"],
+                    history=raw["history"], model_state=raw["model_state"],
+                    optimizer_state=raw["optimizer_state"], rng_state=raw["rng_state"],
+                    extra=raw["extra"], version=int(raw["version"]))
+    if model is not None:
+        _check_fits(ck, model)
+        try:
+            model.load_state_dict(ck.model_state)
+        except RuntimeError as e:
+            raise DataError(path, "model_state", f"the parameters of {type(model).__name__}",
+                            str(e).splitlines()[-1].strip()[:300]) from e
+    return ck
+
+
+def _check_fits(ck: Checkpoint, model: nn.Module) -> None:
+    if ck.model_class != type(model).__name__:
+        raise DataError(ck.path, "model_class", type(model).__name__, ck.model_class)
+    now = _plain(getattr(model, "config", None))
+    if now is None or ck.model_config is None:
+        return  # a model without a config: only the weights' shapes are checked (by load_state_dict)
+    want, have = _flatten(now), _flatten(ck.model_config)
+    missing = object()
+    diff = sorted(k for k in want.keys() | have.keys() if want.get(k, missing) != have.get(k, missing))
+    if diff:
+        def show(d):
+            return ", ".join(f"{k}={d[k]!r}" if k in d else f"{k} absent" for k in diff)
+        raise DataError(ck.path, "config", f"{show(want)} (the model's config)", f"{show(have)} (the checkpoint's)")
+
+
+def load_or_train(make_model: Callable[[], nn.Module], checkpoint_path: str | Path, train_data=None,
+                  val_data=None, cfg: TrainConfig = TrainConfig(), *,
+                  train_fn: Callable[[nn.Module], TrainResult] | None = None,
+                  progress: bool | None = None) -> tuple[nn.Module, TrainResult | Checkpoint]:
+    """A notebook's one call: load the checkpoint when it fits the model, else train and save it.
+
+    ``make_model`` is called after seeding torch with ``cfg.seed``, so a fresh
+    model is the same on every machine. Training is ``train(model, train_data,
+    val_data, cfg)``, or ``train_fn(model)`` for a custom loop. A checkpoint that
+    fits but stopped before ``cfg.steps`` (an interrupted run) is resumed. One
+    printed line says which happened. Returns (model in eval mode, what was
+    loaded or the training result).
+    """
+    path = Path(checkpoint_path)
+    shown = _shown(path)
+
+    def fresh() -> nn.Module:
+        torch.set_num_threads(cfg.threads)
+        torch.manual_seed(cfg.seed)
+        return make_model()
+
+    model = fresh()
+    what = f"training {cfg.steps} steps" if train_fn is None else "training"
+    can_train = train_fn is not None or train_data is not None
+    resume = False
+    if path.exists():
+        try:
+            ck = load_checkpoint(path, model)
+        except DataError as e:
+            if not can_train:
+                raise
+            print(f"checkpoint {shown} does not fit the model ({e.field}): {what}")
+            model = fresh()  # a failed load_state_dict may have copied some tensors already
+        else:
+            if train_fn is not None or not can_train or ck.step >= cfg.steps:
+                print(f"loaded checkpoint {shown} ({ck.step} steps)")
+                model.eval()
+                return model, ck
+            print(f"resuming checkpoint {shown} at step {ck.step}: training to {cfg.steps} steps")
+            resume = True
+    elif not can_train:
+        raise DataError(path, "file", "a checkpoint (or training data to make one)", "no such file")
+    else:
+        print(f"no checkpoint at {shown}: {what}")
+    if train_fn is not None:
+        result = train_fn(model)
+        if result.checkpoint is None or Path(result.checkpoint).resolve() != path.resolve():
+            save_checkpoint(path, model, None, result.steps_done, result.history)  # no optimizer: cannot resume
+            result = result._replace(checkpoint=path)
+    else:
+        result = train(model, train_data, val_data, cfg, checkpoint=path, resume=resume, progress=progress)
+    model.eval()
+    return model, result
