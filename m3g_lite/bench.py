@@ -78,6 +78,7 @@ def main_bench(names: list[str] | str, as_json: bool = False) -> int:
     object per benchmark (exactly one line for one name). Returns an exit code
     (2 for an unknown name, as the CLI's other bad-input errors)."""
     names = [names] if isinstance(names, str) else list(names)
+    names = names or sorted(BENCHES)  # no name: every benchmark
     unknown = [n for n in names if n not in BENCHES]
     if unknown:
         print(f"error: unknown bench {', '.join(unknown)}; known: {', '.join(sorted(BENCHES))}",
@@ -93,6 +94,6 @@ def add_cli(sub) -> None:
     """Register the ``bench`` verb on the CLI's subparsers (for m3g_lite.cli, should it want it)."""
     p = sub.add_parser("bench", help="time a piece of the library against a baseline",
                        description="Micro-benchmarks: " + ", ".join(sorted(BENCHES)) + ".")
-    p.add_argument("names", nargs="+", metavar="NAME", help=f"one or more of: {', '.join(sorted(BENCHES))}")
+    p.add_argument("names", nargs="*", metavar="NAME", help=f"any of: {', '.join(sorted(BENCHES))} (default: all)")
     p.add_argument("--json", action="store_true", help="print one JSON object per benchmark")
     p.set_defaults(func=lambda args: main_bench(args.names, args.json))

@@ -83,12 +83,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_doctor)
 
-    try:
-        from .corpus import add_cli as add_corpus_cli
-    except ImportError:  # the corpus generator is optional for library-only use
-        add_corpus_cli = None
-    if add_corpus_cli is not None:
-        add_corpus_cli(sub)
+    # Verbs defined next to the code they drive (each module's add_cli registers its own).
+    from . import bench, corpus
+
+    corpus.add_cli(sub)
+    bench.add_cli(sub)
     return parser
 
 
