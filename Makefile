@@ -29,14 +29,15 @@ PYTEST_ARGS ?=
 NBVAL_FLAGS := --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg \
                --nbval-cell-timeout 600 -p no:cacheprovider
 
-.PHONY: help setup lab test notebooks refresh-notebooks clean-cache
+.PHONY: help setup lab test nbval notebooks refresh-notebooks clean-cache
 
 help:
 	@echo "make lab          set up .venv (first time ~2-3 min), open JupyterLab on notebooks/"
 	@echo "make test         set up .venv, run unit tests (pytest tests) and all notebooks (nbval)"
 	@echo "make setup        only the set-up (scripts/setup_env.sh)"
 	@echo "make notebooks    rebuild notebooks/*.ipynb from notebooks/src/*.py and run them"
-	@echo "make refresh-notebooks  re-run all notebooks in place in the test environment"
+	@echo "make refresh-notebooks  re-run all notebooks in place in the test environment (NOTEBOOKS=... for some)"
+	@echo "make nbval NB=... nbval on some notebooks only"
 	@echo "make clean-cache  delete .cache/ (numba, matplotlib, pyvista caches)"
 
 setup:
@@ -62,10 +63,10 @@ INLINE_MPL := module://matplotlib_inline.backend_inline
 NOTEBOOK_DIR ?= notebooks
 NOTEBOOKS = $(shell find $(NOTEBOOK_DIR) -name '*.ipynb' -not -path '*/.ipynb_checkpoints/*' 2>/dev/null | sort)
 
-test refresh-notebooks: export MPLBACKEND := Agg
-test refresh-notebooks: export VTK_DEFAULT_OPENGL_WINDOW := vtkEGLRenderWindow
-test refresh-notebooks: export PYVISTA_OFF_SCREEN := true
-test refresh-notebooks: export PYVISTA_JUPYTER_BACKEND := static
+test refresh-notebooks nbval: export MPLBACKEND := Agg
+test refresh-notebooks nbval: export VTK_DEFAULT_OPENGL_WINDOW := vtkEGLRenderWindow
+test refresh-notebooks nbval: export PYVISTA_OFF_SCREEN := true
+test refresh-notebooks nbval: export PYVISTA_JUPYTER_BACKEND := static
 
 test: setup
 	@echo "== unit tests: pytest tests"
@@ -77,6 +78,11 @@ test: setup
 	else \
 	    echo "no notebooks in $(NOTEBOOK_DIR) yet: nbval step skipped"; \
 	fi
+
+# nbval on some notebooks only: make nbval NB=notebooks/01_motion_as_data.ipynb
+NB ?= $(NOTEBOOK_DIR)
+nbval: setup
+	MPLBACKEND=$(INLINE_MPL) $(PY) -m pytest --nbval $(NB) $(NBVAL_FLAGS) $(PYTEST_ARGS)
 
 # Re-execute every notebook in place, in the same headless environment that
 # `make test` compares against, so the stored outputs are the ones nbval expects.

@@ -146,8 +146,8 @@ features = motion.to_features()
 parts = motion.parts()
 print("features", features.shape, {name: x.shape[1] for name, x in parts.items()})
 back = Motion.from_features(features)
-err = R.geodesic_distance(R.axis_angle_to_matrix(back.poses), R.axis_angle_to_matrix(motion.poses), eps=0.0)
-print(f"round trip through features: largest rotation error {err.max():.1e} rad")
+err = np.abs(R.axis_angle_to_matrix(back.poses) - R.axis_angle_to_matrix(motion.poses)).max()
+print(f"round trip through features: largest rotation-matrix entry error {err:.0e} (float32 rounding)")
 
 # %% [markdown]
 # ## 5. Foot contacts
