@@ -1,0 +1,651 @@
+# %% [markdown]
+# # 02 · Vector quantization from scratch
+#
+# **Learning goals**
+# - write nearest-code search as one matrix product, and see the codebook's Voronoi cells;
+# - know why argmin blocks the gradient, and how the straight-through estimator and the two
+#   stop-gradient terms of Eq. 7 (codebook and commitment) let a VQ autoencoder train;
+# - recognise **codebook collapse** (a few codes win everything) from two numbers, usage and
+#   perplexity, and cure it with dead-code reset, EMA updates or data initialisation;
+# - quantize real motion frames and read the result as tokens;
+# - check the toy built here against the library.
+#
+# **Modules explained:** `m3g_lite.quantize` (the quantizer Q of the MGVQ-VAE, Eq. 4 and 7;
+# `VectorQuantizer`, `QuantizerConfig`, `perplexity`), `m3g_lite.train` (the one training loop:
+# `train`, `TrainConfig`, `LossOutput`).
+#
+# M3G turns motion into integers: an encoder maps frames to vectors, and a quantizer replaces each
+# vector by the nearest entry of a learned **codebook**, remembering only which entry it took
+# (Eq. 4). Everything later in the course (multi-granular tokens, the token predictor) stands on
+# this one operation, so we build it by hand first, on points we can draw.
+
+# %%
+import m3g_lite
+
+m3g_lite.setup(seed=0, threads=2)
+
+import math
+from typing import NamedTuple
+
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+# %% [markdown]
+# ## 1. Nearest-code search on 2-D points
+#
+# Our data: 2 048 points in 8 clusters on a ring. A codebook is just a (K, D) tensor, here K = 16
+# codes of D = 2 numbers, picked as 16 random data points. To quantize a point we find the code
+# with the smallest squared distance. Computing all N × K distances by broadcasting,
+# `((z[:, None] - C[None]) ** 2).sum(-1)`, builds an (N, K, D) tensor first. Expanding the square,
+#
+# $$\|z - c\|^2 = \|z\|^2 - 2\, z \cdot c + \|c\|^2,$$
+#
+# needs only **one matrix product** `z @ C.T` (N, K) plus two vectors of norms.
+
+# %%
+g = torch.Generator().manual_seed(0)
+n_clusters, n_per = 8, 256
+ring = torch.arange(n_clusters) * 2 * math.pi / n_clusters
+centres = 2.0 * torch.stack([torch.cos(ring), torch.sin(ring)], 1) + 0.3 * torch.randn(n_clusters, 2, generator=g)
+X = (centres[:, None] + 0.25 * torch.randn(n_clusters, n_per, 2, generator=g)).reshape(-1, 2)  # (N, 2)
+
+
+def squared_distances(z, C):
+    """(N, D), (K, D) -> (N, K): ||z||^2 - 2 z.c + ||c||^2, one matrix product."""
+    return (z * z).sum(1, keepdim=True) - 2 * z @ C.T + (C * C).sum(1)  # (N, 1) - (N, K) + (K,)
+
+
+def toy_nearest(z, C):
+    """Index of the nearest code for each row of z: (N, D) -> (N,) int64 (Eq. 4's argmin)."""
+    return squared_distances(z, C).argmin(1)
+
+
+K = 16
+C = X[torch.randperm(len(X), generator=g)[:K]].clone()  # (K, 2) codebook: 16 random data points
+idx = toy_nearest(X, C)  # (N,) one token per point
+brute = ((X[:, None] - C[None]) ** 2).sum(-1)  # (N, K, 2) summed to (N, K): the slow way
+print("points", tuple(X.shape), "| codebook", tuple(C.shape), "| tokens", tuple(idx.shape), idx.dtype)
+print("same tokens as the broadcast distances:", torch.equal(idx, brute.argmin(1)))
+print("distances agree to 1e-5:", torch.allclose(squared_distances(X, C), brute, atol=1e-5))
+N_m, K_m, D_m = 11_424, 128, 78  # section 4's motion frames: broadcast tensor vs distance matrix
+print(f"memory for motion frames, broadcast (N,K,D) {N_m * K_m * D_m * 4 / 1e6:.0f} MB vs (N,K) {N_m * K_m * 4 / 1e6:.1f} MB")
+
+# %% [markdown]
+# Every code owns the region of the plane closer to it than to any other code: its **Voronoi
+# cell**. Quantizing replaces every point by its cell's code. We colour a grid by `toy_nearest`
+# and count the points per cell.
+
+# %%
+xs = torch.linspace(-3.5, 3.5, 300)
+grid = torch.stack(torch.meshgrid(xs, xs, indexing="xy"), -1).reshape(-1, 2)  # (300*300, 2)
+cells = toy_nearest(grid, C).reshape(300, 300)
+counts = torch.bincount(idx, minlength=K)
+mse = (X - C[idx]).pow(2).sum(1).mean()
+
+fig, axes = plt.subplots(1, 2, figsize=(9, 3.4), gridspec_kw={"width_ratios": [1, 1.4]})
+axes[0].imshow(cells, origin="lower", extent=(-3.5, 3.5, -3.5, 3.5), cmap="tab20", alpha=0.45, interpolation="nearest")
+axes[0].scatter(X[:, 0], X[:, 1], s=2, c="0.3")
+axes[0].scatter(C[:, 0], C[:, 1], s=40, c="k", marker="x")
+axes[0].set(title="16 codes (x) and their Voronoi cells", xlabel="$z_1$", ylabel="$z_2$", aspect="equal")
+axes[1].bar(np.arange(K), counts, color=plt.cm.tab20(np.arange(K) / 19 * (19 / 20)))
+axes[1].set(title="points per code", xlabel="code index", ylabel="points")
+plt.tight_layout()
+plt.show()
+print(f"points per code: min {counts.min().item()}, max {counts.max().item()} (uniform would be {len(X) // K})")
+print(f"mean squared quantization error {mse.item():.3g} (a cluster's own spread is {2 * 0.25 ** 2:.3g})")
+
+# %% [markdown]
+# *Takeaway:* the cells tile the plane, and a code's share of the data depends on where it sits:
+# codes picked at random from the data split some clusters between several codes and give one
+# code a whole cluster, so the busiest and emptiest codes printed above differ several-fold.
+# The quantization error is several times a cluster's own spread: 16 points summarise 2 048.
+
+# %% [markdown]
+# ## 2. Training through argmin
+#
+# In a VQ-VAE the vectors to quantize come from an encoder `z = E(x)`, and the decoder sees only
+# the codes: `x̂ = D(z_q)`. To train the encoder, the reconstruction's gradient must get from
+# `z_q` back to `z`. But `z_q = C[argmin ...]` is a table lookup: the index is an integer, and
+# there is no path from `z` to it. A gradient check with autograd:
+
+# %%
+z = torch.randn(6, 2, requires_grad=True)  # six "encoder outputs"
+codes = C.clone().requires_grad_(True)
+target = torch.randn(6, 2)
+
+zq = codes[toy_nearest(z.detach(), codes.detach())]  # (6, 2) the lookup
+((zq - target) ** 2).sum().backward()
+print("without the straight-through estimator, gradient reaching z:", z.grad)
+
+zq_st = z + (zq - z).detach()  # forward value zq, backward: d zq_st / d z = identity
+grad_zq = 2 * (zq - target).detach()  # what d loss / d zq is
+((zq_st - target) ** 2).sum().backward()
+print("with it: forward value equals zq:", torch.allclose(zq_st, zq),
+      "| z.grad equals d loss / d zq:", torch.allclose(z.grad, grad_zq))
+
+# %% [markdown]
+# The **straight-through estimator** (van den Oord et al. 2017) pretends, on the way back, that
+# quantizing was the identity: the decoder's gradient at `z_q` is copied onto `z` unchanged. In
+# code that is `z + (z_q - z).detach()`: its value is `z_q`, and only the `z` term carries gradient.
+#
+# That copy leaves two things untrained: the codes themselves (the reconstruction never reaches
+# them) and the distance between `z` and its code (nothing stops the encoder drifting away from
+# every code). Eq. 7 adds one stop-gradient (`sg`, `.detach()`) term for each, with weight 1:
+#
+# - codebook term `||sg[F] − F̂||²`: moves each **code** towards the vectors it won;
+# - commitment term `||F − sg[F̂]||²`: keeps the **encoder** output close to its code.
+#
+# Their values are equal; they differ only in where their gradient goes:
+
+# %%
+for name, make_loss in [("codebook", lambda zq, z: F.mse_loss(zq, z.detach())),
+                        ("commitment", lambda zq, z: F.mse_loss(z, zq.detach()))]:
+    z = torch.randn(200, 2, requires_grad=True)
+    codes = C.clone().requires_grad_(True)
+    i = toy_nearest(z.detach(), codes.detach())
+    make_loss(codes[i], z).backward()
+    moved = int((codes.grad.abs().sum(1) > 0).sum()) if codes.grad is not None else 0
+    print(f"{name:10s} term: gradient to z {z.grad is not None}, to codes {codes.grad is not None}"
+          f" ({moved} of {K} codes get one; {i.unique().numel()} codes won a vector)")
+
+# %% [markdown]
+# Note the last count: **only codes that won a vector get a gradient**. Remember it for section 3.
+#
+# Packed together, nearest search, lookup, the straight-through copy and the two losses are the
+# whole quantizer. It returns the same field names as the library's `QuantizerOutput`, so the two
+# can swap in any loop below.
+
+# %%
+class ToyOutput(NamedTuple):
+    quantized: torch.Tensor        # (N, D) codes in the forward pass, straight-through gradient to z
+    indices: torch.Tensor          # (N,) tokens in [0, K)
+    codebook_loss: torch.Tensor    # () ||sg[z] - zq||^2, mean over elements
+    commitment_loss: torch.Tensor  # () ||z - sg[zq]||^2
+
+
+class ToyVQ(nn.Module):
+    """Eq. 4 and 7 by hand: nearest code, lookup, straight-through copy, the two sg terms."""
+
+    def __init__(self, K, D):
+        super().__init__()
+        # Small codes around the origin: the usual VQ-VAE start (and m3g_lite's).
+        self.codebook = nn.Parameter(torch.empty(K, D).uniform_(-1 / K, 1 / K))  # (K, D)
+
+    def forward(self, z):  # z (N, D)
+        idx = toy_nearest(z.detach(), self.codebook.detach())  # (N,) the search has no gradient
+        zq = self.codebook[idx]  # (N, D) lookup: gradient to the codes that won
+        return ToyOutput(quantized=z + (zq - z).detach(), indices=idx,
+                         codebook_loss=F.mse_loss(zq, z.detach()), commitment_loss=F.mse_loss(z, zq.detach()))
+
+
+def toy_perplexity(indices, K):
+    """exp(entropy) of the token histogram: K when all codes are used equally, 1 when one code wins all."""
+    p = torch.bincount(indices, minlength=K).float() / len(indices)
+    p = p[p > 0]  # 0 log 0 = 0
+    return torch.exp(-(p * p.log()).sum())
+
+# %% [markdown]
+# Now a tiny VQ autoencoder: 2-D point → MLP encoder → 2-D vector → `ToyVQ` with 16 codes →
+# MLP decoder → 2-D point, trained on reconstruction + codebook + commitment. We train it with
+# `m3g_lite.train.train`, the loop every model of the course uses. Its contract is small: a model
+# has a `config` (a frozen dataclass, stored in checkpoints) and a method `loss(batch)` that
+# returns a `LossOutput(total, terms)`: `total` is minimised, `terms` are logged. Data is any list
+# of dicts of arrays; `TrainConfig` holds the recipe (steps, batch size, learning rate, seed).
+
+# %%
+import dataclasses
+
+from m3g_lite.train import LossOutput, TrainConfig, train
+
+
+@dataclasses.dataclass(frozen=True)
+class ToyAEConfig:
+    width: int = 32          # hidden units of the encoder and the decoder
+    codebook_size: int = 16  # K
+    dim: int = 2             # D: 2, so the latent space can be drawn
+
+
+class ToyVQAE(nn.Module):
+    def __init__(self, config=ToyAEConfig()):
+        super().__init__()
+        self.config = config
+        self.encoder = nn.Sequential(nn.Linear(2, config.width), nn.ReLU(), nn.Linear(config.width, config.dim))
+        self.vq = ToyVQ(config.codebook_size, config.dim)
+        self.decoder = nn.Sequential(nn.Linear(config.dim, config.width), nn.ReLU(), nn.Linear(config.width, 2))
+
+    def loss(self, batch):
+        x = batch["x"]  # (B, 2)
+        q = self.vq(self.encoder(x))
+        rec = F.mse_loss(self.decoder(q.quantized), x)
+        # Eq. 7's VQ part, commitment weight 1 (Eq. 7; the reconstruction term stands in for its L_rec/vel/acc).
+        total = rec + q.codebook_loss + q.commitment_loss
+        return LossOutput(total, {"rec": rec, "codebook": q.codebook_loss, "commitment": q.commitment_loss,
+                                  "used": q.indices.unique().numel()})
+
+
+points = [{"x": x} for x in X.numpy()]  # 2 048 items of shape (2,)
+torch.manual_seed(0)
+ae = ToyVQAE()
+result = train(ae, points, cfg=TrainConfig(steps=800, batch_size=256, lr=3e-3, log_every=20), progress=False)
+hist = result.history
+print(f"{result.steps_done} steps; logged {len(hist)} times; terms: {[k for k in hist[0] if k != 'step']}")
+with torch.no_grad():
+    out = ae.vq(ae.encoder(X))
+    X_hat = ae.decoder(out.quantized)  # (N, 2)
+print(f"reconstruction MSE: first log {hist[0]['rec']:.3g}, last {hist[-1]['rec']:.3g}")
+print(f"codes used on all points: {out.indices.unique().numel()} of {ae.config.codebook_size}; "
+      f"distinct reconstructions: {len(torch.unique(X_hat, dim=0))}")
+print("codebook term == commitment term at every log:",
+      all(math.isclose(h["codebook"], h["commitment"], rel_tol=1e-6) for h in hist))
+
+# %%
+steps = [h["step"] for h in hist]
+fig, axes = plt.subplots(1, 2, figsize=(9, 3.2), gridspec_kw={"width_ratios": [1.4, 1]})
+axes[0].semilogy(steps, [h["rec"] for h in hist], label="reconstruction")
+axes[0].semilogy(steps, [h["codebook"] for h in hist], label="codebook = commitment")
+axes[0].set(title="training the toy VQ autoencoder", xlabel="step", ylabel="loss (MSE, log scale)")
+axes[0].legend()
+axes[1].scatter(X[:, 0], X[:, 1], s=2, c="0.75", label="data")
+axes[1].scatter(X_hat[:, 0], X_hat[:, 1], s=30, c=out.indices, cmap="tab20", vmin=0, vmax=19, marker="x",
+                label="reconstructions")
+axes[1].set(title="what the decoder can output", xlabel="$x_1$", ylabel="$x_2$", aspect="equal")
+axes[1].legend(loc="center", fontsize=8)
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
+# *Takeaway:* the reconstruction error falls by the factor printed above (first vs last log) while
+# the encoder and codebook settle; because the decoder only ever sees one of K codes, it can
+# output only as many distinct points as codes are used (the printed count), one per coloured
+# cross, so the autoencoder's error cannot fall below that of a 16-point summary of the data.
+
+# %% [markdown]
+# ## 3. Codebook collapse, and three cures
+#
+# Section 2 showed that only codes that win a vector get a gradient. A code that wins nothing
+# never moves, so it never starts winning: it is **dead**. If the codes start far from where the
+# vectors are, the few on the near side win everything and the rest die. This happens in real
+# VQ-VAEs whenever the encoder's outputs are not where the initial codes are (the usual start is
+# a tiny blob around the origin), and it is called codebook collapse.
+#
+# Two numbers diagnose it, both computed on all the data:
+# - **live codes**: how many codes win at least one vector;
+# - **perplexity** `exp(entropy of the token histogram)`: the effective number of codes. K codes
+#   used equally give K; one code taking everything gives 1.
+#
+# To see the codebook alone, we drop the encoder: the points themselves are the vectors to
+# quantize, and K = 32 codes start in a blob at (4, 4), away from all data. `fit_codebook` is a
+# bare loop (not `train`, for a reason that comes below): random batches, the codebook term as the
+# loss (the commitment term has nothing to move here: the points have no parameters), and every
+# 10 steps a measurement on all points with the codebook frozen (`eval` mode).
+
+# %%
+K = 32
+FAR = torch.tensor([4.0, 4.0]) + 0.3 * torch.randn(K, 2, generator=torch.Generator().manual_seed(1))  # (K, 2)
+
+
+def start_far(vq):
+    with torch.no_grad():
+        vq.codebook.copy_(FAR)
+        if hasattr(vq, "embed_sum"):  # the library's EMA quantizer: codebook = embed_sum / count, counts start at 1
+            vq.embed_sum.copy_(FAR)
+    return vq
+
+
+def fit_codebook(vq, data, steps=300, lr=0.05, batch=256, seed=0, every=10):
+    """Train a quantizer alone on fixed vectors; measure live codes, perplexity and error every `every` steps."""
+    torch.manual_seed(seed)  # the dead-code reset draws from torch's global generator
+    order = torch.Generator().manual_seed(seed)  # the batches: the same for every variant
+    params = [p for p in vq.parameters() if p.requires_grad]
+    opt = torch.optim.Adam(params, lr=lr) if params else None
+    hist = {"step": [], "live": [], "perplexity": [], "mse": []}
+    for step in range(steps + 1):
+        if step % every == 0:
+            vq.eval()  # measuring must not change the codebook
+            with torch.no_grad():
+                out = vq(data)
+            hist["step"].append(step)
+            hist["live"].append(out.indices.unique().numel())
+            hist["perplexity"].append(toy_perplexity(out.indices, len(vq.codebook)).item())
+            hist["mse"].append((data - out.quantized).pow(2).sum(1).mean().item())
+        if step == steps:
+            break
+        vq.train()
+        out = vq(data[torch.randint(len(data), (batch,), generator=order)])
+        if opt is not None:
+            opt.zero_grad()
+            (out.codebook_loss + out.commitment_loss).backward()
+            opt.step()
+    vq.eval()
+    return hist
+
+
+torch.manual_seed(1)
+plain = start_far(ToyVQ(K, 2))
+runs = {"plain": fit_codebook(plain, X)}
+print(f"plain, codes start far: live codes {runs['plain']['live'][0]} -> {runs['plain']['live'][-1]} of {K}, "
+      f"perplexity {runs['plain']['perplexity'][-1]:.3g}")
+
+# %% [markdown]
+# Collapsed. Three cures, each a separate, named piece (as in `m3g_lite.quantize`, where all are
+# off by default so the plain quantizer of Eq. 4/7 reads on its own):
+#
+# 1. **Dead-code reset** (T2M-GPT): keep a running average of how many vectors each code wins per
+#    batch; before each step, move every code whose average is below 1 onto a random vector of the
+#    batch. It then wins at least that vector, and must keep winning to stay alive.
+# 2. **EMA updates** (van den Oord et al.; T2M-GPT, MoMask): instead of a gradient on the codebook
+#    term, set each code to the running mean of the vectors it wins:
+#    `count_k ← d·count_k + (1−d)·n_k`, `sum_k ← d·sum_k + (1−d)·Σ z`, `c_k = sum_k / count_k`
+#    (decay d = 0.99). We take it from the library, `QuantizerConfig(ema=True)`, and you write it
+#    in exercise 2. With EMA the codebook is a buffer, not a parameter: there is nothing for an
+#    optimizer to hold, which is why `fit_codebook` is a bare loop and not `train`.
+# 3. **Data initialisation**: start the codes on the data, e.g. K random vectors of the first
+#    batch (`init="first_batch"` in the library, or a few k-means steps, `init="kmeans"`).
+
+# %%
+from m3g_lite.quantize import QuantizerConfig, VectorQuantizer
+
+
+class ToyVQReset(ToyVQ):
+    """ToyVQ + dead-code reset: codes winning < `threshold` vectors per batch (running mean) are re-seeded."""
+
+    def __init__(self, K, D, threshold=1.0, decay=0.99):
+        super().__init__(K, D)
+        self.threshold, self.decay = threshold, decay
+        self.register_buffer("code_count", torch.ones(K))  # (K,) starts at 1: nobody is dead before trying
+
+    def forward(self, z):
+        if self.training:
+            with torch.no_grad():
+                dead = self.code_count < self.threshold  # (K,) bool
+                n_dead = int(dead.sum())
+                if n_dead:  # before the search, so the new codes can win in this very batch
+                    self.codebook[dead] = z[torch.randint(len(z), (n_dead,))]
+                    self.code_count[dead] = self.threshold
+        out = super().forward(z)
+        if self.training:
+            with torch.no_grad():
+                won = torch.bincount(out.indices, minlength=len(self.codebook)).float()  # (K,)
+                self.code_count.mul_(self.decay).add_(won, alpha=1 - self.decay)
+        return out
+
+
+variants = {
+    "dead-code reset": lambda: start_far(ToyVQReset(K, 2)),
+    "EMA": lambda: start_far(VectorQuantizer(QuantizerConfig(codebook_size=K, dim=2, ema=True))),
+    "EMA + reset": lambda: start_far(VectorQuantizer(QuantizerConfig(codebook_size=K, dim=2, ema=True,
+                                                                     reset_dead_codes=True))),
+}
+finals = {"plain": plain}
+for name, make in variants.items():
+    torch.manual_seed(1)
+    finals[name] = make()
+    runs[name] = fit_codebook(finals[name], X)
+torch.manual_seed(1)
+finals["data init"] = ToyVQ(K, 2)
+with torch.no_grad():
+    finals["data init"].codebook.copy_(X[torch.randperm(len(X))[:K]])  # K random points ("first_batch")
+runs["data init"] = fit_codebook(finals["data init"], X)
+
+print(f"{'variant':16s} {'live codes':>10s} {'perplexity':>10s} {'error':>7s}   (after {runs['plain']['step'][-1]} steps)")
+for name, h in runs.items():
+    print(f"{name:16s} {h['live'][-1]:>7d}/{K} {h['perplexity'][-1]:10.3g} {h['mse'][-1]:7.3g}")
+
+# %%
+fig, axes = plt.subplots(1, 5, figsize=(10, 2.5), sharex=True, sharey=True)
+for ax, (name, vq) in zip(axes, finals.items()):
+    codes = vq.codebook.detach()
+    with torch.no_grad():
+        live = torch.bincount(vq(X).indices, minlength=K) > 0  # (K,)
+    ax.scatter(X[:, 0], X[:, 1], s=1, c="0.75")
+    ax.scatter(FAR[:, 0], FAR[:, 1], s=4, c="tab:blue", alpha=0.4)
+    ax.scatter(codes[~live, 0], codes[~live, 1], s=14, c="k", marker="x")
+    ax.scatter(codes[live, 0], codes[live, 1], s=14, c="tab:red", marker="o")
+    ax.set(title=f"{name}: {int(live.sum())} live", xlabel="$z_1$", aspect="equal")
+axes[0].set_ylabel("$z_2$")
+fig.legend(handles=[plt.Line2D([], [], ls="", marker=m, color=c, label=lab) for m, c, lab in
+                    [(".", "tab:blue", "far start"), ("o", "tab:red", "live code"), ("x", "k", "dead code")]],
+           loc="lower center", ncol=3, fontsize=8, frameon=False)
+plt.tight_layout(rect=(0, 0.08, 1, 1))
+plt.show()
+
+# %% [markdown]
+# *Takeaway:* with plain gradient updates only the codes on the near side of the blob ever win
+# (the live counts in the titles), and they end up between clusters, each covering several; the
+# other codes never leave the blob. EMA alone does **not** revive them: a code that wins nothing
+# keeps its running mean, so it stays put. Resetting dead codes, or starting on the data, puts
+# all 32 codes on the clusters.
+
+# %%
+fig, axes = plt.subplots(1, 2, figsize=(9, 3))
+for name, h in runs.items():
+    axes[0].plot(h["step"], h["live"], label=name)
+    axes[1].plot(h["step"], h["perplexity"], label=name)
+axes[0].set(title="live codes (win >= 1 of 2 048 points)", xlabel="step", ylabel="codes", ylim=(0, K + 1))
+axes[1].set(title="perplexity of the token histogram", xlabel="step", ylabel="effective codes", ylim=(0, K + 1))
+axes[1].legend(fontsize=8)
+plt.tight_layout()
+plt.show()
+h = runs["dead-code reset"]
+revived = next(s for s, n in zip(h["step"], h["live"]) if n == K)
+print(f"dead-code reset: all {K} codes live from step {revived}; "
+      f"error plain {runs['plain']['mse'][-1]:.3g} vs reset {h['mse'][-1]:.3g} "
+      f"({runs['plain']['mse'][-1] / h['mse'][-1]:.3g}x lower)")
+
+# %% [markdown]
+# *Takeaway:* the curves tell the same story over time: plain and EMA-only stay at a handful of
+# live codes and a perplexity near their live count, while reset revives every code within the
+# first few measurements (step printed above) and lowers the quantization error by the printed
+# factor. Perplexity stays below 32 even with all codes live, because the codes do not split the
+# data exactly equally; data initialisation reaches the highest perplexity of the five.
+
+# %% [markdown]
+# ## 4. Quantizing motion frames: a first taste of tokens
+#
+# Now real(istic) data: the upper-body part of every training frame of the course corpus, 13 joints
+# × Rot6D = 78 numbers per frame (notebook 01). Without any encoder, we quantize frames directly:
+# each frame becomes the index of its nearest "key pose". We use the cures of section 3 (data
+# initialisation and dead-code reset) and measure, on the validation clips, the reconstruction
+# error as a mean joint-rotation angle, for K = 8, 32 and 128 and for K = 1 (one mean pose).
+# Only the motion files are read (`Motion.load`), not the audio, to keep the cell fast.
+
+# %%
+from m3g_lite import rotations as R
+from m3g_lite.data import Beat2Folder
+from m3g_lite.motion import Motion, part_features
+
+folder = Beat2Folder("../data_samples")
+
+
+def upper_frames(split):
+    """One (T, 78) float32 array per clip: upper-body Rot6D, 13 joints x 6."""
+    return [part_features(Motion.load(folder.paths(i).npz).to_features())["upper"] for i in folder.ids(split)]
+
+
+train_frames = torch.from_numpy(np.concatenate(upper_frames("train")))  # (N, 78)
+val_clips = [torch.from_numpy(f) for f in upper_frames("val")]
+val_frames = torch.cat(val_clips)  # (N_val, 78)
+print("train frames", tuple(train_frames.shape), "| val frames", tuple(val_frames.shape), f"in {len(val_clips)} clips")
+
+
+def angle_error_deg(a, b):
+    """Mean geodesic angle (degrees) between the joint rotations of two (N, 78) Rot6D arrays."""
+    Ra = R.rot6d_to_matrix(a.reshape(-1, 13, 6).double().numpy())  # (N, 13, 3, 3); Gram-Schmidt makes codes valid
+    Rb = R.rot6d_to_matrix(b.reshape(-1, 13, 6).double().numpy())
+    return float(np.degrees(R.geodesic_distance(Ra, Rb)).mean())
+
+
+mean_pose = train_frames.mean(0, keepdim=True)  # (1, 78): the best single code
+table = {1: {"train": angle_error_deg(mean_pose.expand_as(train_frames), train_frames),
+             "val": angle_error_deg(mean_pose.expand_as(val_frames), val_frames), "used": 1, "perplexity": 1.0,
+             "changes": 0.0}}
+motion_vq = {}
+for K_motion in (8, 32, 128):
+    torch.manual_seed(0)
+    vq = ToyVQReset(K_motion, 78)
+    with torch.no_grad():
+        vq.codebook.copy_(train_frames[torch.randperm(len(train_frames))[:K_motion]])  # data init
+    fit_codebook(vq, train_frames, steps=500, lr=3e-3, batch=512, every=500)
+    with torch.no_grad():
+        tr, va = vq(train_frames), vq(val_frames)
+        tokens = [vq(c).indices for c in val_clips]
+    changes = sum(int((t[1:] != t[:-1]).sum()) for t in tokens) / (len(val_frames) / 30)  # token changes per second
+    motion_vq[K_motion] = vq
+    table[K_motion] = {"train": angle_error_deg(tr.quantized, train_frames), "val": angle_error_deg(va.quantized, val_frames),
+                       "used": va.indices.unique().numel(), "perplexity": toy_perplexity(va.indices, K_motion).item(),
+                       "changes": changes}
+print(f"{'K':>4s} {'train err':>9s} {'val err':>8s} {'codes used (val)':>16s} {'perplexity':>10s} {'changes/s':>9s}")
+for k, r in table.items():
+    print(f"{k:4d} {r['train']:8.3g}° {r['val']:7.3g}° {r['used']:>10d} of {k:<3d} {r['perplexity']:10.3g} {r['changes']:9.3g}")
+
+# %%
+Ks = list(table)
+fig, axes = plt.subplots(1, 2, figsize=(9, 3))
+axes[0].plot(Ks, [table[k]["train"] for k in Ks], "o-", label="train frames")
+axes[0].plot(Ks, [table[k]["val"] for k in Ks], "s-", label="validation frames")
+axes[0].set_xscale("log", base=2)
+axes[0].set(title="upper-body reconstruction error", xlabel="codebook size K (log scale)",
+            ylabel="mean joint angle error (deg)", ylim=(0, None))
+axes[0].legend()
+for k in Ks[1:]:
+    with torch.no_grad():
+        share = torch.bincount(motion_vq[k](val_frames).indices, minlength=k).float() / len(val_frames)
+    share = share.sort(descending=True).values
+    axes[1].plot(np.arange(1, k + 1), share, ".-", label=f"K = {k}")
+axes[1].set(xscale="log", yscale="log", title="code usage on validation frames", xlabel="code rank",
+            ylabel="fraction of frames")
+axes[1].legend()
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
+# *Takeaway:* more codes, smaller error, with diminishing returns: in the table, each 4x more codes
+# buys less than the step before, and the gap between train and validation error widens with K
+# (K = 128 begins to memorise training poses; some of its codes win no validation frame). Usage is
+# far from uniform: a few key poses take a large share of the frames, as the perplexity (well
+# below K) says.
+#
+# What do such tokens look like over time? One validation clip, its first 10 seconds, as a strip
+# of token ids per K (one colour per token id).
+
+# %%
+clip = val_clips[0][:300]  # (300, 78): 10 s at 30 fps
+fig, axes = plt.subplots(3, 1, figsize=(9, 2.6), sharex=True)
+runs_per_k = {}
+for ax, k in zip(axes, (8, 32, 128)):
+    with torch.no_grad():
+        t = motion_vq[k](clip).indices
+    runs_per_k[k] = len(t) / (1 + int((t[1:] != t[:-1]).sum()))  # mean run length in frames
+    ax.imshow(t[None].numpy() % 20, aspect="auto", cmap="tab20", vmin=0, vmax=19, interpolation="nearest",
+              extent=(0, len(t) / 30, 0, 1))
+    ax.set_yticks([0.5], [f"K = {k}"])
+axes[-1].set_xlabel("time (s)")
+axes[0].set_title("tokens of one validation clip (colour = token id)")
+plt.tight_layout()
+plt.show()
+print("mean run of one token in this clip (frames):", {k: round(v, 1) for k, v in runs_per_k.items()})
+
+# %% [markdown]
+# *Takeaway:* a token usually holds for several frames (the mean runs printed above) and switches
+# more often as K grows, so per-frame tokens are redundant: neighbouring frames say the same thing
+# over and over. That redundancy is what M3G's multi-granular tokens exploit: one token for a span
+# of frames (notebooks 03 and 04).
+
+# %% [markdown]
+# ## 5. The toy against `m3g_lite.quantize`
+#
+# `m3g_lite.quantize.VectorQuantizer` is the quantizer the MGVQ-VAE uses. Given the same codebook
+# it must give the same tokens, losses, straight-through gradient and perplexity as our toy. One
+# difference in the code: its `nearest` drops the `||z||²` term (the same for every code of a
+# row, so it cannot change the argmin) and fuses the rest into one `addmm`. We check:
+#
+# 1. on fresh random inputs and a random codebook: the same tokens as `nearest`, the same
+#    distances as `distances`;
+# 2. on the validation frames with the K = 128 motion codebook: the same output fields;
+# 3. the same gradient reaching the input;
+# 4. the same training run: section 3's dead-code-reset run, repeated with the library's
+#    `reset_dead_codes=True`, gives the same history.
+
+# %%
+checks = {}
+torch.manual_seed(123)
+lib = VectorQuantizer(QuantizerConfig(codebook_size=64, dim=8))
+with torch.no_grad():
+    lib.codebook.normal_()
+z = torch.randn(5000, 8)
+checks["tokens == nearest"] = torch.equal(toy_nearest(z, lib.codebook.detach()), lib.nearest(z))
+checks["distances"] = torch.allclose(squared_distances(z, lib.codebook.detach()), lib.distances(z), atol=1e-4)
+
+toy = motion_vq[128]
+lib = VectorQuantizer(QuantizerConfig(codebook_size=128, dim=78)).eval()  # eval: no codebook updates
+with torch.no_grad():
+    lib.codebook.copy_(toy.codebook)
+z_toy, z_lib = val_frames.clone().requires_grad_(True), val_frames.clone().requires_grad_(True)
+a, b = toy(z_toy), lib(z_lib)
+checks["indices"] = torch.equal(a.indices, b.indices)
+checks["quantized"] = torch.allclose(a.quantized, b.quantized)
+checks["codebook loss"] = torch.allclose(a.codebook_loss, b.codebook_loss)
+checks["commitment loss"] = torch.allclose(a.commitment_loss, b.commitment_loss)
+checks["perplexity"] = torch.allclose(toy_perplexity(a.indices, 128), b.perplexity)
+a.quantized.pow(2).sum().backward()
+b.quantized.pow(2).sum().backward()
+checks["straight-through gradient"] = torch.allclose(z_toy.grad, z_lib.grad)
+
+torch.manual_seed(1)
+lib_run = fit_codebook(start_far(VectorQuantizer(QuantizerConfig(codebook_size=K, dim=2, reset_dead_codes=True))), X)
+toy_run = runs["dead-code reset"]
+checks["training run (reset)"] = (lib_run["live"] == toy_run["live"]
+                                  and np.allclose(lib_run["perplexity"], toy_run["perplexity"])
+                                  and np.allclose(lib_run["mse"], toy_run["mse"]))
+for name, ok in checks.items():
+    print(f"{name:26s} {ok}")
+assert all(checks.values()), [name for name, ok in checks.items() if not ok]
+print("toy == library:", all(checks.values()))
+
+# %% [markdown]
+# ## Summary
+# - A codebook is a (K, D) tensor; quantizing is `argmin` over squared distances, computed for all
+#   pairs with one matrix product (`||z||² − 2 z·c + ||c||²`). Each code owns a Voronoi cell.
+# - argmin has no gradient. The straight-through estimator `z + (z_q − z).detach()` copies the
+#   decoder's gradient onto the encoder; Eq. 7's codebook term moves the codes, its commitment
+#   term (weight 1) holds the encoder near them. Both have the same value, not the same gradient.
+# - Only codes that win vectors learn. Codes that start where no vector goes stay dead:
+#   **collapse**, seen as few live codes and a low perplexity. Dead-code reset and data
+#   initialisation cure it; EMA updates alone did not here, EMA with reset did.
+# - Quantizing upper-body frames with K key poses: the error falls with K with diminishing returns,
+#   usage is skewed, and each token lasts several frames, a redundancy multi-granular tokens exploit.
+# - `m3g_lite.quantize.VectorQuantizer` gives the toy's tokens, losses, gradients and training run;
+#   `m3g_lite.train.train` trains any model with a `loss(batch) -> LossOutput`.
+#
+# ## Exercises
+# 1. **Nearest-code search for large N.** Write `nearest_chunked(z, C, chunk=1024)` with one
+#    matrix product per chunk of rows, leaving out `||z||²` as the library does. Check it:
+#    `torch.equal(nearest_chunked(z, C), vq.nearest(z))` for `vq = VectorQuantizer(QuantizerConfig(
+#    codebook_size=512, dim=16))` with `vq.codebook` filled by `normal_()`, and fresh
+#    `z = torch.randn(100_000, 16)`. How much memory does the (N, K) matrix take unchunked?
+# 2. **The EMA update.** Write `ema_step(codebook, embed_sum, count, z, decay=0.99, eps=1e-5)`
+#    from the formulas of section 3 (smooth the counts as the library does:
+#    `(count + eps) / (n + K eps) · n` with `n = count.sum()`). Check it against the library: make
+#    `vq = VectorQuantizer(QuantizerConfig(codebook_size=16, dim=2, ema=True)).train()`, copy its
+#    `codebook`, `embed_sum` and `code_count` buffers, run `vq(z)` on a few fresh batches and your
+#    `ema_step` on the same batches (assign with `toy_nearest` before updating), and compare with
+#    `torch.allclose(my_codebook, vq.codebook)`. Then explain from your code why EMA alone left the
+#    far codes of section 3 where they were.
+# 3. **k-means initialisation.** Write 10 Lloyd iterations (assign with `toy_nearest`, move each
+#    code to the mean of its points, leave codes that win nothing in place), starting from
+#    `X[torch.randperm(len(X))[:K]]`. Compare with `vq.init_from_data(X, "kmeans")` after the same
+#    `torch.manual_seed`: the codebooks should be equal. Use it in section 3's run: live codes,
+#    perplexity and error at step 0 and at the end?
+# 4. **Without the straight-through estimator.** In `ToyVQAE.loss`, feed the decoder
+#    `self.vq.codebook[q.indices]` instead of `q.quantized` and train again. The reconstruction
+#    still improves: which parameters does its gradient reach now, and what is the encoder left to
+#    learn from?
+# 5. *(Conceptual)* Why can perplexity never exceed the number of live codes? A codebook has 512
+#    live codes and perplexity 20: healthy or not?
+# 6. *(Conceptual)* What would happen to the encoder outputs if the commitment weight were 0, and
+#    to the codes if the codebook term were dropped (without EMA)?
+# 7. *(Conceptual)* Section 4's K = 128 codebook leaves some codes unused on validation frames
+#    although all were used on training frames. Is that collapse?
