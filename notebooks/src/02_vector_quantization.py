@@ -28,6 +28,7 @@ import math
 from typing import NamedTuple
 
 import matplotlib.pyplot as plt
+from matplotlib import patheffects
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -70,8 +71,9 @@ brute = ((X[:, None] - C[None]) ** 2).sum(-1)  # (N, K, 2) summed to (N, K): the
 print("points", tuple(X.shape), "| codebook", tuple(C.shape), "| tokens", tuple(idx.shape), idx.dtype)
 print("same tokens as the broadcast distances:", torch.equal(idx, brute.argmin(1)))
 print("distances agree to 1e-5:", torch.allclose(squared_distances(X, C), brute, atol=1e-5))
-N_m, K_m, D_m = 11_424, 128, 78  # section 4's motion frames: broadcast tensor vs distance matrix
-print(f"memory for motion frames, broadcast (N,K,D) {N_m * K_m * D_m * 4 / 1e6:.0f} MB vs (N,K) {N_m * K_m * 4 / 1e6:.1f} MB")
+N_m, K_m, D_m = 11_424, 128, 78  # section 4: training frames, largest codebook, upper-body width
+print(f"float32 memory for section 4's motion frames: broadcast (N, K, D) {N_m * K_m * D_m * 4 / 1e6:.0f} MB, "
+      f"distance matrix (N, K) {N_m * K_m * 4 / 1e6:.1f} MB")
 
 # %% [markdown]
 # Every code owns the region of the plane closer to it than to any other code: its **Voronoi
@@ -86,22 +88,32 @@ counts = torch.bincount(idx, minlength=K)
 mse = (X - C[idx]).pow(2).sum(1).mean()
 
 fig, axes = plt.subplots(1, 2, figsize=(9, 3.4), gridspec_kw={"width_ratios": [1, 1.4]})
-axes[0].imshow(cells, origin="lower", extent=(-3.5, 3.5, -3.5, 3.5), cmap="tab20", alpha=0.45, interpolation="nearest")
-axes[0].scatter(X[:, 0], X[:, 1], s=2, c="0.3")
+colours = plt.cm.tab20(np.arange(K))  # one colour per code, the same in both panels
+axes[0].imshow(colours[cells][..., :3], origin="lower", extent=(-3.5, 3.5, -3.5, 3.5), alpha=0.5,
+               interpolation="nearest")
+axes[0].scatter(X[:, 0], X[:, 1], s=1, c="0.35")
 axes[0].scatter(C[:, 0], C[:, 1], s=40, c="k", marker="x")
+for k, (cx, cy) in enumerate(C.tolist()):
+    axes[0].annotate(str(k), (cx, cy), xytext=(3, 3), textcoords="offset points", fontsize=8, weight="bold",
+                     path_effects=[patheffects.withStroke(linewidth=2, foreground="w")])
 axes[0].set(title="16 codes (x) and their Voronoi cells", xlabel="$z_1$", ylabel="$z_2$", aspect="equal")
-axes[1].bar(np.arange(K), counts, color=plt.cm.tab20(np.arange(K) / 19 * (19 / 20)))
-axes[1].set(title="points per code", xlabel="code index", ylabel="points")
+axes[1].bar(np.arange(K), counts, color=colours)
+axes[1].axhline(len(X) / K, color="k", lw=0.8, ls="--", label="uniform share")
+axes[1].set(title="points per code (= per cell)", xlabel="code index", ylabel="points", xticks=np.arange(0, K, 3))
+axes[1].legend()
 plt.tight_layout()
 plt.show()
 print(f"points per code: min {counts.min().item()}, max {counts.max().item()} (uniform would be {len(X) // K})")
-print(f"mean squared quantization error {mse.item():.3g} (a cluster's own spread is {2 * 0.25 ** 2:.3g})")
+print("codes per cluster:", torch.bincount(toy_nearest(C, centres), minlength=n_clusters).tolist())
+print(f"mean squared quantization error {mse.item():.3g} "
+      f"(mean squared distance of a point to its own cluster centre: {2 * 0.25 ** 2:.3g})")
 
 # %% [markdown]
-# *Takeaway:* the cells tile the plane, and a code's share of the data depends on where it sits:
-# codes picked at random from the data split some clusters between several codes and give one
-# code a whole cluster, so the busiest and emptiest codes printed above differ several-fold.
-# The quantization error is several times a cluster's own spread: 16 points summarise 2 048.
+# *Takeaway:* the cells tile the plane, and each code stands for the points of its cell. Codes
+# picked at random from the data crowd some clusters (three clusters get three codes) and miss
+# others (one gets a single code, one none), so their shares range from 36 to 356 points where a
+# uniform share would be 128. The mean squared error, 0.234, is about twice a point's spread around its own
+# cluster centre (0.125): 16 points summarise 2 048, not perfectly.
 
 # %% [markdown]
 # ## 2. Training through argmin
@@ -234,7 +246,7 @@ hist = result.history
 print(f"{result.steps_done} steps; logged {len(hist)} times; terms: {[k for k in hist[0] if k != 'step']}")
 with torch.no_grad():
     out = ae.vq(ae.encoder(X))
-    X_hat = ae.decoder(out.quantized)  # (N, 2)
+    X_hat = ae.decoder(ae.vq.codebook[out.indices])  # (N, 2): what the decoder makes of each point's code
 print(f"reconstruction MSE: first log {hist[0]['rec']:.3g}, last {hist[-1]['rec']:.3g}")
 print(f"codes used on all points: {out.indices.unique().numel()} of {ae.config.codebook_size}; "
       f"distinct reconstructions: {len(torch.unique(X_hat, dim=0))}")
@@ -257,10 +269,11 @@ plt.tight_layout()
 plt.show()
 
 # %% [markdown]
-# *Takeaway:* the reconstruction error falls by the factor printed above (first vs last log) while
-# the encoder and codebook settle; because the decoder only ever sees one of K codes, it can
-# output only as many distinct points as codes are used (the printed count), one per coloured
-# cross, so the autoencoder's error cannot fall below that of a 16-point summary of the data.
+# *Takeaway:* the reconstruction error falls from 1.93 to 0.0445 in 800 steps. The codebook (=
+# commitment) term first rises, as the encoder spreads its outputs away from the tiny initial
+# codes, then falls as the codes follow. The decoder turns all 2 048 points into exactly 16
+# distinct outputs, one per code used: a VQ autoencoder can only output as many different things
+# as it has live codes.
 
 # %% [markdown]
 # ## 3. Codebook collapse, and three cures
@@ -272,9 +285,10 @@ plt.show()
 # a tiny blob around the origin), and it is called codebook collapse.
 #
 # Two numbers diagnose it, both computed on all the data:
-# - **live codes**: how many codes win at least one vector;
+# - **live codes**: how many codes win at least one vector (the library reports the fraction,
+#   `QuantizerOutput.usage`, per batch);
 # - **perplexity** `exp(entropy of the token histogram)`: the effective number of codes. K codes
-#   used equally give K; one code taking everything gives 1.
+#   used equally give K; one code taking everything gives 1 (`m3g_lite.quantize.perplexity`).
 #
 # To see the codebook alone, we drop the encoder: the points themselves are the vectors to
 # quantize, and K = 32 codes start in a blob at (4, 4), away from all data. `fit_codebook` is a
@@ -346,7 +360,7 @@ print(f"plain, codes start far: live codes {runs['plain']['live'][0]} -> {runs['
 #    batch (`init="first_batch"` in the library, or a few k-means steps, `init="kmeans"`).
 
 # %%
-from m3g_lite.quantize import QuantizerConfig, VectorQuantizer
+from m3g_lite.quantize import QuantizerConfig, VectorQuantizer, perplexity
 
 
 class ToyVQReset(ToyVQ):
@@ -393,6 +407,9 @@ runs["data init"] = fit_codebook(finals["data init"], X)
 print(f"{'variant':16s} {'live codes':>10s} {'perplexity':>10s} {'error':>7s}   (after {runs['plain']['step'][-1]} steps)")
 for name, h in runs.items():
     print(f"{name:16s} {h['live'][-1]:>7d}/{K} {h['perplexity'][-1]:10.3g} {h['mse'][-1]:7.3g}")
+# The takeaways below rest on these two facts; the cell fails if a change breaks them.
+assert max(runs[n]["live"][-1] for n in ("plain", "EMA")) < K // 4
+assert all(runs[n]["live"][-1] == K for n in ("dead-code reset", "EMA + reset", "data init"))
 
 # %%
 fig, axes = plt.subplots(1, 5, figsize=(10, 2.5), sharex=True, sharey=True)
@@ -413,17 +430,18 @@ plt.tight_layout(rect=(0, 0.08, 1, 1))
 plt.show()
 
 # %% [markdown]
-# *Takeaway:* with plain gradient updates only the codes on the near side of the blob ever win
-# (the live counts in the titles), and they end up between clusters, each covering several; the
-# other codes never leave the blob. EMA alone does **not** revive them: a code that wins nothing
-# keeps its running mean, so it stays put. Resetting dead codes, or starting on the data, puts
-# all 32 codes on the clusters.
+# *Takeaway:* with plain gradient updates only 2 of the 32 codes ever win, and they end up
+# between clusters, each covering several; the other 30 never leave the blob. EMA alone does **not**
+# revive them (3 live codes): a code that wins nothing keeps its running mean, so it stays put.
+# Resetting dead codes (with or without EMA), or starting on the data, puts all 32 codes on the
+# clusters.
 
 # %%
 fig, axes = plt.subplots(1, 2, figsize=(9, 3))
+styles = {"plain": "-", "dead-code reset": "--", "EMA": "-", "EMA + reset": ":", "data init": "-."}  # some curves overlap
 for name, h in runs.items():
-    axes[0].plot(h["step"], h["live"], label=name)
-    axes[1].plot(h["step"], h["perplexity"], label=name)
+    axes[0].plot(h["step"], h["live"], styles[name], lw=1.8, label=name)
+    axes[1].plot(h["step"], h["perplexity"], styles[name], lw=1.8, label=name)
 axes[0].set(title="live codes (win >= 1 of 2 048 points)", xlabel="step", ylabel="codes", ylim=(0, K + 1))
 axes[1].set(title="perplexity of the token histogram", xlabel="step", ylabel="effective codes", ylim=(0, K + 1))
 axes[1].legend(fontsize=8)
@@ -436,11 +454,11 @@ print(f"dead-code reset: all {K} codes live from step {revived}; "
       f"({runs['plain']['mse'][-1] / h['mse'][-1]:.3g}x lower)")
 
 # %% [markdown]
-# *Takeaway:* the curves tell the same story over time: plain and EMA-only stay at a handful of
-# live codes and a perplexity near their live count, while reset revives every code within the
-# first few measurements (step printed above) and lowers the quantization error by the printed
-# factor. Perplexity stays below 32 even with all codes live, because the codes do not split the
-# data exactly equally; data initialisation reaches the highest perplexity of the five.
+# *Takeaway:* plain and EMA-only stay at 2 and 3 live codes for all 300 steps, with perplexity
+# 2 and 2.88. Reset revives 30 codes at the first measurement and all 32 from step 110, and its
+# error is 40x lower (0.0526 vs 2.11). Even with all codes live the perplexity stays below 32
+# (26.6 with reset, 27.3 with EMA + reset), because the codes do not split the points equally;
+# data initialisation spreads them best (30.4) and has the lowest error (0.0456).
 
 # %% [markdown]
 # ## 4. Quantizing motion frames: a first taste of tokens
@@ -468,6 +486,7 @@ def upper_frames(split):
 train_frames = torch.from_numpy(np.concatenate(upper_frames("train")))  # (N, 78)
 val_clips = [torch.from_numpy(f) for f in upper_frames("val")]
 val_frames = torch.cat(val_clips)  # (N_val, 78)
+assert train_frames.shape == (N_m, D_m)  # the sizes section 1 computed the memory for
 print("train frames", tuple(train_frames.shape), "| val frames", tuple(val_frames.shape), f"in {len(val_clips)} clips")
 
 
@@ -481,34 +500,39 @@ def angle_error_deg(a, b):
 mean_pose = train_frames.mean(0, keepdim=True)  # (1, 78): the best single code
 table = {1: {"train": angle_error_deg(mean_pose.expand_as(train_frames), train_frames),
              "val": angle_error_deg(mean_pose.expand_as(val_frames), val_frames), "used": 1, "perplexity": 1.0,
-             "changes": 0.0}}
+             "top": 1.0, "changes": 0.0}}
 motion_vq = {}
 for K_motion in (8, 32, 128):
     torch.manual_seed(0)
     vq = ToyVQReset(K_motion, 78)
     with torch.no_grad():
         vq.codebook.copy_(train_frames[torch.randperm(len(train_frames))[:K_motion]])  # data init
-    fit_codebook(vq, train_frames, steps=500, lr=3e-3, batch=512, every=500)
+    fit_codebook(vq, train_frames, steps=500, lr=3e-3, batch=256, every=500)
     with torch.no_grad():
         tr, va = vq(train_frames), vq(val_frames)
         tokens = [vq(c).indices for c in val_clips]
     changes = sum(int((t[1:] != t[:-1]).sum()) for t in tokens) / (len(val_frames) / 30)  # token changes per second
     motion_vq[K_motion] = vq
-    table[K_motion] = {"train": angle_error_deg(tr.quantized, train_frames), "val": angle_error_deg(va.quantized, val_frames),
+    table[K_motion] = {"train": angle_error_deg(tr.quantized, train_frames),
+                       "val": angle_error_deg(va.quantized, val_frames),
                        "used": va.indices.unique().numel(), "perplexity": toy_perplexity(va.indices, K_motion).item(),
-                       "changes": changes}
-print(f"{'K':>4s} {'train err':>9s} {'val err':>8s} {'codes used (val)':>16s} {'perplexity':>10s} {'changes/s':>9s}")
+                       "top": torch.bincount(va.indices).max().item() / len(val_frames), "changes": changes}
+print("errors: mean joint angle (deg); usage, perplexity, top code share and token changes per second on val frames")
+print(f"{'K':>4s} {'train':>6s} {'val':>6s} {'gap':>5s} {'codes used':>11s} {'perplexity':>10s} {'top share':>9s} {'changes/s':>9s}")
 for k, r in table.items():
-    print(f"{k:4d} {r['train']:8.3g}° {r['val']:7.3g}° {r['used']:>10d} of {k:<3d} {r['perplexity']:10.3g} {r['changes']:9.3g}")
+    print(f"{k:4d} {r['train']:6.2f} {r['val']:6.2f} {r['val'] - r['train']:5.2f} {r['used']:>4d} of {k:<3d} "
+          f"{r['perplexity']:10.1f} {r['top']:9.3f} {r['changes']:9.2f}")
+val_err = [r["val"] for r in table.values()]
+assert all(a > b for a, b in zip(val_err, val_err[1:])), "more codes should mean a smaller validation error"
 
 # %%
 Ks = list(table)
 fig, axes = plt.subplots(1, 2, figsize=(9, 3))
 axes[0].plot(Ks, [table[k]["train"] for k in Ks], "o-", label="train frames")
 axes[0].plot(Ks, [table[k]["val"] for k in Ks], "s-", label="validation frames")
-axes[0].set_xscale("log", base=2)
-axes[0].set(title="upper-body reconstruction error", xlabel="codebook size K (log scale)",
-            ylabel="mean joint angle error (deg)", ylim=(0, None))
+axes[0].set(xscale="log", xticks=Ks, xticklabels=[str(k) for k in Ks], title="upper-body reconstruction error",
+            xlabel="codebook size K (log scale)", ylabel="mean joint angle error (deg)", ylim=(0, None))
+axes[0].minorticks_off()
 axes[0].legend()
 for k in Ks[1:]:
     with torch.no_grad():
@@ -522,11 +546,12 @@ plt.tight_layout()
 plt.show()
 
 # %% [markdown]
-# *Takeaway:* more codes, smaller error, with diminishing returns: in the table, each 4x more codes
-# buys less than the step before, and the gap between train and validation error widens with K
-# (K = 128 begins to memorise training poses; some of its codes win no validation frame). Usage is
-# far from uniform: a few key poses take a large share of the frames, as the perplexity (well
-# below K) says.
+# *Takeaway:* more codes, smaller error, with diminishing returns: on validation frames one mean
+# pose is off by 6.13° per joint, 8 codes by 4.18°, 32 by 3.31° and 128 by 3.00°, so each 4x more
+# codes buys less. The gap between train and validation error grows with K (0.00°, 0.13°, 0.48°):
+# the large codebook starts to memorise training poses, and only 108 of its 128 codes win a
+# validation frame. Usage is skewed: at K = 8 one code takes 34% of the frames, and the
+# perplexity (5.3, 20.7, 73.0) stays well below K.
 #
 # What do such tokens look like over time? One validation clip, its first 10 seconds, as a strip
 # of token ids per K (one colour per token id).
@@ -541,18 +566,21 @@ for ax, k in zip(axes, (8, 32, 128)):
     runs_per_k[k] = len(t) / (1 + int((t[1:] != t[:-1]).sum()))  # mean run length in frames
     ax.imshow(t[None].numpy() % 20, aspect="auto", cmap="tab20", vmin=0, vmax=19, interpolation="nearest",
               extent=(0, len(t) / 30, 0, 1))
+    ax.vlines((torch.nonzero(t[1:] != t[:-1]).squeeze(1) + 1).numpy() / 30, 0, 1, color="w", lw=0.6)  # token changes
     ax.set_yticks([0.5], [f"K = {k}"])
 axes[-1].set_xlabel("time (s)")
-axes[0].set_title("tokens of one validation clip (colour = token id)")
+axes[0].set_title("tokens of one validation clip (colour = token id mod 20, white line = token change)")
 plt.tight_layout()
 plt.show()
 print("mean run of one token in this clip (frames):", {k: round(v, 1) for k, v in runs_per_k.items()})
+assert runs_per_k[8] > runs_per_k[32] > runs_per_k[128] > 2  # tokens last several frames, shorter as K grows
 
 # %% [markdown]
-# *Takeaway:* a token usually holds for several frames (the mean runs printed above) and switches
-# more often as K grows, so per-frame tokens are redundant: neighbouring frames say the same thing
-# over and over. That redundancy is what M3G's multi-granular tokens exploit: one token for a span
-# of frames (notebooks 03 and 04).
+# *Takeaway:* a token holds for several frames, on average 17.6 frames at K = 8, 8.3 at K = 32
+# and 4.1 at K = 128 in this clip (over all validation clips the tokens change 2.95, 5.19 and
+# 8.29 times a second, table above). Per-frame tokens are redundant: neighbouring frames repeat the same
+# token. M3G's multi-granular tokens exploit that: one token for a span of frames (notebooks 03
+# and 04).
 
 # %% [markdown]
 # ## 5. The toy against `m3g_lite.quantize`
@@ -589,7 +617,8 @@ checks["indices"] = torch.equal(a.indices, b.indices)
 checks["quantized"] = torch.allclose(a.quantized, b.quantized)
 checks["codebook loss"] = torch.allclose(a.codebook_loss, b.codebook_loss)
 checks["commitment loss"] = torch.allclose(a.commitment_loss, b.commitment_loss)
-checks["perplexity"] = torch.allclose(toy_perplexity(a.indices, 128), b.perplexity)
+checks["perplexity"] = (torch.allclose(toy_perplexity(a.indices, 128), b.perplexity)
+                       and torch.allclose(b.perplexity, perplexity(torch.bincount(b.indices, minlength=128))))
 a.quantized.pow(2).sum().backward()
 b.quantized.pow(2).sum().backward()
 checks["straight-through gradient"] = torch.allclose(z_toy.grad, z_lib.grad)
@@ -632,8 +661,8 @@ print("toy == library:", all(checks.values()))
 #    `vq = VectorQuantizer(QuantizerConfig(codebook_size=16, dim=2, ema=True)).train()`, copy its
 #    `codebook`, `embed_sum` and `code_count` buffers, run `vq(z)` on a few fresh batches and your
 #    `ema_step` on the same batches (assign with `toy_nearest` before updating), and compare with
-#    `torch.allclose(my_codebook, vq.codebook)`. Then explain from your code why EMA alone left the
-#    far codes of section 3 where they were.
+#    `torch.allclose(my_codebook, vq.codebook, atol=1e-6)`. Then explain from your code why EMA
+#    alone left the far codes of section 3 where they were.
 # 3. **k-means initialisation.** Write 10 Lloyd iterations (assign with `toy_nearest`, move each
 #    code to the mean of its points, leave codes that win nothing in place), starting from
 #    `X[torch.randperm(len(X))[:K]]`. Compare with `vq.init_from_data(X, "kmeans")` after the same
