@@ -84,9 +84,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_doctor)
 
     # Verbs defined next to the code they drive (each module's add_cli registers its own).
-    from . import bench, corpus
+    from . import ablation, bench, corpus
 
     corpus.add_cli(sub)
+    ablation.add_cli(sub)
     bench.add_cli(sub)
     return parser
 

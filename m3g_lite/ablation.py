@@ -1,0 +1,287 @@
+"""Training and comparing tokenizers on any BEAT2-layout folder: the paper's Tables 2 and 4 in miniature.
+
+Verbs ``train-tokenizer`` and ``ablate-tokenizer`` (and notebooks 03-04) use
+this module. A *variant* names one row of the paper's tables:
+
+    vqvae        the single-granular baseline (EMAGE-style VQ-VAE; Table 4 "VQ-VAE")
+    mgvqvae      the MGVQ-VAE (Eq. 2-7) with G granularities (Table 2 sweeps G = 1..5)
+    unscaled     MGVQ-VAE without Eq. 6's division by the kernel size (Table 4 "Unscaled")
+    tcn-decoder  MGVQ-VAE with a plain TCN decoder instead of TransTCN (Table 3 "w/o TransTCN")
+
+Data: windows of the folder's train split for training (64 frames, stride 20
+as EMAGE), whole clips of its test split (else val) for evaluation; a folder
+without such a split (e.g. one clip of a user's own) is cut in time instead: the
+first 80 % of each clip trains, the rest evaluates. Errors are JRMSE per part
+(:mod:`m3g_lite.metrics`), over all evaluation frames.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .data import Beat2Folder, Clip, Windows
+from .metrics import jrmse, mean_angle_deg
+from .motion import Motion
+from .tokenizer import PART_NAMES, PartTokenizers, TokenizerConfig, part_config, vqvae_part_config
+from .train import TrainConfig, TrainResult, train
+
+__all__ = ["VARIANTS", "variant_config", "TokenizerData", "tokenizer_data", "train_tokenizers",
+           "evaluate_tokenizers", "run_ablation", "summarize_results", "format_table"]
+
+VARIANTS = ("vqvae", "mgvqvae", "unscaled", "tcn-decoder")
+HOLDOUT = 0.2  # fraction of each clip held out when a folder has no test/val split
+
+
+def variant_config(variant: str, part: str, granularities: int = 4, **overrides) -> TokenizerConfig:
+    """The tokenizer config of one table row for one part."""
+    if variant == "vqvae":
+        return vqvae_part_config(part, **overrides)  # G = 1 by definition: one token per frame
+    if variant == "mgvqvae":
+        return part_config(part, granularities=granularities, **overrides)
+    if variant == "unscaled":
+        return part_config(part, granularities=granularities, scaled=False, **overrides)
+    if variant == "tcn-decoder":
+        return part_config(part, granularities=granularities, decoder="tcn", **overrides)
+    raise ValueError(f"unknown tokenizer variant {variant!r}; known: {', '.join(VARIANTS)}")
+
+
+@dataclasses.dataclass
+class TokenizerData:
+    train: Windows            # training windows, raw (un-normalised) 437-d features
+    eval_motions: list[Motion]  # whole held-out clips
+    eval_ids: list[str]
+    how: str                  # what was held out, for the printed table
+
+
+def _motion_clip(folder: Beat2Folder, clip_id: str) -> Clip:
+    """Only the motion of a clip (tokenizers need no audio): fast, and no audio file required."""
+    m = Motion.load(folder.paths(clip_id).npz)
+    return Clip(clip_id, m, None, None, None, Beat2Folder._speaker(clip_id), split=folder.split_of.get(clip_id))
+
+
+def tokenizer_data(root, length: int = 64, stride: int = 20, max_train_clips: int | None = None) -> TokenizerData:
+    folder = Beat2Folder(root)
+    train_ids = folder.ids("train")[:max_train_clips]
+    eval_ids = folder.ids("test") or folder.ids("val")
+    if train_ids and eval_ids:
+        clips = [_motion_clip(folder, i) for i in train_ids]
+        evals = [Motion.load(folder.paths(i).npz) for i in eval_ids]
+        how = f"{len(train_ids)} train clips, {len(eval_ids)} held-out clips ({'test' if folder.ids('test') else 'val'} split)"
+    else:  # no split to speak of: hold out the end of every clip
+        ids = folder.ids()
+        clips, evals = [], []
+        for i in ids:
+            c = _motion_clip(folder, i)
+            cut = int(len(c.motion) * (1 - HOLDOUT))
+            clips.append(dataclasses.replace(c, motion=c.motion.slice(0, cut)))
+            evals.append(c.motion.slice(cut, len(c.motion)))
+        eval_ids = ids
+        how = f"{len(ids)} clips, last {HOLDOUT:.0%} of each held out"
+    return TokenizerData(Windows(clips, length=length, stride=stride), evals, list(eval_ids), how)
+
+
+def train_tokenizers(data: TokenizerData, variant: str = "mgvqvae", granularities: int = 4,
+                     parts=PART_NAMES, cfg: TrainConfig = TrainConfig(steps=1000, batch_size=32),
+                     checkpoint=None, progress=None) -> tuple[PartTokenizers, TrainResult]:
+    """Build one variant's part tokenizers, fit their normalisation on the training windows, train."""
+    torch.manual_seed(cfg.seed)
+    tok = PartTokenizers(lambda p: variant_config(variant, p, granularities), parts=parts)
+    tok.fit_stats([c.motion.to_features() for c in data.train.clips])
+    result = train(tok, data.train, None, cfg, checkpoint=checkpoint, progress=progress)
+    return tok, result
+
+
+def evaluate_tokenizers(tok: PartTokenizers, motions: list[Motion]) -> dict[str, dict[str, float]]:
+    """{part: {"jrmse": ..., "angle_deg": ...}} over all frames of ``motions`` (frame-weighted means)."""
+    out: dict[str, dict[str, list]] = {}
+    for m in motions:
+        rec = tok.reconstruct(m)
+        w = len(m)
+        for p in tok.parts:
+            d = out.setdefault(p, {"jrmse": [], "angle_deg": [], "w": []})
+            d["jrmse"].append(jrmse(m, rec, p))
+            d["angle_deg"].append(mean_angle_deg(m, rec, p))
+            d["w"].append(w)
+        if "lower" in tok.parts:  # the translation rides with the lower body (m3g_lite's choice)
+            d = out.setdefault("global", {"jrmse": [], "angle_deg": [], "w": []})
+            d["jrmse"].append(jrmse(m, rec, "global"))
+            d["angle_deg"].append(float("nan"))
+            d["w"].append(w)
+    return {p: {k: float(np.average(v, weights=d["w"])) for k, v in d.items() if k != "w"} for p, d in out.items()}
+
+
+def run_ablation(root, parts=("upper", "hands", "lower", "face"), granularities=(4,), variants=VARIANTS,
+                 steps: int = 1000, seeds: int = 3, batch_size: int = 32, threads: int = 1,
+                 log=print) -> dict:
+    """Train and evaluate every (variant, G, seed); one row per part. The JSON the verb prints.
+
+    ``vqvae`` is single-granular, so it runs once per seed whatever ``granularities`` says.
+    """
+    torch.set_num_threads(threads)
+    data = tokenizer_data(root)
+    rows = []
+    for variant in variants:
+        for g in ((1,) if variant == "vqvae" else tuple(granularities)):
+            for seed in range(seeds):
+                t0 = time.perf_counter()
+                cfg = TrainConfig(steps=steps, batch_size=batch_size, seed=seed, threads=threads, log_every=max(steps // 10, 1))
+                tok, res = train_tokenizers(data, variant, g, parts, cfg, progress=False)
+                scores = evaluate_tokenizers(tok, data.eval_motions)
+                secs = time.perf_counter() - t0
+                for p, s in scores.items():
+                    rows.append({"variant": variant, "granularities": g, "part": p, "seed": seed,
+                                 "jrmse": s["jrmse"], "angle_deg": s["angle_deg"], "steps": steps,
+                                 "final_loss": float(res.history[-1]["loss"]) if res.history else None,
+                                 "seconds": round(secs, 1)})
+                log(f"{variant:11s} G={g} seed={seed}: " + ", ".join(f"{p} {s['jrmse']:.4g}" for p, s in scores.items())
+                    + f"  ({secs:.0f} s)")
+    return {"data": str(root), "held_out": data.how, "steps": steps, "seeds": seeds, "batch_size": batch_size,
+            "threads": threads, "results": rows}
+
+
+def summarize_results(results: list[dict], reference=("mgvqvae", 4)) -> list[dict]:
+    """Mean ± std over seeds per (variant, G, part), with Welch's t-test against ``reference``."""
+    from scipy import stats
+
+    groups: dict[tuple, list[float]] = {}
+    for r in results:
+        groups.setdefault((r["variant"], r["granularities"], r["part"]), []).append(r["jrmse"])
+    out = []
+    for (v, g, p), xs in groups.items():
+        ref = groups.get((*reference, p))
+        pval = None
+        if ref is not None and (v, g) != tuple(reference) and len(xs) > 1 and len(ref) > 1:
+            pval = float(stats.ttest_ind(xs, ref, equal_var=False).pvalue)
+        out.append({"variant": v, "granularities": g, "part": p, "n": len(xs), "mean": float(np.mean(xs)),
+                    "std": float(np.std(xs, ddof=1)) if len(xs) > 1 else 0.0, "p_vs_reference": pval})
+    return out
+
+
+def format_table(summary: list[dict]) -> str:
+    """Rows = variant (and G), columns = parts, cells = mean ± std in the paper's table scaling."""
+    from .metrics import PAPER_SCALE
+
+    parts = [p for p in ("face", "upper", "hands", "lower", "global") if any(s["part"] == p for s in summary)]
+    keys = sorted({(s["variant"], s["granularities"]) for s in summary}, key=lambda k: (VARIANTS.index(k[0]) if k[0] in VARIANTS else 9, k[1]))
+    cell = {(s["variant"], s["granularities"], s["part"]): s for s in summary}
+    head = f"{'variant':18s}" + "".join(f"{p + f' x1e{int(np.log10(PAPER_SCALE[p]))}':>22s}" for p in parts)
+    lines = [head, "-" * len(head)]
+    for v, g in keys:
+        row = f"{v + f' G={g}':18s}"
+        for p in parts:
+            s = cell.get((v, g, p))
+            if s is None:
+                row += f"{'-':>22s}"
+                continue
+            txt = f"{s['mean'] / PAPER_SCALE[p]:.3f} ± {s['std'] / PAPER_SCALE[p]:.3f}"
+            if s["p_vs_reference"] is not None:
+                txt += "*" if s["p_vs_reference"] < 0.05 else " "
+            row += f"{txt:>22s}"
+        lines.append(row)
+    lines.append("(mean ± std over seeds of JRMSE, see m3g_lite.metrics; * = differs from the reference row, "
+                 "Welch's t-test p < 0.05)")
+    return "\n".join(lines)
+
+
+def tokenizers_from_checkpoint(path) -> PartTokenizers:
+    """Rebuild a :class:`PartTokenizers` from a checkpoint written by ``train-tokenizer`` (configs are stored in it)."""
+    from .errors import DataError
+    from .train import load_checkpoint
+
+    ck = load_checkpoint(path)
+    if ck.model_class != "PartTokenizers" or not ck.model_config:
+        raise DataError(path, "model_class", "a PartTokenizers checkpoint (python -m m3g_lite train-tokenizer)",
+                        ck.model_class)
+    fields = {f.name for f in dataclasses.fields(TokenizerConfig)}
+    configs = {}
+    for name, cfg in ck.model_config["parts"]:
+        cfg = {k: v for k, v in cfg.items() if k in fields}
+        cfg["rot_slices"] = tuple(tuple(r) for r in cfg["rot_slices"])  # JSON lists back to tuples
+        configs[name] = TokenizerConfig(**cfg)
+    tok = PartTokenizers(configs)
+    load_checkpoint(path, tok)  # checks the config again and loads weights and statistics
+    return tok.eval()
+
+
+# ---- the command line ------------------------------------------------------------------------------
+
+def _train_verb(args) -> int:
+    import json
+
+    torch.set_num_threads(args.threads)
+    data = tokenizer_data(args.data)
+    cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed, threads=args.threads)
+    t0 = time.perf_counter()
+    tok, res = train_tokenizers(data, args.variant, args.granularities, tuple(args.parts), cfg,
+                                checkpoint=args.output, progress=None if not args.json else False)
+    scores = evaluate_tokenizers(tok, data.eval_motions)
+    figures = {"variant": args.variant, "granularities": 1 if args.variant == "vqvae" else args.granularities,
+               "steps": res.steps_done, "train_seconds": round(res.seconds, 1), "total_seconds": round(time.perf_counter() - t0, 1),
+               "held_out": data.how, "checkpoint": str(args.output),
+               "jrmse": {p: s["jrmse"] for p, s in scores.items()},
+               "angle_deg": {p: s["angle_deg"] for p, s in scores.items() if p != "global"}}
+    if args.json:
+        print(json.dumps(figures))
+    else:
+        from .metrics import format_jrmse
+
+        print(f"trained {args.variant} (G={figures['granularities']}) for {res.steps_done} steps in {res.seconds:.0f} s; "
+              f"held out: {data.how}; checkpoint {args.output}")
+        for p, s in scores.items():
+            print("  " + format_jrmse(p, s["jrmse"]) + ("" if p == "global" else f", mean angle {s['angle_deg']:.2f} deg"))
+    return 0
+
+
+def _ablate_verb(args) -> int:
+    import json
+    import sys
+
+    log = (lambda *_: None) if args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
+    out = run_ablation(args.data, tuple(args.parts), tuple(args.granularities), tuple(args.variants), args.steps,
+                       args.seeds, args.batch_size, args.threads, log=log)
+    ref = ("mgvqvae", 4 if 4 in args.granularities else args.granularities[-1])
+    out["summary"] = summarize_results(out["results"], reference=ref)
+    out["reference"] = list(ref)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"data: {args.data} ({out['held_out']}); {args.steps} steps, {args.seeds} seeds")
+        print(format_table(out["summary"]))
+    return 0
+
+
+def add_cli(sub) -> None:
+    """Register ``train-tokenizer`` and ``ablate-tokenizer`` on the CLI's subparsers."""
+    def common(p):
+        p.add_argument("--data", required=True, help="a BEAT2-layout folder (the corpus, a BEAT2 download, one clip)")
+        p.add_argument("--parts", nargs="+", default=list(PART_NAMES), choices=list(PART_NAMES), help="body parts")
+        p.add_argument("--steps", type=int, default=1000, help="optimizer steps per training (default 1000)")
+        p.add_argument("--batch-size", type=int, default=32, help="windows of 64 frames per step (default 32)")
+        p.add_argument("--threads", type=int, default=2, help="torch CPU threads (results reproduce at a fixed count)")
+        p.add_argument("--json", action="store_true", help="print one JSON object")
+
+    p = sub.add_parser("train-tokenizer", help="train per-part tokenizers on a BEAT2-layout folder",
+                       description="Train one tokenizer variant for each body part and save a checkpoint; "
+                                   "prints the held-out JRMSE per part.")
+    common(p)
+    p.add_argument("--variant", default="mgvqvae", choices=VARIANTS, help="which tokenizer (default mgvqvae)")
+    p.add_argument("--granularities", type=int, default=4, help="G, the number of granularities (token sizes 1..2^(G-1))")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("-o", "--output", required=True, help="checkpoint path (.pt); an existing one is resumed")
+    p.set_defaults(func=_train_verb)
+
+    p = sub.add_parser("ablate-tokenizer", help="the paper's tokenizer tables in miniature (mean ± std over seeds)",
+                       description="Train every variant x granularity count x seed, evaluate per-part JRMSE on held-out "
+                                   "clips, print a table (or with --json every figure).")
+    common(p)
+    p.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS)
+    p.add_argument("--granularities", nargs="+", type=int, default=[4],
+                   help="numbers of granularities G to sweep for the multi-granular variants, e.g. 1 2 3 4 5 "
+                        "(G=4 means token sizes 1, 2, 4, 8 frames)")
+    p.add_argument("--seeds", type=int, default=3, help="seeds per configuration (default 3)")
+    p.set_defaults(func=_ablate_verb)
+

@@ -1,0 +1,252 @@
+"""Temporal convolution networks: the encoders and decoders of the MGVQ-VAE.
+
+Paper, "Multi-Granular VQ-VAE": the encoder of granularity i is a temporal
+convolution network ``TCN_i`` that turns T frames into T / 2^i embeddings
+(Eq. 2); its decoder is a *transposed* TCN, ``TransTCN_i``, "using the same
+scale of reception field in the encoder" (Eq. 5); and every convolution's
+output is divided by its kernel size (Eq. 6)::
+
+    r = Conv(f, ks, s, p) / ks
+
+This module holds those pieces, channels-last at the boundary (B, T, D) like the
+rest of m3g_lite, transposed to (B, D, T) inside for ``conv1d``:
+
+- :class:`ScaledConv1d`, :class:`ScaledConvTranspose1d`: Eq. 6, switchable off
+  (``scaled=False``) for the "Unscaled MGVQ-VAE" ablation (paper, Table 4);
+- :class:`ResBlock`: ``x + Conv1x1(ReLU(Conv_k3(ReLU(x))))``;
+- :class:`TCNEncoder`: (B, T, C) -> (B, T / 2^i, D);
+- :class:`TransTCNDecoder`: its mirror with transposed convolutions (Eq. 5);
+- :class:`TCNDecoder`: nearest-neighbour upsampling + convolutions, the decoder of
+  earlier VQ-VAEs (EMAGE, T2M-GPT) and of the "w/o TransTCN" ablation (Table 3);
+- :func:`receptive_field`: how many input frames one token sees (and how many
+  output frames one token reaches in a decoder).
+
+The paper gives no layer counts, widths or kernel sizes. m3g_lite's choices,
+each also commented where it is made:
+
+- Stride: encoder i reaches stride 2^i with i stride-2 stages (kernel 4,
+  stride 2, padding 1: the usual halving conv of T2M-GPT-like tokenizers). The
+  paper only says "n TCN networks"; stacking halvings keeps every encoder the
+  same few-layer recipe and costs 4 H^2 parameters per halving, where one conv
+  of kernel ~2^i would cost 2^i H^2.
+- Receptive field: ``(2 n_res + 5) * 2^i`` frames (9, 18, 36, 72 for i = 0..3
+  with n_res = 2): it grows with the granularity, so a coarse token sees as many
+  *tokens* of context as a fine one, but 2^i times as many *frames*.
+- No normalisation layers (BatchNorm, LayerNorm): a norm after a conv would undo
+  any rescaling of its output, and Eq. 6 would do nothing.
+
+What dividing by the kernel size does (Eq. 6). A conv divided by a constant
+can represent exactly what the plain conv can (its weights can absorb the
+constant): Eq. 6 changes the *parametrisation*, hence training, in two ways.
+
+- Step size. Adam moves every weight by about lr per step. A conv sums ks
+  taps; when they move together, as for a filter pooling smooth motion, its
+  output moves about ks times as far as a one-tap conv's. Divided by ks, the
+  conv is a weighted *mean* of its window, and one step moves any conv's output
+  about equally, whatever its kernel.
+- Start. The weights keep PyTorch's initialisation (the paper says nothing
+  else), std proportional to 1 / sqrt(C_in ks): an *unscaled* conv already
+  starts at an output scale independent of ks. The division then shrinks each
+  conv's starting output by ks, so paths through more or wider convs start
+  smaller, by the product of their kernel sizes.
+
+Both matter only where the convs differ between encoders (with equal kernels
+everywhere, /ks would be one constant per layer for all of them). Here encoder
+0 has kernel-3 and 1x1 convs; encoder i adds i kernel-4 halvings, a composed
+path of 4^i tap products over 3 * 2^i - 2 frames, which Eq. 6 divides by 4^i;
+the decoders mirror this. The paper's reason for the division is that all G
+latent series must share one scale for the ONE codebook (its Table 4
+discussion). With PyTorch's fan-in initialisation that is already true at the
+start without it, and the division makes coarse latents start *smaller*:
+whether the scaled model still wins is an empirical question the course
+measures (ablation ``TokenizerConfig(scaled=False)``).
+
+Shapes: B batch, T frames, C input channels, H hidden channels, D latent
+channels; i = log2 of the granularity.
+"""
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+__all__ = ["ScaledConv1d", "ScaledConvTranspose1d", "ResBlock", "TCNEncoder", "TransTCNDecoder",
+           "TCNDecoder", "receptive_field"]
+
+
+class ScaledConv1d(nn.Conv1d):
+    """A ``nn.Conv1d`` whose output (bias included) is divided by its kernel size (Eq. 6).
+
+    ``scaled=False`` makes it a plain ``nn.Conv1d`` (the "Unscaled" ablation).
+    Weights keep PyTorch's default initialisation in both cases, so the switch
+    changes exactly one thing: the division. Input and output (B, C, T), as
+    ``nn.Conv1d``: the TCNs below transpose once at their boundary.
+    """
+
+    def __init__(self, in_channels: int, out_channels: int, kernel_size: int, stride: int = 1,
+                 padding: int = 0, scaled: bool = True):
+        super().__init__(in_channels, out_channels, kernel_size, stride=stride, padding=padding)
+        self.scaled = scaled
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        y = super().forward(x)
+        # Eq. 6 divides the whole conv output, bias included, by ks.
+        return y / self.kernel_size[0] if self.scaled else y
+
+    def extra_repr(self) -> str:
+        return super().extra_repr() + f", scaled={self.scaled}"
+
+
+class ScaledConvTranspose1d(nn.ConvTranspose1d):
+    """A ``nn.ConvTranspose1d`` divided by its kernel size, the TransTCN form of Eq. 6.
+
+    The paper writes Eq. 6 for "each convolution operation in TCNs"; m3g_lite
+    applies it to the transposed convolutions of the decoders too (one switch for
+    the whole model), with ks the kernel size as written, although each output
+    frame of a stride-s transposed conv sums only ks / s of the taps.
+    """
+
+    def __init__(self, in_channels: int, out_channels: int, kernel_size: int, stride: int = 1,
+                 padding: int = 0, scaled: bool = True):
+        super().__init__(in_channels, out_channels, kernel_size, stride=stride, padding=padding)
+        self.scaled = scaled
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        y = super().forward(x)
+        return y / self.kernel_size[0] if self.scaled else y
+
+    def extra_repr(self) -> str:
+        return super().extra_repr() + f", scaled={self.scaled}"
+
+
+class ResBlock(nn.Module):
+    """``x + Conv1x1(ReLU(Conv_k(ReLU(x))))``, length-preserving; (B, H, T) -> (B, H, T).
+
+    The kernel-3 conv mixes neighbouring time steps (at whatever rate the block
+    runs: frames, or tokens of 2^i frames), the 1x1 conv mixes channels. No
+    dilation: the stride-2 stages already widen the receptive field.
+    """
+
+    def __init__(self, channels: int, kernel_size: int = 3, scaled: bool = True):
+        super().__init__()
+        self.conv = ScaledConv1d(channels, channels, kernel_size, padding=kernel_size // 2, scaled=scaled)
+        self.mix = ScaledConv1d(channels, channels, 1, scaled=scaled)
+        self.act = nn.ReLU()
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x + self.mix(self.act(self.conv(self.act(x))))
+
+
+class TCNEncoder(nn.Module):
+    """``TCN_i`` of Eq. 2: (B, T, C) -> (B, T / 2^i, D), one embedding per 2^i frames.
+
+    Layers: ``proj`` (kernel 3, C -> H), ``down`` (i stride-2 stages: ReLU, conv
+    kernel 4 stride 2 padding 1), ``res`` (``n_res`` residual blocks at the token
+    rate), ReLU, ``out`` (kernel 3, H -> D). T must be a multiple of 2^i (the
+    tokenizer pads to that). Receptive field: :func:`receptive_field`.
+    """
+
+    def __init__(self, in_dim: int, hidden: int, out_dim: int, downsample_log2: int = 0,
+                 scaled: bool = True, n_res: int = 2):
+        super().__init__()
+        self.downsample_log2 = downsample_log2
+        self.proj = ScaledConv1d(in_dim, hidden, 3, padding=1, scaled=scaled)
+        # Each stage halves the rate: a k4 s2 p1 conv maps 2n frames to n exactly, and
+        # output n is centred on input frames 2n, 2n+1 (the ones that token stands for).
+        self.down = nn.ModuleList(
+            nn.Sequential(nn.ReLU(), ScaledConv1d(hidden, hidden, 4, stride=2, padding=1, scaled=scaled))
+            for _ in range(downsample_log2))
+        self.res = nn.Sequential(*[ResBlock(hidden, 3, scaled) for _ in range(n_res)])
+        self.act = nn.ReLU()
+        self.out = ScaledConv1d(hidden, out_dim, 3, padding=1, scaled=scaled)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        stride = 2 ** self.downsample_log2
+        if x.shape[1] % stride:
+            raise ValueError(f"TCNEncoder(downsample_log2={self.downsample_log2}): T={x.shape[1]} "
+                             f"is not a multiple of {stride}; pad the sequence first")
+        h = self.proj(x.transpose(1, 2))  # (B, C, T) -> (B, H, T)
+        for stage in self.down:
+            h = stage(h)  # (B, H, T') -> (B, H, T'/2)
+        h = self.res(h)  # (B, H, T/2^i)
+        return self.out(self.act(h)).transpose(1, 2)  # (B, D, T/2^i) -> (B, T/2^i, D)
+
+
+class TransTCNDecoder(nn.Module):
+    """``TransTCN_i`` of Eq. 5: (B, N, D) -> (B, N * 2^i, C), the mirror of :class:`TCNEncoder`.
+
+    Layers in the encoder's reverse order: ``proj`` (kernel 3, D -> H), ``res``,
+    ``up`` (i stages: ReLU, transposed conv kernel 4 stride 2 padding 1, which
+    maps n steps to exactly 2n), ReLU, ``out`` (kernel 3, H -> C). Being the
+    transpose of the encoder's layer pattern, one token reaches exactly as many
+    output frames as the encoder's token saw input frames: the "same scale of
+    reception field" of Eq. 5 (checked in tests/test_tokenizer.py).
+    """
+
+    def __init__(self, in_dim: int, hidden: int, out_dim: int, upsample_log2: int = 0,
+                 scaled: bool = True, n_res: int = 2):
+        super().__init__()
+        self.upsample_log2 = upsample_log2
+        self.proj = ScaledConv1d(in_dim, hidden, 3, padding=1, scaled=scaled)
+        self.res = nn.Sequential(*[ResBlock(hidden, 3, scaled) for _ in range(n_res)])
+        self.up = nn.ModuleList(
+            nn.Sequential(nn.ReLU(), ScaledConvTranspose1d(hidden, hidden, 4, stride=2, padding=1, scaled=scaled))
+            for _ in range(upsample_log2))
+        self.act = nn.ReLU()
+        self.out = ScaledConv1d(hidden, out_dim, 3, padding=1, scaled=scaled)
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        h = self.res(self.proj(z.transpose(1, 2)))  # (B, D, N) -> (B, H, N)
+        for stage in self.up:
+            h = stage(h)  # (B, H, n) -> (B, H, 2n)
+        return self.out(self.act(h)).transpose(1, 2)  # (B, C, N 2^i) -> (B, N 2^i, C)
+
+
+class TCNDecoder(nn.Module):
+    """The decoder of earlier VQ-VAEs (EMAGE, T2M-GPT): upsample, then ordinary convs.
+
+    (B, N, D) -> (B, N * 2^i, C). Same layers as :class:`TransTCNDecoder` except
+    each ``up`` stage: nearest-neighbour upsampling x2, conv kernel 3, ReLU. A
+    token is first copied onto its 2^i frames, then smoothed by small kernels,
+    instead of being spread by a learned transposed kernel. This is the
+    "w/o TransTCN" ablation (paper, Table 3). With i = 0 there is nothing to
+    upsample and the two decoders are the same network.
+
+    What differs from TransTCN is not the reach (one token reaches the same
+    frames: copy-then-kernel-3 touches the same 4 positions as a kernel-4
+    stride-2 transposed conv) but the freedom: per channel pair, the two frames
+    a token is copied onto share 3 taps (even frame ``w0 z[m-1] + (w1+w2) z[m]``,
+    odd frame ``(w0+w1) z[m] + w2 z[m+1]``), where the transposed conv has 4
+    independent taps. The TCN decoder is a constrained TransTCN.
+    """
+
+    def __init__(self, in_dim: int, hidden: int, out_dim: int, upsample_log2: int = 0,
+                 scaled: bool = True, n_res: int = 2):
+        super().__init__()
+        self.upsample_log2 = upsample_log2
+        self.proj = ScaledConv1d(in_dim, hidden, 3, padding=1, scaled=scaled)
+        self.res = nn.Sequential(*[ResBlock(hidden, 3, scaled) for _ in range(n_res)])
+        # Nearest (not linear) upsampling, as in T2M-GPT's and EMAGE's decoders.
+        self.up = nn.ModuleList(
+            nn.Sequential(nn.Upsample(scale_factor=2, mode="nearest"),
+                          ScaledConv1d(hidden, hidden, 3, padding=1, scaled=scaled), nn.ReLU())
+            for _ in range(upsample_log2))
+        self.act = nn.ReLU()
+        self.out = ScaledConv1d(hidden, out_dim, 3, padding=1, scaled=scaled)
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        h = self.res(self.proj(z.transpose(1, 2)))  # (B, D, N) -> (B, H, N)
+        for stage in self.up:
+            h = stage(h)  # (B, H, n) -> (B, H, 2n)
+        return self.out(self.act(h)).transpose(1, 2)  # (B, N 2^i, C)
+
+
+def receptive_field(downsample_log2: int, n_res: int = 2) -> int:
+    """Frames one token of :class:`TCNEncoder` sees: ``(2 n_res + 5) * 2^i``.
+
+    Walking back from one output step at stride S = 2^i: ``out`` (kernel 3) adds
+    2S frames, each residual block 2S, the halvings 3 (S/2 + ... + 1) = 3(S - 1),
+    ``proj`` 2: 1 + 2S + 2 n_res S + 3S - 3 + 2. The TransTCN decoder's token
+    reaches the same number of output frames.
+    """
+    s = 2 ** downsample_log2
+    return (2 * n_res + 5) * s

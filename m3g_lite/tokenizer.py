@@ -1,0 +1,530 @@
+"""The Multi-Granular VQ-VAE (MGVQ-VAE) of M3G, its single-granular baseline, and the per-part bundle.
+
+Paper, "Multi-Granular VQ-VAE" (Eq. 2-7). A motion ``g`` of T frames becomes
+G token series, series i holding one token per 2^i frames:
+
+    F   = [TCN_0(g), ..., TCN_{G-1}(g)]         Eq. 2: f_i is (T / 2^i, D)
+    Q   = Q(F),  F^ = lookup(Z, Q)               Eq. 3-4: ONE codebook Z (K x D) for all i
+    g^  = sum_i TransTCN_i(f^_i)                 Eq. 5: the G reconstructions are added
+    L   = L_rec + L_vel + L_acc + ||sg[F] - F^||^2 + ||F - sg[F^]||^2      Eq. 7
+
+:class:`MGVQVAE` is that model for one body part (the TCNs are in
+:mod:`m3g_lite.tcn`, the quantizer in :mod:`m3g_lite.quantize`). :class:`VQVAE`
+is the baseline the paper compares with (EMAGE's VQ-VAE, FACTS.md section 6):
+one token per frame, a plain TCN decoder, no kernel-size scaling. It is not a
+second implementation: it is :class:`MGVQVAE` with G = 1, ``decoder="tcn"`` and
+``scaled=False``, so the comparison changes exactly those three things.
+:class:`PartTokenizers` holds one tokenizer per body part (face, upper, hands,
+lower) with each part's normalisation, and turns :class:`~m3g_lite.motion.Motion`
+clips into tokens and back.
+
+Choices where the paper is open (each commented where it is made):
+
+- Indexing: Eq. 2 writes T / 2^i with i = 1..n, but the granularity sizes of
+  the ablation are [1, 2, 4, 8] (one token per frame first). m3g_lite counts
+  i = 0..G-1, series i has one token per 2^i frames, so G = 4 gives [1, 2, 4, 8].
+- Sizes (paper: none): hidden width 40, latent width D = 64, codebook K = 256
+  (EMAGE's size; the widths are far below EMAGE's 256 to train on a laptop CPU:
+  300k-430k parameters per part at G = 4), 2 residual blocks per TCN.
+- Lengths not divisible by 2^(G-1): padded at the end by repeating the last
+  frame, cropped back after decoding; series i keeps ceil(T / 2^i) tokens (the
+  ones that cover at least one real frame), never a truncated clip.
+- The shared codebook: all G series are quantised in ONE quantizer call, so the
+  codebook and commitment terms are means over every token of every
+  granularity (a fine token weighs as much as a coarse one).
+- Loss on channels that are not rotations (expressions, translation, contacts;
+  the paper is silent): L1, like its velocity and acceleration terms; the
+  velocity and acceleration terms cover all channels of the part.
+
+Shapes: B batch, T frames, C channels of a part, D latent width, K codebook
+size, G granularities, N_i = ceil(T / 2^i) tokens of series i, J joints.
+"""
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import math
+import warnings
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Literal, NamedTuple
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .motion import FEATURE_DIM, PART_DIMS, Motion, features_from_parts, part_features
+from .quantize import QuantizerConfig, VectorQuantizer, perplexity
+from .rotations import geodesic_distance, rot6d_to_matrix
+from .skeleton import PARTS
+from .tcn import TCNDecoder, TCNEncoder, TransTCNDecoder
+from .train import LossOutput
+
+__all__ = ["TokenizerConfig", "TokenizerOutput", "MGVQVAE", "VQVAE", "part_config", "vqvae_part_config",
+           "PartTokenizersConfig", "PartTokenizers", "PART_NAMES", "geodesic_loss"]
+
+PART_NAMES: tuple[str, ...] = ("face", "upper", "hands", "lower")
+
+
+@dataclasses.dataclass(frozen=True)
+class TokenizerConfig:
+    """One body part's tokenizer. The defaults are the upper body's MGVQ-VAE."""
+
+    in_dim: int = 78                  # C: channels per frame (upper body: 13 joints x Rot6D)
+    # Channel ranges [start, stop) that hold Rot6D, 6 per joint: they get the geodesic loss.
+    # For every part they are its first 6 * n_joints channels (see part_config).
+    rot_slices: tuple[tuple[int, int], ...] = ((0, 78),)
+    hidden: int = 40                  # H: width of every TCN layer (paper: not given; 300k-430k parameters per part)
+    latent_dim: int = 64              # D: width of encoder outputs and codes (paper: not given; EMAGE 256)
+    codebook_size: int = 256          # K: shared by all granularities (paper: not given; EMAGE 256)
+    granularities: int = 4            # G: token sizes 1, 2, 4, ..., 2^(G-1) frames (paper's best: 4, Table 2)
+    n_res: int = 2                    # residual blocks per TCN (receptive field (2 n_res + 5) 2^i frames)
+    scaled: bool = True               # Eq. 6: divide every conv output by its kernel size; False = "Unscaled"
+    decoder: Literal["transtcn", "tcn"] = "transtcn"  # Eq. 5's TransTCN; "tcn" = the "w/o TransTCN" ablation
+    commitment: float = 1.0           # weight of ||F - sg[F^]||^2; Eq. 7 sets it to 1
+    ema: bool = False                 # EMA codebook updates (T2M-GPT); off: the paper's plain codebook loss
+    reset_dead_codes: bool = False    # re-seed unused codes each step (T2M-GPT); off in the paper's recipe
+    codebook_init: Literal["random", "first_batch", "kmeans"] = "random"  # the paper's VQ-VAE starts random
+    w_rec: float = 1.0                # geodesic rotation loss, radians (Eq. 7 weight 1)
+    w_vel: float = 1.0                # L1 on first temporal differences, all channels (Eq. 7 weight 1)
+    w_acc: float = 1.0                # L1 on second temporal differences, all channels (Eq. 7 weight 1)
+    w_other: float = 1.0              # L1 on the non-rotation channels (the paper is silent; 1 like the rest)
+
+    def __post_init__(self):
+        if self.decoder not in ("transtcn", "tcn"):
+            raise ValueError(f"TokenizerConfig.decoder must be 'transtcn' or 'tcn', got {self.decoder!r}")
+        if self.granularities < 1:
+            raise ValueError(f"TokenizerConfig.granularities must be >= 1, got {self.granularities}")
+        for a, b in self.rot_slices:
+            if not (0 <= a < b <= self.in_dim) or (b - a) % 6:
+                raise ValueError(f"TokenizerConfig.rot_slices: ({a}, {b}) is not a range of whole Rot6D "
+                                 f"joints inside the {self.in_dim} channels")
+
+    @property
+    def sizes(self) -> tuple[int, ...]:
+        """Frames per token of each series: (1, 2, 4, 8) for G = 4 (the paper's size list)."""
+        return tuple(2 ** i for i in range(self.granularities))
+
+    def quantizer_config(self) -> QuantizerConfig:
+        """The ONE quantizer's config: every granularity is quantised against this codebook (Eq. 3)."""
+        return QuantizerConfig(codebook_size=self.codebook_size, dim=self.latent_dim, commitment=self.commitment,
+                               ema=self.ema, reset_dead_codes=self.reset_dead_codes, init=self.codebook_init)
+
+
+class TokenizerOutput(NamedTuple):
+    recon: torch.Tensor                 # (B, T, C) g^, the sum of per_granularity (Eq. 5)
+    per_granularity: list[torch.Tensor]  # G x (B, T, C): TransTCN_i(f^_i), cropped to T
+    indices: list[torch.Tensor]         # G x (B, N_i) int64 tokens q_i, N_i = ceil(T / 2^i)
+    latents: list[torch.Tensor]         # G x (B, N_i, D) encoder outputs f_i (Eq. 2)
+    quantized: list[torch.Tensor]       # G x (B, N_i, D) f^_i (straight-through: gradients reach f_i)
+    vq_loss: torch.Tensor               # () codebook + commitment terms, over all tokens of all series
+    perplexity: list[torch.Tensor]      # G x () exp(entropy) of each series' code use in this batch
+    usage: torch.Tensor                 # () fraction of the K codes used by this batch (all series together)
+
+
+def geodesic_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Mean geodesic angle (radians) between Rot6D channels (..., 6 J) -> ().
+
+    Both sides go through ``rot6d_to_matrix`` (Gram-Schmidt), so only the
+    rotation the 6 numbers stand for counts, not their scale (paper, Eq. 7's L_rec).
+    """
+    shape = pred.shape[:-1] + (-1, 6)
+    R1 = rot6d_to_matrix(pred.reshape(shape))  # (..., J, 3, 3)
+    R2 = rot6d_to_matrix(target.reshape(shape))
+    return geodesic_distance(R1, R2).mean()
+
+
+class MGVQVAE(nn.Module):
+    """Multi-granular VQ-VAE for one body part (Eq. 2-7).
+
+    ``encoders[i]`` / ``decoders[i]`` serve series i (tokens of 2^i frames);
+    ``quantizer`` is the one shared codebook. ``forward(x)`` returns a
+    :class:`TokenizerOutput`, ``loss(batch)`` Eq. 7, ``encode(x)`` the G token
+    series, ``decode(indices, only=None)`` the motion (``only=i``: series i alone,
+    the others contributing zero). Inputs (B, T, C) with the part's Rot6D
+    channels as they are (not normalised) and any other channels normalised.
+
+    ``rot_slices``, when given, replaces ``cfg.rot_slices`` (the config stays
+    the single record of the model, as checkpoints need).
+    """
+
+    def __init__(self, cfg: TokenizerConfig = TokenizerConfig(), rot_slices: Sequence[slice | tuple[int, int]] | None = None):
+        super().__init__()
+        if rot_slices is not None:
+            pairs = tuple((s.start, s.stop) if isinstance(s, slice) else tuple(s) for s in rot_slices)
+            cfg = dataclasses.replace(cfg, rot_slices=pairs)
+        self.config = cfg
+        rot = sorted({c for a, b in cfg.rot_slices for c in range(a, b)})
+        other = [c for c in range(cfg.in_dim) if c not in set(rot)]  # expressions, translation, contacts
+        # Channel index lists as non-persistent buffers: they follow .to(device), stay out of checkpoints.
+        self.register_buffer("rot_idx", torch.tensor(rot, dtype=torch.long), persistent=False)
+        self.register_buffer("other_idx", torch.tensor(other, dtype=torch.long), persistent=False)
+        # Encoder i (i = 0..G-1; Eq. 2 counts 1..n but its size list starts at 1 frame per token)
+        # reaches stride 2^i with i stride-2 stages (see m3g_lite.tcn for why).
+        self.encoders = nn.ModuleList(
+            TCNEncoder(cfg.in_dim, cfg.hidden, cfg.latent_dim, i, cfg.scaled, cfg.n_res)
+            for i in range(cfg.granularities))
+        self.quantizer = VectorQuantizer(cfg.quantizer_config())  # ONE codebook for every granularity (Eq. 3)
+        Decoder = TransTCNDecoder if cfg.decoder == "transtcn" else TCNDecoder
+        self.decoders = nn.ModuleList(
+            Decoder(cfg.latent_dim, cfg.hidden, cfg.in_dim, i, cfg.scaled, cfg.n_res)
+            for i in range(cfg.granularities))
+
+    # ---- lengths ---------------------------------------------------------------------------
+
+    def token_lengths(self, T: int) -> list[int]:
+        """N_i = ceil(T / 2^i) for each series: the tokens that cover at least one real frame."""
+        return [math.ceil(T / s) for s in self.config.sizes]
+
+    def _pad(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, T, C) -> (B, T', C), T' the next multiple of 2^(G-1), repeating the last frame.
+
+        Repeating (not zeros) keeps the padded frames a plausible pose: zero Rot6D
+        is no rotation at all, and zeros would be a jump the encoders must explain.
+        """
+        if x.ndim != 3 or x.shape[-1] != self.config.in_dim:
+            raise ValueError(f"MGVQVAE: expected (B, T, {self.config.in_dim}), got {tuple(x.shape)}")
+        T, m = x.shape[1], self.config.sizes[-1]
+        if T == 0:
+            raise ValueError("MGVQVAE: cannot tokenize a sequence of 0 frames")
+        extra = -T % m
+        return x if extra == 0 else torch.cat([x, x[:, -1:].expand(-1, extra, -1)], dim=1)
+
+    # ---- the three stages --------------------------------------------------------------------
+
+    def _latents(self, x: torch.Tensor) -> list[torch.Tensor]:
+        """F = [TCN_0(g), ..., TCN_{G-1}(g)] (Eq. 2), each cropped to its N_i tokens."""
+        xp = self._pad(x)  # (B, T', C)
+        # Series i on the padded clip has T'/2^i tokens; those past N_i cover padding only: dropped,
+        # so the decoder sees exactly the tokens encode() returns (decode(encode(x)) == forward(x).recon).
+        return [enc(xp)[:, :n] for enc, n in zip(self.encoders, self.token_lengths(x.shape[1]))]
+
+    def _decode_levels(self, quantized: Sequence[torch.Tensor], T: int, only: int | None = None) -> list[torch.Tensor]:
+        """TransTCN_i(f^_i) for each series, cropped to T frames; series other than ``only`` give zeros."""
+        outs = []
+        for i, (dec, z) in enumerate(zip(self.decoders, quantized)):  # z (B, N_i, D)
+            if only is not None and i != only:
+                outs.append(z.new_zeros(z.shape[0], T, self.config.in_dim))
+                continue
+            outs.append(dec(z)[:, :T])  # (B, N_i 2^i, C) -> (B, T, C): N_i 2^i >= T
+        return outs
+
+    def forward(self, x: torch.Tensor) -> TokenizerOutput:
+        """x (B, T, C) -> :class:`TokenizerOutput` (recon of the same length T)."""
+        T = x.shape[1]
+        latents = self._latents(x)  # G x (B, N_i, D)
+        lengths = [f.shape[1] for f in latents]
+        # One quantizer call on the tokens of all series: one codebook, one set of statistics
+        # (EMA and dead-code tricks then update once per step, not G times).
+        q = self.quantizer(torch.cat(latents, dim=1))  # (B, sum N_i, D)
+        quantized = list(q.quantized.split(lengths, dim=1))  # G x (B, N_i, D)
+        indices = list(q.indices.split(lengths, dim=1))  # G x (B, N_i)
+        per_g = self._decode_levels(quantized, T)
+        K = self.config.codebook_size
+        ppl = [perplexity(torch.bincount(ix.reshape(-1), minlength=K)) for ix in indices]
+        return TokenizerOutput(recon=torch.stack(per_g).sum(0), per_granularity=per_g, indices=indices,
+                               latents=latents, quantized=quantized, vq_loss=q.loss, perplexity=ppl, usage=q.usage)
+
+    @torch.no_grad()
+    def encode(self, x: torch.Tensor) -> list[torch.Tensor]:
+        """x (B, T, C) -> G token series, series i (B, N_i) int64. Never changes the codebook."""
+        return [self.quantizer.encode(f) for f in self._latents(x)]
+
+    def decode(self, indices: Sequence[torch.Tensor], only: int | None = None) -> torch.Tensor:
+        """G token series (B, N_i) -> motion (B, T, C), T = N_0 (series 0 has one token per frame).
+
+        ``only=i`` decodes series i alone (the other decoders contribute zero),
+        which shows what each granularity carries. Without ``only`` this is the
+        sum of Eq. 5.
+        """
+        G = self.config.granularities
+        if len(indices) != G:
+            raise ValueError(f"MGVQVAE.decode: expected {G} token series, got {len(indices)}")
+        if only is not None and not 0 <= only < G:
+            raise ValueError(f"MGVQVAE.decode: only must be in [0, {G}), got {only}")
+        T = indices[0].shape[-1]
+        want = self.token_lengths(T)
+        if [ix.shape[-1] for ix in indices] != want:
+            raise ValueError(f"MGVQVAE.decode: series lengths {[ix.shape[-1] for ix in indices]} do not fit "
+                             f"T = {T} frames (expected ceil(T / 2^i) = {want})")
+        quantized = [self.quantizer.decode(ix) for ix in indices]  # G x (B, N_i, D): lookup of Eq. 4
+        return torch.stack(self._decode_levels(quantized, T, only)).sum(0)
+
+    # ---- Eq. 7 ---------------------------------------------------------------------------------
+
+    def loss(self, batch: Mapping[str, torch.Tensor]) -> LossOutput:
+        """Eq. 7 on ``batch["features"]`` (B, T, C): the part's channels, prepared as for ``forward``.
+
+        total = w_rec geodesic + w_vel L1(g', g^') + w_acc L1(g'', g^'') + w_other L1(other channels) + VQ.
+        """
+        x = batch["features"]
+        if x.shape[-1] != self.config.in_dim:
+            hint = (" (whole-body features: train a PartTokenizers bundle, which cuts out each part)"
+                    if x.shape[-1] == FEATURE_DIM else "")
+            raise ValueError(f"MGVQVAE.loss: features have {x.shape[-1]} channels, the model {self.config.in_dim}{hint}")
+        out = self(x)
+        y = out.recon
+        c = self.config
+        zero = y.new_zeros(())
+        rec = geodesic_loss(y[..., self.rot_idx], x[..., self.rot_idx]) if len(self.rot_idx) else zero
+        # The paper is silent on expressions, translation and contacts: L1, like its vel/acc terms.
+        other = F.l1_loss(y[..., self.other_idx], x[..., self.other_idx]) if len(self.other_idx) else zero
+        # Eq. 7's g' and g'' on every channel of the part (Rot6D numbers and normalised others).
+        vel = F.l1_loss(y.diff(dim=1), x.diff(dim=1)) if x.shape[1] > 1 else zero
+        acc = F.l1_loss(y.diff(n=2, dim=1), x.diff(n=2, dim=1)) if x.shape[1] > 2 else zero
+        total = c.w_rec * rec + c.w_vel * vel + c.w_acc * acc + c.w_other * other + out.vq_loss
+        terms = {"rec": rec.detach(), "vel": vel.detach(), "acc": acc.detach(), "other": other.detach(),
+                 "vq": out.vq_loss.detach(), "usage": out.usage.detach()}
+        terms.update({f"perplexity_{s}": p.detach() for s, p in zip(c.sizes, out.perplexity)})
+        return LossOutput(total, terms)
+
+
+class VQVAE(MGVQVAE):
+    """The single-granular baseline (EMAGE's VQ-VAE, FACTS.md section 6; "VQ-VAE" of Table 4).
+
+    One token per frame, a plain TCN decoder, no kernel-size scaling: the
+    :class:`MGVQVAE` machinery with ``granularities=1, decoder="tcn",
+    scaled=False`` forced onto ``cfg`` (every other field, sizes and losses
+    included, is kept, so a comparison changes only what makes it multi-granular).
+    At G = 1 the TCN and TransTCN decoders are the same network anyway.
+    Differences from EMAGE kept on purpose: EMAGE's widths (256) and its loss.
+    """
+
+    def __init__(self, cfg: TokenizerConfig = TokenizerConfig(), rot_slices=None):
+        super().__init__(dataclasses.replace(cfg, granularities=1, decoder="tcn", scaled=False), rot_slices)
+
+
+# ---- the four body parts ---------------------------------------------------------------------------
+
+def part_config(part: str, **overrides) -> TokenizerConfig:
+    """The default MGVQ-VAE config of a body part: its width and its Rot6D channels.
+
+    Every part's Rot6D joints come first (motion.part_features), so rot_slices
+    is ``((0, 6 n_joints),)``: upper 78 of 78, hands 180 of 180, lower 54 of 61
+    (then translation 3, contacts 4), face 6 of 106 (then 100 expressions).
+    """
+    if part not in PART_DIMS:
+        raise ValueError(f"part_config: part must be one of {list(PART_DIMS)}, got {part!r}")
+    n_rot = 6 * len(PARTS[part])
+    return dataclasses.replace(TokenizerConfig(in_dim=PART_DIMS[part], rot_slices=((0, n_rot),)), **overrides)
+
+
+def vqvae_part_config(part: str, **overrides) -> TokenizerConfig:
+    """The default config of a part's single-granular VQ-VAE baseline (what :class:`VQVAE` would force)."""
+    return part_config(part, granularities=1, decoder="tcn", scaled=False, **overrides)
+
+
+# Columns of each part inside the 437-d feature vector: part_features applied to the column numbers.
+_PART_COLUMNS = {p: c.astype(np.int64) for p, c in part_features(np.arange(FEATURE_DIM, dtype=np.float64)).items()}
+# Inside "lower": 54 Rot6D, then translation x, y, z (54, 55, 56), then 4 contacts.
+_TRANS = slice(54, 57)
+
+
+@dataclasses.dataclass(frozen=True)
+class PartTokenizersConfig:
+    """The bundle: (part name, its tokenizer config) pairs, in order."""
+
+    parts: tuple[tuple[str, TokenizerConfig], ...] = tuple((p, part_config(p)) for p in PART_NAMES)
+
+
+@contextlib.contextmanager
+def _evaluating(module: nn.Module):
+    """Eval mode and no autograd for the duration, then the previous mode back."""
+    was = module.training
+    module.eval()
+    try:
+        with torch.no_grad():
+            yield
+    finally:
+        module.train(was)
+
+
+class PartTokenizers(nn.Module):
+    """One tokenizer per body part (paper: separate latents for face, upper, hands, lower).
+
+    ``PartTokenizers(config_for, parts)`` builds ``config_for(part)`` for each
+    part (default :func:`part_config`, the MGVQ-VAEs; :func:`vqvae_part_config`
+    gives the baselines; a dict of configs works too). ``bundle["upper"]`` is
+    that part's :class:`MGVQVAE`.
+
+    What a part's tokenizer sees (``to_model``), computed from the 437-d features:
+
+    - Rot6D channels as they are: the geodesic loss needs real rotations;
+    - every other channel normalised by the part's mean and std (buffers, so a
+      checkpoint carries them; set by :meth:`fit_stats`);
+    - translation (in "lower", with the foot contacts; the paper does not say
+      which part carries it, m3g_lite follows EMAGE): x and z as per-frame
+      velocity, y (height) as is. Raw x/z would make a token mean "this gesture
+      at this spot in the room"; velocity makes tokens position-free, at the
+      cost EMAGE users report (FACTS.md section 4): decoding integrates it
+      (``from_model``), so velocity errors add up to drift over long clips.
+
+    The Motion API (``encode_motion``, ``decode_tokens``, ``reconstruct``) runs
+    in eval mode without gradients and restores the mode afterwards.
+    """
+
+    def __init__(self, config_for: Callable[[str], TokenizerConfig] | Mapping[str, TokenizerConfig] = part_config,
+                 parts: Sequence[str] | None = None):
+        super().__init__()
+        if isinstance(config_for, Mapping):
+            parts = tuple(config_for) if parts is None else parts
+            config_for = config_for.__getitem__
+        parts = PART_NAMES if parts is None else tuple(parts)
+        unknown = [p for p in parts if p not in PART_DIMS]
+        if unknown or not parts:
+            raise ValueError(f"PartTokenizers: parts must be a non-empty subset of {list(PART_NAMES)}, got {list(parts)}")
+        self.config = PartTokenizersConfig(tuple((p, config_for(p)) for p in parts))
+        self.tokenizers = nn.ModuleDict({p: MGVQVAE(c) for p, c in self.config.parts})
+        for p, c in self.config.parts:
+            if c.in_dim != PART_DIMS[p]:
+                raise ValueError(f"PartTokenizers: the {p} config has in_dim {c.in_dim}, the part {PART_DIMS[p]}")
+            # Identity until fit_stats: mean 0, std 1 (Rot6D channels keep these forever).
+            self.register_buffer(f"{p}_mean", torch.zeros(c.in_dim))
+            self.register_buffer(f"{p}_std", torch.ones(c.in_dim))
+        self.register_buffer("stats_fitted", torch.tensor(False))
+        self._warned = False
+
+    @property
+    def parts(self) -> tuple[str, ...]:
+        return tuple(p for p, _ in self.config.parts)
+
+    def __getitem__(self, part: str) -> MGVQVAE:
+        return self.tokenizers[part]
+
+    # ---- features <-> what each tokenizer sees ----------------------------------------------
+
+    def to_model(self, part: str, features: torch.Tensor) -> torch.Tensor:
+        """Whole-body features (B, T, 437) -> the part's model input (B, T, C), see the class docstring."""
+        x = features[..., torch.as_tensor(_PART_COLUMNS[part], device=features.device)]  # (B, T, C)
+        if part == "lower":
+            x = x.clone()
+            x[..., _TRANS] = _trans_to_velocity(x[..., _TRANS])
+        return (x - getattr(self, f"{part}_mean")) / getattr(self, f"{part}_std")
+
+    def from_model(self, part: str, y: torch.Tensor, start_trans: torch.Tensor | None = None) -> torch.Tensor:
+        """Inverse of :meth:`to_model` for one part: (B, T, C) -> the part's features (B, T, C).
+
+        ``start_trans`` (B, 3) or (3,): the translation of frame 0 that the x/z
+        velocities are integrated from (zeros when None: a clip then starts at
+        the origin).
+        """
+        x = y * getattr(self, f"{part}_std") + getattr(self, f"{part}_mean")
+        if part == "lower":
+            x = x.clone()
+            x[..., _TRANS] = _velocity_to_trans(x[..., _TRANS], start_trans)
+        return x
+
+    @torch.no_grad()
+    def fit_stats(self, data: Iterable[np.ndarray | Mapping], min_std: float = 1e-4) -> "PartTokenizers":
+        """Set each part's normalisation from training clips or windows (un-normalised 437-d features).
+
+        ``data``: (T, 437) arrays, or dataset items with a "features" key (e.g. a
+        :class:`m3g_lite.data.Windows` built WITHOUT ``stats``: the Rot6D channels
+        must stay rotations). Mean and std are over all frames, of the model-side
+        channels (translation as velocity); channels that never vary get std 1,
+        like :class:`m3g_lite.data.FeatureStats`; Rot6D channels keep mean 0, std 1.
+        """
+        feats = [np.asarray(d["features"] if isinstance(d, Mapping) else d, np.float64) for d in data]
+        if not feats:
+            raise ValueError("PartTokenizers.fit_stats: no data")
+        for p, c in self.config.parts:
+            mean_buf, std_buf = getattr(self, f"{p}_mean"), getattr(self, f"{p}_std")
+            mean_buf.zero_()  # identity statistics: to_model then gives the raw model-side channels
+            std_buf.fill_(1.0)
+            x = torch.cat([self.to_model(p, torch.from_numpy(f)[None].to(mean_buf.device))[0] for f in feats])  # (sum T, C)
+            mean, std = x.mean(0), x.std(0, unbiased=False)  # (C,) each
+            std = torch.where(std < min_std, torch.ones_like(std), std)
+            rot = self.tokenizers[p].rot_idx
+            mean[rot], std[rot] = 0.0, 1.0  # Rot6D stays as it is: the geodesic loss needs rotations
+            mean_buf.copy_(mean)
+            std_buf.copy_(std)
+        self.stats_fitted.fill_(True)
+        return self
+
+    # ---- training -----------------------------------------------------------------------------
+
+    def loss(self, batch: Mapping[str, torch.Tensor]) -> LossOutput:
+        """The sum of every part's Eq. 7 on ``batch["features"]`` (B, T, 437); terms as "upper/rec", ..."""
+        if not bool(self.stats_fitted) and not self._warned:
+            warnings.warn("PartTokenizers.loss: fit_stats() was never called; non-rotation channels "
+                          "(translation, contacts, expressions) are used unnormalised", stacklevel=2)
+            self._warned = True
+        feats = batch["features"]
+        total, terms = feats.new_zeros(()), {}
+        for p in self.parts:
+            out = self.tokenizers[p].loss({"features": self.to_model(p, feats)})
+            total = total + out.total
+            terms.update({f"{p}/{k}": v for k, v in out.terms.items()})
+        return LossOutput(total, terms)
+
+    # ---- Motion in, Motion out ---------------------------------------------------------------------
+
+    def _device(self) -> torch.device:
+        return next(self.parameters()).device
+
+    def encode_motion(self, motion: Motion) -> dict[str, list[torch.Tensor]]:
+        """A clip -> {part: G series of tokens, series i (N_i,) int64, N_i = ceil(T / 2^i)}."""
+        feats = torch.from_numpy(motion.to_features())[None].to(self._device())  # (1, T, 437)
+        with _evaluating(self):
+            return {p: [ix[0] for ix in self.tokenizers[p].encode(self.to_model(p, feats))] for p in self.parts}
+
+    def decode_tokens(self, tokens: Mapping[str, Sequence[torch.Tensor]], only: int | None = None,
+                      start_trans=None, betas=None, fill: Mapping[str, np.ndarray] | None = None) -> Motion:
+        """{part: G series (N_i,)} -> a :class:`Motion` of T = N_0 frames.
+
+        ``only=i``: every part decodes its series i alone. ``start_trans`` (3,):
+        where the clip starts (translation integrates from it; default origin).
+        Parts the bundle lacks come from ``fill`` {part: (T, C) features} or
+        rest: identity rotations, zero expressions.
+        """
+        with _evaluating(self):
+            out = {}
+            for p in self.parts:
+                ix = [torch.as_tensor(s, device=self._device())[None] for s in tokens[p]]  # G x (1, N_i)
+                y = self.tokenizers[p].decode(ix, only)  # (1, T, C)
+                st = None if start_trans is None else torch.as_tensor(np.asarray(start_trans, np.float32), device=y.device)
+                out[p] = self.from_model(p, y, st)[0].cpu().numpy()
+        T = len(next(iter(out.values())))
+        rest = part_features(_rest_features(T))
+        parts = {p: out[p] if p in out else np.asarray((fill or {}).get(p, rest[p])) for p in PART_NAMES}
+        return Motion.from_features(features_from_parts(parts), betas=betas)
+
+    def reconstruct(self, motion: Motion, only: int | None = None) -> Motion:
+        """decode_tokens(encode_motion(motion)): the clip through its tokens, same length.
+
+        Starts at the clip's own first translation; parts outside the bundle are
+        copied from ``motion``; the eyes, which no part models, come back at rest.
+        """
+        feats = motion.to_features()
+        return self.decode_tokens(self.encode_motion(motion), only, start_trans=motion.trans[0],
+                                  betas=motion.betas, fill=part_features(feats))
+
+
+def _rest_features(T: int) -> np.ndarray:
+    """(T, 437) features of the rest pose: identity Rot6D everywhere, zeros elsewhere."""
+    f = np.zeros((T, FEATURE_DIM), np.float32)
+    f[:, :330] = np.tile(np.array([1, 0, 0, 0, 1, 0], np.float32), 55)
+    return f
+
+
+def _trans_to_velocity(t: torch.Tensor) -> torch.Tensor:
+    """(B, T, 3) translation -> x/z per-frame velocity (frame 0 repeats frame 1's), y unchanged."""
+    out = t.clone()
+    if t.shape[1] < 2:
+        out[..., 0::2] = 0.0  # one frame: no motion to speak of
+        return out
+    v = t[:, 1:, 0::2] - t[:, :-1, 0::2]  # (B, T-1, 2) metres per frame
+    out[..., 0::2] = torch.cat([v[:, :1], v], dim=1)  # frame 0 gets frame 1's velocity: no fake stop
+    return out
+
+
+def _velocity_to_trans(v: torch.Tensor, start: torch.Tensor | None) -> torch.Tensor:
+    """Inverse of :func:`_trans_to_velocity`: x/z = start + running sum of velocities from frame 1 on."""
+    out = v.clone()
+    steps = v[..., 0::2].clone()  # (B, T, 2)
+    steps[:, 0] = 0.0  # frame 0's value is a copy of frame 1's velocity, not a step
+    pos = steps.cumsum(dim=1)
+    if start is not None:
+        pos = pos + start.reshape(-1, 1, 3)[..., 0::2].to(pos.dtype)
+    out[..., 0::2] = pos
+    return out

@@ -1,0 +1,56 @@
+"""Training and comparing tokenizers on BEAT2-layout folders (the train-tokenizer / ablate-tokenizer verbs)."""
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from m3g_lite.ablation import (format_table, run_ablation, summarize_results, tokenizer_data,
+                               tokenizers_from_checkpoint, variant_config)
+from m3g_lite.cli import main
+
+SLICE = Path(__file__).resolve().parents[1] / "data_samples" / "slice"
+
+
+def test_variants_change_only_what_they_name():
+    base = variant_config("mgvqvae", "upper", 3)
+    assert variant_config("unscaled", "upper", 3) == base.__class__(**{**base.__dict__, "scaled": False})
+    assert variant_config("tcn-decoder", "upper", 3) == base.__class__(**{**base.__dict__, "decoder": "tcn"})
+    vq = variant_config("vqvae", "upper", 3)
+    assert (vq.granularities, vq.decoder, vq.scaled) == (1, "tcn", False)
+    with pytest.raises(ValueError, match="unknown tokenizer variant"):
+        variant_config("diffusion", "upper")
+
+
+def test_folder_without_split_is_cut_in_time(tmp_path):
+    root = tmp_path / "one"
+    shutil.copytree(SLICE, root)
+    (root / "train_test_split.csv").unlink()
+    data = tokenizer_data(root)
+    assert "held out" in data.how and len(data.eval_motions) == 1
+    total = len(data.train.clips[0].motion) + len(data.eval_motions[0])
+    assert len(data.eval_motions[0]) == total - int(total * 0.8)
+
+
+def test_ablation_rows_summary_and_table():
+    out = run_ablation(SLICE, parts=("upper",), granularities=(2,), variants=("vqvae", "mgvqvae"), steps=3,
+                       seeds=2, batch_size=4, log=lambda *_: None)
+    rows = out["results"]
+    assert {(r["variant"], r["granularities"], r["seed"]) for r in rows} == {
+        ("vqvae", 1, 0), ("vqvae", 1, 1), ("mgvqvae", 2, 0), ("mgvqvae", 2, 1)}
+    assert all(r["part"] == "upper" and r["jrmse"] > 0 for r in rows)
+    summary = summarize_results(rows, reference=("mgvqvae", 2))
+    vq = next(s for s in summary if s["variant"] == "vqvae")
+    assert vq["n"] == 2 and vq["p_vs_reference"] is not None and 0 <= vq["p_vs_reference"] <= 1
+    table = format_table(summary)
+    assert "vqvae G=1" in table and "upper x1e-2" in table
+
+
+def test_train_tokenizer_verb_writes_a_checkpoint_that_loads(tmp_path, capsys):
+    ck = tmp_path / "tok.pt"
+    assert main(["train-tokenizer", "--data", str(SLICE), "--parts", "upper", "lower", "--steps", "3",
+                 "--batch-size", "4", "--threads", "1", "-o", str(ck), "--json"]) == 0
+    figures = json.loads(capsys.readouterr().out)
+    assert set(figures["jrmse"]) == {"upper", "lower", "global"} and figures["steps"] == 3
+    tok = tokenizers_from_checkpoint(ck)
+    assert tok.parts == ("upper", "lower") and bool(tok.stats_fitted)

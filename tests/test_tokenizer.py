@@ -1,0 +1,339 @@
+"""The MGVQ-VAE (m3g_lite.tokenizer) and its temporal convolutions (m3g_lite.tcn): shapes, Eq. 5-7, switches."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from m3g_lite import tcn
+from m3g_lite.motion import FEATURE_DIM, Motion, PART_DIMS
+from m3g_lite.rotations import axis_angle_to_rot6d
+from m3g_lite.tokenizer import (MGVQVAE, PART_NAMES, VQVAE, PartTokenizers, TokenizerConfig, geodesic_loss,
+                                part_config, vqvae_part_config)
+from m3g_lite.train import TrainConfig, load_checkpoint, save_checkpoint, train
+
+# A tiny tokenizer: every test runs in well under a second on 2 CPU cores.
+TINY = dict(hidden=16, latent_dim=8, codebook_size=32, n_res=1)
+
+
+def tiny(G=4, **kw) -> TokenizerConfig:
+    return TokenizerConfig(granularities=G, **{**TINY, **kw})
+
+
+def smooth_rot6d(n, T, n_joints=13, seed=0, n_latent=3):
+    """(n, T, 6 n_joints) float32 Rot6D of smooth motion: a few sinusoids mixed into every joint angle.
+
+    Like real motion, the joints move together (a few latent signals), so a
+    small codebook can learn it in a few hundred steps.
+    """
+    rng = np.random.default_rng(seed)
+    t = np.arange(T)[None, :, None] / 30.0  # seconds
+    freq = rng.uniform(0.3, 1.5, (n, 1, n_latent))
+    phase = rng.uniform(0, 2 * np.pi, (n, 1, n_latent))
+    z = np.sin(2 * np.pi * freq * t + phase)  # (n, T, n_latent)
+    mix = rng.normal(0, 0.35, (n_latent, n_joints * 3))
+    aa = (z @ mix).reshape(n, T, n_joints, 3) + rng.normal(0, 0.1, (1, 1, n_joints, 3))
+    return axis_angle_to_rot6d(aa).reshape(n, T, n_joints * 6).astype(np.float32)
+
+
+def smooth_motion(T=70, seed=0) -> Motion:
+    rng = np.random.default_rng(seed)
+    t = np.arange(T)[:, None] / 30.0
+    poses = 0.2 * np.sin(2 * np.pi * rng.uniform(0.3, 1.0, (1, 165)) * t + rng.uniform(0, 6, (1, 165)))
+    expr = 0.2 * np.sin(2 * np.pi * 0.5 * t + rng.uniform(0, 6, (1, 100)))
+    trans = np.concatenate([0.1 * t, 0.0 * t + 0.02 * np.sin(t), -0.05 * t], axis=1)
+    return Motion(poses, expr, trans)
+
+
+# ---- tcn.py -----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("k,stride,pad", [(1, 1, 0), (3, 1, 1), (4, 2, 1), (7, 3, 2)])
+def test_scaled_conv_is_plain_conv_divided_by_kernel_size(k, stride, pad):
+    torch.manual_seed(0)
+    x = torch.randn(2, 5, 24)  # (B, C, T)
+    scaled = tcn.ScaledConv1d(5, 6, k, stride=stride, padding=pad, scaled=True)
+    plain = nn.Conv1d(5, 6, k, stride=stride, padding=pad)
+    plain.load_state_dict(scaled.state_dict())
+    torch.testing.assert_close(scaled(x), plain(x) / k)  # Eq. 6, bias included
+    scaled.scaled = False
+    torch.testing.assert_close(scaled(x), plain(x))  # the "Unscaled" ablation is a plain conv
+
+    tscaled = tcn.ScaledConvTranspose1d(5, 6, k, stride=stride, padding=pad, scaled=True)
+    tplain = nn.ConvTranspose1d(5, 6, k, stride=stride, padding=pad)
+    tplain.load_state_dict(tscaled.state_dict())
+    torch.testing.assert_close(tscaled(x), tplain(x) / k)
+
+
+@pytest.mark.parametrize("i", [0, 1, 2, 3])
+def test_encoder_and_decoders_lengths_and_receptive_field(i, monkeypatch):
+    # ReLU as identity: the nets become linear, so "depends on" is exactly "has a nonzero Jacobian".
+    monkeypatch.setattr(nn.ReLU, "forward", lambda self, x: x)
+    torch.manual_seed(0)
+    T, s = 160, 2 ** i
+    enc = tcn.TCNEncoder(3, 8, 5, i, scaled=True, n_res=2).double()
+    x = torch.randn(1, T, 3, dtype=torch.double, requires_grad=True)
+    z = enc(x)
+    assert z.shape == (1, T // s, 5)
+    n = z.shape[1] // 2
+    z[0, n].sum().backward()
+    seen = (x.grad[0].abs().sum(-1) > 0).nonzero()[:, 0]
+    assert int(seen.max() - seen.min() + 1) == tcn.receptive_field(i, n_res=2)
+    for Decoder in (tcn.TransTCNDecoder, tcn.TCNDecoder):
+        dec = Decoder(5, 8, 3, i, scaled=True, n_res=2).double()
+        q = torch.randn(1, T // s, 5, dtype=torch.double)
+        assert dec(q).shape == (1, T, 3)
+        nudged = q.clone()
+        nudged[0, n] += torch.randn(5, dtype=torch.double)  # the net is affine: the change shows the reach
+        reached = ((dec(nudged) - dec(q))[0].abs().sum(-1) > 1e-12).nonzero()[:, 0]
+        # Eq. 5: a decoder's token reaches as many frames as the encoder's token saw.
+        assert int(reached.max() - reached.min() + 1) == tcn.receptive_field(i, n_res=2)
+
+
+def test_encoder_refuses_lengths_it_cannot_halve():
+    with pytest.raises(ValueError, match="multiple of 4"):
+        tcn.TCNEncoder(3, 8, 5, 2)(torch.zeros(1, 10, 3))
+
+
+# ---- MGVQVAE: shapes ----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("G", [1, 2, 3, 4, 5])
+@pytest.mark.parametrize("T", [64, 61, 17, 8, 1])
+def test_shapes_for_any_length(G, T):
+    torch.manual_seed(0)
+    model = MGVQVAE(tiny(G)).eval()
+    x = torch.randn(2, T, 78)
+    out = model(x)
+    want = [math.ceil(T / 2 ** i) for i in range(G)]
+    assert out.recon.shape == x.shape  # padded inside, cropped back: never truncated
+    assert [ix.shape for ix in out.indices] == [(2, n) for n in want]
+    assert [f.shape for f in out.latents] == [(2, n, 8) for n in want]
+    assert [f.shape for f in out.quantized] == [(2, n, 8) for n in want]
+    assert len(out.per_granularity) == len(out.perplexity) == G
+    tokens = model.encode(x)
+    assert [t.shape for t in tokens] == [(2, n) for n in want]
+    assert all(t.dtype == torch.int64 and 0 <= int(t.min()) and int(t.max()) < 32 for t in tokens)
+    torch.testing.assert_close(model.decode(tokens), out.recon)  # decode(encode(x)) is forward's recon
+
+
+def test_decode_rejects_series_that_do_not_fit():
+    model = MGVQVAE(tiny(3)).eval()
+    tokens = model.encode(torch.randn(1, 20, 78))
+    with pytest.raises(ValueError, match="ceil"):
+        model.decode([tokens[0], tokens[1][:, :-1], tokens[2]])
+    with pytest.raises(ValueError, match="3 token series"):
+        model.decode(tokens[:2])
+
+
+def test_granularity_reconstructions_sum_and_decode_alone():
+    torch.manual_seed(0)
+    model = MGVQVAE(tiny(4)).eval()
+    x = torch.randn(3, 40, 78)
+    out = model(x)
+    torch.testing.assert_close(sum(out.per_granularity), out.recon)  # Eq. 5
+    tokens = model.encode(x)
+    for i in range(4):
+        torch.testing.assert_close(model.decode(tokens, only=i), out.per_granularity[i], atol=1e-6, rtol=1e-5)
+    torch.testing.assert_close(sum(model.decode(tokens, only=i) for i in range(4)), model.decode(tokens),
+                               atol=1e-6, rtol=1e-5)
+
+
+def test_one_shared_codebook():
+    model = MGVQVAE(tiny(4))
+    assert sum(isinstance(m, type(model.quantizer)) for m in model.modules()) == 1
+    assert model.quantizer.codebook.shape == (32, 8)
+
+
+def test_vqvae_is_one_token_per_frame_tcn_unscaled():
+    torch.manual_seed(0)
+    model = VQVAE(tiny(4, scaled=True, decoder="transtcn")).eval()
+    c = model.config
+    assert (c.granularities, c.decoder, c.scaled) == (1, "tcn", False)  # the three baseline fields
+    assert (c.hidden, c.latent_dim, c.codebook_size) == (16, 8, 32)  # everything else kept
+    tokens = model.encode(torch.randn(2, 37, 78))
+    assert [t.shape for t in tokens] == [(2, 37)]
+    assert isinstance(model.decoders[0], tcn.TCNDecoder)
+    assert not any(m.scaled for m in model.modules() if isinstance(m, tcn.ScaledConv1d))
+    assert vqvae_part_config("hands") == dataclasses.replace(part_config("hands"), granularities=1,
+                                                             decoder="tcn", scaled=False)
+
+
+# ---- ablation switches change exactly the named structure ----------------------------------------
+
+def _structure(model):
+    return {name: (type(m).__name__, tuple(p.shape for p in m.parameters(recurse=False)))
+            for name, m in model.named_modules()}
+
+
+def test_decoder_switch_changes_only_the_upsampling_stages():
+    a, b = _structure(MGVQVAE(tiny(3, decoder="transtcn"))), _structure(MGVQVAE(tiny(3, decoder="tcn")))
+    changed = {n for n in a.keys() | b.keys() if a.get(n) != b.get(n)}
+    # The decoder classes, and inside them only the upsampling stages (decoder 0 has none).
+    assert changed - {"decoders.0", "decoders.1", "decoders.2"}
+    assert all(n.startswith(("decoders.1.up", "decoders.2.up")) for n in changed - {"decoders.0", "decoders.1", "decoders.2"})
+    assert a["decoders.1.up.0.1"] == ("ScaledConvTranspose1d", ((16, 16, 4), (16,)))  # kernel 4, stride 2
+    assert b["decoders.1.up.0.0"][0] == "Upsample" and b["decoders.1.up.0.1"] == ("ScaledConv1d", ((16, 16, 3), (16,)))
+    assert a["decoders.0"][0] == "TransTCNDecoder" and b["decoders.0"][0] == "TCNDecoder"
+    assert a["decoders.0.out"] == b["decoders.0.out"]
+
+
+def test_scaled_switch_changes_no_parameter_only_the_division():
+    on, off = MGVQVAE(tiny(3, scaled=True)), MGVQVAE(tiny(3, scaled=False))
+    assert _structure(on) == _structure(off)
+    convs = lambda m: [c.scaled for c in m.modules() if isinstance(c, (tcn.ScaledConv1d, tcn.ScaledConvTranspose1d))]
+    assert all(convs(on)) and not any(convs(off)) and len(convs(on)) == len(convs(off))
+
+
+def test_granularity_switch_adds_one_encoder_and_one_decoder():
+    three, four = _structure(MGVQVAE(tiny(3))), _structure(MGVQVAE(tiny(4)))
+    assert set(three) < set(four)
+    assert {n.split(".")[0] + "." + n.split(".")[1] for n in set(four) - set(three)} == {"encoders.3", "decoders.3"}
+    assert all(three[n] == four[n] for n in three)
+
+
+# ---- Eq. 7 ----------------------------------------------------------------------------------------
+
+def test_geodesic_loss_zero_when_equal_positive_otherwise():
+    x = torch.from_numpy(smooth_rot6d(2, 16))
+    assert float(geodesic_loss(x, x)) < 1e-3  # acos clamped at 1 - eps: sqrt(2 eps) ~ 4e-4, not 0
+    assert float(geodesic_loss(2.5 * x, x)) < 1e-3  # only the rotation counts, not the 6D scale
+    assert float(geodesic_loss(x.flip(1), x)) > 0.05
+    model = MGVQVAE(tiny(2, w_vel=0.0, w_acc=0.0, w_other=0.0))
+    terms = model.loss({"features": x}).terms
+    assert float(terms["rec"]) > 0.05 and set(terms) >= {"rec", "vel", "acc", "other", "vq", "usage",
+                                                         "perplexity_1", "perplexity_2"}
+
+
+def test_loss_refuses_whole_body_features_with_a_hint():
+    with pytest.raises(ValueError, match="PartTokenizers"):
+        MGVQVAE(tiny(2)).loss({"features": torch.zeros(1, 8, FEATURE_DIM)})
+
+
+def test_gradients_reach_every_encoder_through_straight_through():
+    torch.manual_seed(0)
+    model = MGVQVAE(tiny(4))
+    model.loss({"features": torch.from_numpy(smooth_rot6d(4, 32))}).total.backward()
+    for i, enc in enumerate(model.encoders):
+        grads = [p.grad for p in enc.parameters()]
+        assert all(g is not None for g in grads), f"encoder {i}"
+        assert sum(float(g.abs().sum()) for g in grads) > 0, f"encoder {i}"
+        # The reconstruction (not only the commitment term) reaches it: its output layer gets a
+        # gradient even with the commitment weight at 0.
+    model.zero_grad()
+    no_commit = MGVQVAE(tiny(4, commitment=0.0))
+    no_commit.load_state_dict(model.state_dict())
+    no_commit.loss({"features": torch.from_numpy(smooth_rot6d(4, 32))}).total.backward()
+    assert all(float(e.out.weight.grad.abs().sum()) > 0 for e in no_commit.encoders)
+
+
+def test_short_training_lowers_reconstruction_and_raises_usage():
+    torch.manual_seed(0)
+    model = MGVQVAE(TokenizerConfig(hidden=24, latent_dim=16, codebook_size=64, n_res=1))
+    data = torch.from_numpy(smooth_rot6d(256, 64, seed=1))
+    val = {"features": torch.from_numpy(smooth_rot6d(32, 64, seed=2))}
+
+    def measure():
+        model.eval()
+        with torch.no_grad():
+            t = model.loss(val).terms
+        model.train()
+        return float(t["rec"]), float(t["usage"])
+
+    rec0, use0 = measure()
+    opt = torch.optim.Adam(model.parameters(), 1e-3)
+    g = torch.Generator().manual_seed(0)
+    for _ in range(150):
+        batch = {"features": data[torch.randint(0, len(data), (32,), generator=g)]}
+        out = model.loss(batch)
+        opt.zero_grad()
+        out.total.backward()
+        opt.step()
+    rec1, use1 = measure()
+    assert rec1 < 0.7 * rec0, (rec0, rec1)
+    assert use1 > use0, (use0, use1)
+
+
+# ---- PartTokenizers ------------------------------------------------------------------------------
+
+def _tiny_parts(part):
+    return part_config(part, **TINY)
+
+
+def test_part_tokenizers_round_trip_a_motion():
+    torch.manual_seed(0)
+    bundle = PartTokenizers(_tiny_parts)
+    motion = smooth_motion(70)
+    bundle.fit_stats([motion.to_features()])
+    tokens = bundle.encode_motion(motion)
+    assert set(tokens) == set(PART_NAMES)
+    assert all([t.shape for t in tokens[p]] == [(70,), (35,), (18,), (9,)] for p in PART_NAMES)
+    for only in (None, 2):
+        back = bundle.reconstruct(motion, only=only)
+        assert len(back) == 70
+        assert back.poses.shape == (70, 55, 3) and back.expressions.shape == (70, 100) and back.trans.shape == (70, 3)
+    np.testing.assert_allclose(back.trans[0, 0::2], motion.trans[0, 0::2], atol=1e-4)  # starts where the clip does
+    decoded = bundle.decode_tokens(tokens)
+    assert len(decoded) == 70 and bundle.training  # the Motion API restores the mode
+
+
+def test_part_subset_keeps_the_other_parts_of_the_clip():
+    bundle = PartTokenizers(_tiny_parts, parts=["upper"])
+    motion = smooth_motion(24)
+    back = bundle.reconstruct(motion)
+    hands = list(range(25, 55))
+    np.testing.assert_allclose(back.poses[:, hands], motion.poses[:, hands], atol=1e-4)
+    np.testing.assert_allclose(back.trans, motion.trans, atol=1e-4)
+
+
+def test_translation_is_velocity_inside_and_round_trips():
+    bundle = PartTokenizers(_tiny_parts, parts=["lower"])
+    motion = smooth_motion(30)
+    feats = torch.from_numpy(motion.to_features())[None]  # (1, T, 437)
+    bundle.fit_stats([feats[0].numpy()])
+    x = bundle.to_model("lower", feats)
+    lower = feats[..., torch.as_tensor(_lower_columns())]
+    torch.testing.assert_close(x[..., :54], lower[..., :54])  # Rot6D untouched: mean 0, std 1
+    back = bundle.from_model("lower", x, start_trans=feats[0, 0, 434:437])
+    torch.testing.assert_close(back, lower, atol=1e-5, rtol=1e-5)
+    raw_x = x[..., 54] * bundle.lower_std[54] + bundle.lower_mean[54]
+    torch.testing.assert_close(raw_x[0, 1:], feats[0, 1:, 434] - feats[0, :-1, 434], atol=1e-6, rtol=1e-5)
+
+
+def _lower_columns():
+    from m3g_lite.tokenizer import _PART_COLUMNS
+    return _PART_COLUMNS["lower"]
+
+
+def test_fit_stats_leaves_rotations_unnormalised():
+    bundle = PartTokenizers(_tiny_parts).fit_stats([smooth_motion(40, s).to_features() for s in range(2)])
+    for p in PART_NAMES:
+        rot = bundle[p].rot_idx
+        assert float(getattr(bundle, f"{p}_mean")[rot].abs().max()) == 0.0
+        assert float((getattr(bundle, f"{p}_std")[rot] - 1).abs().max()) == 0.0
+    assert float(bundle.face_std[6:16].sub(1).abs().max()) > 0  # expressions are normalised
+    assert bool(bundle.stats_fitted)
+
+
+def test_bundle_trains_and_checkpoints_with_the_course_loop(tmp_path):
+    torch.manual_seed(0)
+    motion = smooth_motion(200)
+    feats = motion.to_features()
+    items = [{"features": feats[s:s + 32]} for s in range(0, 160, 10)]
+    bundle = PartTokenizers(_tiny_parts, parts=["upper", "lower"]).fit_stats([feats])
+    result = train(bundle, items, None, TrainConfig(steps=3, batch_size=4, log_every=1), checkpoint=tmp_path / "t.pt",
+                   progress=False)
+    assert {"upper/rec", "lower/other", "lower/usage"} <= set(result.history[-1])
+    again = PartTokenizers(_tiny_parts, parts=["upper", "lower"])
+    load_checkpoint(tmp_path / "t.pt", again)
+    torch.testing.assert_close(again.lower_std, bundle.lower_std)  # the statistics travel with the weights
+    with pytest.raises(Exception, match="config"):
+        load_checkpoint(tmp_path / "t.pt", PartTokenizers(lambda p: part_config(p, **{**TINY, "hidden": 8}),
+                                                          parts=["upper", "lower"]))
+
+
+def test_part_configs_fit_the_parts():
+    for p in PART_NAMES:
+        c = part_config(p)
+        assert c.in_dim == PART_DIMS[p]
+        assert c.rot_slices == ((0, {"face": 6, "upper": 78, "hands": 180, "lower": 54}[p]),)
