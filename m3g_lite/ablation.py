@@ -30,6 +30,7 @@ from .tokenizer import PART_NAMES, PartTokenizers, TokenizerConfig, part_config,
 from .train import TrainConfig, TrainResult, train
 
 __all__ = ["VARIANTS", "variant_config", "TokenizerData", "tokenizer_data", "train_tokenizers",
+           "load_or_train_tokenizers", "tokenizers_from_checkpoint",
            "evaluate_tokenizers", "run_ablation", "summarize_results", "format_table"]
 
 VARIANTS = ("vqvae", "mgvqvae", "unscaled", "tcn-decoder")
@@ -185,6 +186,28 @@ def format_table(summary: list[dict]) -> str:
     lines.append("(mean ± std over seeds of JRMSE, see m3g_lite.metrics; * = differs from the reference row, "
                  "Welch's t-test p < 0.05)")
     return "\n".join(lines)
+
+
+def load_or_train_tokenizers(checkpoint, data: TokenizerData | None = None, variant: str = "mgvqvae",
+                             granularities: int = 4, parts=PART_NAMES,
+                             cfg: TrainConfig = TrainConfig(steps=1000, batch_size=32)) -> PartTokenizers:
+    """The notebooks' one call: the shipped tokenizer checkpoint if it fits, else train it (and save it).
+
+    ``data`` is only needed when training; :func:`train_tokenizers` is what runs then.
+    """
+    from .train import load_or_train
+
+    def make():
+        return PartTokenizers(lambda p: variant_config(variant, p, granularities), parts=parts)
+
+    def fit(model):
+        if data is None:
+            raise ValueError(f"no usable checkpoint at {checkpoint} and no data given to train one")
+        model.fit_stats([c.motion.to_features() for c in data.train.clips])
+        return train(model, data.train, None, cfg, checkpoint=checkpoint, progress=None)
+
+    model, _ = load_or_train(make, checkpoint, cfg=cfg, train_fn=fit)
+    return model
 
 
 def tokenizers_from_checkpoint(path) -> PartTokenizers:

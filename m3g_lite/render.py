@@ -38,7 +38,8 @@ from .fileio import atomic_path
 from .skeleton import FOOT_JOINTS, REST_JOINTS
 from .viz import FLOOR_COLORS, HEAD_RADIUS, JOINT_PART, PART_COLORS, _BONES, _load_audio_any, head_center, plot_pose
 
-__all__ = ["Camera", "can_render_offscreen", "render_frames", "still_image", "save_animation", "show_animation"]
+__all__ = ["Camera", "can_render_offscreen", "render_frames", "still_image", "save_animation", "show_animation",
+           "render_side_by_side"]
 
 DEFAULT_SIZE = (480, 368)  # (width, height) pixels; multiples of 16 (H.264 macroblocks)
 SMALL_SIZE = (320, 240)    # notebook animations: ~10 s stays well under 500 KB
@@ -379,9 +380,37 @@ def _encode_mp4(frames: np.ndarray, path: Path, fps: float, audio=None) -> None:
             writer.close()
 
 
+def render_side_by_side(motions, labels=None, size=SMALL_SIZE, every: int = 1, camera: Camera | None = None,
+                        backend: str = "auto") -> np.ndarray:
+    """Several clips rendered next to each other, e.g. original | reconstruction: (N, H, k W, 3) uint8.
+
+    Each panel is ``size`` and gets its label written at the top; clips of
+    different lengths are cut to the shortest.
+    """
+    from PIL import Image as PILImage, ImageDraw
+
+    motions = list(motions)
+    n = min(len(m) for m in motions)
+    panels = [render_frames(m.slice(0, n), size=size, every=every, camera=camera, backend=backend) for m in motions]
+    frames = np.concatenate(panels, axis=2)  # (N, H, k W, 3): panels side by side
+    if labels:
+        w = _check_size(size)[0]
+        out = []
+        for f in frames:
+            img = PILImage.fromarray(f)
+            draw = ImageDraw.Draw(img)
+            for k, text in enumerate(labels):
+                draw.text((k * w + 8, 6), str(text), fill=(20, 20, 20))
+            out.append(np.asarray(img))
+        frames = np.stack(out)
+    return frames
+
+
 def save_animation(motion, out_path, audio=None, fps: float | None = None, size=DEFAULT_SIZE, every: int = 1,
-                   camera: Camera | None = None, backend: str = "auto") -> Path:
+                   camera: Camera | None = None, backend: str = "auto", labels=None) -> Path:
     """Render ``motion`` to ``.gif`` (looping) or ``.mp4`` (H.264, with AAC ``audio`` if given).
+
+    ``motion`` may be a list of clips: they play side by side (``labels`` on top).
 
     audio: a path or (samples, sr); it is cut to the video's length. Ignored for GIFs.
     fps: playback rate, default real time (``motion.fps / every``).
@@ -391,8 +420,12 @@ def save_animation(motion, out_path, audio=None, fps: float | None = None, size=
     ext = out.suffix.lower()
     if ext not in (".gif", ".mp4"):
         raise DataError(out, "out", ".gif or .mp4", repr(out.suffix or "no extension"))
-    fps = float(fps or motion.fps / every)
-    frames = render_frames(motion, size=size, every=every, camera=camera, backend=backend)
+    if isinstance(motion, (list, tuple)):
+        fps = float(fps or motion[0].fps / every)
+        frames = render_side_by_side(motion, labels, size=size, every=every, camera=camera, backend=backend)
+    else:
+        fps = float(fps or motion.fps / every)
+        frames = render_frames(motion, size=size, every=every, camera=camera, backend=backend)
     with atomic_path(out) as tmp:
         if ext == ".gif":
             _encode_gif(frames, tmp, fps)
@@ -402,18 +435,21 @@ def save_animation(motion, out_path, audio=None, fps: float | None = None, size=
 
 
 def show_animation(motion, audio=None, every: int = 2, size=SMALL_SIZE, camera: Camera | None = None,
-                   backend: str = "auto"):
+                   backend: str = "auto", labels=None):
     """A notebook animation: a looping GIF (``IPython.display.Image``) or, with ``audio``,
-    an HTML5 ``<video>`` with sound (base64 MP4). Same input, same bytes (for nbval)."""
+    an HTML5 ``<video>`` with sound (base64 MP4). Same input, same bytes (for nbval).
+    A list of clips plays side by side, with ``labels``."""
     from IPython.display import HTML, Image
 
     with tempfile.TemporaryDirectory(prefix="m3g_anim_") as tmp:
         path = Path(tmp) / ("clip.mp4" if audio is not None else "clip.gif")
-        save_animation(motion, path, audio=audio, size=size, every=every, camera=camera, backend=backend)
+        save_animation(motion, path, audio=audio, size=size, every=every, camera=camera, backend=backend,
+                       labels=labels)
         data = path.read_bytes()
     if audio is None:
         return Image(data=data, format="gif")
     b64 = base64.b64encode(data).decode("ascii")
     w, h = _check_size(size)
+    w *= len(motion) if isinstance(motion, (list, tuple)) else 1
     return HTML(f'<video width="{w}" height="{h}" controls loop>'
                 f'<source src="data:video/mp4;base64,{b64}" type="video/mp4"></video>')

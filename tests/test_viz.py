@@ -314,3 +314,16 @@ def test_scrubber_constructs_and_updates(with_audio):
     assert s.label.value == "t =  0.10 s"
     assert (s.audio is not None) == with_audio
     assert "application/vnd.jupyter.widget-view+json" in s._repr_mimebundle_()
+
+
+def test_side_by_side_panels_and_labels(tmp_path):
+    from m3g_lite.render import render_side_by_side, save_animation
+
+    a = Motion(np.zeros((6, 55, 3)), np.zeros((6, 100)), np.zeros((6, 3)))
+    b = Motion(np.zeros((8, 55, 3)), np.zeros((8, 100)), np.zeros((8, 3)))
+    b.poses[:, 17, 2] = -1.2  # right arm raised in the second clip only
+    frames = render_side_by_side([a, b], labels=["original", "recon"], size=(160, 128), backend="matplotlib")
+    assert frames.shape == (6, 128, 320, 3)  # cut to the shorter clip, panels side by side
+    assert not np.array_equal(frames[0, :, :160], frames[0, :, 160:])  # the poses differ
+    out = save_animation([a, b], tmp_path / "pair.gif", size=(160, 128), backend="matplotlib", labels=["a", "b"])
+    assert out.exists() and out.stat().st_size > 0
