@@ -241,6 +241,11 @@ def _train_verb(args) -> int:
     t0 = time.perf_counter()
     tok, res = train_tokenizers(data, args.variant, args.granularities, tuple(args.parts), cfg,
                                 checkpoint=args.output, progress=None if not args.json else False)
+    if args.ship:  # weights, statistics and configs only: a third of the size, cannot be resumed
+        from .train import load_checkpoint, save_checkpoint
+
+        ck = load_checkpoint(args.output)
+        save_checkpoint(args.output, tok, None, ck.step, ck.history, train_config=cfg)
     scores = evaluate_tokenizers(tok, data.eval_motions)
     figures = {"variant": args.variant, "granularities": 1 if args.variant == "vqvae" else args.granularities,
                "steps": res.steps_done, "train_seconds": round(res.seconds, 1), "total_seconds": round(time.perf_counter() - t0, 1),
@@ -295,6 +300,7 @@ def add_cli(sub) -> None:
     p.add_argument("--granularities", type=int, default=4, help="G, the number of granularities (token sizes 1..2^(G-1))")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("-o", "--output", required=True, help="checkpoint path (.pt); an existing one is resumed")
+    p.add_argument("--ship", action="store_true", help="drop the optimizer state at the end (smaller; no resume)")
     p.set_defaults(func=_train_verb)
 
     p = sub.add_parser("ablate-tokenizer", help="the paper's tokenizer tables in miniature (mean ± std over seeds)",

@@ -1,0 +1,216 @@
+# %% [markdown]
+# # 03 · A motion tokenizer: the single-granular VQ-VAE
+#
+# **Learning goals**
+# - assemble a VQ-VAE for motion from a temporal-convolution encoder, the quantizer of notebook 02
+#   and a decoder, and follow the tensor shapes through it;
+# - know the loss of the paper's Eq. 7: geodesic rotation loss, velocity and acceleration terms,
+#   and the two VQ terms;
+# - tokenize each body part with its own tokenizer, and measure the reconstruction per part
+#   (JRMSE, with its units);
+# - see the original and the reconstruction side by side.
+#
+# **Modules explained:** `m3g_lite.tcn` (encoders and decoders), `m3g_lite.tokenizer` (`VQVAE`,
+# `PartTokenizers`), `m3g_lite.quantize`, `m3g_lite.train` (`train`, `load_or_train`),
+# `m3g_lite.metrics` (`jrmse`), `m3g_lite.ablation` (data and training helpers).
+#
+# The single-granular VQ-VAE is the tokenizer of EMAGE and the baseline of the paper's Table 4:
+# **one token per frame**. Notebook 04 replaces it with the multi-granular MGVQ-VAE.
+
+# %%
+import m3g_lite
+
+m3g_lite.setup(seed=0, threads=2)
+
+import warnings
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+
+DATA = Path("../data_samples")
+CHECKPOINTS = Path("../checkpoints")
+
+# %% [markdown]
+# ## 1. From clips to training windows
+#
+# Tokenizers train on short windows: 64 frames (2.1 s), one every 20 frames, as EMAGE does. They
+# need only the motion. `ablation.tokenizer_data` builds the windows of the train split and keeps
+# the test clips whole for evaluation.
+
+# %%
+from m3g_lite.ablation import tokenizer_data
+
+data = tokenizer_data(DATA)
+print(data.how)
+print("training windows:", len(data.train), "| one window:", data.train[0]["features"].shape)
+
+# %% [markdown]
+# ## 2. The model, shape by shape
+#
+# One tokenizer per body part. For the upper body a frame is 13 joints x 6 Rot6D numbers = 78
+# channels. The encoder (a temporal convolution network, TCN) maps every frame to a D-dimensional
+# vector; the quantizer replaces each vector by its nearest code in a codebook of K entries; the
+# decoder turns the codes back into 78 channels per frame.
+
+# %%
+from m3g_lite.tokenizer import VQVAE, part_config, vqvae_part_config
+
+cfg = vqvae_part_config("upper")
+model = VQVAE(cfg)
+print(f"config: G={cfg.granularities}, D={cfg.latent_dim}, K={cfg.codebook_size}, hidden={cfg.hidden}, "
+      f"decoder={cfg.decoder}, scaled={cfg.scaled}")
+print("parameters:", sum(p.numel() for p in model.parameters()))
+x = torch.randn(8, 64, cfg.in_dim)  # (B, T, C)
+with torch.no_grad():
+    out = model(x)
+print("input     ", tuple(x.shape), "(B, T, C)")
+print("latents   ", [tuple(f.shape) for f in out.latents], "(B, T, D): one vector per frame")
+print("tokens    ", [tuple(q.shape) for q in out.indices], "(B, T) integers in [0, K)")
+print("recon     ", tuple(out.recon.shape))
+
+# %% [markdown]
+# ## 3. The loss (Eq. 7)
+#
+# Rot6D channels are compared as rotations: both sides become matrices and the loss is the
+# geodesic angle between them (radians). Velocity and acceleration (first and second differences
+# in time) get L1 losses, so the reconstruction moves like the original, not only poses like it.
+# Channels that are not rotations (the face's expressions, the lower body's translation and
+# contacts) get an L1 loss too; the paper does not say, this is m3g_lite's choice. Then the VQ
+# terms of notebook 02: codebook and commitment, weight 1 as in the paper.
+
+# %%
+batch = {"features": torch.from_numpy(np.stack([data.train[i]["features"] for i in range(16)]))}
+from m3g_lite.tokenizer import PartTokenizers
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")  # statistics are fitted below; this is only a look at the terms
+    fresh = PartTokenizers(vqvae_part_config, parts=["upper"])
+    fresh.fit_stats([c.motion.to_features() for c in data.train.clips])
+    terms = fresh.loss(batch).terms
+print({k: round(float(v), 4) for k, v in terms.items() if k.split("/")[1] in ("rec", "vel", "acc", "other", "vq")})
+
+# %% [markdown]
+# ## 4. A short training run, live
+#
+# A few dozen steps of the upper-body tokenizer, to watch the loss fall. (`m3g_lite.train.train` is
+# the one training loop of the course; under tests it prints nothing but its result.)
+
+# %%
+from m3g_lite.ablation import train_tokenizers
+from m3g_lite.train import TrainConfig
+
+live, result = train_tokenizers(data, "vqvae", 1, ("upper",), TrainConfig(steps=60, batch_size=16, log_every=20))
+for h in result.history:
+    print(f"step {h['step']:3d}  loss {h['loss']:.3f}  geodesic {h['upper/rec']:.3f} rad  usage {h['upper/usage']:.2f}")
+
+# %% [markdown]
+# Read the columns separately. The geodesic term falls steadily: the reconstructed rotations get
+# closer. The total need not fall this early: it includes the VQ terms, which grow while the
+# encoder's outputs move away from where the random codes started. And the codebook usage stays at
+# a few percent: the collapse of notebook 02, here with the paper's plain recipe (random codebook,
+# no reset). A useful tokenizer needs thousands of steps. The course ships one trained on the whole
+# corpus for 1500 steps (the command is in `scripts/train_checkpoints.sh`), and `load_or_train`
+# loads it when it matches the model's configuration, or trains it otherwise.
+
+# %%
+from m3g_lite.ablation import load_or_train_tokenizers
+
+vq_tok = load_or_train_tokenizers(CHECKPOINTS / "tokenizer_vqvae.pt", data, variant="vqvae")
+print("parts:", vq_tok.parts)
+from m3g_lite.train import load_checkpoint
+
+last = load_checkpoint(CHECKPOINTS / "tokenizer_vqvae.pt").history[-1]
+print("codebook use in the last training batches:",
+      {p: f"{last[p + '/usage']:.1%} of {vq_tok[p].config.codebook_size}" for p in vq_tok.parts})
+
+# %% [markdown]
+# ## 5. Reconstruction error per part
+#
+# JRMSE as m3g_lite defines it (`m3g_lite.metrics`): the mean squared error of the parts' Rot6D
+# numbers (the face adds its expressions; "global" is the translation in m²), printed in the
+# paper's table scaling. The paper does not say how its JRMSE is normalised, so compare our
+# numbers with each other, not with the paper's. The mean joint angle in degrees is easier to
+# picture.
+
+# %%
+from m3g_lite.ablation import evaluate_tokenizers
+from m3g_lite.metrics import format_jrmse
+
+scores = evaluate_tokenizers(vq_tok, data.eval_motions)
+for part, s in scores.items():
+    angle = "" if part == "global" else f"   mean joint angle {s['angle_deg']:.2f} deg"
+    print(f"{format_jrmse(part, s['jrmse']):45s}{angle}")
+
+# %% [markdown]
+# ## 6. Original and reconstruction, side by side
+#
+# One held-out clip through the tokenizer: every frame becomes one token per part, and the
+# decoder rebuilds the motion from the tokens alone.
+
+# %%
+clip = data.eval_motions[0].slice(0, 180)
+recon = vq_tok.reconstruct(clip)
+from m3g_lite.render import render_side_by_side
+
+still = render_side_by_side([clip.slice(60, 61), recon.slice(60, 61)], labels=["original", "VQ-VAE"])[0]
+plt.figure(figsize=(7, 3))
+plt.imshow(still)
+plt.axis("off")
+plt.title("frame 60 of a held-out clip")
+plt.show()
+from m3g_lite.skeleton import JOINT_NAMES
+
+wrist = JOINT_NAMES.index("right_wrist")
+gap = np.linalg.norm(clip.joints()[:, wrist] - recon.joints()[:, wrist], axis=-1)
+print(f"right wrist position error: mean {gap.mean() * 100:.1f} cm, max {gap.max() * 100:.1f} cm")
+
+# %% [markdown]
+# *Takeaway:* the reconstruction keeps the posture and the large arm movements; the printed wrist
+# error says how far off the hands are on average and at worst.
+
+# %%
+# NBVAL_IGNORE_OUTPUT
+from m3g_lite.render import show_animation
+
+show_animation([clip, recon], labels=["original", "VQ-VAE"], every=2)
+
+# %% [markdown]
+# ## 7. What the tokens look like
+#
+# The upper body's token series for the same clip: one integer per frame. Runs of the same token
+# are held poses; fast changes are movement.
+
+# %%
+tokens = vq_tok.encode_motion(clip)["upper"][0].numpy()
+fig, ax = plt.subplots(figsize=(9, 2.2))
+ax.scatter(np.arange(len(tokens)) / 30, tokens, s=4)
+ax.set(xlabel="time (s)", ylabel="token id", title="upper-body tokens, one per frame")
+plt.tight_layout()
+plt.show()
+changes = int((np.diff(tokens) != 0).sum())
+print(f"{len(tokens)} tokens, {len(set(tokens.tolist()))} distinct, the token changes {changes} times "
+      f"({changes / (len(tokens) / 30):.1f} per second)")
+
+# %% [markdown]
+# *Takeaway:* with one token per frame the series changes many times a second: each token
+# describes a pose, not a gesture. A gesture of 20 frames is a sentence of about 20 tokens the
+# predictor must get right one by one. Notebook 04's multi-granular tokens give longer gestures
+# their own, coarser tokens.
+#
+# ## Summary
+# - A motion VQ-VAE is TCN encoder -> shared codebook -> decoder; EMAGE's (the baseline) keeps one
+#   token per frame.
+# - Eq. 7's loss compares rotations geodesically and adds velocity, acceleration and VQ terms.
+# - Each body part has its own tokenizer; JRMSE per part is printed with its unit and the paper's
+#   scaling (comparable within this course only).
+#
+# ## Exercises
+# 1. **The geodesic loss by hand.** Write `my_geodesic(pred6d, target6d)` from `rot6d_to_matrix`
+#    and `acos((trace(R1 R2^T) - 1) / 2)`, and check it against `m3g_lite.tokenizer.geodesic_loss`
+#    on random inputs. Why clamp the argument of `acos`?
+# 2. **Velocity matters.** Train the live run above with `vqvae_part_config("upper", w_vel=0,
+#    w_acc=0)` for the same steps and compare the wrist error. What does the reconstruction lose?
+# 3. *(Conceptual)* Why does each body part get its own codebook, instead of one tokenizer for the
+#    whole body?
