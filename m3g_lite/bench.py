@@ -10,6 +10,9 @@ run (so a slower or busier machine changes both numbers, not the ratio).
 width 128 against 512 codes, against the bare matrix product of the same
 shapes (``z @ C.T``). The search is that product plus ``||c||^2`` and an argmin,
 so its cost should stay within about twice the product's (target ratio <= 2).
+
+``tokenizer``: training throughput (frames per second per optimizer step) of
+the VQ-VAE baseline and the MGVQ-VAE with G = 4, all four body parts, side by side.
 """
 from __future__ import annotations
 
@@ -21,7 +24,7 @@ from typing import Callable
 
 import torch
 
-__all__ = ["BENCHES", "bench_quantizer", "format_figures", "main_bench", "timeit_ms"]
+__all__ = ["BENCHES", "bench_quantizer", "bench_tokenizer", "format_figures", "main_bench", "timeit_ms"]
 
 
 def timeit_ms(*fns: Callable[[], object], repeats: int = 7, warmup: int = 2) -> list[float]:
@@ -62,8 +65,48 @@ def bench_quantizer(n: int = 100_000, K: int = 512, D: int = 128, repeats: int =
             "n": n, "K": K, "D": D, "threads": threads}
 
 
+def bench_tokenizer(batch: int = 32, frames: int = 64, repeats: int = 5, threads: int = 2, seed: int = 0) -> dict:
+    """Training throughput of the VQ-VAE baseline and the MGVQ-VAE (G = 4), all four parts.
+
+    One optimizer step (forward, Eq. 7 loss, backward, Adam) on a batch of
+    ``batch`` windows of ``frames`` frames; figures are frames per second of
+    training (batch x frames / step time), the two models measured in one run.
+    """
+    import warnings
+
+    from .tokenizer import PartTokenizers, part_config, vqvae_part_config
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        torch.manual_seed(seed)
+        x = {"features": torch.randn(batch, frames, 437)}  # (B, T, 437); speed does not depend on values
+        steps = []
+        for make in (vqvae_part_config, part_config):
+            model = PartTokenizers(make)
+            opt = torch.optim.Adam(model.parameters(), 3e-4)
+
+            def step(model=model, opt=opt):
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")  # unfitted statistics: irrelevant for timing
+                    loss = model.loss(x).total
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+
+            steps.append((step, sum(p.numel() for p in model.parameters())))
+        (vq_ms, mg_ms) = timeit_ms(steps[0][0], steps[1][0], repeats=repeats, warmup=2)
+    finally:
+        torch.set_num_threads(before)
+    n = batch * frames
+    return {"vqvae_step_ms": round(vq_ms, 1), "mgvqvae_step_ms": round(mg_ms, 1),
+            "vqvae_frames_per_s": round(n / vq_ms * 1e3), "mgvqvae_frames_per_s": round(n / mg_ms * 1e3),
+            "mgvqvae_over_vqvae_time": round(mg_ms / vq_ms, 2), "vqvae_params": steps[0][1],
+            "mgvqvae_params": steps[1][1], "batch": batch, "frames": frames, "threads": threads}
+
+
 # name -> function returning a flat dict of figures; other modules add theirs here.
-BENCHES: dict[str, Callable[[], dict]] = {"quantizer": bench_quantizer}
+BENCHES: dict[str, Callable[[], dict]] = {"quantizer": bench_quantizer, "tokenizer": bench_tokenizer}
 
 
 def format_figures(name: str, figures: dict) -> str:
