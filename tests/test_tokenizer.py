@@ -18,6 +18,15 @@ from m3g_lite.train import TrainConfig, load_checkpoint, save_checkpoint, train
 TINY = dict(hidden=16, latent_dim=8, codebook_size=32, n_res=1)
 
 
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    """Tiny models run faster on one thread (no synchronisation), and do not crawl when the CPU is shared."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 def tiny(G=4, **kw) -> TokenizerConfig:
     return TokenizerConfig(granularities=G, **{**TINY, **kw})
 
@@ -229,7 +238,7 @@ def test_gradients_reach_every_encoder_through_straight_through():
 
 def test_short_training_lowers_reconstruction_and_raises_usage():
     torch.manual_seed(0)
-    model = MGVQVAE(TokenizerConfig(hidden=24, latent_dim=16, codebook_size=64, n_res=1))
+    model = MGVQVAE(tiny(4))  # the paper's G = 4, scaled, TransTCN, plain VQ (random codebook start)
     data = torch.from_numpy(smooth_rot6d(256, 64, seed=1))
     val = {"features": torch.from_numpy(smooth_rot6d(32, 64, seed=2))}
 
@@ -241,10 +250,10 @@ def test_short_training_lowers_reconstruction_and_raises_usage():
         return float(t["rec"]), float(t["usage"])
 
     rec0, use0 = measure()
-    opt = torch.optim.Adam(model.parameters(), 1e-3)
+    opt = torch.optim.Adam(model.parameters(), 2e-3)
     g = torch.Generator().manual_seed(0)
     for _ in range(150):
-        batch = {"features": data[torch.randint(0, len(data), (32,), generator=g)]}
+        batch = {"features": data[torch.randint(0, len(data), (16,), generator=g)]}  # 16 windows of 64 frames
         out = model.loss(batch)
         opt.zero_grad()
         out.total.backward()
@@ -321,7 +330,7 @@ def test_bundle_trains_and_checkpoints_with_the_course_loop(tmp_path):
     feats = motion.to_features()
     items = [{"features": feats[s:s + 32]} for s in range(0, 160, 10)]
     bundle = PartTokenizers(_tiny_parts, parts=["upper", "lower"]).fit_stats([feats])
-    result = train(bundle, items, None, TrainConfig(steps=3, batch_size=4, log_every=1), checkpoint=tmp_path / "t.pt",
+    result = train(bundle, items, None, TrainConfig(steps=3, batch_size=4, log_every=1, threads=1), checkpoint=tmp_path / "t.pt",
                    progress=False)
     assert {"upper/rec", "lower/other", "lower/usage"} <= set(result.history[-1])
     again = PartTokenizers(_tiny_parts, parts=["upper", "lower"])
