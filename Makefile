@@ -90,7 +90,8 @@ refresh-notebooks: setup
 	@for nb in $(NOTEBOOKS); do \
 	    echo "== executing $$nb"; \
 	    MPLBACKEND=$(INLINE_MPL) $(VENV)/bin/jupyter nbconvert --to notebook --execute --inplace \
-	        --ExecutePreprocessor.kernel_name=m3g_lite --ExecutePreprocessor.timeout=600 --ExecutePreprocessor.store_widget_state=False "$$nb"; \
+	        --ExecutePreprocessor.kernel_name=m3g_lite --ExecutePreprocessor.timeout=600 "$$nb"; \
+	    $(PY) scripts/build_notebooks.py --strip-widgets "$$nb"; \
 	done
 
 # Rebuild the notebooks from their sources in notebooks/src/, then store fresh outputs.

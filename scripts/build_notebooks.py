@@ -62,10 +62,24 @@ def build(src: Path) -> Path:
     return out
 
 
+def strip_widget_state(path: Path) -> None:
+    """Drop the stored widget state (large, machine-specific; nbval does not need it) from a run notebook."""
+    nb = nbformat.read(str(path), as_version=4)
+    nb.metadata.pop("widgets", None)
+    tmp = path.with_suffix(".ipynb.tmp")
+    nbformat.write(nb, str(tmp))
+    tmp.replace(path)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("names", nargs="*", help="notebook name prefixes (default: all)")
+    ap.add_argument("--strip-widgets", nargs="+", metavar="IPYNB", help="only strip widget state from these notebooks")
     args = ap.parse_args(argv)
+    if args.strip_widgets:
+        for path in args.strip_widgets:
+            strip_widget_state(Path(path))
+        return 0
     sources = sorted(SRC.glob("*.py"))
     if args.names:
         sources = [s for s in sources if any(s.stem.startswith(n) for n in args.names)]

@@ -96,8 +96,12 @@ print("token changes per second, sizes", c.sizes, ":", [round(r, 2) for r in rat
 print("max possible (a new token every token):", [round(30 / s, 2) for s in c.sizes])
 
 # %% [markdown]
-# *Takeaway:* read the printed rates against their maxima. A series that changes nearly every
-# token carries fast detail; one that repeats tokens across a whole gesture carries the gesture.
+# *Takeaway:* read the printed rates against their maxima. The 1-, 2- and 4-frame series change a
+# few times a second, far below their maxima: their tokens repeat across held poses and change
+# with the gestures. The 8-frame series barely changes at all: in this checkpoint the coarsest
+# series has collapsed onto almost one code, so it carries next to nothing. (With Eq. 6's
+# scaling, coarse latents start about ten times smaller than fine ones, see `m3g_lite/tcn.py`;
+# section 5 shows whether scaling pays off on our data.)
 
 # %% [markdown]
 # ## 4. What each granularity carries
@@ -130,9 +134,10 @@ for s, a, l in zip(c.sizes, motion_amount, level):
     print(f"size {s}: mean |output| {l:.3f}, mean |change per frame| {a:.4f}")
 
 # %% [markdown]
-# *Takeaway:* the printed amounts say which series carry the posture (large mean output) and which
-# the movement (large change per frame). No series alone reproduces the original: the parts only
-# make sense summed, which is exactly what Eq. 5 trains for.
+# *Takeaway:* no series alone reproduces the wrist's path: the decoders were trained to be
+# summed (Eq. 5), and each alone gives an offset, partial curve. The 1-frame series has the largest
+# output (it carries most of the pose), the 2- and 4-frame series carry most of the change per
+# frame (the gesture strokes), and the collapsed 8-frame series a constant.
 
 # %% [markdown]
 # ## 5. The paper's tables in miniature
@@ -183,11 +188,16 @@ best = {p: min((s for s in summary if s["variant"] == "mgvqvae" and s["part"] ==
 print("granularity count with the lowest mean error, per part:", best)
 
 # %% [markdown]
-# **What reproduces and what does not** is read off the lines above (they are recomputed whenever
-# the results are): a claim of the paper holds on our data where the MGVQ-VAE row is *lower* and
-# the test significant. Where it is not, the honest reading is that this corpus, this model size
-# and 400 training steps do not show the paper's effect; the paper trained for far longer on real
-# motion capture, with larger models. See the discussion in the summary below.
+# **What reproduces and what does not.** A claim of the paper holds on our data where its line
+# above says *lower* and *significant*. Read that way, **none of the paper's tokenizer claims is
+# reproduced at this budget**: the MGVQ-VAE is lower than the VQ-VAE on some parts and higher on
+# others, scaling and TransTCN do not win consistently, and the seed-to-seed spread (the ± in the
+# table) is as large as the differences. The granularity count with the lowest mean error differs
+# from part to part instead of being 4 everywhere. Reasons we can name: 400 steps is short (the
+# shipped checkpoints, trained 1500 steps with one seed, do show the MGVQ-VAE lower on upper, hands
+# and lower body: `python -m m3g_lite train-tokenizer` prints it), our models are small, our corpus
+# is synthetic with few fast movements, and its coarsest token series collapse (section 3). The
+# paper trained far longer on real motion capture. Exercise 3 asks you to rerun with more steps.
 
 # %% [markdown]
 # ## 6. One small configuration, live
@@ -228,8 +238,8 @@ explorer
 #   codebook, and reconstructs by summing G decoders; any series can be decoded alone.
 # - The tables above are the paper's Tables 2-4 in miniature, each number measured here, mean ±
 #   std over 3 seeds, with Welch's t-test against the MGVQ-VAE with G = 4.
-# - Our corpus is synthetic and small, our models small and briefly trained: where the lines of
-#   section 5 say "not significant" or "higher", the paper's claim is not reproduced here.
+# - On our corpus, at 400 steps and 3 seeds, the paper's tokenizer claims are not reproduced: no
+#   difference between the VQ-VAE and the MGVQ-VAE variants is significant (section 5 lists them).
 #
 # ## Exercises
 # 1. **Kernel scaling by hand.** Write a `Conv1d` subclass whose forward divides by the kernel size
