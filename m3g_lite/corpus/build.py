@@ -270,14 +270,7 @@ def add_cli(subparsers) -> argparse.ArgumentParser:
 
 
 def main_make_samples(argv: list[str] | None = None) -> int:
-    """Stand-alone entry point: ``python -m m3g_lite.corpus make-samples OUT_DIR ...``."""
-    import sys
+    """Stand-alone entry point ``python -m m3g_lite.corpus make-samples OUT_DIR ...``: the course CLI's verb."""
+    from ..cli import main
 
-    parser = argparse.ArgumentParser(prog="python -m m3g_lite.corpus")
-    add_cli(parser.add_subparsers(dest="verb", required=True))
-    args = parser.parse_args(argv)
-    try:
-        return int(args.func(args) or 0)
-    except DataError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    return main(argv)
