@@ -73,13 +73,11 @@ __all__ = ["ScaledConv1d", "ScaledConvTranspose1d", "ResBlock", "TCNEncoder", "T
            "TCNDecoder", "receptive_field"]
 
 
-class ScaledConv1d(nn.Conv1d):
-    """A ``nn.Conv1d`` whose output (bias included) is divided by its kernel size (Eq. 6).
+class _DividedByKernel:
+    """Eq. 6 as a mixin for a torch conv class: the output (bias included) divided by ks when ``scaled``.
 
-    ``scaled=False`` makes it a plain ``nn.Conv1d`` (the "Unscaled" ablation).
-    Weights keep PyTorch's default initialisation in both cases, so the switch
-    changes exactly one thing: the division. Input and output (B, C, T), as
-    ``nn.Conv1d``: the TCNs below transpose once at their boundary.
+    Weights keep PyTorch's default initialisation either way, so the switch
+    changes exactly one thing: the division.
     """
 
     def __init__(self, in_channels: int, out_channels: int, kernel_size: int, stride: int = 1,
@@ -96,7 +94,16 @@ class ScaledConv1d(nn.Conv1d):
         return super().extra_repr() + f", scaled={self.scaled}"
 
 
-class ScaledConvTranspose1d(nn.ConvTranspose1d):
+class ScaledConv1d(_DividedByKernel, nn.Conv1d):
+    """A ``nn.Conv1d`` whose output (bias included) is divided by its kernel size (Eq. 6).
+
+    ``scaled=False`` makes it a plain ``nn.Conv1d`` (the "Unscaled" ablation).
+    Input and output (B, C, T), as ``nn.Conv1d``: the TCNs below transpose once
+    at their boundary.
+    """
+
+
+class ScaledConvTranspose1d(_DividedByKernel, nn.ConvTranspose1d):
     """A ``nn.ConvTranspose1d`` divided by its kernel size, the TransTCN form of Eq. 6.
 
     The paper writes Eq. 6 for "each convolution operation in TCNs"; m3g_lite
@@ -104,18 +111,6 @@ class ScaledConvTranspose1d(nn.ConvTranspose1d):
     the whole model), with ks the kernel size as written, although each output
     frame of a stride-s transposed conv sums only ks / s of the taps.
     """
-
-    def __init__(self, in_channels: int, out_channels: int, kernel_size: int, stride: int = 1,
-                 padding: int = 0, scaled: bool = True):
-        super().__init__(in_channels, out_channels, kernel_size, stride=stride, padding=padding)
-        self.scaled = scaled
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        y = super().forward(x)
-        return y / self.kernel_size[0] if self.scaled else y
-
-    def extra_repr(self) -> str:
-        return super().extra_repr() + f", scaled={self.scaled}"
 
 
 class ResBlock(nn.Module):
