@@ -30,7 +30,7 @@ from .tokenizer import PART_NAMES, PartTokenizers, TokenizerConfig, part_config,
 from .train import TrainConfig, TrainResult, train
 
 __all__ = ["VARIANTS", "variant_config", "TokenizerData", "tokenizer_data", "train_tokenizers",
-           "load_or_train_tokenizers", "tokenizers_from_checkpoint",
+           "load_or_train_tokenizers", "tokenizers_from_checkpoint", "tokenizers_from_config",
            "evaluate_tokenizers", "run_ablation", "summarize_results", "format_table"]
 
 VARIANTS = ("vqvae", "mgvqvae", "unscaled", "tcn-decoder")
@@ -219,15 +219,20 @@ def tokenizers_from_checkpoint(path) -> PartTokenizers:
     if ck.model_class != "PartTokenizers" or not ck.model_config:
         raise DataError(path, "model_class", "a PartTokenizers checkpoint (python -m m3g_lite train-tokenizer)",
                         ck.model_class)
+    tok = tokenizers_from_config(ck.model_config)
+    load_checkpoint(path, tok)  # checks the config again and loads weights and statistics
+    return tok.eval()
+
+
+def tokenizers_from_config(model_config: dict) -> PartTokenizers:
+    """An untrained :class:`PartTokenizers` of the shape a checkpoint's stored config describes."""
     fields = {f.name for f in dataclasses.fields(TokenizerConfig)}
     configs = {}
-    for name, cfg in ck.model_config["parts"]:
+    for name, cfg in model_config["parts"]:
         cfg = {k: v for k, v in cfg.items() if k in fields}
         cfg["rot_slices"] = tuple(tuple(r) for r in cfg["rot_slices"])  # JSON lists back to tuples
         configs[name] = TokenizerConfig(**cfg)
-    tok = PartTokenizers(configs)
-    load_checkpoint(path, tok)  # checks the config again and loads weights and statistics
-    return tok.eval()
+    return PartTokenizers(configs)
 
 
 # ---- the command line ------------------------------------------------------------------------------

@@ -13,6 +13,14 @@ so its cost should stay within about twice the product's (target ratio <= 2).
 
 ``tokenizer``: training throughput (frames per second per optimizer step) of
 the VQ-VAE baseline and the MGVQ-VAE with G = 4, all four body parts, side by side.
+
+``generate``: end-to-end generation with the shipped M3G checkpoint, wav ->
+npz (audio features, predictor, decoding and writing included), for 60 s of
+corpus speech and for 10 minutes; the first call (librosa's numba JIT) is timed
+separately. Each length runs in a fresh process so its peak memory is its own.
+Target: at least 200x faster than real time for 60 s (the reference
+implementation, EMAGE, does about 24x on a GPU: FACTS.md section 8). Also the
+predictor's training step per component (``m3g_lite.stage2.step_profile``).
 """
 from __future__ import annotations
 
@@ -24,7 +32,12 @@ from typing import Callable
 
 import torch
 
-__all__ = ["BENCHES", "bench_quantizer", "bench_tokenizer", "format_figures", "main_bench", "timeit_ms"]
+from ._env import PACKAGE_DIR
+
+DATA_SAMPLES = PACKAGE_DIR.parent / "data_samples"                     # the course checkout's corpus
+CHECKPOINT = PACKAGE_DIR.parent / "checkpoints" / "predictor_m3g.pt"   # the shipped M3G model
+
+__all__ = ["BENCHES", "bench_quantizer", "bench_tokenizer", "bench_generate", "generate_worker", "format_figures", "main_bench", "timeit_ms"]
 
 
 def timeit_ms(*fns: Callable[[], object], repeats: int = 7, warmup: int = 2) -> list[float]:
@@ -105,8 +118,84 @@ def bench_tokenizer(batch: int = 32, frames: int = 64, repeats: int = 5, threads
             "mgvqvae_params": steps[1][1], "batch": batch, "frames": frames, "threads": threads}
 
 
+def _speech_wav(seconds: float, path) -> None:
+    """``seconds`` of corpus speech (the held-out clips, repeated) written to ``path``."""
+    import numpy as np
+
+    from .audio import load_audio, write_wav
+    from .data import Beat2Folder
+
+    folder = Beat2Folder(DATA_SAMPLES)
+    clips = [load_audio(folder.paths(i).wav).samples for i in folder.ids("test")]
+    n = int(seconds * 16000)
+    reps = -(-n // sum(len(c) for c in clips))
+    write_wav(path, np.concatenate(clips * reps)[:n])
+
+
+def generate_worker(seconds: float, repeats: int, threads: int) -> dict:
+    """One length of ``bench generate``, meant for a fresh process (``python -m m3g_lite.bench``)."""
+    import resource
+    import tempfile
+    from pathlib import Path
+
+    from .generate import generate_file
+    from .stage2 import m3g_from_checkpoint
+
+    torch.set_num_threads(threads)
+    with tempfile.TemporaryDirectory() as tmp:
+        wav, out = Path(tmp) / "speech.wav", Path(tmp) / "out.npz"
+        _speech_wav(seconds, wav)
+        t0 = time.perf_counter()
+        model = m3g_from_checkpoint(CHECKPOINT)
+        load_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        gen, _ = generate_file(wav, out, model=model)
+        first = time.perf_counter() - t0
+        times, model_s = [], []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            gen, _ = generate_file(wav, out, model=model)
+            times.append(time.perf_counter() - t0)
+            model_s.append(gen.seconds)
+    best = statistics.median(times)
+    return {"speech_s": seconds, "wall_s": round(best, 3), "realtime_factor": round(seconds / best, 1),
+            "predictor_and_decoder_s": round(statistics.median(model_s), 3), "first_call_s": round(first, 2),
+            "load_checkpoint_s": round(load_s, 2), "windows": gen.windows,
+            "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
+
+
+def bench_generate(threads: int = 2, seconds: float = 60.0, long_seconds: float = 600.0) -> dict:
+    """wav -> npz speed and memory for ``seconds`` and ``long_seconds`` of speech, and the
+    predictor's training step per component (batch 32 x 64 frames)."""
+    import subprocess
+
+    figures = {}
+    for length, repeats, prefix in ((seconds, 5, ""), (long_seconds, 2, "long_")):
+        code = (f"import json; from m3g_lite.bench import generate_worker; "
+                f"print(json.dumps(generate_worker({length}, {repeats}, {threads})))")
+        run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        if run.returncode:
+            raise RuntimeError(f"bench generate ({length} s) failed:\n{run.stderr[-2000:]}")
+        figures.update({prefix + k: v for k, v in json.loads(run.stdout.strip().splitlines()[-1]).items()})
+    from .stage2 import predictor_data, step_profile, m3g_from_checkpoint
+    from .train import collate
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        model = m3g_from_checkpoint(CHECKPOINT)
+        data = predictor_data(DATA_SAMPLES)
+        batch = collate([data.train[i] for i in range(32)])
+        figures.update({f"train_step_ms.{k}": v for k, v in step_profile(model, batch).items()})
+    finally:
+        torch.set_num_threads(before)
+    figures["threads"] = threads
+    return figures
+
+
 # name -> function returning a flat dict of figures; other modules add theirs here.
-BENCHES: dict[str, Callable[[], dict]] = {"quantizer": bench_quantizer, "tokenizer": bench_tokenizer}
+BENCHES: dict[str, Callable[[], dict]] = {"quantizer": bench_quantizer, "tokenizer": bench_tokenizer,
+                                          "generate": bench_generate}
 
 
 def format_figures(name: str, figures: dict) -> str:

@@ -230,6 +230,15 @@ class MGVQVAE(nn.Module):
         """x (B, T, C) -> G token series, series i (B, N_i) int64. Never changes the codebook."""
         return [self.quantizer.encode(f) for f in self._latents(x)]
 
+    @torch.no_grad()
+    def encode_quantized(self, x: torch.Tensor) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+        """x (B, T, C) -> (tokens, codes): G series (B, N_i) int64 and their codebook vectors (B, N_i, D).
+
+        The codes are F^ of Eq. 3, what the token predictor's latent head regresses to (Eq. 14).
+        """
+        indices = self.encode(x)
+        return indices, [self.quantizer.decode(ix) for ix in indices]
+
     def decode(self, indices: Sequence[torch.Tensor], only: int | None = None) -> torch.Tensor:
         """G token series (B, N_i) -> motion (B, T, C), T = N_0 (series 0 has one token per frame).
 
@@ -331,12 +340,14 @@ class PartTokenizersConfig:
 def _evaluating(module: nn.Module):
     """Eval mode and no autograd for the duration, then the previous mode back."""
     was = module.training
-    module.eval()
+    if was:  # (train() walks every submodule: skipped when there is nothing to change)
+        module.eval()
     try:
         with torch.no_grad():
             yield
     finally:
-        module.train(was)
+        if was:
+            module.train(True)
 
 
 class PartTokenizers(nn.Module):

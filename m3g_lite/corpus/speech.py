@@ -311,21 +311,14 @@ def _merge_silence(phones, duration):
 def pocketsphinx_words(samples: np.ndarray, words: list[str]) -> list[tuple[str, float, float]]:
     """Forced alignment of ``words`` to 16 kHz int16 ``samples`` with pocketsphinx (10 ms resolution).
 
-    Returns [(word, start_s, end_s)] for the words (silences dropped).
+    Returns [(word, start_s, end_s)] for the words (silences dropped); see :mod:`m3g_lite.align`.
     """
-    import pocketsphinx
+    from ..align import aligned_words
 
-    dec = pocketsphinx.Decoder(samprate=SAMPLE_RATE, lm=None, loglevel="FATAL")
-    dec.set_align_text(" ".join(words))
-    dec.start_utt()
-    dec.process_raw(np.asarray(samples, dtype=np.int16).tobytes(), full_utt=True)
-    dec.end_utt()
-    out = []
-    for seg in dec.seg():
-        if seg.word.startswith("<") or seg.word.startswith("["):
-            continue
-        out.append((seg.word.split("(")[0], seg.start_frame / 100.0, (seg.end_frame + 1) / 100.0))
-    return out
+    got = aligned_words(samples, words)
+    if got is None:
+        raise DataError(None, "words", "a transcript pocketsphinx can align to the audio", "no alignment found")
+    return got
 
 
 def timing_agreement(speech: Speech) -> dict:

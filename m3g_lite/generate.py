@@ -1,0 +1,328 @@
+"""Audio-driven generation: speech (+ transcript) -> tokens of every part and granularity -> Motion.
+
+The pipeline of the paper's Figure 1, stage 2 at inference::
+
+    wav --librosa--> onset, amplitude (T, 2)        m3g_lite.audio.frame_features
+    transcript --TextGrid or pocketsphinx--> word per frame (T,)   m3g_lite.text / m3g_lite.align
+    windows of 64 frames --TokenPredictor--> token scores per part and series
+    tokens (argmax, or sampled) --PartTokenizers.decode_tokens--> Motion (T frames, BEAT2 npz)
+
+Audio of any length is cut into windows of L = 64 frames (the training
+length). Window w starts at w * S with S = L - O: its first O = 8 frames
+overlap the previous window, and their generated motion is what the
+predictor receives as the 8 "seed frames" of its body hints (Eq. 9), so each
+window continues the pose and motion of the last. The first window's seed is
+the mean pose of training (or a ``seed_motion`` given by the caller).
+
+Why there are no seams: O and S are multiples of 2^(G-1), so every window's
+token series start on a token boundary of every granularity. The tokens of the
+frames each window adds ([w S + O, w S + L), all of window 0) are concatenated
+per part and series, and the whole clip is decoded at once by the tokenizer's
+convolutional decoders: there is no boundary in the decoder's input, only a
+change of which window chose the tokens.
+
+Translation: the lower-body tokenizer carries x/z as per-frame velocity;
+decoding integrates it over the whole clip, so errors add up. :func:`drift`
+reports how far the root wanders; the shipped model's figure over 60 s is in
+notebook 06 and ``bench generate``.
+
+Transcript modes (``SpeechInputs.mode``): "textgrid" (word timings given),
+"aligned transcript" (a plain string, aligned offline by pocketsphinx), or
+"audio only" (no words, or alignment failed: the "w/o text" input, words all
+silence, said in ``notes``).
+
+Shapes: T frames, L window, O overlap, S stride, G granularities, N_i tokens of series i, d fused width.
+"""
+from __future__ import annotations
+
+import contextlib
+import time
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import threadpoolctl
+import torch
+
+from .errors import DataError
+from .motion import FPS, Motion
+from .predictor import M3G
+
+__all__ = ["DEFAULT_TEMPERATURE", "SpeechInputs", "speech_inputs", "Generation", "generate_motion", "generate_file", "drift",
+           "DEFAULT_CHECKPOINT", "WINDOW"]
+
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parent.parent / "checkpoints" / "predictor_m3g.pt"
+WINDOW = 64  # frames per predictor window: the training length (m3g_lite.data.Windows)
+SILENCE_RMS = 1e-4  # peak frame amplitude below this: the file is silent
+# How tokens are read from the predicted distributions (the paper does not say). Argmax makes the
+# speaker under-active: on the corpus's val split the shipped model's right-wrist speed was 0.41 of
+# the ground truth's at temperature 0, 0.78 at 0.5, 0.92 at 0.7, 1.03 at 0.85, 1.14 at 1.0 (mean of 4
+# clips). 0.8 is the default; sampling is seeded, so a (seed, temperature) pair always gives the same motion.
+DEFAULT_TEMPERATURE = 0.8
+WINDOWS_PER_CHAIN, MAX_CHAINS = 4, 8  # generate_motion's default batching of windows (see its docstring)
+
+
+class SpeechInputs(NamedTuple):
+    audio: np.ndarray            # (T, 2) onset strength, amplitude per frame
+    words: np.ndarray            # (T,) int64 vocabulary indices (all 0 in audio-only mode)
+    intervals: list              # [(start_s, end_s, word)] used ([] in audio-only mode)
+    mode: str                    # "textgrid" | "aligned transcript" | "audio only"
+    notes: list[str]             # what happened, for the user (alignment failure, silence, ...)
+    samples: np.ndarray          # (N,) float32 16 kHz
+    source: Path | None
+
+
+def speech_inputs(wav, transcript: str | None = None, textgrid=None, vocab=None, min_frames: int = 8) -> SpeechInputs:
+    """Features of a speech file (any rate: resampled to 16 kHz) and its words, per motion frame."""
+    from .audio import frame_features, load_audio
+    from .text import WordVectors, check_duration, read_textgrid, word_indices_per_frame
+
+    vocab = vocab or WordVectors.load()
+    path = Path(wav) if isinstance(wav, (str, Path)) else None
+    if path is not None and not path.is_file():
+        raise DataError(path, "file", "a speech recording (.wav, .flac, ...)", "no such file")
+    samples, sr = load_audio(wav) if path is not None else load_audio(*wav)
+    # One BLAS thread for librosa: OpenBLAS's worker threads keep spinning after a call and then
+    # compete with torch's for the two cores (measured: generation 0.35 s -> 0.26 s for 60 s).
+    with threadpoolctl.threadpool_limits(limits=1, user_api="blas"):
+        feats = frame_features(samples, sr=sr)  # (T, 2)
+    T = len(feats)
+    if T < min_frames:
+        raise DataError(path, "duration", f"at least {min_frames} motion frames ({min_frames / FPS:.2f} s) of audio, "
+                        "the largest token granularity", f"{len(samples) / sr:.3f} s ({T} frames)")
+    notes: list[str] = []
+    if float(feats[:, 1].max()) < SILENCE_RMS:
+        notes.append("the audio is silent: the speaker will stand nearly still")
+    intervals, mode = [], "audio only"
+    if textgrid is not None:
+        tiers = read_textgrid(textgrid)
+        check_duration(tiers, len(samples) / sr, textgrid)
+        intervals, mode = tiers["words" if "words" in tiers else next(iter(tiers))], "textgrid"
+    elif transcript is not None and transcript.strip():
+        from .align import align_transcript
+
+        al = align_transcript(samples, transcript, sr)
+        if al.ok:
+            intervals, mode = al.intervals, "aligned transcript"
+            notes.append(f"transcript aligned by pocketsphinx ({len(intervals)} words, "
+                         f"{al.agreement:.0%} heard by free recognition)")
+        else:
+            notes.append(f"alignment failed: {al.reason}; generating from audio only")
+    else:
+        notes.append("no transcript: generating from audio only (the 'w/o text' input)")
+    words = word_indices_per_frame(intervals, T, vocab) if intervals else np.zeros(T, np.int64)
+    return SpeechInputs(feats, words, list(intervals), mode, notes, samples, path)
+
+
+class Generation(NamedTuple):
+    motion: Motion                      # T frames, BEAT2 layout
+    tokens: dict[str, list[np.ndarray]]  # part -> G series (N_i,) int64, N_i = ceil(T / 2^i)
+    alpha_face: np.ndarray              # (T, d) Eq. 8 weights, face stream (1 = audio, 0 = words)
+    alpha_body: np.ndarray              # (T, d) body stream
+    windows: int
+    seconds: float                      # wall time of the predictor and decoder (features excluded)
+
+
+def _choose(logits: torch.Tensor, temperature: float, gen: torch.Generator | None) -> torch.Tensor:
+    """(B, N, K) scores -> (B, N) tokens: argmax at temperature 0, else a sample of softmax(logits / t).
+
+    Sampling by the Gumbel-max trick: argmax(logits / t + g), g = -log(-log(u)), u ~ U(0, 1), is
+    distributed as softmax(logits / t) and costs one random draw per score (measured: 2.5x faster
+    here than softmax + torch.multinomial on the 16 series of a batch).
+    """
+    if temperature <= 0:
+        return logits.argmax(-1)
+    u = torch.rand(logits.shape, generator=gen).clamp_(1e-10, 1.0 - 1e-7)
+    return (logits / temperature - torch.log(-torch.log(u))).argmax(-1)  # (B, N)
+
+
+def _auto_chains(n_win: int) -> int:
+    """Chains for ``n_win`` windows: about 4 windows each, at most 8 (see generate_motion)."""
+    return max(1, min(MAX_CHAINS, -(-n_win // WINDOWS_PER_CHAIN)))
+
+
+@torch.inference_mode()
+def generate_motion(model: M3G, audio: np.ndarray, words: np.ndarray | None = None, speaker: int | None = None,
+                    seed_motion: Motion | None = None, temperature: float = DEFAULT_TEMPERATURE, seed: int = 0,
+                    start_trans=None, window: int = WINDOW, chains: int | None = None) -> Generation:
+    """Motion for per-frame inputs ``audio`` (T, 2) and ``words`` (T,) (None: audio only); see the module docstring.
+
+    ``speaker``: an id the model was trained on (default: its first). ``temperature`` 0 takes
+    the most likely token; > 0 samples from softmax(scores / temperature), reproducibly for a
+    ``seed`` (default :data:`DEFAULT_TEMPERATURE`, see its comment).
+
+    ``chains``: the windows are cut into this many contiguous runs that advance together, one
+    batch per step (default: about 4 windows per chain, at most 8; ``chains=1`` is strictly one
+    window after the other). Within a chain every window is seeded by the previous one. A
+    chain's first window is first seeded like window 0, then, once every chain is done, run
+    again seeded by the last window of the chain before it (one batch for all chains), so every
+    window but window 0 continues from its predecessor's motion; only the second window of a
+    chain was seeded by the first pass of the first. The result depends on ``chains`` (and is
+    the same for the same value). Speed: one step costs about as much for 8 windows as 2 steps
+    for 1 (measured: 12.9 ms for one window, 42 ms for eight, at 2 threads).
+    """
+    c = model.config.predictor
+    G, O = c.granularities, c.seed_frames
+    m = 2 ** (G - 1)
+    O = -(-O // m) * m  # overlap: the seed frames rounded up to whole coarsest tokens
+    S = window - O
+    if S <= 0 or window % m:
+        raise ValueError(f"generate_motion: window {window} must be a multiple of {m} and longer than {O} frames")
+    T = len(audio)
+    if T < m:
+        raise DataError(None, "audio", f"at least {m} frames (the largest granularity)", f"{T} frames")
+    speaker = c.speakers[0] if speaker is None else int(speaker)
+    if model.training:
+        model.eval()
+    t0 = time.perf_counter()
+    n_win = max(1, -(-(T - O) // S))
+    Tp = O + n_win * S  # padded length: every window full
+    a = np.zeros((Tp, audio.shape[1]), np.float32)
+    a[:T] = audio  # padding is silence
+    w = np.zeros(Tp, np.int64)
+    if words is not None:
+        w[:T] = words
+    a_t, w_t = torch.from_numpy(a), torch.from_numpy(w)
+    gen = torch.Generator().manual_seed(seed) if temperature > 0 else None
+
+    if seed_motion is not None:  # the caller's first frames
+        first_seed = model.body_features(torch.from_numpy(seed_motion.to_features()[:O])[None])[0]  # (<=O, 319)
+        if first_seed.shape[0] < O:
+            raise DataError(None, "seed_motion", f"at least {O} frames", f"{first_seed.shape[0]}")
+    else:  # the mean pose of training, held still
+        first_seed = model.seed_pose.float()[None].expand(O, -1)
+    body_parts = [p for p in ("upper", "hands", "lower") if p in c.parts]
+
+    def run(ks: list[int], seeds: torch.Tensor) -> list[tuple[dict, torch.Tensor, torch.Tensor, torch.Tensor]]:
+        """Windows ``ks`` (one batch) with seed frames (B, O, 319) -> per window (tokens, next seed, alphas)."""
+        body = torch.zeros(len(ks), window, seeds.shape[-1])
+        body[:, :O] = seeds
+        batch = {"audio": torch.stack([a_t[k * S:k * S + window] for k in ks]),
+                 "words": torch.stack([w_t[k * S:k * S + window] for k in ks]),
+                 "speaker": torch.full((len(ks),), speaker), "hints": model.hints(body, c.seed_frames)}
+        out = model(batch, latents=False)
+        toks = {p: [_choose(lg, temperature, gen) for lg in out.logits[p]] for p in c.parts}  # G x (B, L / 2^i)
+        nxt = (torch.cat([model.tokenizers[p].decode(toks[p])[:, S:S + O] for p in body_parts], dim=-1)
+               if body_parts else seeds)  # (B, O, 319): each window's motion where the next one starts
+        return [({p: [q[b] for q in toks[p]] for p in c.parts}, nxt[b], out.alpha_face[b], out.alpha_body[b])
+                for b in range(len(ks))]
+
+    # The window loop runs batches of <= 8 short windows: there PyTorch's plain convolutions beat
+    # oneDNN's (measured at 2 threads, batch 8: predictor 29 vs 39 ms, seed decoding 10.5 vs 16 ms),
+    # but from batch 16 on they are 3-8x slower, and so is decoding a whole long clip (60 s: 126 vs
+    # 76 ms). Hence plain convolutions for the loop only, and at most 8 chains.
+    with _plain_convolutions():
+        tokens, alpha_f, alpha_b = _windows(model, run, first_seed, n_win, chains, O, G, T)
+    motion = model.tokenizers.decode_tokens(tokens, start_trans=start_trans).slice(0, T)
+    crop = {p: [q[:-(-T // 2 ** i)].numpy() for i, q in enumerate(qs)] for p, qs in tokens.items()}
+    return Generation(motion, crop, alpha_f.numpy(), alpha_b.numpy(), n_win, time.perf_counter() - t0)
+
+
+@contextlib.contextmanager
+def _plain_convolutions():
+    before = torch.backends.mkldnn.enabled
+    torch.backends.mkldnn.enabled = False
+    try:
+        yield
+    finally:
+        torch.backends.mkldnn.enabled = before
+
+
+def _windows(model: M3G, run, first_seed: torch.Tensor, n_win: int, chains: int | None, O: int, G: int, T: int):
+    """The chained window loop of :func:`generate_motion` -> (tokens per part, alpha_face, alpha_body)."""
+    c = model.config.predictor
+    n_chains = min(n_win, chains or _auto_chains(n_win))
+    per = -(-n_win // n_chains)
+    starts = list(range(0, n_win, per))  # first window of each chain
+    results: list = [None] * n_win
+    seeds = {k: first_seed for k in starts}
+    for r in range(per):  # all chains advance one window per step
+        ks = [k + r for k in starts if k + r < min(k + per, n_win)]
+        for k, res in zip(ks, run(ks, torch.stack([seeds[k] for k in ks]))):
+            results[k], seeds[k + 1] = res, res[1]
+    fix = starts[1:]
+    if fix:  # chain starts again, now seeded by the end of the chain before
+        for k, res in zip(fix, run(fix, torch.stack([results[k - 1][1] for k in fix]))):
+            results[k] = res
+
+    tokens = {p: [torch.cat([results[k][0][p][i][(0 if k == 0 else O) // 2 ** i:] for k in range(n_win)])
+                  for i in range(G)] for p in c.parts}  # G x (Tp / 2^i,): the frames each window adds
+    alpha_f = torch.cat([results[k][2][0 if k == 0 else O:] for k in range(n_win)])[:T]
+    alpha_b = torch.cat([results[k][3][0 if k == 0 else O:] for k in range(n_win)])[:T]
+    return tokens, alpha_f, alpha_b
+
+
+def drift(motion: Motion) -> dict[str, float]:
+    """How far the root wanders on the floor: end-to-start and the largest distance from the start (metres)."""
+    xz = motion.trans[:, [0, 2]] - motion.trans[0, [0, 2]]  # (T, 2)
+    dist = np.linalg.norm(xz, axis=1)
+    return {"seconds": len(motion) / motion.fps, "end_m": float(dist[-1]), "max_m": float(dist.max())}
+
+
+def generate_file(wav, output, transcript: str | None = None, textgrid=None, speaker: int | None = None,
+                  checkpoint=DEFAULT_CHECKPOINT, video=None, temperature: float = DEFAULT_TEMPERATURE, seed: int = 0,
+                  model: M3G | None = None) -> tuple[Generation, SpeechInputs]:
+    """``python -m m3g_lite generate``: wav (+ transcript) -> BEAT2 npz (+ MP4 with the audio muxed in)."""
+    from .stage2 import m3g_from_checkpoint
+
+    output = Path(output)
+    if output.suffix != ".npz":
+        raise DataError(output, "output", "a .npz path (the BEAT2 motion format)", repr(output.suffix or "no extension"))
+    if video is not None and Path(video).suffix.lower() not in (".mp4", ".gif"):
+        raise DataError(video, "video", "a .mp4 (or .gif) path", repr(Path(video).suffix or "no extension"))
+    model = model or m3g_from_checkpoint(checkpoint)
+    if speaker is not None:
+        model.speaker_index(torch.tensor([int(speaker)]))  # an unknown id fails here, before any work
+    inputs = speech_inputs(wav, transcript, textgrid, min_frames=2 ** (model.config.predictor.granularities - 1))
+    gen = generate_motion(model, inputs.audio, inputs.words, speaker, temperature=temperature, seed=seed)
+    gen.motion.save(output, compressed=False)  # deflate took 0.17 s for 60 s of motion: longer than generating it
+    if video is not None:
+        from .render import save_animation
+
+        save_animation(gen.motion, video, audio=(inputs.samples, 16000))
+    return gen, inputs
+
+
+# ---- the command line ------------------------------------------------------------------------------
+
+def _generate_verb(args) -> int:
+    import json
+
+    torch.set_num_threads(args.threads)
+    t0 = time.perf_counter()
+    gen, inputs = generate_file(args.wav, args.output, args.transcript, args.textgrid, args.speaker,
+                                args.checkpoint, args.video, args.temperature, args.seed)
+    d = drift(gen.motion)
+    figures = {"output": str(args.output), "video": args.video, "frames": len(gen.motion),
+               "seconds_of_speech": round(len(gen.motion) / FPS, 2), "mode": inputs.mode, "notes": inputs.notes,
+               "windows": gen.windows, "generation_seconds": round(gen.seconds, 3),
+               "total_seconds": round(time.perf_counter() - t0, 2), "drift_end_m": round(d["end_m"], 3),
+               "drift_max_m": round(d["max_m"], 3)}
+    if args.json:
+        print(json.dumps(figures))
+    else:
+        for n in inputs.notes:
+            print(f"note: {n}")
+        print(f"wrote {args.output}: {figures['frames']} frames ({figures['seconds_of_speech']} s), mode "
+              f"{inputs.mode}, {gen.windows} windows in {gen.seconds:.2f} s; root drift {d['end_m']:.2f} m "
+              f"(max {d['max_m']:.2f} m)" + (f"; video {args.video}" if args.video else ""))
+    return 0
+
+
+def add_cli(sub) -> None:
+    p = sub.add_parser("generate", help="speech (.wav) -> full-body motion (.npz, BEAT2 format), optionally an MP4",
+                       description="Generate full-body motion for a speech recording with a trained M3G checkpoint.")
+    p.add_argument("wav", help="speech recording (any sample rate; resampled to 16 kHz)")
+    p.add_argument("-o", "--output", required=True, help="motion .npz to write (opens in the SMPL-X Blender add-on)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--transcript", help="the words spoken (aligned offline with pocketsphinx)")
+    g.add_argument("--textgrid", help="a Praat TextGrid with a 'words' tier (as BEAT2 ships)")
+    p.add_argument("--speaker", type=int, default=None, help="speaker id the model was trained on (default: first)")
+    p.add_argument("--video", default=None, help="also write an MP4 (skeleton + the audio) or GIF")
+    p.add_argument("--checkpoint", default=str(DEFAULT_CHECKPOINT), help="M3G checkpoint (train-predictor)")
+    p.add_argument("--temperature", type=float, default=DEFAULT_TEMPERATURE,
+                   help=f"0: most likely tokens (a calm speaker); > 0: sample (default {DEFAULT_TEMPERATURE})")
+    p.add_argument("--seed", type=int, default=0, help="random seed for sampling")
+    p.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_generate_verb)

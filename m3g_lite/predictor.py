@@ -1,0 +1,410 @@
+"""The Multi-Granular Token Predictor of M3G (paper, Eq. 8-17), and the M3G bundle that trains it.
+
+From speech to the tokenizers' tokens, every part and granularity at once::
+
+    f_face, f_body = Fusion_face(r, c), Fusion_body(r, c)                  Eq. 8   (m3g_lite.fusion)
+    h_face  = MLP(f_face (+) p_f)                                           Eq. 9
+    h_hints = SAN(g_masked + p_t)          first 8 frames known, rest 0    Eq. 9   (m3g_lite.attention)
+    h_body  = h_hints + TCAT(h_hints + p_t, f_body (+) p_f)                 Eq. 9
+    h_upper, h_lower, h_hands = MLP_part(h_body)                            Eq. 10
+    H_mean = [mean of h over 2^i frames]_i                                  Eq. 11
+    H_tcn  = [TCN_i(h)]_i       isomorphic to the tokenizer's encoders     Eq. 12  (m3g_lite.tcn)
+    H_rec  = MLP(TCAT(H_mean, H_tcn)),  L_rec = MSE(H_rec, F^)              Eq. 13-14
+    H_full = H_tcn^upper + H_tcn^hands + H_tcn^lower;  H~ = TCAT(H_mean, H_full)   Eq. 15
+    q_{G-1} = MLP(h~_{G-1});  q_i = MLP(h~_i + q_{i+1})   coarse to fine    Eq. 16
+    L_cls = CrossEntropy(q, Q)                                              Eq. 17
+
+Each line is one module below (or in the two modules named), written so a
+reader can hold the equation next to it. :class:`M3G` bundles a frozen
+:class:`~m3g_lite.tokenizer.PartTokenizers` with the predictor: it computes
+the targets (tokens Q and codes F^) from ground-truth motion, the losses, and
+is what one checkpoint holds (:mod:`m3g_lite.generate` needs nothing else).
+
+Choices where the paper is open (commented at the line; notebook 06 teaches them):
+
+- Widths (paper: none): fused d = hidden h = 64, 4 heads, feed-forward 128,
+  one block per SAN / TCAT, TCN width 32; about 1.3 M parameters.
+- Speaker: p_f is added to both streams (Eq. 9 writes it for the face; the
+  text says "the audio-text embedding" is combined with it). (+) is concatenation.
+- Body hints: the tokenizers' own model-side features of upper, hands and
+  lower (319 channels) plus a 0/1 "known" channel; frames >= 8 are zero.
+- Face: no hints, no full-body latent (Eq. 15 lists only body parts); its
+  token heads read TCAT(H_mean, H_tcn), the same output the latent head reads.
+- Coarse to fine (Eq. 16 adds a K-way prediction of length N_{i+1} to an
+  h-wide series of length N_i): the coarser softmax probabilities are mapped
+  to h channels by a learned K x h matrix (an expected code embedding) and
+  repeated twice in time. Gradients flow through it (no teacher forcing).
+- Loss weights: every token of a part and granularity counts the same within
+  its series; series, parts and the latent MSE are summed with weight 1
+  (``w_cls``, ``w_latent``).
+
+Ablation switches (the paper's Table 3): ``separate_body_latents`` (Eq. 10),
+``use_text`` (Eq. 8), ``use_tcn_view`` (Eq. 12; off: H_tcn := H_mean),
+``use_full_body`` (Eq. 15). The tokenizer's "w/o TransTCN" is a tokenizer
+switch (:mod:`m3g_lite.tokenizer`).
+
+Shapes: B batch, T frames, d fused width, h hidden width, D code width, K codebook size,
+G granularities, N_i = ceil(T / 2^i) tokens of series i, E word-vector width.
+"""
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from typing import NamedTuple
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .attention import SAN, TCAT, MultiGranularPositions, sinusoidal
+from .errors import DataError
+from .fusion import AudioTextFusion
+from .motion import PART_DIMS
+from .tcn import TCNEncoder
+from .tokenizer import PartTokenizers
+from .train import LossOutput
+
+__all__ = ["PredictorConfig", "PredictorOutput", "mean_views", "MultiGranularTCN", "CoarseToFineHeads",
+           "TokenPredictor", "M3G", "BODY_PARTS", "SEED_FRAMES", "hint_dim"]
+
+BODY_PARTS: tuple[str, ...] = ("upper", "hands", "lower")
+SEED_FRAMES = 8  # Eq. 9: "the first 8 frames are set to be the ground truth"
+
+
+def hint_dim() -> int:
+    """Channels of the masked body motion g_masked: the body parts' model-side features + 1 mask channel."""
+    return sum(PART_DIMS[p] for p in BODY_PARTS) + 1
+
+
+@dataclasses.dataclass(frozen=True)
+class PredictorConfig:
+    parts: tuple[str, ...] = ("face", "upper", "hands", "lower")  # must be the tokenizers' parts
+    granularities: int = 4          # G: must equal the tokenizers'
+    codebook_size: int = 256        # K: the tokenizers'
+    latent_dim: int = 64            # D: the tokenizers' code width (Eq. 14 regresses to it)
+    audio_dim: int = 2              # onset, amplitude (m3g_lite.audio.frame_features)
+    word_dim: int = 50              # E: GloVe 6B 50-d (the paper: fastText 300-d)
+    vocab_size: int = 6046          # rows of the word table incl. silence and unknown
+    speakers: tuple[int, ...] = (1, 2, 3, 4)  # speaker ids with an embedding p_f
+    width: int = 64                 # d = h (paper: not given)
+    heads: int = 2                  # 2 heads of 32 (4 of 16 made a CPU training step ~10 % slower)
+    ff: int = 128                   # feed-forward width of SAN / TCAT blocks
+    layers: int = 1                 # blocks per SAN / TCAT
+    tcn_hidden: int = 32            # width inside the Eq. 12 TCNs (the tokenizer's is 40)
+    n_res: int = 2                  # residual blocks per TCN, as the tokenizer's encoders
+    dropout: float = 0.0            # off: on this CPU dropout (bernoulli) cost a quarter of a training step
+    seed_frames: int = SEED_FRAMES
+    separate_body_latents: bool = True  # Eq. 10; False = "w/o separate body latents": one MLP for all three
+    use_text: bool = True               # Eq. 8; False = "w/o text": alpha = 1, f = r
+    use_tcn_view: bool = True           # Eq. 12; False = "w/o TCN encoder": H_tcn := H_mean
+    use_full_body: bool = True          # Eq. 15; False = "w/o full-body latent": heads read Eq. 13's TCAT
+    w_cls: float = 1.0                  # Eq. 17 cross-entropy
+    w_latent: float = 1.0               # Eq. 14 MSE
+
+    def __post_init__(self):
+        unknown = [p for p in self.parts if p not in PART_DIMS]
+        if unknown or not self.parts:
+            raise ValueError(f"PredictorConfig.parts must be a non-empty subset of {list(PART_DIMS)}, got {self.parts}")
+        if self.width % self.heads:
+            raise ValueError(f"PredictorConfig.width ({self.width}) must be a multiple of heads ({self.heads})")
+        if self.seed_frames < 0:
+            raise ValueError(f"PredictorConfig.seed_frames must be >= 0, got {self.seed_frames}")
+
+    @property
+    def body_parts(self) -> tuple[str, ...]:
+        return tuple(p for p in BODY_PARTS if p in self.parts)
+
+
+class PredictorOutput(NamedTuple):
+    logits: dict[str, list[torch.Tensor]]   # part -> G x (B, N_i, K) token scores q^_i (Eq. 16)
+    latents: dict[str, list[torch.Tensor]]  # part -> G x (B, N_i, D) H^_rec (Eq. 13)
+    alpha_face: torch.Tensor                # (B, T, d) Eq. 8 weights of the face stream
+    alpha_body: torch.Tensor                # (B, T, d) Eq. 8 weights of the body stream
+
+
+# ---- Eq. 11 and 12: the two multi-granular views -------------------------------------------------
+
+def mean_views(h: torch.Tensor, granularities: int) -> list[torch.Tensor]:
+    """Eq. 11: h (B, T', h) with T' a multiple of 2^(G-1) -> G series, series i (B, T'/2^i, h),
+    each token the average of its 2^i frames."""
+    B, T, H = h.shape
+    return [h.reshape(B, T // 2 ** i, 2 ** i, H).mean(dim=2) for i in range(granularities)]
+
+
+class MultiGranularTCN(nn.Module):
+    """Eq. 12: G TCNs isomorphic to the MGVQ-VAE's encoders (same layer pattern and strides,
+    input width h instead of the part's channels). (B, T', h) -> G x (B, T'/2^i, h)."""
+
+    def __init__(self, width: int, hidden: int, granularities: int, n_res: int = 2):
+        super().__init__()
+        self.tcns = nn.ModuleList(TCNEncoder(width, hidden, width, downsample_log2=i, scaled=True, n_res=n_res)
+                                  for i in range(granularities))  # scaled as the paper's MGVQ-VAE (Eq. 6)
+
+    def forward(self, h: torch.Tensor) -> list[torch.Tensor]:
+        return [tcn(h) for tcn in self.tcns]
+
+
+# ---- Eq. 16: coarse-to-fine token heads -----------------------------------------------------------
+
+class CoarseToFineHeads(nn.Module):
+    """Eq. 16: q_{G-1} = MLP(h~_{G-1}); q_i = MLP(h~_i + up(q_{i+1})) for i = G-2 .. 0.
+
+    ``up``: softmax probabilities (B, N_{i+1}, K) -> a learned K x h matrix -> repeated twice in
+    time and cropped to N_i (the paper leaves how the coarse prediction enters open).
+    """
+
+    def __init__(self, width: int, codebook_size: int, granularities: int):
+        super().__init__()
+        self.heads = nn.ModuleList(nn.Sequential(nn.Linear(width, width), nn.GELU(), nn.Linear(width, codebook_size))
+                                   for _ in range(granularities))
+        self.coarse = nn.ModuleList(nn.Linear(codebook_size, width, bias=False) for _ in range(granularities - 1))
+
+    def forward(self, series: Sequence[torch.Tensor]) -> list[torch.Tensor]:
+        G = len(series)
+        logits: list[torch.Tensor | None] = [None] * G
+        logits[G - 1] = self.heads[G - 1](series[G - 1])  # (B, N_{G-1}, K): the coarsest, on its own
+        for i in range(G - 2, -1, -1):
+            up = self.coarse[i](logits[i + 1].softmax(dim=-1))  # (B, N_{i+1}, h) expected code embedding
+            up = up.repeat_interleave(2, dim=1)[:, :series[i].shape[1]]  # (B, N_i, h): each coarse token covers 2
+            logits[i] = self.heads[i](series[i] + up)  # (B, N_i, K)
+        return logits
+
+
+# ---- the predictor -----------------------------------------------------------------------------
+
+def _mlp(i: int, o: int, width: int) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(i, width), nn.GELU(), nn.Linear(width, o))
+
+
+class _PartBranch(nn.Module):
+    """Eq. 11-14 (and the heads of Eq. 16) for one part."""
+
+    def __init__(self, c: PredictorConfig, full_body: bool):
+        super().__init__()
+        w = c.width
+        self.pos = MultiGranularPositions(w, c.granularities)
+        self.tcn = MultiGranularTCN(w, c.tcn_hidden, c.granularities, c.n_res) if c.use_tcn_view else None
+        self.view_tcat = TCAT(w, c.heads, c.ff, c.layers, c.dropout)       # Eq. 13's TCAT(H_mean, H_tcn)
+        self.latent_head = nn.Linear(w, c.latent_dim)                        # Eq. 13's "1-layer MLP"
+        self.full_tcat = TCAT(w, c.heads, c.ff, c.layers, c.dropout) if full_body else None  # Eq. 15
+        self.heads = CoarseToFineHeads(w, c.codebook_size, c.granularities)  # Eq. 16
+
+
+class TokenPredictor(nn.Module):
+    """Audio (+ words, speaker, seed frames) -> token scores and latents for every part (Eq. 8-16).
+
+    ``forward(audio, words, speaker, hints)``:
+      audio (B, T, 2) normalised onset/amplitude; words (B, T, E) word vectors (zeros = silence);
+      speaker (B,) int64 embedding rows (0 .. len(speakers) - 1); hints (B, T, hint_dim()) the
+      masked body motion g_masked. T any length >= 1: padded to a multiple of 2^(G-1) inside,
+      series i cropped back to N_i = ceil(T / 2^i) (the tokenizer's lengths).
+    """
+
+    def __init__(self, config: PredictorConfig = PredictorConfig()):
+        super().__init__()
+        self.config = c = config
+        w = c.width
+        self.fusion_face = AudioTextFusion(c.audio_dim, c.word_dim, w, c.use_text)  # Eq. 8, face stream
+        self.fusion_body = AudioTextFusion(c.audio_dim, c.word_dim, w, c.use_text)  # Eq. 8, body stream
+        self.speaker = nn.Embedding(len(c.speakers), w)                           # p_f
+        self.face_in = _mlp(2 * w, w, w)                                            # Eq. 9: MLP(f_face (+) p_f)
+        self.hint_in = nn.Linear(hint_dim(), w)                                     # g_masked -> h
+        self.san = SAN(w, c.heads, c.ff, c.layers, c.dropout)                       # Eq. 9: SAN
+        self.body_in = nn.Linear(2 * w, w)                                          # f_body (+) p_f -> h
+        self.body_tcat = TCAT(w, c.heads, c.ff, c.layers, c.dropout)                # Eq. 9: TCAT(h_hints, f_body)
+        body = c.body_parts
+        if c.separate_body_latents:                                                 # Eq. 10: one MLP per body part
+            self.part_proj = nn.ModuleDict({p: _mlp(w, w, w) for p in body})
+        else:                                                                       # ablation: one shared latent
+            self.part_proj = nn.ModuleDict({"shared": _mlp(w, w, w)}) if body else nn.ModuleDict()
+        self.branches = nn.ModuleDict({p: _PartBranch(c, full_body=c.use_full_body and p in body) for p in c.parts})
+        self.full_pos = MultiGranularPositions(w, c.granularities) if c.use_full_body and body else None
+
+    def _pad(self, x: torch.Tensor, value: str) -> torch.Tensor:
+        """(B, T, C) -> (B, T', C), T' the next multiple of 2^(G-1): 'edge' repeats the last frame, 'zero' pads 0."""
+        m = 2 ** (self.config.granularities - 1)
+        extra = (-x.shape[1]) % m
+        if not extra:
+            return x
+        tail = x[:, -1:].expand(-1, extra, -1) if value == "edge" else x.new_zeros(x.shape[0], extra, x.shape[2])
+        return torch.cat([x, tail], dim=1)
+
+    def forward(self, audio: torch.Tensor, words: torch.Tensor, speaker: torch.Tensor,
+                hints: torch.Tensor, latents: bool = True) -> PredictorOutput:
+        """``latents=False`` (generation) skips what only the Eq. 14 loss needs: the latent heads, and
+        for body parts with the full-body latent their Eq. 13 TCAT (their tokens read Eq. 15's);
+        ``PredictorOutput.latents`` is then empty."""
+        c = self.config
+        T = audio.shape[1]
+        lengths = [-(-T // 2 ** i) for i in range(c.granularities)]  # N_i = ceil(T / 2^i)
+        audio, words, hints = self._pad(audio, "edge"), self._pad(words, "zero"), self._pad(hints, "zero")
+        Tp = audio.shape[1]
+        pos = sinusoidal(torch.arange(Tp, device=audio.device), c.width)[None]  # (1, T', h) p_t
+        p_f = self.speaker(speaker)[:, None].expand(-1, Tp, -1)  # (B, T', d) speaker embedding per frame
+
+        face = self.fusion_face(audio, words)  # Eq. 8 -> f_face (B, T', d)
+        body = self.fusion_body(audio, words)  # Eq. 8 -> f_body
+        h = {}
+        if "face" in c.parts:
+            h["face"] = self.face_in(torch.cat([face.fused, p_f], dim=-1))  # Eq. 9: (B, T', h)
+        if c.body_parts:
+            h_hints = self.san(self.hint_in(hints) + pos)  # Eq. 9: (B, T', h)
+            memory = self.body_in(torch.cat([body.fused, p_f], dim=-1)) + pos  # (B, T', h)
+            h_body = h_hints + self.body_tcat(h_hints + pos, memory)  # Eq. 9
+            for p in c.body_parts:  # Eq. 10
+                h[p] = self.part_proj[p if c.separate_body_latents else "shared"](h_body)
+
+        means = {p: mean_views(h[p], c.granularities) for p in c.parts}  # Eq. 11: G x (B, T'/2^i, h)
+        views = {p: self.branches[p].tcn(h[p]) if c.use_tcn_view else means[p] for p in c.parts}  # Eq. 12
+        sizes = [v.shape[1] for v in means[c.parts[0]]]
+
+        logits, lat, mixed = {}, {}, {}
+        for p in c.parts:  # Eq. 13: TCAT(H_mean, H_tcn), then the latent head
+            br = self.branches[p]
+            if not latents and br.full_tcat is not None:
+                continue  # generation: this part's tokens read Eq. 15's TCAT below, and no loss needs Eq. 13
+            y = br.view_tcat(br.pos(means[p]), br.pos(views[p]))  # (B, sum N, h)
+            mixed[p] = MultiGranularPositions.split(y, sizes)
+            if latents:
+                lat[p] = [s[:, :n] for s, n in zip(MultiGranularPositions.split(br.latent_head(y), sizes), lengths)]
+        if self.full_pos is not None:  # Eq. 15: H_full = sum of the body parts' TCN views
+            full = [sum(views[p][i] for p in c.body_parts) for i in range(c.granularities)]
+            full_seq = self.full_pos(full)  # (B, sum N, h)
+            for p in c.body_parts:
+                br = self.branches[p]
+                mixed[p] = MultiGranularPositions.split(br.full_tcat(br.pos(means[p]), full_seq), sizes)
+        for p in c.parts:  # Eq. 16, on the real tokens only
+            logits[p] = self.branches[p].heads([s[:, :n] for s, n in zip(mixed[p], lengths)])
+        return PredictorOutput(logits, lat, face.alpha[:, :T], body.alpha[:, :T])
+
+
+# ---- the bundle ---------------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class M3GConfig:
+    predictor: PredictorConfig
+    tokenizers: dict  # the PartTokenizers' config as plain values (checked when a checkpoint loads)
+
+
+class M3G(nn.Module):
+    """A frozen :class:`PartTokenizers` plus a :class:`TokenPredictor`: the trainable unit of stage 2.
+
+    ``loss(batch)`` takes windows as :class:`m3g_lite.data.Windows` gives them
+    (built with ``vocab=`` and without ``stats``): ``features`` (B, T, 437),
+    ``audio`` (B, T, 2), ``words`` (B, T) int64 vocabulary indices, ``speaker`` (B,).
+    Only the predictor trains: the tokenizers are frozen and stay in eval mode.
+    """
+
+    def __init__(self, tokenizers: PartTokenizers, config: PredictorConfig | None = None, word_table=None):
+        super().__init__()
+        from .train import _plain
+        from .text import WordVectors
+
+        table = np.asarray(word_table if word_table is not None else WordVectors.load().weights, np.float32)
+        c = config or PredictorConfig()
+        tc = {p: cfg for p, cfg in tokenizers.config.parts}
+        G, K, D = {cfg.granularities for cfg in tc.values()}, {cfg.codebook_size for cfg in tc.values()}, \
+            {cfg.latent_dim for cfg in tc.values()}
+        if len(G) != 1 or len(K) != 1 or len(D) != 1:
+            raise ValueError("M3G: every part's tokenizer must have the same granularities, codebook size and width")
+        c = dataclasses.replace(c, parts=tokenizers.parts, granularities=G.pop(), codebook_size=K.pop(),
+                                latent_dim=D.pop(), vocab_size=table.shape[0], word_dim=table.shape[1])
+        self.config = M3GConfig(c, _plain(tokenizers.config))
+        self.tokenizers = tokenizers.requires_grad_(False).eval()
+        self.predictor = TokenPredictor(c)
+        self.register_buffer("word_table", torch.from_numpy(table), persistent=False)  # shipped asset, not trained
+        self.register_buffer("audio_mean", torch.zeros(c.audio_dim))
+        self.register_buffer("audio_std", torch.ones(c.audio_dim))
+        # where generation starts when no seed motion is given: the mean body pose of training (model side)
+        self.register_buffer("seed_pose", torch.zeros(hint_dim() - 1))
+        ids = torch.full((max(c.speakers) + 1,), -1, dtype=torch.int64)
+        ids[list(c.speakers)] = torch.arange(len(c.speakers))
+        self.register_buffer("speaker_rows", ids, persistent=False)
+
+    def train(self, mode: bool = True) -> "M3G":
+        super().train(mode)
+        self.tokenizers.eval()  # frozen: never in training mode (no EMA, no dead-code resets)
+        return self
+
+    # ---- inputs ------------------------------------------------------------------------------
+
+    @torch.no_grad()
+    def fit_stats(self, windows) -> "M3G":
+        """Audio normalisation and the default seed pose from training windows (items with
+        ``audio`` (T, 2) and ``features`` (T, 437))."""
+        audio = torch.cat([torch.as_tensor(w["audio"]) for w in windows]).double()  # (sum T, 2)
+        self.audio_mean.copy_(audio.mean(0))
+        self.audio_std.copy_(audio.std(0).clamp_min(1e-4))
+        feats = torch.stack([torch.as_tensor(w["features"][0]) for w in windows])  # (W, 437) first frames
+        self.seed_pose.copy_(self.body_features(feats[:, None])[:, 0].mean(0))
+        return self
+
+    def body_features(self, features: torch.Tensor) -> torch.Tensor:
+        """(B, T, 437) -> (B, T, 319): upper, hands, lower as their tokenizers see them (hint channels)."""
+        return torch.cat([self.tokenizers.to_model(p, features) for p in BODY_PARTS], dim=-1)
+
+    def speaker_index(self, speaker: torch.Tensor) -> torch.Tensor:
+        """Speaker ids (B,) -> embedding rows; an unknown id is an error naming the known ones."""
+        known = self.config.predictor.speakers
+        bad = [int(s) for s in speaker.reshape(-1) if not 0 <= int(s) < len(self.speaker_rows)
+               or int(self.speaker_rows[int(s)]) < 0]
+        if bad:
+            raise DataError(None, "speaker", f"one of the speakers this model was trained on: {list(known)}",
+                            f"speaker {bad[0]}")
+        return self.speaker_rows[speaker]
+
+    def hints(self, body: torch.Tensor, known: int) -> torch.Tensor:
+        """Masked body motion (Eq. 9's g_masked): body (B, T, 319) -> (B, T, 320), frames >= known zeroed,
+        plus the 0/1 known channel."""
+        mask = torch.zeros(*body.shape[:2], 1, dtype=body.dtype, device=body.device)
+        mask[:, :known] = 1.0
+        return torch.cat([body * mask, mask], dim=-1)
+
+    def inputs(self, batch: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """The predictor's four inputs from a batch (words may be absent: audio-only, zeros)."""
+        audio = (batch["audio"] - self.audio_mean.float()) / self.audio_std.float()
+        words = batch.get("words")
+        vecs = (F.embedding(words, self.word_table) if words is not None
+                else audio.new_zeros(*audio.shape[:2], self.word_table.shape[1]))  # (B, T, E)
+        hints = batch.get("hints")
+        if hints is None:
+            hints = self.hints(self.body_features(batch["features"]), self.config.predictor.seed_frames)
+        return {"audio": audio, "words": vecs, "speaker": self.speaker_index(batch["speaker"]), "hints": hints}
+
+    @torch.no_grad()
+    def targets(self, features: torch.Tensor) -> tuple[dict[str, list[torch.Tensor]], dict[str, list[torch.Tensor]]]:
+        """Ground truth (B, T, 437) -> (tokens Q, codes F^) per part: G x (B, N_i) and G x (B, N_i, D)."""
+        toks, codes = {}, {}
+        for p in self.tokenizers.parts:
+            toks[p], codes[p] = self.tokenizers[p].encode_quantized(self.tokenizers.to_model(p, features))
+        return toks, codes
+
+    def forward(self, batch: Mapping[str, torch.Tensor], latents: bool = True) -> PredictorOutput:
+        return self.predictor(**self.inputs(batch), latents=latents)
+
+    # ---- Eq. 14 and 17 -------------------------------------------------------------------------
+
+    def loss(self, batch: Mapping[str, torch.Tensor]) -> LossOutput:
+        """w_cls * sum over parts of the mean CE over series (Eq. 17) + w_latent * the MSE of Eq. 14.
+
+        Terms: "<part>/ce", "<part>/mse", "<part>/acc_<i>" (token accuracy of series i).
+        """
+        c = self.config.predictor
+        if f"tokens/{c.parts[0]}/0" in batch:  # cached by m3g_lite.stage2.TokenCache: only the lookup is left
+            toks = {p: [batch[f"tokens/{p}/{i}"] for i in range(c.granularities)] for p in c.parts}
+            with torch.no_grad():
+                codes = {p: [self.tokenizers[p].quantizer.decode(q) for q in toks[p]] for p in c.parts}
+        else:
+            toks, codes = self.targets(batch["features"])
+        out = self(batch)
+        total, terms = batch["features"].new_zeros(()), {}
+        for p in c.parts:
+            ce = torch.stack([F.cross_entropy(lg.flatten(0, 1), q.flatten())
+                              for lg, q in zip(out.logits[p], toks[p])]).mean()
+            mse = torch.stack([F.mse_loss(h, z) for h, z in zip(out.latents[p], codes[p])]).mean()
+            total = total + c.w_cls * ce + c.w_latent * mse
+            terms[f"{p}/ce"], terms[f"{p}/mse"] = ce.detach(), mse.detach()
+            for i, (lg, q) in enumerate(zip(out.logits[p], toks[p])):
+                terms[f"{p}/acc_{i}"] = (lg.argmax(-1) == q).float().mean()
+        return LossOutput(total, terms)

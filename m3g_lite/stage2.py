@@ -1,0 +1,310 @@
+"""Stage 2 of M3G: training the token predictor on a BEAT2-layout folder, and loading it back.
+
+The paper trains in two stages (its "Overall workflow"): the MGVQ-VAE first
+(:mod:`m3g_lite.ablation` trains it), then the predictor against the frozen
+tokenizer's tokens and codes (Eq. 14, 17). This module is the second stage:
+
+- :func:`predictor_data`: train / val windows with audio, words and speaker,
+  and whole held-out clips; a folder without a split (one clip of a user's own)
+  holds out the last 20 % of every clip, as the tokenizer verbs do;
+- :class:`TokenCache`: the tokenizer's tokens of every training window,
+  computed once (int64, a few kB per window) instead of at every step;
+- :func:`train_predictor`, :func:`load_or_train_m3g` (the notebooks' call),
+  :func:`m3g_from_checkpoint` (what ``generate`` uses);
+- :func:`token_accuracy`: per part and granularity, on held-out windows;
+- the ``train-predictor`` verb.
+
+Ablations (the paper's Table 3) are named as in :data:`ABLATIONS`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .ablation import HOLDOUT, tokenizers_from_checkpoint, tokenizers_from_config
+from .data import Beat2Folder, Clip, Windows
+from .errors import DataError
+from .predictor import M3G, PredictorConfig
+from .text import WordVectors
+from .tokenizer import PartTokenizers
+from .train import TrainConfig, TrainResult, collate, load_checkpoint, load_or_train, save_checkpoint, train
+
+__all__ = ["ABLATIONS", "ablation_config", "PredictorData", "predictor_data", "TokenCache", "train_predictor",
+           "load_or_train_m3g", "m3g_from_checkpoint", "token_accuracy"]
+
+# name -> the PredictorConfig switch it turns off (Table 3 of the paper)
+ABLATIONS = {
+    "full": {},
+    "no-separate-latents": {"separate_body_latents": False},
+    "no-text": {"use_text": False},
+    "no-tcn-view": {"use_tcn_view": False},
+    "no-full-body": {"use_full_body": False},
+}
+
+
+def ablation_config(name: str, **overrides) -> PredictorConfig:
+    if name not in ABLATIONS:
+        raise ValueError(f"unknown ablation {name!r}; choose from {list(ABLATIONS)}")
+    return PredictorConfig(**{**ABLATIONS[name], **overrides})
+
+
+@dataclasses.dataclass
+class PredictorData:
+    train: Windows        # training windows (raw features, audio, word indices, speaker)
+    val: Windows          # held-out windows of the same length (token accuracy)
+    test: list[Clip]      # whole held-out clips (generation, evaluation)
+    speakers: tuple[int, ...]
+    how: str
+
+
+def _slice_clip(c: Clip, a: int, b: int) -> Clip:
+    return dataclasses.replace(c, motion=c.motion.slice(a, b),
+                               audio=None if c.audio is None else c.audio[a:b],
+                               words=None if c.words is None else c.words[a:b])
+
+
+def _checked(c: Clip) -> Clip:
+    if c.audio is None:
+        raise DataError(c.id, "wave16k/", f"a wav file for clip {c.id} (the predictor learns from speech)", "missing")
+    if c.words is None:  # no TextGrid: the clip trains as audio-only (every frame silent in the text stream)
+        c = dataclasses.replace(c, words=[""] * len(c))
+    return c
+
+
+def predictor_data(root, length: int = 64, stride: int = 20, vocab: WordVectors | None = None,
+                   speakers: list[int] | None = None) -> PredictorData:
+    """Windows and held-out clips of a BEAT2-layout folder (see the module docstring)."""
+    folder = Beat2Folder(root)
+    vocab = vocab or WordVectors.load()
+    train_ids, held_ids = folder.ids("train"), folder.ids("test") or folder.ids("val")
+    pick = (lambda ids: [i for i in ids if speakers is None or Beat2Folder._speaker(i) in speakers])
+    train_ids, held_ids = pick(train_ids), pick(held_ids)
+    if train_ids and held_ids:
+        train_clips = [_checked(folder.load(i)) for i in train_ids]
+        test = [_checked(folder.load(i)) for i in held_ids]
+        how = f"{len(train_clips)} train clips, {len(test)} held-out clips"
+    else:
+        train_clips, test = [], []
+        for i in pick(folder.ids()):
+            c = _checked(folder.load(i))
+            cut = int(len(c) * (1 - HOLDOUT))
+            train_clips.append(_slice_clip(c, 0, cut))
+            test.append(_slice_clip(c, cut, len(c)))
+        how = f"{len(train_clips)} clips, last {HOLDOUT:.0%} of each held out"
+    if not train_clips:
+        raise DataError(root, "train_test_split.csv", "at least one training clip"
+                        + (f" of speakers {speakers}" if speakers else ""), "none")
+    spk = tuple(sorted({c.speaker if c.speaker is not None else 0 for c in train_clips}))
+    return PredictorData(Windows(train_clips, length, stride, vocab=vocab), Windows(test, length, length, vocab=vocab),
+                         test, spk, how)
+
+
+class TokenCache:
+    """``windows`` plus the tokenizer's tokens of each window: items gain ``tokens/<part>/<i>`` (N_i,) int64.
+
+    The tokenizer is frozen, so its tokens of a window never change; computing them once
+    takes a second and saves a tenth of every training step (measured on the corpus).
+    """
+
+    def __init__(self, windows, model: M3G, batch_size: int = 128):
+        self.windows = windows
+        self.tokens: list[dict] = []
+        for s in range(0, len(windows), batch_size):
+            feats = collate([windows[i] for i in range(s, min(s + batch_size, len(windows)))])["features"]
+            toks, _ = model.targets(feats)
+            for b in range(feats.shape[0]):
+                self.tokens.append({f"tokens/{p}/{i}": q[b].numpy() for p, qs in toks.items() for i, q in enumerate(qs)})
+
+    def __len__(self) -> int:
+        return len(self.windows)
+
+    def __getitem__(self, i: int) -> dict:
+        return {**self.windows[i], **self.tokens[i]}
+
+
+def _build(tokenizers: PartTokenizers, config: PredictorConfig, data: PredictorData) -> M3G:
+    return M3G(tokenizers, dataclasses.replace(config, speakers=data.speakers))
+
+
+def train_predictor(data: PredictorData, tokenizers: PartTokenizers, config: PredictorConfig = PredictorConfig(),
+                    cfg: TrainConfig = TrainConfig(steps=800, batch_size=32), checkpoint=None,
+                    progress=None) -> tuple[M3G, TrainResult]:
+    """Build the M3G bundle, fit its audio statistics, cache the tokens, train the predictor."""
+    torch.manual_seed(cfg.seed)
+    model = _build(tokenizers, config, data).fit_stats(data.train)
+    result = train(model, TokenCache(data.train, model), None, cfg, checkpoint=checkpoint, progress=progress)
+    return model, result
+
+
+def m3g_from_checkpoint(path) -> M3G:
+    """Rebuild the whole M3G bundle (tokenizers, predictor, statistics) from one checkpoint."""
+    ck = load_checkpoint(path)
+    if ck.model_class != "M3G" or not ck.model_config:
+        raise DataError(path, "model_class", "an M3G checkpoint (python -m m3g_lite train-predictor)", ck.model_class)
+    pc = dict(ck.model_config["predictor"])
+    pc["parts"], pc["speakers"] = tuple(pc["parts"]), tuple(pc["speakers"])
+    known = {f.name for f in dataclasses.fields(PredictorConfig)}
+    extra = sorted(set(pc) - known)
+    if extra:
+        raise DataError(path, "model_config.predictor", "fields this m3g_lite knows", f"unknown {extra}")
+    model = M3G(tokenizers_from_config(ck.model_config["tokenizers"]), PredictorConfig(**pc))
+    load_checkpoint(path, model)
+    return model.eval()
+
+
+def load_or_train_m3g(checkpoint, tokenizer_checkpoint, data: PredictorData | None = None,
+                      config: PredictorConfig = PredictorConfig(),
+                      cfg: TrainConfig = TrainConfig(steps=800, batch_size=32)) -> M3G:
+    """The notebooks' call: the shipped M3G checkpoint when it fits, else train one (needs ``data``)."""
+    path = Path(checkpoint)
+    if path.exists():
+        try:
+            model = m3g_from_checkpoint(path)
+        except DataError as e:
+            if data is None:
+                raise
+            print(f"checkpoint {path.name} does not fit ({e.field}): training")
+        else:
+            want = dataclasses.asdict(config)
+            have = dataclasses.asdict(model.config.predictor)
+            diff = [k for k in want if k not in ("parts", "granularities", "codebook_size", "latent_dim", "speakers",
+                                                 "vocab_size", "word_dim") and want[k] != have[k]]
+            if not diff:
+                print(f"loaded checkpoint {path.name} ({load_checkpoint(path).step} steps)")
+                return model
+            if data is None:
+                raise DataError(path, "config", "the requested PredictorConfig", f"differs in {diff}")
+            print(f"checkpoint {path.name} has another config ({diff}): training")
+    elif data is None:
+        raise DataError(path, "file", "an M3G checkpoint (or data to train one)", "no such file")
+    tok = tokenizers_from_checkpoint(tokenizer_checkpoint)
+    model, _ = train_predictor(data, tok, config, cfg, checkpoint=path)
+    return model
+
+
+@torch.no_grad()
+def token_accuracy(model: M3G, windows, batch_size: int = 64) -> dict[str, list[float]]:
+    """{part: [accuracy of series 0, ..., G-1]}: argmax tokens vs the tokenizer's, on ``windows``."""
+    G = model.config.predictor.granularities
+    hits = {p: np.zeros(G) for p in model.config.predictor.parts}
+    counts = np.zeros(G)
+    model.eval()
+    for s in range(0, len(windows), batch_size):
+        batch = collate([windows[i] for i in range(s, min(s + batch_size, len(windows)))])
+        toks, _ = model.targets(batch["features"])
+        out = model(batch)
+        for p in hits:
+            for i in range(G):
+                hits[p][i] += (out.logits[p][i].argmax(-1) == toks[p][i]).sum().item()
+        counts += [toks[model.config.predictor.parts[0]][i].numel() for i in range(G)]
+    return {p: (h / counts).tolist() for p, h in hits.items()}
+
+
+# ---- the command line ------------------------------------------------------------------------------
+
+def _train_verb(args) -> int:
+    import json
+
+    torch.set_num_threads(args.threads)
+    data = predictor_data(args.data, speakers=args.speakers)
+    tok = tokenizers_from_checkpoint(args.tokenizer)
+    cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed, threads=args.threads)
+    t0 = time.perf_counter()
+    model, res = train_predictor(data, tok, ablation_config(args.ablation), cfg, checkpoint=args.output,
+                                 progress=None if not args.json else False)
+    if args.ship:  # weights and statistics only (no optimizer state): smaller, cannot be resumed
+        ck = load_checkpoint(args.output)
+        save_checkpoint(args.output, model, None, ck.step, ck.history, train_config=cfg)
+    acc = token_accuracy(model, data.val)
+    figures = {"ablation": args.ablation, "steps": res.steps_done, "train_seconds": round(res.seconds, 1),
+               "total_seconds": round(time.perf_counter() - t0, 1), "held_out": data.how,
+               "checkpoint": str(args.output), "token_accuracy": acc,
+               "final_loss": res.history[-1]["loss"] if res.history else None}
+    if args.json:
+        print(json.dumps(figures))
+    else:
+        print(f"trained the predictor ({args.ablation}) for {res.steps_done} steps in {res.seconds:.0f} s; "
+              f"held out: {data.how}; checkpoint {args.output}")
+        for p, a in acc.items():
+            print(f"  {p:>5} token accuracy per granularity: " + ", ".join(f"{x:.3f}" for x in a))
+    return 0
+
+
+def add_cli(sub) -> None:
+    p = sub.add_parser("train-predictor", help="train the multi-granular token predictor on a BEAT2-layout folder",
+                       description="Stage 2 of M3G: train the token predictor against a trained tokenizer "
+                                   "checkpoint; prints held-out token accuracy per part and granularity.")
+    p.add_argument("--data", required=True, help="a BEAT2-layout folder with wave16k/ (and textgrid/)")
+    p.add_argument("--tokenizer", default="checkpoints/tokenizer_mgvqvae.pt", help="tokenizer checkpoint (stage 1)")
+    p.add_argument("-o", "--output", default="checkpoints/predictor_m3g.pt", help="where to save the M3G checkpoint")
+    p.add_argument("--ablation", default="full", choices=list(ABLATIONS), help="a Table 3 ablation (default: full)")
+    p.add_argument("--speakers", type=int, nargs="+", default=None, help="train on these speaker ids only")
+    p.add_argument("--steps", type=int, default=800, help="optimizer steps (default 800)")
+    p.add_argument("--batch-size", type=int, default=32, help="windows of 64 frames per step (default 32)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=2, help="torch CPU threads (results reproduce at a fixed count)")
+    p.add_argument("--ship", action="store_true", help="drop the optimizer state from the saved checkpoint")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_train_verb)
+
+
+def step_profile(model: M3G, batch: dict, repeats: int = 3) -> dict[str, float]:
+    """Where one training step's time goes: milliseconds per component (median over ``repeats``).
+
+    Forward time of each predictor component is taken with forward hooks; ``targets``
+    is the tokenizer encode (what :class:`TokenCache` saves), ``backward`` and
+    ``optimizer`` the rest of the step. Components: fusion (Eq. 8, both streams),
+    san and body_tcat (Eq. 9), part_proj (Eq. 10), tcn_views (Eq. 12),
+    view_tcat + latent (Eq. 13), full_tcat (Eq. 15), token_heads (Eq. 16).
+    """
+    import statistics
+    from collections import defaultdict
+
+    P = model.predictor
+    groups = {"fusion": [P.fusion_face, P.fusion_body], "san": [P.san], "body_tcat": [P.body_tcat],
+              "part_proj": list(P.part_proj.values()),
+              "tcn_views": [b.tcn for b in P.branches.values() if b.tcn is not None],
+              "view_tcat": [b.view_tcat for b in P.branches.values()] + [b.latent_head for b in P.branches.values()],
+              "full_tcat": [b.full_tcat for b in P.branches.values() if b.full_tcat is not None],
+              "token_heads": [b.heads for b in P.branches.values()]}
+    spent: dict[str, float] = defaultdict(float)
+    handles = []
+    for name, mods in groups.items():
+        for mod in mods:
+            def pre(_m, _i):
+                _m._t0 = time.perf_counter()
+
+            def post(_m, _i, _o, name=name):
+                spent[name] += time.perf_counter() - _m._t0
+            handles += [mod.register_forward_pre_hook(pre), mod.register_forward_hook(post)]
+    opt = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], 3e-4)
+    rows = []
+    was = model.training
+    model.train()
+    try:
+        for r in range(repeats + 1):  # the first is a warm-up
+            spent.clear()
+            t0 = time.perf_counter()
+            toks, _ = model.targets(batch["features"])
+            t1 = time.perf_counter()
+            cached = {**batch, **{f"tokens/{p}/{i}": q for p, qs in toks.items() for i, q in enumerate(qs)}}
+            out = model.loss(cached)
+            t2 = time.perf_counter()
+            opt.zero_grad()
+            out.total.backward()
+            t3 = time.perf_counter()
+            opt.step()
+            t4 = time.perf_counter()
+            row = {"targets": t1 - t0, **dict(spent), "forward_total": t2 - t1, "backward": t3 - t2,
+                   "optimizer": t4 - t3, "step_total": t4 - t0}
+            if r:
+                rows.append(row)
+    finally:
+        for h in handles:
+            h.remove()
+        model.train(was)
+    return {k: round(statistics.median(r[k] for r in rows) * 1e3, 1) for k in rows[0]}

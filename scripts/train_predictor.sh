@@ -1,0 +1,11 @@
+#!/usr/bin/env bash
+# The shipped predictor checkpoint (checkpoints/predictor_m3g.pt): exactly how it was made.
+# Needs checkpoints/tokenizer_mgvqvae.pt (scripts/train_checkpoints.sh). Run from the repository
+# root in the course environment; prints held-out token accuracy and the training time.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+PY=${PY:-.venv/bin/python}
+STEPS=${STEPS:-1000}
+THREADS=${THREADS:-1}
+"$PY" -m m3g_lite train-predictor --data data_samples --tokenizer checkpoints/tokenizer_mgvqvae.pt \
+    --steps "$STEPS" --batch-size 32 --threads "$THREADS" --seed 0 --ship -o checkpoints/predictor_m3g.pt

@@ -1,0 +1,206 @@
+"""Generation: windows, determinism, the generate command, bad input, transcript alignment."""
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from m3g_lite.errors import DataError
+from m3g_lite.generate import DEFAULT_CHECKPOINT, drift, generate_motion, speech_inputs
+from m3g_lite.motion import Motion
+from m3g_lite.predictor import M3G, PredictorConfig
+from m3g_lite.tokenizer import PartTokenizers, part_config
+
+torch.set_num_threads(1)
+ROOT = Path(__file__).resolve().parent.parent
+WAV = ROOT / "data_samples" / "wave16k" / "1_kal_0_1_1.wav"
+TEXTGRID = ROOT / "data_samples" / "textgrid" / "1_kal_0_1_1.TextGrid"
+
+
+@pytest.fixture(scope="module")
+def model() -> M3G:
+    torch.manual_seed(0)
+    tok = PartTokenizers(lambda p: part_config(p, hidden=8, latent_dim=8, codebook_size=16))
+    cfg = PredictorConfig(width=16, heads=2, ff=32, tcn_hidden=8, speakers=(1, 2))
+    return M3G(tok, cfg, word_table=np.random.default_rng(0).normal(size=(6046, 50))).eval()
+
+
+def features(T: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    return rng.random((T, 2), dtype=np.float32), rng.integers(0, 100, T)
+
+
+@pytest.mark.parametrize("T", [8, 63, 64, 65, 500])
+def test_windowed_generation_keeps_the_frame_count_exactly(model, T):
+    audio, words = features(T)
+    gen = generate_motion(model, audio, words)
+    assert len(gen.motion) == T
+    assert [len(q) for q in gen.tokens["upper"]] == [-(-T // 2 ** i) for i in range(4)]
+    assert gen.alpha_body.shape[0] == T
+    assert gen.windows == max(1, -(-(T - 8) // 56))
+
+
+def test_generation_is_deterministic_for_a_seed(model):
+    audio, words = features(200)
+    a = generate_motion(model, audio, words, temperature=1.0, seed=3)
+    b = generate_motion(model, audio, words, temperature=1.0, seed=3)
+    c = generate_motion(model, audio, words, temperature=1.0, seed=4)
+    assert all(np.array_equal(x, y) for x, y in zip(a.tokens["hands"], b.tokens["hands"]))
+    assert np.array_equal(a.motion.poses, b.motion.poses)
+    assert not all(np.array_equal(x, y) for x, y in zip(a.tokens["hands"], c.tokens["hands"]))
+
+
+def test_each_window_continues_from_the_previous_one(model):
+    """Window 1's seed frames (its body hints, Eq. 9) are window 0's decoded motion at frames 56-63."""
+    seen = []
+    handle = model.predictor.register_forward_pre_hook(lambda mod, args, kwargs: seen.append(kwargs),
+                                                       with_kwargs=True)
+    outs = []
+    handle2 = model.predictor.register_forward_hook(lambda mod, args, kwargs, out: outs.append(out), with_kwargs=True)
+    try:
+        generate_motion(model, *features(120), temperature=0.0)
+    finally:
+        handle.remove()
+        handle2.remove()
+    assert len(seen) == 2
+    hints = seen[1]["hints"][0]  # (64, 320)
+    assert hints[:8, -1].eq(1).all() and hints[8:].eq(0).all()  # 8 known frames, the rest masked
+    tok0 = {p: [lg.argmax(-1) for lg in outs[0].logits[p]] for p in ("upper", "hands", "lower")}
+    want = torch.cat([model.tokenizers[p].decode(tok0[p])[0, 56:64] for p in ("upper", "hands", "lower")], dim=-1)
+    assert torch.allclose(hints[:8, :-1], want, atol=1e-6)
+    first = seen[0]["hints"][0]
+    assert torch.allclose(first[:8, :-1], model.seed_pose.float().expand(8, -1))  # window 0 starts from the seed pose
+
+
+def test_too_short_audio_is_rejected(model):
+    with pytest.raises(DataError, match="at least 8 frames"):
+        generate_motion(model, np.zeros((5, 2), np.float32))
+
+
+def test_speech_inputs_modes_and_notes(tmp_path):
+    with_grid = speech_inputs(WAV, textgrid=TEXTGRID)
+    assert with_grid.mode == "textgrid" and with_grid.words.max() > 1
+    audio_only = speech_inputs(WAV)
+    assert audio_only.mode == "audio only" and not audio_only.words.any()
+    assert any("audio only" in n for n in audio_only.notes)
+    from m3g_lite.audio import write_wav
+
+    write_wav(tmp_path / "silence.wav", np.zeros(16000, np.float32))
+    assert any("silent" in n for n in speech_inputs(tmp_path / "silence.wav").notes)
+    write_wav(tmp_path / "click.wav", np.zeros(1000, np.float32))  # 0.06 s: 2 frames
+    with pytest.raises(DataError, match="click.wav.*duration|duration.*click.wav"):
+        speech_inputs(tmp_path / "click.wav")
+    with pytest.raises(DataError, match="no such file"):
+        speech_inputs(tmp_path / "missing.wav")
+
+
+def test_mismatched_transcript_falls_back_to_audio_only():
+    wrong = speech_inputs(WAV, transcript="the quick brown fox jumps over the lazy dog " * 3)
+    assert wrong.mode == "audio only" and any("alignment failed" in n for n in wrong.notes)
+    right = speech_inputs(WAV, transcript=" ".join(w for _, _, w in speech_inputs(WAV, textgrid=TEXTGRID).intervals))
+    assert right.mode == "aligned transcript" and right.words.max() > 1
+
+
+def test_drift_measures_the_floor_distance():
+    m = Motion.rest(30)
+    m.trans[:, 0] = np.linspace(0, 3, 30)
+    m.trans[:, 1] = 5.0  # height does not count
+    d = drift(m)
+    assert d["end_m"] == pytest.approx(3.0) and d["max_m"] == pytest.approx(3.0)
+
+
+# ---- the command, on the shipped checkpoint ------------------------------------------------------
+
+needs_ckpt = pytest.mark.skipif(not DEFAULT_CHECKPOINT.exists(), reason="no shipped predictor checkpoint")
+
+
+@needs_ckpt
+def test_generate_command_on_a_corpus_wav(tmp_path, capsys):
+    from m3g_lite.cli import main
+
+    out = tmp_path / "gen.npz"
+    assert main(["generate", str(WAV), "--textgrid", str(TEXTGRID), "-o", str(out), "--json", "--threads", "1"]) == 0
+    figures = json.loads(capsys.readouterr().out)
+    m = Motion.load(out)
+    n_audio = speech_inputs(WAV).audio.shape[0]
+    assert len(m) == n_audio == figures["frames"] and figures["mode"] == "textgrid"
+    with np.load(out) as z:  # BEAT2 keys and shapes, so the SMPL-X Blender add-on opens it
+        assert z["poses"].shape == (len(m), 165) and z["expressions"].shape == (len(m), 100)
+        assert z["trans"].shape == (len(m), 3) and np.isfinite(z["poses"]).all()
+
+
+@needs_ckpt
+def test_generate_command_on_another_sample_rate(tmp_path, capsys):
+    import librosa
+    import soundfile as sf
+
+    from m3g_lite.audio import load_audio
+    from m3g_lite.cli import main
+
+    x, _ = load_audio(WAV)
+    y = librosa.resample(x, orig_sr=16000, target_sr=44100)
+    sf.write(tmp_path / "speech44k.wav", y, 44100)
+    out = tmp_path / "gen.npz"
+    assert main(["generate", str(tmp_path / "speech44k.wav"), "-o", str(out), "--threads", "1"]) == 0
+    assert "audio only" in capsys.readouterr().out
+    assert abs(len(Motion.load(out)) - speech_inputs(WAV).audio.shape[0]) <= 1
+
+
+@needs_ckpt
+def test_generate_command_bad_input(tmp_path, capsys):
+    from m3g_lite.cli import main
+
+    assert main(["generate", str(WAV), "-o", str(tmp_path / "x.npz"), "--speaker", "99"]) == 2
+    assert "speaker 99" in capsys.readouterr().err
+    assert main(["generate", str(WAV), "-o", str(tmp_path / "x.txt")]) == 2
+    assert ".npz" in capsys.readouterr().err
+    assert not (tmp_path / "x.npz").exists()
+
+
+@needs_ckpt
+def test_checkpoint_of_another_configuration_is_a_clear_error(tmp_path):
+    from m3g_lite.stage2 import m3g_from_checkpoint
+    from m3g_lite.train import load_checkpoint
+
+    good = m3g_from_checkpoint(DEFAULT_CHECKPOINT)
+    other = M3G(good.tokenizers, dataclasses.replace(good.config.predictor, width=32))
+    with pytest.raises(DataError, match="width"):
+        load_checkpoint(DEFAULT_CHECKPOINT, other)
+    tok_ck = ROOT / "checkpoints" / "tokenizer_mgvqvae.pt"
+    with pytest.raises(DataError, match="model_class"):
+        m3g_from_checkpoint(tok_ck)
+    ck = load_checkpoint(DEFAULT_CHECKPOINT)
+    assert ck.model_class == "M3G"
+
+
+@pytest.mark.parametrize("chains", [1, 3, 7])
+def test_chains_cover_every_window_and_seed_each_from_its_predecessor(model, chains):
+    """Batched chains: every window but window 0 is (finally) seeded by its predecessor's motion."""
+    T = 8 + 7 * 56  # 7 windows
+    seen = []
+    handle = model.predictor.register_forward_pre_hook(lambda mod, args, kwargs: seen.append(kwargs["hints"]),
+                                                       with_kwargs=True)
+    try:
+        gen = generate_motion(model, *features(T), temperature=0.0, chains=chains)
+    finally:
+        handle.remove()
+    per = -(-7 // chains)
+    n_chains = len(range(0, 7, per))
+    assert len(seen) == per + (1 if n_chains > 1 else 0)  # one batch per step, plus the chain-start pass
+    assert sum(h.shape[0] for h in seen) == 7 + n_chains - 1
+    assert len(gen.motion) == T and gen.windows == 7
+
+
+def test_sampling_follows_the_softmax_of_the_scores():
+    from m3g_lite.generate import _choose
+
+    logits = torch.tensor([0.0, 1.0, 2.0]).expand(1, 40000, 3)
+    g = torch.Generator().manual_seed(0)
+    for t in (1.0, 0.5):
+        freq = torch.bincount(_choose(logits, t, g).flatten(), minlength=3) / 40000
+        assert torch.allclose(freq, torch.softmax(logits[0, 0] / t, 0), atol=0.01)
+    assert torch.equal(_choose(logits, 0.0, None), torch.full((1, 40000), 2))

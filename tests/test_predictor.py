@@ -1,0 +1,214 @@
+"""The token predictor (Eq. 8-17): shapes, ablation switches, losses, training."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from m3g_lite.attention import SAN, TCAT, MultiGranularPositions, sinusoidal, token_times
+from m3g_lite.fusion import AudioTextFusion
+from m3g_lite.predictor import (M3G, CoarseToFineHeads, MultiGranularTCN, PredictorConfig, TokenPredictor, hint_dim,
+                                mean_views)
+from m3g_lite.tokenizer import PartTokenizers, part_config
+from m3g_lite.train import TrainConfig, train
+
+torch.set_num_threads(1)
+
+SMALL = PredictorConfig(width=16, heads=2, ff=32, tcn_hidden=8, granularities=3, codebook_size=16, latent_dim=8,
+                        speakers=(1, 2))
+
+
+def small_tokenizers(G: int = 3) -> PartTokenizers:
+    torch.manual_seed(0)
+    return PartTokenizers(lambda p: part_config(p, hidden=8, latent_dim=8, codebook_size=16, granularities=G))
+
+
+def inputs(B: int, T: int, c: PredictorConfig = SMALL, seed: int = 0) -> dict:
+    g = torch.Generator().manual_seed(seed)
+    return {"audio": torch.randn(B, T, 2, generator=g), "words": torch.randn(B, T, c.word_dim, generator=g),
+            "speaker": torch.zeros(B, dtype=torch.int64), "hints": torch.randn(B, T, hint_dim(), generator=g)}
+
+
+def motion_batch(B: int = 4, T: int = 32, seed: int = 0) -> dict:
+    g = torch.Generator().manual_seed(seed)
+    feats = torch.randn(B, T, 437, generator=g) * 0.1
+    feats[..., :330] += torch.tensor([1.0, 0, 0, 0, 1, 0]).repeat(55)  # near-identity rotations
+    return {"features": feats, "audio": torch.rand(B, T, 2, generator=g),
+            "words": torch.randint(0, 50, (B, T), generator=g), "speaker": torch.tensor([1, 2] * (B // 2))}
+
+
+# ---- components -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("T", [1, 5, 64])
+def test_fusion_shapes_and_alpha_range(T):
+    f = AudioTextFusion(2, 50, 16)
+    with torch.no_grad():
+        out = f(torch.randn(3, T, 2), torch.randn(3, T, 50))
+    assert out.fused.shape == out.alpha.shape == (3, T, 16)
+    assert float(out.alpha.min()) >= 0 and float(out.alpha.max()) <= 1
+    # Eq. 8 literally: f = alpha r + (1 - alpha) c
+    assert torch.allclose(out.fused, out.alpha * out.rhythm + (1 - out.alpha) * out.content, atol=1e-6)
+
+
+def test_fusion_without_text_is_audio_only():
+    f = AudioTextFusion(2, 50, 16, use_text=False)
+    a = torch.randn(2, 10, 2)
+    out1, out2 = f(a, torch.randn(2, 10, 50)), f(a, None)
+    assert torch.equal(out1.alpha, torch.ones_like(out1.alpha)) and torch.equal(out1.fused, out2.fused)
+
+
+def test_attention_blocks_shapes():
+    x, m = torch.randn(2, 7, 16), torch.randn(2, 11, 16)
+    assert SAN(16, 2, 32, layers=2)(x).shape == (2, 7, 16)
+    assert TCAT(16, 2, 32)(x, m).shape == (2, 7, 16)
+    assert sinusoidal(torch.arange(5), 15).shape == (5, 15)
+    assert token_times(3, 4).tolist() == [1.5, 5.5, 9.5]  # centres of frames 0-3, 4-7, 8-11
+    pos = MultiGranularPositions(16, 3)
+    series = [torch.randn(2, n, 16) for n in (8, 4, 2)]
+    cat = pos(series)
+    assert cat.shape == (2, 14, 16) and [s.shape[1] for s in pos.split(cat, [8, 4, 2])] == [8, 4, 2]
+
+
+def test_mean_views_average_their_frames():
+    h = torch.arange(8.0).reshape(1, 8, 1).expand(1, 8, 3)
+    views = mean_views(h, 3)
+    assert [v.shape[1] for v in views] == [8, 4, 2]
+    assert views[1][0, :, 0].tolist() == [0.5, 2.5, 4.5, 6.5]  # Eq. 11: mean of 2 consecutive frames
+    assert views[2][0, :, 0].tolist() == [1.5, 5.5]
+
+
+def test_tcn_views_and_heads_lengths():
+    views = MultiGranularTCN(16, 8, 3)(torch.randn(2, 16, 16))
+    assert [tuple(v.shape) for v in views] == [(2, 16, 16), (2, 8, 16), (2, 4, 16)]
+    logits = CoarseToFineHeads(16, 10, 3)([torch.randn(2, n, 16) for n in (7, 4, 2)])  # odd finest length
+    assert [tuple(lg.shape) for lg in logits] == [(2, 7, 10), (2, 4, 10), (2, 2, 10)]
+
+
+def test_coarse_to_fine_uses_the_coarser_prediction():
+    heads = CoarseToFineHeads(16, 10, 2)
+    fine, coarse = torch.randn(1, 4, 16), torch.randn(1, 2, 16)
+    a = heads([fine, coarse])[0]
+    b = heads([fine, coarse + 1.0])[0]  # only the coarse series changed
+    assert not torch.allclose(a, b)  # ... and the finer scores moved: q_i depends on q_{i+1} (Eq. 16)
+
+
+@pytest.mark.parametrize("T", [4, 13, 32, 37])
+def test_predictor_shapes_for_several_lengths(T):
+    torch.manual_seed(0)
+    model = TokenPredictor(SMALL).eval()
+    out = model(**inputs(2, T))
+    N = [-(-T // 2 ** i) for i in range(3)]
+    for p in SMALL.parts:
+        assert [tuple(x.shape) for x in out.logits[p]] == [(2, n, 16) for n in N]
+        assert [tuple(x.shape) for x in out.latents[p]] == [(2, n, 8) for n in N]
+    assert out.alpha_body.shape == (2, T, 16)
+
+
+# ---- ablation switches: each changes what it names, and only that -------------------------------
+
+def _names(cfg):
+    torch.manual_seed(0)
+    return {n: tuple(p.shape) for n, p in TokenPredictor(cfg).named_parameters()}
+
+
+ABLATED = {
+    "use_text": ("fusion_face.text", "fusion_face.mlp", "fusion_body.text", "fusion_body.mlp"),
+    "use_tcn_view": tuple(f"branches.{p}.tcn" for p in SMALL.parts),
+    "use_full_body": tuple(f"branches.{p}.full_tcat" for p in ("upper", "hands", "lower")) + ("full_pos",),
+}
+
+
+@pytest.mark.parametrize("switch", sorted(ABLATED))
+def test_ablation_removes_exactly_its_modules(switch):
+    full, ablated = _names(SMALL), _names(dataclasses.replace(SMALL, **{switch: False}))
+    gone = set(full) - set(ablated)
+    assert gone and all(n.startswith(ABLATED[switch]) for n in gone)
+    assert set(ablated) <= set(full) and all(full[n] == ablated[n] for n in ablated)
+
+
+def test_no_separate_latents_shares_one_projection():
+    full, ablated = _names(SMALL), _names(dataclasses.replace(SMALL, separate_body_latents=False))
+    assert {n.split(".")[1] for n in full if n.startswith("part_proj")} == {"upper", "hands", "lower"}
+    assert {n.split(".")[1] for n in ablated if n.startswith("part_proj")} == {"shared"}
+    assert set(ablated) - set(full) == {n for n in ablated if n.startswith("part_proj.shared")}
+
+
+def test_without_text_words_do_not_matter_and_with_text_they_do():
+    x = inputs(1, 16)
+    y = {**x, "words": torch.randn_like(x["words"])}
+    for use_text, same in ((False, True), (True, False)):
+        torch.manual_seed(0)
+        model = TokenPredictor(dataclasses.replace(SMALL, use_text=use_text)).eval()
+        a, b = model(**x).logits["upper"][0], model(**y).logits["upper"][0]
+        assert torch.allclose(a, b) == same
+
+
+def test_full_body_latent_couples_the_parts():
+    """With Eq. 15 the upper body's tokens depend on the hands' branch; without it they do not."""
+    x = inputs(1, 16)
+    for use_full, coupled in ((True, True), (False, False)):
+        torch.manual_seed(0)
+        model = TokenPredictor(dataclasses.replace(SMALL, use_full_body=use_full)).eval()
+        a = model(**x).logits["upper"][0]
+        with torch.no_grad():
+            for p in model.part_proj["hands"].parameters():
+                p.add_(1.0)
+        b = model(**x).logits["upper"][0]
+        assert (not torch.allclose(a, b)) == coupled
+
+
+def test_without_tcn_view_the_views_are_the_means():
+    torch.manual_seed(0)
+    model = TokenPredictor(dataclasses.replace(SMALL, use_tcn_view=False))
+    assert all(b.tcn is None for b in model.branches.values())
+    assert model(**inputs(1, 8)).logits["face"][0].shape == (1, 8, 16)
+
+
+# ---- the bundle: targets, losses, training ------------------------------------------------------
+
+def small_m3g(**cfg) -> M3G:
+    tok = small_tokenizers()
+    torch.manual_seed(0)
+    return M3G(tok, dataclasses.replace(SMALL, **cfg), word_table=np.random.default_rng(0).normal(size=(60, 50)))
+
+
+def test_bundle_takes_sizes_from_the_tokenizers():
+    model = small_m3g()
+    c = model.config.predictor
+    assert (c.granularities, c.codebook_size, c.latent_dim, c.vocab_size) == (3, 16, 8, 60)
+    assert not any(p.requires_grad for p in model.tokenizers.parameters())
+    model.train()
+    assert not model.tokenizers.training  # frozen tokenizers stay in eval mode
+
+
+def test_loss_terms_and_cached_tokens_agree():
+    model = small_m3g().eval()
+    batch = motion_batch()
+    out = model.loss(batch)
+    assert torch.isfinite(out.total)
+    assert {"upper/ce", "upper/mse", "upper/acc_0", "face/acc_2"} <= set(out.terms)
+    toks, _ = model.targets(batch["features"])
+    cached = {**batch, **{f"tokens/{p}/{i}": q for p, qs in toks.items() for i, q in enumerate(qs)}}
+    assert torch.allclose(model.loss(cached).total, out.total, atol=1e-5)
+
+
+def test_unknown_speaker_is_a_clear_error():
+    from m3g_lite.errors import DataError
+
+    model = small_m3g()
+    batch = {**motion_batch(), "speaker": torch.tensor([1, 7, 1, 2])}
+    with pytest.raises(DataError, match=r"speaker 7.*\[1, 2\]|\[1, 2\].*speaker 7"):
+        model.loss(batch)
+
+
+def test_losses_decrease_on_a_tiny_overfit_run():
+    model = small_m3g()
+    batch = motion_batch(B=4, T=32)
+    items = [{k: (v[b] if torch.is_tensor(v) else v) for k, v in batch.items()} for b in range(4)]
+    res = train(model, items, cfg=TrainConfig(steps=40, batch_size=4, log_every=10, threads=1, lr=3e-3),
+                progress=False)
+    first, last = res.history[0], res.history[-1]
+    assert last["loss"] < 0.7 * first["loss"]
+    assert last["upper/ce"] < first["upper/ce"] and last["upper/mse"] < first["upper/mse"]
