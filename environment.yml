@@ -33,6 +33,7 @@ dependencies:
       - imageio==2.38.2
       - imageio-ffmpeg==0.8.2
       - tqdm==4.70.1
+      - threadpoolctl==3.8.0
       - jupyterlab==4.6.7
       - ipykernel==7.4.0
       - ipywidgets==8.1.9

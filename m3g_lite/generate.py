@@ -5,7 +5,7 @@ The pipeline of the paper's Figure 1, stage 2 at inference::
     wav --librosa--> onset, amplitude (T, 2)        m3g_lite.audio.frame_features
     transcript --TextGrid or pocketsphinx--> word per frame (T,)   m3g_lite.text / m3g_lite.align
     windows of 64 frames --TokenPredictor--> token scores per part and series
-    tokens (argmax, or sampled) --PartTokenizers.decode_tokens--> Motion (T frames, BEAT2 npz)
+    tokens (argmax, or sampled) --the tokenizers' decoders, windows cross-faded--> Motion (BEAT2 npz)
 
 Audio of any length is cut into windows of L = 64 frames (the training
 length). Window w starts at w * S with S = L - O: its first O = 8 frames
@@ -14,12 +14,20 @@ predictor receives as the 8 "seed frames" of its body hints (Eq. 9), so each
 window continues the pose and motion of the last. The first window's seed is
 the mean pose of training (or a ``seed_motion`` given by the caller).
 
-Why there are no seams: O and S are multiples of 2^(G-1), so every window's
-token series start on a token boundary of every granularity. The tokens of the
-frames each window adds ([w S + O, w S + L), all of window 0) are concatenated
-per part and series, and the whole clip is decoded at once by the tokenizer's
-convolutional decoders: there is no boundary in the decoder's input, only a
-change of which window chose the tokens.
+Seams: each window's tokens are decoded on their own and neighbouring windows
+are cross-faded over the O frames they share (weights ramping linearly, on the
+decoders' outputs, before translation is integrated). A first version decoded
+the concatenated tokens of all windows in one pass, so the decoder never saw a
+boundary, yet the motion still jumped there: the joint speed at the switch from
+one window's tokens to the next peaked at 2.5x its mean (argmax) and 1.45x
+(temperature 0.8), measured over a minute of held-out speech. The jump was in
+the *tokens* (two windows disagree), not in the decoder. With the cross-fade the
+speed in the 8 frames before and after a boundary stays within 0.7-1.2x of its mean
+with the default sampling, as it does elsewhere (at temperature 0 the cross-faded
+frames still move 1.2-1.5x faster than the mean: argmax windows disagree more, and
+the calm argmax motion makes any blend stand out).
+``Generation.tokens`` holds the tokens of the frames each window adds (window
+0's all, then each window's frames after the overlap).
 
 Translation: the lower-body tokenizer carries x/z as per-frame velocity;
 decoding integrates it over the whole clip, so errors add up. :func:`drift`
@@ -36,6 +44,7 @@ Shapes: T frames, L window, O overlap, S stride, G granularities, N_i tokens of 
 from __future__ import annotations
 
 import contextlib
+import functools
 import time
 from pathlib import Path
 from typing import NamedTuple
@@ -54,10 +63,13 @@ __all__ = ["DEFAULT_TEMPERATURE", "SpeechInputs", "speech_inputs", "Generation",
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent.parent / "checkpoints" / "predictor_m3g.pt"
 WINDOW = 64  # frames per predictor window: the training length (m3g_lite.data.Windows)
 SILENCE_RMS = 1e-4  # peak frame amplitude below this: the file is silent
-# How tokens are read from the predicted distributions (the paper does not say). Argmax makes the
-# speaker under-active: on the corpus's val split the shipped model's right-wrist speed was 0.41 of
-# the ground truth's at temperature 0, 0.78 at 0.5, 0.92 at 0.7, 1.03 at 0.85, 1.14 at 1.0 (mean of 4
-# clips). 0.8 is the default; sampling is seeded, so a (seed, temperature) pair always gives the same motion.
+# How tokens are read from the predicted distributions (the paper does not say). Measured on the
+# corpus's val split (4 clips, shipped model, right wrist, ratios to the ground truth's mean speed /
+# mean acceleration): argmax everywhere 0.46 / 0.93 (a calm speaker); sampling every series at
+# temperature 0.8: 1.19 / 3.05 (lively but jittery: the one-token-per-frame series, sampled frame
+# by frame, flickers); sampling the series of 2, 4 and 8 frames at 0.8 and taking the argmax of
+# the finest: 1.01 / 2.00. That last one is the default; ``sample_finest=True`` samples all.
+# Sampling is seeded, so (seed, temperature) always gives the same motion.
 DEFAULT_TEMPERATURE = 0.8
 WINDOWS_PER_CHAIN, MAX_CHAINS = 4, 8  # generate_motion's default batching of windows (see its docstring)
 
@@ -72,12 +84,19 @@ class SpeechInputs(NamedTuple):
     source: Path | None
 
 
+@functools.cache
+def _shipped_vocab():
+    from .text import WordVectors
+
+    return WordVectors.load()  # read once per process (7 ms, 2 % of generating a minute)
+
+
 def speech_inputs(wav, transcript: str | None = None, textgrid=None, vocab=None, min_frames: int = 8) -> SpeechInputs:
     """Features of a speech file (any rate: resampled to 16 kHz) and its words, per motion frame."""
     from .audio import frame_features, load_audio
-    from .text import WordVectors, check_duration, read_textgrid, word_indices_per_frame
+    from .text import check_duration, read_textgrid, word_indices_per_frame
 
-    vocab = vocab or WordVectors.load()
+    vocab = vocab or _shipped_vocab()
     path = Path(wav) if isinstance(wav, (str, Path)) else None
     if path is not None and not path.is_file():
         raise DataError(path, "file", "a speech recording (.wav, .flac, ...)", "no such file")
@@ -144,12 +163,14 @@ def _auto_chains(n_win: int) -> int:
 @torch.inference_mode()
 def generate_motion(model: M3G, audio: np.ndarray, words: np.ndarray | None = None, speaker: int | None = None,
                     seed_motion: Motion | None = None, temperature: float = DEFAULT_TEMPERATURE, seed: int = 0,
-                    start_trans=None, window: int = WINDOW, chains: int | None = None) -> Generation:
+                    start_trans=None, window: int = WINDOW, chains: int | None = None,
+                    sample_finest: bool = False) -> Generation:
     """Motion for per-frame inputs ``audio`` (T, 2) and ``words`` (T,) (None: audio only); see the module docstring.
 
     ``speaker``: an id the model was trained on (default: its first). ``temperature`` 0 takes
     the most likely token; > 0 samples from softmax(scores / temperature), reproducibly for a
-    ``seed`` (default :data:`DEFAULT_TEMPERATURE`, see its comment).
+    ``seed`` (default :data:`DEFAULT_TEMPERATURE`, see its comment), in every series but the
+    finest, which takes its argmax unless ``sample_finest``.
 
     ``chains``: the windows are cut into this many contiguous runs that advance together, one
     batch per step (default: about 4 windows per chain, at most 8; ``chains=1`` is strictly one
@@ -193,29 +214,46 @@ def generate_motion(model: M3G, audio: np.ndarray, words: np.ndarray | None = No
         first_seed = model.seed_pose.float()[None].expand(O, -1)
     body_parts = [p for p in ("upper", "hands", "lower") if p in c.parts]
 
-    def run(ks: list[int], seeds: torch.Tensor) -> list[tuple[dict, torch.Tensor, torch.Tensor, torch.Tensor]]:
-        """Windows ``ks`` (one batch) with seed frames (B, O, 319) -> per window (tokens, next seed, alphas)."""
+    def run(ks: list[int], seeds: torch.Tensor) -> list[tuple]:
+        """Windows ``ks`` (one batch) with seed frames (B, O, 319) -> per window
+        (tokens, next seed, alpha_face, alpha_body, decoded body parts)."""
         body = torch.zeros(len(ks), window, seeds.shape[-1])
         body[:, :O] = seeds
         batch = {"audio": torch.stack([a_t[k * S:k * S + window] for k in ks]),
                  "words": torch.stack([w_t[k * S:k * S + window] for k in ks]),
                  "speaker": torch.full((len(ks),), speaker), "hints": model.hints(body, c.seed_frames)}
         out = model(batch, latents=False)
-        toks = {p: [_choose(lg, temperature, gen) for lg in out.logits[p]] for p in c.parts}  # G x (B, L / 2^i)
-        nxt = (torch.cat([model.tokenizers[p].decode(toks[p])[:, S:S + O] for p in body_parts], dim=-1)
+        toks = _choose_all(out.logits, temperature, gen, sample_finest)  # part -> G x (B, L / 2^i)
+        body = {p: model.tokenizers[p].decode(toks[p]) for p in body_parts}  # (B, L, C) each, model side
+        nxt = (torch.cat([body[p][:, S:S + O] for p in body_parts], dim=-1)
                if body_parts else seeds)  # (B, O, 319): each window's motion where the next one starts
-        return [({p: [q[b] for q in toks[p]] for p in c.parts}, nxt[b], out.alpha_face[b], out.alpha_body[b])
-                for b in range(len(ks))]
+        # the decoded body parts are kept: the cross-fade needs them and need not decode them again
+        return [({p: [q[b] for q in toks[p]] for p in c.parts}, nxt[b], out.alpha_face[b], out.alpha_body[b],
+                 {p: y[b] for p, y in body.items()}) for b in range(len(ks))]
 
     # The window loop runs batches of <= 8 short windows: there PyTorch's plain convolutions beat
     # oneDNN's (measured at 2 threads, batch 8: predictor 29 vs 39 ms, seed decoding 10.5 vs 16 ms),
     # but from batch 16 on they are 3-8x slower, and so is decoding a whole long clip (60 s: 126 vs
     # 76 ms). Hence plain convolutions for the loop only, and at most 8 chains.
     with _plain_convolutions():
-        tokens, alpha_f, alpha_b = _windows(model, run, first_seed, n_win, chains, O, G, T)
-    motion = model.tokenizers.decode_tokens(tokens, start_trans=start_trans).slice(0, T)
+        tokens, alpha_f, alpha_b, window_tokens, decoded = _windows(model, run, first_seed, n_win, chains, O, G, T)
+    motion = _crossfade_decode(model, window_tokens, S, O, start_trans, decoded).slice(0, T)
     crop = {p: [q[:-(-T // 2 ** i)].numpy() for i, q in enumerate(qs)] for p, qs in tokens.items()}
     return Generation(motion, crop, alpha_f.numpy(), alpha_b.numpy(), n_win, time.perf_counter() - t0)
+
+
+def _choose_all(logits: dict[str, list[torch.Tensor]], temperature: float, gen, sample_finest: bool) -> dict:
+    """:func:`_choose` for every part and series of one batch, with one random draw for all the
+    sampled series (16 small draws cost more than one large one)."""
+    sampled = [(p, i) for p, lgs in logits.items() for i in range(len(lgs)) if temperature > 0 and (i or sample_finest)]
+    out = {p: [lg.argmax(-1) for lg in lgs] for p, lgs in logits.items()}
+    if sampled:
+        flat = torch.cat([logits[p][i].flatten(0, 1) for p, i in sampled])  # (sum B N_i, K)
+        picked = _choose(flat[None], temperature, gen)[0].split([logits[p][i].shape[0] * logits[p][i].shape[1]
+                                                                 for p, i in sampled])
+        for (p, i), q in zip(sampled, picked):
+            out[p][i] = q.view(logits[p][i].shape[:2])
+    return out
 
 
 @contextlib.contextmanager
@@ -249,7 +287,38 @@ def _windows(model: M3G, run, first_seed: torch.Tensor, n_win: int, chains: int 
                   for i in range(G)] for p in c.parts}  # G x (Tp / 2^i,): the frames each window adds
     alpha_f = torch.cat([results[k][2][0 if k == 0 else O:] for k in range(n_win)])[:T]
     alpha_b = torch.cat([results[k][3][0 if k == 0 else O:] for k in range(n_win)])[:T]
-    return tokens, alpha_f, alpha_b
+    return tokens, alpha_f, alpha_b, [r[0] for r in results], [r[4] for r in results]
+
+
+def _crossfade_decode(model: M3G, window_tokens: list[dict], S: int, O: int, start_trans,
+                      decoded: list[dict] | None = None) -> Motion:
+    """Decode every window's tokens on its own, cross-fade neighbours over their O shared frames.
+
+    Window k's weight ramps up over its first O frames, (j + 0.5) / O, while window k-1's ramps
+    down by the same amount, so the weights sum to 1 everywhere. Blending happens on the
+    decoders' model-side outputs (Rot6D, normalised channels, x/z velocity), before the
+    translation is integrated over the whole clip. ``decoded``: per window {part: (L, C)} outputs
+    already computed (the window loop decodes the body parts for its seeds); the rest are decoded here.
+    """
+    n_win = len(window_tokens)
+    L = S + O
+    ramp = (torch.arange(O, dtype=torch.float32) + 0.5) / O  # (O,) 0 -> 1
+    w = torch.ones(n_win, L)  # (W, L) each window's weight per frame
+    w[1:, :O] = ramp
+    w[:-1, S:] = 1 - ramp
+    outputs = {}
+    for p in model.tokenizers.parts:
+        if decoded is not None and p in decoded[0]:
+            y = torch.stack([d[p] for d in decoded])  # (W, L, C)
+        else:
+            G = len(window_tokens[0][p])
+            series = [torch.stack([wt[p][i] for wt in window_tokens]) for i in range(G)]  # G x (W, L / 2^i)
+            y = model.tokenizers[p].decode(series)  # (W, L, C), one batch
+        full = y.new_zeros(O + n_win * S, y.shape[-1])  # (Tp, C)
+        for k in range(n_win):
+            full[k * S:k * S + L] += w[k, :, None] * y[k]
+        outputs[p] = full
+    return model.tokenizers.motion_from_model(outputs, start_trans)
 
 
 def drift(motion: Motion) -> dict[str, float]:

@@ -489,12 +489,20 @@ class PartTokenizers(nn.Module):
         rest: identity rotations, zero expressions.
         """
         with _evaluating(self):
-            out = {}
+            ys = {}
             for p in self.parts:
                 ix = [torch.as_tensor(s, device=self._device())[None] for s in tokens[p]]  # G x (1, N_i)
-                y = self.tokenizers[p].decode(ix, only)  # (1, T, C)
-                st = None if start_trans is None else torch.as_tensor(np.asarray(start_trans, np.float32), device=y.device)
-                out[p] = self.from_model(p, y, st)[0].cpu().numpy()
+                ys[p] = self.tokenizers[p].decode(ix, only)[0]  # (T, C)
+            return self.motion_from_model(ys, start_trans, betas, fill)
+
+    @torch.no_grad()
+    def motion_from_model(self, outputs: Mapping[str, torch.Tensor], start_trans=None, betas=None,
+                          fill: Mapping[str, np.ndarray] | None = None) -> Motion:
+        """{part: (T, C) model-side decoder output} -> a :class:`Motion` (see :meth:`decode_tokens`)."""
+        out = {}
+        for p, y in outputs.items():
+            st = None if start_trans is None else torch.as_tensor(np.asarray(start_trans, np.float32), device=y.device)
+            out[p] = self.from_model(p, y[None], st)[0].cpu().numpy()
         T = len(next(iter(out.values())))
         rest = part_features(_rest_features(T))
         parts = {p: out[p] if p in out else np.asarray((fill or {}).get(p, rest[p])) for p in PART_NAMES}

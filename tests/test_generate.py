@@ -204,3 +204,19 @@ def test_sampling_follows_the_softmax_of_the_scores():
         freq = torch.bincount(_choose(logits, t, g).flatten(), minlength=3) / 40000
         assert torch.allclose(freq, torch.softmax(logits[0, 0] / t, 0), atol=0.01)
     assert torch.equal(_choose(logits, 0.0, None), torch.full((1, 40000), 2))
+
+
+def test_crossfade_keeps_single_windows_and_blends_only_the_overlaps(model):
+    from m3g_lite.generate import _crossfade_decode
+
+    g = torch.Generator().manual_seed(0)
+    win = [{p: [torch.randint(0, 16, (64 // 2 ** i,), generator=g) for i in range(4)] for p in model.tokenizers.parts}
+           for _ in range(3)]
+    one = _crossfade_decode(model, win[:1], 56, 8, None)
+    ref = model.tokenizers.decode_tokens(win[0])
+    assert np.allclose(one.poses, ref.poses, atol=1e-5)  # one window: exactly its own decoding
+    three = _crossfade_decode(model, win, 56, 8, None)
+    assert len(three) == 8 + 3 * 56
+    mid = model.tokenizers.decode_tokens(win[1])  # window 1 alone, frames 56..120 of the clip
+    # outside the overlaps the clip is window 1's own motion (rotations; translation integrates)
+    assert np.allclose(three.poses[64:112], mid.poses[8:56], atol=1e-4)

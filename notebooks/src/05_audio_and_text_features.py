@@ -85,9 +85,9 @@ plt.show()
 # %% [markdown]
 # ## 2. Why pool onsets by their maximum
 #
-# A motion frame covers 3.3 fine 10 ms frames. Averaging them would lower every sharp onset by
-# about a third and shift energy into neighbouring frames; the maximum keeps the peak in the
-# frame where it happened. The numbers:
+# A motion frame covers 3.3 fine 10 ms frames. Averaging them would lower every sharp onset (a
+# peak one fine frame wide is divided by about 3) and smear it; the maximum keeps the peak, in
+# the frame where it happened. The numbers, on this clip:
 
 # %%
 import librosa
@@ -115,7 +115,7 @@ vectors = WordVectors.load()
 words = words_per_frame(clip.word_intervals, len(feats))
 look = vectors.lookup(words)
 spoken = sum(1 for w in words if w)
-print(vectors)
+print(f"word vectors: {len(vectors)} words x {vectors.dim} dims")
 print(f"{spoken} of {len(words)} frames inside a word; unknown words: {dict(look.unknown) or 'none'}")
 print("frames 60-75:", words[60:75])
 for a, b in (("garden", "tree"), ("garden", "number"), ("small", "large")):
@@ -129,7 +129,8 @@ ax.imshow(look.vectors[show].T, aspect="auto", cmap="coolwarm", vmin=-1.5, vmax=
 for w0, w1, w in clip.word_intervals:
     if w.strip() and w0 < show.stop / 30:
         ax.text((w0 + w1) / 2, vectors.dim + 2, w, ha="center", fontsize=7, rotation=60)
-ax.set(xlabel="time (s)", ylabel="GloVe channel", title="content features c before any learned layer")
+ax.set(xlabel="time (s)", ylabel="GloVe channel")
+ax.set_title("content features c before any learned layer", pad=34)
 plt.tight_layout()
 plt.show()
 
@@ -201,6 +202,10 @@ in_word = np.array([bool(w) for w in words])
 print(f"{'stream':>6} {'alpha in words':>15} {'alpha in pauses':>16} {'channels mostly audio':>22}")
 for name, a, full in (("face", a_face, gen.alpha_face), ("body", a_body, gen.alpha_body)):
     print(f"{name:>6} {a[in_word].mean():>15.3f} {a[~in_word].mean():>16.3f} {(full.mean(0) > 0.5).mean():>22.0%}")
+for name, a in (("face", a_face), ("body", a_body)):
+    lean = "the audio" if a.mean() > 0.5 else "the words"
+    more = "inside words" if a[in_word].mean() > a[~in_word].mean() else "in pauses"
+    print(f"-> the {name} stream leans to {lean} (mean alpha {a.mean():.2f}) and listens to the audio more {more}")
 
 # %%
 fig, axes = plt.subplots(3, 1, figsize=(9, 5.2), sharex=True, gridspec_kw={"height_ratios": [1, 1, 2]})
@@ -221,12 +226,12 @@ plt.tight_layout()
 plt.show()
 
 # %% [markdown]
-# *Takeaway:* read the table above with the picture. Each channel has its own preference
-# (the heat map's rows), and the per-frame mean moves with the speech. The numbers printed
-# above say, for this model and clip, whether alpha is higher in words or in pauses and how many
-# channels lean to the audio; the model learned this on 27 synthetic clips, so treat it as an
-# illustration of how to read alpha, not as a finding about speech. Exercise 3 asks what a
-# channel that is near 1 everywhere means.
+# *Takeaway:* the two printed "->" lines are the reading of this model on this clip, computed
+# above. Most of the picture is in the heat map: each channel has a fixed preference (a
+# horizontal stripe near 0 or 1), and a minority of channels switch between the two with the
+# speech, which is where the per-frame mean moves. The model learned this on 27 synthetic
+# clips, so treat it as how to read alpha, not as a finding about human speech. Exercise 3 asks
+# what a channel that stays near 1 means.
 
 # %% [markdown]
 # ## Summary

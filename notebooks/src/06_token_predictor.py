@@ -1,0 +1,336 @@
+# %% [markdown]
+# # 06 · From speech to tokens: the multi-granular token predictor
+#
+# **Learning goals**
+# - assemble the predictor of the paper (Eq. 8-17) module by module and follow the shapes: fusion,
+#   speaker embedding, body hints, TCAT, the per-part latents, the two multi-granular views, the
+#   full-body latent and the coarse-to-fine token heads;
+# - know its two losses, the latent MSE (Eq. 14) and the token cross-entropy (Eq. 17), and train it
+#   briefly, live;
+# - measure the shipped model: token accuracy per part and granularity against a baseline that
+#   knows no audio;
+# - generate full-body motion for held-out speech, window by window, and check it: seams, energy,
+#   root drift over a minute.
+#
+# **Modules explained:** `m3g_lite.predictor` (`TokenPredictor`, `M3G`), `m3g_lite.attention`
+# (`SAN`, `TCAT`), `m3g_lite.fusion`, `m3g_lite.stage2` (data, training, token accuracy),
+# `m3g_lite.generate` (windowed generation, `python -m m3g_lite generate`).
+#
+# Stage 2 of M3G: the tokenizers of notebooks 03-04 are frozen; the predictor learns to produce
+# their tokens from speech.
+
+# %%
+import m3g_lite
+
+m3g_lite.setup(seed=0, threads=2)
+
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+
+DATA, CHECKPOINTS = Path("../data_samples"), Path("../checkpoints")
+
+# %% [markdown]
+# ## 1. Data: windows with speech, words, speaker and the tokenizer's tokens
+#
+# The predictor trains on the same 64-frame windows as the tokenizers, now with the audio features
+# (onset, amplitude), each frame's word index and the speaker id. Its targets are the frozen
+# MGVQ-VAE's tokens (and codes) of the window's motion, for every part and granularity.
+
+# %%
+from m3g_lite.ablation import tokenizers_from_checkpoint
+from m3g_lite.stage2 import predictor_data
+
+data = predictor_data(DATA)
+tokenizers = tokenizers_from_checkpoint(CHECKPOINTS / "tokenizer_mgvqvae.pt")
+item = data.train[0]
+print(data.how, "| speakers", data.speakers)
+print("training windows:", len(data.train), "| held-out windows:", len(data.val))
+print({k: (v.shape if hasattr(v, "shape") else v) for k, v in item.items()})
+
+# %% [markdown]
+# ## 2. The predictor, equation by equation
+#
+# We run one batch of 4 windows through a fresh `TokenPredictor`, calling its parts in the order of
+# its `forward`. Sizes: d = h = 64, G = 4 granularities, K = 256 codes, D = 64 code width. Every
+# width is m3g_lite's choice (the paper gives none).
+
+# %%
+from m3g_lite.predictor import M3G, PredictorConfig, mean_views
+from m3g_lite.train import collate
+
+torch.manual_seed(0)
+model = M3G(tokenizers, PredictorConfig(speakers=data.speakers)).fit_stats(data.train)
+P = model.predictor
+batch = collate([data.train[i] for i in range(4)])
+x = model.inputs(batch)  # normalised audio, word vectors, speaker rows, masked hints
+print("inputs: audio", tuple(x["audio"].shape), "words", tuple(x["words"].shape),
+      "speaker", tuple(x["speaker"].shape), "hints", tuple(x["hints"].shape))
+print("known (seed) frames per window:", int(x["hints"][0, :, -1].sum()), "of", x["hints"].shape[1])
+
+# %% [markdown]
+# **Eq. 8-9.** Two fusions (face, body) of rhythm and words; the face latent adds the speaker
+# embedding; the body latent starts from the *hints*, the first 8 frames of the motion
+# (ground truth in training, the previous window's motion in generation) and zeros after, read by
+# a self-attentive network (SAN), then attends to the fused speech with a temporal cross-attention
+# block (TCAT). Positions are sinusoidal encodings of the frame time.
+
+# %%
+from m3g_lite.attention import sinusoidal
+
+with torch.no_grad():
+    pos = sinusoidal(torch.arange(64), 64)[None]                       # (1, T, h) p_t
+    p_f = P.speaker(x["speaker"])[:, None].expand(-1, 64, -1)        # (B, T, d) speaker embedding
+    face = P.fusion_face(x["audio"], x["words"])                      # Eq. 8
+    body = P.fusion_body(x["audio"], x["words"])
+    h_face = P.face_in(torch.cat([face.fused, p_f], -1))              # Eq. 9
+    h_hints = P.san(P.hint_in(x["hints"]) + pos)
+    h_body = h_hints + P.body_tcat(h_hints + pos, P.body_in(torch.cat([body.fused, p_f], -1)) + pos)
+    h = {"face": h_face, **{p: P.part_proj[p](h_body) for p in ("upper", "hands", "lower")}}  # Eq. 10
+for name, t in (("f_face", face.fused), ("alpha_face", face.alpha), ("h_face", h_face), ("h_hints", h_hints),
+                ("h_body", h_body), ("h_upper", h["upper"])):
+    print(f"{name:>10}", tuple(t.shape))
+
+# %% [markdown]
+# **Eq. 11-12: two multi-granular views per part.** Mean pooling over 2^i frames, and a TCN with
+# the same layer pattern and strides as the tokenizer's encoder (so it can extract "similar
+# information as the MGVQ-VAE encoder").
+
+# %%
+with torch.no_grad():
+    H_mean = mean_views(h["upper"], 4)                                # Eq. 11
+    H_tcn = P.branches["upper"].tcn(h["upper"])                       # Eq. 12
+print("H_mean (upper):", [tuple(v.shape) for v in H_mean])
+print("H_tcn  (upper):", [tuple(v.shape) for v in H_tcn])
+
+# %% [markdown]
+# **Eq. 13-15.** The G series of each view are concatenated into one sequence (each token carries
+# the time of its centre frame and a granularity embedding), a TCAT lets the mean view attend to
+# the TCN view, and a linear head gives the *reconstruction latent*, trained with an MSE to the
+# tokenizer's codes (Eq. 14). For body parts, a second TCAT attends to the **full-body latent**,
+# the sum of the three body parts' TCN views (Eq. 15), so the hands can follow the arms.
+#
+# **Eq. 16-17.** Token scores, coarse to fine: the coarsest series is predicted alone; every
+# finer one adds the coarser prediction, mapped from its K probabilities to h channels by a
+# learned matrix and repeated twice in time (how the paper adds a K-way prediction to an h-wide
+# series of another length is not written; this is m3g_lite's reading). Cross-entropy against the
+# tokenizer's tokens.
+
+# %%
+with torch.no_grad():
+    out = model(batch)
+    toks, codes = model.targets(batch["features"])
+print("logits (upper):", [tuple(t.shape) for t in out.logits["upper"]], "(B, N_i, K)")
+print("latents (upper):", [tuple(t.shape) for t in out.latents["upper"]], "vs codes", [tuple(c.shape) for c in codes["upper"]])
+print("targets (upper):", [tuple(t.shape) for t in toks["upper"]])
+print("parameters:", sum(p.numel() for p in P.parameters()),
+      "| per part branch:", sum(p.numel() for p in P.branches["upper"].parameters()))
+loss = model.loss(batch)
+print(f"untrained loss {loss.total:.2f} (ln 256 = {np.log(256):.2f} per series, x 4 parts, plus the MSE terms)")
+
+# %% [markdown]
+# ## 3. A short training run, live
+#
+# `stage2.train_predictor` fits the audio statistics, caches the tokenizer's tokens of every
+# window (they never change: the tokenizer is frozen) and runs the course's training loop. Here
+# 40 steps of 16 windows: enough to see both losses fall, far too few to predict anything.
+
+# %%
+from m3g_lite.stage2 import train_predictor
+from m3g_lite.train import TrainConfig
+
+live, res = train_predictor(data, tokenizers, cfg=TrainConfig(steps=40, batch_size=16, log_every=10, threads=2),
+                            progress=False)
+print(f"{'step':>5} {'loss':>7} {'upper/ce':>9} {'upper/mse':>10} {'upper/acc_0':>12}")
+for r in res.history:
+    print(f"{r['step']:>5} {r['loss']:>7.2f} {r['upper/ce']:>9.3f} {r['upper/mse']:>10.4f} {r['upper/acc_0']:>12.3f}")
+
+# %% [markdown]
+# Where a training step's time goes (batch 32 x 64 frames, milliseconds; timings vary between
+# machines, so this cell's output is not compared by the tests):
+
+# %%
+# NBVAL_IGNORE_OUTPUT
+from m3g_lite.stage2 import step_profile
+
+prof = step_profile(live, collate([data.train[i] for i in range(32)]), repeats=2)
+print(", ".join(f"{k} {v:.0f}" for k, v in prof.items()))
+
+# %% [markdown]
+# ## 4. The shipped model: token accuracy per part and granularity
+#
+# `checkpoints/predictor_m3g.pt` was trained 1000 steps, batch 32, on one CPU thread in about 9
+# minutes (`scripts/train_predictor.sh`). An accuracy means little alone, so next to it is a
+# baseline that hears nothing: always answer the token that is most frequent in that part's and
+# series' training targets.
+
+# %%
+from m3g_lite.stage2 import TokenCache, load_or_train_m3g, token_accuracy
+
+m3g = load_or_train_m3g(CHECKPOINTS / "predictor_m3g.pt", CHECKPOINTS / "tokenizer_mgvqvae.pt", data)
+acc = token_accuracy(m3g, data.val)
+train_tokens = TokenCache(data.train, m3g)
+val_tokens = TokenCache(data.val, m3g)
+print(f"{'part':>6} | " + " | ".join(f"{2 ** i}-frame: model / majority" for i in range(4)))
+for p in m3g.config.predictor.parts:
+    cells = []
+    for i in range(4):
+        tr = np.concatenate([train_tokens.tokens[k][f"tokens/{p}/{i}"] for k in range(len(train_tokens))])
+        va = np.concatenate([val_tokens.tokens[k][f"tokens/{p}/{i}"] for k in range(len(val_tokens))])
+        cells.append(f"{acc[p][i]:>6.3f} / {np.mean(va == np.bincount(tr).argmax()):.3f}")
+    print(f"{p:>6} | " + " | ".join(f"{c:>24}" for c in cells))
+
+# %% [markdown]
+# *Takeaway:* compare each model figure with the majority figure beside it. Where the model is
+# well above, it has learned something from speech and seed frames; where the two are equal the
+# series is nearly constant in the data (the coarsest, 8-frame series collapsed onto one or two
+# codes in our tokenizer, notebook 04, so both score near 1 there and it says nothing). Token
+# accuracy is strict: a different but similar code counts as wrong, so notebook 07's motion
+# metrics are the fairer judges.
+
+# %% [markdown]
+# ## 5. Generation from held-out speech
+#
+# `generate.generate_motion` cuts the audio into 64-frame windows that overlap by 8 frames; each
+# window's 8 seed frames are the previous window's motion there. Each window's tokens are decoded
+# and neighbouring windows are cross-faded over the 8 frames they share. (A first version decoded
+# all windows' tokens as one series, so the decoder never saw a boundary; the motion still jumped
+# where one window's tokens gave way to the next, because two windows disagree. The docstring of
+# `m3g_lite/generate.py` has the measurements; the cross-fade removed the jump.)
+# How tokens are read from the scores is open in the paper. The most likely token everywhere gives
+# a speaker far calmer than the data; sampling every series makes the one-token-per-frame series
+# flicker. The default samples the 2-, 4- and 8-frame series at temperature 0.8 and takes the most
+# likely 1-frame token (the comment at `DEFAULT_TEMPERATURE` has the measurements). Here a
+# held-out clip of speaker 2, with its TextGrid, and the wrist's speed and jerkiness (mean
+# acceleration) for three ways of choosing tokens.
+
+# %%
+from m3g_lite.data import Beat2Folder
+from m3g_lite.generate import drift, generate_motion, speech_inputs
+from m3g_lite.skeleton import JOINT_NAMES
+from m3g_lite.viz import joint_speed
+
+clip = next(c for c in data.test if c.speaker == 2)
+paths = Beat2Folder(DATA).paths(clip.id)
+inputs = speech_inputs(paths.wav, textgrid=paths.textgrid)
+gen = generate_motion(m3g, inputs.audio, inputs.words, speaker=clip.speaker, seed=0)
+print(f"{clip.id}: {len(gen.motion)} frames from {gen.windows} windows; mode {inputs.mode}")
+wrist = JOINT_NAMES.index("right_wrist")
+v_gen, v_gt = joint_speed(gen.motion.joints()), joint_speed(clip.motion.joints())
+print(f"right-wrist speed: generated {v_gen[:, wrist].mean():.2f} m/s, ground truth {v_gt[:, wrist].mean():.2f} m/s")
+def wrist_acc(motion):
+    j = motion.joints()[:, wrist]
+    return np.linalg.norm(np.diff(j, 2, axis=0), axis=1).mean() * 30 ** 2  # m/s^2
+
+
+print(f"  ground truth: wrist speed {v_gt[:, wrist].mean():.2f} m/s, acceleration {wrist_acc(clip.motion):.1f} m/s^2")
+recon = m3g.tokenizers.reconstruct(clip.motion)
+print(f"  tokenizer reconstruction: wrist speed {joint_speed(recon.joints())[:, wrist].mean():.2f} m/s, "
+      f"acceleration {wrist_acc(recon):.1f} m/s^2")
+for label, t, fine in (("argmax everywhere", 0.0, False), ("default (0.8, finest argmax)", 0.8, False),
+                       ("every series sampled at 0.8", 0.8, True)):
+    g = generate_motion(m3g, inputs.audio, inputs.words, speaker=clip.speaker, temperature=t, seed=0,
+                        sample_finest=fine)
+    print(f"  {label:>29}: wrist speed {joint_speed(g.motion.joints())[:, wrist].mean():.2f} m/s, "
+          f"acceleration {wrist_acc(g.motion):.1f} m/s^2")
+
+# %%
+fig, ax = plt.subplots(figsize=(9, 2.6))
+tt = np.arange(len(v_gt)) / 30
+ax.plot(tt, v_gt[:, wrist], lw=0.8, label="ground truth")
+ax.plot(tt, v_gen[:, wrist], lw=0.8, label="generated")
+for k in range(1, gen.windows):
+    ax.axvspan(k * 56 / 30, (k * 56 + 8) / 30, color="0.85", zorder=-1)
+ax.set(xlabel="time (s)", ylabel="m/s", title="right-wrist speed; grey: the 8 frames where two windows cross-fade")
+ax.legend(loc="upper right", fontsize=8)
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
+# *Takeaway:* the generated wrist moves in bursts of about the size of the ground truth's, but
+# not at the same moments, and it rarely comes to rest in the pauses: the model has learned
+# *that* the speaker gestures, much less *when*. It is also jerkier: the printed accelerations
+# are several times the ground truth's. Part of that is stage 1: the tokenizer's own
+# reconstruction of this clip (`m3g.tokenizers.reconstruct(clip.motion)`) already has about twice
+# the ground truth's wrist acceleration, and sampled tokens add to it. The grey cross-fades are
+# not where the speed peaks; the numbers below check that over a whole minute.
+
+# %% [markdown]
+# **Seams and drift, measured over a minute.** A minute of held-out speech (the test clips of every
+# speaker, one after another, generated as speaker 1 from audio alone): the mean joint speed in
+# the cross-fade frames against all frames, and the root's horizontal drift.
+
+# %%
+minute = np.concatenate([c.audio for c in data.test])
+minute = np.concatenate([minute] * int(np.ceil(1800 / len(minute))))[:1800]  # exactly 60 s
+long = generate_motion(m3g, minute, None, speaker=1, seed=0)
+speed = joint_speed(long.motion.joints()).mean(1)  # (T,) mean over joints
+fade = np.concatenate([np.arange(k * 56, k * 56 + 8) for k in range(1, long.windows)])
+print(f"{long.windows} windows: mean joint speed in cross-fade frames {speed[fade].mean():.3f} m/s, "
+      f"in all frames {speed.mean():.3f} m/s (ratio {speed[fade].mean() / speed.mean():.2f})")
+d = drift(long.motion)
+print(f"root drift over 60 s: {d['end_m']:.2f} m at the end, at most {d['max_m']:.2f} m from the start")
+
+# %% [markdown]
+# And the whole body, generated next to the ground truth, with the speech (in the MP4 the
+# `generate` command writes; the GIF here is silent):
+
+# %%
+# NBVAL_IGNORE_OUTPUT
+from m3g_lite.render import show_animation
+
+show_animation([clip.motion.slice(0, 240), gen.motion.slice(0, 240)], labels=["ground truth", "M3G (ours)"], every=3)
+
+# %% [markdown]
+# The same from a terminal, for any wav (any sample rate), with an optional transcript that is
+# aligned offline, or a TextGrid:
+#
+# ```
+# python -m m3g_lite generate my_speech.wav --transcript "what I said" --speaker 2 -o out.npz --video out.mp4
+# ```
+#
+# `out.npz` has BEAT2's keys and shapes, so the SMPL-X Blender add-on opens it.
+#
+# ## 6. The ablation switches (the paper's Table 3)
+#
+# Each switch of `PredictorConfig` removes exactly the piece it names, which the tests check
+# parameter by parameter: `separate_body_latents=False` (one projection for upper, hands and
+# lower instead of Eq. 10's three), `use_text=False` (alpha = 1: audio only), `use_tcn_view=False`
+# (the mean view stands in for Eq. 12's TCN), `use_full_body=False` (no Eq. 15). `python -m m3g_lite
+# train-predictor --ablation no-text ...` trains one; notebook 07 compares them.
+
+# %%
+from m3g_lite.stage2 import ABLATIONS, ablation_config
+from m3g_lite.predictor import TokenPredictor
+
+for name in ABLATIONS:
+    torch.manual_seed(0)
+    n = sum(p.numel() for p in TokenPredictor(ablation_config(name, speakers=data.speakers)).parameters())
+    print(f"{name:>20}: {n:>9,} parameters")
+
+# %% [markdown]
+# ## Summary
+# - The predictor turns per-frame speech features into token scores for every part and
+#   granularity; each block is one equation of the paper, and each open choice is commented where
+#   it is made (`m3g_lite/predictor.py`).
+# - It trains against the frozen tokenizer: cross-entropy on tokens, MSE on codes.
+# - Generation runs window by window, each seeded by the last, neighbours cross-faded: no
+#   seams, any length; the sampling temperature sets how lively the speaker is.
+# - On our small synthetic corpus the model learns when to gesture much better than which
+#   gesture; the accuracy table says how much better than chance.
+#
+# ## Exercises
+# 1. **Mean pooling over 2^i frames (Eq. 11).** Write `my_mean_views(h, G)` for h (B, T, h) with T a
+#    multiple of 2^(G-1) and compare it with `m3g_lite.predictor.mean_views` on random input.
+# 2. **Coarse to fine.** In `CoarseToFineHeads.forward`, the coarser scores are turned into
+#    probabilities, projected and repeated. Write the upsampling step yourself for probabilities
+#    (B, N, K) and a matrix (K, h), and check it against the module's `coarse[i]` and
+#    `repeat_interleave`. Then: what changes if you feed the coarser *argmax* as a one-hot
+#    instead?
+# 3. **Temperature.** Generate the held-out clip at temperatures 0, 0.4, 0.8, 1.2 and plot the
+#    wrist speed and acceleration against the ground truth's. Which temperature would you ship,
+#    and why is the question not settled by one clip? What does `sample_finest=True` change?
+# 4. *(Conceptual)* Why are the seed frames masked after frame 8 during training, and what would go
+#    wrong at generation time if the model saw the whole ground-truth window as hints?
