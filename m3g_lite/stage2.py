@@ -55,7 +55,7 @@ def ablation_config(name: str, **overrides) -> PredictorConfig:
 @dataclasses.dataclass
 class PredictorData:
     train: Windows        # training windows (raw features, audio, word indices, speaker)
-    val: Windows          # held-out windows of the same length (token accuracy)
+    val: Windows          # held-out windows, not overlapping, 64 frames or the shortest held-out piece
     test: list[Clip]      # whole held-out clips (generation, evaluation)
     speakers: tuple[int, ...]
     how: str
@@ -99,8 +99,11 @@ def predictor_data(root, length: int = 64, stride: int = 20, vocab: WordVectors 
         raise DataError(root, "train_test_split.csv", "at least one training clip"
                         + (f" of speakers {speakers}" if speakers else ""), "none")
     spk = tuple(sorted({c.speaker if c.speaker is not None else 0 for c in train_clips}))
-    return PredictorData(Windows(train_clips, length, stride, vocab=vocab), Windows(test, length, length, vocab=vocab),
-                         test, spk, how)
+    # Held-out windows do not overlap; a held-out piece shorter than a window (the last 20 % of a
+    # short clip) shortens them all, to a multiple of 8 frames (the coarsest token).
+    val_len = max(8, min([length] + [len(c) for c in test]) // 8 * 8)
+    return PredictorData(Windows(train_clips, length, stride, vocab=vocab),
+                         Windows(test, val_len, val_len, vocab=vocab), test, spk, how)
 
 
 class TokenCache:
@@ -189,6 +192,8 @@ def load_or_train_m3g(checkpoint, tokenizer_checkpoint, data: PredictorData | No
 @torch.no_grad()
 def token_accuracy(model: M3G, windows, batch_size: int = 64) -> dict[str, list[float]]:
     """{part: [accuracy of series 0, ..., G-1]}: argmax tokens vs the tokenizer's, on ``windows``."""
+    if len(windows) == 0:
+        raise ValueError("token_accuracy: no held-out windows (every held-out clip is shorter than 8 frames)")
     G = model.config.predictor.granularities
     hits = {p: np.zeros(G) for p in model.config.predictor.parts}
     counts = np.zeros(G)

@@ -220,3 +220,19 @@ def test_crossfade_keeps_single_windows_and_blends_only_the_overlaps(model):
     mid = model.tokenizers.decode_tokens(win[1])  # window 1 alone, frames 56..120 of the clip
     # outside the overlaps the clip is window 1's own motion (rotations; translation integrates)
     assert np.allclose(three.poses[64:112], mid.poses[8:56], atol=1e-4)
+
+
+@needs_ckpt
+def test_train_predictor_command_on_a_single_clip_folder(tmp_path, capsys):
+    """A folder with one clip and no split file: the last 20 % is held out, training runs, JSON comes out."""
+    from m3g_lite.cli import main
+    from m3g_lite.stage2 import m3g_from_checkpoint
+
+    out = tmp_path / "m3g.pt"
+    assert main(["train-predictor", "--data", str(ROOT / "data_samples" / "slice"), "--steps", "3",
+                 "--batch-size", "4", "--threads", "1", "--ship", "--json", "-o", str(out)]) == 0
+    figures = json.loads(capsys.readouterr().out)
+    assert figures["steps"] == 3 and "last 20%" in figures["held_out"]
+    assert set(figures["token_accuracy"]) == {"face", "upper", "hands", "lower"}
+    assert all(0 <= a <= 1 for accs in figures["token_accuracy"].values() for a in accs)
+    assert m3g_from_checkpoint(out).config.predictor.speakers == (2,)
