@@ -1,4 +1,30 @@
-"""Metrics of the paper's tables. This module starts with the tokenizers' reconstruction error.
+"""Metrics of the paper's tables: reconstruction (JRMSE) and generation (FGD, BC, Diversity, face MSE, LVD).
+
+Every metric takes :class:`~m3g_lite.motion.Motion` objects (or lists of them)
+and returns a float in its own unit; :data:`UNITS` and :data:`PAPER_SCALE`
+say what that unit is and how the paper's tables scale it, and
+:func:`format_metric` prints both, because EMAGE's users report mistaking the
+table's x1e-1 / x1e-8 for the numbers themselves (FACTS.md section 5).
+
+Generation metrics (FACTS.md section 5 gives the field's definitions):
+
+- ``fgd(real, generated)``: Frechet distance between the two sets' feature
+  vectors from :mod:`m3g_lite.feature_net` (m3g_lite's own auto-encoder,
+  trained on ``data_samples``), ``|mu1 - mu2|^2 + Tr(S1 + S2 - 2 (S1 S2)^(1/2))``
+  with 1e-6 added to the covariances' diagonals. The matrix square root is taken
+  stably: ``Tr((S1 S2)^(1/2)) = Tr((A S2 A)^(1/2))`` with ``A = S1^(1/2)``, and
+  ``A S2 A`` is symmetric positive semi-definite, so both roots come from
+  ``eigh`` with negative round-off eigenvalues clipped to 0 (no complex parts to
+  drop, unlike ``scipy.linalg.sqrtm`` on the non-symmetric ``S1 S2``). Unit:
+  squared feature units of *our* network: comparable only with FGDs from it.
+- ``beat_consistency(motion, audio)``: how close motion beats fall to audio
+  onsets, in [0, 1] (higher is better); defined at :func:`beat_consistency`.
+- ``diversity(motion)``: L1div, mean over frames of the L1 distance (metres,
+  summed over joints and axes) of the root-relative pose to the clip's mean pose.
+- ``face_mse``, ``face_lvd``: on the jaw rotation (axis-angle, rad) and the 100
+  FLAME expression coefficients, **not on FLAME mesh vertices** as in the paper
+  (the FLAME model is licensed and not shipped), so their values are not
+  comparable with the paper's x1e-8 / x1e-5 vertex figures.
 
 JRMSE (paper, Tables 2 and 4: "joints' rotation Mean Square Error", per body
 part). The paper does not say in which rotation representation the error is
@@ -22,13 +48,17 @@ geodesic angle between true and reconstructed joint rotations.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from .motion import Motion, part_features
 from .rotations import axis_angle_to_matrix, geodesic_distance
 from .skeleton import PARTS
 
-__all__ = ["jrmse", "jrmse_all", "mean_angle_deg", "PAPER_SCALE", "JRMSE_UNITS", "format_jrmse"]
+__all__ = ["jrmse", "jrmse_all", "mean_angle_deg", "PAPER_SCALE", "JRMSE_UNITS", "format_jrmse",
+           "frechet_distance", "fgd", "beat_consistency", "motion_beats", "diversity", "face_mse", "face_lvd",
+           "UNITS", "TABLE_SCALE", "PAPER_TABLE_SCALE", "format_metric", "BC_SIGMA_S", "BC_SKIP_S"]
 
 PAPER_SCALE = {"face": 1e-3, "upper": 1e-2, "hands": 1e-2, "lower": 1e-2, "global": 1e-2}
 JRMSE_UNITS = {"face": "Rot6D+expr MSE", "upper": "Rot6D MSE", "hands": "Rot6D MSE", "lower": "Rot6D MSE",
@@ -74,3 +104,136 @@ def format_jrmse(part: str, value: float, std: float | None = None) -> str:
     exp = int(round(np.log10(s)))
     body = f"{value / s:.3f}" + ("" if std is None else f" ± {std / s:.3f}")
     return f"{part} {body} (x1e{exp}, {JRMSE_UNITS[part]})"
+
+
+# ---- generation metrics -------------------------------------------------------------------------
+
+# How the paper's Table 1 prints each metric (x1e-1 means the table shows value / 1e-1) ...
+PAPER_TABLE_SCALE = {"FGD": 1e-1, "BC": 1e-1, "Diversity": 1.0, "MSE": 1e-8, "LVD": 1e-5}
+# ... and how the course's tables print them. BC and Diversity are in the paper's units and scaling.
+# FGD depends on the feature network and the face metrics are on parameters, not vertices, so their
+# paper scalings would print meaningless digits (a face MSE of 0.004 at x1e-8 reads 417453): the
+# course prints those three x1e-3, and says so next to every value.
+TABLE_SCALE = {"FGD": 1e-3, "BC": 1e-1, "Diversity": 1.0, "MSE": 1e-3, "LVD": 1e-3}
+UNITS = {"FGD": "squared feature units of m3g_lite's FGD network", "BC": "dimensionless, 0..1",
+         "Diversity": "metres (L1 over joints and axes)",
+         "MSE": "jaw axis-angle + expression coefficients squared, NOT FLAME vertices",
+         "LVD": "jaw axis-angle + expression coefficients, NOT FLAME vertices"}
+BC_SIGMA_S = 0.3   # seconds: the Gaussian width of beat consistency (FACTS.md 5)
+BC_SKIP_S = 2.0    # seconds skipped at each end of a clip
+BC_ORDER = 3       # a motion beat is a minimum over +-3 frames (a 7-frame neighbourhood)
+BC_MIN_SPEED = 0.1  # ... where the normalised speed exceeds this
+
+
+def _motions(x) -> list[Motion]:
+    return [x] if isinstance(x, Motion) else list(x)
+
+
+def frechet_distance(a: np.ndarray, b: np.ndarray, eps: float = 1e-6) -> float:
+    """Frechet distance between Gaussians fitted to feature sets a (N, F) and b (M, F), computed stably."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    if a.ndim != 2 or b.ndim != 2 or a.shape[1] != b.shape[1] or min(len(a), len(b)) < 2:
+        raise ValueError(f"frechet_distance: need two (N >= 2, F) feature sets of one width, got {a.shape}, {b.shape}")
+    mu1, mu2 = a.mean(0), b.mean(0)
+    I = np.eye(a.shape[1])
+    S1, S2 = np.cov(a, rowvar=False) + eps * I, np.cov(b, rowvar=False) + eps * I
+
+    def sqrt_psd(S):  # symmetric PSD square root via eigh, round-off negatives clipped
+        w, V = np.linalg.eigh((S + S.T) / 2)
+        return (V * np.sqrt(np.clip(w, 0, None))) @ V.T
+
+    A = sqrt_psd(S1)
+    tr_cross = np.sqrt(np.clip(np.linalg.eigvalsh(A @ S2 @ A), 0, None)).sum()  # Tr((S1 S2)^(1/2))
+    return float(max(0.0, ((mu1 - mu2) ** 2).sum() + np.trace(S1) + np.trace(S2) - 2 * tr_cross))
+
+
+def fgd(real, generated, net=None) -> float:
+    """FGD between two clips or lists of clips (features of :mod:`m3g_lite.feature_net`)."""
+    from .feature_net import shipped_feature_net
+
+    net = net or shipped_feature_net()
+    return frechet_distance(net.features(_motions(real)), net.features(_motions(generated)))
+
+
+def motion_beats(motion: Motion, joint_speed_mean: np.ndarray | None = None) -> list[np.ndarray]:
+    """Per upper-body joint, the motion beats in seconds: minima of the joint's speed (over +-3
+    frames) where its speed, divided by its mean training speed, exceeds 0.1."""
+    from scipy.signal import argrelextrema
+
+    from .feature_net import bc_joints, shipped_feature_net
+
+    if joint_speed_mean is None:
+        joint_speed_mean = shipped_feature_net().joint_speed_mean.numpy()
+    speed = np.linalg.norm(np.diff(bc_joints(motion), axis=0), axis=-1) * motion.fps  # (T-1, J)
+    speed = speed / np.maximum(joint_speed_mean, 1e-6)
+    beats = []
+    for j in PARTS["upper"]:
+        idx = argrelextrema(speed[:, j], np.less, order=BC_ORDER)[0]
+        beats.append(idx[speed[idx, j] > BC_MIN_SPEED] / motion.fps)
+    return beats
+
+
+def beat_consistency(motion: Motion, audio, sr: int | None = None, joint_speed_mean=None) -> float:
+    """BC (the paper's "Beat Align"): for every audio onset between 2 s and the end minus 2 s,
+    ``exp(-d^2 / (2 * 0.3^2))`` with d the seconds to the nearest motion beat of a joint, averaged
+    over onsets and then over the 13 upper-body joints (FACTS.md 5). ``audio``: a path, or samples
+    at ``sr`` (default 16 kHz). A joint without any motion beat scores 0; a clip without onsets is an error."""
+    from .audio import SAMPLE_RATE, load_audio, onset_times
+
+    if isinstance(audio, str) or hasattr(audio, "__fspath__"):
+        samples = load_audio(audio)[0]
+    else:  # samples, at 16 kHz unless ``sr`` says otherwise
+        samples = load_audio(np.asarray(audio), sr=sr or SAMPLE_RATE)[0]
+    onsets = onset_times(samples)
+    dur = len(motion) / motion.fps
+    onsets = onsets[(onsets >= BC_SKIP_S) & (onsets <= dur - BC_SKIP_S)]
+    if onsets.size == 0:
+        raise ValueError(f"beat_consistency: no audio onsets between {BC_SKIP_S} s and {dur - BC_SKIP_S:.1f} s")
+    scores = []
+    for beats in motion_beats(motion, joint_speed_mean):
+        if beats.size == 0:
+            scores.append(0.0)
+            continue
+        d = np.abs(onsets[:, None] - beats[None]).min(1)  # (onsets,) seconds to the nearest beat
+        scores.append(float(np.exp(-d ** 2 / (2 * BC_SIGMA_S ** 2)).mean()))
+    return float(np.mean(scores))
+
+
+def diversity(motion) -> float:
+    """L1div: mean over frames of sum |pose - mean pose| of root-relative joints (metres); a list of
+    clips gives the frame-weighted mean."""
+    total, frames = 0.0, 0
+    for m in _motions(motion):
+        j = m.joints()
+        j = j - j[:, :1]  # root-relative
+        total += np.abs(j - j.mean(0)).sum(axis=(1, 2)).sum()
+        frames += len(m)
+    return float(total / frames)
+
+
+def _face(m: Motion) -> np.ndarray:
+    return np.concatenate([m.poses[:, 22], m.expressions], axis=1).astype(np.float64)  # (T, 3 + 100)
+
+
+def face_mse(gt, pred) -> float:
+    """Mean squared error over frames and the 103 jaw + expression channels (not FLAME vertices)."""
+    pairs = list(zip(_motions(gt), _motions(pred)))
+    err = [((_face(a) - _face(b)) ** 2).sum() for a, b in pairs if _pair(a, b)]
+    return float(sum(err) / sum(len(a) * 103 for a, _ in pairs))
+
+
+def face_lvd(gt, pred) -> float:
+    """L1 difference of frame-to-frame changes, mean over frames and the 103 channels (not vertices)."""
+    pairs = list(zip(_motions(gt), _motions(pred)))
+    err = [np.abs(np.diff(_face(a), axis=0) - np.diff(_face(b), axis=0)).sum() for a, b in pairs if _pair(a, b)]
+    return float(sum(err) / sum((len(a) - 1) * 103 for a, _ in pairs))
+
+
+def format_metric(name: str, value: float, std: float | None = None) -> str:
+    """'BC 7.398 ± 0.010 (x1e-1, dimensionless, 0..1; the paper's table: x1e-1)': the course's table
+    scaling, the unit, and the paper's scaling for the same column."""
+    s, ps = TABLE_SCALE[name], PAPER_TABLE_SCALE[name]
+    exp, pexp = int(round(np.log10(s))), int(round(np.log10(ps)))
+    body = f"{value / s:.3f}" + ("" if std is None else f" ± {std / s:.3f}")
+    scale = f"x1e{exp}, " if exp else ""
+    return f"{name} {body} ({scale}{UNITS[name]}; the paper's table: {'x1e' + str(pexp) if pexp else 'as is'})"

@@ -1,0 +1,284 @@
+"""Evaluation: the paper's Table 1 in miniature, with baselines that say what each number means.
+
+``python -m m3g_lite evaluate --data DIR`` generates motion for every clip of a
+folder's test split (else val, else the last 20 % of each clip) and scores it
+with :mod:`m3g_lite.metrics`: FGD, BC, Diversity, face MSE, LVD, mean ± std
+over generation seeds (the paper: 5 runs). The rows, all computed the same way:
+
+- ``ground truth``: the test motion itself (FGD 0 and MSE 0 by construction;
+  its BC and Diversity are the targets);
+- ``reconstruction``: the test motion through the M3G checkpoint's tokenizer
+  (tokens in, tokens out): the best a perfect predictor could reach;
+- ``M3G``: the multi-granular predictor;
+- ``single-granular``: the same predictor on the one-token-per-frame VQ-VAE
+  (EMAGE's design; ``checkpoints/predictor_vqvae.pt``);
+- ``random tokens``: uniformly random tokens of every part and series, decoded
+  by the same tokenizer: the floor;
+- ``mismatched audio``: M3G driven by another test clip's speech (and words),
+  scored against this clip: whatever survives is not audio-driven.
+
+Generation is seeded by each clip's first 8 ground-truth frames, as in EMAGE's
+test protocol, and samples tokens with the default of :mod:`m3g_lite.generate`;
+seed k samples with torch seed k. Deterministic rows are run once (std 0).
+Comparable with the paper: nothing numerically (another dataset, our FGD
+network, face metrics on parameters instead of FLAME vertices); comparable
+across the rows of one table: everything.
+
+Shapes: T frames.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from . import metrics as M
+from .data import Clip
+from .errors import DataError
+from .generate import generate_motion
+from .motion import Motion
+from .predictor import M3G
+
+__all__ = ["METHODS", "METRICS", "score", "generate_for", "random_tokens_motion", "evaluate_methods",
+           "summarize", "format_table", "run_predictor_ablation", "test_clips", "CHECKPOINTS"]
+
+METRICS = ("FGD", "BC", "Diversity", "MSE", "LVD")
+METHODS = ("ground truth", "reconstruction", "M3G", "single-granular", "random tokens", "mismatched audio")
+HIGHER_IS_BETTER = {"FGD": False, "BC": True, "Diversity": True, "MSE": False, "LVD": False}
+CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
+
+
+def score(gt: list[Motion], gen: list[Motion], wavs: list) -> dict[str, float]:
+    """The five metrics of one method on one run: FGD over the set, BC / Diversity / MSE / LVD over clips."""
+    return {"FGD": M.fgd(gt, gen), "BC": float(np.mean([M.beat_consistency(g, w) for g, w in zip(gen, wavs)])),
+            "Diversity": M.diversity(gen), "MSE": M.face_mse(gt, gen), "LVD": M.face_lvd(gt, gen)}
+
+
+def _words(clip: Clip, vocab) -> np.ndarray:
+    return np.array([vocab.index(w) for w in clip.words], np.int64) if clip.words else None
+
+
+def generate_for(model: M3G, clip: Clip, vocab, seed: int, driver: Clip | None = None) -> Motion:
+    """Motion for ``clip`` (its length, its first 8 frames as seed), driven by ``driver``'s speech
+    (default: its own), tiled or cropped to the clip's length."""
+    driver = driver or clip
+    T = len(clip)
+    reps = -(-T // len(driver))
+    audio = np.concatenate([driver.audio] * reps)[:T]
+    words = _words(driver, vocab)
+    words = None if words is None else np.concatenate([words] * reps)[:T]
+    speaker = clip.speaker if clip.speaker in model.config.predictor.speakers else None
+    return generate_motion(model, audio, words, speaker=speaker, seed_motion=clip.motion, seed=seed,
+                           start_trans=clip.motion.trans[0]).motion
+
+
+def random_tokens_motion(model: M3G, clip: Clip, seed: int) -> Motion:
+    """Uniformly random tokens of every part and series of the model's tokenizer, decoded."""
+    g = torch.Generator().manual_seed(seed)
+    c = model.config.predictor
+    T = len(clip)
+    tokens = {p: [torch.randint(0, c.codebook_size, (-(-T // 2 ** i),), generator=g) for i in range(c.granularities)]
+              for p in c.parts}
+    return model.tokenizers.decode_tokens(tokens, start_trans=clip.motion.trans[0])
+
+
+def evaluate_methods(clips: list[Clip], wavs: list, model: M3G, baseline: M3G | None = None, seeds: int = 3,
+                     methods=METHODS, vocab=None, log=lambda msg: None) -> list[dict]:
+    """[{"method", "seed", "FGD", "BC", "Diversity", "MSE", "LVD", "seconds"}, ...] for the given methods."""
+    from .text import WordVectors
+
+    vocab = vocab or WordVectors.load()
+    gt = [c.motion for c in clips]
+    rows = []
+    for method in methods:
+        runs = [0] if method in ("ground truth", "reconstruction") else range(seeds)
+        for s in runs:
+            t0 = time.perf_counter()
+            if method == "ground truth":
+                gen = gt
+            elif method == "reconstruction":
+                gen = [model.tokenizers.reconstruct(m) for m in gt]
+            elif method == "M3G":
+                gen = [generate_for(model, c, vocab, s) for c in clips]
+            elif method == "single-granular":
+                if baseline is None:
+                    continue
+                gen = [generate_for(baseline, c, vocab, s) for c in clips]
+            elif method == "random tokens":
+                gen = [random_tokens_motion(model, c, s) for c in clips]
+            elif method == "mismatched audio":
+                gen = [generate_for(model, c, vocab, s, driver=clips[(k + 1) % len(clips)]) for k, c in enumerate(clips)]
+            else:
+                raise ValueError(f"unknown method {method!r}; choose from {METHODS}")
+            rows.append({"method": method, "seed": s, **score(gt, gen, wavs), "seconds": time.perf_counter() - t0})
+            log(f"{method} seed {s}: " + ", ".join(f"{k} {rows[-1][k]:.4g}" for k in METRICS))
+    return rows
+
+
+def summarize(rows: list[dict], reference: str = "M3G", key: str = "method") -> list[dict]:
+    """Mean ± std over seeds per method and metric, with Welch's t-test against ``reference``."""
+    from scipy import stats
+
+    groups: dict[str, list[dict]] = {}
+    for r in rows:
+        groups.setdefault(r[key], []).append(r)
+    out = []
+    for name, rs in groups.items():
+        entry = {key: name, "n": len(rs)}
+        for m in METRICS:
+            xs = [r[m] for r in rs]
+            ref = [r[m] for r in groups.get(reference, [])]
+            p = None
+            if name != reference and len(xs) > 1 and len(ref) > 1 and (np.std(xs) > 0 or np.std(ref) > 0):
+                p = float(stats.ttest_ind(xs, ref, equal_var=False).pvalue)
+            entry[m] = {"mean": float(np.mean(xs)), "std": float(np.std(xs, ddof=1)) if len(xs) > 1 else 0.0,
+                        "p_vs_" + reference.replace(" ", "_"): p}
+        out.append(entry)
+    return out
+
+
+def format_table(summary: list[dict], key: str = "method") -> str:
+    """The paper's Table 1 layout: rows = methods, columns FGD, BC, Diversity, MSE, LVD, in its scaling."""
+    def title(m):
+        return m if M.TABLE_SCALE[m] == 1 else f"{m} x{M.TABLE_SCALE[m]:.0e}".replace("e-0", "e-")
+
+    head = f"{key:<22}" + "".join(f"{title(m):>22}" for m in METRICS)
+    arrows = f"{'':<22}" + "".join(f"{('higher' if HIGHER_IS_BETTER[m] else 'lower') + ' is better':>22}"
+                                   for m in METRICS)
+    lines = [head, arrows]
+    for e in summary:
+        cells = []
+        for m in METRICS:
+            v, s = e[m]["mean"] / M.TABLE_SCALE[m], e[m]["std"] / M.TABLE_SCALE[m]
+            p = next(iter(x for k, x in e[m].items() if k.startswith("p_vs_")), None)
+            cells.append(f"{v:.3f} ± {s:.3f}" + ("" if p is None else ("*" if p < 0.05 else " ")))
+        lines.append(f"{e[key]:<22}" + "".join(f"{c:>22}" for c in cells) + f"   (n={e['n']})")
+    lines.append("± : std over seeds; * : p < 0.05 (Welch) against the reference row. Units: "
+                 + "; ".join(f"{m} {M.UNITS[m]}" for m in METRICS))
+    return "\n".join(lines)
+
+
+def run_predictor_ablation(root, ablations=None, steps: int = 300, seeds: int = 3, batch_size: int = 32,
+                           threads: int = 1, tokenizer=CHECKPOINTS / "tokenizer_mgvqvae.pt",
+                           log=lambda msg: None) -> dict:
+    """The paper's Table 3 in miniature: train each predictor ablation ``seeds`` times (training
+    seed s, generation seed s) for ``steps`` steps and score it like :func:`evaluate_methods`'s M3G row.
+
+    Returns {"results": [{"ablation", "seed", "steps", "train_seconds", FGD, BC, Diversity, MSE, LVD,
+    "token_accuracy"}, ...], ...}.
+    """
+    from .ablation import tokenizers_from_checkpoint
+    from .stage2 import ABLATIONS, ablation_config, predictor_data, token_accuracy, train_predictor
+    from .train import TrainConfig
+
+    ablations = list(ablations or ABLATIONS)
+    data = predictor_data(root)
+    clips, wavs, how = test_clips(root)
+    vocab = data.train.vocab
+    gt = [c.motion for c in clips]
+    rows = []
+    for name in ablations:
+        for s in range(seeds):
+            tok = tokenizers_from_checkpoint(tokenizer)
+            cfg = TrainConfig(steps=steps, batch_size=batch_size, seed=s, threads=threads, log_every=steps)
+            model, res = train_predictor(data, tok, ablation_config(name), cfg, progress=False)
+            gen = [generate_for(model, c, vocab, s) for c in clips]
+            rows.append({"ablation": name, "seed": s, "steps": steps, "train_seconds": round(res.seconds, 1),
+                         **score(gt, gen, wavs), "token_accuracy": token_accuracy(model, data.val)})
+            log(f"{name} seed {s}: " + ", ".join(f"{k} {rows[-1][k]:.4g}" for k in METRICS)
+                + f" ({res.seconds:.0f} s)")
+    return {"data": str(root), "held_out": how, "steps": steps, "seeds": seeds, "batch_size": batch_size,
+            "results": rows}
+
+
+def _ablate_verb(args) -> int:
+    import json
+    import sys
+
+    torch.set_num_threads(args.threads)
+    log = (lambda *_: None) if args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
+    out = run_predictor_ablation(args.data, args.ablations, args.steps, args.seeds, args.batch_size, args.threads,
+                                 args.tokenizer, log=log)
+    out["summary"] = summarize(out["results"], reference="full", key="ablation")
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"data: {args.data} ({out['held_out']}); {args.steps} steps, {args.seeds} seeds")
+        print(format_table(out["summary"], key="ablation"))
+    return 0
+
+
+def test_clips(root) -> tuple[list[Clip], list, str]:
+    """The clips a folder is evaluated on, their audio, and what was held out."""
+    from .stage2 import predictor_data
+
+    data = predictor_data(root)
+    wavs = [(c.wav_path if c.wav_path is not None else None) for c in data.test]
+    if any(w is None for w in wavs):
+        raise DataError(root, "wave16k/", "a wav file for every evaluated clip", "missing")
+    if data.how.startswith(f"{len(data.test)} clips, last"):  # held-out tails: score against their own audio
+        from .audio import SAMPLE_RATE, load_audio
+
+        cut = [load_audio(c.wav_path).samples for c in data.test]
+        wavs = []
+        for c, full in zip(data.test, cut):
+            n = len(c) * SAMPLE_RATE // 30
+            wavs.append(full[len(full) - n:])
+    return data.test, wavs, data.how
+
+
+def _evaluate_verb(args) -> int:
+    import json
+    import sys
+
+    from .stage2 import m3g_from_checkpoint
+
+    torch.set_num_threads(args.threads)
+    log = (lambda *_: None) if args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
+    clips, wavs, how = test_clips(args.data)
+    model = m3g_from_checkpoint(args.checkpoint)
+    baseline = m3g_from_checkpoint(args.baseline) if args.baseline and Path(args.baseline).exists() else None
+    methods = [m for m in args.methods if m != "single-granular" or baseline is not None]
+    rows = evaluate_methods(clips, wavs, model, baseline, args.seeds, methods, log=log)
+    summary = summarize(rows)
+    out = {"data": str(args.data), "held_out": how, "checkpoint": str(args.checkpoint), "seeds": args.seeds,
+           "results": rows, "summary": summary}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"data: {args.data} ({how}); {args.seeds} seeds; checkpoint {args.checkpoint}")
+        print(format_table(summary))
+    return 0
+
+
+def add_cli(sub) -> None:
+    p = sub.add_parser("evaluate", help="score a predictor checkpoint on a folder's test split (FGD, BC, ...)",
+                       description="The paper's Table 1 in miniature: FGD, BC, Diversity, face MSE and LVD, "
+                                   "mean ± std over seeds, next to baselines computed the same way.")
+    p.add_argument("--data", required=True, help="a BEAT2-layout folder")
+    p.add_argument("--checkpoint", default=str(CHECKPOINTS / "predictor_m3g.pt"), help="M3G checkpoint")
+    p.add_argument("--baseline", default=str(CHECKPOINTS / "predictor_vqvae.pt"),
+                   help="single-granular predictor checkpoint (its row is skipped if the file is absent)")
+    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS), metavar="METHOD",
+                   help="rows to compute (default: all)")
+    p.add_argument("--seeds", type=int, default=3, help="generation seeds (paper: 5 runs)")
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_evaluate_verb)
+
+    from .stage2 import ABLATIONS
+
+    p = sub.add_parser("ablate-predictor", help="the paper's Table 3 in miniature: train and score predictor ablations",
+                       description="Train each predictor ablation for several seeds on a BEAT2-layout folder and "
+                                   "score its generations (FGD, BC, Diversity, MSE, LVD; Welch's t-test vs full).")
+    p.add_argument("--data", required=True, help="a BEAT2-layout folder")
+    p.add_argument("--ablations", nargs="+", default=list(ABLATIONS), choices=list(ABLATIONS))
+    p.add_argument("--tokenizer", default=str(CHECKPOINTS / "tokenizer_mgvqvae.pt"))
+    p.add_argument("--steps", type=int, default=300)
+    p.add_argument("--seeds", type=int, default=3)
+    p.add_argument("--batch-size", type=int, default=32)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_ablate_verb)
