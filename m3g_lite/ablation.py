@@ -242,7 +242,8 @@ def _train_verb(args) -> int:
 
     torch.set_num_threads(args.threads)
     data = tokenizer_data(args.data)
-    cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed, threads=args.threads)
+    cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed, threads=args.threads,
+                      device=args.device)
     t0 = time.perf_counter()
     tok, res = train_tokenizers(data, args.variant, args.granularities, tuple(args.parts), cfg,
                                 checkpoint=args.output, progress=None if not args.json else False)
@@ -306,6 +307,7 @@ def add_cli(sub) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("-o", "--output", required=True, help="checkpoint path (.pt); an existing one is resumed")
     p.add_argument("--ship", action="store_true", help="drop the optimizer state at the end (smaller; no resume)")
+    p.add_argument("--device", default="auto", help="auto (cuda when available), cpu, cuda, cuda:1, ...")
     p.set_defaults(func=_train_verb)
 
     p = sub.add_parser("ablate-tokenizer", help="the paper's tokenizer tables in miniature (mean ± std over seeds)",

@@ -37,7 +37,7 @@ from ._env import PACKAGE_DIR
 DATA_SAMPLES = PACKAGE_DIR.parent / "data_samples"                     # the course checkout's corpus
 CHECKPOINT = PACKAGE_DIR.parent / "checkpoints" / "predictor_m3g.pt"   # the shipped M3G model
 
-__all__ = ["BENCHES", "bench_quantizer", "bench_tokenizer", "bench_generate", "generate_worker", "format_figures", "main_bench", "timeit_ms"]
+__all__ = ["BENCHES", "HEADLINES", "format_summary", "bench_quantizer", "bench_tokenizer", "bench_generate", "generate_worker", "format_figures", "main_bench", "timeit_ms"]
 
 
 def timeit_ms(*fns: Callable[[], object], repeats: int = 7, warmup: int = 2) -> list[float]:
@@ -206,9 +206,9 @@ def format_figures(name: str, figures: dict) -> str:
 
 
 def main_bench(names: list[str] | str, as_json: bool = False) -> int:
-    """Run the named benchmarks; print a table each, or with ``as_json`` one JSON
-    object per benchmark (exactly one line for one name). Returns an exit code
-    (2 for an unknown name, as the CLI's other bad-input errors)."""
+    """Run the named benchmarks (none: all). One name prints its table; several print one summary
+    table (headline figure and target of each, then all figures); ``as_json`` prints one JSON
+    object per benchmark, one per line. Returns an exit code (2 for an unknown name)."""
     names = [names] if isinstance(names, str) else list(names)
     names = names or sorted(BENCHES)  # no name: every benchmark
     unknown = [n for n in names if n not in BENCHES]
@@ -216,10 +216,35 @@ def main_bench(names: list[str] | str, as_json: bool = False) -> int:
         print(f"error: unknown bench {', '.join(unknown)}; known: {', '.join(sorted(BENCHES))}",
               file=sys.stderr)
         return 2
+    results = {}
     for name in names:
-        figures = BENCHES[name]()
-        print(json.dumps({"bench": name, "figures": figures}) if as_json else format_figures(name, figures))
+        results[name] = BENCHES[name]()
+        if as_json:
+            print(json.dumps({"bench": name, "figures": results[name]}), flush=True)
+        elif len(names) == 1:
+            print(format_figures(name, results[name]))
+    if not as_json and len(names) > 1:
+        print(format_summary(results))
     return 0
+
+
+# the figure each benchmark is judged by, and its target (FACTS.md section 8 and the issues)
+HEADLINES = {"quantizer": ("search_over_matmul", "<= 2"), "tokenizer": ("mgvqvae_frames_per_s", "printed"),
+             "generate": ("realtime_factor", ">= 200")}
+
+
+def format_summary(results: dict[str, dict]) -> str:
+    """One table for several benchmarks: the headline figure and target of each, then every figure."""
+    rows = [("bench", "figure", "value", "target")]
+    for name, figs in results.items():
+        head, target = HEADLINES.get(name, (None, ""))
+        if head in figs:
+            rows.append((name, head, str(figs[head]), target))
+        rows += [(name, k, str(v), "") for k, v in figs.items() if k != head]
+    w = [max(len(r[i]) for r in rows) for i in range(4)]
+    lines = ["  ".join(c.ljust(w[i]) for i, c in enumerate(r)).rstrip() for r in rows]
+    lines.insert(1, "  ".join("-" * x for x in w))
+    return "\n".join(lines)
 
 
 def add_cli(sub) -> None:

@@ -9,7 +9,11 @@ over generation seeds (the paper: 5 runs). The rows, all computed the same way:
   its BC and Diversity are the targets);
 - ``reconstruction``: the test motion through the M3G checkpoint's tokenizer
   (tokens in, tokens out): the best a perfect predictor could reach;
-- ``M3G``: the multi-granular predictor;
+- ``M3G``: the multi-granular predictor, tokens chosen as ``generate`` does by
+  default (coarser series sampled at temperature 0.8, the finest by argmax);
+- ``M3G argmax``: the same with the most likely token everywhere (temperature 0),
+  the only choice the single-granular model has under the default policy, whose
+  one series *is* the finest: compare it with that row;
 - ``single-granular``: the same predictor on the one-token-per-frame VQ-VAE
   (EMAGE's design; ``checkpoints/predictor_vqvae.pt``);
 - ``random tokens``: uniformly random tokens of every part and series, decoded
@@ -19,7 +23,9 @@ over generation seeds (the paper: 5 runs). The rows, all computed the same way:
 
 Generation is seeded by each clip's first 8 ground-truth frames, as in EMAGE's
 test protocol, and samples tokens with the default of :mod:`m3g_lite.generate`;
-seed k samples with torch seed k. Deterministic rows are run once (std 0).
+seed k samples with torch seed k. Rows that do not depend on the seed (ground
+truth, reconstruction, argmax) are run once; the single-granular row under the
+default policy is deterministic too (its only series is argmaxed), so its std is 0.
 Comparable with the paper: nothing numerically (another dataset, our FGD
 network, face metrics on parameters instead of FLAME vertices); comparable
 across the rows of one table: everything.
@@ -29,6 +35,7 @@ Shapes: T frames.
 from __future__ import annotations
 
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -45,7 +52,8 @@ __all__ = ["METHODS", "METRICS", "score", "generate_for", "random_tokens_motion"
            "summarize", "format_table", "run_predictor_ablation", "test_clips", "CHECKPOINTS"]
 
 METRICS = ("FGD", "BC", "Diversity", "MSE", "LVD")
-METHODS = ("ground truth", "reconstruction", "M3G", "single-granular", "random tokens", "mismatched audio")
+METHODS = ("ground truth", "reconstruction", "M3G", "M3G argmax", "single-granular", "random tokens",
+           "mismatched audio")
 HIGHER_IS_BETTER = {"FGD": False, "BC": True, "Diversity": True, "MSE": False, "LVD": False}
 CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
 
@@ -60,7 +68,8 @@ def _words(clip: Clip, vocab) -> np.ndarray:
     return np.array([vocab.index(w) for w in clip.words], np.int64) if clip.words else None
 
 
-def generate_for(model: M3G, clip: Clip, vocab, seed: int, driver: Clip | None = None) -> Motion:
+def generate_for(model: M3G, clip: Clip, vocab, seed: int, driver: Clip | None = None,
+                 temperature: float | None = None) -> Motion:
     """Motion for ``clip`` (its length, its first 8 frames as seed), driven by ``driver``'s speech
     (default: its own), tiled or cropped to the clip's length."""
     driver = driver or clip
@@ -70,8 +79,9 @@ def generate_for(model: M3G, clip: Clip, vocab, seed: int, driver: Clip | None =
     words = _words(driver, vocab)
     words = None if words is None else np.concatenate([words] * reps)[:T]
     speaker = clip.speaker if clip.speaker in model.config.predictor.speakers else None
+    kw = {} if temperature is None else {"temperature": temperature}
     return generate_motion(model, audio, words, speaker=speaker, seed_motion=clip.motion, seed=seed,
-                           start_trans=clip.motion.trans[0]).motion
+                           start_trans=clip.motion.trans[0], **kw).motion
 
 
 def random_tokens_motion(model: M3G, clip: Clip, seed: int) -> Motion:
@@ -93,7 +103,7 @@ def evaluate_methods(clips: list[Clip], wavs: list, model: M3G, baseline: M3G | 
     gt = [c.motion for c in clips]
     rows = []
     for method in methods:
-        runs = [0] if method in ("ground truth", "reconstruction") else range(seeds)
+        runs = [0] if method in ("ground truth", "reconstruction", "M3G argmax") else range(seeds)
         for s in runs:
             t0 = time.perf_counter()
             if method == "ground truth":
@@ -102,6 +112,8 @@ def evaluate_methods(clips: list[Clip], wavs: list, model: M3G, baseline: M3G | 
                 gen = [model.tokenizers.reconstruct(m) for m in gt]
             elif method == "M3G":
                 gen = [generate_for(model, c, vocab, s) for c in clips]
+            elif method == "M3G argmax":
+                gen = [generate_for(model, c, vocab, s, temperature=0.0) for c in clips]
             elif method == "single-granular":
                 if baseline is None:
                     continue
@@ -132,7 +144,9 @@ def summarize(rows: list[dict], reference: str = "M3G", key: str = "method") -> 
             ref = [r[m] for r in groups.get(reference, [])]
             p = None
             if name != reference and len(xs) > 1 and len(ref) > 1 and (np.std(xs) > 0 or np.std(ref) > 0):
-                p = float(stats.ttest_ind(xs, ref, equal_var=False).pvalue)
+                with warnings.catch_warnings():  # near-identical samples: scipy warns, the p-value stands
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    p = float(stats.ttest_ind(xs, ref, equal_var=False).pvalue)
             entry[m] = {"mean": float(np.mean(xs)), "std": float(np.std(xs, ddof=1)) if len(xs) > 1 else 0.0,
                         "p_vs_" + reference.replace(" ", "_"): p}
         out.append(entry)

@@ -217,7 +217,8 @@ def _train_verb(args) -> int:
     torch.set_num_threads(args.threads)
     data = predictor_data(args.data, speakers=args.speakers)
     tok = tokenizers_from_checkpoint(args.tokenizer)
-    cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed, threads=args.threads)
+    cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed, threads=args.threads,
+                      device=args.device)
     t0 = time.perf_counter()
     model, res = train_predictor(data, tok, ablation_config(args.ablation), cfg, checkpoint=args.output,
                                  progress=None if not args.json else False)
@@ -252,6 +253,7 @@ def add_cli(sub) -> None:
     p.add_argument("--batch-size", type=int, default=32, help="windows of 64 frames per step (default 32)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads (results reproduce at a fixed count)")
+    p.add_argument("--device", default="auto", help="auto (cuda when available), cpu, cuda, cuda:1, ...")
     p.add_argument("--ship", action="store_true", help="drop the optimizer state from the saved checkpoint")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_train_verb)

@@ -23,6 +23,17 @@ Reproducibility: at a fixed seed and thread count (TOOLING.md) two runs give
 bit-identical loss histories, and an interrupted run resumed from its
 checkpoint ends where the uninterrupted one does: the data order is a pure
 function of (seed, step) and the checkpoint stores torch's RNG state.
+
+Several processes (all of BEAT2, several GPUs): started by ``torchrun``, which
+sets ``WORLD_SIZE`` / ``RANK`` / ``LOCAL_RANK``, :func:`train` runs under
+PyTorch's DistributedDataParallel with no change to the calling code (the
+``train-*`` verbs work as they are). Backend gloo on CPU, nccl on GPU (each
+process on ``cuda:LOCAL_RANK``). Every process draws the same global batch of
+``batch_size`` windows and computes on its own shard, items ``rank::world``
+(so ``batch_size`` must be a multiple of the number of processes); DDP averages
+the gradients, which makes a step the same as one process's step on the whole
+batch, up to the order of floating-point sums (tested). Only rank 0 validates,
+logs (the training terms of its own shard) and writes the checkpoint.
 """
 from __future__ import annotations
 
@@ -42,7 +53,7 @@ from torch import nn
 from .errors import DataError
 from .fileio import atomic_write
 
-__all__ = ["TrainConfig", "LossOutput", "TrainResult", "Checkpoint", "train", "evaluate", "collate",
+__all__ = ["TrainConfig", "LossOutput", "TrainResult", "Checkpoint", "train", "evaluate", "collate", "distributed",
            "epoch_batches", "save_checkpoint", "load_checkpoint", "load_or_train", "FORMAT", "VERSION"]
 
 FORMAT = "m3g_lite.checkpoint"  # marks our files among other torch pickles
@@ -61,6 +72,7 @@ class TrainConfig:
     save_every: int = 0              # steps between saves, 0 = only at the end; a multiple of log_every resumes exactly
     seed: int = 0                    # seeds torch (model randomness) and the data order
     threads: int = 2                 # torch CPU threads: results are bit-reproducible only at a fixed count
+    device: str = "auto"             # "auto": cuda when available, else cpu; the model comes back on the cpu
 
     def __post_init__(self):
         for name in ("batch_size", "val_every", "log_every", "threads"):
@@ -185,6 +197,37 @@ def _shown(path: Path) -> str:
 
 # ---- the loop -------------------------------------------------------------------------------
 
+class _Distributed(NamedTuple):
+    rank: int
+    world: int
+    local_rank: int
+
+
+def distributed() -> _Distributed | None:
+    """The torchrun environment, with the process group initialised; None for a single process."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world <= 1:
+        return None
+    import torch.distributed as dist
+
+    if not dist.is_initialized():
+        backend = "nccl" if torch.cuda.is_available() else "gloo"
+        dist.init_process_group(backend)
+    return _Distributed(dist.get_rank(), dist.get_world_size(), int(os.environ.get("LOCAL_RANK", "0")))
+
+
+class _LossModule(nn.Module):
+    """DDP synchronises gradients of what runs in its ``forward``: the model's ``loss`` is that here."""
+
+    def __init__(self, model: nn.Module):
+        super().__init__()
+        self.model = model
+
+    def forward(self, batch: dict):
+        out = self.model.loss(batch)
+        return out.total, out.terms
+
+
 def _check_model(model: nn.Module) -> None:
     if not callable(getattr(model, "loss", None)):
         raise TypeError(f"{type(model).__name__} has no loss(batch) -> LossOutput method: train() cannot train it")
@@ -225,6 +268,15 @@ def train(model: nn.Module, train_data, val_data=None, cfg: TrainConfig = TrainC
     if len(train_data) == 0:
         raise ValueError("train(): train_data is empty")
     torch.set_num_threads(cfg.threads)
+    dd = distributed()
+    if dd is not None:
+        if cfg.batch_size % dd.world:
+            raise ValueError(f"train(): batch_size {cfg.batch_size} must be a multiple of the {dd.world} processes")
+        if torch.cuda.is_available() and cfg.device != "cpu":
+            torch.cuda.set_device(dd.local_rank)
+            model.to(f"cuda:{dd.local_rank}")
+    else:
+        model.to(_resolve_device(cfg.device))
     params = [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
     step, history = 0, []
@@ -243,22 +295,35 @@ def train(model: nn.Module, train_data, val_data=None, cfg: TrainConfig = TrainC
     else:
         torch.manual_seed(cfg.seed)
 
+    rank0 = dd is None or dd.rank == 0
+
     def save() -> None:
-        if checkpoint is not None:
+        if checkpoint is not None and rank0:
             save_checkpoint(checkpoint, model, opt, step, history, train_config=cfg)
 
     from tqdm.auto import tqdm  # imported here: tqdm.auto loads ipywidgets in a notebook
 
     bar = tqdm(total=cfg.steps, initial=step, desc=f"training {type(model).__name__}",
-               disable=not show_progress(progress), leave=True)
+               disable=not (show_progress(progress) and rank0), leave=True)
     batches = epoch_batches(len(train_data), cfg.batch_size, cfg.seed, start_step=step)
     device, sums, n_sums = _device(model), {}, 0
+    if dd is not None:  # DDP broadcasts rank 0's weights now and averages gradients in backward
+        from torch.nn.parallel import DistributedDataParallel
+
+        ddp = DistributedDataParallel(_LossModule(model))
+        step_loss = ddp
+    else:
+        step_loss = _LossModule(model)
     start = time.perf_counter()
     model.train()
     try:
         while step < cfg.steps:
-            batch = _to(collate([train_data[int(i)] for i in next(batches)]), device)
-            out = model.loss(batch)
+            idx = next(batches)
+            if dd is not None:
+                idx = idx[dd.rank::dd.world]  # this process's shard of the global batch
+            batch = _to(collate([train_data[int(i)] for i in idx]), device)
+            total, terms = step_loss(batch)
+            out = LossOutput(total, terms)
             opt.zero_grad(set_to_none=True)
             out.total.backward()
             if cfg.grad_clip:
@@ -269,7 +334,7 @@ def train(model: nn.Module, train_data, val_data=None, cfg: TrainConfig = TrainC
                 sums[k] = sums.get(k, 0.0) + _number(v)
             n_sums += 1
             bar.update(1)
-            validate = val_data is not None and (step % cfg.val_every == 0 or step == cfg.steps)
+            validate = rank0 and val_data is not None and (step % cfg.val_every == 0 or step == cfg.steps)
             if step % cfg.log_every == 0 or validate or step == cfg.steps:
                 entry = {"step": step, **{k: v / n_sums for k, v in sums.items()}}
                 if validate:
@@ -288,15 +353,27 @@ def train(model: nn.Module, train_data, val_data=None, cfg: TrainConfig = TrainC
         bar.close()
     seconds = time.perf_counter() - start
     save()
-    model.eval()
+    if dd is not None:
+        import torch.distributed as dist
+
+        dist.barrier()  # the checkpoint is complete before any process goes on
+    model.cpu().eval()  # evaluation, generation and notebooks run on the cpu
     return TrainResult(history, step, seconds, checkpoint)
+
+
+def _resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name.startswith("cuda") and not torch.cuda.is_available():
+        raise RuntimeError(f"TrainConfig.device={name!r}, but torch sees no CUDA device")
+    return torch.device(name)
 
 
 def _warn_recipe_change(ck: Checkpoint, cfg: TrainConfig) -> None:
     """Resuming with another seed or batch size is allowed but no longer reproduces one run."""
     stored = ck.train_config or {}
     now = _plain(cfg)
-    changed = [k for k in now if k not in ("steps", "val_every", "log_every", "save_every") and k in stored
+    changed = [k for k in now if k not in ("steps", "val_every", "log_every", "save_every", "device") and k in stored
                and stored[k] != now[k]]
     if changed:
         warnings.warn(f"resuming {_shown(ck.path)} with a changed TrainConfig: "

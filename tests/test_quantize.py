@@ -1,4 +1,5 @@
 """The vector quantizer (Eq. 4 and 7): search, straight-through gradient, losses, EMA, resets, data init."""
+import json
 import math
 
 import pytest
@@ -173,3 +174,17 @@ def test_bench_quantizer_small_and_output(capsys):
     assert figures["n"] == 2000 and figures["search_ms"] > 0
     assert "search_over_matmul" in format_figures("quantizer", figures)
     assert main_bench(["nope"]) == 2
+
+
+def test_bench_summary_runs_several_benches_in_one_table(monkeypatch, capsys):
+    import m3g_lite.bench as B
+
+    monkeypatch.setattr(B, "BENCHES", {"quantizer": lambda: {"search_ms": 3.0, "search_over_matmul": 1.5},
+                                       "generate": lambda: {"realtime_factor": 210.0, "peak_rss_mb": 600.0}})
+    assert B.main_bench([]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].split() == ["bench", "figure", "value", "target"]
+    assert any(line.split()[:4] == ["generate", "realtime_factor", "210.0", ">="] for line in out)
+    assert B.main_bench([], as_json=True) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert [json.loads(x)["bench"] for x in lines] == ["quantizer", "generate"]

@@ -1,0 +1,58 @@
+"""The evaluate command: every column, and baselines in the expected order."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from m3g_lite.evaluate import METRICS, format_table, summarize
+
+torch.set_num_threads(1)
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def evaluation(tmp_path_factory):
+    import contextlib
+    import io
+
+    from m3g_lite.cli import main
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = main(["evaluate", "--data", str(ROOT / "data_samples"), "--seeds", "2", "--threads", "1", "--json",
+                   "--methods", "ground truth", "reconstruction", "M3G", "random tokens", "mismatched audio"])
+    assert rc == 0
+    return json.loads(buf.getvalue())
+
+
+def test_every_method_has_every_column(evaluation):
+    rows = evaluation["results"]
+    assert {r["method"] for r in rows} == {"ground truth", "reconstruction", "M3G", "random tokens", "mismatched audio"}
+    for r in rows:
+        assert all(isinstance(r[m], float) for m in METRICS)
+    by = {e["method"]: e for e in evaluation["summary"]}
+    assert by["M3G"]["n"] == 2 and by["ground truth"]["n"] == 1
+
+
+def test_baselines_order_as_expected(evaluation):
+    by = {e["method"]: {m: e[m]["mean"] for m in METRICS} for e in evaluation["summary"]}
+    fgd = {k: v["FGD"] for k, v in by.items()}
+    assert min(fgd, key=fgd.get) == "ground truth" and max(fgd, key=fgd.get) == "random tokens"
+    assert by["ground truth"]["MSE"] == 0.0 and by["reconstruction"]["MSE"] < by["random tokens"]["MSE"]
+    # the reconstruction (perfect tokens) is closer to the data than any generation
+    assert fgd["reconstruction"] < fgd["M3G"]
+
+
+def test_table_prints_units_and_significance(evaluation):
+    table = format_table(evaluation["summary"])
+    assert "FGD x1e-3" in table and "lower is better" in table and "NOT FLAME vertices" in table
+
+
+def test_summarize_welch_p_values():
+    rows = [{"method": m, "seed": s, **{k: v + 0.01 * s for k in METRICS}}
+            for m, v in (("M3G", 1.0), ("other", 2.0)) for s in range(3)]
+    out = {e["method"]: e for e in summarize(rows)}
+    assert out["other"]["FGD"]["p_vs_M3G"] < 0.001 and out["M3G"]["FGD"]["p_vs_M3G"] is None
