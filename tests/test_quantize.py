@@ -187,4 +187,4 @@ def test_bench_summary_runs_several_benches_in_one_table(monkeypatch, capsys):
     assert any(line.split()[:4] == ["generate", "realtime_factor", "210.0", ">="] for line in out)
     assert B.main_bench([], as_json=True) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert [json.loads(x)["bench"] for x in lines] == ["quantizer", "generate"]
+    assert [json.loads(x)["bench"] for x in lines] == ["generate", "quantizer"]  # sorted by name
