@@ -64,16 +64,21 @@ def _motion_clip(folder: Beat2Folder, clip_id: str) -> Clip:
     return Clip(clip_id, m, None, None, None, Beat2Folder._speaker(clip_id), split=folder.split_of.get(clip_id))
 
 
-def tokenizer_data(root, length: int = 64, stride: int = 20, max_train_clips: int | None = None) -> TokenizerData:
+def tokenizer_data(root, length: int = 64, stride: int = 20, max_train_clips: int | None = None,
+                   speakers: list[int] | None = None) -> TokenizerData:
     folder = Beat2Folder(root)
-    train_ids = folder.ids("train")[:max_train_clips]
-    eval_ids = folder.ids("test") or folder.ids("val")
+
+    def pick(ids):  # BEAT2's split file lists every speaker; the paper trains on speaker 2 alone
+        return [i for i in ids if speakers is None or Beat2Folder._speaker(i) in speakers]
+
+    train_ids = pick(folder.ids("train"))[:max_train_clips]
+    eval_ids = pick(folder.ids("test")) or pick(folder.ids("val"))
     if train_ids and eval_ids:
         clips = [_motion_clip(folder, i) for i in train_ids]
         evals = [Motion.load(folder.paths(i).npz) for i in eval_ids]
         how = f"{len(train_ids)} train clips, {len(eval_ids)} held-out clips ({'test' if folder.ids('test') else 'val'} split)"
     else:  # no split to speak of: hold out the end of every clip
-        ids = folder.ids()
+        ids = pick(folder.ids())
         clips, evals = [], []
         for i in ids:
             c = _motion_clip(folder, i)
@@ -241,7 +246,7 @@ def _train_verb(args) -> int:
     import json
 
     torch.set_num_threads(args.threads)
-    data = tokenizer_data(args.data)
+    data = tokenizer_data(args.data, speakers=args.speakers)
     cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed, threads=args.threads,
                       device=args.device)
     t0 = time.perf_counter()
@@ -308,6 +313,7 @@ def add_cli(sub) -> None:
     p.add_argument("-o", "--output", required=True, help="checkpoint path (.pt); an existing one is resumed")
     p.add_argument("--ship", action="store_true", help="drop the optimizer state at the end (smaller; no resume)")
     p.add_argument("--device", default="auto", help="auto (cuda when available), cpu, cuda, cuda:1, ...")
+    p.add_argument("--speakers", type=int, nargs="+", default=None, help="train on these speaker ids only")
     p.set_defaults(func=_train_verb)
 
     p = sub.add_parser("ablate-tokenizer", help="the paper's tokenizer tables in miniature (mean ± std over seeds)",

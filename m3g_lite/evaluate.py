@@ -224,11 +224,11 @@ def _ablate_verb(args) -> int:
     return 0
 
 
-def test_clips(root) -> tuple[list[Clip], list, str]:
+def test_clips(root, speakers: list[int] | None = None) -> tuple[list[Clip], list, str]:
     """The clips a folder is evaluated on, their audio, and what was held out."""
     from .stage2 import predictor_data
 
-    data = predictor_data(root)
+    data = predictor_data(root, speakers=speakers)
     wavs = [(c.wav_path if c.wav_path is not None else None) for c in data.test]
     if any(w is None for w in wavs):
         raise DataError(root, "wave16k/", "a wav file for every evaluated clip", "missing")
@@ -251,7 +251,7 @@ def _evaluate_verb(args) -> int:
 
     torch.set_num_threads(args.threads)
     log = (lambda *_: None) if args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
-    clips, wavs, how = test_clips(args.data)
+    clips, wavs, how = test_clips(args.data, args.speakers)
     model = m3g_from_checkpoint(args.checkpoint)
     baseline = m3g_from_checkpoint(args.baseline) if args.baseline and Path(args.baseline).exists() else None
     methods = [m for m in args.methods if m != "single-granular" or baseline is not None]
@@ -278,6 +278,7 @@ def add_cli(sub) -> None:
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS), metavar="METHOD",
                    help="rows to compute (default: all)")
     p.add_argument("--seeds", type=int, default=3, help="generation seeds (paper: 5 runs)")
+    p.add_argument("--speakers", type=int, nargs="+", default=None, help="evaluate these speaker ids only")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_evaluate_verb)

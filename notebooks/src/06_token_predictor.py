@@ -322,8 +322,9 @@ for name in ABLATIONS:
 #   gesture; the accuracy table says how much better than chance.
 #
 # ## Exercises
-# 1. **Mean pooling over 2^i frames (Eq. 11).** Write `my_mean_views(h, G)` for h (B, T, h) with T a
-#    multiple of 2^(G-1) and compare it with `m3g_lite.predictor.mean_views` on random input.
+# 1. **The speaker embedding.** Generate the held-out clip once as each of the four training
+#    speakers (`speaker=1..4`) and compare the wrist speeds with each speaker's ground-truth style
+#    (notebook 01b's style table). Does the embedding p_f carry the style?
 # 2. **Coarse to fine.** In `CoarseToFineHeads.forward`, the coarser scores are turned into
 #    probabilities, projected and repeated. Write the upsampling step yourself for probabilities
 #    (B, N, K) and a matrix (K, h), and check it against the module's `coarse[i]` and

@@ -1,0 +1,326 @@
+# %% [markdown]
+# # 07 · Evaluation: the paper's metrics, its tables in miniature, and what they do not say
+#
+# **Learning goals**
+# - compute the five metrics of the paper's Table 1 (FGD, BC, Diversity, face MSE, LVD), know each
+#   one's unit and how the paper scales it, and see each on a picture;
+# - read a comparison table whose baselines (ground truth, the tokenizer's reconstruction, random
+#   tokens, mismatched audio, a single-granular model) say what each number means;
+# - read the paper's Table 3 ablations in miniature, with p-values, and say plainly what reproduces
+#   on our data and what does not.
+#
+# **Modules explained:** `m3g_lite.metrics` (`fgd`, `beat_consistency`, `diversity`, `face_mse`,
+# `face_lvd`), `m3g_lite.feature_net` (FGD's network), `m3g_lite.evaluate` (the tables).
+#
+# The sweep behind the tables takes about half an hour on a 2-core CPU, so the notebook loads its
+# results (`results/*.json`, written by `scripts/evaluate_all.sh`) and reruns a small piece live.
+
+# %%
+import m3g_lite
+
+m3g_lite.setup(seed=0, threads=2)
+
+import dataclasses
+import json
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+
+from m3g_lite import metrics as M
+from m3g_lite.data import Beat2Folder
+
+DATA, CHECKPOINTS, RESULTS = Path("../data_samples"), Path("../checkpoints"), Path("../results")
+folder = Beat2Folder(DATA)
+test = folder.clips("test")
+print("test clips:", [c.id for c in test], "|", sum(len(c) for c in test) / 30, "s")
+
+# %% [markdown]
+# ## 1. FGD: distance between feature distributions
+#
+# FGD fits a Gaussian to feature vectors of real motion and one to generated motion and takes
+# the Frechet distance `|mu1 - mu2|^2 + Tr(S1 + S2 - 2 (S1 S2)^(1/2))`. The features come from an
+# auto-encoder trained on real motion; m3g_lite trains its own on the corpus
+# (`m3g_lite/feature_net.py`, 94 s on one core), because EMAGE's is trained on BEAT2 and not ours to
+# ship. **An FGD is comparable only with FGDs from the same network**: ours are not comparable
+# with the paper's 4.784.
+#
+# The matrix square root: `S1 S2` is not symmetric, and `scipy.linalg.sqrtm` on it returns small
+# imaginary parts that implementations drop by hand. m3g_lite takes `Tr((A S2 A)^(1/2))` with
+# `A = S1^(1/2)` instead: the same trace, of a symmetric matrix, from two `eigh` calls. Against scipy:
+
+# %%
+import scipy.linalg
+
+from m3g_lite.evaluate import random_tokens_motion
+from m3g_lite.feature_net import shipped_feature_net
+from m3g_lite.generate import generate_motion
+from m3g_lite.stage2 import m3g_from_checkpoint
+
+net = shipped_feature_net()
+m3g = m3g_from_checkpoint(CHECKPOINTS / "predictor_m3g.pt")
+real = [c.motion for c in test]
+f_real = net.features(real)
+print("feature vectors:", f_real.shape, "(one per 8 frames, F = 64)")
+rng = np.random.default_rng(0)
+a, b = rng.normal(size=(300, 64)), rng.normal(0.2, 1.1, size=(300, 64))
+S1, S2 = np.cov(a, rowvar=False), np.cov(b, rowvar=False)
+fd_scipy = (((a.mean(0) - b.mean(0)) ** 2).sum() + np.trace(S1 + S2 - 2 * scipy.linalg.sqrtm(S1 @ S2).real))
+print(f"Frechet distance: m3g_lite {M.frechet_distance(a, b, eps=0):.6f}, scipy sqrtm {fd_scipy:.6f}")
+
+# %%
+from m3g_lite.evaluate import generate_for
+from m3g_lite.text import WordVectors
+
+vocab = WordVectors.load()
+sets = {"ground truth": real,
+        "reconstruction": [m3g.tokenizers.reconstruct(m) for m in real],
+        "M3G": [generate_for(m3g, c, vocab, seed=0) for c in test],
+        "random tokens": [random_tokens_motion(m3g, c, seed=0) for c in test]}
+feats = {k: net.features(v) for k, v in sets.items()}
+for k, v in sets.items():
+    print(f"{k:>15}: {M.format_metric('FGD', M.fgd(real, v))}")
+
+# %%
+# the features on their first two principal axes (of the real ones)
+mu = f_real.mean(0)
+_, _, Vt = np.linalg.svd(f_real - mu, full_matrices=False)
+fig, ax = plt.subplots(figsize=(6, 4.2))
+for (k, f), c in zip(feats.items(), ("k", "C0", "C1", "C3")):
+    p = (f - mu) @ Vt[:2].T
+    ax.scatter(p[:, 0], p[:, 1], s=6, alpha=0.5, color=c, label=k)
+ax.set(xlabel="PC 1 of real features", ylabel="PC 2", title="FGD's feature space: one dot per 8 frames")
+ax.legend(fontsize=8, markerscale=2)
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
+# *Takeaway:* the reconstruction's cloud covers the real one, M3G's sits inside part of it (less
+# spread: less varied motion), random tokens fall outside. FGD turns that picture into one number
+# per set; the printed values rank the sets the same way.
+
+# %% [markdown]
+# ## 2. BC: do motion beats fall on audio onsets?
+#
+# Motion beats are the moments a joint stops: local minima of its speed over +-3 frames (with root
+# rotation, translation and jaw zeroed, speed divided by the joint's mean training speed and above
+# 0.1). Audio beats are librosa onsets. For each onset (except the first and last 2 s) the score
+# is `exp(-d^2 / (2 * 0.3^2))`, d the seconds to the nearest motion beat; averaged over onsets and
+# the 13 upper-body joints.
+
+# %%
+from m3g_lite.audio import load_audio, onset_times
+from m3g_lite.skeleton import JOINT_NAMES, PARTS
+
+clip = test[1]
+wav = folder.paths(clip.id).wav
+onsets = onset_times(load_audio(wav).samples)
+beats = M.motion_beats(clip.motion)
+wrist = JOINT_NAMES.index("right_wrist")
+upper = list(PARTS["upper"])
+from m3g_lite.feature_net import bc_joints
+
+speed = np.linalg.norm(np.diff(bc_joints(clip.motion), axis=0), axis=-1)[:, wrist] * 30
+fig, ax = plt.subplots(figsize=(9, 2.6))
+t = np.arange(len(speed)) / 30
+ax.plot(t, speed, lw=0.8, label="right-wrist speed")
+wb = beats[upper.index(wrist)]
+ax.plot(wb, np.interp(wb, t, speed), "v", color="C3", ms=5, label="motion beats")
+for o in onsets:
+    ax.axvline(o, color="0.75", lw=0.5, zorder=-1)
+ax.set(xlim=(2, 12), xlabel="time (s)", ylabel="m/s", title=f"{clip.id}: grey lines are audio onsets")
+ax.legend(loc="upper right", fontsize=8)
+plt.tight_layout()
+plt.show()
+print(f"BC of {clip.id}: {M.format_metric('BC', M.beat_consistency(clip.motion, wav))}")
+print(f"{len(onsets)} onsets ({len(onsets) / (len(clip) / 30):.1f} per s), right-wrist beats {len(wb)}")
+
+# %% [markdown]
+# *Takeaway:* onsets come several times a second (every syllable), motion beats about twice a
+# second, so with a Gaussian of 0.3 s most onsets are near *some* beat. That makes BC forgiving.
+#
+# **Is BC measuring alignment at all?** Shift the audio against the motion: if motion beats follow
+# the speech, BC should peak at zero shift. Over all 8 held-out clips of the corpus (test and val):
+
+# %%
+clips8 = test + folder.clips("val")
+pre = [(M.motion_beats(c.motion), onset_times(load_audio(folder.paths(c.id).wav).samples), len(c) / 30)
+       for c in clips8]
+shifts = np.array([-1.0, -0.5, -0.25, -0.1, 0.0, 0.1, 0.25, 0.5, 1.0])
+curve = []
+for d in shifts:
+    per_clip = []
+    for bts, ons, dur in pre:
+        o = ons + d
+        o = o[(o >= 2) & (o <= dur - 2)]
+        per_clip.append(np.mean([np.exp(-np.abs(o[:, None] - b[None]).min(1) ** 2 / (2 * 0.09)).mean()
+                                 if len(b) else 0.0 for b in bts]))
+    curve.append(np.mean(per_clip))
+for d, v in zip(shifts, curve):
+    print(f"audio shifted {d:+.2f} s: BC {v:.3f}")
+
+# %% [markdown]
+# BC is highest within 0.1 s of zero shift and drops by about a tenth a second away: it does see
+# the corpus's alignment, weakly. The test suite checks the same with shuffled audio
+# (`tests/test_metrics.py`).
+#
+# **What BC rewards besides alignment.** Jitter creates many tiny speed minima, each a "beat":
+
+# %%
+noisy = dataclasses.replace(clip.motion, poses=clip.motion.poses
+                            + np.random.default_rng(0).normal(0, 0.02, clip.motion.poses.shape))
+print(f"ground truth     : BC {M.beat_consistency(clip.motion, wav):.3f}")
+print(f"+ 0.02 rad noise : BC {M.beat_consistency(noisy, wav):.3f}  (the motion got worse, BC went up)")
+
+# %% [markdown]
+# *Takeaway:* a higher BC is not always better. Jerky motion (random tokens, or our sampled
+# generations, notebook 06) has more beats and so a *higher* BC than the ground truth. Read BC
+# next to the ground truth's value and next to a measure of smoothness, never alone.
+
+# %% [markdown]
+# ## 3. Diversity and the face metrics
+#
+# **Diversity (L1div)**: root-relative joint positions, mean over frames of the L1 distance to the
+# clip's mean pose (metres, summed over 55 joints x 3 axes). A statue scores 0.
+# **Face MSE and LVD** are, in the paper, errors of FLAME mesh vertices (x1e-8 and x1e-5); without
+# the licensed FLAME model m3g_lite computes them on the jaw rotation and the 100 expression
+# coefficients, so the values are not comparable with the paper's: the course prints them x1e-3.
+
+# %%
+for k, v in sets.items():
+    print(f"{k:>15}: {M.format_metric('Diversity', M.diversity(v))}")
+for k in ("reconstruction", "M3G", "random tokens"):
+    print(f"{k:>15}: {M.format_metric('MSE', M.face_mse(real, sets[k]))}; "
+          f"{M.format_metric('LVD', M.face_lvd(real, sets[k]))}")
+
+# %% [markdown]
+# *Takeaway:* the reconstruction's face error is almost as large as M3G's: on the face, the
+# tokenizer (stage 1), not the predictor, is the bottleneck. Diversity falls from the ground truth
+# to M3G to random tokens: random tokens are jittery but small movements around one pose.
+
+# %% [markdown]
+# ## 4. The comparison table (the paper's Table 1, in miniature)
+#
+# From `results/evaluation.json` (`python -m m3g_lite evaluate --data data_samples --seeds 5
+# --json`): every row scored the same way on the 4 test clips, mean ± std over 5 generation seeds,
+# `*` where Welch's t-test against the M3G row gives p < 0.05.
+
+# %%
+from m3g_lite.evaluate import format_table, summarize
+
+ev = json.loads((RESULTS / "evaluation.json").read_text())
+print(ev["held_out"], "|", ev["seeds"], "seeds")
+print(format_table(ev["summary"]))
+
+# %% [markdown]
+# How to read it, row by row against the ground truth:
+# - **reconstruction** is the ceiling of any predictor with this tokenizer (perfect tokens).
+# - **random tokens** is the floor: worst FGD and face errors; and a high BC, because it is jerky.
+# - **mismatched audio** (M3G driven by another clip's speech) scores about like M3G on the body
+#   metrics: the body motion depends little on *this* clip's speech. Only the face metrics see the
+#   difference.
+# - **single-granular** (the same predictor on the one-token-per-frame VQ-VAE, EMAGE's design)
+#   against **M3G argmax** (the only fair partner: the single-granular model's one series is
+#   argmaxed by the default policy).
+#
+# The next cell prints the claims of the paper's Table 1 that this table can test, computed from
+# the loaded numbers.
+
+# %%
+by = {e["method"]: e for e in ev["summary"]}
+
+
+def better(a, b, m):
+    hi = {"FGD": False, "BC": True, "Diversity": True, "MSE": False, "LVD": False}[m]
+    va, vb = by[a][m]["mean"], by[b][m]["mean"]
+    return (va > vb) if hi else (va < vb)
+
+
+for m in ("FGD", "Diversity", "MSE", "LVD"):
+    for ours in ("M3G", "M3G argmax"):
+        if ours in by and "single-granular" in by:
+            verdict = "better" if better(ours, "single-granular", m) else "worse"
+            print(f"{m:>9}: {ours:<10} is {verdict} than single-granular "
+                  f"({by[ours][m]['mean']:.4g} vs {by['single-granular'][m]['mean']:.4g})")
+
+# %% [markdown]
+# ## 5. One small evaluation, live
+#
+# The same code on two test clips, with one seed (about 10 s):
+
+# %%
+from m3g_lite.evaluate import evaluate_methods
+
+two = test[:2]
+rows = evaluate_methods(two, [folder.paths(c.id).wav for c in two], m3g, seeds=1,
+                        methods=("ground truth", "reconstruction", "M3G", "random tokens"), vocab=vocab)
+print(format_table(summarize(rows)))
+
+# %% [markdown]
+# ## 6. Ablations (the paper's Table 3, in miniature)
+#
+# `python -m m3g_lite ablate-predictor --data data_samples --steps 300 --seeds 3` trains the full
+# predictor and each ablation 3 times (training seeds 0-2, 300 steps each, the shipped model has
+# 1000) and scores each like the M3G row above; `*`: p < 0.05 against `full`.
+
+# %%
+ab = json.loads((RESULTS / "predictor_ablation.json").read_text())
+print(f"{ab['steps']} steps x {ab['seeds']} seeds, batch {ab['batch_size']}")
+print(format_table(ab["summary"], key="ablation"))
+acc = {}
+for r in ab["results"]:
+    acc.setdefault(r["ablation"], []).append(np.mean([np.mean(v[:3]) for v in r["token_accuracy"].values()]))
+print("held-out token accuracy (mean of parts, series 1-4 frames):",
+      {k: f"{np.mean(v):.3f} ± {np.std(v, ddof=1):.3f}" for k, v in acc.items()})
+
+# %%
+sig = []
+for e in ab["summary"]:
+    if e["ablation"] == "full":
+        continue
+    for m in ("FGD", "Diversity", "MSE", "LVD"):
+        p = e[m]["p_vs_full"]
+        if p is not None and p < 0.05:
+            worse = not ({"FGD": False, "Diversity": True, "MSE": False, "LVD": False}[m]
+                         == (e[m]["mean"] > next(x for x in ab["summary"] if x["ablation"] == "full")[m]["mean"]))
+            sig.append(f"{e['ablation']}: {m} significantly {'worse' if worse else 'better'} than full (p = {p:.3g})")
+print("\n".join(sig) if sig else "no ablation differs significantly from the full model on FGD, Diversity, MSE or LVD")
+
+# %% [markdown]
+# ## 7. What reproduces, what does not, and why
+#
+# The paper reports M3G ahead of EMAGE on every metric, and each ablation hurting. On our corpus,
+# read from the tables above (the printed verdicts, not this prose, are the evidence):
+#
+# - **M3G vs the single-granular model**: the verdict lines of section 4 say where the
+#   multi-granular model is ahead; where it is not, the paper's main claim does not reproduce here.
+# - **Audio dependence**: mismatched audio scores about like matched audio on the body metrics, so
+#   the predictor has learned the speakers' general gesturing more than speech-specific gestures.
+# - **Ablations**: the significance lines of section 6 are the whole story; differences without a
+#   `*` are within seed-to-seed noise at 300 steps and 3 seeds.
+# - **BC** ranks jerky motion high; it cannot be read as "better" on its own.
+#
+# Why our numbers can differ from the paper's: 8.6 minutes of synthetic speech and motion instead
+# of hours of motion capture; small models trained minutes on a CPU; our own FGD network; face
+# metrics on parameters; 3 seeds. What would settle it: the same commands on BEAT2 with a GPU
+# (README, "Real BEAT2"), 5 seeds, and EMAGE's evaluation network.
+#
+# ## Summary
+# - Five metrics, each with its unit and scaling printed: FGD (our network only), BC (rewards
+#   jitter), Diversity, face MSE and LVD (parameters, not vertices).
+# - Baselines turn numbers into meaning: the reconstruction is the ceiling, random tokens the
+#   floor, mismatched audio the test of audio-driven-ness.
+# - The tables load from scripts that can be rerun; every claim in this notebook is printed from
+#   them.
+#
+# ## Exercises
+# 1. **A metric by hand.** Write `my_diversity(motion)` from `motion.joints()` and check it against
+#    `metrics.diversity` on a test clip; then a static clip (`Motion.rest(100)`).
+# 2. **BC's window.** Recompute the shift curve of section 2 with sigma 0.1 s instead of 0.3 s.
+#    Does BC separate aligned from shifted audio better? What does a smaller sigma do to jittery
+#    motion's score?
+# 3. **A smoothness column.** Add mean joint acceleration to the table (ground truth, M3G, random
+#    tokens). Which rows does it reorder compared with BC?
+# 4. *(Conceptual)* Why must FGD use the same feature network to compare two papers' numbers, and
+#    what would you need to compare ours with the paper's?
