@@ -44,6 +44,13 @@ class CheckResult(NamedTuple):
     def __str__(self) -> str:
         return "\n".join(self.lines)
 
+    def __repr__(self) -> str:
+        return f"CheckResult({'passed' if self.passed else 'FAILED'}: checks.{self.name})"
+
+    def _ipython_display_(self) -> None:
+        """Nothing: the check has printed its report already (a notebook cell ending in a check
+        would otherwise show it twice)."""
+
 
 def _as_array(x) -> np.ndarray:
     if isinstance(x, torch.Tensor):
@@ -156,7 +163,8 @@ def granularity_of(fn, quiet: bool = False, seed: int | None = None) -> CheckRes
     r = _rng(seed)
     sizes = [1, 2, 4, 8, 16]
     ds = [1, 3, 6, 11, 12, 45, 110, int(r.integers(1, 200))]
-    cases = [(f"{d} frames", lambda d=d: np.int64(fn(d, sizes)), lambda d=d: np.int64(ref(d, sizes)), 0) for d in ds]
+    cases = [(f"{d} frames" if k < 7 else "a random duration", lambda d=d: np.int64(fn(d, sizes)),
+              lambda d=d: np.int64(ref(d, sizes)), 0) for k, d in enumerate(ds)]
     return _run("granularity_of", cases, "compare log2(duration) with log2(size); 3 frames is as close to 2 as to "
                 "4 in log 2 only by accident: compute, do not guess", quiet)
 

@@ -245,3 +245,46 @@ scrubber(motion.slice(0, 150), audio=paths.wav)
 #    `rotations.rot6d_to_matrix` on random inputs (also inputs that are not rotations at all).
 # 4. *(Conceptual)* The paper's feature vector carries both the rotations and the foot contacts,
 #    although the contacts follow from the rotations. Why might a generator still want them?
+
+# %% [markdown]
+# ## Coding exercises, checked
+#
+# Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh
+# inputs against the library and says which case fails and why. In the instructor edition the
+# solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
+# student-edition` replaces it by a stub that raises `NotImplementedError`.
+
+# %% [markdown]
+# **Exercise 3 · Rot6D by hand.**
+
+# %%
+from m3g_lite import checks
+
+# SOLUTION: Gram-Schmidt on the first two ROWS: normalise row 1, remove its component from row 2, normalise, cross product
+def my_rot6d_to_matrix(d6):
+    """(..., 6) numpy -> (..., 3, 3): the 6 numbers are the first two rows of the matrix."""
+    d6 = np.asarray(d6, dtype=np.float64)
+    r1 = d6[..., :3] / np.linalg.norm(d6[..., :3], axis=-1, keepdims=True)
+    b = d6[..., 3:] - (r1 * d6[..., 3:]).sum(-1, keepdims=True) * r1  # Gram-Schmidt
+    r2 = b / np.linalg.norm(b, axis=-1, keepdims=True)
+    return np.stack([r1, r2, np.cross(r1, r2)], axis=-2)  # rows
+# END SOLUTION
+
+checks.rot6d_to_matrix(my_rot6d_to_matrix)
+
+# %% [markdown]
+# **Exercise 2 · Contacts with your own threshold.**
+
+# %%
+from m3g_lite import checks
+
+# SOLUTION: take joints 7, 8, 10, 11; a contact where the joint moves less than the threshold to the next frame; the last frame copies the previous one
+def my_foot_contacts(joints, threshold=0.01):
+    """(T, 55, 3) metres -> (T, 4) float32 in {0, 1} (L ankle, R ankle, L foot, R foot)."""
+    feet = joints[:, [7, 8, 10, 11]]  # (T, 4, 3)
+    step = np.linalg.norm(feet[1:] - feet[:-1], axis=-1)  # (T-1, 4) metres per frame
+    contact = (step < threshold).astype(np.float32)
+    return np.concatenate([contact, contact[-1:]], axis=0)
+# END SOLUTION
+
+checks.foot_contacts(my_foot_contacts)

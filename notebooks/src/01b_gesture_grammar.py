@@ -254,3 +254,44 @@ for key, ref in BEAT2_REFERENCE.items():
 #    speed against speaker 2's.
 # 3. *(Conceptual)* Our corpus's lower body barely moves. What does that predict for the lower-body
 #    tokenizer's reconstruction error compared with BEAT2's, and why would that flatter it?
+
+# %% [markdown]
+# ## Coding exercises, checked
+#
+# Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh
+# inputs against the library and says which case fails and why. In the instructor edition the
+# solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
+# student-edition` replaces it by a stub that raises `NotImplementedError`.
+
+# %% [markdown]
+# **Exercise 1 · Which granularity for which gesture?.**
+
+# %%
+from m3g_lite import checks
+
+# SOLUTION: compare log2(duration) with log2(size) and take the nearest
+def my_granularity_of(duration_frames, sizes=(1, 2, 4, 8, 16)):
+    """The token size closest to a gesture's duration in log 2 (the smaller one on a tie)."""
+    distance = np.abs(np.log2(duration_frames) - np.log2(np.asarray(sizes, dtype=float)))
+    return sizes[int(np.argmin(distance))]
+# END SOLUTION
+
+checks.granularity_of(my_granularity_of)
+
+# %% [markdown]
+# **Exercise 1b · How much of a clip does each level of gesture fill?.**
+
+# %%
+from m3g_lite import checks
+
+# SOLUTION: mark the frames [start, end) of every gesture of the level in a boolean array, then take its mean
+def my_gesture_share(annotations, level, n_frames):
+    """Fraction of the clip's frames inside at least one gesture of ``level``."""
+    covered = np.zeros(n_frames, dtype=bool)
+    for a in annotations:
+        if a["level"] == level:
+            covered[a["start"]:a["end"]] = True
+    return covered.mean()
+# END SOLUTION
+
+checks.gesture_share(my_gesture_share)

@@ -655,7 +655,7 @@ print("toy == library:", all(checks.values()))
 #    `torch.equal(nearest_chunked(z, C), vq.nearest(z))` for `vq = VectorQuantizer(QuantizerConfig(
 #    codebook_size=512, dim=16))` with `vq.codebook` filled by `normal_()`, and fresh
 #    `z = torch.randn(100_000, 16)`. How much memory does the (N, K) matrix take unchunked?
-# 2. **The EMA update.** Write `ema_step(codebook, embed_sum, count, z, decay=0.99, eps=1e-5)`
+# 2. **The EMA update.** Write `ema_step(codebook, embed_sum, count, z, indices, decay=0.99, eps=1e-5)`
 #    from the formulas of section 3 (smooth the counts as the library does:
 #    `(count + eps) / (n + K eps) · n` with `n = count.sum()`). Check it against the library: make
 #    `vq = VectorQuantizer(QuantizerConfig(codebook_size=16, dim=2, ema=True)).train()`, copy its
@@ -678,3 +678,44 @@ print("toy == library:", all(checks.values()))
 #    to the codes if the codebook term were dropped (without EMA)?
 # 7. *(Conceptual)* Section 4's K = 128 codebook leaves some codes unused on validation frames
 #    although all were used on training frames. Is that collapse?
+
+# %% [markdown]
+# ## Coding exercises, checked
+#
+# Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh
+# inputs against the library and says which case fails and why. In the instructor edition the
+# solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
+# student-edition` replaces it by a stub that raises `NotImplementedError`.
+
+# %% [markdown]
+# **Exercise 1 · Nearest-code search for large N.**
+
+# %%
+from m3g_lite import checks
+
+# SOLUTION: split z into chunks of `chunk` rows and take the argmin of squared_distances for each
+def nearest_chunked(z, C, chunk=1024):
+    """(N, D), (K, D) -> (N,) int64, one (chunk, K) distance matrix at a time."""
+    return torch.cat([squared_distances(z[s:s + chunk], C).argmin(1) for s in range(0, len(z), chunk)])
+# END SOLUTION
+
+checks.nearest_code(nearest_chunked)
+
+# %% [markdown]
+# **Exercise 2 · The EMA update.**
+
+# %%
+from m3g_lite import checks
+
+# SOLUTION: count and embed_sum are exponential moving averages of the wins and of the sum of the assigned vectors; the codebook is their ratio, with the counts Laplace-smoothed
+def ema_step(codebook, embed_sum, count, z, indices, decay=0.99, eps=1e-5):
+    """One EMA codebook step: -> (codebook, embed_sum, count)."""
+    K = codebook.shape[0]
+    wins = torch.bincount(indices, minlength=K).to(count.dtype)
+    count = decay * count + (1 - decay) * wins
+    embed_sum = decay * embed_sum + (1 - decay) * torch.zeros_like(embed_sum).index_add_(0, indices, z)
+    n = count.sum()
+    return embed_sum / ((count + eps) / (n + K * eps) * n)[:, None], embed_sum, count
+# END SOLUTION
+
+checks.ema_step(ema_step)

@@ -214,3 +214,48 @@ print(f"{len(tokens)} tokens, {len(set(tokens.tolist()))} distinct, the token ch
 #    w_acc=0)` for the same steps and compare the wrist error. What does the reconstruction lose?
 # 3. *(Conceptual)* Why does each body part get its own codebook, instead of one tokenizer for the
 #    whole body?
+
+# %% [markdown]
+# ## Coding exercises, checked
+#
+# Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh
+# inputs against the library and says which case fails and why. In the instructor edition the
+# solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
+# student-edition` replaces it by a stub that raises `NotImplementedError`.
+
+# %% [markdown]
+# **Exercise 1 · The geodesic loss by hand.**
+
+# %%
+from m3g_lite import checks
+
+# SOLUTION: reshape to (..., J, 6), make rotation matrices, acos of (trace(R1 R2^T) - 1) / 2 clamped inside (-1, 1)
+from m3g_lite.rotations import rot6d_to_matrix
+
+
+def my_geodesic(pred6d, target6d, eps=1e-7):
+    """(..., 6 J) -> () mean angle in radians between the rotations."""
+    R1 = rot6d_to_matrix(pred6d.reshape(*pred6d.shape[:-1], -1, 6))
+    R2 = rot6d_to_matrix(target6d.reshape(*target6d.shape[:-1], -1, 6))
+    cos = ((R1 * R2).sum(dim=(-1, -2)) - 1) / 2  # trace(R1 R2^T) = sum of the elementwise product
+    return torch.acos(cos.clamp(-1 + eps, 1 - eps)).mean()
+# END SOLUTION
+
+checks.geodesic_loss(my_geodesic)
+
+# %% [markdown]
+# **Exercise 2b · The velocity term (what exercise 2 switches off).**
+
+# %%
+from m3g_lite import checks
+
+# SOLUTION: differences along time (dim 1) of both, then the mean absolute difference
+import torch.nn.functional as F
+
+
+def my_velocity_loss(pred, target):
+    """(B, T, C) -> () Eq. 7's L_vel: L1 between first temporal differences."""
+    return F.l1_loss(pred[:, 1:] - pred[:, :-1], target[:, 1:] - target[:, :-1])
+# END SOLUTION
+
+checks.velocity_loss(my_velocity_loss)

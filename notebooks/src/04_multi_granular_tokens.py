@@ -254,3 +254,48 @@ explorer
 #    Which conclusions of section 5 change?
 # 4. *(Conceptual)* The corpus's phrase gestures last 24-64 frames, longer than the largest token
 #    (8 frames) at G = 4. Why might G = 5 still not help, as the paper also found?
+
+# %% [markdown]
+# ## Coding exercises, checked
+#
+# Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh
+# inputs against the library and says which case fails and why. In the instructor edition the
+# solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
+# student-edition` replaces it by a stub that raises `NotImplementedError`.
+
+# %% [markdown]
+# **Exercise 1 · Kernel scaling by hand.**
+
+# %%
+from m3g_lite import checks
+
+# SOLUTION: subclass nn.Conv1d; divide the whole output (bias included) by the kernel size
+from torch import nn
+
+
+class MyScaledConv1d(nn.Conv1d):
+    """Eq. 6: Conv(f, ks, s, p) / ks."""
+
+    def forward(self, x):
+        return super().forward(x) / self.kernel_size[0]
+# END SOLUTION
+
+checks.scaled_conv(MyScaledConv1d)
+
+# %% [markdown]
+# **Exercise 2 · Mean pooling over 2^i frames.**
+
+# %%
+from m3g_lite import checks
+
+# SOLUTION: pad with the last frame repeated, reshape to (B, T'/2^i, 2^i, D), mean over dim 2
+def pool(h, i):
+    """(B, T, D) -> (B, ceil(T / 2^i), D): means of consecutive blocks of 2^i frames."""
+    m = 2 ** i
+    extra = (-h.shape[1]) % m
+    if extra:
+        h = torch.cat([h, h[:, -1:].expand(-1, extra, -1)], dim=1)
+    return h.reshape(h.shape[0], -1, m, h.shape[2]).mean(dim=2)
+# END SOLUTION
+
+checks.mean_pool(pool)

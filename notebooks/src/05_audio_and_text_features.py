@@ -251,3 +251,41 @@ plt.show()
 #    the words on that channel? And what changes in the "w/o text" ablation (`use_text=False`)?
 # 4. *(Conceptual)* The content stream is constant within a word. Which gestures can it time,
 #    and which must come from the audio?
+
+# %% [markdown]
+# ## Coding exercises, checked
+#
+# Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh
+# inputs against the library and says which case fails and why. In the instructor edition the
+# solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
+# student-edition` replaces it by a stub that raises `NotImplementedError`.
+
+# %% [markdown]
+# **Exercise 1 · Pooling by hand.**
+
+# %%
+from m3g_lite import checks
+
+# SOLUTION: np.maximum.reduceat over the first fine frame of each motion frame (np.searchsorted)
+def pool_max(fine, frame_of, T):
+    """fine (K,), frame_of (K,) non-decreasing motion frame of each fine frame -> (T,) maxima."""
+    starts = np.searchsorted(frame_of, np.arange(T))
+    return np.maximum.reduceat(fine, starts)
+# END SOLUTION
+
+checks.pool_max(pool_max)
+
+# %% [markdown]
+# **Exercise 2 · One fusion step.**
+
+# %%
+from m3g_lite import checks
+
+# SOLUTION: softmax over the last axis (the pair), alpha is its first entry
+def fusion_step(r, c, logits):
+    """r, c (T, d); logits (T, d, 2) -> (f, alpha): Eq. 8."""
+    alpha = logits.softmax(dim=-1)[..., 0]
+    return alpha * r + (1 - alpha) * c, alpha
+# END SOLUTION
+
+checks.fusion_step(fusion_step)

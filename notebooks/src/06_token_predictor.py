@@ -335,3 +335,41 @@ for name in ABLATIONS:
 #    and why is the question not settled by one clip? What does `sample_finest=True` change?
 # 4. *(Conceptual)* Why are the seed frames masked after frame 8 during training, and what would go
 #    wrong at generation time if the model saw the whole ground-truth window as hints?
+
+# %% [markdown]
+# ## Coding exercises, checked
+#
+# Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh
+# inputs against the library and says which case fails and why. In the instructor edition the
+# solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
+# student-edition` replaces it by a stub that raises `NotImplementedError`.
+
+# %% [markdown]
+# **Exercise 2 · Coarse to fine.**
+
+# %%
+from m3g_lite import checks
+
+# SOLUTION: project the probabilities with W first, then repeat_interleave(2) in time and crop
+def coarse_upsample(probs, W, n_fine):
+    """probs (B, N, K), W (K, h) -> (B, n_fine, h): Eq. 16's coarse input to the finer series."""
+    return (probs @ W).repeat_interleave(2, dim=1)[:, :n_fine]
+# END SOLUTION
+
+checks.coarse_upsample(coarse_upsample)
+
+# %% [markdown]
+# **Exercise 4b · The masked hints.**
+
+# %%
+from m3g_lite import checks
+
+# SOLUTION: multiply the body features by a 0/1 mask of the known frames and append the mask as a channel
+def hint_mask(body, known):
+    """(B, T, C) -> (B, T, C + 1): Eq. 9's g_masked, frames >= known zeroed, plus the known channel."""
+    mask = torch.zeros(*body.shape[:2], 1, dtype=body.dtype)
+    mask[:, :known] = 1.0
+    return torch.cat([body * mask, mask], dim=-1)
+# END SOLUTION
+
+checks.hint_mask(hint_mask)

@@ -324,3 +324,42 @@ print("\n".join(sig) if sig else "no ablation differs significantly from the ful
 #    tokens). Which rows does it reorder compared with BC?
 # 4. *(Conceptual)* Why must FGD use the same feature network to compare two papers' numbers, and
 #    what would you need to compare ours with the paper's?
+
+# %% [markdown]
+# ## Coding exercises, checked
+#
+# Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh
+# inputs against the library and says which case fails and why. In the instructor edition the
+# solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
+# student-edition` replaces it by a stub that raises `NotImplementedError`.
+
+# %% [markdown]
+# **Exercise 1 · A metric by hand.**
+
+# %%
+from m3g_lite import checks
+
+# SOLUTION: root-relative joints, minus the clip's mean pose, |.| summed over joints and axes, mean over frames
+def my_diversity(motion):
+    """L1div of one clip, metres."""
+    j = motion.joints()
+    j = j - j[:, :1]  # root-relative
+    return np.abs(j - j.mean(axis=0)).sum(axis=(1, 2)).mean()
+# END SOLUTION
+
+checks.diversity(my_diversity)
+
+# %% [markdown]
+# **Exercise 2 · BC's score for one joint.**
+
+# %%
+from m3g_lite import checks
+
+# SOLUTION: for every onset the distance to its nearest beat, then the Gaussian, then the mean
+def beat_score(onsets, beats, sigma=0.3):
+    """Mean over audio onsets of exp(-d^2 / (2 sigma^2)), d = seconds to the nearest motion beat."""
+    d = np.abs(onsets[:, None] - beats[None]).min(axis=1)
+    return np.exp(-d ** 2 / (2 * sigma ** 2)).mean()
+# END SOLUTION
+
+checks.beat_score(beat_score)

@@ -1,0 +1,145 @@
+"""The course as a static web site, built from the executed notebooks.
+
+``python -m m3g_lite site -o DIR [--edition instructor|student]`` writes
+``DIR/index.html`` (the front page: every lesson with its learning goals, run
+time and figure count) and one page per notebook (nbconvert's HTML export, so
+figures, GIF animations and tables are embedded in the page, no other files
+needed), each with links to the front page and the lessons before and after.
+Everything is local: no page loads anything from the network (MathJax is left
+out; the notebooks' formulas read as their LaTeX source).
+
+The student edition (``student/``, :mod:`m3g_lite.edition`) gives the same site
+with the exercise solutions replaced by stubs.
+"""
+from __future__ import annotations
+
+import html
+import json
+import re
+from pathlib import Path
+
+__all__ = ["RUN_TIMES", "lesson_info", "build_site"]
+
+ROOT = Path(__file__).resolve().parent.parent
+# Run times measured under `make test` on the project's 2-core machine (nbval, shipped checkpoints).
+RUN_TIMES = {"00_setup": "< 30 s", "01_motion_as_data": "< 1 min", "01b_gesture_grammar": "< 1 min",
+             "02_vector_quantization": "< 1 min", "03_vqvae_tokenizer": "< 1 min",
+             "04_multi_granular_tokens": "< 1 min", "05_audio_and_text_features": "< 1 min",
+             "06_token_predictor": "about 1 min", "07_evaluation": "about 1 min", "08_real_beat2": "< 10 s"}
+
+_STYLE = """
+body{font-family:system-ui,-apple-system,'DejaVu Sans',sans-serif;max-width:1000px;margin:2em auto;padding:0 1em;
+color:#222;line-height:1.45}
+h1{font-size:1.8em;margin-bottom:.2em} .lead{color:#555;margin-top:0}
+.lesson{border:1px solid #ddd;border-radius:8px;padding:.8em 1.1em;margin:1em 0}
+.lesson h2{margin:.1em 0 .3em;font-size:1.2em} .meta{color:#666;font-size:.9em}
+.lesson ul{margin:.4em 0 .2em 1.2em;padding:0} a{color:#0b5cad}
+"""
+_NAV = ('<nav style="font-family:system-ui,sans-serif;margin:.6em 0;padding:.5em .8em;background:#f3f5f8;'
+        'border-radius:6px">{links}</nav>')
+
+
+def lesson_info(nb: dict, stem: str) -> dict:
+    """Title, learning goals and figure count of an executed notebook."""
+    first = next((c for c in nb["cells"] if c["cell_type"] == "markdown"), None)
+    text = "".join(first["source"]) if first else stem
+    title = next((line.lstrip("# ").strip() for line in text.splitlines() if line.startswith("#")), stem)
+    goals, grab = [], False
+    for line in text.splitlines():
+        if "Learning goals" in line:
+            grab = True
+            continue
+        if grab:
+            if line.startswith("- "):
+                goals.append(line[2:].strip())
+            elif line.startswith("  ") and goals:
+                goals[-1] += " " + line.strip()
+            elif line.strip() and not line.startswith("-"):
+                break
+    figures = sum(1 for c in nb["cells"] for o in c.get("outputs", []) if {"image/png", "image/gif"} & set(o.get("data", {})))
+    return {"stem": stem, "title": title, "goals": goals, "figures": figures, "run_time": RUN_TIMES.get(stem, "")}
+
+
+def _md_inline(s: str) -> str:
+    """Markdown's backticks and bold in a goal line -> HTML (the rest escaped)."""
+    s = html.escape(s)
+    s = re.sub(r"`([^`]+)`", r"<code>\1</code>", s)
+    return re.sub(r"\*\*([^*]+)\*\*", r"<b>\1</b>", s)
+
+
+def _export(nb_path: Path) -> str:
+    import nbformat
+    from nbconvert import HTMLExporter
+
+    exporter = HTMLExporter(template_name="lab")
+    exporter.mathjax_url = ""  # no network: formulas stay as their LaTeX source
+    body, _ = exporter.from_notebook_node(nbformat.read(nb_path, as_version=4))
+    # drop every remote <script src=...> / <link href=...> the template may still name
+    body = re.sub(r'<script[^>]+src="https?://[^"]*"[^>]*>\s*</script>', "", body)
+    body = re.sub(r'<link[^>]+href="https?://[^"]*"[^>]*>', "", body)
+    # ... and inline scripts that import from a CDN (the lab template's mermaid loader)
+    body = re.sub(r"<script[^>]*>(?:(?!</script>).)*https?://cdn[^<]*?(?:(?!</script>).)*</script>", "", body,
+                  flags=re.S)
+    return body
+
+
+def build_site(out_dir, edition: str = "instructor", notebooks_dir=None) -> list[Path]:
+    """Write the site; returns the pages written (index first)."""
+    from .fileio import atomic_write
+
+    if edition not in ("instructor", "student"):
+        raise ValueError(f"site: edition must be 'instructor' or 'student', got {edition!r}")
+    src = Path(notebooks_dir) if notebooks_dir else ROOT / ("notebooks" if edition == "instructor" else "student")
+    paths = sorted(src.glob("*.ipynb"))
+    if not paths:
+        raise FileNotFoundError(f"site: no notebooks in {src}" + (" (run python -m m3g_lite student-edition)"
+                                                                   if edition == "student" else ""))
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    infos = [lesson_info(json.loads(p.read_text()), p.stem) for p in paths]
+    pages = []
+    for k, (p, info) in enumerate(zip(paths, infos)):
+        links = ['<a href="index.html">course front page</a>']
+        if k:
+            links.insert(0, f'<a href="{paths[k - 1].stem}.html">&larr; {html.escape(infos[k - 1]["title"])}</a>')
+        if k + 1 < len(paths):
+            links.append(f'<a href="{paths[k + 1].stem}.html">{html.escape(infos[k + 1]["title"])} &rarr;</a>')
+        nav = _NAV.format(links=" &nbsp;|&nbsp; ".join(links))
+        page = _export(p)
+        page = re.sub(r"(<body[^>]*>)", lambda m: m.group(1) + nav, page, count=1)
+        page = page.replace("</body>", nav + "</body>", 1)
+        with atomic_write(out / f"{p.stem}.html", "w") as f:
+            f.write(page)
+        pages.append(out / f"{p.stem}.html")
+    cards = []
+    for info in infos:
+        goals = "".join(f"<li>{_md_inline(g)}</li>" for g in info["goals"])
+        cards.append(f'<div class="lesson"><h2><a href="{info["stem"]}.html">{html.escape(info["title"])}</a></h2>'
+                     f'<div class="meta">run time on a 2-core CPU: {html.escape(info["run_time"] or "not measured")}'
+                     f' &middot; {info["figures"]} figure{"" if info["figures"] == 1 else "s"} and animations</div><ul>{goals}</ul></div>')
+    index = (f'<!doctype html><html><head><meta charset="utf-8"><title>m3g_lite course ({edition} edition)</title>'
+             f"<style>{_STYLE}</style></head><body><h1>m3g_lite: multi-granular gesture generation, a course</h1>"
+             f'<p class="lead">A reference implementation of M3G (IJCAI 2025) taught in {len(infos)} notebooks: '
+             f"motion as data, vector quantization, the multi-granular tokenizer, the token predictor, evaluation. "
+             f"This is the <b>{edition} edition</b>"
+             + (" (exercise solutions in place)." if edition == "instructor" else
+                " (exercises to solve; each ends with a check).")
+             + "</p>" + "".join(cards) + "</body></html>\n")
+    with atomic_write(out / "index.html", "w") as f:
+        f.write(index)
+    return [out / "index.html"] + pages
+
+
+def _verb(args) -> int:
+    pages = build_site(args.output, args.edition)
+    size = sum(p.stat().st_size for p in pages) / 1e6
+    print(f"wrote {len(pages)} pages ({size:.1f} MB) to {args.output}; open {Path(args.output) / 'index.html'}")
+    return 0
+
+
+def add_cli(sub) -> None:
+    p = sub.add_parser("site", help="build the course as a static web site from the executed notebooks",
+                       description="A front page and one page per notebook, figures and animations embedded.")
+    p.add_argument("-o", "--output", required=True, help="folder to write the site into")
+    p.add_argument("--edition", default="instructor", choices=("instructor", "student"))
+    p.set_defaults(func=_verb)
