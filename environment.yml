@@ -39,6 +39,9 @@ dependencies:
       - ipywidgets==8.1.9
       - pytest==9.2.0
       - nbval==0.11.0
+      - nbconvert==7.18.0
+      - nbclient==0.11.0
+      - nbformat==5.11.1
       - packaging==26.4
       - pyyaml==6.0.4
       - -e .

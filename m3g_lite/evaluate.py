@@ -48,7 +48,7 @@ from .generate import generate_motion
 from .motion import Motion
 from .predictor import M3G
 
-__all__ = ["METHODS", "METRICS", "score", "generate_for", "random_tokens_motion", "evaluate_methods",
+__all__ = ["METHODS", "METRICS", "HIGHER_IS_BETTER", "score", "generate_for", "random_tokens_motion", "evaluate_methods",
            "summarize", "format_table", "run_predictor_ablation", "test_clips", "CHECKPOINTS"]
 
 METRICS = ("FGD", "BC", "Diversity", "MSE", "LVD")

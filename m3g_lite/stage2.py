@@ -245,8 +245,9 @@ def add_cli(sub) -> None:
                        description="Stage 2 of M3G: train the token predictor against a trained tokenizer "
                                    "checkpoint; prints held-out token accuracy per part and granularity.")
     p.add_argument("--data", required=True, help="a BEAT2-layout folder with wave16k/ (and textgrid/)")
-    p.add_argument("--tokenizer", default="checkpoints/tokenizer_mgvqvae.pt", help="tokenizer checkpoint (stage 1)")
-    p.add_argument("-o", "--output", default="checkpoints/predictor_m3g.pt", help="where to save the M3G checkpoint")
+    ck = Path(__file__).resolve().parent.parent / "checkpoints"
+    p.add_argument("--tokenizer", default=str(ck / "tokenizer_mgvqvae.pt"), help="tokenizer checkpoint (stage 1)")
+    p.add_argument("-o", "--output", required=True, help="where to save the M3G checkpoint (.pt)")
     p.add_argument("--ablation", default="full", choices=list(ABLATIONS), help="a Table 3 ablation (default: full)")
     p.add_argument("--speakers", type=int, nargs="+", default=None, help="train on these speaker ids only")
     p.add_argument("--steps", type=int, default=800, help="optimizer steps (default 800)")

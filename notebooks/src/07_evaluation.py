@@ -86,19 +86,27 @@ for k, v in sets.items():
 # the features on their first two principal axes (of the real ones)
 mu = f_real.mean(0)
 _, _, Vt = np.linalg.svd(f_real - mu, full_matrices=False)
+proj = {k: (f - mu) @ Vt[:2].T for k, f in feats.items()}
+everything = np.concatenate(list(proj.values()))
+centre = np.median(everything, axis=0)
+spread = 1.4826 * np.median(np.abs(everything - centre), axis=0)  # robust std (MAD)
+lo, hi = centre - 8 * spread, centre + 8 * spread
+outside = int(((everything < lo) | (everything > hi)).any(1).sum())
 fig, ax = plt.subplots(figsize=(6, 4.2))
-for (k, f), c in zip(feats.items(), ("k", "C0", "C1", "C3")):
-    p = (f - mu) @ Vt[:2].T
-    ax.scatter(p[:, 0], p[:, 1], s=6, alpha=0.5, color=c, label=k)
-ax.set(xlabel="PC 1 of real features", ylabel="PC 2", title="FGD's feature space: one dot per 8 frames")
+for (k, p), c in zip(proj.items(), ("k", "C0", "C1", "C3")):
+    ax.scatter(p[:, 0], p[:, 1], s=8, alpha=0.5, color=c, label=k)
+ax.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]),
+       xlabel="PC 1 of real features", ylabel="PC 2", title="FGD's feature space: one dot per 8 frames")
 ax.legend(fontsize=8, markerscale=2)
 plt.tight_layout()
 plt.show()
+print(f"{outside} of {len(everything)} dots lie outside the axes (more than 8 robust standard deviations out)")
 
 # %% [markdown]
-# *Takeaway:* the reconstruction's cloud covers the real one, M3G's sits inside part of it (less
-# spread: less varied motion), random tokens fall outside. FGD turns that picture into one number
-# per set; the printed values rank the sets the same way.
+# *Takeaway:* the real motion (black) and its reconstruction (blue) spread over the whole plane;
+# M3G's features (orange) gather in a few tight clumps, the picture of less varied motion; random
+# tokens (red) form one tight blob. FGD compares the clouds' means and covariances, and the
+# printed values rank the sets the same way: reconstruction, M3G, random tokens.
 
 # %% [markdown]
 # ## 2. BC: do motion beats fall on audio onsets?
@@ -137,8 +145,9 @@ print(f"BC of {clip.id}: {M.format_metric('BC', M.beat_consistency(clip.motion, 
 print(f"{len(onsets)} onsets ({len(onsets) / (len(clip) / 30):.1f} per s), right-wrist beats {len(wb)}")
 
 # %% [markdown]
-# *Takeaway:* onsets come several times a second (every syllable), motion beats about twice a
-# second, so with a Gaussian of 0.3 s most onsets are near *some* beat. That makes BC forgiving.
+# *Takeaway:* onsets come about five times a second (every syllable, printed above), a joint's
+# motion beats one or two times a second, so with a Gaussian of 0.3 s most onsets are near *some*
+# beat. That makes BC forgiving.
 #
 # **Is BC measuring alignment at all?** Shift the audio against the motion: if motion beats follow
 # the speech, BC should peak at zero shift. Over all 8 held-out clips of the corpus (test and val):
@@ -228,13 +237,14 @@ print(format_table(ev["summary"]))
 # the loaded numbers.
 
 # %%
+from m3g_lite.evaluate import HIGHER_IS_BETTER
+
 by = {e["method"]: e for e in ev["summary"]}
 
 
 def better(a, b, m):
-    hi = {"FGD": False, "BC": True, "Diversity": True, "MSE": False, "LVD": False}[m]
     va, vb = by[a][m]["mean"], by[b][m]["mean"]
-    return (va > vb) if hi else (va < vb)
+    return (va > vb) if HIGHER_IS_BETTER[m] else (va < vb)
 
 
 for m in ("FGD", "Diversity", "MSE", "LVD"):
@@ -275,6 +285,7 @@ print("held-out token accuracy (mean of parts, series 1-4 frames):",
       {k: f"{np.mean(v):.3f} ± {np.std(v, ddof=1):.3f}" for k, v in acc.items()})
 
 # %%
+full = next(x for x in ab["summary"] if x["ablation"] == "full")
 sig = []
 for e in ab["summary"]:
     if e["ablation"] == "full":
@@ -282,8 +293,8 @@ for e in ab["summary"]:
     for m in ("FGD", "Diversity", "MSE", "LVD"):
         p = e[m]["p_vs_full"]
         if p is not None and p < 0.05:
-            worse = not ({"FGD": False, "Diversity": True, "MSE": False, "LVD": False}[m]
-                         == (e[m]["mean"] > next(x for x in ab["summary"] if x["ablation"] == "full")[m]["mean"]))
+            lower = e[m]["mean"] < full[m]["mean"]
+            worse = lower if HIGHER_IS_BETTER[m] else not lower
             sig.append(f"{e['ablation']}: {m} significantly {'worse' if worse else 'better'} than full (p = {p:.3g})")
 print("\n".join(sig) if sig else "no ablation differs significantly from the full model on FGD, Diversity, MSE or LVD")
 
@@ -293,8 +304,9 @@ print("\n".join(sig) if sig else "no ablation differs significantly from the ful
 # The paper reports M3G ahead of EMAGE on every metric, and each ablation hurting. On our corpus,
 # read from the tables above (the printed verdicts, not this prose, are the evidence):
 #
-# - **M3G vs the single-granular model**: the verdict lines of section 4 say where the
-#   multi-granular model is ahead; where it is not, the paper's main claim does not reproduce here.
+# - **M3G vs the single-granular model**: the verdict lines of section 4 show the single-granular
+#   model ahead on FGD, Diversity and face MSE, and M3G ahead only on LVD. The paper's main claim
+#   does not reproduce on our corpus at our budget.
 # - **Audio dependence**: mismatched audio scores about like matched audio on the body metrics, so
 #   the predictor has learned the speakers' general gesturing more than speech-specific gestures.
 # - **Ablations**: the significance lines of section 6 are the whole story; differences without a

@@ -1,0 +1,108 @@
+"""The student edition: stubs where solutions were, kept in sync, runnable up to the first stub."""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import nbformat
+import pytest
+
+from m3g_lite.edition import (STUDENT_DIR, build_student_edition, check_student_edition, solution_cells,
+                              stub_source, student_notebook)
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def small_notebook() -> dict:
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [
+        nbformat.v4.new_markdown_cell("# A lesson\n**Learning goals**\n- one"),
+        nbformat.v4.new_code_cell("x = 2\nprint(x)", outputs=[nbformat.v4.new_output("stream", text="2\n")]),
+        nbformat.v4.new_code_cell(
+            "# SOLUTION: add the two numbers\nimport math\n\n\ndef add(a, b):\n    \"\"\"a + b.\"\"\"\n"
+            "    return a + b\n# END SOLUTION\n\nprint(add(1, 2))",
+            outputs=[nbformat.v4.new_output("stream", text="3\n")], execution_count=3),
+        nbformat.v4.new_code_cell(
+            "# SOLUTION: divide by the kernel size\nclass Half:\n    def __call__(self, x):\n        return x / 2\n"
+            "# END SOLUTION\nprint(Half()(4))", outputs=[nbformat.v4.new_output("stream", text="2.0\n")]),
+    ]
+    return json.loads(nbformat.writes(nb))
+
+
+def test_generator_replaces_each_solution_by_a_stub_and_clears_its_outputs():
+    nb = small_notebook()
+    st = student_notebook(nb, "small")
+    assert solution_cells(nb) == [2, 3]
+    assert st["cells"][1] == nb["cells"][1]  # other cells untouched, outputs kept
+    for k, hint in ((2, "add the two numbers"), (3, "divide by the kernel size")):
+        src = st["cells"][k]["source"]
+        assert f'raise NotImplementedError("Exercise: {hint}")' in src
+        assert "return" not in src and st["cells"][k]["outputs"] == [] and st["cells"][k]["execution_count"] is None
+    assert "import math" in st["cells"][2]["source"] and 'def add(a, b):\n    """a + b."""' in st["cells"][2]["source"]
+    assert "class Half:\n    def __call__(self, x):" in st["cells"][3]["source"]
+    assert nb["cells"][2]["outputs"]  # the instructor notebook is not modified
+    ns = {}
+    with pytest.raises(NotImplementedError, match="add the two numbers"):
+        exec(st["cells"][2]["source"], ns)
+
+
+def test_unbalanced_markers_are_errors():
+    with pytest.raises(ValueError, match="without '# END SOLUTION'"):
+        stub_source("# SOLUTION: x\ndef f():\n    return 1\n", "cell 7")
+    with pytest.raises(ValueError, match="without '# SOLUTION'"):
+        stub_source("x = 1\n# END SOLUTION\n", "cell 7")
+
+
+def test_sync_check_fails_when_a_solution_changes(tmp_path):
+    src, out = tmp_path / "notebooks", tmp_path / "student"
+    src.mkdir()
+    nb = small_notebook()
+    (src / "lesson.ipynb").write_text(json.dumps(nb))
+    build_student_edition(src, out)
+    assert check_student_edition(src, out) == []
+    nb["cells"][2]["source"] = nb["cells"][2]["source"].replace("def add(a, b):", "def add(a, b, c=0):")
+    (src / "lesson.ipynb").write_text(json.dumps(nb))
+    problems = check_student_edition(src, out)
+    assert problems and "cell 2" in problems[0] and "stale" in problems[0]
+    (src / "other.ipynb").write_text(json.dumps(small_notebook()))
+    assert any("other.ipynb: missing" in p for p in check_student_edition(src, out))
+
+
+def test_the_committed_student_edition_is_up_to_date():
+    assert check_student_edition() == [], "run: python -m m3g_lite student-edition"
+
+
+def test_every_coding_exercise_has_a_stub_and_a_check():
+    from m3g_lite.checks import CHECKS
+
+    for key, names in CHECKS.items():
+        path = next((ROOT / "notebooks").glob(f"{key}_*.ipynb"))
+        nb = json.loads(path.read_text())
+        cells = solution_cells(nb)
+        assert len(cells) >= 2, f"{path.name}: fewer than two coding exercises"
+        sources = ["".join(nb["cells"][k]["source"]) for k in cells]
+        for name in names:
+            assert any(f"checks.{name}(" in s for s in sources), f"{path.name}: no solution cell calls checks.{name}"
+
+
+STUDENT_NOTEBOOKS = sorted(p.name for p in STUDENT_DIR.glob("*.ipynb")
+                           if solution_cells(json.loads((ROOT / "notebooks" / p.name).read_text())))
+
+
+@pytest.mark.parametrize("name", STUDENT_NOTEBOOKS)
+def test_student_edition_runs_up_to_its_first_stub(name):
+    from nbclient import NotebookClient
+    from nbclient.exceptions import CellExecutionError
+
+    nb = nbformat.read(STUDENT_DIR / name, as_version=4)
+    first = solution_cells(json.loads((ROOT / "notebooks" / name).read_text()))[0]
+    os.environ.setdefault("MPLBACKEND", "module://matplotlib_inline.backend_inline")
+    client = NotebookClient(nb, kernel_name="python3", timeout=600,
+                            resources={"metadata": {"path": str(STUDENT_DIR)}})
+    with pytest.raises(CellExecutionError) as err:
+        client.execute()
+    assert err.value.ename == "NotImplementedError", f"{name}: stopped by {err.value.ename}, not by a stub"
+    failed = [k for k, c in enumerate(nb.cells) if c.cell_type == "code"
+              and any(o.get("output_type") == "error" for o in c.get("outputs", []))]
+    assert failed == [first], f"{name}: the first error is in cell {failed}, the first stub is cell {first}"
