@@ -61,7 +61,7 @@ def test_sync_check_fails_when_a_solution_changes(tmp_path):
     (src / "lesson.ipynb").write_text(json.dumps(nb))
     build_student_edition(src, out)
     assert check_student_edition(src, out) == []
-    nb["cells"][2]["source"] = nb["cells"][2]["source"].replace("def add(a, b):", "def add(a, b, c=0):")
+    nb["cells"][2]["source"] = "".join(nb["cells"][2]["source"]).replace("def add(a, b):", "def add(a, b, c=0):")
     (src / "lesson.ipynb").write_text(json.dumps(nb))
     problems = check_student_edition(src, out)
     assert problems and "cell 2" in problems[0] and "stale" in problems[0]
