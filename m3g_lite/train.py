@@ -203,16 +203,16 @@ class _Distributed(NamedTuple):
     local_rank: int
 
 
-def distributed() -> _Distributed | None:
-    """The torchrun environment, with the process group initialised; None for a single process."""
+def distributed(cuda: bool = True) -> _Distributed | None:
+    """The torchrun environment, with the process group initialised (nccl when ``cuda`` and a GPU is
+    there, else gloo); None for a single process."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
     if world <= 1:
         return None
     import torch.distributed as dist
 
     if not dist.is_initialized():
-        backend = "nccl" if torch.cuda.is_available() else "gloo"
-        dist.init_process_group(backend)
+        dist.init_process_group("nccl" if cuda and torch.cuda.is_available() else "gloo")
     return _Distributed(dist.get_rank(), dist.get_world_size(), int(os.environ.get("LOCAL_RANK", "0")))
 
 
@@ -268,7 +268,7 @@ def train(model: nn.Module, train_data, val_data=None, cfg: TrainConfig = TrainC
     if len(train_data) == 0:
         raise ValueError("train(): train_data is empty")
     torch.set_num_threads(cfg.threads)
-    dd = distributed()
+    dd = distributed(cuda=cfg.device != "cpu")
     if dd is not None:
         if cfg.batch_size % dd.world:
             raise ValueError(f"train(): batch_size {cfg.batch_size} must be a multiple of the {dd.world} processes")
