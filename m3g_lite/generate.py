@@ -267,7 +267,11 @@ def _plain_convolutions():
 
 
 def _windows(model: M3G, run, first_seed: torch.Tensor, n_win: int, chains: int | None, O: int, G: int, T: int):
-    """The chained window loop of :func:`generate_motion` -> (tokens per part, alpha_face, alpha_body)."""
+    """The chained window loop of :func:`generate_motion`.
+
+    Returns (stitched tokens per part: the frames each window adds; alpha_face (T, d); alpha_body (T, d);
+    every window's own tokens; every window's decoded body parts), the last two for the cross-fade.
+    """
     c = model.config.predictor
     n_chains = min(n_win, chains or _auto_chains(n_win))
     per = -(-n_win // n_chains)
