@@ -166,7 +166,32 @@ class TCNEncoder(nn.Module):
         return self.out(self.act(h)).transpose(1, 2)  # (B, D, T/2^i) -> (B, T/2^i, D)
 
 
-class TransTCNDecoder(nn.Module):
+class _Decoder(nn.Module):
+    """The layers both decoders share: ``proj`` (kernel 3, D -> H), ``res``, ``up`` (i stages, made by
+    :meth:`_up_stage`), ReLU, ``out`` (kernel 3, H -> C). (B, N, D) -> (B, N * 2^i, C)."""
+
+    def __init__(self, in_dim: int, hidden: int, out_dim: int, upsample_log2: int = 0,
+                 scaled: bool = True, n_res: int = 2):
+        super().__init__()
+        self.upsample_log2 = upsample_log2
+        self.proj = ScaledConv1d(in_dim, hidden, 3, padding=1, scaled=scaled)
+        self.res = nn.Sequential(*[ResBlock(hidden, 3, scaled) for _ in range(n_res)])
+        self.up = nn.ModuleList(self._up_stage(hidden, scaled) for _ in range(upsample_log2))
+        self.act = nn.ReLU()
+        self.out = ScaledConv1d(hidden, out_dim, 3, padding=1, scaled=scaled)
+
+    @staticmethod
+    def _up_stage(hidden: int, scaled: bool) -> nn.Module:
+        raise NotImplementedError
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        h = self.res(self.proj(z.transpose(1, 2)))  # (B, D, N) -> (B, H, N)
+        for stage in self.up:
+            h = stage(h)  # (B, H, n) -> (B, H, 2n)
+        return self.out(self.act(h)).transpose(1, 2)  # (B, C, N 2^i) -> (B, N 2^i, C)
+
+
+class TransTCNDecoder(_Decoder):
     """``TransTCN_i`` of Eq. 5: (B, N, D) -> (B, N * 2^i, C), the mirror of :class:`TCNEncoder`.
 
     Layers in the encoder's reverse order: ``proj`` (kernel 3, D -> H), ``res``,
@@ -177,26 +202,12 @@ class TransTCNDecoder(nn.Module):
     reception field" of Eq. 5 (checked in tests/test_tokenizer.py).
     """
 
-    def __init__(self, in_dim: int, hidden: int, out_dim: int, upsample_log2: int = 0,
-                 scaled: bool = True, n_res: int = 2):
-        super().__init__()
-        self.upsample_log2 = upsample_log2
-        self.proj = ScaledConv1d(in_dim, hidden, 3, padding=1, scaled=scaled)
-        self.res = nn.Sequential(*[ResBlock(hidden, 3, scaled) for _ in range(n_res)])
-        self.up = nn.ModuleList(
-            nn.Sequential(nn.ReLU(), ScaledConvTranspose1d(hidden, hidden, 4, stride=2, padding=1, scaled=scaled))
-            for _ in range(upsample_log2))
-        self.act = nn.ReLU()
-        self.out = ScaledConv1d(hidden, out_dim, 3, padding=1, scaled=scaled)
-
-    def forward(self, z: torch.Tensor) -> torch.Tensor:
-        h = self.res(self.proj(z.transpose(1, 2)))  # (B, D, N) -> (B, H, N)
-        for stage in self.up:
-            h = stage(h)  # (B, H, n) -> (B, H, 2n)
-        return self.out(self.act(h)).transpose(1, 2)  # (B, C, N 2^i) -> (B, N 2^i, C)
+    @staticmethod
+    def _up_stage(hidden: int, scaled: bool) -> nn.Module:
+        return nn.Sequential(nn.ReLU(), ScaledConvTranspose1d(hidden, hidden, 4, stride=2, padding=1, scaled=scaled))
 
 
-class TCNDecoder(nn.Module):
+class TCNDecoder(_Decoder):
     """The decoder of earlier VQ-VAEs (EMAGE, T2M-GPT): upsample, then ordinary convs.
 
     (B, N, D) -> (B, N * 2^i, C). Same layers as :class:`TransTCNDecoder` except
@@ -214,25 +225,11 @@ class TCNDecoder(nn.Module):
     independent taps. The TCN decoder is a constrained TransTCN.
     """
 
-    def __init__(self, in_dim: int, hidden: int, out_dim: int, upsample_log2: int = 0,
-                 scaled: bool = True, n_res: int = 2):
-        super().__init__()
-        self.upsample_log2 = upsample_log2
-        self.proj = ScaledConv1d(in_dim, hidden, 3, padding=1, scaled=scaled)
-        self.res = nn.Sequential(*[ResBlock(hidden, 3, scaled) for _ in range(n_res)])
+    @staticmethod
+    def _up_stage(hidden: int, scaled: bool) -> nn.Module:
         # Nearest (not linear) upsampling, as in T2M-GPT's and EMAGE's decoders.
-        self.up = nn.ModuleList(
-            nn.Sequential(nn.Upsample(scale_factor=2, mode="nearest"),
-                          ScaledConv1d(hidden, hidden, 3, padding=1, scaled=scaled), nn.ReLU())
-            for _ in range(upsample_log2))
-        self.act = nn.ReLU()
-        self.out = ScaledConv1d(hidden, out_dim, 3, padding=1, scaled=scaled)
-
-    def forward(self, z: torch.Tensor) -> torch.Tensor:
-        h = self.res(self.proj(z.transpose(1, 2)))  # (B, D, N) -> (B, H, N)
-        for stage in self.up:
-            h = stage(h)  # (B, H, n) -> (B, H, 2n)
-        return self.out(self.act(h)).transpose(1, 2)  # (B, N 2^i, C)
+        return nn.Sequential(nn.Upsample(scale_factor=2, mode="nearest"),
+                             ScaledConv1d(hidden, hidden, 3, padding=1, scaled=scaled), nn.ReLU())
 
 
 def receptive_field(downsample_log2: int, n_res: int = 2) -> int:
