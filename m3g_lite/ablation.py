@@ -6,6 +6,7 @@ this module. A *variant* names one row of the paper's tables:
     vqvae        the single-granular baseline (EMAGE-style VQ-VAE; Table 4 "VQ-VAE")
     mgvqvae      the MGVQ-VAE (Eq. 2-7) with G granularities (Table 2 sweeps G = 1..5)
     unscaled     MGVQ-VAE without Eq. 6's division by the kernel size (Table 4 "Unscaled")
+    literal-eq6  MGVQ-VAE with Eq. 6 on PyTorch's default weights (the literal reading; see m3g_lite.tcn)
     tcn-decoder  MGVQ-VAE with a plain TCN decoder instead of TransTCN (Table 3 "w/o TransTCN")
 
 Data: windows of the folder's train split for training (64 frames, stride 20
@@ -17,6 +18,7 @@ first 80 % of each clip trains, the rest evaluates. Errors are JRMSE per part
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 from pathlib import Path
 
@@ -26,14 +28,14 @@ import torch
 from .data import Beat2Folder, Clip, Windows
 from .metrics import jrmse, mean_angle_deg
 from .motion import Motion
-from .tokenizer import PART_NAMES, PartTokenizers, TokenizerConfig, part_config, vqvae_part_config
+from .tokenizer import LEGACY_FIELDS, PART_NAMES, PartTokenizers, TokenizerConfig, part_config, vqvae_part_config
 from .train import TrainConfig, TrainResult, train
 
 __all__ = ["VARIANTS", "variant_config", "TokenizerData", "tokenizer_data", "train_tokenizers",
            "load_or_train_tokenizers", "tokenizers_from_checkpoint", "tokenizers_from_config",
            "evaluate_tokenizers", "run_ablation", "summarize_results", "format_table"]
 
-VARIANTS = ("vqvae", "mgvqvae", "unscaled", "tcn-decoder")
+VARIANTS = ("vqvae", "mgvqvae", "unscaled", "literal-eq6", "tcn-decoder")
 HOLDOUT = 0.2  # fraction of each clip held out when a folder has no test/val split
 
 
@@ -45,6 +47,8 @@ def variant_config(variant: str, part: str, granularities: int = 4, **overrides)
         return part_config(part, granularities=granularities, **overrides)
     if variant == "unscaled":
         return part_config(part, granularities=granularities, scaled=False, **overrides)
+    if variant == "literal-eq6":
+        return part_config(part, granularities=granularities, scaled_init="pytorch", **overrides)
     if variant == "tcn-decoder":
         return part_config(part, granularities=granularities, decoder="tcn", **overrides)
     raise ValueError(f"unknown tokenizer variant {variant!r}; known: {', '.join(VARIANTS)}")
@@ -120,37 +124,99 @@ def evaluate_tokenizers(tok: PartTokenizers, motions: list[Motion]) -> dict[str,
     return {p: {k: float(np.average(v, weights=d["w"])) for k, v in d.items() if k != "w"} for p, d in out.items()}
 
 
+def series_health(tok: PartTokenizers, motions: list[Motion]) -> dict[str, dict[str, list[float]]]:
+    """{part: {"perplexity": [...], "usage": [...]}} per token series, over the tokens of ``motions``."""
+    from .granularity import series_usage
+
+    out = {}
+    for p in tok.parts:
+        stats = series_usage(tok, motions, p)
+        K = tok[p].config.codebook_size
+        out[p] = {"perplexity": [round(s.perplexity, 3) for s in stats],
+                  "usage": [round(s.distinct / K, 4) for s in stats]}
+    return out
+
+
+def _read_rows(path: Path) -> list[dict]:
+    """The rows of a results file (JSON lines); a line cut short by a kill is skipped."""
+    rows = []
+    if path.exists():
+        for line in path.read_text().splitlines():
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError:
+                continue
+    return rows
+
+
 def run_ablation(root, parts=("upper", "hands", "lower", "face"), granularities=(4,), variants=VARIANTS,
                  steps: int = 1000, seeds: int = 3, batch_size: int = 32, threads: int = 1,
-                 log=print) -> dict:
+                 log=print, results: str | Path | None = None, save_dir: str | Path | None = None) -> dict:
     """Train and evaluate every (variant, G, seed); one row per part. The JSON the verb prints.
 
     ``vqvae`` is single-granular, so it runs once per seed whatever ``granularities`` says.
+    Runs go seed by seed (all variants of seed 0 first), so a sweep stopped early is still
+    balanced; at a given seed every variant sees the same batches in the same order (the data
+    order is a function of the seed alone, m3g_lite.train.epoch_batches) and starts from the same
+    torch seed. ``results``: a JSON-lines file that every finished run appends its rows to; runs
+    already in it (same variant, G, seed, steps, parts) are skipped, so a sweep can be stopped and
+    resumed. ``save_dir``: keep each run's tokenizers as ``<variant>_G<g>_seed<s>.pt`` there.
     """
     torch.set_num_threads(threads)
     data = tokenizer_data(root)
-    rows = []
-    for variant in variants:
-        for g in ((1,) if variant == "vqvae" else tuple(granularities)):
-            for seed in range(seeds):
-                t0 = time.perf_counter()
-                cfg = TrainConfig(steps=steps, batch_size=batch_size, seed=seed, threads=threads, log_every=max(steps // 10, 1))
-                tok, res = train_tokenizers(data, variant, g, parts, cfg, progress=False)
-                scores = evaluate_tokenizers(tok, data.eval_motions)
-                secs = time.perf_counter() - t0
-                for p, s in scores.items():
-                    rows.append({"variant": variant, "granularities": g, "part": p, "seed": seed,
-                                 "jrmse": s["jrmse"], "angle_deg": s["angle_deg"], "steps": steps,
-                                 "final_loss": float(res.history[-1]["loss"]) if res.history else None,
-                                 "seconds": round(secs, 1)})
-                log(f"{variant:11s} G={g} seed={seed}: " + ", ".join(f"{p} {s['jrmse']:.4g}" for p, s in scores.items())
-                    + f"  ({secs:.0f} s)")
+    path = Path(results) if results is not None else None
+    rows = [r for r in _read_rows(path) if r.get("steps") == steps and r.get("batch_size", batch_size) == batch_size
+            ] if path is not None else []
+    done = {(r["variant"], r["granularities"], r["seed"]) for r in rows if r["part"] in parts}
+    runs = [(v, g, seed) for seed in range(seeds) for v in variants
+            for g in ((1,) if v == "vqvae" else tuple(granularities))]
+    for variant, g, seed in runs:
+        if (variant, g, seed) in done:
+            continue
+        t0 = time.perf_counter()
+        cfg = TrainConfig(steps=steps, batch_size=batch_size, seed=seed, threads=threads, log_every=max(steps // 10, 1))
+        ck = None if save_dir is None else Path(save_dir) / f"{variant}_G{g}_seed{seed}.pt"
+        tok, res = train_tokenizers(data, variant, g, parts, cfg, checkpoint=ck, progress=False)
+        scores = evaluate_tokenizers(tok, data.eval_motions)
+        health = series_health(tok, data.eval_motions)
+        secs = time.perf_counter() - t0
+        new = []
+        for p, s in scores.items():
+            new.append({"variant": variant, "granularities": g, "part": p, "seed": seed,
+                        "jrmse": s["jrmse"], "angle_deg": s["angle_deg"], "steps": steps, "batch_size": batch_size,
+                        "final_loss": float(res.history[-1]["loss"]) if res.history else None,
+                        # per token series (1, 2, 4, ... frames), on the held-out clips' tokens
+                        "perplexity": health.get(p, {}).get("perplexity"), "usage": health.get(p, {}).get("usage"),
+                        "seconds": round(secs, 1)})
+        rows += new
+        if path is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with open(path, "a") as f:  # one line per row, appended whole: a kill loses at most this run
+                f.write("".join(json.dumps(r) + "\n" for r in new))
+        log(f"{variant:11s} G={g} seed={seed}: " + ", ".join(f"{p} {s['jrmse']:.4g}" for p, s in scores.items())
+            + f"  ({secs:.0f} s)")
+    rows = [r for r in rows if r["part"] in (*parts, "global") and r["variant"] in variants and r["seed"] < seeds]
+    from .floors import floor_table
+
+    columns = (*parts, "global") if "lower" in parts else tuple(parts)
     return {"data": str(root), "held_out": data.how, "steps": steps, "seeds": seeds, "batch_size": batch_size,
-            "threads": threads, "results": rows}
+            "threads": threads, "results": rows, "floors": floor_table(data, parts=columns)}
+
+
+def hedges_g(xs, ys) -> float:
+    """Effect size of mean(xs) - mean(ys) in pooled standard deviations, small-sample corrected (Hedges' g)."""
+    nx, ny = len(xs), len(ys)
+    pooled = np.sqrt(((nx - 1) * np.var(xs, ddof=1) + (ny - 1) * np.var(ys, ddof=1)) / (nx + ny - 2))
+    if pooled == 0:
+        return 0.0 if np.mean(xs) == np.mean(ys) else float("inf") * np.sign(np.mean(xs) - np.mean(ys))
+    return float((np.mean(xs) - np.mean(ys)) / pooled * (1 - 3 / (4 * (nx + ny) - 9)))
 
 
 def summarize_results(results: list[dict], reference=("mgvqvae", 4)) -> list[dict]:
-    """Mean ± std over seeds per (variant, G, part), with Welch's t-test against ``reference``."""
+    """Mean ± std over seeds per (variant, G, part), with Welch's t-test and Hedges' g against ``reference``.
+
+    ``g_vs_reference`` > 0: this row's error is larger than the reference's, in pooled stds.
+    """
     from scipy import stats
 
     groups: dict[tuple, list[float]] = {}
@@ -159,16 +225,23 @@ def summarize_results(results: list[dict], reference=("mgvqvae", 4)) -> list[dic
     out = []
     for (v, g, p), xs in groups.items():
         ref = groups.get((*reference, p))
-        pval = None
+        pval = eff = None
         if ref is not None and (v, g) != tuple(reference) and len(xs) > 1 and len(ref) > 1:
             pval = float(stats.ttest_ind(xs, ref, equal_var=False).pvalue)
+            eff = hedges_g(xs, ref)
         out.append({"variant": v, "granularities": g, "part": p, "n": len(xs), "mean": float(np.mean(xs)),
-                    "std": float(np.std(xs, ddof=1)) if len(xs) > 1 else 0.0, "p_vs_reference": pval})
+                    "std": float(np.std(xs, ddof=1)) if len(xs) > 1 else 0.0, "p_vs_reference": pval,
+                    "g_vs_reference": eff})
     return out
 
 
-def format_table(summary: list[dict]) -> str:
-    """Rows = variant (and G), columns = parts, cells = mean ± std in the paper's table scaling."""
+def format_table(summary: list[dict], floors: dict | None = None) -> str:
+    """Rows = variant (and G), columns = parts, cells = mean ± std in the paper's table scaling.
+
+    ``floors`` ({floor name: {part: JRMSE}}, :func:`m3g_lite.floors.floor_table`) adds the floor rows
+    under the variants and a "floor check" row that flags each column whose best variant is not
+    clearly below the best floor (such a column cannot rank the variants on this data).
+    """
     from .metrics import PAPER_SCALE
 
     parts = [p for p in ("face", "upper", "hands", "lower", "global") if any(s["part"] == p for s in summary)]
@@ -184,12 +257,17 @@ def format_table(summary: list[dict]) -> str:
                 row += f"{'-':>22s}"
                 continue
             txt = f"{s['mean'] / PAPER_SCALE[p]:.3f} ± {s['std'] / PAPER_SCALE[p]:.3f}"
-            if s["p_vs_reference"] is not None:
-                txt += "*" if s["p_vs_reference"] < 0.05 else " "
+            txt += "*" if s["p_vs_reference"] is not None and s["p_vs_reference"] < 0.05 else " "
             row += f"{txt:>22s}"
         lines.append(row)
+    if floors:
+        from .floors import best_model_scores, flag_columns, format_floor_rows
+
+        lines.append("-" * len(head))
+        lines += format_floor_rows(floors, parts, flags=flag_columns(best_model_scores(summary), floors)).splitlines()
     lines.append("(mean ± std over seeds of JRMSE, see m3g_lite.metrics; * = differs from the reference row, "
-                 "Welch's t-test p < 0.05)")
+                 "Welch's t-test p < 0.05" + ("; floors: m3g_lite.floors, (copied) = the floor copies that part, "
+                                              "(oracle) = the floor has seen the clip)" if floors else ")"))
     return "\n".join(lines)
 
 
@@ -234,8 +312,11 @@ def tokenizers_from_config(model_config: dict) -> PartTokenizers:
     fields = {f.name for f in dataclasses.fields(TokenizerConfig)}
     configs = {}
     for name, cfg in model_config["parts"]:
-        cfg = {k: v for k, v in cfg.items() if k in fields}
-        cfg["rot_slices"] = tuple(tuple(r) for r in cfg["rot_slices"])  # JSON lists back to tuples
+        # A field a checkpoint does not store was added later: the value such checkpoints were trained with.
+        cfg = {**LEGACY_FIELDS, **{k: v for k, v in cfg.items() if k in fields}}
+        for key in ("rot_slices", "path_slices"):  # JSON lists back to tuples
+            if key in cfg:
+                cfg[key] = tuple(tuple(r) for r in cfg[key])
         configs[name] = TokenizerConfig(**cfg)
     return PartTokenizers(configs)
 
@@ -281,7 +362,8 @@ def _ablate_verb(args) -> int:
 
     log = (lambda *_: None) if args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
     out = run_ablation(args.data, tuple(args.parts), tuple(args.granularities), tuple(args.variants), args.steps,
-                       args.seeds, args.batch_size, args.threads, log=log)
+                       args.seeds, args.batch_size, args.threads, log=log, results=args.results,
+                       save_dir=args.save_dir)
     ref = ("mgvqvae", 4 if 4 in args.granularities else args.granularities[-1])
     out["summary"] = summarize_results(out["results"], reference=ref)
     out["reference"] = list(ref)
@@ -289,7 +371,7 @@ def _ablate_verb(args) -> int:
         print(json.dumps(out))
     else:
         print(f"data: {args.data} ({out['held_out']}); {args.steps} steps, {args.seeds} seeds")
-        print(format_table(out["summary"]))
+        print(format_table(out["summary"], out.get("floors")))
     return 0
 
 
@@ -325,5 +407,8 @@ def add_cli(sub) -> None:
                    help="numbers of granularities G to sweep for the multi-granular variants, e.g. 1 2 3 4 5 "
                         "(G=4 means token sizes 1, 2, 4, 8 frames)")
     p.add_argument("--seeds", type=int, default=3, help="seeds per configuration (default 3)")
+    p.add_argument("--results", default=None, help="a .jsonl file each finished run appends to; runs already "
+                   "in it are skipped (stop and resume a long sweep)")
+    p.add_argument("--save-dir", default=None, help="keep every run's tokenizers there as <variant>_G<g>_seed<s>.pt")
     p.set_defaults(func=_ablate_verb)
 

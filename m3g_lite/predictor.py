@@ -138,7 +138,8 @@ class MultiGranularTCN(nn.Module):
 
     def __init__(self, width: int, hidden: int, granularities: int, n_res: int = 2):
         super().__init__()
-        self.tcns = nn.ModuleList(TCNEncoder(width, hidden, width, downsample_log2=i, scaled=True, n_res=n_res)
+        self.tcns = nn.ModuleList(TCNEncoder(width, hidden, width, downsample_log2=i, scaled=True, n_res=n_res,
+                                             init="compensated")
                                   for i in range(granularities))  # scaled as the paper's MGVQ-VAE (Eq. 6)
 
     def forward(self, h: torch.Tensor) -> list[torch.Tensor]:
@@ -295,6 +296,11 @@ class M3G(nn.Module):
     ``audio`` (B, T, 2), ``words`` (B, T) int64 vocabulary indices, ``speaker`` (B,).
     Only the predictor trains: the tokenizers are frozen and stay in eval mode.
     """
+
+    @staticmethod
+    def upgrade_config(stored: dict) -> dict:
+        """A checkpoint's stored config with the tokenizer fields it predates filled in."""
+        return {**stored, "tokenizers": PartTokenizers.upgrade_config(stored["tokenizers"])}
 
     def __init__(self, tokenizers: PartTokenizers, config: PredictorConfig | None = None, word_table=None):
         super().__init__()

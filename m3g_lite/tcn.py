@@ -35,31 +35,22 @@ each also commented where it is made:
 - No normalisation layers (BatchNorm, LayerNorm): a norm after a conv would undo
   any rescaling of its output, and Eq. 6 would do nothing.
 
-What dividing by the kernel size does (Eq. 6). A conv divided by a constant
-can represent exactly what the plain conv can (its weights can absorb the
-constant): Eq. 6 changes the *parametrisation*, hence training, in two ways.
+Eq. 6's two readings (the paper says nothing about initialisation; ``init``):
 
-- Step size. Adam moves every weight by about lr per step. A conv sums ks
-  taps; when they move together, as for a filter pooling smooth motion, its
-  output moves about ks times as far as a one-tap conv's. Divided by ks, the
-  conv is a weighted *mean* of its window, and one step moves any conv's output
-  about equally, whatever its kernel.
-- Start. The weights keep PyTorch's initialisation (the paper says nothing
-  else), std proportional to 1 / sqrt(C_in ks): an *unscaled* conv already
-  starts at an output scale independent of ks. The division then shrinks each
-  conv's starting output by ks, so paths through more or wider convs start
-  smaller, by the product of their kernel sizes.
-
-Both matter only where the convs differ between encoders (with equal kernels
-everywhere, /ks would be one constant per layer for all of them). Here encoder
-0 has kernel-3 and 1x1 convs; encoder i adds i kernel-4 halvings, a composed
-path of 4^i tap products over 3 * 2^i - 2 frames, which Eq. 6 divides by 4^i;
-the decoders mirror this. The paper's reason for the division is that all G
-latent series must share one scale for the ONE codebook (its Table 4
-discussion). With PyTorch's fan-in initialisation that is already true at the
-start without it, and the division makes coarse latents start *smaller*:
-whether the scaled model still wins is an empirical question the course
-measures (ablation ``TokenizerConfig(scaled=False)``).
+- ``"pytorch"``, the literal one: PyTorch's default weights, output divided by
+  ks. Every path through the network starts smaller by the product of its
+  kernel sizes, so the coarse encoders' outputs start as their biases: measured
+  on the corpus (``m3g_lite.granularity.input_dependence``, upper body), the
+  input-dependent part of series 0..3 is 8 %, 1.3 %, 0.07 %, 0.01 % of the
+  input-independent part at initialisation, and the 8-frame series stays an
+  input-independent position code through training (one or two codes).
+- ``"compensated"``, what the shipped tokenizers use: weights (and bias) start
+  at ks times PyTorch's, so ``Conv/ks`` starts exactly as the unscaled conv
+  (14 %, 13 %, 3 %, 1.3 %: the unscaled network's figures). Under Adam, whose
+  steps do not depend on the gradient's scale, the division then changes one
+  thing only: each conv's effective step is lr / ks. Every series trains
+  (notebook 04 measures it), and the "unscaled" ablation is the same network
+  with ks times larger steps.
 
 Shapes: B batch, T frames, C input channels, H hidden channels, D latent
 channels; i = log2 of the granularity.
@@ -69,21 +60,35 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-__all__ = ["ScaledConv1d", "ScaledConvTranspose1d", "ResBlock", "TCNEncoder", "TransTCNDecoder",
+INITS = ("pytorch", "compensated")  # how a scaled conv's weights start (see _DividedByKernel)
+
+__all__ = ["INITS", "ScaledConv1d", "ScaledConvTranspose1d", "ResBlock", "TCNEncoder", "TransTCNDecoder",
            "TCNDecoder", "receptive_field"]
 
 
 class _DividedByKernel:
     """Eq. 6 as a mixin for a torch conv class: the output (bias included) divided by ks when ``scaled``.
 
-    Weights keep PyTorch's default initialisation either way, so the switch
-    changes exactly one thing: the division.
+    ``init`` (only read when ``scaled``): "pytorch" keeps PyTorch's default
+    weights (the literal reading), "compensated" multiplies them by ks once, at
+    construction, so the scaled conv starts as the unscaled one. Both draw the
+    same random numbers: a scaled, compensated model and its unscaled twin start
+    from the same function.
     """
 
     def __init__(self, in_channels: int, out_channels: int, kernel_size: int, stride: int = 1,
-                 padding: int = 0, scaled: bool = True):
+                 padding: int = 0, scaled: bool = True, init: str = "pytorch"):
         super().__init__(in_channels, out_channels, kernel_size, stride=stride, padding=padding)
-        self.scaled = scaled
+        if init not in INITS:
+            raise ValueError(f"{type(self).__name__}: init must be one of {INITS}, got {init!r}")
+        self.scaled, self.init = scaled, init
+        if scaled and init == "compensated":
+            # The paper leaves the initialisation open. "compensated": start the weights ks times
+            # PyTorch's, so Conv/ks starts as the unscaled conv; Eq. 6 then changes only the step.
+            with torch.no_grad():
+                self.weight.mul_(kernel_size)
+                if self.bias is not None:
+                    self.bias.mul_(kernel_size)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         y = super().forward(x)
@@ -91,7 +96,7 @@ class _DividedByKernel:
         return y / self.kernel_size[0] if self.scaled else y
 
     def extra_repr(self) -> str:
-        return super().extra_repr() + f", scaled={self.scaled}"
+        return super().extra_repr() + f", scaled={self.scaled}" + (", init=compensated" if self.scaled and self.init == "compensated" else "")
 
 
 class ScaledConv1d(_DividedByKernel, nn.Conv1d):
@@ -121,10 +126,10 @@ class ResBlock(nn.Module):
     dilation: the stride-2 stages already widen the receptive field.
     """
 
-    def __init__(self, channels: int, kernel_size: int = 3, scaled: bool = True):
+    def __init__(self, channels: int, kernel_size: int = 3, scaled: bool = True, init: str = "pytorch"):
         super().__init__()
-        self.conv = ScaledConv1d(channels, channels, kernel_size, padding=kernel_size // 2, scaled=scaled)
-        self.mix = ScaledConv1d(channels, channels, 1, scaled=scaled)
+        self.conv = ScaledConv1d(channels, channels, kernel_size, padding=kernel_size // 2, scaled=scaled, init=init)
+        self.mix = ScaledConv1d(channels, channels, 1, scaled=scaled, init=init)
         self.act = nn.ReLU()
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -141,18 +146,18 @@ class TCNEncoder(nn.Module):
     """
 
     def __init__(self, in_dim: int, hidden: int, out_dim: int, downsample_log2: int = 0,
-                 scaled: bool = True, n_res: int = 2):
+                 scaled: bool = True, n_res: int = 2, init: str = "pytorch"):
         super().__init__()
         self.downsample_log2 = downsample_log2
-        self.proj = ScaledConv1d(in_dim, hidden, 3, padding=1, scaled=scaled)
+        self.proj = ScaledConv1d(in_dim, hidden, 3, padding=1, scaled=scaled, init=init)
         # Each stage halves the rate: a k4 s2 p1 conv maps 2n frames to n exactly, and
         # output n is centred on input frames 2n, 2n+1 (the ones that token stands for).
         self.down = nn.ModuleList(
-            nn.Sequential(nn.ReLU(), ScaledConv1d(hidden, hidden, 4, stride=2, padding=1, scaled=scaled))
+            nn.Sequential(nn.ReLU(), ScaledConv1d(hidden, hidden, 4, stride=2, padding=1, scaled=scaled, init=init))
             for _ in range(downsample_log2))
-        self.res = nn.Sequential(*[ResBlock(hidden, 3, scaled) for _ in range(n_res)])
+        self.res = nn.Sequential(*[ResBlock(hidden, 3, scaled, init) for _ in range(n_res)])
         self.act = nn.ReLU()
-        self.out = ScaledConv1d(hidden, out_dim, 3, padding=1, scaled=scaled)
+        self.out = ScaledConv1d(hidden, out_dim, 3, padding=1, scaled=scaled, init=init)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         stride = 2 ** self.downsample_log2
@@ -171,17 +176,17 @@ class _Decoder(nn.Module):
     :meth:`_up_stage`), ReLU, ``out`` (kernel 3, H -> C). (B, N, D) -> (B, N * 2^i, C)."""
 
     def __init__(self, in_dim: int, hidden: int, out_dim: int, upsample_log2: int = 0,
-                 scaled: bool = True, n_res: int = 2):
+                 scaled: bool = True, n_res: int = 2, init: str = "pytorch"):
         super().__init__()
         self.upsample_log2 = upsample_log2
-        self.proj = ScaledConv1d(in_dim, hidden, 3, padding=1, scaled=scaled)
-        self.res = nn.Sequential(*[ResBlock(hidden, 3, scaled) for _ in range(n_res)])
-        self.up = nn.ModuleList(self._up_stage(hidden, scaled) for _ in range(upsample_log2))
+        self.proj = ScaledConv1d(in_dim, hidden, 3, padding=1, scaled=scaled, init=init)
+        self.res = nn.Sequential(*[ResBlock(hidden, 3, scaled, init) for _ in range(n_res)])
+        self.up = nn.ModuleList(self._up_stage(hidden, scaled, init) for _ in range(upsample_log2))
         self.act = nn.ReLU()
-        self.out = ScaledConv1d(hidden, out_dim, 3, padding=1, scaled=scaled)
+        self.out = ScaledConv1d(hidden, out_dim, 3, padding=1, scaled=scaled, init=init)
 
     @staticmethod
-    def _up_stage(hidden: int, scaled: bool) -> nn.Module:
+    def _up_stage(hidden: int, scaled: bool, init: str) -> nn.Module:
         raise NotImplementedError
 
     def forward(self, z: torch.Tensor) -> torch.Tensor:
@@ -203,8 +208,9 @@ class TransTCNDecoder(_Decoder):
     """
 
     @staticmethod
-    def _up_stage(hidden: int, scaled: bool) -> nn.Module:
-        return nn.Sequential(nn.ReLU(), ScaledConvTranspose1d(hidden, hidden, 4, stride=2, padding=1, scaled=scaled))
+    def _up_stage(hidden: int, scaled: bool, init: str) -> nn.Module:
+        return nn.Sequential(nn.ReLU(), ScaledConvTranspose1d(hidden, hidden, 4, stride=2, padding=1, scaled=scaled,
+                                                              init=init))
 
 
 class TCNDecoder(_Decoder):
@@ -226,10 +232,10 @@ class TCNDecoder(_Decoder):
     """
 
     @staticmethod
-    def _up_stage(hidden: int, scaled: bool) -> nn.Module:
+    def _up_stage(hidden: int, scaled: bool, init: str) -> nn.Module:
         # Nearest (not linear) upsampling, as in T2M-GPT's and EMAGE's decoders.
         return nn.Sequential(nn.Upsample(scale_factor=2, mode="nearest"),
-                             ScaledConv1d(hidden, hidden, 3, padding=1, scaled=scaled), nn.ReLU())
+                             ScaledConv1d(hidden, hidden, 3, padding=1, scaled=scaled, init=init), nn.ReLU())
 
 
 def receptive_field(downsample_log2: int, n_res: int = 2) -> int:

@@ -80,21 +80,34 @@ class TokenizerConfig:
     granularities: int = 4            # G: token sizes 1, 2, 4, ..., 2^(G-1) frames (paper's best: 4, Table 2)
     n_res: int = 2                    # residual blocks per TCN (receptive field (2 n_res + 5) 2^i frames)
     scaled: bool = True               # Eq. 6: divide every conv output by its kernel size; False = "Unscaled"
+    # How Eq. 6's convs start (the paper is silent): "pytorch" = PyTorch's default weights, then divided (the
+    # literal reading: coarse latents start almost input-independent); "compensated" = weights x ks, so each
+    # conv starts as its unscaled twin and Eq. 6 only changes the step size (m3g_lite.tcn).
+    scaled_init: Literal["pytorch", "compensated"] = "compensated"
     decoder: Literal["transtcn", "tcn"] = "transtcn"  # Eq. 5's TransTCN; "tcn" = the "w/o TransTCN" ablation
     commitment: float = 1.0           # weight of ||F - sg[F^]||^2; Eq. 7 sets it to 1
     ema: bool = False                 # EMA codebook updates (T2M-GPT); off: the paper's plain codebook loss
-    reset_dead_codes: bool = False    # re-seed unused codes each step (T2M-GPT); off in the paper's recipe
-    codebook_init: Literal["random", "first_batch", "kmeans"] = "random"  # the paper's VQ-VAE starts random
+    # Deviations from the paper (its VQ is plain; notebook 02's cures): without them every codebook collapses
+    # to 3-15 % use on the course corpus. False / "random" gives the paper's recipe.
+    reset_dead_codes: bool = True     # re-seed codes unused for ~100 steps with encoder outputs (T2M-GPT)
+    codebook_init: Literal["random", "first_batch", "kmeans"] = "kmeans"  # codebook starts on the first batch's latents
     w_rec: float = 1.0                # geodesic rotation loss, radians (Eq. 7 weight 1)
     w_vel: float = 1.0                # L1 on first temporal differences, all channels (Eq. 7 weight 1)
     w_acc: float = 1.0                # L1 on second temporal differences, all channels (Eq. 7 weight 1)
     w_other: float = 1.0              # L1 on the non-rotation channels (the paper is silent; 1 like the rest)
+    # Channels that hold per-frame velocities (the lower body's translation x, z): their running sum over the
+    # window also gets an L1 term, so velocity errors that integrate to drift cost what the drift costs.
+    path_slices: tuple[tuple[int, int], ...] = ()
+    w_path: float = 1.0               # weight of that term (m3g_lite's addition; the paper is silent on translation)
 
     def __post_init__(self):
         if self.decoder not in ("transtcn", "tcn"):
             raise ValueError(f"TokenizerConfig.decoder must be 'transtcn' or 'tcn', got {self.decoder!r}")
         if self.granularities < 1:
             raise ValueError(f"TokenizerConfig.granularities must be >= 1, got {self.granularities}")
+        for a, b in self.path_slices:
+            if not 0 <= a < b <= self.in_dim:
+                raise ValueError(f"TokenizerConfig.path_slices: ({a}, {b}) is not a channel range of the {self.in_dim} channels")
         for a, b in self.rot_slices:
             if not (0 <= a < b <= self.in_dim) or (b - a) % 6:
                 raise ValueError(f"TokenizerConfig.rot_slices: ({a}, {b}) is not a range of whole Rot6D "
@@ -120,6 +133,11 @@ class TokenizerOutput(NamedTuple):
     vq_loss: torch.Tensor               # () codebook + commitment terms, over all tokens of all series
     perplexity: list[torch.Tensor]      # G x () exp(entropy) of each series' code use in this batch
     usage: torch.Tensor                 # () fraction of the K codes used by this batch (all series together)
+
+
+def _l1(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+    """Mean |pred - target| over (..., C) with channel c weighted by weight[c] (C,): a mean over the kept channels."""
+    return ((pred - target).abs() * weight).sum() / (weight.sum().clamp_min(1) * pred[..., 0].numel())
 
 
 def geodesic_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -159,16 +177,27 @@ class MGVQVAE(nn.Module):
         # Channel index lists as non-persistent buffers: they follow .to(device), stay out of checkpoints.
         self.register_buffer("rot_idx", torch.tensor(rot, dtype=torch.long), persistent=False)
         self.register_buffer("other_idx", torch.tensor(other, dtype=torch.long), persistent=False)
+        path = sorted({c for a, b in cfg.path_slices for c in range(a, b)})
+        self.register_buffer("path_idx", torch.tensor(path, dtype=torch.long), persistent=False)
+        # keep[c] = 0 for a normalised channel that never varies in training (88 of the face's 100 expressions
+        # in the course corpus): the model outputs its mean there, and the losses average over the others
+        # only, so constant channels neither dilute the loss nor cost error. Set by PartTokenizers.fit_stats.
+        self.register_buffer("keep", torch.ones(cfg.in_dim))
         # Encoder i (i = 0..G-1; Eq. 2 counts 1..n but its size list starts at 1 frame per token)
         # reaches stride 2^i with i stride-2 stages (see m3g_lite.tcn for why).
         self.encoders = nn.ModuleList(
-            TCNEncoder(cfg.in_dim, cfg.hidden, cfg.latent_dim, i, cfg.scaled, cfg.n_res)
+            TCNEncoder(cfg.in_dim, cfg.hidden, cfg.latent_dim, i, cfg.scaled, cfg.n_res, cfg.scaled_init)
             for i in range(cfg.granularities))
         self.quantizer = VectorQuantizer(cfg.quantizer_config())  # ONE codebook for every granularity (Eq. 3)
         Decoder = TransTCNDecoder if cfg.decoder == "transtcn" else TCNDecoder
         self.decoders = nn.ModuleList(
-            Decoder(cfg.latent_dim, cfg.hidden, cfg.in_dim, i, cfg.scaled, cfg.n_res)
+            Decoder(cfg.latent_dim, cfg.hidden, cfg.in_dim, i, cfg.scaled, cfg.n_res, cfg.scaled_init)
             for i in range(cfg.granularities))
+
+    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
+        # Checkpoints from before the ``keep`` buffer existed kept every channel: load them as such.
+        state_dict.setdefault(prefix + "keep", torch.ones_like(self.keep))
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
 
     # ---- lengths ---------------------------------------------------------------------------
 
@@ -206,7 +235,7 @@ class MGVQVAE(nn.Module):
             if only is not None and i != only:
                 outs.append(z.new_zeros(z.shape[0], T, self.config.in_dim))
                 continue
-            outs.append(dec(z)[:, :T])  # (B, N_i 2^i, C) -> (B, T, C): N_i 2^i >= T
+            outs.append(dec(z)[:, :T] * self.keep)  # (B, N_i 2^i, C) -> (B, T, C): N_i 2^i >= T; dead channels 0
         return outs
 
     def forward(self, x: torch.Tensor) -> TokenizerOutput:
@@ -276,15 +305,22 @@ class MGVQVAE(nn.Module):
         c = self.config
         zero = y.new_zeros(())
         rec = geodesic_loss(y[..., self.rot_idx], x[..., self.rot_idx]) if len(self.rot_idx) else zero
-        # The paper is silent on expressions, translation and contacts: L1, like its vel/acc terms.
-        other = F.l1_loss(y[..., self.other_idx], x[..., self.other_idx]) if len(self.other_idx) else zero
-        # Eq. 7's g' and g'' on every channel of the part (Rot6D numbers and normalised others).
-        vel = F.l1_loss(y.diff(dim=1), x.diff(dim=1)) if x.shape[1] > 1 else zero
-        acc = F.l1_loss(y.diff(n=2, dim=1), x.diff(n=2, dim=1)) if x.shape[1] > 2 else zero
-        total = c.w_rec * rec + c.w_vel * vel + c.w_acc * acc + c.w_other * other + out.vq_loss
+        # The paper is silent on expressions, translation and contacts: L1, like its vel/acc terms,
+        # averaged over the channels that vary (keep), not diluted by constant ones.
+        other = _l1(y[..., self.other_idx], x[..., self.other_idx], self.keep[self.other_idx]) if len(self.other_idx) else zero
+        # Eq. 7's g' and g'' on every varying channel of the part (Rot6D numbers and normalised others).
+        vel = _l1(y.diff(dim=1), x.diff(dim=1), self.keep) if x.shape[1] > 1 else zero
+        acc = _l1(y.diff(n=2, dim=1), x.diff(n=2, dim=1), self.keep) if x.shape[1] > 2 else zero
+        # Velocity channels integrated over the window: the drift their errors add up to (in units of their std).
+        path = (F.l1_loss(y[..., self.path_idx].cumsum(1), x[..., self.path_idx].cumsum(1)) if len(self.path_idx)
+                else zero)
+        total = c.w_rec * rec + c.w_vel * vel + c.w_acc * acc + c.w_other * other + c.w_path * path + out.vq_loss
         terms = {"rec": rec.detach(), "vel": vel.detach(), "acc": acc.detach(), "other": other.detach(),
-                 "vq": out.vq_loss.detach(), "usage": out.usage.detach()}
+                 "path": path.detach(), "vq": out.vq_loss.detach(), "usage": out.usage.detach()}
         terms.update({f"perplexity_{s}": p.detach() for s, p in zip(c.sizes, out.perplexity)})
+        K = c.codebook_size
+        terms.update({f"usage_{s}": (torch.bincount(ix.reshape(-1), minlength=K) > 0).float().mean()
+                      for s, ix in zip(c.sizes, out.indices)})
         return LossOutput(total, terms)
 
 
@@ -305,6 +341,12 @@ class VQVAE(MGVQVAE):
 
 # ---- the four body parts ---------------------------------------------------------------------------
 
+# Columns of each part inside the 437-d feature vector: part_features applied to the column numbers.
+_PART_COLUMNS = {p: c.astype(np.int64) for p, c in part_features(np.arange(FEATURE_DIM, dtype=np.float64)).items()}
+# Inside "lower": 54 Rot6D, then translation x, y, z (54, 55, 56), then 4 contacts.
+_TRANS = slice(54, 57)
+
+
 def part_config(part: str, **overrides) -> TokenizerConfig:
     """The default MGVQ-VAE config of a body part: its width and its Rot6D channels.
 
@@ -315,7 +357,10 @@ def part_config(part: str, **overrides) -> TokenizerConfig:
     if part not in PART_DIMS:
         raise ValueError(f"part_config: part must be one of {list(PART_DIMS)}, got {part!r}")
     n_rot = 6 * len(PARTS[part])
-    return dataclasses.replace(TokenizerConfig(in_dim=PART_DIMS[part], rot_slices=((0, n_rot),)), **overrides)
+    # "lower" carries the translation after its Rot6D: x and z as per-frame velocity (channels 54 and 56).
+    path = ((_TRANS.start, _TRANS.start + 1), (_TRANS.start + 2, _TRANS.stop)) if part == "lower" else ()
+    return dataclasses.replace(TokenizerConfig(in_dim=PART_DIMS[part], rot_slices=((0, n_rot),), path_slices=path),
+                               **overrides)
 
 
 def vqvae_part_config(part: str, **overrides) -> TokenizerConfig:
@@ -323,10 +368,10 @@ def vqvae_part_config(part: str, **overrides) -> TokenizerConfig:
     return part_config(part, granularities=1, decoder="tcn", scaled=False, **overrides)
 
 
-# Columns of each part inside the 437-d feature vector: part_features applied to the column numbers.
-_PART_COLUMNS = {p: c.astype(np.int64) for p, c in part_features(np.arange(FEATURE_DIM, dtype=np.float64)).items()}
-# Inside "lower": 54 Rot6D, then translation x, y, z (54, 55, 56), then 4 contacts.
-_TRANS = slice(54, 57)
+
+
+# Fields added to TokenizerConfig after checkpoints were shipped, with the value those checkpoints had.
+LEGACY_FIELDS = {"scaled_init": "pytorch", "path_slices": [], "w_path": 1.0}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -399,6 +444,11 @@ class PartTokenizers(nn.Module):
     def parts(self) -> tuple[str, ...]:
         return tuple(p for p, _ in self.config.parts)
 
+    @staticmethod
+    def upgrade_config(stored: dict) -> dict:
+        """A checkpoint's stored config with the fields it predates filled in (see :data:`LEGACY_FIELDS`)."""
+        return {**stored, "parts": [[p, {**LEGACY_FIELDS, **c}] for p, c in stored["parts"]]}
+
     def __getitem__(self, part: str) -> MGVQVAE:
         return self.tokenizers[part]
 
@@ -444,9 +494,12 @@ class PartTokenizers(nn.Module):
             std_buf.fill_(1.0)
             x = torch.cat([self.to_model(p, torch.from_numpy(f)[None].to(mean_buf.device))[0] for f in feats])  # (sum T, C)
             mean, std = x.mean(0), x.std(0, unbiased=False)  # (C,) each
-            std = torch.where(std < min_std, torch.ones_like(std), std)
+            live = std >= min_std
+            std = torch.where(live, std, torch.ones_like(std))
             rot = self.tokenizers[p].rot_idx
             mean[rot], std[rot] = 0.0, 1.0  # Rot6D stays as it is: the geodesic loss needs rotations
+            live[rot] = True  # (a constant joint's Rot6D is not 0: its output is never forced)
+            self.tokenizers[p].keep.copy_(live.to(self.tokenizers[p].keep.dtype))
             mean_buf.copy_(mean)
             std_buf.copy_(std)
         self.stats_fitted.fill_(True)

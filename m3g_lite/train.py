@@ -469,7 +469,9 @@ def _check_fits(ck: Checkpoint, model: nn.Module) -> None:
     now = _plain(getattr(model, "config", None))
     if now is None or ck.model_config is None:
         return  # a model without a config: only the weights' shapes are checked (by load_state_dict)
-    want, have = _flatten(now), _flatten(ck.model_config)
+    # A model whose config gained fields fills them in an older checkpoint's config (``upgrade_config``).
+    stored = getattr(model, "upgrade_config", lambda c: c)(ck.model_config)
+    want, have = _flatten(now), _flatten(stored)
     missing = object()
     diff = sorted(k for k in want.keys() | have.keys() if want.get(k, missing) != have.get(k, missing))
     if diff:

@@ -346,3 +346,90 @@ def test_part_configs_fit_the_parts():
         c = part_config(p)
         assert c.in_dim == PART_DIMS[p]
         assert c.rot_slices == ((0, {"face": 6, "upper": 78, "hands": 180, "lower": 54}[p]),)
+
+
+# ---- Eq. 6's initialisation, constant channels, the translation path, old checkpoints ---------------
+
+def test_compensated_scaled_conv_starts_as_its_unscaled_twin():
+    x = torch.randn(2, 16, 20)
+    for cls, k in ((tcn.ScaledConv1d, 3), (tcn.ScaledConv1d, 4), (tcn.ScaledConvTranspose1d, 4)):
+        torch.manual_seed(0)
+        plain = cls(16, 8, k, stride=2, padding=1, scaled=False)
+        torch.manual_seed(0)
+        comp = cls(16, 8, k, stride=2, padding=1, scaled=True, init="compensated")
+        torch.manual_seed(0)
+        literal = cls(16, 8, k, stride=2, padding=1, scaled=True, init="pytorch")
+        assert torch.allclose(comp(x), plain(x), atol=1e-6), cls
+        assert torch.allclose(literal(x) * k, plain(x), atol=1e-6)  # the literal reading starts ks times smaller
+    with pytest.raises(ValueError, match="init must be one of"):
+        tcn.ScaledConv1d(4, 4, 3, init="kaiming")
+
+
+def test_literal_eq6_shrinks_the_coarse_series_and_compensation_undoes_it():
+    from m3g_lite.granularity import input_dependence
+
+    x = torch.from_numpy(smooth_rot6d(8, 64))
+    deps = {}
+    for init in ("pytorch", "compensated"):
+        torch.manual_seed(0)
+        deps[init] = input_dependence(MGVQVAE(TokenizerConfig(scaled_init=init)), x)
+    torch.manual_seed(0)
+    unscaled = input_dependence(MGVQVAE(TokenizerConfig(scaled=False)), x)
+    assert deps["pytorch"][3] < 0.1 * deps["compensated"][3]  # the 8-frame series starts as its biases
+    assert np.allclose(deps["compensated"], unscaled, rtol=1e-4)  # starts as the unscaled network
+
+
+def test_constant_channels_are_output_as_their_mean_and_left_out_of_the_loss():
+    feats = [smooth_motion(70, seed=s).to_features() for s in range(3)]
+    for f in feats:
+        f[:, 340:] = 0.25  # expressions 10..99 never move in these clips
+    tok = PartTokenizers(lambda p: part_config(p, **TINY), parts=("face",))
+    tok.fit_stats(feats)
+    keep = tok["face"].keep
+    assert keep[:6].all() and keep[6:16].all() and not keep[16:].any()  # jaw Rot6D + 10 live expressions kept
+    m = Motion.from_features(feats[0])
+    rec = tok.reconstruct(m)
+    assert np.allclose(rec.expressions[:, 10:], 0.25, atol=1e-6)  # exactly the constant, whatever the weights
+    # The "other" term is the mean over the 10 live expression channels only.
+    batch = {"features": torch.from_numpy(np.stack([f[:64] for f in feats]))}
+    x = tok.to_model("face", batch["features"])
+    with torch.no_grad():
+        y = tok["face"](x).recon
+    want = (y[..., 6:16] - x[..., 6:16]).abs().mean()
+    assert torch.isclose(tok["face"].loss({"features": x}).terms["other"], want, atol=1e-6)
+
+
+def test_path_term_charges_integrated_velocity_errors_of_the_translation():
+    cfg = part_config("lower", **TINY)
+    assert cfg.path_slices == ((54, 55), (56, 57))  # translation x and z, as velocity
+    model = MGVQVAE(cfg)
+    x = torch.randn(2, 32, cfg.in_dim) * 0.1
+    out = model.loss({"features": x}).terms
+    assert out["path"] > 0
+    assert MGVQVAE(part_config("upper", **TINY)).loss({"features": torch.randn(2, 32, 78)}).terms["path"] == 0
+    with pytest.raises(ValueError, match="path_slices"):
+        TokenizerConfig(path_slices=((70, 90),))
+
+
+def test_loss_logs_usage_and_perplexity_per_series():
+    terms = MGVQVAE(tiny(G=3)).loss({"features": torch.from_numpy(smooth_rot6d(4, 32))}).terms
+    for s in (1, 2, 4):
+        assert 0 < float(terms[f"usage_{s}"]) <= 1 and float(terms[f"perplexity_{s}"]) >= 1
+
+
+def test_checkpoints_from_before_the_new_fields_still_load(tmp_path):
+    from m3g_lite.ablation import tokenizers_from_checkpoint
+
+    tok = PartTokenizers(lambda p: part_config(p, scaled_init="pytorch", **TINY), parts=("upper", "lower"))
+    path = tmp_path / "old.pt"
+    save_checkpoint(path, tok, None, 0, [])
+    ck = torch.load(path, weights_only=False)
+    for _, c in ck["model_config"]["parts"]:  # what a checkpoint written before these fields holds
+        for field in ("scaled_init", "path_slices", "w_path"):
+            c.pop(field)
+    for key in [k for k in ck["model_state"] if k.endswith(".keep")]:
+        del ck["model_state"][key]
+    torch.save(ck, path)
+    old = tokenizers_from_checkpoint(path)
+    assert old["upper"].config.scaled_init == "pytorch" and old["lower"].config.path_slices == ()
+    assert bool(old["upper"].keep.all())
