@@ -17,15 +17,20 @@ over generation seeds (the paper: 5 runs). The rows, all computed the same way:
 - ``single-granular``: the same predictor on the one-token-per-frame VQ-VAE
   (EMAGE's design; ``checkpoints/predictor_vqvae.pt``);
 - ``random tokens``: uniformly random tokens of every part and series, decoded
-  by the same tokenizer: the floor;
+  by the same tokenizer: the floor of a predictor that has learnt nothing;
 - ``mismatched audio``: M3G driven by another test clip's speech (and words),
-  scored against this clip: whatever survives is not audio-driven.
+  scored against this clip: whatever survives is not audio-driven;
+- ``training mean pose``: the training clips' mean pose and face held still for
+  the clip's length, at its first position (:func:`m3g_lite.floors.training_mean`),
+  printed last: the floor of FGD, Diversity (0: a statue), BC (0: a still body has
+  no motion beats), face MSE and LVD, which no model needs a network to reach.
 
 Generation is seeded by each clip's first 8 ground-truth frames, as in EMAGE's
 test protocol, and samples tokens with the default of :mod:`m3g_lite.generate`;
 seed k samples with torch seed k. Rows that do not depend on the seed (ground
-truth, reconstruction, argmax) are run once; the single-granular row under the
-default policy is deterministic too (its only series is argmaxed), so its std is 0.
+truth, reconstruction, argmax, training mean pose) are run once; the
+single-granular row under the default policy is deterministic too (its only
+series is argmaxed), so its std is 0.
 Comparable with the paper: nothing numerically (another dataset, our FGD
 network, face metrics on parameters instead of FLAME vertices); comparable
 across the rows of one table: everything.
@@ -44,16 +49,19 @@ import torch
 from . import metrics as M
 from .data import Clip
 from .errors import DataError
+from .floors import training_mean
 from .generate import generate_motion
 from .motion import Motion
 from .predictor import M3G
 
-__all__ = ["METHODS", "METRICS", "HIGHER_IS_BETTER", "score", "generate_for", "random_tokens_motion", "evaluate_methods",
-           "summarize", "format_table", "run_predictor_ablation", "test_clips", "CHECKPOINTS"]
+__all__ = ["METHODS", "TRAINING_MEAN", "METRICS", "HIGHER_IS_BETTER", "score", "generate_for", "random_tokens_motion",
+           "evaluate_methods", "summarize", "format_table", "run_predictor_ablation", "test_clips", "CHECKPOINTS"]
 
 METRICS = ("FGD", "BC", "Diversity", "MSE", "LVD")
+TRAINING_MEAN = "training mean pose"  # the floor row: needs the training motions, printed last by format_table
 METHODS = ("ground truth", "reconstruction", "M3G", "M3G argmax", "single-granular", "random tokens",
-           "mismatched audio")
+           "mismatched audio", TRAINING_MEAN)
+DETERMINISTIC = ("ground truth", "reconstruction", "M3G argmax", TRAINING_MEAN)  # run once, whatever ``seeds``
 HIGHER_IS_BETTER = {"FGD": False, "BC": True, "Diversity": True, "MSE": False, "LVD": False}
 CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
 
@@ -95,15 +103,25 @@ def random_tokens_motion(model: M3G, clip: Clip, seed: int) -> Motion:
 
 
 def evaluate_methods(clips: list[Clip], wavs: list, model: M3G, baseline: M3G | None = None, seeds: int = 3,
-                     methods=METHODS, vocab=None, log=lambda msg: None) -> list[dict]:
-    """[{"method", "seed", "FGD", "BC", "Diversity", "MSE", "LVD", "seconds"}, ...] for the given methods."""
+                     methods=METHODS, vocab=None, log=lambda msg: None, train_motions=None) -> list[dict]:
+    """[{"method", "seed", "FGD", "BC", "Diversity", "MSE", "LVD", "seconds"}, ...] for the given methods.
+
+    ``train_motions``: the training clips' motions of the same data, needed by the
+    "training mean pose" row (an error if that row is asked for without them).
+    """
     from .text import WordVectors
 
     vocab = vocab or WordVectors.load()
     gt = [c.motion for c in clips]
+    floor = None
+    if TRAINING_MEAN in methods:  # fitted once, before any row runs, so a missing argument fails at once
+        if train_motions is None:
+            raise ValueError(f"evaluate_methods: the {TRAINING_MEAN!r} row needs train_motions (the training "
+                             "clips' motions); pass them, or leave the row out of methods")
+        floor = training_mean(train_motions)
     rows = []
     for method in methods:
-        runs = [0] if method in ("ground truth", "reconstruction", "M3G argmax") else range(seeds)
+        runs = [0] if method in DETERMINISTIC else range(seeds)
         for s in runs:
             t0 = time.perf_counter()
             if method == "ground truth":
@@ -122,6 +140,10 @@ def evaluate_methods(clips: list[Clip], wavs: list, model: M3G, baseline: M3G | 
                 gen = [random_tokens_motion(model, c, s) for c in clips]
             elif method == "mismatched audio":
                 gen = [generate_for(model, c, vocab, s, driver=clips[(k + 1) % len(clips)]) for k, c in enumerate(clips)]
+            elif method == TRAINING_MEAN:
+                # A still body: motion_beats finds no beat, and beat_consistency scores a joint
+                # without beats 0 (metrics.py), so BC is 0.0 here, not NaN.
+                gen = [floor(m) for m in gt]
             else:
                 raise ValueError(f"unknown method {method!r}; choose from {METHODS}")
             rows.append({"method": method, "seed": s, **score(gt, gen, wavs), "seconds": time.perf_counter() - t0})
@@ -162,6 +184,8 @@ def format_table(summary: list[dict], key: str = "method") -> str:
     arrows = f"{'':<22}" + "".join(f"{('higher' if HIGHER_IS_BETTER[m] else 'lower') + ' is better':>22}"
                                    for m in METRICS)
     lines = [head, arrows]
+    # The floor row goes at the bottom, whatever order the rows were computed in.
+    summary = [e for e in summary if e[key] != TRAINING_MEAN] + [e for e in summary if e[key] == TRAINING_MEAN]
     for e in summary:
         cells = []
         for m in METRICS:
@@ -171,6 +195,9 @@ def format_table(summary: list[dict], key: str = "method") -> str:
         lines.append(f"{e[key]:<22}" + "".join(f"{c:>22}" for c in cells) + f"   (n={e['n']})")
     lines.append("± : std over seeds; * : p < 0.05 (Welch) against the reference row. Units: "
                  + "; ".join(f"{m} {M.UNITS[m]}" for m in METRICS))
+    if any(e[key] == TRAINING_MEAN for e in summary):
+        lines.append(f"{TRAINING_MEAN}: the floor, the training clips' mean pose and face held still "
+                     "(no network; a statue: Diversity 0, no motion beats)")
     return "\n".join(lines)
 
 
@@ -226,6 +253,13 @@ def _ablate_verb(args) -> int:
 
 def test_clips(root, speakers: list[int] | None = None) -> tuple[list[Clip], list, str]:
     """The clips a folder is evaluated on, their audio, and what was held out."""
+    data, wavs = _held_out(root, speakers)
+    return data.test, wavs, data.how
+
+
+def _held_out(root, speakers: list[int] | None = None):
+    """:func:`m3g_lite.stage2.predictor_data` of the folder and the audio of its held-out clips
+    (see :func:`test_clips`); ``data.train.clips`` are the training clips of the same split."""
     from .stage2 import predictor_data
 
     data = predictor_data(root, speakers=speakers)
@@ -240,7 +274,7 @@ def test_clips(root, speakers: list[int] | None = None) -> tuple[list[Clip], lis
         for c, full in zip(data.test, cut):
             n = len(c) * SAMPLE_RATE // 30
             wavs.append(full[len(full) - n:])
-    return data.test, wavs, data.how
+    return data, wavs
 
 
 def _evaluate_verb(args) -> int:
@@ -251,11 +285,14 @@ def _evaluate_verb(args) -> int:
 
     torch.set_num_threads(args.threads)
     log = (lambda *_: None) if args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
-    clips, wavs, how = test_clips(args.data, args.speakers)
+    data, wavs = _held_out(args.data, args.speakers)
+    clips, how = data.test, data.how
     model = m3g_from_checkpoint(args.checkpoint)
     baseline = m3g_from_checkpoint(args.baseline) if args.baseline and Path(args.baseline).exists() else None
     methods = [m for m in args.methods if m != "single-granular" or baseline is not None]
-    rows = evaluate_methods(clips, wavs, model, baseline, args.seeds, methods, log=log)
+    # the training clips of the same split (held-out tails: the first 80 % of each clip)
+    rows = evaluate_methods(clips, wavs, model, baseline, args.seeds, methods, log=log,
+                            train_motions=[c.motion for c in data.train.clips])
     summary = summarize(rows)
     out = {"data": str(args.data), "held_out": how, "checkpoint": str(args.checkpoint), "seeds": args.seeds,
            "results": rows, "summary": summary}

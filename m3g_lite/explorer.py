@@ -59,6 +59,29 @@ def plot_token_timelines(tokens: list, sizes, annotations=None, part: str = "upp
     return fig
 
 
+def plot_freeze_by_level(report, parts, levels=("beat", "word", "phrase", "posture")):
+    """Bars of :func:`m3g_lite.granularity.freeze_effect`'s error ratios: one panel per part, one group per
+    gesture level, one bar per frozen series (frames per token). A bar above 1 means that series carried
+    information about the frames of that level."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(parts), figsize=(4.2 * len(parts), 2.8), sharey=True, squeeze=False)
+    for ax, part in zip(axes[0], parts):
+        rows = [r for r in report.rows if r.part == part]
+        shown = [lv for lv in levels if any(np.isfinite(r.by_level.get(lv, np.nan)) for r in rows)]
+        width = 0.8 / max(len(rows), 1)
+        for k, r in enumerate(rows):
+            ys = [r.by_level.get(lv, np.nan) for lv in shown]
+            ax.bar(np.arange(len(shown)) + (k - (len(rows) - 1) / 2) * width, ys, width,
+                   label=f"{r.frames_per_token} frame{'s' if r.frames_per_token > 1 else ''}")
+        ax.axhline(1.0, color="k", lw=0.8)
+        ax.set_xticks(np.arange(len(shown)), shown)
+        ax.set(title=f"{part}: one series frozen", ylabel="JRMSE frozen / real" if ax is axes[0][0] else None)
+    axes[0][-1].legend(title="frozen series", fontsize=7, title_fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
 class TokenizerExplorer:
     """Pick a tokenizer, a clip and the granularities to decode; see tokens and reconstruction.
 

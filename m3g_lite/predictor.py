@@ -93,6 +93,9 @@ class PredictorConfig:
     layers: int = 1                 # blocks per SAN / TCAT
     tcn_hidden: int = 32            # width inside the Eq. 12 TCNs (the tokenizer's is 40)
     n_res: int = 2                  # residual blocks per TCN, as the tokenizer's encoders
+    # Eq. 6 in the Eq. 12 TCNs, as in the tokenizer: "compensated" starts each scaled conv as its unscaled twin;
+    # "pytorch" is the literal reading, under which the coarse views start ~1e-3 input-dependent (m3g_lite.tcn).
+    tcn_init: str = "compensated"
     dropout: float = 0.0            # off: on this CPU dropout (bernoulli) cost a quarter of a training step
     seed_frames: int = SEED_FRAMES
     separate_body_latents: bool = True  # Eq. 10; False = "w/o separate body latents": one MLP for all three
@@ -136,10 +139,10 @@ class MultiGranularTCN(nn.Module):
     """Eq. 12: G TCNs isomorphic to the MGVQ-VAE's encoders (same layer pattern and strides,
     input width h instead of the part's channels). (B, T', h) -> G x (B, T'/2^i, h)."""
 
-    def __init__(self, width: int, hidden: int, granularities: int, n_res: int = 2):
+    def __init__(self, width: int, hidden: int, granularities: int, n_res: int = 2, init: str = "compensated"):
         super().__init__()
         self.tcns = nn.ModuleList(TCNEncoder(width, hidden, width, downsample_log2=i, scaled=True, n_res=n_res,
-                                             init="compensated")
+                                             init=init)
                                   for i in range(granularities))  # scaled as the paper's MGVQ-VAE (Eq. 6)
 
     def forward(self, h: torch.Tensor) -> list[torch.Tensor]:
@@ -185,7 +188,7 @@ class _PartBranch(nn.Module):
         super().__init__()
         w = c.width
         self.pos = MultiGranularPositions(w, c.granularities)
-        self.tcn = MultiGranularTCN(w, c.tcn_hidden, c.granularities, c.n_res) if c.use_tcn_view else None
+        self.tcn = MultiGranularTCN(w, c.tcn_hidden, c.granularities, c.n_res, c.tcn_init) if c.use_tcn_view else None
         self.view_tcat = TCAT(w, c.heads, c.ff, c.layers, c.dropout)       # Eq. 13's TCAT(H_mean, H_tcn)
         self.latent_head = nn.Linear(w, c.latent_dim)                        # Eq. 13's "1-layer MLP"
         self.full_tcat = TCAT(w, c.heads, c.ff, c.layers, c.dropout) if full_body else None  # Eq. 15
@@ -300,7 +303,8 @@ class M3G(nn.Module):
     @staticmethod
     def upgrade_config(stored: dict) -> dict:
         """A checkpoint's stored config with the tokenizer fields it predates filled in."""
-        return {**stored, "tokenizers": PartTokenizers.upgrade_config(stored["tokenizers"])}
+        return {**stored, "predictor": {"tcn_init": "pytorch", **stored["predictor"]},
+                "tokenizers": PartTokenizers.upgrade_config(stored["tokenizers"])}
 
     def __init__(self, tokenizers: PartTokenizers, config: PredictorConfig | None = None, word_table=None):
         super().__init__()

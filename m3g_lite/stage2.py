@@ -148,13 +148,14 @@ def m3g_from_checkpoint(path) -> M3G:
     ck = load_checkpoint(path)
     if ck.model_class != "M3G" or not ck.model_config:
         raise DataError(path, "model_class", "an M3G checkpoint (python -m m3g_lite train-predictor)", ck.model_class)
-    pc = dict(ck.model_config["predictor"])
+    stored = M3G.upgrade_config(ck.model_config)  # fields added since the checkpoint was written
+    pc = dict(stored["predictor"])
     pc["parts"], pc["speakers"] = tuple(pc["parts"]), tuple(pc["speakers"])
     known = {f.name for f in dataclasses.fields(PredictorConfig)}
     extra = sorted(set(pc) - known)
     if extra:
         raise DataError(path, "model_config.predictor", "fields this m3g_lite knows", f"unknown {extra}")
-    model = M3G(tokenizers_from_config(ck.model_config["tokenizers"]), PredictorConfig(**pc))
+    model = M3G(tokenizers_from_config(stored["tokenizers"]), PredictorConfig(**pc))
     load_checkpoint(path, model)
     return model.eval()
 

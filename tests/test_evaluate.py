@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from m3g_lite.evaluate import METRICS, format_table, summarize
+from m3g_lite.evaluate import METRICS, TRAINING_MEAN, format_table, summarize
 
 torch.set_num_threads(1)
 ROOT = Path(__file__).resolve().parent.parent
@@ -21,16 +21,18 @@ def evaluation(tmp_path_factory):
     from m3g_lite.cli import main
 
     buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
+    with contextlib.redirect_stdout(buf):  # the floor row asked for early: format_table must still print it last
         rc = main(["evaluate", "--data", str(ROOT / "data_samples"), "--seeds", "2", "--threads", "1", "--json",
-                   "--methods", "ground truth", "reconstruction", "M3G", "random tokens", "mismatched audio"])
+                   "--methods", "ground truth", TRAINING_MEAN, "reconstruction", "M3G", "random tokens",
+                   "mismatched audio"])
     assert rc == 0
     return json.loads(buf.getvalue())
 
 
 def test_every_method_has_every_column(evaluation):
     rows = evaluation["results"]
-    assert {r["method"] for r in rows} == {"ground truth", "reconstruction", "M3G", "random tokens", "mismatched audio"}
+    assert {r["method"] for r in rows} == {"ground truth", "reconstruction", "M3G", "random tokens", "mismatched audio",
+                                           TRAINING_MEAN}
     for r in rows:
         assert all(isinstance(r[m], float) for m in METRICS)
     by = {e["method"]: e for e in evaluation["summary"]}
@@ -40,10 +42,28 @@ def test_every_method_has_every_column(evaluation):
 def test_baselines_order_as_expected(evaluation):
     by = {e["method"]: {m: e[m]["mean"] for m in METRICS} for e in evaluation["summary"]}
     fgd = {k: v["FGD"] for k, v in by.items()}
-    assert min(fgd, key=fgd.get) == "ground truth" and max(fgd, key=fgd.get) == "random tokens"
+    # among the rows that decode tokens; the statue (training mean pose) may be worse still
+    tokens = {k: v for k, v in fgd.items() if k != TRAINING_MEAN}
+    assert min(fgd, key=fgd.get) == "ground truth" and max(tokens, key=tokens.get) == "random tokens"
     assert by["ground truth"]["MSE"] == 0.0 and by["reconstruction"]["MSE"] < by["random tokens"]["MSE"]
     # the reconstruction (perfect tokens) is closer to the data than any generation
     assert fgd["reconstruction"] < fgd["M3G"]
+
+
+def test_training_mean_pose_is_a_statue_floor(evaluation):
+    rows = [r for r in evaluation["results"] if r["method"] == TRAINING_MEAN]
+    assert len(rows) == 1 and rows[0]["seed"] == 0  # deterministic: run once, like ground truth
+    floor, = rows
+    assert all(isinstance(floor[m], float) and floor[m] == floor[m] for m in METRICS)  # every column, no NaN
+    by = {e["method"]: {m: e[m]["mean"] for m in METRICS} for e in evaluation["summary"]}
+    # held still: no movement (up to the forward kinematics' round-off) and no motion beats
+    assert by[TRAINING_MEAN]["Diversity"] == pytest.approx(0.0, abs=1e-9) and by[TRAINING_MEAN]["BC"] == 0.0
+    assert by[TRAINING_MEAN]["FGD"] > by["ground truth"]["FGD"]
+    assert by[TRAINING_MEAN]["MSE"] > 0.0 and by[TRAINING_MEAN]["LVD"] > 0.0  # the average face is not this face
+    lines = format_table(evaluation["summary"]).splitlines()
+    printed = [ln for ln in lines if ln.endswith(")") and "(n=" in ln]  # one line per row, in printed order
+    assert len(printed) == len(evaluation["summary"]) and printed[-1].startswith(TRAINING_MEAN)  # the bottom row
+    assert lines[-1].startswith(f"{TRAINING_MEAN}: the floor")  # and its legend
 
 
 def test_table_prints_units_and_significance(evaluation):
@@ -56,3 +76,10 @@ def test_summarize_welch_p_values():
             for m, v in (("M3G", 1.0), ("other", 2.0)) for s in range(3)]
     out = {e["method"]: e for e in summarize(rows)}
     assert out["other"]["FGD"]["p_vs_M3G"] < 0.001 and out["M3G"]["FGD"]["p_vs_M3G"] is None
+
+
+def test_training_mean_pose_needs_the_training_motions():
+    from m3g_lite.evaluate import evaluate_methods
+
+    with pytest.raises(ValueError, match="train_motions"):
+        evaluate_methods([], [], None, methods=(TRAINING_MEAN,), vocab=object())
