@@ -1,0 +1,31 @@
+"""``bench tokenizer``: FLOPs and per-component figures (a tiny batch; no timing is asserted)."""
+import m3g_lite.tokenizer as tk
+from m3g_lite.bench import HEADLINES, TOKENIZER_PARTS, bench_tokenizer, format_figures
+
+
+def test_bench_tokenizer_flops_and_components():
+    originals = (tk.geodesic_loss, tk._l1, tk.F)
+    f = bench_tokenizer(batch=2, frames=16, repeats=1, threads=1)
+    assert (tk.geodesic_loss, tk._l1, tk.F) == originals  # the timing wrappers are gone again
+    # the figures the bench had before stay
+    assert {"vqvae_step_ms", "mgvqvae_step_ms", "vqvae_frames_per_s", "mgvqvae_frames_per_s",
+            "mgvqvae_over_vqvae_time", "vqvae_params", "mgvqvae_params"} <= f.keys()
+    assert f["vqvae_flops"] > 0 and f["mgvqvae_flops"] > 0
+    # 4 encoders and 4 decoders per part against 1 and 1: the MGVQ-VAE must cost more FLOPs
+    assert f["mgvqvae_over_vqvae_flops"] > 1
+    assert f["mgvqvae_over_vqvae_flops"] == round(f["mgvqvae_flops"] / f["vqvae_flops"], 3)
+    head, target = HEADLINES["tokenizer"]
+    assert head == "time_over_flop_ratio" and target == "<= 1.2" and f[head] > 0
+    for m in ("vqvae", "mgvqvae"):
+        assert all(f[f"{m}_ms.{k}"] >= 0 for k in TOKENIZER_PARTS if k != "forward_other")
+        assert f[f"{m}_ms.step_total"] > 0
+        for d in ("forward", "backward"):
+            parts = [f[f"{m}_gflop.{c}.{d}"] for c in ("encoders", "quantizer", "decoders", "loss_and_other")]
+            assert f[f"{m}_gflop.encoders.{d}"] > 0 and f[f"{m}_gflop.decoders.{d}"] > 0
+            assert abs(sum(parts) - f[f"{m}_gflop.{d}"]) < 1e-3  # the components add up to the step
+        assert abs(f[f"{m}_gflop.forward"] + f[f"{m}_gflop.backward"] - f[f"{m}_flops"] / 1e9) < 1e-3
+    text = format_figures("tokenizer", f)
+    assert "time_over_flop_ratio" in text
+    table = text.split("\n\n", 1)[1].splitlines()
+    assert table[0].split()[:3] == ["component", "vq", "ms"]
+    assert [r.split()[0] for r in table[2:]][:3] == ["encoders", "quantizer", "decoders"]
