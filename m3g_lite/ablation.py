@@ -3,11 +3,16 @@
 Verbs ``train-tokenizer`` and ``ablate-tokenizer`` (and notebooks 03-04) use
 this module. A *variant* names one row of the paper's tables:
 
-    vqvae        the single-granular baseline (EMAGE-style VQ-VAE; Table 4 "VQ-VAE")
-    mgvqvae      the MGVQ-VAE (Eq. 2-7) with G granularities (Table 2 sweeps G = 1..5)
-    unscaled     MGVQ-VAE without Eq. 6's division by the kernel size (Table 4 "Unscaled")
-    literal-eq6  MGVQ-VAE with Eq. 6 on PyTorch's default weights (the literal reading; see m3g_lite.tcn)
-    tcn-decoder  MGVQ-VAE with a plain TCN decoder instead of TransTCN (Table 3 "w/o TransTCN")
+    vqvae            the single-granular baseline (EMAGE-style VQ-VAE; Table 4 "VQ-VAE")
+    mgvqvae          the shipped MGVQ-VAE (Eq. 2-5, 7) with G granularities (Table 2 sweeps G = 1..5);
+                     Eq. 6 off (the paper's "Unscaled" row), coarse-to-fine dropout on
+    eq6-compensated  + Eq. 6's division, weights started x ks (Table 4 "MGVQ-VAE", repaired start)
+    eq6-literal      + Eq. 6's division on PyTorch's default weights (Table 4 "MGVQ-VAE", read literally)
+    plain-sum        without coarse-to-fine dropout: the G decoders trained only as a sum (Eq. 5 as written)
+    tcn-decoder      a plain TCN decoder instead of TransTCN (Table 3 "w/o TransTCN")
+
+The codebook cures (k-means start, dead-code reset), the constant-channel mask and the translation
+path term are in every variant, the VQ-VAE's included (m3g_lite.tokenizer.TokenizerConfig).
 
 Data: windows of the folder's train split for training (64 frames, stride 20
 as EMAGE), whole clips of its test split (else val) for evaluation; a folder
@@ -35,23 +40,20 @@ __all__ = ["VARIANTS", "variant_config", "TokenizerData", "tokenizer_data", "tra
            "load_or_train_tokenizers", "tokenizers_from_checkpoint", "tokenizers_from_config",
            "evaluate_tokenizers", "run_ablation", "summarize_results", "format_table"]
 
-VARIANTS = ("vqvae", "mgvqvae", "unscaled", "literal-eq6", "tcn-decoder")
+VARIANTS = ("vqvae", "mgvqvae", "eq6-compensated", "eq6-literal", "plain-sum", "tcn-decoder")
 HOLDOUT = 0.2  # fraction of each clip held out when a folder has no test/val split
+_VARIANT_FIELDS = {"mgvqvae": {}, "eq6-compensated": dict(scaled=True, scaled_init="compensated"),
+                   "eq6-literal": dict(scaled=True, scaled_init="pytorch"), "plain-sum": dict(drop_fine=0.0),
+                   "tcn-decoder": dict(decoder="tcn")}
 
 
 def variant_config(variant: str, part: str, granularities: int = 4, **overrides) -> TokenizerConfig:
     """The tokenizer config of one table row for one part."""
     if variant == "vqvae":
         return vqvae_part_config(part, **overrides)  # G = 1 by definition: one token per frame
-    if variant == "mgvqvae":
-        return part_config(part, granularities=granularities, **overrides)
-    if variant == "unscaled":
-        return part_config(part, granularities=granularities, scaled=False, **overrides)
-    if variant == "literal-eq6":
-        return part_config(part, granularities=granularities, scaled_init="pytorch", **overrides)
-    if variant == "tcn-decoder":
-        return part_config(part, granularities=granularities, decoder="tcn", **overrides)
-    raise ValueError(f"unknown tokenizer variant {variant!r}; known: {', '.join(VARIANTS)}")
+    if variant not in _VARIANT_FIELDS:
+        raise ValueError(f"unknown tokenizer variant {variant!r}; known: {', '.join(VARIANTS)}")
+    return part_config(part, granularities=granularities, **{**_VARIANT_FIELDS[variant], **overrides})
 
 
 @dataclasses.dataclass

@@ -23,6 +23,7 @@ Shapes: B batch, T frames, N vectors, K codes, D width, J joints.
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -30,7 +31,7 @@ import torch
 
 __all__ = ["CheckResult", "rot6d_to_matrix", "foot_contacts", "granularity_of", "gesture_share",
            "nearest_code", "ema_step", "geodesic_loss", "velocity_loss", "scaled_conv", "mean_pool", "pool_max", "fusion_step",
-           "coarse_upsample", "hint_mask", "diversity", "beat_score", "CHECKS"]
+           "coarse_series_alive", "coarse_upsample", "hint_mask", "diversity", "beat_score", "CHECKS"]
 
 
 class CheckResult(NamedTuple):
@@ -325,6 +326,134 @@ def mean_pool(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
                 "h[:, -1:] repeated, not zeros", quiet)
 
 
+# Exercise 5 of notebook 04 (investigate and repair): the literal recipe, what the student starts from and
+# what the check reports changes against. Eq. 6 on PyTorch's default weights, a random codebook, no reset.
+LITERAL_RECIPE = {"scaled_init": "pytorch", "reset_dead_codes": False, "codebook_init": "random"}
+ALIVE_PERPLEXITY = 2.0   # the 8-frame series must carry at least one bit per token: perplexity >= 2
+DEAD_LATENT = 0.01       # input dependence at or below this: the latent is the same for every clip
+_CORPUS = Path(__file__).resolve().parent.parent / "data_samples"  # the course corpus of a checkout
+
+
+def coarse_series_alive(make_config, steps: int = 300, seed: int = 0, quiet: bool = False) -> CheckResult:
+    """``make_config(part)`` -> a ``TokenizerConfig``: does the upper body's 8-frame series (G = 4) stay alive?
+
+    Trains an upper-body :class:`~m3g_lite.tokenizer.PartTokenizers` built from
+    ``make_config("upper")`` for ``steps`` (at most 300) optimizer steps on the
+    course corpus (batch 32, 1 CPU thread, ``seed``: the same config gives the
+    same report on one machine), then encodes the held-out clips. Prints, per
+    token series, its perplexity, the codes it used and the input dependence of
+    its latents (:func:`m3g_lite.granularity.input_dependence`, over 64-frame
+    windows of those clips). Passes when the 8-frame series' perplexity is at
+    least ``ALIVE_PERPLEXITY`` (2: one bit per token; a collapsed series has
+    about 1.1). The hint on failure depends on what failed: latents that do not
+    depend on the input, or latents that do but land on a few codes. Takes
+    20-40 s on a 2-core laptop CPU.
+    """
+    import dataclasses
+
+    from .ablation import tokenizer_data
+    from .granularity import part_input_dependence, series_usage
+    from .motion import PART_DIMS
+    from .tokenizer import PartTokenizers, TokenizerConfig, part_config
+    from .train import TrainConfig, train
+
+    if not 1 <= steps <= 300:
+        raise ValueError(f"checks.coarse_series_alive: steps must be 1..300 (the check trains on a CPU), got {steps}")
+    name = "coarse_series_alive"
+
+    def verdict(ok: bool, head: str, lines: list[str], hint: str = "") -> CheckResult:
+        lines = [f"{'PASSED' if ok else 'FAILED'} checks.{name}: {head}"] + lines
+        if not ok and hint:
+            lines.append(f"  hint: {hint}")
+        result = CheckResult(ok, name, lines)
+        if not quiet:
+            print(result)
+        return result
+
+    # ---- the config the student's function returns -------------------------------------------
+    try:
+        cfg = make_config("upper")
+    except NotImplementedError:
+        raise  # a stub: the student edition stops here on purpose
+    except Exception as e:  # noqa: BLE001 -- report any error as a failed check
+        return verdict(False, "make_config('upper') raised an error",
+                       [f"  x  make_config('upper') raised {type(e).__name__}: {e}"])
+    problem = None
+    if cfg is None:
+        problem = "make_config('upper') returned None (a missing `return`?)"
+    elif not isinstance(cfg, TokenizerConfig):
+        problem = (f"make_config('upper') returned a {type(cfg).__name__}, expected a TokenizerConfig "
+                   "(part_config(part, ...) makes one)")
+    elif cfg.in_dim != PART_DIMS["upper"]:
+        other = next((p for p, d in PART_DIMS.items() if d == cfg.in_dim), None)
+        problem = (f"in_dim={cfg.in_dim}" + (f" is the {other} part's width" if other else "")
+                   + f": make_config('upper') must return the upper body's config ({PART_DIMS['upper']} channels); "
+                   "build it from the `part` argument")
+    elif cfg.granularities != 4:
+        problem = f"granularities={cfg.granularities}: the exercise is about the 8-frame series of G=4"
+    if problem is not None:
+        return verdict(False, "not the upper body's G=4 config", [f"  x  {problem}"])
+    literal = part_config("upper", **LITERAL_RECIPE)
+    changes = [f"{f.name}={getattr(cfg, f.name)!r}" for f in dataclasses.fields(cfg)
+               if getattr(cfg, f.name) != getattr(literal, f.name)]
+    lines = ["  changed from the literal recipe: " + (", ".join(changes) if changes else "nothing")]
+
+    # ---- train it, then measure every series on the held-out clips -----------------------------------
+    threads = torch.get_num_threads()
+    try:
+        torch.set_num_threads(1)  # all of it, statistics and measurements too: bit-reproducible at a fixed count
+        data = tokenizer_data(_CORPUS)
+        with torch.random.fork_rng(devices=[]):  # the caller's torch RNG comes back untouched
+            torch.manual_seed(seed)
+            tok = PartTokenizers(lambda part: cfg, parts=("upper",))
+            tok.fit_stats([c.motion.to_features() for c in data.train.clips])
+            train(tok, data.train, None, TrainConfig(steps=steps, batch_size=32, seed=seed, threads=1, device="cpu",
+                                                     log_every=steps), progress=False)
+        stats = series_usage(tok, data.eval_motions, "upper")
+        feats = [torch.from_numpy(m.to_features()) for m in data.eval_motions]
+        L = min(64, min(len(f) for f in feats))
+        wins = torch.stack([f[s:s + L] for f in feats for s in range(0, len(f) - L + 1, L)])  # (B, L, 437)
+        dep = part_input_dependence(tok, "upper", wins)  # G values
+    except NotImplementedError:
+        raise
+    except Exception as e:  # noqa: BLE001 -- e.g. a config value the quantizer rejects
+        return verdict(False, "training with your config raised an error",
+                       lines + [f"  x  training raised {type(e).__name__}: {e}"])
+    finally:
+        torch.set_num_threads(threads)  # the caller's thread count back
+
+    K = cfg.codebook_size
+    frames = sum(len(m) for m in data.eval_motions)
+    lines.append(f"  trained {steps} steps (batch 32, seed {seed}); tokens of {len(data.eval_motions)} held-out clips "
+                 f"({frames} frames), input dependence over {len(wins)} windows of {L} frames")
+    lines.append(f"     {'series':16s}{'perplexity':>11s}{'codes used':>14s}{'input dependence':>18s}")
+    for st, d in zip(stats, dep):
+        coarse = st.series == cfg.granularities - 1
+        mark = ("ok" if st.perplexity >= ALIVE_PERPLEXITY else "x ") if coarse else "  "
+        label = f"{st.frames_per_token} frame{'s' if st.frames_per_token > 1 else ''}/token"
+        dtxt = f"{d:.3f}" if d >= 0.01 else f"{d:.1e}"  # nan fails both tests: printed as nan
+        lines.append(f"  {mark} {label:16s}{st.perplexity:>11.2f}{f'{st.distinct} of {K}':>14s}{dtxt:>18s}"
+                     + (f"   <- must reach {ALIVE_PERPLEXITY:g}" if coarse else ""))
+    last, d8 = stats[-1], dep[-1]
+    lines.append(f"  (input dependence: rms(f - mean f) / rms(mean f) of a series' latents f over the windows; "
+                 f"{DEAD_LATENT:g} or less: the same latent for every clip)")
+    if last.perplexity >= ALIVE_PERPLEXITY:
+        return verdict(True, f"the 8-frame series is alive (perplexity {last.perplexity:.2f} >= {ALIVE_PERPLEXITY:g})",
+                       lines)
+    head = f"the 8-frame series has collapsed (perplexity {last.perplexity:.2f} < {ALIVE_PERPLEXITY:g})"
+    if not d8 > DEAD_LATENT:  # (also nan: an all-zero latent)
+        hint = (f"the 8-frame latents barely depend on the input (input dependence {d8:.1e}): every clip gets "
+                "about the same latent, so no codebook can tell clips apart (a codebook cure cannot fix this on "
+                "its own). Compare the finer series' input dependence above, and ask what sets the size of a "
+                "coarse encoder's output when training starts (m3g_lite/tcn.py's docstring, on Eq. 6)")
+    else:
+        hint = (f"the 8-frame latents do depend on the input (input dependence {d8:.3f}), yet they land on "
+                f"{last.distinct} code{'s' if last.distinct > 1 else ''}: the encoder is not the problem, the "
+                "codebook is. Notebook 02, section 3 ('Codebook collapse, and three cures') shows how codes die "
+                "and what brings them back; which of those does your config use?")
+    return verdict(False, head, lines, hint)
+
+
 # ---- notebook 05 ------------------------------------------------------------------------------------
 
 def pool_max(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
@@ -429,5 +558,6 @@ def beat_score(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
 
 # notebook -> the checks its exercises end with (the student-edition tests use this)
 CHECKS = {"01": ("rot6d_to_matrix", "foot_contacts"), "01b": ("granularity_of", "gesture_share"),
-          "02": ("nearest_code", "ema_step"), "03": ("geodesic_loss", "velocity_loss"), "04": ("scaled_conv", "mean_pool"),
+          "02": ("nearest_code", "ema_step"), "03": ("geodesic_loss", "velocity_loss"),
+          "04": ("scaled_conv", "mean_pool", "coarse_series_alive"),
           "05": ("pool_max", "fusion_step"), "06": ("coarse_upsample", "hint_mask"), "07": ("diversity", "beat_score")}

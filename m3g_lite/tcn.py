@@ -44,13 +44,17 @@ Eq. 6's two readings (the paper says nothing about initialisation; ``init``):
   input-dependent part of series 0..3 is 8 %, 1.3 %, 0.07 %, 0.01 % of the
   input-independent part at initialisation, and the 8-frame series stays an
   input-independent position code through training (one or two codes).
-- ``"compensated"``, what the shipped tokenizers use: weights (and bias) start
-  at ks times PyTorch's, so ``Conv/ks`` starts exactly as the unscaled conv
-  (14 %, 13 %, 3 %, 1.3 %: the unscaled network's figures). Under Adam, whose
-  steps do not depend on the gradient's scale, the division then changes one
-  thing only: each conv's effective step is lr / ks. Every series trains
-  (notebook 04 measures it), and the "unscaled" ablation is the same network
-  with ks times larger steps.
+- ``"compensated"``: weights (and bias) start at ks times PyTorch's, so
+  ``Conv/ks`` starts exactly as the unscaled conv (14 %, 13 %, 3 %, 1.3 %: the
+  unscaled network's figures). Under Adam, whose steps do not depend on the
+  gradient's scale, the division then changes one thing only: each conv's
+  effective step is lr / ks.
+
+The shipped tokenizers use neither: ``scaled=False``. With PyTorch's fan-in
+initialisation every granularity's latents already start on one scale (the
+paper's reason for Eq. 6), and the compensated division only slowed training:
+upper-body JRMSE after 1000 steps 0.166 (compensated) vs 0.113 (unscaled),
+x1e-2, one seed; notebook 04's sweep compares all three over seeds.
 
 Shapes: B batch, T frames, C input channels, H hidden channels, D latent
 channels; i = log2 of the granularity.

@@ -79,10 +79,13 @@ class TokenizerConfig:
     codebook_size: int = 256          # K: shared by all granularities (paper: not given; EMAGE 256)
     granularities: int = 4            # G: token sizes 1, 2, 4, ..., 2^(G-1) frames (paper's best: 4, Table 2)
     n_res: int = 2                    # residual blocks per TCN (receptive field (2 n_res + 5) 2^i frames)
-    scaled: bool = True               # Eq. 6: divide every conv output by its kernel size; False = "Unscaled"
-    # How Eq. 6's convs start (the paper is silent): "pytorch" = PyTorch's default weights, then divided (the
-    # literal reading: coarse latents start almost input-independent); "compensated" = weights x ks, so each
-    # conv starts as its unscaled twin and Eq. 6 only changes the step size (m3g_lite.tcn).
+    # Eq. 6: divide every conv output by its kernel size. Off in the shipped recipe, measured: under Adam it
+    # only shrinks each conv's step to lr / ks once the start is fixed, which lost at our 1500-step budget, and
+    # PyTorch's fan-in init already puts every granularity's latents on one scale (m3g_lite.tcn, notebook 04).
+    scaled: bool = False
+    # How Eq. 6's convs start when scaled (the paper is silent): "pytorch" = PyTorch's default weights, then
+    # divided (the literal reading: coarse latents start input-independent); "compensated" = weights x ks, so
+    # each conv starts as its unscaled twin and Eq. 6 only changes the step size (m3g_lite.tcn).
     scaled_init: Literal["pytorch", "compensated"] = "compensated"
     decoder: Literal["transtcn", "tcn"] = "transtcn"  # Eq. 5's TransTCN; "tcn" = the "w/o TransTCN" ablation
     commitment: float = 1.0           # weight of ||F - sg[F^]||^2; Eq. 7 sets it to 1
@@ -98,7 +101,11 @@ class TokenizerConfig:
     # Channels that hold per-frame velocities (the lower body's translation x, z): their running sum over the
     # window also gets an L1 term, so velocity errors that integrate to drift cost what the drift costs.
     path_slices: tuple[tuple[int, int], ...] = ()
-    w_path: float = 1.0               # weight of that term (m3g_lite's addition; the paper is silent on translation)
+    w_path: float = 0.02              # weight of that term (m3g_lite's addition; 1 drowned the lower body's rotations)
+    # Coarse-to-fine dropout (m3g_lite's addition, like quantizer dropout in residual VQ): in training, this
+    # share of the windows is decoded from its coarsest series only, down to a random cut-off, so the coarse
+    # series must carry the motion alone and the fine ones what is left. 0 = the paper's plain sum (Eq. 5).
+    drop_fine: float = 0.5
 
     def __post_init__(self):
         if self.decoder not in ("transtcn", "tcn"):
@@ -249,10 +256,19 @@ class MGVQVAE(nn.Module):
         quantized = list(q.quantized.split(lengths, dim=1))  # G x (B, N_i, D)
         indices = list(q.indices.split(lengths, dim=1))  # G x (B, N_i)
         per_g = self._decode_levels(quantized, T)
+        if self.training and self.config.drop_fine > 0 and len(per_g) > 1:
+            per_g = self._drop_fine(per_g)
         K = self.config.codebook_size
         ppl = [perplexity(torch.bincount(ix.reshape(-1), minlength=K)) for ix in indices]
         return TokenizerOutput(recon=torch.stack(per_g).sum(0), per_granularity=per_g, indices=indices,
                                latents=latents, quantized=quantized, vq_loss=q.loss, perplexity=ppl, usage=q.usage)
+
+    def _drop_fine(self, per_g: list[torch.Tensor]) -> list[torch.Tensor]:
+        """Per window (B): with probability drop_fine, zero the series finer than a cut-off drawn in 1..G-1."""
+        B, G = per_g[0].shape[0], len(per_g)
+        dropped = torch.rand(B, device=per_g[0].device) < self.config.drop_fine  # (B,)
+        cut = torch.randint(1, G, (B,), device=per_g[0].device) * dropped  # (B,) 0 = keep every series
+        return [y * (i >= cut).to(y.dtype)[:, None, None] for i, y in enumerate(per_g)]
 
     @torch.no_grad()
     def encode(self, x: torch.Tensor) -> list[torch.Tensor]:
@@ -371,7 +387,7 @@ def vqvae_part_config(part: str, **overrides) -> TokenizerConfig:
 
 
 # Fields added to TokenizerConfig after checkpoints were shipped, with the value those checkpoints had.
-LEGACY_FIELDS = {"scaled_init": "pytorch", "path_slices": [], "w_path": 1.0}
+LEGACY_FIELDS = {"scaled_init": "pytorch", "path_slices": [], "w_path": 1.0, "drop_fine": 0.0}
 
 
 @dataclasses.dataclass(frozen=True)

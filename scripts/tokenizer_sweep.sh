@@ -14,8 +14,8 @@ common=(--data data_samples --steps "$STEPS" --batch-size 32 --threads 1 --json 
 # Table 4: VQ-VAE against MGVQ-VAE, 5 seeds (the claim the course tests hardest) ...
 "$PY" -m m3g_lite ablate-tokenizer "${common[@]}" --variants vqvae mgvqvae --granularities 4 --seeds 5 \
     --results results/tokenizer_sweep_variants.jsonl > /dev/null
-# ... then Eq. 6's readings and the decoder, 3 seeds ...
-"$PY" -m m3g_lite ablate-tokenizer "${common[@]}" --variants unscaled literal-eq6 tcn-decoder --granularities 4 \
+# ... then Eq. 6 (two readings), the plain sum and the decoder, 3 seeds ...
+"$PY" -m m3g_lite ablate-tokenizer "${common[@]}" --variants eq6-compensated eq6-literal plain-sum tcn-decoder --granularities 4 \
     --seeds 3 --results results/tokenizer_sweep_variants.jsonl > /dev/null
 # ... and Table 2: the number of granularities, 3 seeds.
 "$PY" -m m3g_lite ablate-tokenizer "${common[@]}" --variants mgvqvae --granularities 1 2 3 5 --seeds 3 \

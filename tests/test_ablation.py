@@ -14,7 +14,10 @@ SLICE = Path(__file__).resolve().parents[1] / "data_samples" / "slice"
 
 def test_variants_change_only_what_they_name():
     base = variant_config("mgvqvae", "upper", 3)
-    assert variant_config("unscaled", "upper", 3) == base.__class__(**{**base.__dict__, "scaled": False})
+    replace = lambda **kw: base.__class__(**{**base.__dict__, **kw})
+    assert variant_config("eq6-compensated", "upper", 3) == replace(scaled=True, scaled_init="compensated")
+    assert variant_config("eq6-literal", "upper", 3) == replace(scaled=True, scaled_init="pytorch")
+    assert variant_config("plain-sum", "upper", 3) == replace(drop_fine=0.0)
     assert variant_config("tcn-decoder", "upper", 3) == base.__class__(**{**base.__dict__, "decoder": "tcn"})
     vq = variant_config("vqvae", "upper", 3)
     assert (vq.granularities, vq.decoder, vq.scaled) == (1, "tcn", False)
@@ -54,3 +57,25 @@ def test_train_tokenizer_verb_writes_a_checkpoint_that_loads(tmp_path, capsys):
     assert set(figures["jrmse"]) == {"upper", "lower", "global"} and figures["steps"] == 3
     tok = tokenizers_from_checkpoint(ck)
     assert tok.parts == ("upper", "lower") and bool(tok.stats_fitted)
+
+
+def test_sweep_appends_runs_and_resumes_without_redoing_them(tmp_path):
+    path = tmp_path / "sweep.jsonl"
+    kw = dict(parts=("upper",), granularities=(2,), variants=("vqvae", "mgvqvae"), steps=2, batch_size=4,
+              log=lambda *_: None, results=path)
+    first = run_ablation(SLICE, seeds=1, **kw)
+    lines = path.read_text().splitlines()
+    assert len(lines) == 2 and len(first["results"]) == 2
+    runs = []
+    second = run_ablation(SLICE, seeds=2, **{**kw, "log": runs.append})  # seed 0 is read back, seed 1 is run
+    assert len(runs) == 2 and all("seed=1" in r for r in runs)
+    assert len(path.read_text().splitlines()) == 4 and path.read_text().startswith("\n".join(lines))
+    assert sorted((r["variant"], r["seed"]) for r in second["results"]) == [
+        ("mgvqvae", 0), ("mgvqvae", 1), ("vqvae", 0), ("vqvae", 1)]
+    row = next(r for r in second["results"] if r["variant"] == "mgvqvae")
+    assert len(row["perplexity"]) == 2 and len(row["usage"]) == 2  # per token series
+    with open(path, "a") as f:
+        f.write('{"variant": "vqvae", "gran')  # a run killed while writing its line
+    third = run_ablation(SLICE, seeds=2, **kw)
+    assert len(third["results"]) == 4
+    assert "floors" in third and "training mean" in third["floors"]

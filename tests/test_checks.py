@@ -8,6 +8,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from m3g_lite import checks
+from m3g_lite.tokenizer import TokenizerConfig, part_config
 
 torch.set_num_threads(1)
 
@@ -259,3 +260,72 @@ def test_ema_reference_is_the_library_update():
         vq.ema_update(z, idx)
     want = _ema_reference(*state, z, idx, vq.config.decay, vq.config.eps)
     assert torch.allclose(want[0], vq.codebook, atol=1e-6) and torch.allclose(want[2], vq.code_count)
+
+
+# ---- notebook 04's investigate/repair exercise: each case below that trains takes 10-50 s at 1 thread --------
+
+def literal_recipe(part):  # Eq. 6 on PyTorch's default weights, random codebook, no reset: the 8-frame series dies
+    return part_config(part, scaled_init="pytorch", reset_dead_codes=False, codebook_init="random")
+
+
+def test_coarse_series_alive_fails_the_literal_recipe_and_blames_the_latents(capsys):
+    # 150 steps: the literal recipe's 8-frame latents are as input-independent as at 300 (~1e-4), half the time
+    state, threads = torch.get_rng_state(), torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        result = checks.coarse_series_alive(literal_recipe, steps=150)
+        assert torch.get_num_threads() == 2, "the check must give the caller's thread count back"
+    finally:
+        torch.set_num_threads(threads)
+    assert torch.equal(state, torch.get_rng_state()), "the check must leave the caller's torch RNG alone"
+    text = capsys.readouterr().out
+    assert not result and text.startswith("FAILED checks.coarse_series_alive: the 8-frame series has collapsed")
+    assert "changed from the literal recipe: nothing" in text
+    assert "x  8 frames/token" in text and "hint: the 8-frame latents barely depend on the input" in text
+    assert "the codebook is" not in text
+
+
+def test_coarse_series_alive_blames_the_codebook_when_the_latents_are_alive(capsys):
+    def compensated_only(part):  # the latents are revived, the codebook still collapses
+        return part_config(part, scaled_init="compensated", reset_dead_codes=False, codebook_init="random")
+
+    assert not checks.coarse_series_alive(compensated_only, steps=150)
+    text = capsys.readouterr().out
+    assert "changed from the literal recipe: scaled_init='compensated'" in text
+    assert "hint: the 8-frame latents do depend on the input" in text and "the codebook is" in text
+    assert "Notebook 02, section 3" in text
+
+
+def test_coarse_series_alive_passes_a_repaired_recipe(capsys):
+    def repaired(part):  # the library's defaults: compensated init, k-means codebook, dead-code reset
+        return part_config(part, scaled_init="compensated", reset_dead_codes=True, codebook_init="kmeans")
+
+    result = checks.coarse_series_alive(repaired)  # the check's own 300 steps: the reset needs ~100 to act
+    text = capsys.readouterr().out
+    assert result and text.startswith("PASSED checks.coarse_series_alive: the 8-frame series is alive")
+    assert "ok 8 frames/token" in text and "hint:" not in text
+    assert result.lines[1].endswith("scaled_init='compensated', reset_dead_codes=True, codebook_init='kmeans'")
+
+
+@pytest.mark.parametrize("make,why", [
+    (lambda part: part_config("hands"), "in_dim=180 is the hands part's width"),
+    (lambda part: part_config(part, granularities=2), "granularities=2: the exercise is about the 8-frame series of G=4"),
+    (lambda part: None, "returned None"),
+    (lambda part: {"granularities": 4}, "returned a dict, expected a TokenizerConfig"),
+    (lambda part: TokenizerConfig(granularities=4, codebook_size=1 / 0), "raised ZeroDivisionError"),
+    (lambda part: part_config(part, codebook_init="centroids"), "raised ValueError"),  # the quantizer rejects it
+], ids=["wrong part", "wrong G", "None", "a dict", "an error", "a bad value"])
+def test_coarse_series_alive_says_what_is_wrong_with_the_config(make, why, capsys):
+    assert not checks.coarse_series_alive(make)  # no training: rejected before the first step
+    text = capsys.readouterr().out
+    assert text.startswith("FAILED checks.coarse_series_alive") and why in text
+
+
+def test_coarse_series_alive_does_not_swallow_a_stub():
+    def make_config(part):
+        raise NotImplementedError("write me")
+
+    with pytest.raises(NotImplementedError):
+        checks.coarse_series_alive(make_config)
+    with pytest.raises(ValueError, match="steps must be 1..300"):
+        checks.coarse_series_alive(literal_recipe, steps=1000)

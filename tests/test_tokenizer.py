@@ -372,7 +372,7 @@ def test_literal_eq6_shrinks_the_coarse_series_and_compensation_undoes_it():
     deps = {}
     for init in ("pytorch", "compensated"):
         torch.manual_seed(0)
-        deps[init] = input_dependence(MGVQVAE(TokenizerConfig(scaled_init=init)), x)
+        deps[init] = input_dependence(MGVQVAE(TokenizerConfig(scaled=True, scaled_init=init)), x)
     torch.manual_seed(0)
     unscaled = input_dependence(MGVQVAE(TokenizerConfig(scaled=False)), x)
     assert deps["pytorch"][3] < 0.1 * deps["compensated"][3]  # the 8-frame series starts as its biases
@@ -393,6 +393,7 @@ def test_constant_channels_are_output_as_their_mean_and_left_out_of_the_loss():
     # The "other" term is the mean over the 10 live expression channels only.
     batch = {"features": torch.from_numpy(np.stack([f[:64] for f in feats]))}
     x = tok.to_model("face", batch["features"])
+    tok.eval()  # (training mode would drop fine series at random and re-seed codes between the two calls)
     with torch.no_grad():
         y = tok["face"](x).recon
     want = (y[..., 6:16] - x[..., 6:16]).abs().mean()
@@ -433,3 +434,18 @@ def test_checkpoints_from_before_the_new_fields_still_load(tmp_path):
     old = tokenizers_from_checkpoint(path)
     assert old["upper"].config.scaled_init == "pytorch" and old["lower"].config.path_slices == ()
     assert bool(old["upper"].keep.all())
+
+
+def test_coarse_to_fine_dropout_trains_coarse_series_alone_and_only_in_training():
+    torch.manual_seed(0)
+    model = MGVQVAE(tiny(G=3, drop_fine=1.0))  # every window dropped, at a cut-off in 1..2
+    x = torch.from_numpy(smooth_rot6d(64, 16))
+    model.train()
+    out = model(x)
+    zero = [(y.abs().sum((1, 2)) == 0) for y in out.per_granularity]  # G x (B,) series i silent for window b
+    assert bool(zero[0].all())  # the finest series is always below a cut-off of at least 1
+    assert bool(zero[1].any()) and not bool(zero[1].all())  # cut-off 2 silences series 1 too, cut-off 1 does not
+    assert not bool(zero[2].any())  # the coarsest series is never dropped
+    model.eval()
+    assert not any(bool((y.abs().sum((1, 2)) == 0).any()) for y in model(x).per_granularity)
+    assert MGVQVAE(tiny(G=1, drop_fine=1.0)).train()(x[..., :78] if x.shape[-1] > 78 else x).recon.abs().sum() > 0
