@@ -326,10 +326,14 @@ def mean_pool(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
                 "h[:, -1:] repeated, not zeros", quiet)
 
 
-# Exercise 5 of notebook 04 (investigate and repair): the literal recipe, what the student starts from and
-# what the check reports changes against. Eq. 6 on PyTorch's default weights, a random codebook, no reset.
-LITERAL_RECIPE = {"scaled_init": "pytorch", "reset_dead_codes": False, "codebook_init": "random"}
-ALIVE_PERPLEXITY = 2.0   # the 8-frame series must carry at least one bit per token: perplexity >= 2
+# The paper's recipe read literally, what notebook 04's repair exercise starts from and the check reports
+# changes against: Eq. 6 on PyTorch's default weights, a random codebook, no dead-code reset, the G decoders
+# trained only as a sum (Eq. 5). Every one of these differs from the shipped TokenizerConfig defaults.
+LITERAL_RECIPE = {"scaled": True, "scaled_init": "pytorch", "reset_dead_codes": False, "codebook_init": "random",
+                  "drop_fine": 0.0}
+# The 8-frame series must carry at least one bit per token. Measured at 300 steps, seeds 0-4: the literal
+# recipe 1.08-1.17; compensated start + k-means + reset 2.10-7.62; the shipped defaults 2.31-5.50.
+ALIVE_PERPLEXITY = 2.0
 DEAD_LATENT = 0.01       # input dependence at or below this: the latent is the same for every clip
 _CORPUS = Path(__file__).resolve().parent.parent / "data_samples"  # the course corpus of a checkout
 
@@ -347,7 +351,9 @@ def coarse_series_alive(make_config, steps: int = 300, seed: int = 0, quiet: boo
     least ``ALIVE_PERPLEXITY`` (2: one bit per token; a collapsed series has
     about 1.1). The hint on failure depends on what failed: latents that do not
     depend on the input, or latents that do but land on a few codes. Takes
-    20-40 s on a 2-core laptop CPU.
+    20-50 s (300 steps at 1 thread). Leaves the caller's torch RNG and thread
+    count as they were; ``make_config`` raising ``NotImplementedError`` (the
+    student edition's stub) propagates.
     """
     import dataclasses
 
@@ -394,8 +400,9 @@ def coarse_series_alive(make_config, steps: int = 300, seed: int = 0, quiet: boo
     if problem is not None:
         return verdict(False, "not the upper body's G=4 config", [f"  x  {problem}"])
     literal = part_config("upper", **LITERAL_RECIPE)
-    changes = [f"{f.name}={getattr(cfg, f.name)!r}" for f in dataclasses.fields(cfg)
-               if getattr(cfg, f.name) != getattr(literal, f.name)]
+    changes = [f"{f.name}={getattr(cfg, f.name)!r}" + (" (unused: scaled=False)" if f.name == "scaled_init"
+                                                        and not cfg.scaled else "")
+               for f in dataclasses.fields(cfg) if getattr(cfg, f.name) != getattr(literal, f.name)]
     lines = ["  changed from the literal recipe: " + (", ".join(changes) if changes else "nothing")]
 
     # ---- train it, then measure every series on the held-out clips -----------------------------------

@@ -264,12 +264,13 @@ def test_ema_reference_is_the_library_update():
 
 # ---- notebook 04's investigate/repair exercise: each case below that trains takes 10-50 s at 1 thread --------
 
-def literal_recipe(part):  # Eq. 6 on PyTorch's default weights, random codebook, no reset: the 8-frame series dies
-    return part_config(part, scaled_init="pytorch", reset_dead_codes=False, codebook_init="random")
+def literal_recipe(part, **changes):  # Eq. 6 on PyTorch's weights, random codebook, no reset, plain sum (Eq. 5)
+    return part_config(part, **{"scaled": True, "scaled_init": "pytorch", "reset_dead_codes": False,
+                                "codebook_init": "random", "drop_fine": 0.0, **changes})
 
 
 def test_coarse_series_alive_fails_the_literal_recipe_and_blames_the_latents(capsys):
-    # 150 steps: the literal recipe's 8-frame latents are as input-independent as at 300 (~1e-4), half the time
+    # 150 steps, half the default and half the time: the 8-frame latents are already as dead as at 300 (~1e-4)
     state, threads = torch.get_rng_state(), torch.get_num_threads()
     torch.set_num_threads(2)
     try:
@@ -287,7 +288,7 @@ def test_coarse_series_alive_fails_the_literal_recipe_and_blames_the_latents(cap
 
 def test_coarse_series_alive_blames_the_codebook_when_the_latents_are_alive(capsys):
     def compensated_only(part):  # the latents are revived, the codebook still collapses
-        return part_config(part, scaled_init="compensated", reset_dead_codes=False, codebook_init="random")
+        return literal_recipe(part, scaled_init="compensated")
 
     assert not checks.coarse_series_alive(compensated_only, steps=150)
     text = capsys.readouterr().out
@@ -297,10 +298,10 @@ def test_coarse_series_alive_blames_the_codebook_when_the_latents_are_alive(caps
 
 
 def test_coarse_series_alive_passes_a_repaired_recipe(capsys):
-    def repaired(part):  # the library's defaults: compensated init, k-means codebook, dead-code reset
-        return part_config(part, scaled_init="compensated", reset_dead_codes=True, codebook_init="kmeans")
+    def repaired(part):  # Eq. 6 kept, but started as the unscaled convs; k-means codebook, dead-code reset
+        return literal_recipe(part, scaled_init="compensated", reset_dead_codes=True, codebook_init="kmeans")
 
-    result = checks.coarse_series_alive(repaired)  # the check's own 300 steps: the reset needs ~100 to act
+    result = checks.coarse_series_alive(repaired)  # the check's own 300 steps: at 150 it is barely alive (2.4)
     text = capsys.readouterr().out
     assert result and text.startswith("PASSED checks.coarse_series_alive: the 8-frame series is alive")
     assert "ok 8 frames/token" in text and "hint:" not in text
@@ -309,7 +310,8 @@ def test_coarse_series_alive_passes_a_repaired_recipe(capsys):
 
 @pytest.mark.parametrize("make,why", [
     (lambda part: part_config("hands"), "in_dim=180 is the hands part's width"),
-    (lambda part: part_config(part, granularities=2), "granularities=2: the exercise is about the 8-frame series of G=4"),
+    (lambda part: part_config(part, granularities=2),
+     "granularities=2: the exercise is about the 8-frame series of G=4"),
     (lambda part: None, "returned None"),
     (lambda part: {"granularities": 4}, "returned a dict, expected a TokenizerConfig"),
     (lambda part: TokenizerConfig(granularities=4, codebook_size=1 / 0), "raised ZeroDivisionError"),
