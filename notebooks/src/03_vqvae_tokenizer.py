@@ -79,6 +79,13 @@ print("recon     ", tuple(out.recon.shape))
 # Channels that are not rotations (the face's expressions, the lower body's translation and
 # contacts) get an L1 loss too; the paper does not say, this is m3g_lite's choice. Then the VQ
 # terms of notebook 02: codebook and commitment, weight 1 as in the paper.
+#
+# Two more of m3g_lite's choices show in the terms. Channels that never vary in training (88 of the
+# face's 100 expression coefficients in the course corpus) are output as their training value and
+# left out of every average, so they neither dilute the loss nor cost error. And the lower body's
+# translation, which the tokenizer sees as per-frame velocity, gets a `path` term: the L1 of the
+# velocity's running sum over the window, i.e. of the drift its errors add up to (weight 0.02:
+# with 1 it drowned the lower body's rotations, measured).
 
 # %%
 batch = {"features": torch.from_numpy(np.stack([data.train[i]["features"] for i in range(16)]))}
@@ -89,7 +96,7 @@ with warnings.catch_warnings():
     fresh = PartTokenizers(vqvae_part_config, parts=["upper"])
     fresh.fit_stats([c.motion.to_features() for c in data.train.clips])
     terms = fresh.loss(batch).terms
-print({k: round(float(v), 4) for k, v in terms.items() if k.split("/")[1] in ("rec", "vel", "acc", "other", "vq")})
+print({k: round(float(v), 4) for k, v in terms.items() if k.split("/")[1] in ("rec", "vel", "acc", "other", "path", "vq")})
 
 # %% [markdown]
 # ## 4. A short training run, live
@@ -107,12 +114,16 @@ for h in result.history:
 
 # %% [markdown]
 # Read the columns separately. The geodesic term falls steadily: the reconstructed rotations get
-# closer. The total need not fall this early: it includes the VQ terms, which grow while the
-# encoder's outputs move away from where the random codes started. And the codebook usage stays at
-# a few percent: the collapse of notebook 02, here with the paper's plain recipe (random codebook,
-# no reset). A useful tokenizer needs thousands of steps. The course ships one trained on the whole
-# corpus for 1500 steps (the command is in `scripts/train_checkpoints.sh`), and `load_or_train`
-# loads it when it matches the model's configuration, or trains it otherwise.
+# closer. The usage column is the share of the K codes this batch used, and it *falls* in these
+# first steps: the codebook starts on k-means of the first batch's latents, the encoder then moves
+# away from where they were, and most codes stop winning vectors. The cure arrives later: a code
+# whose running count of wins decays below one per batch (after about 70 unused steps) is re-seeded
+# on a current latent (notebook 02's dead-code reset). Both are named deviations from the paper's
+# plain VQ (`TokenizerConfig(codebook_init=..., reset_dead_codes=...)`); without them the paper's
+# recipe keeps usage at a few percent for good, the collapse of notebook 02. The next cell prints the
+# usage of the shipped tokenizer after 1500 steps. A useful tokenizer needs thousands of steps. The course ships one trained
+# on the whole corpus for 1500 steps (the command is in `scripts/train_checkpoints.sh`), and
+# `load_or_train` loads it when it matches the model's configuration, or trains it otherwise.
 
 # %%
 from m3g_lite.ablation import load_or_train_tokenizers
@@ -142,6 +153,33 @@ scores = evaluate_tokenizers(vq_tok, data.eval_motions)
 for part, s in scores.items():
     angle = "" if part == "global" else f"   mean joint angle {s['angle_deg']:.2f} deg"
     print(f"{format_jrmse(part, s['jrmse']):45s}{angle}")
+
+# %% [markdown]
+# ### The floors: what a tokenizer has to beat
+#
+# An error means little alone. The same held-out clips, "reconstructed" without any tokenizer
+# (`m3g_lite.floors`): the **training mean** (the average training pose and face, held still), the
+# clip's **own mean** (an oracle: it has seen the clip), **no translation** (the clip exactly, but
+# standing still where it starts: the floor of the "global" column) and a **k-means codebook of
+# single frames** with the same K = 256 (notebook 02's quantizer, with no network and no time
+# context). The "floor check" row flags a column whose model is within 20 % of a constant: such a
+# column cannot rank tokenizers.
+
+# %%
+from m3g_lite.ablation import format_table, summarize_results
+from m3g_lite.floors import floor_table
+
+floors = floor_table(data)
+rows = [{"variant": "vqvae", "granularities": 1, "part": p, "seed": 0, "jrmse": s["jrmse"]} for p, s in scores.items()]
+print(format_table(summarize_results(rows), floors))
+
+# %% [markdown]
+# *Takeaway:* read every column against the rows under it. Every column of the VQ-VAE is well below
+# the training mean (the face by about a third, the arms and hands by 5-6x): it follows the motion,
+# not the average pose, so every column can rank tokenizers (no "cannot rank" flag). None is below
+# the k-means codebook, which spends a whole token of 256 on every single frame: the VQ-VAE comes
+# within a few percent of it on the upper body and hands and stays several times above it on the
+# face and lower body, whose small motions its convolutions smooth away.
 
 # %% [markdown]
 # ## 6. Original and reconstruction, side by side

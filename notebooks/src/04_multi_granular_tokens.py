@@ -4,14 +4,16 @@
 # **Learning goals**
 # - build the MGVQ-VAE of the paper (Eq. 2-7): G encoders, one token series per granularity
 #   (1, 2, 4, 8 frames per token), one shared codebook, G TransTCN decoders whose outputs are summed;
-# - see the token series of each granularity under the speech and the corpus's gesture annotations;
-# - decode one granularity alone and see what it carries;
-# - read the paper's reconstruction tables in miniature, computed on our corpus, mean ± std over
-#   seeds with a significance test, and say plainly what reproduces and what does not.
+# - diagnose a granularity that carries nothing (its latents do not depend on the input, its tokens
+#   use one code, freezing it changes nothing), trace it to a reading of Eq. 6, and repair it;
+# - measure what each granularity carries, broken down by the gesture levels the corpus annotates;
+# - read the paper's reconstruction tables in miniature, with their floors, mean ± std over seeds,
+#   Welch's t-test and an effect size, and say plainly what reproduces and what does not.
 #
 # **Modules explained:** `m3g_lite.tokenizer` (`MGVQVAE`, `PartTokenizers`), `m3g_lite.tcn`
-# (`ScaledConv1d`: Eq. 6; `TransTCNDecoder`: Eq. 5), `m3g_lite.ablation` (the tables),
-# `m3g_lite.explorer` (timelines and the explorer widget), `m3g_lite.metrics` (JRMSE).
+# (`ScaledConv1d`: Eq. 6 and its initialisation; `TransTCNDecoder`: Eq. 5), `m3g_lite.granularity`
+# (input dependence, freezing a series, coarse-to-fine decoding), `m3g_lite.floors`,
+# `m3g_lite.ablation` (the tables), `m3g_lite.explorer` (timelines and the explorer widget).
 
 # %%
 import m3g_lite
@@ -25,13 +27,15 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-from m3g_lite.ablation import load_or_train_tokenizers, tokenizer_data
+from m3g_lite.ablation import load_or_train_tokenizers, tokenizer_data, tokenizers_from_checkpoint
 from m3g_lite.corpus import load_annotations
 
 DATA, CHECKPOINTS, RESULTS = Path("../data_samples"), Path("../checkpoints"), Path("../results")
 data = tokenizer_data(DATA)
 mg_tok = load_or_train_tokenizers(CHECKPOINTS / "tokenizer_mgvqvae.pt", data, variant="mgvqvae", granularities=4)
 vq_tok = load_or_train_tokenizers(CHECKPOINTS / "tokenizer_vqvae.pt", data, variant="vqvae")
+# The same model trained with the paper's recipe read literally (section 3): shipped for comparison.
+literal_tok = tokenizers_from_checkpoint(CHECKPOINTS / "tokenizer_mgvqvae_literal.pt")
 
 # %% [markdown]
 # ## 1. G token series, one codebook
@@ -74,10 +78,98 @@ print("decode(only=i) == i-th summand:",
       all(torch.allclose(a, p, atol=1e-5) for a, p in zip(alone, out.per_granularity)))
 
 # %% [markdown]
-# ## 3. Token timelines under the gestures
+# ## 3. A granularity that carries nothing, and why
 #
-# One held-out clip of the corpus: the four upper-body token series, each token a bar of its
-# length, coloured by token id, above the upper-body gestures the corpus annotated.
+# A multi-granular tokenizer only earns its granularities if every series carries information
+# about the motion. Three measurements tell, each from `m3g_lite.granularity`:
+#
+# - **input dependence** of series i: how much its encoder output f_i changes from one window to
+#   the next, relative to the part of f_i that is the same for every window (the biases). Near
+#   0.01 or below, the series is a *position code*: whatever the motion, it says the same thing;
+# - **perplexity** of its tokens on held-out clips (notebook 02): the number of codes it really uses;
+# - **freezing** it: replace series i by its most frequent token and decode. That removes what the
+#   series says about the clip but keeps its constant offset (which `decode(only=...)` would drop),
+#   so the ratio of errors, frozen over real, is above x1 exactly when the series carried information.
+#
+# First the paper's recipe read literally: Eq. 6 divides every convolution's output by its kernel
+# size, and the weights keep PyTorch's default initialisation (the paper says nothing else), a plain
+# codebook started at random (the paper's VQ). This model was trained 1500 steps on the corpus,
+# like the shipped one.
+
+# %%
+from m3g_lite.granularity import format_input_dependence, freeze_effect, part_input_dependence, series_usage
+
+windows = torch.from_numpy(np.stack([data.train[i]["features"] for i in range(0, len(data.train), 8)]))  # (B, 64, 437)
+print(f"{len(windows)} training windows of {windows.shape[1]} frames")
+for name, tok in (("literal reading (paper recipe)", literal_tok), ("shipped MGVQ-VAE", mg_tok)):
+    print(f"\n== {name}: trained 1500 steps")
+    print(format_input_dependence({p: part_input_dependence(tok, p, windows) for p in ("upper", "hands")}))
+    for p in ("upper", "hands"):
+        print(f"  {p:5s} perplexity per series:", [round(s.perplexity, 1) for s in series_usage(tok, data.eval_motions, p)])
+    report = freeze_effect(tok, data.eval_motions, ("upper", "hands"))
+    for p in ("upper", "hands"):
+        print(f"  {p:5s} JRMSE frozen / real, per series:", [f"x{r.ratio:.2f}" for r in report.rows if r.part == p])
+
+# %% [markdown]
+# *Takeaway:* under the literal reading the 8-frame series of both parts is dead: its latent hardly
+# changes with the input, its tokens sit on one or two codes, and freezing it leaves the error where it
+# is (x1.00). Compare the shipped tokenizer's rows series by series: input dependence well above 0.01,
+# several codes, and the freeze ratios say which series the reconstruction needs. Three changes
+# separate the two models; the next cell shows why the first one matters.
+#
+# **Why the literal reading kills the coarse series.** A convolution divided by its kernel size can
+# represent exactly what the plain one can; what the division changes is the parametrisation. With
+# PyTorch's default weights, every convolution starts ks times smaller than it would without the
+# division, so a path through the network starts smaller by the *product* of its kernel sizes.
+# Encoder i stacks i extra kernel-4 halvings: its input-dependent part starts about 4^i times
+# smaller, while its biases are untouched. Here is that at initialisation, before any training
+# (the same random numbers for every row):
+
+# %%
+from m3g_lite.tokenizer import PartTokenizers, part_config
+
+fresh = {}
+for name, overrides in (("literal: Eq. 6 on PyTorch's weights", dict(scaled=True, scaled_init="pytorch")),
+                        ("compensated: Eq. 6, weights x ks", dict(scaled=True, scaled_init="compensated")),
+                        ("unscaled: no Eq. 6 (shipped)", dict(scaled=False))):
+    torch.manual_seed(0)
+    tok = PartTokenizers(lambda p: part_config(p, **overrides), parts=("upper",))
+    tok.fit_stats([c.motion.to_features() for c in data.train.clips])
+    fresh[name] = part_input_dependence(tok, "upper", windows)
+print("input dependence of the upper body's series at initialisation (1, 2, 4, 8 frames per token)")
+for name, dep in fresh.items():
+    print(f"  {name:38s}", "  ".join(f"{d:.4f}" for d in dep))
+
+# %% [markdown]
+# *Takeaway:* the literal reading starts the 8-frame latent at about a ten-thousandth of input
+# dependence: to the quantizer it is the same vector for every window, so it gets one code, and the
+# straight-through gradient that reaches it has been divided by the decoder's kernel sizes on its
+# way back. Commitment (weight 1) then holds it there.
+#
+# **The repair.** (1) *Eq. 6's start.* The compensated initialisation multiplies each scaled conv's
+# starting weights by its kernel size (`TokenizerConfig(scaled=True, scaled_init="compensated")`,
+# the variant `eq6-compensated` in the tables; `scaled_init="pytorch"` keeps the literal reading, the
+# variant `eq6-literal`). The network then starts as the unscaled one (same numbers in the table
+# above), and under Adam, whose steps do not depend on the gradient's scale, Eq. 6 changes one thing
+# only: each conv moves by lr / ks per step. That keeps the paper's intent (every granularity's
+# latents on one scale, for one codebook), but PyTorch's fan-in initialisation already gives that
+# without any division, and the smaller steps cost reconstruction at our budget (section 6 measures
+# it). So the shipped tokenizer leaves Eq. 6 out (`scaled=False`, the paper's "Unscaled" row): a
+# measured deviation, kept switchable. (2) *The codebook.* Notebook 02's cures, both named deviations
+# from the paper: the codebook starts on k-means of the first batch's latents, and codes unused for
+# about a hundred steps are re-seeded (`codebook_init="kmeans"`, `reset_dead_codes=True`).
+# (3) *A reason to use the coarse series.* Eq. 5 only ever trains the sum of the G decoders, and the
+# 1-frame series alone has enough capacity to reconstruct everything: left to itself, training lets
+# the coarse series carry almost nothing. The shipped recipe decodes half of the training windows
+# from the coarse series only, down to a random cut-off (`drop_fine=0.5`, m3g_lite's addition, like
+# quantizer dropout in residual VQ; the variant `plain-sum` turns it off). Exercise 3 asks you to
+# find out which of these the coarse series needs.
+
+# %% [markdown]
+# ## 4. Token timelines under the gestures
+#
+# One held-out clip of the corpus: the four upper-body token series of the shipped tokenizer, each
+# token a bar of its length, coloured by token id, above the upper-body gestures the corpus annotated.
 
 # %%
 from m3g_lite.explorer import plot_token_timelines, token_change_rates
@@ -96,75 +188,91 @@ print("token changes per second, sizes", c.sizes, ":", [round(r, 2) for r in rat
 print("max possible (a new token every token):", [round(30 / s, 2) for s in c.sizes])
 
 # %% [markdown]
-# *Takeaway:* read the printed rates against their maxima. The 1-, 2- and 4-frame series change a
-# few times a second, far below their maxima: their tokens repeat across held poses and change
-# with the gestures. The 8-frame series barely changes at all: in this checkpoint the coarsest
-# series has collapsed onto almost one code, so it carries next to nothing. (With Eq. 6's
-# scaling, coarse latents start about ten times smaller than fine ones, see `m3g_lite/tcn.py`;
-# section 5 shows whether scaling pays off on our data.)
+# *Takeaway:* read the printed rates against their maxima: a series whose tokens change far less often
+# than they could is holding poses between gestures; every series, the 8-frame one included, now
+# changes with the motion.
 
 # %% [markdown]
-# ## 4. What each granularity carries
+# ## 5. What each granularity carries, by gesture level
 #
-# Decode each series alone and look at the right wrist's height, and at how much each series'
-# output moves (mean absolute frame-to-frame change of its 78 channels).
+# The corpus was built so this can be measured: every gesture has a known level, and the levels
+# have known lengths (notebook 01b): **beats** 4-8 frames, **word** gestures 12-30, **phrase**
+# gestures 27-64, **posture** shifts 60-168. If the paper's idea holds (coarse tokens for long
+# gestures, fine tokens for short ones), freezing a coarse series should hurt phrase and posture
+# frames most, freezing a fine one the beats. `carry_table` freezes each series in turn and reports
+# the error ratio on the frames of each level (a frame inside two gestures counts for both; "none"
+# is frames without a gesture of that part), then gives the real tokens back from the coarsest
+# series on. On a BEAT2 folder, which has no annotations, it reports the overall column only.
 
 # %%
-from m3g_lite.skeleton import JOINT_NAMES
+from m3g_lite.granularity import carry_table
 
-wrist = JOINT_NAMES.index("right_wrist")
-T = 240
-seg = motion.slice(0, T)
-tok_seg = mg_tok.encode_motion(seg)
-fig, axes = plt.subplots(1, c.granularities + 1, figsize=(11, 2.4), sharey=True)
-t = np.arange(T) / 30
-orig_h = seg.joints()[:, wrist, 1]
-axes[0].plot(t, orig_h, color="k")
-axes[0].set(title="original", xlabel="time (s)", ylabel="right wrist height (m)")
-for i, s in enumerate(c.sizes):
-    m_i = mg_tok.decode_tokens(tok_seg, only=i, start_trans=seg.trans[0], betas=seg.betas)
-    axes[i + 1].plot(t, m_i.joints()[:, wrist, 1])
-    axes[i + 1].set(title=f"only {s} frame{'s' if s > 1 else ''}/token", xlabel="time (s)")
-plt.tight_layout()
+table = carry_table(mg_tok, DATA, parts=("upper", "hands"))
+from m3g_lite.granularity import format_cumulative, format_freeze_effect
+
+print(format_freeze_effect(table.freeze))
+print(format_cumulative(table.cumulative))
+
+# %%
+from m3g_lite.explorer import plot_freeze_by_level
+
+fig = plot_freeze_by_level(table.freeze, ("upper", "hands"))
 plt.show()
-with torch.no_grad():
-    motion_amount = [float(p.diff(dim=1).abs().mean()) for p in out.per_granularity]
-    level = [float(p.abs().mean()) for p in out.per_granularity]
-for s, a, l in zip(c.sizes, motion_amount, level):
-    print(f"size {s}: mean |output| {l:.3f}, mean |change per frame| {a:.4f}")
+for p in ("upper", "hands"):
+    rows = [r for r in table.freeze.rows if r.part == p]
+    for level in ("beat", "word", "phrase", "posture"):
+        ratios = {r.frames_per_token: r.by_level.get(level) for r in rows}
+        if all(v is not None and np.isfinite(v) for v in ratios.values()):
+            top = max(ratios, key=ratios.get)
+            print(f"{p:5s} {level:8s} frames: freezing the {top}-frame series hurts most (x{ratios[top]:.2f})")
 
 # %% [markdown]
-# *Takeaway:* no series alone reproduces the wrist's path: the decoders were trained to be
-# summed (Eq. 5), and each alone gives an offset, partial curve. The 1-frame series has the largest
-# output (it carries most of the pose), the 2- and 4-frame series carry most of the change per
-# frame (the gesture strokes), and the collapsed 8-frame series a constant.
+# *Takeaway:* every series of the upper body carries information (each freeze ratio above x1), but
+# not the way the paper's picture suggests: on **every** gesture level the 2-frame series matters
+# most and the 8-frame series least (about x1.1), and beat frames are not hurt more by freezing a
+# fine series than phrase frames are. For the hands, the 8-frame series carries nothing (x1.00: its
+# input dependence above is about 0.02), and the 1-frame series matters most on every level. The
+# coarse-to-fine rows say the same from the other side: the 8-frame tokens alone give back almost
+# nothing, the 4-frame tokens roughly halve the error, and the last, finest series still divides it
+# by 2-3. So on our corpus the granularities share the work of every gesture level rather than
+# splitting the levels between them: notebook 01b's hypothesis (beats in the fine series, phrases
+# in the coarse ones) is **not** borne out by this tokenizer. One reason is built into Eq. 5: the
+# decoders are trained only as a sum, so nothing asks a coarse series to own a long gesture. The
+# shipped recipe's coarse-to-fine dropout asks the coarse series to reconstruct alone in half of the
+# training windows; the sweep's `plain-sum` rows (section 6) measure what that changes.
 
 # %% [markdown]
-# ## 5. The paper's tables in miniature
+# ## 6. The paper's tables in miniature, with their floors
 #
-# The paper compares (Table 4) the VQ-VAE with the MGVQ-VAE and with an "unscaled" MGVQ-VAE (no
-# division by the kernel size, Eq. 6), sweeps the number of granularities 1-5 (Table 2), and
-# replaces TransTCN by a TCN decoder (Table 3, "w/o TransTCN"). Every configuration here was trained
-# for 400 steps with 3 seeds on the corpus's train split and evaluated on its test clips, by
+# The paper compares (Table 4) the VQ-VAE with the MGVQ-VAE and with an "unscaled" MGVQ-VAE, sweeps
+# the number of granularities 1-5 (Table 2), and replaces TransTCN by a TCN decoder (Table 3, "w/o
+# TransTCN"). Every configuration here was trained for 1500 steps (batch 32) on the corpus's train
+# split and evaluated on its test clips, by the resumable sweep `scripts/tokenizer_sweep.sh`, which
+# appends each finished run to `results/tokenizer_sweep_*.jsonl`. At a given seed every variant sees
+# the same batches in the same order and starts from the same random numbers. The column `n` of the
+# summary says how many seeds each row has so far: the sweep takes hours on a 2-core CPU and is
+# filled in over several sessions.
 #
-#     python -m m3g_lite ablate-tokenizer --data data_samples --variants vqvae mgvqvae unscaled tcn-decoder --granularities 4 --steps 400 --seeds 3 --threads 1 --json
-#     python -m m3g_lite ablate-tokenizer --data data_samples --variants mgvqvae --granularities 1 2 3 5 --steps 400 --seeds 3 --threads 1 --json
-#
-# (about 15 minutes each on a 2-core CPU; the JSON is in `results/`). 400 steps is far less than
-# the shipped checkpoints' 1500: differences of training length are not in these tables.
+# Under the variants, the floors of notebook 03 (computed here, in a few seconds), and a row that
+# flags any column which cannot rank the variants (its best variant is within 20 % of a constant).
 
 # %%
 from m3g_lite.ablation import format_table, summarize_results
+from m3g_lite.floors import floor_table
 
 rows = []
-for name in ("tokenizer_ablation_variants.json", "tokenizer_ablation_granularity.json"):
-    rows += json.loads((RESULTS / name).read_text())["results"]
+for name in ("tokenizer_sweep_variants.jsonl", "tokenizer_sweep_granularity.jsonl"):
+    path = RESULTS / name
+    if path.exists():
+        rows += [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 summary = summarize_results(rows, reference=("mgvqvae", 4))
-print(format_table(summary))
+floors = floor_table(data)
+print(format_table(summary, floors))
+print("seeds per row:", {f"{s['variant']} G={s['granularities']}": s["n"] for s in summary if s["part"] == "upper"})
 
 # %% [markdown]
-# The same numbers, read as the paper's claims. Each line is computed: the mean JRMSE of both rows,
-# and Welch's t-test over the 3 seeds (with 3 seeds only large differences can reach p < 0.05).
+# The same numbers, read as the paper's claims: the mean JRMSE of both rows, Welch's t-test over the
+# seeds, and Hedges' g (the difference in pooled standard deviations; |g| > 0.8 is a large effect).
 
 # %%
 cell = {(s["variant"], s["granularities"], s["part"]): s for s in summary}
@@ -175,32 +283,33 @@ def claim(a, b, label):
         x, y = cell.get((*a, p)), cell.get((*b, p))
         if x is None or y is None:
             continue
-        pv = y["p_vs_reference"] if a == ("mgvqvae", 4) else x["p_vs_reference"]
+        other = y if a == ("mgvqvae", 4) else x
+        pv, g = other["p_vs_reference"], other["g_vs_reference"]
         verdict = "lower" if x["mean"] < y["mean"] else "higher"
-        sig = "significant" if pv is not None and pv < 0.05 else "not significant"
-        print(f"{label:34s} {p:6s}: {x['mean']:.3e} vs {y['mean']:.3e} -> {verdict} ({sig}, p={pv:.2g})")
+        if pv is None:
+            print(f"{label:30s} {p:6s}: {x['mean']:.3e} vs {y['mean']:.3e} -> {verdict} (one seed: no test)")
+            continue
+        sig = "significant" if pv < 0.05 else "not significant"
+        print(f"{label:30s} {p:6s}: {x['mean']:.3e} vs {y['mean']:.3e} -> {verdict} ({sig}, p={pv:.2g}, "
+              f"g={abs(g):.1f}, n={x['n']}+{y['n']})")
 
 claim(("mgvqvae", 4), ("vqvae", 1), "MGVQ-VAE vs VQ-VAE")
 claim(("mgvqvae", 4), ("unscaled", 4), "scaled vs unscaled")
+claim(("mgvqvae", 4), ("literal-eq6", 4), "compensated vs literal Eq. 6")
 claim(("mgvqvae", 4), ("tcn-decoder", 4), "TransTCN vs TCN decoder")
-best = {p: min((s for s in summary if s["variant"] == "mgvqvae" and s["part"] == p), key=lambda s: s["mean"])["granularities"]
-        for p in parts}
-print("granularity count with the lowest mean error, per part:", best)
+counts = sorted({s["granularities"] for s in summary if s["variant"] == "mgvqvae"})
+if len(counts) > 1:
+    best = {p: min((s for s in summary if s["variant"] == "mgvqvae" and s["part"] == p), key=lambda s: s["mean"])["granularities"]
+            for p in parts}
+    print("granularity count with the lowest mean error, per part:", best)
+else:
+    print("granularity sweep (Table 2): not run yet")
 
 # %% [markdown]
-# **What reproduces and what does not.** A claim of the paper holds on our data where its line
-# above says *lower* and *significant*. Read that way, **none of the paper's tokenizer claims is
-# reproduced at this budget**: the MGVQ-VAE is lower than the VQ-VAE on some parts and higher on
-# others, scaling and TransTCN do not win consistently, and the seed-to-seed spread (the ± in the
-# table) is as large as the differences. The granularity count with the lowest mean error differs
-# from part to part instead of being 4 everywhere. Reasons we can name: 400 steps is short (the
-# shipped checkpoints, trained 1500 steps with one seed, do show the MGVQ-VAE lower on upper, hands
-# and lower body: `python -m m3g_lite train-tokenizer` prints it), our models are small, our corpus
-# is synthetic with few fast movements, and its coarsest token series collapse (section 3). The
-# paper trained far longer on real motion capture. Exercise 3 asks you to rerun with more steps.
+# PLACEHOLDER_TABLE_TAKEAWAY
 
 # %% [markdown]
-# ## 6. One small configuration, live
+# ## 7. One small configuration, live
 #
 # The whole sweep is too long for a notebook; here is one cell of it, small: upper body only, 2
 # granularities against the VQ-VAE, 60 steps each, one seed. (Too short to decide anything: it
@@ -218,7 +327,7 @@ for variant, g in (("vqvae", 1), ("mgvqvae", 2)):
     print(f"{variant:8s} G={g}: {format_jrmse('upper', score)} after {res.steps_done} steps")
 
 # %% [markdown]
-# ## 7. Explore it yourself
+# ## 8. Explore it yourself
 #
 # Pick the tokenizer (G = 1 or G = 4), a clip, and which granularities to decode; the widget draws
 # the upper-body token timelines under the annotations and the middle frame of the reconstruction.
@@ -235,25 +344,25 @@ explorer
 # %% [markdown]
 # ## Summary
 # - The MGVQ-VAE encodes a part into G token series of 1, 2, 4, 8 frames per token against one
-#   codebook, and reconstructs by summing G decoders; any series can be decoded alone.
-# - The tables above are the paper's Tables 2-4 in miniature, each number measured here, mean ±
-#   std over 3 seeds, with Welch's t-test against the MGVQ-VAE with G = 4.
-# - On our corpus, at 400 steps and 3 seeds, the paper's tokenizer claims are not reproduced: no
-#   difference between the VQ-VAE and the MGVQ-VAE variants is significant (section 5 lists them).
+#   codebook, and reconstructs by summing G decoders.
+# - A series can be present and carry nothing. Input dependence, perplexity and the freeze test find
+#   it; under the literal reading of Eq. 6 (PyTorch's default weights, divided by the kernel size) the
+#   8-frame series is such a position code. The compensated initialisation (Eq. 6 then changes only
+#   the step size) and notebook 02's codebook cures bring every series to life.
+# - PLACEHOLDER_SUMMARY
 #
 # ## Exercises
-# 1. **Kernel scaling by hand.** Write a `Conv1d` subclass whose forward divides by the kernel size
-#    (Eq. 6) and check it against `m3g_lite.tcn.ScaledConv1d` with copied weights. Then explain why
-#    dividing a conv by a constant changes training under Adam although it does not change what the
-#    network can represent (hint: `m3g_lite/tcn.py`'s docstring).
-# 2. **Mean pooling over 2^i frames.** Write `pool(h, i)` that averages consecutive blocks of 2^i
-#    frames of a (B, T, D) tensor (padding T up to a multiple of 2^i by repeating the last frame),
-#    the "mean view" the predictor of notebook 06 uses (Eq. 11). Check its output length against
-#    `MGVQVAE.token_lengths`.
-# 3. **More seeds.** Rerun `ablate-tokenizer` on the upper body only with `--seeds 5 --steps 1000`.
-#    Which conclusions of section 5 change?
-# 4. *(Conceptual)* The corpus's phrase gestures last 24-64 frames, longer than the largest token
-#    (8 frames) at G = 4. Why might G = 5 still not help, as the paper also found?
+# 1. **Kernel scaling by hand** (checked below). Then explain why dividing a conv by a constant changes
+#    training under Adam although it does not change what the network can represent.
+# 2. **Mean pooling over 2^i frames** (checked below): the "mean view" of the predictor (Eq. 11).
+# 3. **Repair the collapse** (checked below): start from the literal recipe and bring the 8-frame
+#    series' perplexity to 2 or more within 300 steps. Which of the changes of section 3 does the
+#    coarse series need, and why (look at the input dependence the check prints)?
+# 4. *(Conceptual)* Under Adam, the compensated Eq. 6 network and the unscaled one start from the same
+#    function. What single change to the optimiser would make their whole training runs identical?
+# 5. *(Conceptual)* The corpus's phrase gestures last 27-64 frames, longer than the largest token
+#    (8 frames) at G = 4. Why might G = 5 still not help, as the paper also found? Check your answer
+#    against the granularity sweep's rows once it has them.
 
 # %% [markdown]
 # ## Coding exercises, checked
@@ -299,3 +408,37 @@ def pool(h, i):
 # END SOLUTION
 
 checks.mean_pool(pool)
+
+# %% [markdown]
+# **Exercise 3 · Repair the collapse (investigate, then repair).** Section 3 showed the literal
+# recipe's 8-frame series dead. Write `make_config(part)`: start from the literal recipe (its five
+# settings, in the docstring, each differ from the shipped defaults) and change only what you think
+# brings the upper body's 8-frame series back. The check trains the upper body with your config for
+# 300 steps on the corpus (20-60 s on a laptop CPU), then prints, for each series of the held-out
+# clips, its perplexity, the codes it used and the input dependence of its latents (section 3: 0.01
+# or less is a position code). It passes when the 8-frame series' perplexity reaches 2, one bit per
+# token (a dead series has about 1.1). Run it once on the literal recipe unchanged and read the last
+# column before changing anything: does the encoder fail, or the codebook? Then change one thing at
+# a time. (`checks.coarse_series_alive(make_config, seed=1)` retrains from another start: a change
+# that revives the series only sometimes is not a repair.)
+
+# %%
+from m3g_lite import checks
+from m3g_lite.tokenizer import part_config
+
+# SOLUTION: start from the literal recipe in the docstring and change what the check's numbers point at
+def make_config(part):
+    """The tokenizer config of ``part`` (the check asks for "upper", G = 4): the literal recipe, repaired.
+
+    The literal recipe: part_config(part, scaled=True, scaled_init="pytorch", reset_dead_codes=False,
+    codebook_init="random", drop_fine=0.0).
+    """
+    # Measured at 300 steps: the literal recipe's 8-frame latent barely depends on the input (~1e-4; Eq. 6
+    # on PyTorch's weights starts encoder 3's output about 4^3 times too small), and a random codebook
+    # without reset leaves even live latents on 1-3 codes. The compensated start alone, or the codebook
+    # cures alone, fail the check; together they pass. Eq. 6 and the plain sum (Eq. 5) stay.
+    return part_config(part, scaled=True, scaled_init="compensated", reset_dead_codes=True,
+                       codebook_init="kmeans", drop_fine=0.0)
+# END SOLUTION
+
+checks.coarse_series_alive(make_config)

@@ -227,11 +227,12 @@ plt.show()
 
 # %% [markdown]
 # *Takeaway:* the two printed "->" lines are the reading of this model on this clip, computed
-# above. Most of the picture is in the heat map: each channel has a fixed preference (a
-# horizontal stripe near 0 or 1), and a minority of channels switch between the two with the
-# speech, which is where the per-frame mean moves. The model learned this on 27 synthetic
-# clips, so treat it as how to read alpha, not as a finding about human speech. Exercise 3 asks
-# what a channel that stays near 1 means.
+# above. The heat map shows how: the body's channels switch together at the edges of words
+# (vertical bands), many of them turning towards the audio (yellow) while a word is spoken and
+# back in the pauses, while a few keep one preference throughout (horizontal stripes). The face
+# stream (orange) does the opposite on average: it reads the words while they are spoken and the
+# audio in the pauses. The model learned this on 27 synthetic clips, so treat it as how to read
+# alpha, not as a finding about human speech. Exercise 3 asks what a channel that stays near 1 means.
 
 # %% [markdown]
 # ## Summary

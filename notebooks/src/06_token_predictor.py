@@ -183,12 +183,14 @@ for p in m3g.config.predictor.parts:
     print(f"{p:>6} | " + " | ".join(f"{c:>24}" for c in cells))
 
 # %% [markdown]
-# *Takeaway:* compare each model figure with the majority figure beside it. Where the model is
-# well above, it has learned something from speech and seed frames; where the two are equal the
-# series is nearly constant in the data (the coarsest, 8-frame series collapsed onto one or two
-# codes in our tokenizer, notebook 04, so both score near 1 there and it says nothing). Token
-# accuracy is strict: a different but similar code counts as wrong, so notebook 07's motion
-# metrics are the fairer judges.
+# *Takeaway:* compare each model figure with the majority figure beside it. Where the model is well
+# above (most of the upper body's and hands' series), it has learned something from speech and seed
+# frames; where it is not (the face's 8-frame series, the lower body's 1-frame series) it knows no
+# more than the most frequent token. The figures are low because the targets are hard: the
+# tokenizer's codebooks are healthy (notebook 04), so a 1-frame series spreads over 50-70 codes.
+# Token accuracy is strict: a different but similar code counts as wrong, so notebook 07's motion
+# metrics are the fairer judges. (These accuracies also count the 8 seed frames of each window,
+# whose motion the model is given.)
 
 # %% [markdown]
 # ## 5. Generation from held-out speech
@@ -198,7 +200,8 @@ for p in m3g.config.predictor.parts:
 # and neighbouring windows are cross-faded over the 8 frames they share. (A first version decoded
 # all windows' tokens as one series, so the decoder never saw a boundary; the motion still jumped
 # where one window's tokens gave way to the next, because two windows disagree. The docstring of
-# `m3g_lite/generate.py` has the measurements; the cross-fade removed the jump.)
+# `m3g_lite/generate.py` has the measurements; the cross-fade removed the jump for the checkpoint
+# of that time. The minute below measures it for this one.)
 # How tokens are read from the scores is open in the paper. The most likely token everywhere gives
 # a speaker far calmer than the data; sampling every series makes the one-token-per-frame series
 # flicker. The default samples the 2-, 4- and 8-frame series at temperature 0.8 and takes the most
@@ -249,13 +252,14 @@ plt.tight_layout()
 plt.show()
 
 # %% [markdown]
-# *Takeaway:* the generated wrist moves in bursts of about the size of the ground truth's, but
-# not at the same moments, and it rarely comes to rest in the pauses: the model has learned
-# *that* the speaker gestures, much less *when*. It is also jerkier: the printed accelerations
-# are several times the ground truth's. Part of that is stage 1: the tokenizer's own
-# reconstruction of this clip (`m3g.tokenizers.reconstruct(clip.motion)`) already has about twice
-# the ground truth's wrist acceleration, and sampled tokens add to it. The grey cross-fades are
-# not where the speed peaks; the numbers below check that over a whole minute.
+# *Takeaway:* with the default way of choosing tokens the generated wrist moves about as fast as the
+# ground truth's on average (the printed speeds); argmax everywhere is calmer, sampling every series
+# far too lively. Whether its bursts come at the right moments is a question about the *pairing* of
+# motion and speech, which a speed or a curve by eye cannot settle: that needs a paired measure
+# (synchrony of joint speed with the speech's onsets), which the course does not have yet. All of
+# it is jerkier than the data, and most of that comes from stage 1: the tokenizer's own
+# reconstruction of this clip already has more than twice the ground truth's wrist acceleration,
+# and the default sampling adds little to it.
 
 # %% [markdown]
 # **Seams and drift, measured over a minute.** A minute of held-out speech (the test clips of every
@@ -272,6 +276,14 @@ print(f"{long.windows} windows: mean joint speed in cross-fade frames {speed[fad
       f"in all frames {speed.mean():.3f} m/s (ratio {speed[fade].mean() / speed.mean():.2f})")
 d = drift(long.motion)
 print(f"root drift over 60 s: {d['end_m']:.2f} m at the end, at most {d['max_m']:.2f} m from the start")
+
+# %% [markdown]
+# *Takeaway:* read the ratio: near 1, the seams between windows are invisible in the speed; well
+# above 1, the body speeds up where one window gives way to the next, a visible hitch every 1.9 s.
+# With this checkpoint the cross-fade frames are clearly faster than the rest: neighbouring windows
+# disagree more than the 8-frame cross-fade can hide, a defect of this model that the course still
+# has to fix. The drift is the root's distance from where it started; the speakers of the corpus sway
+# but do not walk.
 
 # %% [markdown]
 # And the whole body, generated next to the ground truth, with the speech (in the MP4 the

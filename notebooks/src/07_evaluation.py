@@ -73,11 +73,17 @@ print(f"Frechet distance: m3g_lite {M.frechet_distance(a, b, eps=0):.6f}, scipy 
 from m3g_lite.evaluate import generate_for
 from m3g_lite.text import WordVectors
 
+from m3g_lite.floors import training_mean
+from m3g_lite.motion import Motion
+
 vocab = WordVectors.load()
+# The floor of every table: the training-mean pose and face, held still at each clip's start (a statue).
+statue = training_mean([Motion.load(folder.paths(i).npz) for i in folder.ids("train")])
 sets = {"ground truth": real,
         "reconstruction": [m3g.tokenizers.reconstruct(m) for m in real],
         "M3G": [generate_for(m3g, c, vocab, seed=0) for c in test],
-        "random tokens": [random_tokens_motion(m3g, c, seed=0) for c in test]}
+        "random tokens": [random_tokens_motion(m3g, c, seed=0) for c in test],
+        "training mean pose": [statue(m) for m in real]}
 feats = {k: net.features(v) for k, v in sets.items()}
 for k, v in sets.items():
     print(f"{k:>15}: {M.format_metric('FGD', M.fgd(real, v))}")
@@ -93,7 +99,7 @@ spread = 1.4826 * np.median(np.abs(everything - centre), axis=0)  # robust std (
 lo, hi = centre - 8 * spread, centre + 8 * spread
 outside = int(((everything < lo) | (everything > hi)).any(1).sum())
 fig, ax = plt.subplots(figsize=(6, 4.2))
-for (k, p), c in zip(proj.items(), ("k", "C0", "C1", "C3")):
+for (k, p), c in zip(proj.items(), ("k", "C0", "C1", "C3", "C2")):
     ax.scatter(p[:, 0], p[:, 1], s=8, alpha=0.5, color=c, label=k)
 ax.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]),
        xlabel="PC 1 of real features", ylabel="PC 2", title="FGD's feature space: one dot per 8 frames")
@@ -104,9 +110,11 @@ print(f"{outside} of {len(everything)} dots lie outside the axes (more than 8 ro
 
 # %% [markdown]
 # *Takeaway:* the real motion (black) and its reconstruction (blue) spread over the whole plane;
-# M3G's features (orange) gather in a few tight clumps, the picture of less varied motion; random
-# tokens (red) form one tight blob. FGD compares the clouds' means and covariances, and the
-# printed values rank the sets the same way: reconstruction, M3G, random tokens.
+# M3G's features (orange) spread less and pile up in a dense clump, the picture of less varied
+# motion; random tokens (red) form one tight blob near the centre; the statue's features (green)
+# are one point repeated, outside these axes (the count of dots outside is printed). FGD compares
+# the clouds' means and covariances, and the printed values rank the sets the same way:
+# reconstruction, M3G, random tokens, training mean pose.
 
 # %% [markdown]
 # ## 2. BC: do motion beats fall on audio onsets?
@@ -199,14 +207,18 @@ print(f"+ 0.02 rad noise : BC {M.beat_consistency(noisy, wav):.3f}  (the motion 
 # %%
 for k, v in sets.items():
     print(f"{k:>15}: {M.format_metric('Diversity', M.diversity(v))}")
-for k in ("reconstruction", "M3G", "random tokens"):
+for k in ("training mean pose", "reconstruction", "M3G", "random tokens"):
     print(f"{k:>15}: {M.format_metric('MSE', M.face_mse(real, sets[k]))}; "
           f"{M.format_metric('LVD', M.face_lvd(real, sets[k]))}")
 
 # %% [markdown]
-# *Takeaway:* the reconstruction's face error is almost as large as M3G's: on the face, the
-# tokenizer (stage 1), not the predictor, is the bottleneck. Diversity falls from the ground truth
-# to M3G to random tokens: random tokens are jittery but small movements around one pose.
+# *Takeaway:* read the face columns against the statue (the training-mean pose and face, which never
+# moves). The reconstruction is far below it: the face tokenizer follows the face. M3G is not below
+# it: the predictor's face is no better than the average face held still, and its LVD (how well the
+# frame-to-frame changes match) is worse than not moving at all; the face is the predictor's
+# weakest part. Diversity: the reconstruction moves about as much as the ground truth, M3G less (a
+# calmer speaker), and random tokens, decoded from uniformly random codes of a codebook that now
+# uses its codes, more than the data.
 
 # %% [markdown]
 # ## 4. The comparison table (the paper's Table 1, in miniature)
@@ -225,10 +237,16 @@ print(format_table(ev["summary"]))
 # %% [markdown]
 # How to read it, row by row against the ground truth:
 # - **reconstruction** is the ceiling of any predictor with this tokenizer (perfect tokens).
-# - **random tokens** is the floor: worst FGD and face errors; and a high BC, because it is jerky.
-# - **mismatched audio** (M3G driven by another clip's speech) scores about like M3G on the body
-#   metrics: the body motion depends little on *this* clip's speech. Only the face metrics see the
-#   difference.
+# - **training mean pose** (a statue: the average training pose and face, held still) is the floor:
+#   a model that does not beat it on a column has learned nothing that column can see. Its BC and
+#   Diversity are 0 by construction (no motion, no beats).
+# - **random tokens** (the tokenizer's decoder fed uniformly random codes) is a second floor, for the
+#   predictor: jerky motion, hence its high BC.
+# - **mismatched audio** (M3G driven by another clip's speech) against M3G: none of these metrics looks
+#   at the *pairing* of motion and speech (FGD and Diversity compare distributions by definition;
+#   BC is dominated by jitter, section 2), so similar scores here do not show that the body ignores the
+#   speech. Deciding that needs a paired metric (synchrony of joint speed with the speech's onsets),
+#   which the course does not have yet.
 # - **single-granular** (the same predictor on the one-token-per-frame VQ-VAE, EMAGE's design)
 #   against **M3G argmax** (the only fair partner: the single-granular model's one series is
 #   argmaxed by the default policy).
@@ -272,7 +290,9 @@ print(format_table(summarize(rows)))
 #
 # `python -m m3g_lite ablate-predictor --data data_samples --steps 300 --seeds 3` trains the full
 # predictor and each ablation 3 times (training seeds 0-2, 300 steps each, the shipped model has
-# 1000) and scores each like the M3G row above; `*`: p < 0.05 against `full`.
+# 1000) and scores each like the M3G row above; `*`: p < 0.05 against `full`. **These results were
+# computed on the previous tokenizers** (before notebook 04's repaired recipe); rerunning them
+# (about 40 minutes on one core) is still to be done.
 
 # %%
 ab = json.loads((RESULTS / "predictor_ablation.json").read_text())
@@ -305,10 +325,15 @@ print("\n".join(sig) if sig else "no ablation differs significantly from the ful
 # read from the tables above (the printed verdicts, not this prose, are the evidence):
 #
 # - **M3G vs the single-granular model**: the verdict lines of section 4 show the single-granular
-#   model ahead on FGD, Diversity and face MSE, and M3G ahead only on LVD. The paper's main claim
-#   does not reproduce on our corpus at our budget.
-# - **Audio dependence**: mismatched audio scores about like matched audio on the body metrics, so
-#   the predictor has learned the speakers' general gesturing more than speech-specific gestures.
+#   model ahead of M3G on FGD, face MSE and LVD, with either way of choosing M3G's tokens; only M3G
+#   argmax moves more (Diversity). The paper's main claim does not reproduce on our corpus at our
+#   budget. Both predictors are trained 1000 steps on healthy tokenizers whose codebooks use 60-90 %
+#   of their codes: many more distinct tokens to predict than before, and M3G has four series per part.
+# - **The floors**: on the face, M3G is above the statue in both face columns; the reconstruction is
+#   far below it, so the gap is the predictor's, not the tokenizer's.
+# - **Audio dependence**: mismatched audio scores about like matched audio on the body metrics, but
+#   those metrics cannot see the pairing (section 4): this table does not decide whether the body
+#   follows its own speech.
 # - **Ablations**: the significance lines of section 6 are the whole story; differences without a
 #   `*` are within seed-to-seed noise at 300 steps and 3 seeds.
 # - **BC** ranks jerky motion high; it cannot be read as "better" on its own.
@@ -321,8 +346,8 @@ print("\n".join(sig) if sig else "no ablation differs significantly from the ful
 # ## Summary
 # - Five metrics, each with its unit and scaling printed: FGD (our network only), BC (rewards
 #   jitter), Diversity, face MSE and LVD (parameters, not vertices).
-# - Baselines turn numbers into meaning: the reconstruction is the ceiling, random tokens the
-#   floor, mismatched audio the test of audio-driven-ness.
+# - Baselines turn numbers into meaning: the reconstruction is the ceiling, the training-mean pose
+#   (a statue) and random tokens the floors; mismatched audio needs a paired metric to mean anything.
 # - The tables load from scripts that can be rerun; every claim in this notebook is printed from
 #   them.
 #
