@@ -72,6 +72,13 @@ class QuantizerOutput(NamedTuple):
     usage: torch.Tensor            # () fraction of the K codes used at least once in this batch
 
 
+def _world() -> int:
+    """Number of processes training together (DistributedDataParallel), 1 without it."""
+    import torch.distributed as dist
+
+    return dist.get_world_size() if dist.is_available() and dist.is_initialized() else 1
+
+
 def perplexity(counts: torch.Tensor) -> torch.Tensor:
     """exp(entropy) of a code histogram (K,): the "effective number" of codes in use.
 
@@ -155,6 +162,7 @@ class VectorQuantizer(nn.Module):
                 if self.config.reset_dead_codes:
                     # Before the search, so the re-seeded codes can win vectors in this very batch.
                     self.reset_dead_codes(flat)
+                self._sync_replicas()
         indices = self.nearest(flat)                            # (N,)
         zq = self.decode(indices)                               # (N, D)
 
@@ -168,6 +176,10 @@ class VectorQuantizer(nn.Module):
         loss = codebook_loss + self.config.commitment * commitment_loss
 
         counts = torch.bincount(indices, minlength=self.config.codebook_size)  # (K,)
+        if self.training and _world() > 1:
+            import torch.distributed as dist
+
+            dist.all_reduce(counts)  # the whole global batch's code use: every replica tracks the same counts
         if self.training:
             with torch.no_grad():
                 self._track_counts(counts)
@@ -185,6 +197,19 @@ class VectorQuantizer(nn.Module):
             perplexity=perplexity(counts),
             usage=(counts > 0).float().mean(),
         )
+
+    def _sync_replicas(self) -> None:
+        """Under DistributedDataParallel, every process takes rank 0's codebook and counts.
+
+        Data init, dead-code reset and EMA change the codebook outside the optimizer, each process
+        from its own shard: without this, the replicas' codebooks would drift apart.
+        """
+        import torch.distributed as dist
+
+        if _world() > 1:
+            for t in (self.codebook.data, self.code_count, self.initialized) + (
+                    (self.embed_sum,) if self.config.ema else ()):
+                dist.broadcast(t, src=0)
 
     def _track_counts(self, counts: torch.Tensor) -> None:
         """EMA of how many vectors per batch each code wins (the ``code_count`` buffer)."""

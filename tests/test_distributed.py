@@ -38,6 +38,22 @@ def test_two_processes_match_one_on_the_same_batches(tmp_path):
     torch.manual_seed(0)
     from m3g_lite.tokenizer import PartTokenizers, part_config
 
-    init = PartTokenizers(lambda p: part_config(p, hidden=8, latent_dim=8, codebook_size=16, granularities=2),
+    init = PartTokenizers(lambda p: part_config(p, hidden=8, latent_dim=8, codebook_size=16, granularities=2,
+                                                scaled=True, scaled_init="pytorch", reset_dead_codes=False,
+                                                codebook_init="random", drop_fine=0.0),
                           parts=("upper",)).state_dict()
     assert any(not torch.equal(init[k], one[k]) for k in one if init[k].is_floating_point())
+
+
+def test_replicas_agree_with_the_codebook_cures_on(tmp_path):
+    """k-means start and dead-code reset change the codebook outside the optimizer, from each process's own
+    shard: the quantizer broadcasts rank 0's codebook so the replicas stay one model."""
+    env = {k: v for k, v in os.environ.items() if k not in ("RANK", "WORLD_SIZE", "LOCAL_RANK")}
+    env["OMP_NUM_THREADS"] = "1"
+    run = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2",
+                          "--master_addr", "127.0.0.1", "--master_port", str(_free_port()), str(WORKER), str(tmp_path),
+                          "cures"], env=env, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-3000:]
+    r0, r1 = (torch.load(tmp_path / f"rank{r}_cures.pt") for r in (0, 1))
+    for k in r0:
+        assert torch.equal(r0[k], r1[k]), f"replicas differ in {k}"
