@@ -174,23 +174,14 @@ def _tokenizer_step_profile(runs, x: dict, repeats: int) -> list[dict[str, float
     """
     import types
     import warnings
-    from collections import defaultdict
 
     from . import tokenizer as tk
+    from .runtime import time_modules
 
-    spent: dict[str, float] = defaultdict(float)
-    handles = []
-    for model, _ in runs:
-        for tok in model.tokenizers.values():
-            for name, mods in (("encoders", tok.encoders), ("quantizer", [tok.quantizer]), ("decoders", tok.decoders)):
-                for mod in mods:
-                    def pre(m, _args):
-                        m._bench_t0 = time.perf_counter()
-
-                    def post(m, _args, _out, name=name):
-                        spent[name] += time.perf_counter() - m._bench_t0
-
-                    handles += [mod.register_forward_pre_hook(pre), mod.register_forward_hook(post)]
+    toks = [tok for model, _ in runs for tok in model.tokenizers.values()]  # one model runs at a time
+    spent, remove_hooks = time_modules({"encoders": [e for t in toks for e in t.encoders],
+                                        "quantizer": [t.quantizer for t in toks],
+                                        "decoders": [d for t in toks for d in t.decoders]})
 
     def timed(fn, name):
         def wrapper(*args, **kwargs):
@@ -226,8 +217,7 @@ def _tokenizer_step_profile(runs, x: dict, repeats: int) -> list[dict[str, float
                     if r:
                         kept.append(row)
     finally:
-        for h in handles:
-            h.remove()
+        remove_hooks()
         tk.geodesic_loss, tk._l1, tk.F = originals
     return [{k: statistics.median(row[k] for row in kept) * 1e3 for k in kept[0]} for kept in rows]
 

@@ -47,3 +47,31 @@ def setup(seed: int = 0, threads: int = 2, headless: bool | None = None) -> Runt
         pass
     return Runtime(seed=seed, threads=torch.get_num_threads(), torch_version=torch.__version__.split("+")[0],
                    jupyter_backend=backend)
+
+
+def time_modules(groups):
+    """Wall time spent in the forward passes of named groups of modules, measured by hooks.
+
+    ``groups``: {name: [nn.Module, ...]}. Returns ``(spent, remove)``: ``spent[name]`` accumulates
+    seconds on every forward of any module of that group; ``remove()`` takes the hooks off again.
+    """
+    import time
+    from collections import defaultdict
+
+    spent: dict[str, float] = defaultdict(float)
+    handles = []
+    for name, mods in groups.items():
+        for mod in mods:
+            def pre(m, _args):
+                m._m3g_t0 = time.perf_counter()
+
+            def post(m, _args, _out, name=name):
+                spent[name] += time.perf_counter() - m._m3g_t0
+
+            handles += [mod.register_forward_pre_hook(pre), mod.register_forward_hook(post)]
+
+    def remove() -> None:
+        for h in handles:
+            h.remove()
+
+    return spent, remove

@@ -271,7 +271,8 @@ def step_profile(model: M3G, batch: dict, repeats: int = 3) -> dict[str, float]:
     view_tcat + latent (Eq. 13), full_tcat (Eq. 15), token_heads (Eq. 16).
     """
     import statistics
-    from collections import defaultdict
+
+    from .runtime import time_modules
 
     P = model.predictor
     groups = {"fusion": [P.fusion_face, P.fusion_body], "san": [P.san], "body_tcat": [P.body_tcat],
@@ -280,16 +281,7 @@ def step_profile(model: M3G, batch: dict, repeats: int = 3) -> dict[str, float]:
               "view_tcat": [b.view_tcat for b in P.branches.values()] + [b.latent_head for b in P.branches.values()],
               "full_tcat": [b.full_tcat for b in P.branches.values() if b.full_tcat is not None],
               "token_heads": [b.heads for b in P.branches.values()]}
-    spent: dict[str, float] = defaultdict(float)
-    handles = []
-    for name, mods in groups.items():
-        for mod in mods:
-            def pre(_m, _i):
-                _m._t0 = time.perf_counter()
-
-            def post(_m, _i, _o, name=name):
-                spent[name] += time.perf_counter() - _m._t0
-            handles += [mod.register_forward_pre_hook(pre), mod.register_forward_hook(post)]
+    spent, remove_hooks = time_modules(groups)
     opt = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], 3e-4)
     rows = []
     was = model.training
@@ -313,7 +305,6 @@ def step_profile(model: M3G, batch: dict, repeats: int = 3) -> dict[str, float]:
             if r:
                 rows.append(row)
     finally:
-        for h in handles:
-            h.remove()
+        remove_hooks()
         model.train(was)
     return {k: round(statistics.median(r[k] for r in rows) * 1e3, 1) for k in rows[0]}

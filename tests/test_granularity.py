@@ -17,12 +17,7 @@ from m3g_lite.tokenizer import MGVQVAE, PartTokenizers, part_config
 TINY = dict(hidden=8, latent_dim=8, codebook_size=16, n_res=1)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
 
 def wavy_motion(T: int, seed: int = 0) -> Motion:

@@ -18,13 +18,7 @@ from m3g_lite.train import TrainConfig, load_checkpoint, save_checkpoint, train
 TINY = dict(hidden=16, latent_dim=8, codebook_size=32, n_res=1)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """Tiny models run faster on one thread (no synchronisation), and do not crawl when the CPU is shared."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
 
 def tiny(G=4, **kw) -> TokenizerConfig:
