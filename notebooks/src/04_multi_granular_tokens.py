@@ -246,7 +246,10 @@ for p in ("upper", "hands"):
 #
 # The paper compares (Table 4) the VQ-VAE with the MGVQ-VAE and with an "unscaled" MGVQ-VAE, sweeps
 # the number of granularities 1-5 (Table 2), and replaces TransTCN by a TCN decoder (Table 3, "w/o
-# TransTCN"). Every configuration here was trained for 1500 steps (batch 32) on the corpus's train
+# TransTCN"). Here the rows are: `vqvae`; `mgvqvae`, the shipped recipe (which is the paper's
+# "unscaled" row plus the repairs of section 3); `eq6-compensated` and `eq6-literal`, the same with
+# Eq. 6's division in its two readings (the paper's "MGVQ-VAE" row); `plain-sum`, without
+# coarse-to-fine dropout; `tcn-decoder`. Every configuration was trained for 1500 steps (batch 32) on the corpus's train
 # split and evaluated on its test clips, by the resumable sweep `scripts/tokenizer_sweep.sh`, which
 # appends each finished run to `results/tokenizer_sweep_*.jsonl`. At a given seed every variant sees
 # the same batches in the same order and starts from the same random numbers. The column `n` of the
@@ -279,6 +282,9 @@ cell = {(s["variant"], s["granularities"], s["part"]): s for s in summary}
 parts = ["face", "upper", "hands", "lower", "global"]
 
 def claim(a, b, label):
+    if not any(cell.get((*a, p)) and cell.get((*b, p)) for p in parts):
+        print(f"{label:30s} not run yet")
+        return
     for p in parts:
         x, y = cell.get((*a, p)), cell.get((*b, p))
         if x is None or y is None:
@@ -294,8 +300,9 @@ def claim(a, b, label):
               f"g={abs(g):.1f}, n={x['n']}+{y['n']})")
 
 claim(("mgvqvae", 4), ("vqvae", 1), "MGVQ-VAE vs VQ-VAE")
-claim(("mgvqvae", 4), ("unscaled", 4), "scaled vs unscaled")
-claim(("mgvqvae", 4), ("literal-eq6", 4), "compensated vs literal Eq. 6")
+claim(("eq6-compensated", 4), ("mgvqvae", 4), "Eq. 6 (compensated) vs no Eq. 6")
+claim(("eq6-literal", 4), ("mgvqvae", 4), "Eq. 6 (literal) vs no Eq. 6")
+claim(("mgvqvae", 4), ("plain-sum", 4), "coarse-to-fine dropout vs plain")
 claim(("mgvqvae", 4), ("tcn-decoder", 4), "TransTCN vs TCN decoder")
 counts = sorted({s["granularities"] for s in summary if s["variant"] == "mgvqvae"})
 if len(counts) > 1:
@@ -306,7 +313,18 @@ else:
     print("granularity sweep (Table 2): not run yet")
 
 # %% [markdown]
-# PLACEHOLDER_TABLE_TAKEAWAY
+# **What reproduces and what does not, so far.** The printed lines are the evidence; this reads them
+# as of this execution. The sweep has run **2 seeds** of the VQ-VAE and MGVQ-VAE rows (of the 5 it is
+# set up for) and none of the other rows yet: the Eq. 6, plain-sum, TransTCN and granularity-count
+# comparisons of the paper's Tables 2-4 are still to come (`scripts/tokenizer_sweep.sh` resumes where
+# it stopped). On those two seeds the MGVQ-VAE's mean error is lower than the VQ-VAE's on the face
+# (significant, and by far the largest effect), the upper body, the lower body and the translation,
+# and about equal on the hands (g = 0.3). With 2 seeds a row, only the face difference reaches
+# p < 0.05; the paper's Table 4 claim for upper, hands and lower is **not yet shown** here, and for the
+# hands the means do not point its way. Against the floors: both tokenizers are far below the
+# trivial floors in every column, so every column can rank them; a k-means codebook of single
+# frames is still lower than both on the face, hands and lower body (the floor-check row), and only
+# the MGVQ-VAE's upper body beats it.
 
 # %% [markdown]
 # ## 7. One small configuration, live
@@ -349,7 +367,11 @@ explorer
 #   it; under the literal reading of Eq. 6 (PyTorch's default weights, divided by the kernel size) the
 #   8-frame series is such a position code. The compensated initialisation (Eq. 6 then changes only
 #   the step size) and notebook 02's codebook cures bring every series to life.
-# - PLACEHOLDER_SUMMARY
+# - What each series carries, measured by freezing it on the annotated held-out clips: every upper-body
+#   series carries something, the 2-frame one most on every gesture level; the hands' 8-frame series
+#   carries nothing yet. Granularities share the work of all gesture levels instead of splitting them.
+# - Tables 2-4 in miniature, with floors, Welch's test and Hedges' g: after 2 seeds the MGVQ-VAE beats
+#   the VQ-VAE significantly on the face only; the other rows await the resumable sweep.
 #
 # ## Exercises
 # 1. **Kernel scaling by hand** (checked below). Then explain why dividing a conv by a constant changes
@@ -359,7 +381,8 @@ explorer
 #    series' perplexity to 2 or more within 300 steps. Which of the changes of section 3 does the
 #    coarse series need, and why (look at the input dependence the check prints)?
 # 4. *(Conceptual)* Under Adam, the compensated Eq. 6 network and the unscaled one start from the same
-#    function. What single change to the optimiser would make their whole training runs identical?
+#    function. What single change to the optimiser would make their whole training runs identical
+#    (up to rounding, and ignoring the gradient clipping of `TrainConfig.grad_clip`: why does it matter)?
 # 5. *(Conceptual)* The corpus's phrase gestures last 27-64 frames, longer than the largest token
 #    (8 frames) at G = 4. Why might G = 5 still not help, as the paper also found? Check your answer
 #    against the granularity sweep's rows once it has them.
