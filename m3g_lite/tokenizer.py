@@ -13,7 +13,8 @@ G token series, series i holding one token per 2^i frames:
 is the baseline the paper compares with (EMAGE's VQ-VAE, FACTS.md section 6):
 one token per frame, a plain TCN decoder, no kernel-size scaling. It is not a
 second implementation: it is :class:`MGVQVAE` with G = 1, ``decoder="tcn"`` and
-``scaled=False``, so the comparison changes exactly those three things.
+``scaled=False`` (the shipped MGVQ-VAE has no Eq. 6 either, see TokenizerConfig.scaled), so against it
+the comparison changes the number of series and the decoder, nothing else.
 :class:`PartTokenizers` holds one tokenizer per body part (face, upper, hands,
 lower) with each part's normalisation, and turns :class:`~m3g_lite.motion.Motion`
 clips into tokens and back.
