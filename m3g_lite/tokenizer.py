@@ -93,7 +93,7 @@ class TokenizerConfig:
     ema: bool = False                 # EMA codebook updates (T2M-GPT); off: the paper's plain codebook loss
     # Deviations from the paper (its VQ is plain; notebook 02's cures): without them every codebook collapses
     # to 3-15 % use on the course corpus. False / "random" gives the paper's recipe.
-    reset_dead_codes: bool = True     # re-seed codes unused for ~100 steps with encoder outputs (T2M-GPT)
+    reset_dead_codes: bool = True     # re-seed a code whose running win count drops below 1 per batch (T2M-GPT)
     codebook_init: Literal["random", "first_batch", "kmeans"] = "kmeans"  # codebook starts on the first batch's latents
     w_rec: float = 1.0                # geodesic rotation loss, radians (Eq. 7 weight 1)
     w_vel: float = 1.0                # L1 on first temporal differences, all channels (Eq. 7 weight 1)

@@ -116,12 +116,13 @@ for h in result.history:
 # Read the columns separately. The geodesic term falls steadily: the reconstructed rotations get
 # closer. The usage column is the share of the K codes this batch used, and it *falls* in these
 # first steps: the codebook starts on k-means of the first batch's latents, the encoder then moves
-# away from where they were, and most codes stop winning vectors. The cure arrives later: a code
-# whose running count of wins decays below one per batch (after about 70 unused steps) is re-seeded
-# on a current latent (notebook 02's dead-code reset). Both are named deviations from the paper's
-# plain VQ (`TokenizerConfig(codebook_init=..., reset_dead_codes=...)`); without them the paper's
-# recipe keeps usage at a few percent for good, the collapse of notebook 02. The next cell prints the
-# usage of the shipped tokenizer after 1500 steps. A useful tokenizer needs thousands of steps. The course ships one trained
+# away from where they were, and most codes stop winning vectors. The dead-code reset keeps
+# re-seeding a code on a current latent whenever its running count of wins (an average with decay
+# 0.99) drops below one per batch: measured on this run, without the reset usage falls to 1 % by
+# step 40 and 237 of the 256 codes are dead at step 60; with it, 2 are. Both cures are named
+# deviations from the paper's plain VQ (`TokenizerConfig(codebook_init=..., reset_dead_codes=...)`),
+# notebook 02's answers to its collapse. The next cell prints the usage of the shipped tokenizer
+# after 1500 steps. A useful tokenizer needs thousands of steps. The course ships one trained
 # on the whole corpus for 1500 steps (the command is in `scripts/train_checkpoints.sh`), and
 # `load_or_train` loads it when it matches the model's configuration, or trains it otherwise.
 

@@ -156,8 +156,8 @@ for name, dep in fresh.items():
 # without any division, and the smaller steps cost reconstruction at our budget (section 6 measures
 # it). So the shipped tokenizer leaves Eq. 6 out (`scaled=False`, the paper's "Unscaled" row): a
 # measured deviation, kept switchable. (2) *The codebook.* Notebook 02's cures, both named deviations
-# from the paper: the codebook starts on k-means of the first batch's latents, and codes unused for
-# about a hundred steps are re-seeded (`codebook_init="kmeans"`, `reset_dead_codes=True`).
+# from the paper: the codebook starts on k-means of the first batch's latents, and codes whose running count of
+# wins drops below one per batch are re-seeded (`codebook_init="kmeans"`, `reset_dead_codes=True`).
 # (3) *A reason to use the coarse series.* Eq. 5 only ever trains the sum of the G decoders, and the
 # 1-frame series alone has enough capacity to reconstruct everything: left to itself, training lets
 # the coarse series carry almost nothing. The shipped recipe decodes half of the training windows
