@@ -85,7 +85,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_doctor)
 
     # Verbs defined next to the code they drive (each module's add_cli registers its own).
-    from . import ablation, bench, corpus, edition, evaluate, feature_net, generate, robustness, site, stage2
+    from . import (ablation, bench, corpus, edition, evaluate, feature_net, generate, generation_ablation, robustness,
+                   site, stage2)
 
     corpus.add_cli(sub)
     ablation.add_cli(sub)
@@ -94,6 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     generate.add_cli(sub)
     feature_net.add_cli(sub)
     evaluate.add_cli(sub)
+    generation_ablation.add_cli(sub)
     edition.add_cli(sub)
     site.add_cli(sub)
     bench.add_cli(sub)

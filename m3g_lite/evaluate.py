@@ -61,7 +61,7 @@ from .motion import Motion
 from .predictor import M3G
 
 __all__ = ["METHODS", "TRAINING_MEAN", "METRICS", "PAIRED", "HIGHER_IS_BETTER", "score", "paired_gap_test", "generate_for", "random_tokens_motion",
-           "evaluate_methods", "summarize", "format_table", "run_predictor_ablation", "test_clips", "CHECKPOINTS"]
+           "evaluate_methods", "summarize", "format_table", "test_clips", "CHECKPOINTS"]
 
 METRICS = ("FGD", "BC", "Diversity", "MSE", "LVD")
 # Paired columns (m3g_lite.pairing; not in the paper): do the motions follow *their own* speech, and how
@@ -249,56 +249,6 @@ def format_table(summary: list[dict], key: str = "method", metrics=METRICS) -> s
     return "\n".join(lines)
 
 
-def run_predictor_ablation(root, ablations=None, steps: int = 300, seeds: int = 3, batch_size: int = 32,
-                           threads: int = 1, tokenizer=CHECKPOINTS / "tokenizer_mgvqvae.pt",
-                           log=lambda msg: None) -> dict:
-    """The paper's Table 3 in miniature: train each predictor ablation ``seeds`` times (training
-    seed s, generation seed s) for ``steps`` steps and score it like :func:`evaluate_methods`'s M3G row.
-
-    Returns {"results": [{"ablation", "seed", "steps", "train_seconds", FGD, BC, Diversity, MSE, LVD,
-    "token_accuracy"}, ...], ...}.
-    """
-    from .ablation import tokenizers_from_checkpoint
-    from .stage2 import ABLATIONS, ablation_config, predictor_data, token_accuracy, train_predictor
-    from .train import TrainConfig
-
-    ablations = list(ablations or ABLATIONS)
-    data = predictor_data(root)
-    clips, wavs, how = test_clips(root)
-    vocab = data.train.vocab
-    gt = [c.motion for c in clips]
-    rows = []
-    for name in ablations:
-        for s in range(seeds):
-            tok = tokenizers_from_checkpoint(tokenizer)
-            cfg = TrainConfig(steps=steps, batch_size=batch_size, seed=s, threads=threads, log_every=steps)
-            model, res = train_predictor(data, tok, ablation_config(name), cfg, progress=False)
-            gen = [generate_for(model, c, vocab, s) for c in clips]
-            rows.append({"ablation": name, "seed": s, "steps": steps, "train_seconds": round(res.seconds, 1),
-                         **score(gt, gen, wavs), "token_accuracy": token_accuracy(model, data.val)})
-            log(f"{name} seed {s}: " + ", ".join(f"{k} {rows[-1][k]:.4g}" for k in METRICS)
-                + f" ({res.seconds:.0f} s)")
-    return {"data": str(root), "held_out": how, "steps": steps, "seeds": seeds, "batch_size": batch_size,
-            "results": rows}
-
-
-def _ablate_verb(args) -> int:
-    import json
-    import sys
-
-    torch.set_num_threads(args.threads)
-    log = (lambda *_: None) if args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
-    out = run_predictor_ablation(args.data, args.ablations, args.steps, args.seeds, args.batch_size, args.threads,
-                                 args.tokenizer, log=log)
-    out["summary"] = summarize(out["results"], reference="full", key="ablation")
-    if args.json:
-        print(json.dumps(out))
-    else:
-        print(f"data: {args.data} ({out['held_out']}); {args.steps} steps, {args.seeds} seeds")
-        print(format_table(out["summary"], key="ablation"))
-    return 0
-
-
 def test_clips(root, speakers: list[int] | None = None) -> tuple[list[Clip], list, str]:
     """The clips a folder is evaluated on, their audio, and what was held out."""
     data, wavs = _held_out(root, speakers)
@@ -368,18 +318,3 @@ def add_cli(sub) -> None:
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_evaluate_verb)
-
-    from .stage2 import ABLATIONS
-
-    p = sub.add_parser("ablate-predictor", help="the paper's Table 3 in miniature: train and score predictor ablations",
-                       description="Train each predictor ablation for several seeds on a BEAT2-layout folder and "
-                                   "score its generations (FGD, BC, Diversity, MSE, LVD; Welch's t-test vs full).")
-    p.add_argument("--data", required=True, help="a BEAT2-layout folder")
-    p.add_argument("--ablations", nargs="+", default=list(ABLATIONS), choices=list(ABLATIONS))
-    p.add_argument("--tokenizer", default=str(CHECKPOINTS / "tokenizer_mgvqvae.pt"))
-    p.add_argument("--steps", type=int, default=300)
-    p.add_argument("--seeds", type=int, default=3)
-    p.add_argument("--batch-size", type=int, default=32)
-    p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--json", action="store_true")
-    p.set_defaults(func=_ablate_verb)

@@ -1,8 +1,12 @@
 #!/usr/bin/env bash
 # The results notebook 07 loads: exactly how they were made (run from the repository root).
-#   results/evaluation.json          python -m m3g_lite evaluate (Table 1 rows + baselines, 5 generation seeds)
-#   results/predictor_ablation.json  python -m m3g_lite ablate-predictor (Table 3: 5 configurations x 3 seeds)
-# Each file is written to a temporary name first and renamed, so a failed run loses nothing.
+#   results/evaluation.json             python -m m3g_lite evaluate (Table 1 rows + baselines, 5 generation seeds)
+#   results/predictor_ablation.jsonl    python -m m3g_lite ablate-predictor (Table 3 and Table 2's generation
+#                                       half: 11 rows x 3 training seeds x 5 generation seeds)
+# evaluation.json is written to a temporary name first and renamed, so a failed run loses nothing; the
+# ablation appends one finished (row, training seed) at a time and skips those already there, so it can be
+# stopped and resumed. Its tokenizer rows (no-transtcn, G=1..5) need the sweep's checkpoints in
+# .cache/sweep (bash scripts/tokenizer_sweep.sh).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 PY=${PY:-.venv/bin/python}
@@ -10,5 +14,4 @@ mkdir -p results
 "$PY" -m m3g_lite evaluate --data data_samples --seeds "${SEEDS:-5}" --threads "${THREADS:-1}" --json \
     > results/evaluation.json.tmp && mv results/evaluation.json.tmp results/evaluation.json
 "$PY" -m m3g_lite ablate-predictor --data data_samples --steps "${STEPS:-300}" --seeds "${ABL_SEEDS:-3}" \
-    --threads "${THREADS:-1}" --json > results/predictor_ablation.json.tmp \
-    && mv results/predictor_ablation.json.tmp results/predictor_ablation.json
+    --gen-seeds "${SEEDS:-5}" --threads "${THREADS:-1}" --results results/predictor_ablation.jsonl --json > /dev/null

@@ -1,0 +1,180 @@
+"""Generation ablations: the paper's Table 3 and the lower half of its Table 2, in miniature.
+
+``python -m m3g_lite ablate-predictor --data DIR`` trains predictors and scores what they generate
+on the folder's test split, with the columns of :mod:`m3g_lite.evaluate` (FGD, BC, Diversity, face
+MSE, LVD) and its paired ones (Sync, Sync gap, Accel). Two kinds of row:
+
+- **predictor ablations** (:data:`m3g_lite.stage2.ABLATIONS`): the full predictor and each of
+  Table 3's predictor switches turned off, all on the shipped tokenizer;
+- **tokenizer rows** (:data:`TOKENIZER_ROWS`): the full predictor trained on another tokenizer of
+  the sweep (``scripts/tokenizer_sweep.sh`` keeps them in ``.cache/sweep``): ``no-transtcn`` is
+  Table 3's "w/o TransTCN" (the MGVQ-VAE with a plain TCN decoder), ``G=1`` .. ``G=5`` are
+  Table 2's generation half (the number of granularities). They are all sweep seed 0, and so is
+  ``G=4``: compare ``no-transtcn`` with ``G=4`` (same tokenizer seed, one change), and ``G=4``
+  with ``full`` (the shipped tokenizer is sweep seed 1) to see what the tokenizer's seed alone does.
+
+Every row is trained at training seeds 0..seeds-1, and each trained model generates at generation
+seeds 0..gen_seeds-1 (the paper: 5 runs). The unit of the Welch test against ``full`` is the
+training seed (its generation seeds averaged first): seeds of one model are not independent
+models. The paired gap test pools clips x generation seeds x training seeds.
+
+Runs go seed by seed (every row of training seed 0 first), so a run stopped early stays balanced;
+``results`` is a JSON-lines file each finished (row, training seed) appends to, and a rerun skips
+what is there.
+"""
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .evaluate import CHECKPOINTS, METRICS, PAIRED, generate_for, paired_gap_test, score, summarize, test_clips
+
+__all__ = ["TOKENIZER_ROWS", "SWEEP_DIR", "run_generation_ablation", "load_results", "summarize_ablation", "add_cli"]
+
+SWEEP_DIR = Path(".cache/sweep")
+# row name -> the sweep checkpoint its predictor is trained on (m3g_lite.ablation.run_ablation's names)
+TOKENIZER_ROWS = {
+    "no-transtcn": "tcn-decoder_G4_seed0.pt",  # Table 3: w/o TransTCN
+    "G=1": "mgvqvae_G1_seed0.pt",  # Table 2, generation half; G=1 is the VQ-VAE bit for bit (notebook 04)
+    "G=2": "mgvqvae_G2_seed0.pt",
+    "G=3": "mgvqvae_G3_seed0.pt",
+    "G=4": "mgvqvae_G4_seed0.pt",
+    "G=5": "mgvqvae_G5_seed0.pt",
+}
+
+
+def load_results(path, steps: int | None = None, gen_seeds: int | None = None) -> list[dict]:
+    """The finished rows of a results file: a (row, training seed) counts once every generation seed
+    0..gen_seeds-1 is there (default: as many as the file's most complete run has); a run redone after a
+    kill replaces its earlier half. ``steps``: keep only runs of that many training steps."""
+    from .ablation import _read_rows
+
+    rows = [r for r in _read_rows(Path(path)) if steps is None or r.get("steps") == steps]
+    if gen_seeds is None:
+        gen_seeds = 1 + max((r["gen_seed"] for r in rows), default=0)
+    last = {(r["ablation"], r["seed"], r["gen_seed"]): r for r in rows if r["gen_seed"] < gen_seeds}
+    done = {(a, s) for a, s, g in last if g == gen_seeds - 1}
+    return [r for (a, s, g), r in last.items() if (a, s) in done]
+
+
+def run_generation_ablation(root, rows=None, steps: int = 300, seeds: int = 3, gen_seeds: int = 5,
+                            batch_size: int = 32, threads: int = 1, tokenizer=CHECKPOINTS / "tokenizer_mgvqvae.pt",
+                            sweep_dir=SWEEP_DIR, results: str | Path | None = None,
+                            log=lambda msg: None) -> list[dict]:
+    """Train and score every (row, training seed); returns one dict per (row, training seed, generation
+    seed): {"ablation", "seed", "gen_seed", "tokenizer", "steps", "train_seconds", the METRICS and PAIRED
+    columns, per-clip values, "token_accuracy"}."""
+    import torch
+
+    from .ablation import tokenizers_from_checkpoint
+    from .errors import DataError
+    from .stage2 import ABLATIONS, ablation_config, predictor_data, token_accuracy, train_predictor
+    from .train import TrainConfig
+
+    rows = list(rows or (*ABLATIONS, *TOKENIZER_ROWS))
+    unknown = [r for r in rows if r not in ABLATIONS and r not in TOKENIZER_ROWS]
+    if unknown:
+        raise ValueError(f"unknown ablation rows {unknown}; choose from {[*ABLATIONS, *TOKENIZER_ROWS]}")
+    tok_paths = {r: Path(tokenizer) if r in ABLATIONS else Path(sweep_dir) / TOKENIZER_ROWS[r] for r in rows}
+    missing = {r: p for r, p in tok_paths.items() if not p.exists()}
+    if missing:  # before any training: a missing sweep checkpoint should not cost an hour first
+        r, p = next(iter(missing.items()))
+        raise DataError(p, "file", f"the tokenizer of row {r!r} (bash scripts/tokenizer_sweep.sh writes it)",
+                        "no such file")
+    torch.set_num_threads(threads)
+    path = Path(results) if results is not None else None
+    out = load_results(path, steps, gen_seeds) if path is not None else []
+    done = {(r["ablation"], r["seed"]) for r in out}
+    data = predictor_data(root)
+    clips, wavs, _ = test_clips(root)
+    vocab = data.train.vocab
+    gt = [c.motion for c in clips]
+    for s in range(seeds):
+        for name in rows:
+            if (name, s) in done:
+                continue
+            tok = tokenizers_from_checkpoint(tok_paths[name])
+            config = ablation_config(name if name in ABLATIONS else "full")
+            cfg = TrainConfig(steps=steps, batch_size=batch_size, seed=s, threads=threads, log_every=steps)
+            model, res = train_predictor(data, tok, config, cfg, progress=False)
+            acc = token_accuracy(model, data.val)
+            new = []
+            for g in range(gen_seeds):
+                gen = [generate_for(model, c, vocab, g) for c in clips]
+                new.append({"ablation": name, "seed": s, "gen_seed": g, "tokenizer": tok_paths[name].name,
+                            "steps": steps, "train_seconds": round(res.seconds, 1), "token_accuracy": acc,
+                            **score(gt, gen, wavs)})
+            out += new
+            if path is not None:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                with open(path, "a") as f:  # appended whole: a kill loses at most this (row, seed)
+                    f.write("".join(json.dumps(r) + "\n" for r in new))
+            log(f"{name} seed {s}: " + ", ".join(f"{k} {np.mean([r[k] for r in new]):.4g}" for k in (*METRICS, *PAIRED))
+                + f" ({res.seconds:.0f} s)")
+    return [r for r in out if r["ablation"] in rows and r["seed"] < seeds]
+
+
+def summarize_ablation(rows: list[dict]) -> dict:
+    """{"summary": mean ± std over training seeds (generation seeds averaged first) with Welch's p against
+    "full", per row; "gap_tests": :func:`m3g_lite.evaluate.paired_gap_test` per row over every clip x
+    generation seed x training seed}."""
+    per_model: dict[tuple, list[dict]] = {}
+    for r in rows:
+        per_model.setdefault((r["ablation"], r["seed"]), []).append(r)
+    means = [{"ablation": a, "seed": s, **{m: float(np.mean([r[m] for r in rs])) for m in (*METRICS, *PAIRED)}}
+             for (a, s), rs in per_model.items()]
+    names = list(dict.fromkeys(r["ablation"] for r in rows))
+    gaps = [paired_gap_test(rows, n, key="ablation") for n in names
+            if sum(len(r.get("gap_per_clip", [])) for r in rows if r["ablation"] == n) >= 2]
+    return {"summary": summarize(means, reference="full", key="ablation"), "gap_tests": gaps}
+
+
+# ---- the command line ------------------------------------------------------------------------------
+
+def _ablate_verb(args) -> int:
+    import sys
+
+    from .evaluate import format_table
+
+    log = (lambda *_: None) if args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
+    rows = run_generation_ablation(args.data, args.ablations, args.steps, args.seeds, args.gen_seeds, args.batch_size,
+                                   args.threads, args.tokenizer, args.sweep_dir, args.results, log=log)
+    _, _, how = test_clips(args.data)
+    out = {"data": str(args.data), "held_out": how, "steps": args.steps, "seeds": args.seeds,
+           "gen_seeds": args.gen_seeds, "batch_size": args.batch_size, "results": rows, **summarize_ablation(rows)}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"data: {args.data} ({how}); {args.steps} steps, {args.seeds} training x {args.gen_seeds} generation seeds")
+        print(format_table(out["summary"], key="ablation"))
+        print(format_table(out["summary"], key="ablation", metrics=PAIRED))
+        for t in out["gap_tests"]:
+            print(f"{t['method']}: matched - mismatched {t['mean']:+.3f}, "
+                  f"{t['positive']}/{t['n']} positive, p = {t['p']:.2g}")
+    return 0
+
+
+def add_cli(sub) -> None:
+    from .stage2 import ABLATIONS
+
+    p = sub.add_parser("ablate-predictor", help="the paper's Table 3 (and Table 2's generation half) in miniature",
+                       description="Train each generation ablation for several training seeds, generate at several "
+                                   "generation seeds, and score (FGD, BC, Diversity, MSE, LVD, Sync, Sync gap, Accel; "
+                                   "Welch's t-test over training seeds against full).")
+    p.add_argument("--data", required=True, help="a BEAT2-layout folder")
+    p.add_argument("--ablations", nargs="+", default=None, choices=[*ABLATIONS, *TOKENIZER_ROWS], metavar="ROW",
+                   help=f"rows to run (default: all of {[*ABLATIONS, *TOKENIZER_ROWS]})")
+    p.add_argument("--tokenizer", default=str(CHECKPOINTS / "tokenizer_mgvqvae.pt"),
+                   help="the tokenizer of the predictor-ablation rows")
+    p.add_argument("--sweep-dir", default=str(SWEEP_DIR), help="where the tokenizer rows' checkpoints are")
+    p.add_argument("--steps", type=int, default=300)
+    p.add_argument("--seeds", type=int, default=3, help="training seeds")
+    p.add_argument("--gen-seeds", type=int, default=5, help="generation seeds per trained model (paper: 5)")
+    p.add_argument("--batch-size", type=int, default=32)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--results", default=None, help="JSON-lines file to append finished runs to (resumable)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_ablate_verb)

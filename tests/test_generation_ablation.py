@@ -1,0 +1,81 @@
+"""The generation ablation (Table 3, Table 2's generation half): rows, resume, summary over training seeds."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from m3g_lite import generation_ablation as GA
+from m3g_lite.errors import DataError
+from m3g_lite.evaluate import METRICS, PAIRED
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _row(name, seed, gen_seed, value, gaps=(0.1, 0.2)):
+    r = {"ablation": name, "seed": seed, "gen_seed": gen_seed, "steps": 2}
+    r.update({m: value for m in (*METRICS, *PAIRED)})
+    r["gap_per_clip"] = list(gaps)
+    return r
+
+
+def test_summary_averages_generation_seeds_before_the_test():
+    # full: training seed 0 generates 1 and 3 (mean 2), seed 1 generates 4 and 4 (mean 4)
+    rows = [_row("full", 0, 0, 1.0), _row("full", 0, 1, 3.0), _row("full", 1, 0, 4.0), _row("full", 1, 1, 4.0),
+            _row("no-text", 0, 0, 10.0), _row("no-text", 0, 1, 10.0), _row("no-text", 1, 0, 12.0),
+            _row("no-text", 1, 1, 12.0)]
+    out = GA.summarize_ablation(rows)
+    full = next(e for e in out["summary"] if e["ablation"] == "full")
+    other = next(e for e in out["summary"] if e["ablation"] == "no-text")
+    assert full["n"] == 2 and other["n"] == 2  # the unit is the trained model, not the generation
+    assert full["FGD"]["mean"] == pytest.approx(3.0)
+    assert full["FGD"]["std"] == pytest.approx(np.std([2.0, 4.0], ddof=1))
+    assert other["FGD"]["p_vs_full"] is not None and other["FGD"]["p_vs_full"] < 0.05
+    gap = next(t for t in out["gap_tests"] if t["method"] == "full")
+    assert gap["n"] == 8 and gap["positive"] == 8  # pooled over clips x generation x training seeds
+
+
+def test_unknown_row_is_refused():
+    with pytest.raises(ValueError, match="no-such-row"):
+        GA.run_generation_ablation(ROOT / "data_samples", ["no-such-row"])
+
+
+def test_missing_sweep_checkpoint_fails_before_any_training(tmp_path):
+    with pytest.raises(DataError) as e:
+        GA.run_generation_ablation(ROOT / "data_samples", ["full", "no-transtcn"], sweep_dir=tmp_path)
+    assert "tcn-decoder_G4_seed0.pt" in str(e.value) and "tokenizer_sweep.sh" in str(e.value)
+
+
+def test_tokenizer_rows_name_sweep_checkpoints():
+    from m3g_lite.ablation import VARIANTS
+
+    for name, file in GA.TOKENIZER_ROWS.items():
+        variant, g, seed = file.removesuffix(".pt").rsplit("_", 2)
+        assert variant in VARIANTS and g.startswith("G") and seed == "seed0"
+        if name.startswith("G="):
+            assert g == "G" + name[2:]
+
+
+def test_runs_resume_from_the_results_file(tmp_path, monkeypatch, tiny_m3g):
+    """A finished (row, training seed) is read back, not retrained; a half-written one is redone."""
+    import m3g_lite.stage2 as stage2
+    from m3g_lite.train import TrainResult
+
+    calls = []
+
+    def fake_train(data, tok, config, cfg, checkpoint=None, progress=None):
+        calls.append(cfg.seed)
+        return tiny_m3g(), TrainResult(history=[], steps_done=0, seconds=0.0, checkpoint=None)
+
+    monkeypatch.setattr(stage2, "train_predictor", fake_train)
+    monkeypatch.setattr(stage2, "token_accuracy", lambda model, windows: {"upper": [0.5]})
+    monkeypatch.setattr(GA, "score", lambda gt, gen, wavs: {m: 1.0 for m in (*METRICS, *PAIRED)})
+    results = tmp_path / "rows.jsonl"
+    kw = dict(rows=["full"], steps=2, seeds=2, gen_seeds=2, tokenizer=ROOT / "checkpoints" / "tokenizer_mgvqvae.pt",
+              results=results)
+    first = GA.run_generation_ablation(ROOT / "data_samples", **kw)
+    assert calls == [0, 1] and len(first) == 4
+    assert [(r["seed"], r["gen_seed"]) for r in first] == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    lines = results.read_text().splitlines()
+    results.write_text("\n".join(lines[:3]) + "\n")  # seed 1 lost its last generation seed (a kill)
+    again = GA.run_generation_ablation(ROOT / "data_samples", **kw)
+    assert calls == [0, 1, 1] and len(again) == 4
