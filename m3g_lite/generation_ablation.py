@@ -6,6 +6,8 @@ MSE, LVD) and its paired ones (Sync, Sync gap, Accel). Two kinds of row:
 
 - **predictor ablations** (:data:`m3g_lite.stage2.ABLATIONS`): the full predictor and each of
   Table 3's predictor switches turned off, all on the shipped tokenizer;
+- **deviations** (:data:`m3g_lite.stage2.DEVIATIONS`): the full predictor with one of m3g_lite's
+  listening changes turned on (a frame-wise audio path into the body stream, seed-frame dropout);
 - **tokenizer rows** (:data:`TOKENIZER_ROWS`): the full predictor trained on another tokenizer of
   the sweep (``scripts/tokenizer_sweep.sh`` keeps them in ``.cache/sweep``): ``no-transtcn`` is
   Table 3's "w/o TransTCN" (the MGVQ-VAE with a plain TCN decoder), ``G=1`` .. ``G=5`` are
@@ -31,8 +33,9 @@ from pathlib import Path
 import numpy as np
 
 from .evaluate import CHECKPOINTS, METRICS, PAIRED, generate_for, paired_gap_test, score, summarize, test_clips
+from .stage2 import ABLATIONS, DEVIATIONS
 
-__all__ = ["TOKENIZER_ROWS", "SWEEP_DIR", "run_generation_ablation", "load_results", "summarize_ablation", "add_cli"]
+__all__ = ["ROWS", "TOKENIZER_ROWS", "SWEEP_DIR", "run_generation_ablation", "load_results", "summarize_ablation", "add_cli"]
 
 SWEEP_DIR = Path(".cache/sweep")
 # row name -> the sweep checkpoint its predictor is trained on (m3g_lite.ablation.run_ablation's names)
@@ -44,6 +47,10 @@ TOKENIZER_ROWS = {
     "G=4": "mgvqvae_G4_seed0.pt",
     "G=5": "mgvqvae_G5_seed0.pt",
 }
+
+# Every row, in the order a training seed runs them: Table 3's predictor switches, the named deviations
+# (m3g_lite.stage2.DEVIATIONS: does the body hear the speech better?), then the tokenizer rows.
+ROWS = (*ABLATIONS, *DEVIATIONS, *TOKENIZER_ROWS)
 
 
 def load_results(path, steps: int | None = None, gen_seeds: int | None = None) -> list[dict]:
@@ -71,14 +78,14 @@ def run_generation_ablation(root, rows=None, steps: int = 300, seeds: int = 3, g
 
     from .ablation import tokenizers_from_checkpoint
     from .errors import DataError
-    from .stage2 import ABLATIONS, ablation_config, predictor_data, token_accuracy, train_predictor
+    from .stage2 import ablation_config, predictor_data, token_accuracy, train_predictor
     from .train import TrainConfig
 
-    rows = list(rows or (*ABLATIONS, *TOKENIZER_ROWS))
-    unknown = [r for r in rows if r not in ABLATIONS and r not in TOKENIZER_ROWS]
+    rows = list(rows or ROWS)
+    unknown = [r for r in rows if r not in ROWS]
     if unknown:
-        raise ValueError(f"unknown ablation rows {unknown}; choose from {[*ABLATIONS, *TOKENIZER_ROWS]}")
-    tok_paths = {r: Path(tokenizer) if r in ABLATIONS else Path(sweep_dir) / TOKENIZER_ROWS[r] for r in rows}
+        raise ValueError(f"unknown ablation rows {unknown}; choose from {list(ROWS)}")
+    tok_paths = {r: Path(sweep_dir) / TOKENIZER_ROWS[r] if r in TOKENIZER_ROWS else Path(tokenizer) for r in rows}
     missing = {r: p for r, p in tok_paths.items() if not p.exists()}
     if missing:  # before any training: a missing sweep checkpoint should not cost an hour first
         r, p = next(iter(missing.items()))
@@ -97,7 +104,7 @@ def run_generation_ablation(root, rows=None, steps: int = 300, seeds: int = 3, g
             if (name, s) in done:
                 continue
             tok = tokenizers_from_checkpoint(tok_paths[name])
-            config = ablation_config(name if name in ABLATIONS else "full")
+            config = ablation_config("full" if name in TOKENIZER_ROWS else name)
             cfg = TrainConfig(steps=steps, batch_size=batch_size, seed=s, threads=threads, log_every=steps)
             model, res = train_predictor(data, tok, config, cfg, progress=False)
             acc = token_accuracy(model, data.val)
@@ -158,15 +165,13 @@ def _ablate_verb(args) -> int:
 
 
 def add_cli(sub) -> None:
-    from .stage2 import ABLATIONS
-
     p = sub.add_parser("ablate-predictor", help="the paper's Table 3 (and Table 2's generation half) in miniature",
                        description="Train each generation ablation for several training seeds, generate at several "
                                    "generation seeds, and score (FGD, BC, Diversity, MSE, LVD, Sync, Sync gap, Accel; "
                                    "Welch's t-test over training seeds against full).")
     p.add_argument("--data", required=True, help="a BEAT2-layout folder")
-    p.add_argument("--ablations", nargs="+", default=None, choices=[*ABLATIONS, *TOKENIZER_ROWS], metavar="ROW",
-                   help=f"rows to run (default: all of {[*ABLATIONS, *TOKENIZER_ROWS]})")
+    p.add_argument("--ablations", nargs="+", default=None, choices=list(ROWS), metavar="ROW",
+                   help=f"rows to run (default: all of {list(ROWS)})")
     p.add_argument("--tokenizer", default=str(CHECKPOINTS / "tokenizer_mgvqvae.pt"),
                    help="the tokenizer of the predictor-ablation rows")
     p.add_argument("--sweep-dir", default=str(SWEEP_DIR), help="where the tokenizer rows' checkpoints are")

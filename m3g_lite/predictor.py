@@ -104,6 +104,14 @@ class PredictorConfig:
     # coarse to fine in generation), so training and generation condition on the same thing.
     coarse_input: str = "soft"
     seed_frames: int = SEED_FRAMES
+    # Deviations from the paper, off by default (issue "gestures that follow the speech"; notebook 06 and 07
+    # compare them). body_audio: Eq. 9 lets the body hear the speech only through TCAT's cross-attention,
+    # whose queries after the seed frames carry nothing but their position; "attention+frame" also adds the
+    # fused audio of each frame to h_body (a frame-wise path, as the face stream has).
+    body_audio: str = "attention"
+    # seed_dropout: in training, this share of the windows gets no seed frames (g_masked all zero), so the
+    # model must start from the speech alone, as generation's first window nearly does (mean pose held still).
+    seed_dropout: float = 0.0
     separate_body_latents: bool = True  # Eq. 10; False = "w/o separate body latents": one MLP for all three
     use_text: bool = True               # Eq. 8; False = "w/o text": alpha = 1, f = r
     use_tcn_view: bool = True           # Eq. 12; False = "w/o TCN encoder": H_tcn := H_mean
@@ -121,6 +129,10 @@ class PredictorConfig:
             raise ValueError(f"PredictorConfig.seed_frames must be >= 0, got {self.seed_frames}")
         if self.coarse_input not in ("soft", "chosen"):
             raise ValueError(f"PredictorConfig.coarse_input must be 'soft' or 'chosen', got {self.coarse_input!r}")
+        if self.body_audio not in ("attention", "attention+frame"):
+            raise ValueError(f"PredictorConfig.body_audio must be 'attention' or 'attention+frame', got {self.body_audio!r}")
+        if not 0.0 <= self.seed_dropout <= 1.0:
+            raise ValueError(f"PredictorConfig.seed_dropout must be in [0, 1], got {self.seed_dropout}")
 
     @property
     def body_parts(self) -> tuple[str, ...]:
@@ -242,6 +254,7 @@ class TokenPredictor(nn.Module):
         self.san = SAN(w, c.heads, c.ff, c.layers, c.dropout)                       # Eq. 9: SAN
         self.body_in = nn.Linear(2 * w, w)                                          # f_body (+) p_f -> h
         self.body_tcat = TCAT(w, c.heads, c.ff, c.layers, c.dropout)                # Eq. 9: TCAT(h_hints, f_body)
+        self.body_frame = nn.Linear(w, w) if c.body_audio == "attention+frame" else None  # deviation: f_body per frame
         body = c.body_parts
         if c.separate_body_latents:                                                 # Eq. 10: one MLP per body part
             self.part_proj = nn.ModuleDict({p: _mlp(w, w, w) for p in body})
@@ -283,6 +296,8 @@ class TokenPredictor(nn.Module):
             h_hints = self.san(self.hint_in(hints) + pos)  # Eq. 9: (B, T', h)
             memory = self.body_in(torch.cat([body.fused, p_f], dim=-1)) + pos  # (B, T', h)
             h_body = h_hints + self.body_tcat(h_hints + pos, memory)  # Eq. 9
+            if self.body_frame is not None:  # deviation (PredictorConfig.body_audio): each frame's own audio
+                h_body = h_body + self.body_frame(body.fused)
             for p in c.body_parts:  # Eq. 10
                 h[p] = self.part_proj[p if c.separate_body_latents else "shared"](h_body)
 
@@ -412,6 +427,10 @@ class M3G(nn.Module):
         hints = batch.get("hints")
         if hints is None:
             hints = self.hints(self.body_features(batch["features"]), self.config.predictor.seed_frames)
+            p = self.config.predictor.seed_dropout
+            if self.training and p > 0:  # deviation: some windows start from the speech alone (no seed)
+                keep = (torch.rand(hints.shape[0], 1, 1, device=hints.device) >= p).to(hints.dtype)  # (B, 1, 1)
+                hints = hints * keep
         return {"audio": audio, "words": vecs, "speaker": self.speaker_index(batch["speaker"]), "hints": hints}
 
     @torch.no_grad()

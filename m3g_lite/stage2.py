@@ -33,7 +33,7 @@ from .text import WordVectors
 from .tokenizer import PartTokenizers
 from .train import TrainConfig, TrainResult, collate, load_checkpoint, load_or_train, save_checkpoint, train
 
-__all__ = ["ABLATIONS", "ablation_config", "PredictorData", "predictor_data", "TokenCache", "train_predictor",
+__all__ = ["ABLATIONS", "DEVIATIONS", "ablation_config", "PredictorData", "predictor_data", "TokenCache", "train_predictor",
            "load_or_train_m3g", "m3g_from_checkpoint", "token_accuracy", "majority_accuracy", "scored_tokens", "SPEECH"]
 
 # name -> the PredictorConfig switch it turns off (Table 3 of the paper)
@@ -46,10 +46,19 @@ ABLATIONS = {
 }
 
 
+# name -> the deviation from the paper it turns on (m3g_lite.predictor.PredictorConfig; not in Table 3)
+DEVIATIONS = {
+    "frame-audio": {"body_audio": "attention+frame"},
+    "seed-dropout": {"seed_dropout": 0.3},  # 0.3: m3g_lite's choice, untuned
+}
+
+
 def ablation_config(name: str, **overrides) -> PredictorConfig:
-    if name not in ABLATIONS:
-        raise ValueError(f"unknown ablation {name!r}; choose from {list(ABLATIONS)}")
-    return PredictorConfig(**{**ABLATIONS[name], **overrides})
+    """The PredictorConfig of a Table 3 ablation (:data:`ABLATIONS`) or a named deviation (:data:`DEVIATIONS`)."""
+    table = {**ABLATIONS, **DEVIATIONS}
+    if name not in table:
+        raise ValueError(f"unknown ablation {name!r}; choose from {list(table)}")
+    return PredictorConfig(**{**table[name], **overrides})
 
 
 @dataclasses.dataclass
@@ -305,7 +314,8 @@ def add_cli(sub) -> None:
     ck = Path(__file__).resolve().parent.parent / "checkpoints"
     p.add_argument("--tokenizer", default=str(ck / "tokenizer_mgvqvae.pt"), help="tokenizer checkpoint (stage 1)")
     p.add_argument("-o", "--output", required=True, help="where to save the M3G checkpoint (.pt)")
-    p.add_argument("--ablation", default="full", choices=list(ABLATIONS), help="a Table 3 ablation (default: full)")
+    p.add_argument("--ablation", default="full", choices=[*ABLATIONS, *DEVIATIONS],
+                   help="a Table 3 ablation or a named deviation (default: full)")
     p.add_argument("--coarse-input", default="soft", choices=["soft", "chosen"],
                    help="what each finer head sees of the coarser series (Eq. 16): its soft scores (default) or "
                         "the token chosen there (teacher-forced in training, sampled coarse to fine in generation)")

@@ -243,3 +243,35 @@ def test_losses_decrease_on_a_tiny_overfit_run():
     first, last = res.history[0], res.history[-1]
     assert last["loss"] < 0.7 * first["loss"]
     assert last["upper/ce"] < first["upper/ce"] and last["upper/mse"] < first["upper/mse"]
+
+
+# ---- named deviations (m3g_lite.stage2.DEVIATIONS): off by default, each changes what it names -------
+
+def test_frame_audio_adds_one_module_and_a_frame_local_path():
+    full, dev = _names(SMALL), _names(dataclasses.replace(SMALL, body_audio="attention+frame"))
+    assert set(dev) - set(full) == {"body_frame.weight", "body_frame.bias"} and set(full) <= set(dev)
+    x = inputs(1, 16)
+    y = {**x, "audio": x["audio"].clone()}
+    y["audio"][0, 12:] += 3.0  # change the audio of frames 12.. only
+    for body_audio, hears in (("attention", False), ("attention+frame", True)):
+        torch.manual_seed(0)
+        model = TokenPredictor(dataclasses.replace(SMALL, body_audio=body_audio)).eval()
+        with torch.no_grad():
+            for p in model.body_tcat.parameters():  # cut Eq. 9's attention path from the audio
+                p.zero_()
+            a, b = model(**x).logits["upper"][0], model(**y).logits["upper"][0]
+        assert (not torch.allclose(a, b)) == hears
+
+
+def test_seed_dropout_drops_seeds_in_training_only():
+    model = small_m3g(seed_dropout=1.0)
+    batch = motion_batch()
+    model.train()
+    assert torch.count_nonzero(model.inputs(batch)["hints"]) == 0  # every window: no seed, mask channel 0
+    model.eval()
+    hints = model.inputs(batch)["hints"]
+    assert torch.all(hints[:, :SMALL.seed_frames, -1] == 1) and torch.all(hints[:, SMALL.seed_frames:] == 0)
+    with pytest.raises(ValueError, match="seed_dropout"):
+        PredictorConfig(seed_dropout=1.5)
+    with pytest.raises(ValueError, match="body_audio"):
+        PredictorConfig(body_audio="frame")
