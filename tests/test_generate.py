@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -151,6 +152,33 @@ def test_generate_command_on_another_sample_rate(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "audio only" in printed and "joint speed vs the speech's onsets: r = " in printed
     assert abs(len(Motion.load(out)) - speech_inputs(WAV).audio.shape[0]) <= 1
+
+
+ESPEAK_TEXT = ("When I was a student, I walked to school every morning, and the road was long. But you know, "
+               "the best part was the people. We talked about everything: books, music, and the strange weather. "
+               "Some days it rained so hard that we ran, laughing, from one door to the next. Later, when I moved "
+               "away, I missed that walk more than I expected. So here is my advice. Take the long way, now and "
+               "then, and listen to the people beside you.")
+
+
+@needs_ckpt
+@pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng not installed (.ci/run installs it)")
+def test_generated_motion_follows_a_voice_the_corpus_never_had(tmp_path, capsys):
+    """An unseen voice (espeak-ng's formant synthesis; the corpus is flite's voices), at 22.05 kHz, audio
+    only: the motion's joint speed follows its onsets above the 95th percentile of shifted audio. Not
+    human speech (none is available offline), the nearest stand-in here."""
+    import subprocess
+
+    from m3g_lite.cli import main
+
+    wav = tmp_path / "unseen.wav"
+    subprocess.run(["espeak-ng", "-v", "en-us", "-s", "150", "-w", str(wav), ESPEAK_TEXT], check=True,
+                   capture_output=True)
+    out = tmp_path / "gen.npz"
+    assert main(["generate", str(wav), "-o", str(out), "--json", "--threads", "1"]) == 0
+    figures = json.loads(capsys.readouterr().out)
+    assert figures["mode"] == "audio only" and figures["frames"] > 600
+    assert figures["synchrony"] > figures["synchrony_shifted_p95"], figures
 
 
 @needs_ckpt

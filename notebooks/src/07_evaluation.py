@@ -409,23 +409,52 @@ rows = evaluate_methods(two, [folder.paths(c.id).wav for c in two], m3g, seeds=1
 print(format_table(summarize(rows)))
 
 # %% [markdown]
-# ## 7. Ablations (the paper's Table 3, in miniature)
+# ## 7. Ablations (the paper's Table 3, and Table 2's generation half, in miniature)
 #
-# `python -m m3g_lite ablate-predictor --data data_samples --steps 300 --seeds 3` trains the full
-# predictor and each ablation 3 times (training seeds 0-2, 300 steps each, the shipped model has
-# 1000) and scores each like the M3G row above; `*`: p < 0.05 against `full`. **These results were
-# computed on the previous tokenizers** (before notebook 04's repaired recipe); rerunning them
-# (about 40 minutes on one core) is still to be done.
+# `python -m m3g_lite ablate-predictor --data data_samples --results results/predictor_ablation.jsonl`
+# (`m3g_lite/generation_ablation.py`) trains one predictor per row and training seed, 300 steps
+# each (the shipped model has 1000), and lets each trained model generate at 5 generation seeds.
+# Three kinds of row:
+#
+# - **Table 3's predictor switches**, on the shipped tokenizer: `full`, and each of `no-text`,
+#   `no-tcn-view`, `no-full-body`, `no-separate-latents` turned off;
+# - **two deviations of m3g_lite's**, also on the shipped tokenizer: `frame-audio` adds each frame's
+#   fused audio to the body stream (Eq. 9 lets the body hear the speech only through one
+#   cross-attention whose queries carry nothing but their position), `seed-dropout` trains 30 % of
+#   the windows without their seed frames (generation's first window has no real seed). Do they
+#   make the body follow the speech better? The paired columns say;
+# - **tokenizer rows**: the full predictor on another tokenizer of notebook 04's sweep:
+#   `no-transtcn` is Table 3's "w/o TransTCN" (the paper's largest effect), `G=1` .. `G=5` Table 2's
+#   generation metrics per number of granularities. These tokenizers are all sweep seed 0, and so is
+#   `G=4`: compare `no-transtcn` and the other `G=` rows with `G=4` (one change each), and `G=4`
+#   with `full` (whose tokenizer is sweep seed 1) to see what the tokenizer's seed alone does.
+#
+# The unit of each test is the trained model: a row's generation seeds are averaged first, and `n`
+# counts training seeds. `*`: Welch's p < 0.05 against `full`.
 
 # %%
-ab = json.loads((RESULTS / "predictor_ablation.json").read_text())
-print(f"{ab['steps']} steps x {ab['seeds']} seeds, batch {ab['batch_size']}")
+from m3g_lite.evaluate import PAIRED
+from m3g_lite.generation_ablation import ROWS, load_results, summarize_ablation
+
+ab_rows = load_results(RESULTS / "predictor_ablation.jsonl")
+ab = summarize_ablation(ab_rows)
+ab["summary"].sort(key=lambda e: ROWS.index(e["ablation"]))
+print(f"{len(ab_rows)} runs; steps {sorted({r['steps'] for r in ab_rows})}; generation seeds per model "
+      f"{sorted({r['gen_seed'] for r in ab_rows})[-1] + 1}; rows not yet run: {[r for r in ROWS if r not in {e['ablation'] for e in ab['summary']}]}")
 print(format_table(ab["summary"], key="ablation"))
+print(format_table(ab["summary"], key="ablation", metrics=PAIRED))
 acc = {}
-for r in ab["results"]:
-    acc.setdefault(r["ablation"], []).append(np.mean([np.mean(v[:3]) for v in r["token_accuracy"].values()]))
-print("held-out token accuracy (mean of parts, series 1-4 frames):",
-      {k: f"{np.mean(v):.3f} ± {np.std(v, ddof=1):.3f}" for k, v in acc.items()})
+for r in ab_rows:
+    if r["gen_seed"] == 0:  # one accuracy per trained model
+        acc.setdefault(r["ablation"], []).append(np.mean([np.mean(v[:3]) for v in r["token_accuracy"].values()]))
+print("held-out token accuracy (seeded tokens left out; mean of parts, series 1-4 frames):")
+print("  " + ", ".join(f"{k} {np.mean(v):.3f}" for k, v in acc.items()))
+
+# %% [markdown]
+# The significance lines, computed from the table: for each row and column with p < 0.05 against
+# `full`, which way it goes (for Accel, closer to the data's 1 is better), and the matched-minus-
+# mismatched gap test of every row over clips x generation seeds x training seeds. BC is left out
+# of the lines: it rewards jitter (section 2), so "higher" is not "better" there.
 
 # %%
 full = next(x for x in ab["summary"] if x["ablation"] == "full")
@@ -433,13 +462,20 @@ sig = []
 for e in ab["summary"]:
     if e["ablation"] == "full":
         continue
-    for m in ("FGD", "Diversity", "MSE", "LVD"):
+    for m in ("FGD", "Diversity", "MSE", "LVD", *PAIRED):  # BC left out: jitter raises it (section 2)
         p = e[m]["p_vs_full"]
         if p is not None and p < 0.05:
-            lower = e[m]["mean"] < full[m]["mean"]
-            worse = lower if HIGHER_IS_BETTER[m] else not lower
-            sig.append(f"{e['ablation']}: {m} significantly {'worse' if worse else 'better'} than full (p = {p:.3g})")
-print("\n".join(sig) if sig else "no ablation differs significantly from the full model on FGD, Diversity, MSE or LVD")
+            if HIGHER_IS_BETTER[m] is None:
+                improves = abs(np.log(e[m]["mean"])) < abs(np.log(full[m]["mean"]))
+            else:
+                improves = (e[m]["mean"] > full[m]["mean"]) == HIGHER_IS_BETTER[m]
+            sig.append(f"{e['ablation']}: {m} significantly {'better' if improves else 'worse'} than full "
+                       f"({e[m]['mean']:.4g} vs {full[m]['mean']:.4g}, p = {p:.2g})")
+print("\n".join(sig) if sig else "no row differs significantly from the full model on any column")
+print()
+for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
+    print(f"{t['method']:>20}: matched - mismatched {t['mean']:+.3f}, {t['positive']}/{t['n']} positive, "
+          f"p = {t['p']:.2g}")
 
 # %% [markdown]
 # ## 8. What reproduces, what does not, and why
