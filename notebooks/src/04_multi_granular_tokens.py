@@ -386,6 +386,70 @@ for setting in dict.fromkeys(r["setting"] for r in cap):
     print(f"  {setting:9s} (width {first['hidden']}, {first['steps']} steps): {cells}")
 
 # %% [markdown]
+# ### How smooth is a reconstruction?
+#
+# Notebook 07 finds generated motion about twice as jerky as the data. Before blaming the predictor,
+# ask the tokenizer: the predictor can only choose tokens, and the decoder turns any tokens into
+# motion. `scripts/reconstruction_smoothness.py` puts the test clips through every tokenizer the
+# sweep kept and divides the reconstruction's mean acceleration (and jerk, and speed) of the
+# gesturing joints by the ground truth's, averaged over clips: 1 is as smooth as the data
+# (`results/tokenizer_smoothness.jsonl`). For the VQ-VAE and the MGVQ-VAE it also decodes the
+# encoders' latents *without* quantising them ("continuous"): if that is smooth, the jitter is in
+# the codes, not in the decoder.
+
+# %%
+from scipy import stats
+
+sm_path = RESULTS / "tokenizer_smoothness.jsonl"
+sm = [json.loads(line) for line in sm_path.read_text().splitlines() if line.strip()] if sm_path.exists() else []
+groups = {}
+for r in sm:
+    groups.setdefault((r["variant"], r["granularities"], r["reading"]), []).append(r)
+print(f"{'tokenizer':22s}{'reading':>12s}{'accel':>16s}{'jerk':>16s}{'speed':>16s}   n")
+for (v, g, reading), rs in sorted(groups.items()):
+    cells = "".join(f"{np.mean([r[k] for r in rs]):>10.2f} ± {np.std([r[k] for r in rs], ddof=1) if len(rs) > 1 else 0:.2f}"
+                    for k in ("accel", "jerk", "speed"))
+    print(f"{v + ' G=' + str(g):22s}{reading:>12s}{cells}   {len(rs)}")
+mg = [r["accel"] for r in groups.get(("mgvqvae", 4, "tokens"), [])]
+vq = [r["accel"] for r in groups.get(("vqvae", 1, "tokens"), [])]
+if len(mg) > 1 and len(vq) > 1:
+    print(f"MGVQ-VAE vs VQ-VAE, acceleration ratio: {np.mean(mg):.2f} vs {np.mean(vq):.2f}, "
+          f"Welch p = {stats.ttest_ind(mg, vq, equal_var=False).pvalue:.2g}")
+
+# %% [markdown]
+# Read the table as a diagnosis:
+# - every tokenizer's reconstruction is **about twice as jerky as the data** (ratio 1.7-3.1) while
+#   its speed is near the data's (1.1-1.3x): the motion is right in the large and trembles in the
+#   small. The predictor inherits this: notebook 07's generated motion is no smoother than the
+#   reconstruction it is decoded by.
+# - the VQ-VAE's decoder fed its encoder's latents directly ("continuous") is nearly as smooth as
+#   the data; through the codebook it is about twice as jerky. So the VQ-VAE's jitter is
+#   **quantisation**: one token per frame, and neighbouring frames that snap to different codes.
+#   (For the MGVQ-VAE the continuous reading is worse, not better: its four decoders were trained
+#   only on codes and never saw latents between them; that reading says little there.)
+# - the multi-granular tokenizer is smoother than the single-granular one: the printed Welch line
+#   compares them over the sweep's seeds. Coarse tokens cannot snap every frame.
+#
+# Can the recipe fix it, and at what price? `scripts/smoothness_recipe.py` retrains the upper body
+# and hands (seed 1, the shipped seed) with Eq. 7's acceleration term weighted more than the paper's
+# 1, and for twice the steps (`results/tokenizer_smoothness_recipe.jsonl`):
+
+# %%
+from m3g_lite import pairing as P
+
+rc_path = RESULTS / "tokenizer_smoothness_recipe.jsonl"
+rc = [json.loads(line) for line in rc_path.read_text().splitlines() if line.strip()] if rc_path.exists() else []
+print(f"{'setting':10s}{'steps':>7s}{'accel':>8s}{'speed':>8s}{'bandwidth Hz':>14s}{'upper x1e-2':>13s}{'hands x1e-2':>13s}")
+for r in rc:
+    print(f"{r['setting']:10s}{r['steps']:>7d}{r['accel']:>8.2f}{r['speed']:>8.2f}{r['bandwidth_hz']:>14.1f}"
+          f"{r['upper'] / 1e-2:>13.3f}{r['hands'] / 1e-2:>13.3f}")
+gt_bw = np.mean([P.bandwidth_hz(m) for m in data.eval_motions])
+print(f"ground truth bandwidth: {gt_bw:.1f} Hz (95 % of the velocity's power below it)")
+
+# %% [markdown]
+# TAKEAWAY_SMOOTHNESS
+
+# %% [markdown]
 # **What reproduces and what does not, so far.** The printed lines are the evidence; this reads them
 # as of this execution (`n` in the summary says how many seeds each row has; the sweep resumes where it
 # stopped, and the rows with one seed print "no test").

@@ -320,12 +320,20 @@ show_animation([clip.motion.slice(0, 240), gen.motion.slice(0, 240)], labels=["g
 # lower instead of Eq. 10's three), `use_text=False` (alpha = 1: audio only), `use_tcn_view=False`
 # (the mean view stands in for Eq. 12's TCN), `use_full_body=False` (no Eq. 15). `python -m m3g_lite
 # train-predictor --ablation no-text ...` trains one; notebook 07 compares them.
+#
+# Two more switches are **m3g_lite's deviations**, not the paper's, off in the shipped model
+# (`stage2.DEVIATIONS`): the body hears the speech only through one cross-attention whose queries,
+# after the 8 seed frames, carry nothing but their position (Eq. 9), while the face reads the fused
+# audio frame by frame. `frame-audio` (`body_audio="attention+frame"`) adds each frame's fused audio
+# to `h_body` too; `seed-dropout` (`seed_dropout=0.3`) trains 30 % of the windows without their seed
+# frames, so the model cannot lean on the seed alone (generation's first window has no real seed).
+# Notebook 07's ablation table says whether either makes the body follow the speech better.
 
 # %%
-from m3g_lite.stage2 import ABLATIONS, ablation_config
+from m3g_lite.stage2 import ABLATIONS, DEVIATIONS, ablation_config
 from m3g_lite.predictor import TokenPredictor
 
-for name in ABLATIONS:
+for name in (*ABLATIONS, *DEVIATIONS):
     torch.manual_seed(0)
     n = sum(p.numel() for p in TokenPredictor(ablation_config(name, speakers=data.speakers)).parameters())
     print(f"{name:>20}: {n:>9,} parameters")
