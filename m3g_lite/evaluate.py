@@ -28,7 +28,8 @@ over generation seeds (the paper: 5 runs). The rows, all computed the same way:
 Every row also gets the paired columns of :data:`PAIRED` (:mod:`m3g_lite.pairing`): FGD and
 Diversity compare distributions and cannot see whether a motion belongs to its own audio; Sync
 and Sync gap can (for "mismatched audio" the Sync gap goes negative: its motion follows the other
-clip), and Accel says how much jerkier than the data the motion is. :func:`paired_gap_test`
+clip), BC excess is BC minus its chance level against shifted audio (which jitter cannot raise), and
+Accel says how much jerkier than the data the motion is. :func:`paired_gap_test`
 tests a row's matched-minus-mismatched gap over clips x seeds.
 
 Generation is seeded by each clip's first 8 ground-truth frames, as in EMAGE's
@@ -67,15 +68,17 @@ METRICS = ("FGD", "BC", "Diversity", "MSE", "LVD")
 # Paired columns (m3g_lite.pairing; not in the paper): do the motions follow *their own* speech, and how
 # jerky are they? Sync: lag-0 correlation of the gesturing joints' speed with the clip's onset envelope;
 # Sync gap: Sync minus the mean correlation with the other test clips' audio (matched minus mismatched);
+# BC excess: BC minus BC against the same audio shifted by 2-4 s (the BC that jitter cannot raise);
 # Accel: mean joint acceleration over the ground truth's (1 = as smooth as the data).
-PAIRED = ("Sync", "Sync gap", "Accel")
-PAIRED_UNITS = {"Sync": "Pearson r", "Sync gap": "difference of Pearson r", "Accel": "ratio to ground truth"}
+PAIRED = ("Sync", "Sync gap", "BC excess", "Accel")
+PAIRED_UNITS = {"Sync": "Pearson r", "Sync gap": "difference of Pearson r", "BC excess": "difference of BC",
+                "Accel": "ratio to ground truth"}
 TRAINING_MEAN = "training mean pose"  # the floor row: needs the training motions, printed last by format_table
 METHODS = ("ground truth", "reconstruction", "M3G", "M3G argmax", "single-granular", "random tokens",
            "mismatched audio", TRAINING_MEAN)
 DETERMINISTIC = ("ground truth", "reconstruction", "M3G argmax", TRAINING_MEAN)  # run once, whatever ``seeds``
 HIGHER_IS_BETTER = {"FGD": False, "BC": True, "Diversity": True, "MSE": False, "LVD": False,
-                    "Sync": True, "Sync gap": True, "Accel": None}  # None: 1 (the data's own value) is best
+                    "Sync": True, "Sync gap": True, "BC excess": True, "Accel": None}  # None: 1 (the data's own value) is best
 CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
 
 
@@ -92,7 +95,8 @@ def score(gt: list[Motion], gen: list[Motion], wavs: list, onsets: list[np.ndarr
     accel = [P.smoothness(g).acceleration / max(P.smoothness(t).acceleration, 1e-12) for g, t in zip(gen, gt)]
     return {"FGD": M.fgd(gt, gen), "BC": float(np.mean([M.beat_consistency(g, w) for g, w in zip(gen, wavs)])),
             "Diversity": M.diversity(gen), "MSE": M.face_mse(gt, gen), "LVD": M.face_lvd(gt, gen),
-            "Sync": float(sync.mean()), "Sync gap": float(gap.mean()), "Accel": float(np.mean(accel)),
+            "Sync": float(sync.mean()), "Sync gap": float(gap.mean()),
+            "BC excess": float(np.mean([P.bc_excess(g, w) for g, w in zip(gen, wavs)])), "Accel": float(np.mean(accel)),
             "sync_per_clip": [float(v) for v in sync], "gap_per_clip": [float(v) for v in gap]}
 
 

@@ -25,12 +25,17 @@ are m3g_lite's, defined here and taught in notebook 07.
   :func:`bandwidth_hz`: the frequency below which 95 % of their velocity's
   power lies (real gesture: a few Hz; jitter spreads it towards 15 Hz).
 
-Not here yet: a BC that jitter does not raise. Two attempts were measured and
-failed on the corpus's test clips (Gaussian noise of 0.005 rad on every pose
-angle raises BC from 0.65-0.72 to about 0.88): computing BC on the motion
-low-passed at the ground truth's own bandwidth (4th-order Butterworth, zero
-phase) still gave 0.84-0.87, and also requiring each beat's speed minimum to
-have the prominence of the ground truth's typical one still gave 0.85-0.90.
+- :func:`bc_excess`: BC against the clip's own audio minus BC against the same
+  audio shifted by 2-4 s, the BC that jitter cannot raise. On the corpus's test
+  clips Gaussian noise of 0.005 rad on every pose angle raises BC from 0.65-0.72
+  to about 0.88, and takes the excess from +0.03..+0.10 to about 0 (notebook 07).
+  Three attempts before it failed, measured on the same clips: BC on the motion
+  low-passed at the ground truth's own bandwidth (4th-order Butterworth, zero
+  phase) still gave 0.84-0.87 with noise; also requiring each beat's speed minimum
+  to have the prominence of the ground truth's typical one, 0.85-0.90; a beat
+  F-score (the harmonic mean of BC and its reverse, the share of motion beats near
+  an onset) rose from 0.73-0.78 to 0.78-0.84, because onsets come 2-4 times a
+  second, and with BC's 0.3 s width nearly every instant is near one.
 
 Shapes: T frames (30 fps), J joints, N clips, L lags.
 """
@@ -47,7 +52,7 @@ from .skeleton import JOINT_NAMES, PARTS
 
 __all__ = ["SYNC_JOINTS", "MIN_SHIFT_S", "speed_envelope", "onset_envelope", "lagged_correlation", "ShiftTest",
            "shift_test", "synchrony_matrix", "Retrieval", "retrieval", "matched_gap", "bc_shift_curve",
-           "Smoothness", "smoothness", "bandwidth_hz"]
+           "EXCESS_SHIFTS_S", "bc_excess", "Smoothness", "smoothness", "bandwidth_hz"]
 
 # The joints that gesture: arms and head of the upper body, and every finger joint.
 SYNC_JOINTS: tuple[int, ...] = tuple(JOINT_NAMES.index(n) for n in (
@@ -183,6 +188,40 @@ def bc_shift_curve(motion: Motion, audio, shifts_s: Sequence[float], sr: int | N
     _check_motion(motion, "bc_shift_curve")
     beats, onsets = M.motion_beats(motion), M.audio_onsets(audio, sr)
     return np.array([M.beat_score(beats, onsets + d, len(motion) / motion.fps) for d in shifts_s])
+
+
+# Shifts of the audio (s) that give BC's chance level for one motion: far enough (>= MIN_SHIFT_S) that the
+# shifted onsets are other speech, near enough that most of them stay inside the clip.
+EXCESS_SHIFTS_S: tuple[float, ...] = tuple(sorted({sign * (2.0 + 0.25 * k) for k in range(9) for sign in (-1, 1)}))
+
+
+def bc_excess(motion: Motion, audio, sr: int | None = None, shifts_s: Sequence[float] = EXCESS_SHIFTS_S) -> float:
+    """BC against the clip's own audio minus its mean BC against the same audio shifted by 2-4 s.
+
+    BC rises with any motion beat near any onset, so jitter (a beat every few frames) raises it
+    towards 0.9 whatever the audio; against shifted audio it rises just as much. What is left after
+    subtracting that chance level is the part of BC that needs the motion's beats to be *on its own*
+    onsets: jitter cannot raise it (measured in notebook 07: noise drives it to about 0), and for
+    motion that follows its speech it is positive. Shifts whose onsets all fall outside BC's 2 s margins
+    are skipped; a clip too short for any shift is an error."""
+    from . import metrics as M
+
+    _check_motion(motion, "bc_excess")
+    beats, onsets, dur = M.motion_beats(motion), M.audio_onsets(audio, sr), len(motion) / motion.fps
+    try:
+        at_zero = M.beat_score(beats, onsets, dur)
+    except ValueError as e:
+        raise ValueError(f"bc_excess: {e} (a {dur:.1f} s clip; use clips of 8 s or more)") from e
+    chance = []
+    for d in shifts_s:
+        try:
+            chance.append(M.beat_score(beats, onsets + d, dur))
+        except ValueError:  # no shifted onset left inside the margins
+            continue
+    if not chance:
+        raise ValueError(f"bc_excess: a {dur:.1f} s clip has no audio onsets inside BC's margins under any of the "
+                         f"shifts {min(shifts_s)}..{max(shifts_s)} s; use clips of 8 s or more")
+    return float(at_zero - np.mean(chance))
 
 
 class Smoothness(NamedTuple):

@@ -113,3 +113,23 @@ def test_smoothness_and_bandwidth_see_jitter(clip):
     assert n.acceleration > 2 * s.acceleration and n.jerk > 2 * s.jerk
     assert P.bandwidth_hz(noisy) > 2 * P.bandwidth_hz(motion)
     assert P.bandwidth_hz(waving(300, hz=2.0, amp=0.1)) == pytest.approx(2.0, abs=0.2)
+
+
+def test_bc_excess_is_positive_for_the_data_and_not_raised_by_jitter(clip):
+    motion, wav = clip
+    noisy = dataclasses.replace(motion, poses=motion.poses
+                                + np.random.default_rng(0).normal(0, 0.005, motion.poses.shape).astype(np.float32))
+    assert M.beat_consistency(noisy, wav) > M.beat_consistency(motion, wav) + 0.1  # jitter raises BC ...
+    real, jittered = P.bc_excess(motion, wav), P.bc_excess(noisy, wav)
+    assert real > 0.02 and jittered < real / 2  # ... and not the excess over shifted audio
+    shifts = P.bc_shift_curve(motion, wav, P.EXCESS_SHIFTS_S)
+    assert real == pytest.approx(M.beat_consistency(motion, wav) - shifts.mean(), abs=1e-12)
+
+
+def test_bc_excess_needs_a_clip_long_enough_for_a_shift(clip):
+    motion, wav = clip
+    from m3g_lite.audio import load_audio
+
+    samples = load_audio(wav).samples[: 16000 * 3]
+    with pytest.raises(ValueError, match="bc_excess.*3.0 s clip"):
+        P.bc_excess(motion.slice(0, 90), samples)
