@@ -100,6 +100,11 @@ def test_paired_columns_see_the_pairing(evaluation):
     assert by["ground truth"]["Accel"] == 1.0 and by["random tokens"]["Accel"] > 5
     assert by["ground truth"]["Sync gap"] > 0.05 > by["mismatched audio"]["Sync gap"]
     assert by[TRAINING_MEAN]["Sync"] == 0.0  # a statue's speed is constant: it correlates with nothing
+    # BC excess: the data's beats sit on its own onsets; random tokens' jitter has a high BC, no excess
+    bc = {e["method"]: e["BC"]["mean"] for e in evaluation["summary"]}
+    assert bc["random tokens"] > bc["ground truth"]
+    assert by["ground truth"]["BC excess"] > 0.02 > abs(by["random tokens"]["BC excess"])
+    assert by[TRAINING_MEAN]["BC excess"] == 0.0  # no beats at all: BC 0 against any audio
     gap = paired_gap_test(rows, "M3G")
     assert gap["n"] == 8 and 0 <= gap["positive"] <= 8 and 0 < gap["p"] <= 1
     with pytest.raises(ValueError, match="at least 2"):

@@ -164,19 +164,11 @@ print(f"{len(onsets)} onsets ({len(onsets) / (len(clip) / 30):.1f} per s), right
 # the speech, BC should peak at zero shift. Over all 8 held-out clips of the corpus (test and val):
 
 # %%
+from m3g_lite import pairing as P
+
 clips8 = test + folder.clips("val")
-pre = [(M.motion_beats(c.motion), onset_times(load_audio(folder.paths(c.id).wav).samples), len(c) / 30)
-       for c in clips8]
 shifts = np.array([-1.0, -0.5, -0.25, -0.1, 0.0, 0.1, 0.25, 0.5, 1.0])
-curve = []
-for d in shifts:
-    per_clip = []
-    for bts, ons, dur in pre:
-        o = ons + d
-        o = o[(o >= 2) & (o <= dur - 2)]
-        per_clip.append(np.mean([np.exp(-np.abs(o[:, None] - b[None]).min(1) ** 2 / (2 * 0.09)).mean()
-                                 if len(b) else 0.0 for b in bts]))
-    curve.append(np.mean(per_clip))
+curve = np.mean([P.bc_shift_curve(c.motion, folder.paths(c.id).wav, shifts) for c in clips8], axis=0)  # (L,)
 for d, v in zip(shifts, curve):
     print(f"audio shifted {d:+.2f} s: BC {v:.3f}")
 
@@ -197,6 +189,23 @@ print(f"+ 0.02 rad noise : BC {M.beat_consistency(noisy, wav):.3f}  (the motion 
 # *Takeaway:* a higher BC is not always better. Jerky motion (random tokens, or our sampled
 # generations, notebook 06) has more beats and so a *higher* BC than the ground truth. Read BC
 # next to the ground truth's value and next to a measure of smoothness, never alone.
+#
+# **A BC that jitter cannot raise.** Jitter raises BC against *any* audio: against the same speech
+# shifted by a few seconds it scores just as high. So subtract that chance level: `P.bc_excess` is BC
+# against the clip's own audio minus its mean BC against the audio shifted by 2 to 4 s (either way,
+# in steps of 0.25 s). Motion whose beats sit on its own onsets keeps a positive excess; beats that
+# are everywhere do not. The same clip, with growing noise:
+
+# %%
+for sd in (0.0, 0.002, 0.005, 0.02):
+    m = clip.motion if sd == 0 else dataclasses.replace(
+        clip.motion, poses=clip.motion.poses + np.random.default_rng(0).normal(0, sd, clip.motion.poses.shape))
+    print(f"noise {sd:<5} rad: BC {M.beat_consistency(m, wav):.3f}, BC excess {P.bc_excess(m, wav):+.3f}")
+
+# %% [markdown]
+# *Takeaway:* noise pushes BC up towards 0.9 and the excess down to about zero: the excess keeps
+# only the part of BC that needs the beats on the clip's own onsets. Tables from section 4 on carry
+# both: BC for comparison with the paper, BC excess (a paired column) for what it means.
 
 # %% [markdown]
 # ## 3. Diversity and the face metrics
@@ -294,8 +303,6 @@ for m in ("FGD", "Diversity", "MSE", "LVD"):
 # truth, M3G (3 generation seeds) and M3G driven by another clip's speech.
 
 # %%
-from m3g_lite import pairing as P
-
 own = [P.onset_envelope(c.audio) for c in test]  # (T,) per clip, from the predictor's own audio features
 moving = {"ground truth": [real],
           "M3G": [[generate_for(m3g, c, vocab, seed=s) for c in test] for s in range(3)],
@@ -520,10 +527,12 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 # 2. **BC's window.** Recompute the shift curve of section 2 with sigma 0.1 s instead of 0.3 s.
 #    Does BC separate aligned from shifted audio better? What does a smaller sigma do to jittery
 #    motion's score?
-# 3. **A BC that jitter does not raise** (open). Design a variant of BC that added noise (0.005 rad
-#    on every pose angle) does not raise above the ground truth's, while it still peaks at zero shift
-#    for the ground truth. The docstring of `m3g_lite/pairing.py` lists two attempts that failed and
-#    by how much: start from why they failed.
+# 3. **Why the other fixes of BC fail.** The docstring of `m3g_lite/pairing.py` lists three
+#    attempts at a BC that jitter does not raise that failed before `bc_excess`, with their numbers.
+#    Pick one, reproduce its number on a test clip with 0.005 rad of noise, and explain from the
+#    onset rate printed in section 2 why it could not work. Then: can `bc_excess` be fooled? Build a
+#    motion that scores a high excess without following the speech (hint: what does it assume about
+#    the audio's own structure at 2-4 s?).
 # 4. *(Conceptual)* Why must FGD use the same feature network to compare two papers' numbers, and
 #    what would you need to compare ours with the paper's?
 
