@@ -158,3 +158,15 @@ def test_makefile_defines_the_readme_targets():
         )
     assert "scripts/setup_env.sh" in makefile
     assert (ROOT / ".ci" / "run").stat().st_mode & 0o111, ".ci/run is not executable"
+
+
+def test_package_import_is_light_and_reaches_submodules():
+    """``import m3g_lite`` loads neither torch nor librosa; ``m3g_lite.audio`` works after it."""
+    import subprocess
+    import sys
+
+    code = ("import sys, m3g_lite; heavy = [m for m in ('torch', 'librosa') if m in sys.modules]; "
+            "f = m3g_lite.audio.frame_features; "
+            "missing = not hasattr(m3g_lite, 'no_such_module'); print(heavy, f.__name__, missing)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "[] frame_features True"
