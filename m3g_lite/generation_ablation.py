@@ -15,7 +15,9 @@ MSE, LVD) and its paired ones (Sync, Sync gap, Accel). Two kinds of row:
   ``G=4``: compare ``no-transtcn`` with ``G=4`` (same tokenizer seed, one change), and ``G=4``
   with ``full`` (the shipped tokenizer is sweep seed 1) to see what the tokenizer's seed alone does.
 
-Every row is trained at training seeds 0..seeds-1, and each trained model generates at generation
+Every row is trained like the shipped predictor (1000 steps, batch 32; at 300 steps the full model's
+motion does not yet follow its speech: its paired columns sit at their floor, notebook 07), at
+training seeds 0..seeds-1, and each trained model generates at generation
 seeds 0..gen_seeds-1 (the paper: 5 runs). The unit of the Welch test against ``full`` is the
 training seed (its generation seeds averaged first): seeds of one model are not independent
 models. The paired gap test pools clips x generation seeds x training seeds.
@@ -67,7 +69,7 @@ def load_results(path, steps: int | None = None, gen_seeds: int | None = None) -
     return [r for (a, s, g), r in last.items() if (a, s) in done]
 
 
-def run_generation_ablation(root, rows=None, steps: int = 300, seeds: int = 3, gen_seeds: int = 5,
+def run_generation_ablation(root, rows=None, steps: int = 1000, seeds: int = 3, gen_seeds: int = 5,
                             batch_size: int = 32, threads: int = 1, tokenizer=CHECKPOINTS / "tokenizer_mgvqvae.pt",
                             sweep_dir=SWEEP_DIR, results: str | Path | None = None,
                             log=lambda msg: None) -> list[dict]:
@@ -175,7 +177,9 @@ def add_cli(sub) -> None:
     p.add_argument("--tokenizer", default=str(CHECKPOINTS / "tokenizer_mgvqvae.pt"),
                    help="the tokenizer of the predictor-ablation rows")
     p.add_argument("--sweep-dir", default=str(SWEEP_DIR), help="where the tokenizer rows' checkpoints are")
-    p.add_argument("--steps", type=int, default=300)
+    p.add_argument("--steps", type=int, default=1000,
+                   help="training steps per model (default: the shipped predictor's 1000; at 300 it does not yet "
+                        "follow the speech, notebook 07)")
     p.add_argument("--seeds", type=int, default=3, help="training seeds")
     p.add_argument("--gen-seeds", type=int, default=5, help="generation seeds per trained model (paper: 5)")
     p.add_argument("--batch-size", type=int, default=32)

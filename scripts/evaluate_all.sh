@@ -2,7 +2,8 @@
 # The results notebook 07 loads: exactly how they were made (run from the repository root).
 #   results/evaluation.json             python -m m3g_lite evaluate (Table 1 rows + baselines, 5 generation seeds)
 #   results/predictor_ablation.jsonl    python -m m3g_lite ablate-predictor (Table 3 and Table 2's generation
-#                                       half: 11 rows x 3 training seeds x 5 generation seeds)
+#                                       half: 13 rows x 3 training seeds x 5 generation seeds, 1000 steps
+#                                       each: about 11 minutes of one core per model, 7 hours in all)
 # evaluation.json is written to a temporary name first and renamed, so a failed run loses nothing; the
 # ablation appends one finished (row, training seed) at a time and skips those already there, so it can be
 # stopped and resumed. Its tokenizer rows (no-transtcn, G=1..5) need the sweep's checkpoints in
@@ -13,5 +14,5 @@ PY=${PY:-.venv/bin/python}
 mkdir -p results
 "$PY" -m m3g_lite evaluate --data data_samples --seeds "${SEEDS:-5}" --threads "${THREADS:-1}" --json \
     > results/evaluation.json.tmp && mv results/evaluation.json.tmp results/evaluation.json
-"$PY" -m m3g_lite ablate-predictor --data data_samples --steps "${STEPS:-300}" --seeds "${ABL_SEEDS:-3}" \
+"$PY" -m m3g_lite ablate-predictor --data data_samples --steps "${STEPS:-1000}" --seeds "${ABL_SEEDS:-3}" \
     --gen-seeds "${SEEDS:-5}" --threads "${THREADS:-1}" --results results/predictor_ablation.jsonl --json > /dev/null
