@@ -288,12 +288,14 @@ print(f"\nseeds whose every upper and hands series is alive (>= x{ALIVE}) on the
 # rule out (exercise 6 asks for a cure). The shipped tokenizer is the first seed whose every upper
 # and hands series is alive on the *validation* clips, a rule fixed before its test figures were read
 # (`scripts/train_checkpoints.sh`); sections 3-5 were measured on it, and these rows say how typical
-# it is. The other variants' rows (one or two seeds so far) add two measured facts. With Eq. 6's
-# compensated start the upper body's 4- and 8-frame series end 1500 steps carrying almost nothing
-# (about x1.0 in both seeds), while the literal reading, with the same codebook cures and dropout,
-# keeps every series alive: the start is not the whole story, and why the compensated one loses its
+# it is. The other variants' rows (up to three seeds so far, `[k/n]` says) add two measured facts.
+# With Eq. 6's compensated start the upper body's 4- and 8-frame series end 1500 steps carrying
+# almost nothing (about x1.0 in every seed), while the literal reading, with the same codebook cures
+# and dropout, keeps nearly all its series alive (the exception, printed in brackets, is one seed's
+# upper 8-frame series): the start is not the whole story, and why the compensated one loses its
 # coarse series is still open. And without coarse-to-fine dropout (`plain-sum`) the hands' 2-, 4- and
-# 8-frame series carry nothing: the 1-frame series does all the work, which is what the dropout is for.
+# 8-frame series carry nothing in every seed: the 1-frame series does all the work, which is what
+# the dropout is for.
 
 # %% [markdown]
 # ## 6. The paper's tables in miniature, with their floors
@@ -447,7 +449,15 @@ gt_bw = np.mean([P.bandwidth_hz(m) for m in data.eval_motions])
 print(f"ground truth bandwidth: {gt_bw:.1f} Hz (95 % of the velocity's power below it)")
 
 # %% [markdown]
-# TAKEAWAY_SMOOTHNESS
+# *Takeaway:* the recipe does not buy smoothness cheaply here. Weighting the acceleration term 3x
+# gains little (about 2.1x to 2.0x the data's acceleration) for about 8 % more upper-body error;
+# 10x brings the reconstruction to about 1.6x and its bandwidth from about 13 Hz to 9 Hz, for about
+# 35 % more upper-body error and 8 % more on the hands. Twice the steps lowers the error (upper
+# body about a quarter) and the jerkiness a little (about 2.0x): training longer helps without a
+# trade, but slowly. One seed each, so read these as sizes, not tests. The shipped recipe keeps
+# Eq. 7's weights of 1: the jitter is the price of quantising one token per frame at this budget,
+# and notebook 07 reads its Accel column knowing that the tokenizer, not the predictor, sets most
+# of it.
 
 # %% [markdown]
 # **What reproduces and what does not, so far.** The printed lines are the evidence; this reads them
@@ -461,15 +471,17 @@ print(f"ground truth bandwidth: {gt_bw:.1f} Hz (95 % of the velocity's power bel
 #   runs at twice the steps lower both (and bring both below the k-means floor) and open a gap in the
 #   paper's direction; twice the width helps both a little without separating them (one seed each,
 #   so a lead, not a test: 5 seeds at 3000 steps would be, about two hours of one core).
-# - **Eq. 6** (both readings, 2 seeds each, against the shipped recipe, which is the paper's
-#   "Unscaled" row): the paper finds the division helps; here it hurts. With the compensated start
-#   the error is higher on every body part, significantly on four of five columns; with the literal
-#   one it is higher on four, not yet significantly. This is why the shipped recipe leaves Eq. 6 out.
-# - **Coarse-to-fine dropout** (`plain-sum` is without it; 2 seeds): without it the error is *lower*
-#   on the upper body (significantly) and on face and lower body (not significantly), higher on the
-#   translation (significantly); but section 5's health table shows what the dropout buys: without it
-#   the hands' coarse series carry nothing, in both seeds. A trade between reconstruction and series
-#   that carry information, which the course's recipe makes in favour of the granularities.
+# - **Eq. 6** (both readings, 3 seeds each, against the shipped recipe, which is the paper's
+#   "Unscaled" row): the paper finds the division helps; here it hurts. With either start the error
+#   is higher on every column: significantly on face, upper body and hands with the compensated
+#   start, on face and upper body with the literal one. This is why the shipped recipe leaves Eq. 6
+#   out.
+# - **Coarse-to-fine dropout** (`plain-sum` is without it; 3 seeds): without it the error is *lower*
+#   on the upper body (significantly) and on the face (not significantly), about the same on hands
+#   and lower body, and higher on the translation (significantly at 2 seeds, no longer at 3); but
+#   section 5's health table shows what the dropout buys: without it the hands' coarse series carry
+#   nothing, in every seed. A trade between reconstruction and series that carry information, which
+#   the course's recipe makes in favour of the granularities.
 # - **TransTCN** (Table 3's "w/o TransTCN" is `tcn-decoder`; 2 seeds): the plain TCN decoder
 #   reconstructs face and upper body significantly better here, the hands about at p = 0.05, the lower
 #   body somewhat worse: the paper's largest Table 3 effect is not reproduced on this corpus.
@@ -536,6 +548,10 @@ explorer
 #   the VQ-VAE significantly on face, upper body, lower body and translation, and not on the hands,
 #   where one seed at twice the steps points to under-training; the other rows fill in as the
 #   resumable sweep runs.
+# - Every tokenizer's reconstruction is about twice as jerky as the data. For the VQ-VAE that is
+#   quantisation (its decoder fed continuous latents is nearly as smooth as the data); the MGVQ-VAE
+#   is significantly smoother than the VQ-VAE; the recipe buys smoothness only with error (Eq. 7's
+#   acceleration term x10) or slowly, with more steps.
 #
 # ## Exercises
 # 1. **Kernel scaling by hand** (checked below). Then explain why dividing a conv by a constant changes

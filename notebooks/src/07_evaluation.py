@@ -398,9 +398,17 @@ print(f"M3G's gap / the ground truth's: {m3g_gap / gt_gap:.2f}")
 # truth's (the printed ratio): the model's speed tracks the onsets more tightly than the corpus's
 # own motion, whose gestures vary more. The mismatched row's gap is about zero: that motion follows
 # the speech that drove it, not the clip it is scored against. The single-granular model follows its
-# speech too, with a smaller gap. Where M3G falls short is the Accel column: its gesturing joints
-# accelerate more than twice as much as the data's, and the tokenizer's reconstruction alone already
-# about twice, so smoothness, not listening, is this model's weak point.
+# speech too, with a smaller gap.
+#
+# BC excess (BC over its chance level against shifted audio, section 2) tells the finer story. The
+# ground truth's beats keep the largest excess, the reconstruction and M3G argmax about half of it;
+# sampled M3G keeps little more than M3G driven by *another* clip's audio (compare the two rows and
+# the `*`): its speed rises and falls with the speech in the large (Sync), but many of its stops
+# are jitter, placed wherever. The single-granular model's excess is negative. Where M3G falls short
+# most is the Accel column: its gesturing joints accelerate more than twice as much as the data's,
+# and the tokenizer's reconstruction alone already about twice (notebook 04, "How smooth is a
+# reconstruction?", traces it to quantising one token per frame), so smoothness, not listening, is
+# this model's weak point.
 
 # %% [markdown]
 # ## 6. One small evaluation, live
@@ -500,7 +508,8 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 # - **Audio dependence**: mismatched audio scores about like matched audio on the five metrics of
 #   section 4, which cannot see the pairing; the paired metrics of section 5 can, and they show M3G's
 #   motion following its own speech (the gap test's line for M3G) where the mismatched row's gap is
-#   about zero.
+#   about zero. BC excess adds a limit: sampled M3G's stops land on its own onsets barely more often
+#   than on another clip's; it follows the speech's envelope more than its beats.
 # - **Ablations**: the significance lines of section 7 are the whole story; differences without a
 #   `*` are within seed-to-seed noise at 300 steps and 3 seeds.
 # - **BC** ranks jerky motion high; it cannot be read as "better" on its own.
