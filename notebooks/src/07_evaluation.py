@@ -13,10 +13,12 @@
 #
 # **Modules explained:** `m3g_lite.metrics` (`fgd`, `beat_consistency`, `diversity`, `face_mse`,
 # `face_lvd`), `m3g_lite.feature_net` (FGD's network), `m3g_lite.pairing` (paired metrics),
-# `m3g_lite.evaluate` (the tables).
+# `m3g_lite.evaluate` (the tables), `m3g_lite.generation_ablation` (Tables 3 and 2 for generation).
 #
-# The sweep behind the tables takes about half an hour on a 2-core CPU, so the notebook loads its
-# results (`results/*.json`, written by `scripts/evaluate_all.sh`) and reruns a small piece live.
+# The runs behind the tables take hours on a 2-core CPU (the ablation alone about 11 minutes of one
+# core per trained model), so the notebook loads their results (`results/evaluation.json` and
+# `results/predictor_ablation.jsonl`, written by `scripts/evaluate_all.sh`, which resumes where it
+# stopped) and reruns a small piece live.
 
 # %%
 import m3g_lite
@@ -427,8 +429,8 @@ print(format_table(summarize(rows)))
 # ## 7. Ablations (the paper's Table 3, and Table 2's generation half, in miniature)
 #
 # `python -m m3g_lite ablate-predictor --data data_samples --results results/predictor_ablation.jsonl`
-# (`m3g_lite/generation_ablation.py`) trains one predictor per row and training seed, 300 steps
-# each (the shipped model has 1000), and lets each trained model generate at 5 generation seeds.
+# (`m3g_lite/generation_ablation.py`) trains one predictor per row and training seed, 1000 steps
+# each like the shipped model, and lets each trained model generate at 5 generation seeds.
 # Three kinds of row:
 #
 # - **Table 3's predictor switches**, on the shipped tokenizer: `full`, and each of `no-text`,
@@ -445,7 +447,8 @@ print(format_table(summarize(rows)))
 #   with `full` (whose tokenizer is sweep seed 1) to see what the tokenizer's seed alone does.
 #
 # The unit of each test is the trained model: a row's generation seeds are averaged first, and `n`
-# counts training seeds. `*`: Welch's p < 0.05 against `full`.
+# counts training seeds. `*`: Welch's p < 0.05 against `full`. The whole table is about 7 hours of
+# one core; rows fill in over sessions, and the first line printed says which are still to run.
 
 # %%
 from m3g_lite.evaluate import PAIRED
@@ -466,6 +469,27 @@ print("held-out token accuracy (seeded tokens left out; mean of parts, series 1-
 print("  " + ", ".join(f"{k} {np.mean(v):.3f}" for k, v in acc.items()))
 
 # %% [markdown]
+# Two checks on the table itself. `full` at training seed 0 is trained exactly like the shipped
+# checkpoint (same seed, steps, batch and thread count), so its rows must equal section 4's M3G
+# row; and why 1000 steps: the same full model after 300 steps
+# (`results/predictor_ablation_300steps.jsonl`, one training seed).
+
+# %%
+shipped = {e["method"]: e for e in ev["summary"]}["M3G"]
+full0 = [r for r in ab_rows if r["ablation"] == "full" and r["seed"] == 0]
+if full0:
+    same = all(abs(np.mean([r[m] for r in full0]) - shipped[m]["mean"]) < 1e-9 for m in ("FGD", "Sync", "Accel"))
+    print(f"full, training seed 0 == the shipped model's evaluation (FGD, Sync, Accel over 5 seeds): {same}")
+short = load_results(RESULTS / "predictor_ablation_300steps.jsonl")
+for label, rs in (("300 steps", short), ("1000 steps", full0)):
+    if rs:
+        print(f"full after {label:>10}: " + ", ".join(f"{m} {np.mean([r[m] for r in rs]):+.3f}" for m in PAIRED))
+
+# %% [markdown]
+# *Takeaway:* the ablation reproduces the shipped model bit for bit, and at 300 steps the model has
+# not yet learnt to follow the speech (its synchrony and gap are near zero, the statue's level):
+# a 300-step ablation would compare rows whose paired columns are all at their floor.
+#
 # The significance lines, computed from the table: for each row and column with p < 0.05 against
 # `full`, which way it goes (for Accel, closer to the data's 1 is better), and the matched-minus-
 # mismatched gap test of every row over clips x generation seeds x training seeds. BC is left out
@@ -500,9 +524,13 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #
 # - **M3G vs the single-granular model**: the verdict lines of section 4 show the single-granular
 #   model ahead of M3G on every column they test (FGD, Diversity, face MSE and LVD), with either way
-#   of choosing M3G's tokens. The paper's main claim does not reproduce on our corpus at our budget.
-#   Both predictors are trained 1000 steps on healthy tokenizers whose codebooks use 60-96 % of their
-#   codes in training: many distinct tokens to predict, and M3G has four series per part.
+#   of choosing M3G's tokens. On the paired columns of section 5 it is the other way round, each
+#   with a `*`: M3G's motion follows its own speech more (Sync, Sync gap, BC excess) and is less
+#   jerky (Accel) than the single-granular model's. So the paper's main claim splits on our corpus
+#   at our budget: the single-granular model matches the data's distribution better, the
+#   multi-granular one follows the speech better and more smoothly. Both predictors are trained 1000
+#   steps on healthy tokenizers whose codebooks use 60-96 % of their codes in training: many distinct
+#   tokens to predict, and M3G has four series per part.
 # - **The floors**: on the face, M3G is above the statue in both face columns; the reconstruction is
 #   far below it, so the gap is the predictor's, not the tokenizer's.
 # - **Audio dependence**: mismatched audio scores about like matched audio on the five metrics of
