@@ -484,11 +484,20 @@ short = load_results(RESULTS / "predictor_ablation_300steps.jsonl")
 for label, rs in (("300 steps", short), ("1000 steps", full0)):
     if rs:
         print(f"full after {label:>10}: " + ", ".join(f"{m} {np.mean([r[m] for r in rs]):+.3f}" for m in PAIRED))
+print("Sync gap per training seed (mean of its 5 generation seeds):")
+for name in dict.fromkeys(r["ablation"] for r in ab_rows):
+    per = {}
+    for r in ab_rows:
+        if r["ablation"] == name:
+            per.setdefault(r["seed"], []).append(r["Sync gap"])
+    print(f"  {name:>14}: " + ", ".join(f"seed {k} {np.mean(v):+.3f}" for k, v in sorted(per.items())))
 
 # %% [markdown]
 # *Takeaway:* the ablation reproduces the shipped model bit for bit, and at 300 steps the model has
 # not yet learnt to follow the speech (its synchrony and gap are near zero, the statue's level):
-# a 300-step ablation would compare rows whose paired columns are all at their floor.
+# a 300-step ablation would compare rows whose paired columns are all at their floor. The per-seed
+# lines show how much one row moves between two trained models: read every difference between rows
+# against that.
 #
 # The significance lines, computed from the table: for each row and column with p < 0.05 against
 # `full`, which way it goes (for Accel, closer to the data's 1 is better), and the matched-minus-
@@ -538,13 +547,23 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #   motion following its own speech (the gap test's line for M3G) where the mismatched row's gap is
 #   about zero. BC excess adds a limit: sampled M3G's stops land on its own onsets barely more often
 #   than on another clip's; it follows the speech's envelope more than its beats.
-# - **Ablations**: the significance lines of section 7 are the whole story; differences without a
-#   `*` are within seed-to-seed noise at 300 steps and 3 seeds.
+# - **Ablations** (section 7; 1000 steps, the training seeds each row has so far, 5 generation
+#   seeds each): the significance lines are the evidence, and differences without a `*` are within
+#   seed-to-seed noise. Three readings, as of this execution. (1) *Without TransTCN* the predictor's
+#   motion stops following its speech: its gap test is the only one that is not significant, and
+#   its gap is far below `G=4`'s, trained on a tokenizer of the same seed, while its FGD is no
+#   worse: the paper's largest Table 3 effect shows up here on a paired metric, not on FGD (two
+#   seeds: a strong lead, not yet a test between the rows). (2) *Neither listening deviation helps
+#   the paired columns*: `frame-audio` lowers FGD and raises Diversity but makes the motion
+#   significantly jerkier; `seed-dropout` costs FGD; their gaps are within noise of `full`'s. Both
+#   stay off. (3) *The training seed matters as much as any switch*: `full`'s gap is far larger at
+#   training seed 0 (the shipped model) than at seed 1, so a claim about "the model" needs several
+#   trained models, which is why the unit of every test here is the trained model.
 # - **BC** ranks jerky motion high; it cannot be read as "better" on its own.
 #
 # Why our numbers can differ from the paper's: 8.6 minutes of synthetic speech and motion instead
 # of hours of motion capture; small models trained minutes on a CPU; our own FGD network; face
-# metrics on parameters; 3 seeds. What would settle it: the same commands on BEAT2 with a GPU
+# metrics on parameters; few training seeds. What would settle it: the same commands on BEAT2 with a GPU
 # (README, "Real BEAT2"), 5 seeds, and EMAGE's evaluation network.
 #
 # ## Summary
