@@ -92,11 +92,10 @@ def score(gt: list[Motion], gen: list[Motion], wavs: list, onsets: list[np.ndarr
     S = P.synchrony_matrix([P.speed_envelope(g) for g in gen], onsets) if len(gen) > 1 else None
     sync = np.diag(S) if S is not None else np.array([P.lagged_correlation(P.speed_envelope(gen[0]), onsets[0], [0])[0]])
     gap = P.matched_gap(S) if S is not None else np.full(1, np.nan)
-    accel = [P.smoothness(g).acceleration / max(P.smoothness(t).acceleration, 1e-12) for g, t in zip(gen, gt)]
     return {"FGD": M.fgd(gt, gen), "BC": float(np.mean([M.beat_consistency(g, w) for g, w in zip(gen, wavs)])),
             "Diversity": M.diversity(gen), "MSE": M.face_mse(gt, gen), "LVD": M.face_lvd(gt, gen),
             "Sync": float(sync.mean()), "Sync gap": float(gap.mean()),
-            "BC excess": float(np.mean([P.bc_excess(g, w) for g, w in zip(gen, wavs)])), "Accel": float(np.mean(accel)),
+            "BC excess": float(np.mean([P.bc_excess(g, w) for g, w in zip(gen, wavs)])), "Accel": P.relative_smoothness(gen, gt)["accel"],
             "sync_per_clip": [float(v) for v in sync], "gap_per_clip": [float(v) for v in gap]}
 
 

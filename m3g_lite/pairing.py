@@ -21,7 +21,8 @@ are m3g_lite's, defined here and taught in notebook 07.
   does the matched correlation exceed the mean mismatched one?
 - :func:`bc_shift_curve`: BC against the clip's own audio shifted in time: for
   motion that follows its speech it peaks at zero shift.
-- :func:`smoothness`: mean acceleration and jerk of the gesturing joints, and
+- :func:`smoothness`: mean acceleration and jerk of the gesturing joints
+  (:func:`relative_smoothness`: over a reference's, with speed), and
   :func:`bandwidth_hz`: the frequency below which 95 % of their velocity's
   power lies (real gesture: a few Hz; jitter spreads it towards 15 Hz).
 
@@ -52,7 +53,7 @@ from .skeleton import JOINT_NAMES, PARTS
 
 __all__ = ["SYNC_JOINTS", "MIN_SHIFT_S", "speed_envelope", "onset_envelope", "lagged_correlation", "ShiftTest",
            "shift_test", "synchrony_matrix", "Retrieval", "retrieval", "matched_gap", "bc_shift_curve",
-           "EXCESS_SHIFTS_S", "bc_excess", "Smoothness", "smoothness", "bandwidth_hz"]
+           "EXCESS_SHIFTS_S", "bc_excess", "Smoothness", "smoothness", "relative_smoothness", "bandwidth_hz"]
 
 # The joints that gesture: arms and head of the upper body, and every finger joint.
 SYNC_JOINTS: tuple[int, ...] = tuple(JOINT_NAMES.index(n) for n in (
@@ -236,6 +237,21 @@ def smoothness(motion: Motion, joints: Sequence[int] = SYNC_JOINTS) -> Smoothnes
     acc = np.diff(p, n=2, axis=0) * motion.fps ** 2
     jerk = np.diff(p, n=3, axis=0) * motion.fps ** 3 if len(p) > 3 else np.zeros((1,) + p.shape[1:])
     return Smoothness(float(np.linalg.norm(acc, axis=-1).mean()), float(np.linalg.norm(jerk, axis=-1).mean()))
+
+
+def relative_smoothness(motions: Sequence[Motion], references: Sequence[Motion],
+                        joints: Sequence[int] = SYNC_JOINTS) -> dict[str, float]:
+    """{"accel", "jerk", "speed"}: each motion's mean acceleration, jerk and speed (forward differences)
+    of ``joints`` over its reference's, averaged over the N pairs; 1 = as smooth / as fast as the reference."""
+    out: dict[str, list[float]] = {"accel": [], "jerk": [], "speed": []}
+    for m, ref in zip(motions, references, strict=True):
+        a, b = smoothness(m, joints), smoothness(ref, joints)
+        speed = [float(np.linalg.norm(np.diff(_body_joints(x)[:, list(joints)], axis=0) * x.fps, axis=-1).mean())
+                 for x in (m, ref)]
+        out["accel"].append(a.acceleration / max(b.acceleration, 1e-12))
+        out["jerk"].append(a.jerk / max(b.jerk, 1e-12))
+        out["speed"].append(speed[0] / max(speed[1], 1e-12))
+    return {k: float(np.mean(v)) for k, v in out.items()}
 
 
 def bandwidth_hz(motion: Motion, share: float = 0.95, joints: Sequence[int] = SYNC_JOINTS) -> float:

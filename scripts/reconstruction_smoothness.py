@@ -20,27 +20,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from m3g_lite import pairing as P  # noqa: E402
 from m3g_lite.ablation import _read_rows, tokenizer_data, tokenizers_from_checkpoint  # noqa: E402
 from m3g_lite.tokenizer import MGVQVAE  # noqa: E402
-
-
-def _speed(m) -> float:
-    p = P._body_joints(m)[:, list(P.SYNC_JOINTS)]
-    return float(np.linalg.norm(np.diff(p, axis=0) * m.fps, axis=-1).mean())
-
-
-def ratios(recs, gts) -> dict:
-    out = {"accel": [], "jerk": [], "speed": []}
-    for r, g in zip(recs, gts):
-        a, b = P.smoothness(r), P.smoothness(g)
-        out["accel"].append(a.acceleration / b.acceleration)
-        out["jerk"].append(a.jerk / b.jerk)
-        out["speed"].append(_speed(r) / _speed(g))
-    return {k: round(float(np.mean(v)), 4) for k, v in out.items()}
 
 
 class _Continuous:
@@ -84,7 +68,7 @@ def main() -> int:
             else:
                 recs = [tok.reconstruct(m) for m in gts]
             row = {"checkpoint": ck.name, "variant": variant, "granularities": int(g), "seed": int(seed),
-                   "reading": reading, **ratios(recs, gts)}
+                   "reading": reading, **{k: round(v, 4) for k, v in P.relative_smoothness(recs, gts).items()}}
             path.parent.mkdir(parents=True, exist_ok=True)
             with open(path, "a") as f:
                 f.write(json.dumps(row) + "\n")

@@ -29,11 +29,6 @@ SETTINGS = {"shipped": (1500, {}), "acc x3": (1500, {"w_acc": 3.0}), "acc x10": 
             "steps x2": (3000, {})}  # name: (steps, TokenizerConfig overrides)
 
 
-def _speed(m) -> float:
-    p = P._body_joints(m)[:, list(P.SYNC_JOINTS)]
-    return float(np.linalg.norm(np.diff(p, axis=0) * m.fps, axis=-1).mean())
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default="data_samples")
@@ -54,10 +49,8 @@ def main() -> int:
         tok, _ = train_tokenizers(data, "mgvqvae", 4, ("upper", "hands"), cfg, overrides=over)
         recs = [tok.reconstruct(m) for m in gts]
         ev = evaluate_tokenizers(tok, gts)
-        row = {"setting": name, "steps": steps, "overrides": over, "seed": 1,
-               "accel": float(np.mean([P.smoothness(r).acceleration / P.smoothness(g).acceleration
-                                       for r, g in zip(recs, gts)])),
-               "speed": float(np.mean([_speed(r) / _speed(g) for r, g in zip(recs, gts)])),
+        rel = P.relative_smoothness(recs, gts)
+        row = {"setting": name, "steps": steps, "overrides": over, "seed": 1, "accel": rel["accel"], "speed": rel["speed"],
                "bandwidth_hz": float(np.mean([P.bandwidth_hz(r) for r in recs])),
                "upper": ev["upper"]["jrmse"], "hands": ev["hands"]["jrmse"],
                "seconds": round(time.perf_counter() - t0, 1)}
