@@ -8,9 +8,13 @@ over generation seeds (the paper: 5 runs). The rows, all computed the same way:
 - ``ground truth``: the test motion itself (FGD 0 and MSE 0 by construction;
   its BC and Diversity are the targets);
 - ``reconstruction``: the test motion through the M3G checkpoint's tokenizer
-  (tokens in, tokens out): the best a perfect predictor could reach;
+  (tokens in, tokens out, decoded with the same low-pass as generation): the best a
+  perfect predictor could reach;
 - ``M3G``: the multi-granular predictor, tokens chosen as ``generate`` does by
   default (coarser series sampled at temperature 0.8, the finest by argmax);
+- ``M3G unfiltered``: the same tokens as ``M3G`` (same seeds), decoded as the paper does, without the
+  low-pass of :mod:`m3g_lite.smoothing` that every other decoded row gets (``generate``'s default):
+  what the filter alone changes;
 - ``M3G argmax``: the same with the most likely token everywhere (temperature 0),
   the only choice the single-granular model has under the default policy, whose
   one series *is* the finest: compare it with that row;
@@ -58,6 +62,7 @@ from .data import Clip
 from .errors import DataError
 from .floors import training_mean
 from .generate import generate_motion
+from .smoothing import DECODE_SIGMA
 from .motion import Motion
 from .predictor import M3G
 
@@ -74,8 +79,8 @@ PAIRED = ("Sync", "Sync gap", "BC excess", "Accel")
 PAIRED_UNITS = {"Sync": "Pearson r", "Sync gap": "difference of Pearson r", "BC excess": "difference of BC",
                 "Accel": "ratio to ground truth"}
 TRAINING_MEAN = "training mean pose"  # the floor row: needs the training motions, printed last by format_table
-METHODS = ("ground truth", "reconstruction", "M3G", "M3G argmax", "single-granular", "random tokens",
-           "mismatched audio", TRAINING_MEAN)
+METHODS = ("ground truth", "reconstruction", "M3G", "M3G unfiltered", "M3G argmax", "single-granular",
+           "random tokens", "mismatched audio", TRAINING_MEAN)
 DETERMINISTIC = ("ground truth", "reconstruction", "M3G argmax", TRAINING_MEAN)  # run once, whatever ``seeds``
 HIGHER_IS_BETTER = {"FGD": False, "BC": True, "Diversity": True, "MSE": False, "LVD": False,
                     "Sync": True, "Sync gap": True, "BC excess": True, "Accel": None}  # None: 1 (the data's own value) is best
@@ -117,9 +122,10 @@ def _words(clip: Clip, vocab) -> np.ndarray:
 
 
 def generate_for(model: M3G, clip: Clip, vocab, seed: int, driver: Clip | None = None,
-                 temperature: float | None = None) -> Motion:
+                 temperature: float | None = None, decode_sigma: float = DECODE_SIGMA) -> Motion:
     """Motion for ``clip`` (its length, its first 8 frames as seed), driven by ``driver``'s speech
-    (default: its own), tiled or cropped to the clip's length."""
+    (default: its own), tiled or cropped to the clip's length; ``decode_sigma`` as in
+    :func:`m3g_lite.generate.generate_motion`."""
     driver = driver or clip
     T = len(clip)
     reps = -(-T // len(driver))
@@ -129,17 +135,18 @@ def generate_for(model: M3G, clip: Clip, vocab, seed: int, driver: Clip | None =
     speaker = clip.speaker if clip.speaker in model.config.predictor.speakers else None
     kw = {} if temperature is None else {"temperature": temperature}
     return generate_motion(model, audio, words, speaker=speaker, seed_motion=clip.motion, seed=seed,
-                           start_trans=clip.motion.trans[0], **kw).motion
+                           start_trans=clip.motion.trans[0], decode_sigma=decode_sigma, **kw).motion
 
 
-def random_tokens_motion(model: M3G, clip: Clip, seed: int) -> Motion:
-    """Uniformly random tokens of every part and series of the model's tokenizer, decoded."""
+def random_tokens_motion(model: M3G, clip: Clip, seed: int, sigma: float = DECODE_SIGMA) -> Motion:
+    """Uniformly random tokens of every part and series of the model's tokenizer, decoded (low-passed
+    like generation by default)."""
     g = torch.Generator().manual_seed(seed)
     c = model.config.predictor
     T = len(clip)
     tokens = {p: [torch.randint(0, c.codebook_size, (-(-T // 2 ** i),), generator=g) for i in range(c.granularities)]
               for p in c.parts}
-    return model.tokenizers.decode_tokens(tokens, start_trans=clip.motion.trans[0])
+    return model.tokenizers.decode_tokens(tokens, start_trans=clip.motion.trans[0], sigma=sigma)
 
 
 def evaluate_methods(clips: list[Clip], wavs: list, model: M3G, baseline: M3G | None = None, seeds: int = 3,
@@ -171,9 +178,11 @@ def evaluate_methods(clips: list[Clip], wavs: list, model: M3G, baseline: M3G | 
             if method == "ground truth":
                 gen = gt
             elif method == "reconstruction":
-                gen = [model.tokenizers.reconstruct(m) for m in gt]
+                gen = [model.tokenizers.reconstruct(m, sigma=DECODE_SIGMA) for m in gt]
             elif method == "M3G":
                 gen = [generate_for(model, c, vocab, s) for c in clips]
+            elif method == "M3G unfiltered":
+                gen = [generate_for(model, c, vocab, s, decode_sigma=0.0) for c in clips]
             elif method == "M3G argmax":
                 gen = [generate_for(model, c, vocab, s, temperature=0.0) for c in clips]
             elif method == "single-granular":
@@ -242,7 +251,7 @@ def format_table(summary: list[dict], key: str = "method", metrics=METRICS) -> s
         for m in metrics:
             v, s = e[m]["mean"] / scale(m), e[m]["std"] / scale(m)
             p = next(iter(x for k, x in e[m].items() if k.startswith("p_vs_")), None)
-            cells.append(f"{v:.3f} ± {s:.3f}" + ("" if p is None else ("*" if p < 0.05 else " ")))
+            cells.append(f"{v:.3f} ± {s:.3f}" + ("*" if p is not None and p < 0.05 else " "))  # same width: aligned
         lines.append(f"{e[key]:<22}" + "".join(f"{c:>22}" for c in cells) + f"   (n={e['n']})")
     lines.append("± : std over seeds; * : p < 0.05 (Welch) against the reference row. Units: "
                  + "; ".join(f"{m} {M.UNITS.get(m) or PAIRED_UNITS[m]}" for m in metrics))

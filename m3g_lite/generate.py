@@ -6,6 +6,7 @@ The pipeline of the paper's Figure 1, stage 2 at inference::
     transcript --TextGrid or pocketsphinx--> word per frame (T,)   m3g_lite.text / m3g_lite.align
     windows of 64 frames --TokenPredictor--> token scores per part and series
     tokens (argmax, or sampled) --the tokenizers' decoders, windows cross-faded--> Motion (BEAT2 npz)
+    (then a Gaussian low-pass of ``decode_sigma`` frames, m3g_lite's deviation: m3g_lite.smoothing)
 
 Audio of any length is cut into windows of L = 64 frames (the training
 length). Window w starts at w * S with S = L - O: its first O = 8 frames
@@ -56,6 +57,7 @@ import torch
 from .errors import DataError
 from .motion import FPS, Motion
 from .predictor import M3G
+from .smoothing import DECODE_SIGMA
 
 __all__ = ["DEFAULT_TEMPERATURE", "SpeechInputs", "speech_inputs", "Generation", "generate_motion", "generate_file", "drift",
            "DEFAULT_CHECKPOINT", "WINDOW"]
@@ -164,7 +166,7 @@ def _auto_chains(n_win: int) -> int:
 def generate_motion(model: M3G, audio: np.ndarray, words: np.ndarray | None = None, speaker: int | None = None,
                     seed_motion: Motion | None = None, temperature: float = DEFAULT_TEMPERATURE, seed: int = 0,
                     start_trans=None, window: int = WINDOW, chains: int | None = None,
-                    sample_finest: bool = False) -> Generation:
+                    sample_finest: bool = False, decode_sigma: float = DECODE_SIGMA) -> Generation:
     """Motion for per-frame inputs ``audio`` (T, 2) and ``words`` (T,) (None: audio only); see the module docstring.
 
     ``speaker``: an id the model was trained on (default: its first). ``temperature`` 0 takes
@@ -181,6 +183,10 @@ def generate_motion(model: M3G, audio: np.ndarray, words: np.ndarray | None = No
     chain was seeded by the first pass of the first. The result depends on ``chains`` (and is
     the same for the same value). Speed: one step costs about as much for 8 windows as 2 steps
     for 1 (measured: 12.9 ms for one window, 42 ms for eight, at 2 threads).
+
+    ``decode_sigma``: the low-pass over the decoded motion, in frames (m3g_lite's deviation, see
+    :mod:`m3g_lite.smoothing`; 0 decodes as the paper does). It changes no token: the window seeds
+    are taken before it, so the same ``seed`` gives the same tokens at every ``decode_sigma``.
     """
     c = model.config.predictor
     G, O = c.granularities, c.seed_frames
@@ -242,7 +248,7 @@ def generate_motion(model: M3G, audio: np.ndarray, words: np.ndarray | None = No
     # 76 ms). Hence plain convolutions for the loop only, and at most 8 chains.
     with _plain_convolutions():
         tokens, alpha_f, alpha_b, window_tokens, decoded = _windows(model, run, first_seed, n_win, chains, O, G, T)
-    motion = _crossfade_decode(model, window_tokens, S, O, start_trans, decoded).slice(0, T)
+    motion = _crossfade_decode(model, window_tokens, S, O, start_trans, decoded, decode_sigma).slice(0, T)
     crop = {p: [q[:-(-T // 2 ** i)].numpy() for i, q in enumerate(qs)] for p, qs in tokens.items()}
     return Generation(motion, crop, alpha_f.numpy(), alpha_b.numpy(), n_win, time.perf_counter() - t0)
 
@@ -305,7 +311,7 @@ def _windows(model: M3G, run, first_seed: torch.Tensor, n_win: int, chains: int 
 
 
 def _crossfade_decode(model: M3G, window_tokens: list[dict], S: int, O: int, start_trans,
-                      decoded: list[dict] | None = None) -> Motion:
+                      decoded: list[dict] | None = None, sigma: float = 0.0) -> Motion:
     """Decode every window's tokens on its own, cross-fade neighbours over their O shared frames.
 
     Window k's weight ramps up over its first O frames, (j + 0.5) / O, while window k-1's ramps
@@ -313,6 +319,7 @@ def _crossfade_decode(model: M3G, window_tokens: list[dict], S: int, O: int, sta
     decoders' model-side outputs (Rot6D, normalised channels, x/z velocity), before the
     translation is integrated over the whole clip. ``decoded``: per window {part: (L, C)} outputs
     already computed (the window loop decodes the body parts for its seeds); the rest are decoded here.
+    ``sigma``: the low-pass of :mod:`m3g_lite.smoothing`, over the whole clip after the cross-fade.
     """
     n_win = len(window_tokens)
     L = S + O
@@ -332,7 +339,7 @@ def _crossfade_decode(model: M3G, window_tokens: list[dict], S: int, O: int, sta
         for k in range(n_win):
             full[k * S:k * S + L] += w[k, :, None] * y[k]
         outputs[p] = full
-    return model.tokenizers.motion_from_model(outputs, start_trans)
+    return model.tokenizers.motion_from_model(outputs, start_trans, sigma=sigma)
 
 
 def drift(motion: Motion) -> dict[str, float]:
@@ -344,7 +351,7 @@ def drift(motion: Motion) -> dict[str, float]:
 
 def generate_file(wav, output, transcript: str | None = None, textgrid=None, speaker: int | None = None,
                   checkpoint=DEFAULT_CHECKPOINT, video=None, temperature: float = DEFAULT_TEMPERATURE, seed: int = 0,
-                  model: M3G | None = None) -> tuple[Generation, SpeechInputs]:
+                  model: M3G | None = None, decode_sigma: float = DECODE_SIGMA) -> tuple[Generation, SpeechInputs]:
     """``python -m m3g_lite generate``: wav (+ transcript) -> BEAT2 npz (+ MP4 with the audio muxed in)."""
     from .stage2 import m3g_from_checkpoint
 
@@ -357,7 +364,8 @@ def generate_file(wav, output, transcript: str | None = None, textgrid=None, spe
     if speaker is not None:
         model.speaker_index(torch.tensor([int(speaker)]))  # an unknown id fails here, before any work
     inputs = speech_inputs(wav, transcript, textgrid, min_frames=2 ** (model.config.predictor.granularities - 1))
-    gen = generate_motion(model, inputs.audio, inputs.words, speaker, temperature=temperature, seed=seed)
+    gen = generate_motion(model, inputs.audio, inputs.words, speaker, temperature=temperature, seed=seed,
+                          decode_sigma=decode_sigma)
     gen.motion.save(output, compressed=False)  # deflate took 0.17 s for 60 s of motion: longer than generating it
     if video is not None:
         from .render import save_animation
@@ -374,7 +382,8 @@ def _generate_verb(args) -> int:
     torch.set_num_threads(args.threads)
     t0 = time.perf_counter()
     gen, inputs = generate_file(args.wav, args.output, args.transcript, args.textgrid, args.speaker,
-                                args.checkpoint, args.video, args.temperature, args.seed)
+                                args.checkpoint, args.video, args.temperature, args.seed,
+                                decode_sigma=args.decode_sigma)
     d = drift(gen.motion)
     sync = _synchrony(gen.motion, inputs.audio)
     figures = {"output": str(args.output), "video": args.video, "frames": len(gen.motion),
@@ -424,6 +433,9 @@ def add_cli(sub) -> None:
     p.add_argument("--temperature", type=float, default=DEFAULT_TEMPERATURE,
                    help=f"0: most likely tokens (a calm speaker); > 0: sample (default {DEFAULT_TEMPERATURE})")
     p.add_argument("--seed", type=int, default=0, help="random seed for sampling")
+    p.add_argument("--decode-sigma", type=float, default=DECODE_SIGMA,
+                   help=f"low-pass over the decoded motion, frames (default {DECODE_SIGMA}: fitted to the data's "
+                        "bandwidth, m3g_lite.smoothing; 0: the paper's decoding, about twice the data's acceleration)")
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_generate_verb)

@@ -15,7 +15,8 @@ MSE, LVD) and its paired ones (Sync, Sync gap, Accel). Two kinds of row:
   ``G=4``: compare ``no-transtcn`` with ``G=4`` (same tokenizer seed, one change), and ``G=4``
   with ``full`` (the shipped tokenizer is sweep seed 1) to see what the tokenizer's seed alone does.
 
-Every row is trained like the shipped predictor (1000 steps, batch 32; at 300 steps the full model's
+Every row decodes its tokens as the paper does (no low-pass: ``decode_sigma=0``, so its Accel column
+reads about 2x, where ``evaluate``'s M3G row, filtered, reads about 1.3x). Every row is trained like the shipped predictor (1000 steps, batch 32; at 300 steps the full model's
 motion does not yet follow its speech: its paired columns sit at their floor, notebook 07), at
 training seeds 0..seeds-1, and each trained model generates at generation
 seeds 0..gen_seeds-1 (the paper: 5 runs). The unit of the Welch test against ``full`` is the
@@ -112,7 +113,9 @@ def run_generation_ablation(root, rows=None, steps: int = 1000, seeds: int = 3, 
             acc = token_accuracy(model, data.val)
             new = []
             for g in range(gen_seeds):
-                gen = [generate_for(model, c, vocab, g) for c in clips]
+                # decode_sigma 0: every row decodes as the paper does. The low-pass of m3g_lite.smoothing
+                # changes no token and moves every row's Accel alike; rows run before it existed stay comparable.
+                gen = [generate_for(model, c, vocab, g, decode_sigma=0.0) for c in clips]
                 new.append({"ablation": name, "seed": s, "gen_seed": g, "tokenizer": tok_paths[name].name,
                             "steps": steps, "train_seconds": round(res.seconds, 1), "token_accuracy": acc,
                             **score(gt, gen, wavs)})

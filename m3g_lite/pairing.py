@@ -51,7 +51,7 @@ import numpy as np
 from .motion import Motion
 from .skeleton import JOINT_NAMES, PARTS
 
-__all__ = ["SYNC_JOINTS", "MIN_SHIFT_S", "speed_envelope", "onset_envelope", "lagged_correlation", "ShiftTest",
+__all__ = ["SYNC_JOINTS", "WRIST_JOINTS", "MIN_SHIFT_S", "speed_envelope", "onset_envelope", "lagged_correlation", "ShiftTest",
            "shift_test", "synchrony_matrix", "Retrieval", "retrieval", "matched_gap", "bc_shift_curve",
            "EXCESS_SHIFTS_S", "bc_excess", "Smoothness", "smoothness", "relative_smoothness", "bandwidth_hz"]
 
@@ -59,6 +59,7 @@ __all__ = ["SYNC_JOINTS", "MIN_SHIFT_S", "speed_envelope", "onset_envelope", "la
 SYNC_JOINTS: tuple[int, ...] = tuple(JOINT_NAMES.index(n) for n in (
     "head", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist")) \
     + tuple(PARTS["hands"])
+WRIST_JOINTS: tuple[int, ...] = (JOINT_NAMES.index("left_wrist"), JOINT_NAMES.index("right_wrist"))
 # Circular shifts shorter than this are not "other" audio: neighbouring frames of speech are correlated.
 MIN_SHIFT_S = 2.0
 

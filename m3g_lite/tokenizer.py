@@ -550,27 +550,38 @@ class PartTokenizers(nn.Module):
             return {p: [ix[0] for ix in self.tokenizers[p].encode(self.to_model(p, feats))] for p in self.parts}
 
     def decode_tokens(self, tokens: Mapping[str, Sequence[torch.Tensor]], only: int | None = None,
-                      start_trans=None, betas=None, fill: Mapping[str, np.ndarray] | None = None) -> Motion:
+                      start_trans=None, betas=None, fill: Mapping[str, np.ndarray] | None = None,
+                      sigma: float = 0.0) -> Motion:
         """{part: G series (N_i,)} -> a :class:`Motion` of T = N_0 frames.
 
         ``only=i``: every part decodes its series i alone. ``start_trans`` (3,):
         where the clip starts (translation integrates from it; default origin).
         Parts the bundle lacks come from ``fill`` {part: (T, C) features} or
-        rest: identity rotations, zero expressions.
+        rest: identity rotations, zero expressions. ``sigma`` > 0: the decoders'
+        output low-passed over that many frames (see :meth:`motion_from_model`).
         """
         with _evaluating(self):
             ys = {}
             for p in self.parts:
                 ix = [torch.as_tensor(s, device=self._device())[None] for s in tokens[p]]  # G x (1, N_i)
                 ys[p] = self.tokenizers[p].decode(ix, only)[0]  # (T, C)
-            return self.motion_from_model(ys, start_trans, betas, fill)
+            return self.motion_from_model(ys, start_trans, betas, fill, sigma)
 
     @torch.no_grad()
     def motion_from_model(self, outputs: Mapping[str, torch.Tensor], start_trans=None, betas=None,
-                          fill: Mapping[str, np.ndarray] | None = None) -> Motion:
-        """{part: (T, C) model-side decoder output} -> a :class:`Motion` (see :meth:`decode_tokens`)."""
+                          fill: Mapping[str, np.ndarray] | None = None, sigma: float = 0.0) -> Motion:
+        """{part: (T, C) model-side decoder output} -> a :class:`Motion` (see :meth:`decode_tokens`).
+
+        ``sigma`` > 0 (frames): every output is first low-passed along time by
+        :func:`m3g_lite.smoothing.smooth_time` (m3g_lite's deviation, not the paper's: 0, the
+        default here, decodes as the paper does; generation defaults to
+        :data:`m3g_lite.smoothing.DECODE_SIGMA`).
+        """
+        from .smoothing import smooth_time
+
         out = {}
         for p, y in outputs.items():
+            y = smooth_time(y, sigma)
             st = None if start_trans is None else torch.as_tensor(np.asarray(start_trans, np.float32), device=y.device)
             out[p] = self.from_model(p, y[None], st)[0].cpu().numpy()
         T = len(next(iter(out.values())))
@@ -578,15 +589,16 @@ class PartTokenizers(nn.Module):
         parts = {p: out[p] if p in out else np.asarray((fill or {}).get(p, rest[p])) for p in PART_NAMES}
         return Motion.from_features(features_from_parts(parts), betas=betas)
 
-    def reconstruct(self, motion: Motion, only: int | None = None) -> Motion:
+    def reconstruct(self, motion: Motion, only: int | None = None, sigma: float = 0.0) -> Motion:
         """decode_tokens(encode_motion(motion)): the clip through its tokens, same length.
 
         Starts at the clip's own first translation; parts outside the bundle are
         copied from ``motion``; the eyes, which no part models, come back at rest.
+        ``sigma``: as in :meth:`decode_tokens` (0: the paper's decoding).
         """
         feats = motion.to_features()
         return self.decode_tokens(self.encode_motion(motion), only, start_trans=motion.trans[0],
-                                  betas=motion.betas, fill=part_features(feats))
+                                  betas=motion.betas, fill=part_features(feats), sigma=sigma)
 
 
 def _rest_features(T: int) -> np.ndarray:

@@ -134,6 +134,12 @@ def test_generate_command_on_a_corpus_wav(tmp_path, capsys):
     t = P.shift_test(P.speed_envelope(m), P.onset_envelope(speech_inputs(WAV).audio, n_frames=len(m)))
     assert figures["synchrony"] == round(t.r, 4) and figures["synchrony_p"] == round(t.p, 4)
     assert figures["synchrony_shifted_p95"] == round(t.percentile95, 4)
+    # --decode-sigma 0 decodes as the paper does: the same length, jerkier (m3g_lite.smoothing)
+    raw = tmp_path / "raw.npz"
+    assert main(["generate", str(WAV), "--textgrid", str(TEXTGRID), "-o", str(raw), "--decode-sigma", "0",
+                 "--threads", "1"]) == 0
+    r = Motion.load(raw)
+    assert len(r) == len(m) and P.smoothness(r).acceleration > 1.3 * P.smoothness(m).acceleration
 
 
 @needs_ckpt

@@ -457,7 +457,9 @@ print(f"ground truth bandwidth: {gt_bw:.1f} Hz (95 % of the velocity's power bel
 # trade, but slowly. One seed each, so read these as sizes, not tests. The shipped recipe keeps
 # Eq. 7's weights of 1: the jitter is the price of quantising one token per frame at this budget,
 # and notebook 07 reads its Accel column knowing that the tokenizer, not the predictor, sets most
-# of it.
+# of it. The cure that costs no error comes after the decoder: the excess is a flicker above the
+# data's own frequencies, and notebook 07 (section 5b) removes it with a low-pass whose width is
+# fitted to the training motion's bandwidth (`m3g_lite/smoothing.py`, a named deviation).
 
 # %% [markdown]
 # **What reproduces and what does not, so far.** The printed lines are the evidence; this reads them
@@ -551,7 +553,8 @@ explorer
 # - Every tokenizer's reconstruction is about twice as jerky as the data. For the VQ-VAE that is
 #   quantisation (its decoder fed continuous latents is nearly as smooth as the data); the MGVQ-VAE
 #   is significantly smoother than the VQ-VAE; the recipe buys smoothness only with error (Eq. 7's
-#   acceleration term x10) or slowly, with more steps.
+#   acceleration term x10) or slowly, with more steps; a low-pass after the decoder does it
+#   without error (notebook 07, section 5b).
 #
 # ## Exercises
 # 1. **Kernel scaling by hand** (checked below). Then explain why dividing a conv by a constant changes

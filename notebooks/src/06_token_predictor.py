@@ -213,14 +213,18 @@ for p in m3g.config.predictor.parts:
 # How tokens are read from the scores is open in the paper. The most likely token everywhere gives
 # a speaker far calmer than the data; sampling every series makes the one-token-per-frame series
 # flicker. The default samples the 2-, 4- and 8-frame series at temperature 0.8 and takes the most
-# likely 1-frame token (the comment at `DEFAULT_TEMPERATURE` has the measurements). Here a
-# held-out clip of speaker 2, with its TextGrid, and the wrist's speed and jerkiness (mean
-# acceleration) for three ways of choosing tokens.
+# likely 1-frame token (the comment at `DEFAULT_TEMPERATURE` has the measurements). The decoded
+# motion is then blurred along time over about one frame (`decode_sigma`, m3g_lite's deviation,
+# not the paper's: `m3g_lite/smoothing.py`; notebook 07, section 5b, shows why and how its width is
+# fitted); `decode_sigma=0` decodes as the paper does. Here a held-out clip of speaker 2, with its
+# TextGrid, and the wrist's speed and jerkiness (mean acceleration) for three ways of choosing
+# tokens, and the default tokens decoded the paper's way.
 
 # %%
 from m3g_lite.data import Beat2Folder
 from m3g_lite.generate import drift, generate_motion, speech_inputs
 from m3g_lite.skeleton import JOINT_NAMES
+from m3g_lite.smoothing import DECODE_SIGMA
 from m3g_lite.viz import joint_speed
 
 clip = next(c for c in data.test if c.speaker == 2)
@@ -237,14 +241,18 @@ def wrist_acc(motion):
 
 
 print(f"  ground truth: wrist speed {v_gt[:, wrist].mean():.2f} m/s, acceleration {wrist_acc(clip.motion):.1f} m/s^2")
-recon = m3g.tokenizers.reconstruct(clip.motion)
-print(f"  tokenizer reconstruction: wrist speed {joint_speed(recon.joints())[:, wrist].mean():.2f} m/s, "
-      f"acceleration {wrist_acc(recon):.1f} m/s^2")
-for label, t, fine in (("argmax everywhere", 0.0, False), ("default (0.8, finest argmax)", 0.8, False),
-                       ("every series sampled at 0.8", 0.8, True)):
+for label, sigma in (("tokenizer reconstruction, paper's decoding", 0.0),
+                     (f"tokenizer reconstruction, low-pass {DECODE_SIGMA}", DECODE_SIGMA)):
+    recon = m3g.tokenizers.reconstruct(clip.motion, sigma=sigma)
+    print(f"  {label:>44}: wrist speed {joint_speed(recon.joints())[:, wrist].mean():.2f} m/s, "
+          f"acceleration {wrist_acc(recon):.1f} m/s^2")
+for label, t, fine, sigma in (("argmax everywhere", 0.0, False, DECODE_SIGMA),
+                              ("default (0.8, finest argmax)", 0.8, False, DECODE_SIGMA),
+                              ("every series sampled at 0.8", 0.8, True, DECODE_SIGMA),
+                              ("default tokens, paper's decoding", 0.8, False, 0.0)):
     g = generate_motion(m3g, inputs.audio, inputs.words, speaker=clip.speaker, temperature=t, seed=0,
-                        sample_finest=fine)
-    print(f"  {label:>29}: wrist speed {joint_speed(g.motion.joints())[:, wrist].mean():.2f} m/s, "
+                        sample_finest=fine, decode_sigma=sigma)
+    print(f"  {label:>44}: wrist speed {joint_speed(g.motion.joints())[:, wrist].mean():.2f} m/s, "
           f"acceleration {wrist_acc(g.motion):.1f} m/s^2")
 
 # %%
@@ -265,9 +273,12 @@ plt.show()
 # far too lively (compare the printed lines). Whether its bursts come at the right moments is a
 # question about the *pairing* of motion and speech, which a speed or a curve by eye cannot settle:
 # that needs a paired measure (synchrony of joint speed with the speech's onsets), notebook 07's
-# section 5. All of it is jerkier than the data, and much of that comes from stage 1: the tokenizer's own
-# reconstruction of this clip already has about twice the ground truth's wrist acceleration; the
-# predictor's token choices add the rest (compare the reconstruction's line with the two below it).
+# section 5. Jerkiness is read from the accelerations. Decoded as the paper does, the tokenizer's own
+# reconstruction of this clip already has about twice the ground truth's wrist acceleration, and
+# the default tokens more still (the last line); the low-pass removes most of that: the
+# reconstruction comes close to the data, and generated motion keeps an excess that the predictor's
+# token choices add on this clip (over all test clips and seeds notebook 07, section 5b, measures
+# both and fits the filter's width).
 
 # %% [markdown]
 # **Seams and drift, measured over a minute.** A minute of held-out speech (the test clips of every
@@ -348,8 +359,8 @@ for name in (*ABLATIONS, *DEVIATIONS):
 # the finer head the code row of the token chosen above it: the true token in training (teacher
 # forcing), the sampled one in generation, coarse to fine. `scripts/compare_coarse_input.py`
 # trained it exactly like the shipped model (1000 steps, seed 0) and scored it like notebook 07's
-# M3G rows (5 generation seeds) and like the accuracy table above; the shipped model's rows come
-# from `results/evaluation.json`.
+# M3G rows (5 generation seeds, decoded with the same low-pass as the shipped model's) and like the
+# accuracy table above; the shipped model's rows come from `results/evaluation.json`.
 
 # %%
 import json
@@ -374,9 +385,11 @@ for p in m3g.config.predictor.parts:
 # *Takeaway:* a null result, and a measured one: conditioning on the chosen token does not make the
 # motion smoother. Its Accel and its face LVD are *higher* (worse) than the shipped model's (the `*`s
 # say the differences are beyond seed-to-seed noise), the other columns are within noise, and the
-# token accuracies are about the same. So the incoherence of the soft reading is not what makes the generated motion jerky here;
-# the tokenizer's own reconstruction is already about twice as jerky as the data (notebook 07), and
-# that is where the search goes next. One suspect remains on the "chosen" side: it trains on true
+# token accuracies are about the same. So the incoherence of the soft reading is not what makes the
+# generated motion jerky here (both models' rows are decoded with the low-pass of section 5): the
+# tokenizer's own reconstruction, decoded as the paper does, is already about twice as jerky as the
+# data, and notebook 07 (section 5b) finds that flicker above the data's frequencies and removes
+# most of it after the decoder. One suspect remains on the "chosen" side: it trains on true
 # coarse tokens and generates from sampled ones (exposure bias), which scheduled sampling would test.
 # The shipped model keeps the soft reading; `train-predictor --coarse-input chosen` trains the other.
 

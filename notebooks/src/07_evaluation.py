@@ -80,12 +80,13 @@ from m3g_lite.text import WordVectors
 
 from m3g_lite.floors import training_mean
 from m3g_lite.motion import Motion
+from m3g_lite.smoothing import DECODE_SIGMA  # the low-pass after the decoder, section 5b
 
 vocab = WordVectors.load()
 # The floor of every table: the training-mean pose and face, held still at each clip's start (a statue).
 statue = training_mean([Motion.load(folder.paths(i).npz) for i in folder.ids("train")])
 sets = {"ground truth": real,
-        "reconstruction": [m3g.tokenizers.reconstruct(m) for m in real],
+        "reconstruction": [m3g.tokenizers.reconstruct(m, sigma=DECODE_SIGMA) for m in real],  # decoded as M3G is
         "M3G": [generate_for(m3g, c, vocab, seed=0) for c in test],
         "random tokens": [random_tokens_motion(m3g, c, seed=0) for c in test],
         "training mean pose": [statue(m) for m in real]}
@@ -251,6 +252,9 @@ print(format_table(ev["summary"]))
 # %% [markdown]
 # How to read it, row by row against the ground truth:
 # - **reconstruction** is the ceiling of any predictor with this tokenizer (perfect tokens).
+# - **M3G unfiltered** is M3G's tokens (the same seeds, so the same tokens) decoded as the paper
+#   decodes them; every other decoded row, M3G's included, goes through a low-pass after the decoder
+#   (m3g_lite's deviation, section 5b). The pair shows what the filter alone changes.
 # - **training mean pose** (a statue: the average training pose and face, held still) is the floor:
 #   a model that does not beat it on a column has learned nothing that column can see. Its BC and
 #   Diversity are 0 by construction (no motion, no beats).
@@ -403,14 +407,139 @@ print(f"M3G's gap / the ground truth's: {m3g_gap / gt_gap:.2f}")
 # speech too, with a smaller gap.
 #
 # BC excess (BC over its chance level against shifted audio, section 2) tells the finer story. The
-# ground truth's beats keep the largest excess, the reconstruction and M3G argmax about half of it;
-# sampled M3G keeps little more than M3G driven by *another* clip's audio (compare the two rows and
-# the `*`): its speed rises and falls with the speech in the large (Sync), but many of its stops
-# are jitter, placed wherever. The single-granular model's excess is negative. Where M3G falls short
-# most is the Accel column: its gesturing joints accelerate more than twice as much as the data's,
-# and the tokenizer's reconstruction alone already about twice (notebook 04, "How smooth is a
-# reconstruction?", traces it to quantising one token per frame), so smoothness, not listening, is
-# this model's weak point.
+# ground truth's beats keep the largest excess, the reconstruction and M3G argmax most of it;
+# sampled M3G keeps about a quarter of the ground truth's, more than M3G driven by *another* clip's
+# audio (compare the two rows and the `*`) but not by much: its speed rises and falls with the
+# speech in the large (Sync), while many of its stops are placed wherever. The single-granular
+# model's excess is negative. The Accel column has a row of its own to explain: decoded as the
+# paper decodes, M3G's gesturing joints accelerate more than twice as much as the data's, and so
+# does the tokenizer's reconstruction decoded that way (notebook 04, "How smooth is a
+# reconstruction?"). The next section finds where that comes from and what removes it.
+
+# %% [markdown]
+# ## 5b. Motion as smooth as the data: a low-pass after the decoder
+#
+# The Accel column has two M3G rows. `M3G unfiltered` is M3G's tokens decoded as the paper decodes
+# them; `M3G` is the same tokens (same seeds) through one more step, a Gaussian blur along time of
+# the decoders' output (`m3g_lite/smoothing.py`, m3g_lite's deviation, not the paper's). Why a
+# filter, and why this width? Start with the diagnosis: where, in frequency, does the excess
+# acceleration sit? The power spectrum of the gesturing joints' velocity, averaged over the test
+# clips, for the data, the tokenizer's reconstruction decoded as the paper does, and the same
+# reconstruction filtered:
+
+# %%
+from scipy.signal import welch
+
+from m3g_lite import pairing as P
+from m3g_lite.pairing import bandwidth_hz
+
+
+def velocity_spectrum(motions):
+    """Mean Welch power spectrum (64-frame segments) of the gesturing joints' velocity: (F,) Hz, (F,) power."""
+    out = []
+    for m in motions:
+        v = np.diff(m.joints()[:, list(P.SYNC_JOINTS)] - m.joints()[:, :1], axis=0) * m.fps  # (T-1, J, 3)
+        f, pw = welch(v.reshape(len(v), -1), fs=m.fps, nperseg=64, axis=0)
+        out.append(pw.sum(1))
+    return f, np.mean(out, axis=0)
+
+
+recon = {0.0: [m3g.tokenizers.reconstruct(m) for m in real], DECODE_SIGMA: sets["reconstruction"]}
+curves = {"ground truth": real, "reconstruction, decoded as the paper does": recon[0.0],
+          f"reconstruction, low-passed (sigma {DECODE_SIGMA} frames)": recon[DECODE_SIGMA]}
+fig, ax = plt.subplots(figsize=(7, 3.2))
+for (label, ms), c in zip(curves.items(), ("k", "C3", "C0")):
+    f, pw = velocity_spectrum(ms)
+    bw = np.mean([bandwidth_hz(m) for m in ms])
+    ax.semilogy(f, pw, color=c, label=f"{label}: 95 % below {bw:.1f} Hz")
+    ax.axvline(bw, color=c, lw=0.8, ls=":")
+    print(f"{label:>48}: 95 % of the velocity power below {bw:.2f} Hz")
+ax.set(xlabel="frequency (Hz)", ylabel="velocity power (m^2/s^2 per Hz)",
+       title="gesturing joints' velocity spectrum, 4 test clips")
+ax.legend(fontsize=7)
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
+# *Takeaway:* the data's velocity has almost all its power below about 6 Hz, the pace of gesture
+# (a beat lasts 4-8 frames, a word gesture 12-24). The reconstruction follows the data's curve
+# there and then flattens out, 10-50 times above it from about 9 Hz to 15 Hz (the Nyquist frequency
+# at 30 fps): a frame-to-frame flicker the data does not have, and most of the excess acceleration,
+# since acceleration weighs power by frequency squared. The low-passed reconstruction keeps the
+# data's peak below 2 Hz and drops the flicker, at a price: from about 3 Hz up it runs below the
+# data's curve, so it also damps some of the data's own faster motion (the printed bandwidths).
+#
+# **The width is fitted, not tuned.** `fit_generation_sigma` lets the model generate for *training*
+# clips (every third: 9 clips, every speaker), filters at each width of a grid (the same seed draws
+# the same tokens at every width), and keeps the width whose bandwidth is nearest the training
+# motion's own. It never sees the test clips or any column of the tables. The filter is applied to
+# generated motion, so it is fitted on generated motion; the same fit on the tokenizer's
+# reconstructions alone (`fit_reconstruction_sigma`) is printed below it. (That one was this
+# project's first choice; with its width the generated wrists still accelerated 1.46-1.51x the data's,
+# at the edge of what the course asks for, and the reason was the predictor's own flicker, which the
+# two fits' difference measures.)
+
+# %%
+from m3g_lite.smoothing import FIT_CLIPS, fit_generation_sigma, fit_reconstruction_sigma
+
+fit_clips = folder.clips("train")[FIT_CLIPS]
+fits = {"generation": fit_generation_sigma(m3g, fit_clips, vocab),
+        "reconstruction": fit_reconstruction_sigma(m3g.tokenizers, [c.motion for c in fit_clips])}
+print(f"{len(fit_clips)} training clips: 95 % of the velocity power below {fits['generation'].data_hz:.2f} Hz")
+print(f"{'sigma (frames)':>24}: " + "  ".join(f"{g:5.3f}" for g in fits["generation"].grid))
+for name, f in fits.items():
+    print(f"{name + ', Hz':>24}: " + "  ".join(f"{h:5.2f}" for h in f.filtered_hz) + f"  -> sigma {f.sigma}")
+print(f"generate's default DECODE_SIGMA = {DECODE_SIGMA}: the generation fit: {fits['generation'].sigma == DECODE_SIGMA}")
+
+# %% [markdown]
+# What the filter does to the issue that started this: the speed and acceleration of the wrists,
+# and the acceleration and jerk of all the gesturing joints, over the ground truth's (1 = the data),
+# for the reconstruction and for M3G at three generation seeds, each decoded both ways. The same
+# seed chooses the same tokens either way (the filter comes after them), so each pair differs only
+# by the filter. Also the reconstruction error, and the paired Sync column of section 5.
+
+# %%
+from m3g_lite.metrics import jrmse
+
+gens = {sig: [[generate_for(m3g, c, vocab, seed=s, decode_sigma=sig) for c in test] for s in range(3)]
+        for sig in (0.0, DECODE_SIGMA)}
+onsets = [P.onset_envelope(c.audio, n_frames=len(c)) for c in test]
+print(f"{'':>26} {'wrist speed':>11} {'wrist accel':>11} {'accel':>6} {'jerk':>6} {'upper JRMSE':>11} {'Sync':>6}")
+for sig in (0.0, DECODE_SIGMA):
+    name = "paper's decoding" if sig == 0 else f"low-pass {sig}"
+    w, a = P.relative_smoothness(recon[sig], real, P.WRIST_JOINTS), P.relative_smoothness(recon[sig], real)
+    err = np.mean([jrmse(g, r, "upper") for g, r in zip(real, recon[sig])])
+    sync = np.mean([P.lagged_correlation(P.speed_envelope(m), o, [0])[0] for m, o in zip(recon[sig], onsets)])
+    print(f"{'reconstruction, ' + name:>26} {w['speed']:11.2f} {w['accel']:11.2f} {a['accel']:6.2f} {a['jerk']:6.2f} "
+          f"{err:11.2e} {sync:6.3f}")
+for sig in (0.0, DECODE_SIGMA):
+    name = "paper's decoding" if sig == 0 else f"low-pass {sig}"
+    per = [(P.relative_smoothness(g, real, P.WRIST_JOINTS), P.relative_smoothness(g, real),
+            np.mean([P.lagged_correlation(P.speed_envelope(m), o, [0])[0] for m, o in zip(g, onsets)]))
+           for g in gens[sig]]
+    ms = lambda xs: f"{np.mean(xs):.2f}±{np.std(xs):.2f}"  # noqa: E731
+    print(f"{'M3G, ' + name:>26} {ms([w['speed'] for w, _, _ in per]):>11} {ms([w['accel'] for w, _, _ in per]):>11} "
+          f"{np.mean([a['accel'] for _, a, _ in per]):6.2f} {np.mean([a['jerk'] for _, a, _ in per]):6.2f} "
+          f"{'':>11} {np.mean([y for _, _, y in per]):6.3f}")
+w = [P.relative_smoothness(g, real, P.WRIST_JOINTS) for g in gens[DECODE_SIGMA]]
+for k in ("speed", "accel"):
+    lo_, hi_ = min(x[k] for x in w), max(x[k] for x in w)
+    print(f"M3G's wrist {k} over the ground truth's, every seed within 0.7-1.5x: {0.7 <= lo_ and hi_ <= 1.5} "
+          f"({lo_:.2f}-{hi_:.2f})")
+
+# %% [markdown]
+# *Takeaway:* read the printed table pairwise, the same tokens decoded both ways. The low-pass
+# takes the reconstruction from about twice the data's acceleration to close to the data's, and its
+# jerk from almost four times to about 1.3x, while its upper-body error goes *down* a little and its
+# Sync up: what it removes was flicker, not pose. For M3G it brings the wrists' acceleration from
+# about 2.4x to about 1.3x the data's in every seed (the two check lines: the speed and acceleration
+# the course asks for, 0.7-1.5x), with Sync unchanged. The price is in the speed: generated wrists
+# move about 0.84x as fast as the data's, down from about 1.03x, because a blur over about one frame
+# also takes a little of the data's own faster motion (the figure: the low-passed curve sits below
+# the data's from about 3 Hz up). In the tables of sections 4 and 5, compare `M3G` with
+# `M3G unfiltered`: the filter lowers LVD and raises BC excess, both with a `*`, and moves FGD,
+# Diversity and face MSE within their seed noise; the field's BC falls a little (fewer flicker beats).
+# The filter is off for the ablation of section 7, whose rows decode as the paper does.
 
 # %% [markdown]
 # ## 6. One small evaluation, live
@@ -470,16 +599,17 @@ print("  " + ", ".join(f"{k} {np.mean(v):.3f}" for k, v in acc.items()))
 
 # %% [markdown]
 # Two checks on the table itself. `full` at training seed 0 is trained exactly like the shipped
-# checkpoint (same seed, steps, batch and thread count), so its rows must equal section 4's M3G
-# row; and why 1000 steps: the same full model after 300 steps
+# checkpoint (same seed, steps, batch and thread count), and the ablation decodes as the paper does
+# (no low-pass: the rows ran before section 5b's filter existed, and it would move every row's Accel
+# alike), so its rows must equal section 4's `M3G unfiltered` row; and why 1000 steps: the same full model after 300 steps
 # (`results/predictor_ablation_300steps.jsonl`, one training seed).
 
 # %%
-shipped = {e["method"]: e for e in ev["summary"]}["M3G"]
+shipped = {e["method"]: e for e in ev["summary"]}["M3G unfiltered"]
 full0 = [r for r in ab_rows if r["ablation"] == "full" and r["seed"] == 0]
 if full0:
     same = all(abs(np.mean([r[m] for r in full0]) - shipped[m]["mean"]) < 1e-9 for m in ("FGD", "Sync", "Accel"))
-    print(f"full, training seed 0 == the shipped model's evaluation (FGD, Sync, Accel over 5 seeds): {same}")
+    print(f"full, training seed 0 == the shipped model's unfiltered evaluation (FGD, Sync, Accel over 5 seeds): {same}")
 short = load_results(RESULTS / "predictor_ablation_300steps.jsonl")
 for label, rs in (("300 steps", short), ("1000 steps", full0)):
     if rs:
@@ -540,13 +670,20 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #   multi-granular one follows the speech better and more smoothly. Both predictors are trained 1000
 #   steps on healthy tokenizers whose codebooks use 60-96 % of their codes in training: many distinct
 #   tokens to predict, and M3G has four series per part.
-# - **The floors**: on the face, M3G is above the statue in both face columns; the reconstruction is
-#   far below it, so the gap is the predictor's, not the tokenizer's.
+# - **The floors**: on the face, M3G is no better than the statue: about level with it on face MSE
+#   (within two of its seed-to-seed standard deviations) and worse on LVD; the reconstruction is far
+#   below it on both, so the gap is the predictor's, not the tokenizer's.
 # - **Audio dependence**: mismatched audio scores about like matched audio on the five metrics of
 #   section 4, which cannot see the pairing; the paired metrics of section 5 can, and they show M3G's
 #   motion following its own speech (the gap test's line for M3G) where the mismatched row's gap is
-#   about zero. BC excess adds a limit: sampled M3G's stops land on its own onsets barely more often
-#   than on another clip's; it follows the speech's envelope more than its beats.
+#   about zero. BC excess adds a limit: sampled M3G's stops land on its own onsets more often than on
+#   another clip's, but far less than the data's do; it follows the speech's envelope more than its
+#   beats.
+# - **Smoothness**: decoded as the paper decodes, every row is about twice as jerky as the data, the
+#   tokenizer's reconstruction included. The excess is a flicker above the data's frequencies; a
+#   low-pass fitted to the training motion's bandwidth (section 5b, a named deviation) brings
+#   generated motion to about 1.2-1.3x the data's acceleration without raising the reconstruction
+#   error or changing Sync.
 # - **Ablations** (section 7; 1000 steps, the training seeds each row has so far, 5 generation
 #   seeds each): the significance lines are the evidence, and differences without a `*` are within
 #   seed-to-seed noise. Three readings, as of this execution. (1) *Without TransTCN* the predictor's
@@ -574,6 +711,9 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #   metric.
 # - Paired metrics (synchrony of joint speed with the speech's onsets, its shift test, retrieval and
 #   the matched-minus-mismatched gap) see what the five cannot: whether a motion belongs to its audio.
+# - Jerkiness has a frequency: the decoded motion's excess acceleration is a flicker above the data's
+#   bandwidth, and a low-pass after the decoder whose width is fitted on training clips removes it
+#   without changing a token (section 5b).
 # - The tables load from scripts that can be rerun; every claim in this notebook is printed from
 #   them.
 #
@@ -589,7 +729,12 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #    onset rate printed in section 2 why it could not work. Then: can `bc_excess` be fooled? Build a
 #    motion that scores a high excess without following the speech (hint: what does it assume about
 #    the audio's own structure at 2-4 s?).
-# 4. *(Conceptual)* Why must FGD use the same feature network to compare two papers' numbers, and
+# 4. **The filter's width.** Generate one test clip at `decode_sigma` 0, 0.75, 1.5 and 3 (same
+#    seed: the same tokens) and print, for each, the wrist speed and acceleration over the ground
+#    truth's (`P.relative_smoothness(..., P.WRIST_JOINTS)`) and the lag-0 synchrony. From what width
+#    on does synchrony fall, and why does a blur that matches the data's *bandwidth* still leave the
+#    speed below the data's?
+# 5. *(Conceptual)* Why must FGD use the same feature network to compare two papers' numbers, and
 #    what would you need to compare ours with the paper's?
 
 # %% [markdown]
