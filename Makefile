@@ -20,6 +20,9 @@ export NUMBA_CACHE_DIR := $(CACHE)/numba
 export MPLCONFIGDIR := $(CACHE)/matplotlib
 export PYVISTA_USERDATA_PATH := $(CACHE)/pyvista
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
+# OpenMP's idle threads sleep instead of spinning (m3g_lite/_env.py says why): here too, because the
+# tests import torch before m3g_lite can set it.
+export OMP_WAIT_POLICY ?= PASSIVE
 
 # Extra arguments for JupyterLab, e.g. make lab LAB_ARGS="--no-browser --port 8899"
 LAB_ARGS ?=

@@ -26,6 +26,11 @@ separately. Each length runs in a fresh process so its peak memory is its own.
 Target: at least 200x faster than real time for 60 s (the reference
 implementation, EMAGE, does about 24x on a GPU: Liu et al., CVPR 2024). Also the
 predictor's training step per component (``m3g_lite.stage2.step_profile``).
+
+``busy``: the same generation (10 s of speech) on a machine that is busy with other work, 0, 1 or 2
+processes each holding a core, at 1 and 2 torch threads, with OpenMP's idle threads spinning (torch's
+default) or sleeping (m3g_lite's default, set in ``m3g_lite._env``). Target: with one core taken, the
+default setting at 2 threads at most 2x its idle time (what losing a core costs).
 """
 from __future__ import annotations
 
@@ -43,7 +48,8 @@ DATA_SAMPLES = PACKAGE_DIR.parent / "data_samples"                     # the cou
 CHECKPOINT = PACKAGE_DIR.parent / "checkpoints" / "predictor_m3g.pt"   # the shipped M3G model
 
 __all__ = ["BENCHES", "HEADLINES", "TABLES", "TOKENIZER_PARTS", "format_summary", "bench_quantizer", "bench_tokenizer",
-           "bench_generate", "generate_worker", "format_figures", "format_tokenizer_table", "main_bench", "timeit_ms"]
+           "bench_generate", "generate_worker", "bench_busy", "busy_worker", "format_figures", "format_tokenizer_table",
+           "main_bench", "timeit_ms"]
 
 
 def timeit_ms(*fns: Callable[[], object], repeats: int = 7, warmup: int = 2) -> list[float]:
@@ -396,9 +402,72 @@ def bench_generate(threads: int = 2, seconds: float = 60.0, long_seconds: float 
     return figures
 
 
+def busy_worker(seconds: float, repeats: int, threads: int) -> float:
+    """Median wall seconds of generating ``seconds`` of corpus speech at ``threads`` (a fresh process:
+    OMP_WAIT_POLICY is read when torch loads)."""
+    import tempfile
+    from pathlib import Path
+
+    from .generate import generate_file
+    from .stage2 import m3g_from_checkpoint
+
+    torch.set_num_threads(threads)
+    with tempfile.TemporaryDirectory() as tmp:
+        wav, out = Path(tmp) / "speech.wav", Path(tmp) / "out.npz"
+        _speech_wav(seconds, wav)
+        model = m3g_from_checkpoint(CHECKPOINT)
+        generate_file(wav, out, model=model)  # warm-up (librosa's JIT, first allocations)
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            generate_file(wav, out, model=model)
+            times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+# A process holding one core the way another job does: one thread of matrix products. (Real jobs can be
+# harsher: with this project's two 1-thread training runs on the 2 cores, 18 s of speech took 25 s at 2
+# spinning threads; two of these hogs cost about 4.6x.)
+_HOG = "import torch; torch.set_num_threads(1); a = torch.randn(256, 256)\nwhile True: a @ a"
+
+
+def bench_busy(seconds: float = 10.0, repeats: int = 3, loads=(0, 1, 2)) -> dict:
+    """Generation on a machine busy with other work, as a student's laptop is: for 0, 1 and 2 busy
+    processes (each one thread of matrix products, :data:`_HOG`), the wall time of ``generate`` at 1 and 2 torch
+    threads, with OpenMP's waiting threads spinning (torch's default, "ACTIVE") or sleeping ("PASSIVE",
+    m3g_lite's, :mod:`m3g_lite._env`). Ratios are to the same setting on the idle machine (load 0)."""
+    import os
+    import subprocess
+
+    figures: dict = {"speech_s": seconds, "cpus": os.cpu_count()}
+    for load in loads:
+        hogs = [subprocess.Popen([sys.executable, "-c", _HOG]) for _ in range(load)]
+        try:
+            for policy in ("ACTIVE", "PASSIVE"):
+                for threads in (1, 2):
+                    code = (f"from m3g_lite.bench import busy_worker; "
+                            f"print(busy_worker({seconds}, {repeats}, {threads}))")
+                    env = {**os.environ, "OMP_WAIT_POLICY": policy}
+                    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+                    if run.returncode:
+                        raise RuntimeError(f"bench busy ({policy}, {threads} threads, load {load}) failed:\n"
+                                           f"{run.stderr[-2000:]}")
+                    figures[f"load{load}.{policy.lower()}.threads{threads}_s"] = round(
+                        float(run.stdout.strip().splitlines()[-1]), 3)
+        finally:
+            for h in hogs:
+                h.kill()
+                h.wait()
+    for load in loads[1:]:
+        for key in [k for k in figures if k.startswith(f"load{load}.")]:
+            idle = figures[key.replace(f"load{load}.", f"load{loads[0]}.")]
+            figures[key.replace("_s", "_over_idle")] = round(figures[key] / idle, 2)
+    return figures
+
+
 # name -> function returning a flat dict of figures; other modules add theirs here.
 BENCHES: dict[str, Callable[[], dict]] = {"quantizer": bench_quantizer, "tokenizer": bench_tokenizer,
-                                          "generate": bench_generate}
+                                          "generate": bench_generate, "busy": bench_busy}
 
 
 def format_figures(name: str, figures: dict) -> str:
@@ -440,7 +509,9 @@ def main_bench(names: list[str] | str, as_json: bool = False) -> int:
 
 # the figure each benchmark is judged by, and its target (set by the project; see the module docstring)
 HEADLINES = {"quantizer": ("search_over_matmul", "<= 2"), "tokenizer": ("time_over_flop_ratio", "<= 1.2"),
-             "generate": ("realtime_factor", ">= 200")}
+             "generate": ("realtime_factor", ">= 200"),
+             # one of two cores taken costs at most what a lost core costs: about 2x
+             "busy": ("load1.passive.threads2_over_idle", "<= 2")}
 
 
 def format_summary(results: dict[str, dict]) -> str:

@@ -29,3 +29,32 @@ def test_bench_tokenizer_flops_and_components():
     table = text.split("\n\n", 1)[1].splitlines()
     assert table[0].split()[:3] == ["component", "vq", "ms"]
     assert [r.split()[0] for r in table[2:]][:3] == ["encoders", "quantizer", "decoders"]
+
+
+def test_bench_busy_reports_every_setting_and_its_ratio_to_idle():
+    from m3g_lite.bench import bench_busy
+
+    f = bench_busy(seconds=1.0, repeats=1, loads=(0, 1))
+    for load in (0, 1):
+        for policy in ("active", "passive"):
+            for threads in (1, 2):
+                assert f[f"load{load}.{policy}.threads{threads}_s"] > 0
+    for policy in ("active", "passive"):
+        for threads in (1, 2):
+            key = f"load1.{policy}.threads{threads}"
+            assert f[f"{key}_over_idle"] == round(f[f"{key}_s"] / f[f"load0.{policy}.threads{threads}_s"], 2)
+    head, target = HEADLINES["busy"]
+    assert head in f and target == "<= 2"
+
+
+def test_openmp_threads_sleep_unless_the_user_says_otherwise(monkeypatch):
+    import os
+
+    from m3g_lite._env import configure_environment
+
+    monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
+    configure_environment()
+    assert os.environ["OMP_WAIT_POLICY"] == "PASSIVE"
+    monkeypatch.setenv("OMP_WAIT_POLICY", "ACTIVE")
+    configure_environment()
+    assert os.environ["OMP_WAIT_POLICY"] == "ACTIVE"  # a value already set wins

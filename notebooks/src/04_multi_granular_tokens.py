@@ -365,6 +365,9 @@ if len(counts) > 1:
     best = {p: min((s for s in summary if s["variant"] == "mgvqvae" and s["part"] == p), key=lambda s: s["mean"])["granularities"]
             for p in parts}
     print("granularity count with the lowest mean error, per part:", best)
+    for g in counts:
+        if g != 4:
+            claim(("mgvqvae", g), ("mgvqvae", 4), f"G={g} vs G=4")
 else:
     print("granularity sweep (Table 2): not run yet")
 
