@@ -70,6 +70,9 @@ __all__ = ["PredictorConfig", "PredictorOutput", "mean_views", "MultiGranularTCN
 
 BODY_PARTS: tuple[str, ...] = ("upper", "hands", "lower")
 SEED_FRAMES = 8  # Eq. 9: "the first 8 frames are set to be the ground truth"
+# The temperature scheduled sampling draws the coarse tokens at: generation's default for the coarse series
+# (m3g_lite.generate.DEFAULT_TEMPERATURE; tests/test_predictor.py keeps the two equal).
+SAMPLE_TEMPERATURE = 0.8
 
 
 def hint_dim() -> int:
@@ -103,6 +106,11 @@ class PredictorConfig:
     # "chosen": that matrix's row of the token actually chosen above (teacher-forced in training, sampled
     # coarse to fine in generation), so training and generation condition on the same thing.
     coarse_input: str = "soft"
+    # With "chosen" only: in training, this share of the coarse tokens each finer head sees is the model's
+    # own sample (at generation's temperature) instead of the true token, so training meets the tokens
+    # generation will feed it (scheduled sampling, Bengio et al., NeurIPS 2015, here at a constant rate
+    # instead of a schedule: m3g_lite's choice, untuned). 0: pure teacher forcing.
+    scheduled_sampling: float = 0.0
     seed_frames: int = SEED_FRAMES
     # Deviations from the paper, off by default (issue "gestures that follow the speech"; notebook 06 and 07
     # compare them). body_audio: Eq. 9 lets the body hear the speech only through TCAT's cross-attention,
@@ -129,6 +137,11 @@ class PredictorConfig:
             raise ValueError(f"PredictorConfig.seed_frames must be >= 0, got {self.seed_frames}")
         if self.coarse_input not in ("soft", "chosen"):
             raise ValueError(f"PredictorConfig.coarse_input must be 'soft' or 'chosen', got {self.coarse_input!r}")
+        if not 0.0 <= self.scheduled_sampling <= 1.0:
+            raise ValueError(f"PredictorConfig.scheduled_sampling must be in [0, 1], got {self.scheduled_sampling}")
+        if self.scheduled_sampling and self.coarse_input != "chosen":
+            raise ValueError("PredictorConfig.scheduled_sampling needs coarse_input='chosen' (with 'soft' the finer "
+                             "heads see scores, not tokens)")
         if self.body_audio not in ("attention", "attention+frame"):
             raise ValueError(f"PredictorConfig.body_audio must be 'attention' or 'attention+frame', got {self.body_audio!r}")
         if not 0.0 <= self.seed_dropout <= 1.0:
@@ -182,9 +195,10 @@ class CoarseToFineHeads(nn.Module):
     (generation; default argmax). Either is repeated twice in time and cropped to N_i.
     """
 
-    def __init__(self, width: int, codebook_size: int, granularities: int, coarse_input: str = "soft"):
+    def __init__(self, width: int, codebook_size: int, granularities: int, coarse_input: str = "soft",
+                 sampled_share: float = 0.0):
         super().__init__()
-        self.coarse_input = coarse_input
+        self.coarse_input, self.sampled_share = coarse_input, sampled_share
         self.heads = nn.ModuleList(nn.Sequential(nn.Linear(width, width), nn.GELU(), nn.Linear(width, codebook_size))
                                    for _ in range(granularities))
         self.coarse = nn.ModuleList(nn.Linear(codebook_size, width, bias=False) for _ in range(granularities - 1))
@@ -201,6 +215,10 @@ class CoarseToFineHeads(nn.Module):
         for i in range(G - 1, -1, -1):
             if not soft:  # the token of series i, fixed before series i - 1 is scored
                 chosen[i] = tokens[i] if tokens is not None else pick(logits[i], i)  # (B, N_i)
+                if tokens is not None and i > 0 and self.training and self.sampled_share > 0:  # scheduled sampling
+                    own = torch.distributions.Categorical(logits=logits[i].detach() / SAMPLE_TEMPERATURE).sample()
+                    mix = torch.rand(own.shape, device=own.device) < self.sampled_share
+                    chosen[i] = torch.where(mix, own, tokens[i])  # (B, N_i)
             if i == 0:
                 break
             if soft:
@@ -229,7 +247,8 @@ class _PartBranch(nn.Module):
         self.view_tcat = TCAT(w, c.heads, c.ff, c.layers, c.dropout)       # Eq. 13's TCAT(H_mean, H_tcn)
         self.latent_head = nn.Linear(w, c.latent_dim)                        # Eq. 13's "1-layer MLP"
         self.full_tcat = TCAT(w, c.heads, c.ff, c.layers, c.dropout) if full_body else None  # Eq. 15
-        self.heads = CoarseToFineHeads(w, c.codebook_size, c.granularities, c.coarse_input)  # Eq. 16
+        self.heads = CoarseToFineHeads(w, c.codebook_size, c.granularities, c.coarse_input,
+                                       c.scheduled_sampling)  # Eq. 16
 
 
 class TokenPredictor(nn.Module):

@@ -275,3 +275,27 @@ def test_seed_dropout_drops_seeds_in_training_only():
         PredictorConfig(seed_dropout=1.5)
     with pytest.raises(ValueError, match="body_audio"):
         PredictorConfig(body_audio="frame")
+
+
+def test_scheduled_sampling_mixes_the_models_own_coarse_tokens_in_training_only():
+    from m3g_lite.generate import DEFAULT_TEMPERATURE
+    from m3g_lite.predictor import SAMPLE_TEMPERATURE
+
+    assert SAMPLE_TEMPERATURE == DEFAULT_TEMPERATURE  # training draws what generation would draw
+    torch.manual_seed(0)
+    series = [torch.randn(32, n, 16) for n in (64, 32, 16)]
+    tokens = [torch.randint(0, 10, (32, n)) for n in (64, 32, 16)]
+    heads = CoarseToFineHeads(16, 10, 3, "chosen", sampled_share=0.5).train()
+    _, chosen = heads(series, tokens)
+    assert torch.equal(chosen[0], tokens[0])  # the finest conditions nothing below it: never replaced
+    for c, t in zip(chosen[1:], tokens[1:]):
+        share = (c != t).float().mean().item()  # replaced (half) and then different from the truth (~9 in 10)
+        assert 0.35 < share < 0.55
+    heads.eval()  # evaluation and generation: teacher forcing stays exact
+    assert all(torch.equal(c, t) for c, t in zip(heads(series, tokens)[1], tokens))
+    none = CoarseToFineHeads(16, 10, 3, "chosen").train()
+    assert all(torch.equal(c, t) for c, t in zip(none(series, tokens)[1], tokens))
+    with pytest.raises(ValueError, match="needs coarse_input='chosen'"):
+        PredictorConfig(scheduled_sampling=0.3)
+    with pytest.raises(ValueError, match="must be in"):
+        PredictorConfig(coarse_input="chosen", scheduled_sampling=1.5)
