@@ -370,7 +370,7 @@ class M3G(nn.Module):
     def upgrade_config(stored: dict) -> dict:
         """A checkpoint's stored config with the tokenizer fields it predates filled in."""
         return {**stored, "predictor": {"tcn_init": "pytorch", "coarse_input": "soft", "body_audio": "attention",
-                                               "seed_dropout": 0.0, **stored["predictor"]},
+                                               "seed_dropout": 0.0, "scheduled_sampling": 0.0, **stored["predictor"]},
                 "tokenizers": PartTokenizers.upgrade_config(stored["tokenizers"])}
 
     def __init__(self, tokenizers: PartTokenizers, config: PredictorConfig | None = None, word_table=None):

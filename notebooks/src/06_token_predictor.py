@@ -360,7 +360,10 @@ for name in (*ABLATIONS, *DEVIATIONS):
 # forcing), the sampled one in generation, coarse to fine. `scripts/compare_coarse_input.py`
 # trained it exactly like the shipped model (1000 steps, seed 0) and scored it like notebook 07's
 # M3G rows (5 generation seeds, decoded with the same low-pass as the shipped model's) and like the
-# accuracy table above; the shipped model's rows come from `results/evaluation.json`.
+# accuracy table above; the shipped model's rows come from `results/evaluation.json`. A third run,
+# `sampled`, is "chosen" with scheduled sampling (`--scheduled-sampling 0.25`: in training a quarter
+# of the coarse tokens the finer heads see are the model's own samples, drawn as generation draws
+# them, so training meets what generation feeds it; a constant rate, m3g_lite's untuned choice).
 
 # %%
 import json
@@ -369,17 +372,20 @@ from m3g_lite.evaluate import METRICS, PAIRED, format_table, summarize
 
 RESULTS = Path("../results")
 chosen = json.loads((RESULTS / "coarse_input_chosen.json").read_text())
+sampled = json.loads((RESULTS / "coarse_input_chosen_ss0.25.json").read_text())  # + scheduled sampling
 shipped = json.loads((RESULTS / "evaluation.json").read_text())
 runs = [r for r in shipped["results"] if r["method"] == "ground truth"] + \
-    [{**r, "method": f"{r['method']} ({name})"} for name, ev in (("soft", shipped), ("chosen", chosen))
+    [{**r, "method": f"{r['method']} ({name})"}
+     for name, ev in (("soft", shipped), ("chosen", chosen), ("sampled", sampled))
      for r in ev["results"] if r["method"] in ("M3G", "M3G argmax")]
 both = summarize(runs, reference="M3G (soft)")  # Welch's test against the shipped model's M3G row
 print(format_table(both, metrics=METRICS))
 print(format_table(both, metrics=PAIRED))
-print("held-out token accuracy of the chosen model, mean over series (seeded tokens left out):")
-for p in m3g.config.predictor.parts:
-    print(f"  {p:>5}: " + ", ".join(f"{k} {np.mean(chosen['token_accuracy'][k][p]):.3f} (shipped "
-                                    f"{np.mean(acc[k][p]):.3f})" for k in ("own", "silence", "mismatched")))
+for label, res in (("chosen", chosen), ("sampled", sampled)):
+    print(f"held-out token accuracy, {label}, mean over series (seeded tokens left out):")
+    for p in m3g.config.predictor.parts:
+        print(f"  {p:>5}: " + ", ".join(f"{k} {np.mean(res['token_accuracy'][k][p]):.3f} (shipped "
+                                        f"{np.mean(acc[k][p]):.3f})" for k in ("own", "silence", "mismatched")))
 
 # %% [markdown]
 # *Takeaway:* a null result, and a measured one: conditioning on the chosen token does not make the
@@ -389,9 +395,11 @@ for p in m3g.config.predictor.parts:
 # generated motion jerky here (both models' rows are decoded with the low-pass of section 5): the
 # tokenizer's own reconstruction, decoded as the paper does, is already about twice as jerky as the
 # data, and notebook 07 (section 5b) finds that flicker above the data's frequencies and removes
-# most of it after the decoder. One suspect remains on the "chosen" side: it trains on true
-# coarse tokens and generates from sampled ones (exposure bias), which scheduled sampling would test.
-# The shipped model keeps the soft reading; `train-predictor --coarse-input chosen` trains the other.
+# most of it after the decoder. Scheduled sampling (`sampled`) does not rescue the chosen reading
+# either: its Accel and LVD stay above the shipped model's, its FGD is worse and its synchrony lower
+# (the `*`s), its token accuracies equal the chosen model's. One training seed per reading, so these
+# are sizes, not tests between the readings. The shipped model keeps the soft reading;
+# `train-predictor --coarse-input chosen` trains the other.
 
 # %% [markdown]
 # ## Summary
@@ -400,7 +408,10 @@ for p in m3g.config.predictor.parts:
 #   it is made (`m3g_lite/predictor.py`).
 # - It trains against the frozen tokenizer: cross-entropy on tokens, MSE on codes. What the finer
 #   head sees of the coarser series is open in the paper; giving it the chosen token instead of the
-#   soft scores did not make the motion smoother (section 7).
+#   soft scores did not make the motion smoother, with or without scheduled sampling (section 7).
+# - The decoded motion is low-passed over about one frame (m3g_lite's deviation; `decode_sigma=0`
+#   decodes as the paper does): generated wrists then accelerate about 1.3x the data's instead of
+#   about 2.4x (notebook 07, section 5b).
 # - Generation runs window by window, each seeded by the last, neighbours cross-faded, for any
 #   length; the seams still show as a speed-up in the cross-fade frames (the ratio of section 5).
 #   The sampling temperature sets how lively the speaker is.
