@@ -295,7 +295,9 @@ print(f"\nseeds whose every upper and hands series is alive (>= x{ALIVE}) on the
 # upper 8-frame series): the start is not the whole story, and why the compensated one loses its
 # coarse series is still open. And without coarse-to-fine dropout (`plain-sum`) the hands' 2-, 4- and
 # 8-frame series carry nothing in every seed: the 1-frame series does all the work, which is what
-# the dropout is for.
+# the dropout is for. The granularity rows (two seeds each so far) add a third: with five series the
+# hands' 2- and 4-frame series are dead in both seeds, while every upper-body series stays alive.
+# More series than the hands need share the work unevenly, and some are left with none of it.
 
 # %% [markdown]
 # ## 6. The paper's tables in miniature, with their floors
@@ -425,8 +427,8 @@ if len(mg) > 1 and len(vq) > 1:
 # Read the table as a diagnosis:
 # - every tokenizer's reconstruction is **about twice as jerky as the data** (ratio 1.7-3.1) while
 #   its speed is near the data's (1.1-1.3x): the motion is right in the large and trembles in the
-#   small. The predictor inherits this: notebook 07's generated motion is no smoother than the
-#   reconstruction it is decoded by.
+#   small. The predictor inherits this: notebook 07's generated motion, decoded as the paper does, is
+#   no smoother than the reconstruction it is decoded by.
 # - the VQ-VAE's decoder fed its encoder's latents directly ("continuous") is nearly as smooth as
 #   the data; through the codebook it is about twice as jerky. So the VQ-VAE's jitter is
 #   **quantisation**: one token per frame, and neighbouring frames that snap to different codes.
@@ -487,14 +489,18 @@ print(f"ground truth bandwidth: {gt_bw:.1f} Hz (95 % of the velocity's power bel
 #   section 5's health table shows what the dropout buys: without it the hands' coarse series carry
 #   nothing, in every seed. A trade between reconstruction and series that carry information, which
 #   the course's recipe makes in favour of the granularities.
-# - **TransTCN** (Table 3's "w/o TransTCN" is `tcn-decoder`; 2 seeds): the plain TCN decoder
-#   reconstructs face and upper body significantly better here, the hands about at p = 0.05, the lower
-#   body somewhat worse: the paper's largest Table 3 effect is not reproduced on this corpus.
-# - **Table 2, the number of granularities** (G = 4 has the MGVQ-VAE's 5 seeds, the others 1): on
-#   seed 0, G = 5 has the lowest error on face, upper body and translation, G = 4 on the lower body,
-#   and G = 1 on the hands, where the paper finds G = 4 best everywhere; one seed cannot separate them.
-#   G = 1 *is* the VQ-VAE: with one series TransTCN has no transposed stage and the dropout nothing
-#   to drop, so its numbers equal the VQ-VAE's seed for seed.
+# - **TransTCN** (Table 3's "w/o TransTCN" is `tcn-decoder`; 3 seeds): the plain TCN decoder
+#   reconstructs face and upper body significantly better here, hands, lower body and translation
+#   within noise: the paper's largest Table 3 effect is not reproduced on this corpus's
+#   reconstruction (notebook 07 finds it in generation, on a paired metric).
+# - **Table 2, the number of granularities** (G = 4 has the MGVQ-VAE's 5 seeds, G = 1 three, the
+#   others two): one granularity against four is significantly worse on face and upper body; G = 2
+#   and G = 3 lie in between (higher than G = 4 on face, upper and lower body, significantly only on
+#   G = 3's lower body at two seeds); G = 5 ties G = 4 on every column (every p > 0.2). On the hands
+#   no count separates from another. So more granularities help up to four and the fifth adds
+#   nothing measurable, close to the paper's finding that G = 4 is best, with G = 5 a tie here
+#   rather than a loss. G = 1 *is* the VQ-VAE: with one series TransTCN has no transposed stage and
+#   the dropout nothing to drop, so its numbers equal the VQ-VAE's seed for seed.
 # - **Floors:** both tokenizers are far below the trivial floors in every column, so every column
 #   can rank them; a k-means codebook of single frames is still lower than both on the face, hands
 #   and lower body, and only the MGVQ-VAE's upper body beats it (the floor-check row flags the hands

@@ -695,7 +695,14 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #   significantly jerkier; `seed-dropout` costs FGD; their gaps are within noise of `full`'s. Both
 #   stay off. (3) *The training seed matters as much as any switch*: `full`'s gap is far larger at
 #   training seed 0 (the shipped model) than at seed 1, so a claim about "the model" needs several
-#   trained models, which is why the unit of every test here is the trained model.
+#   trained models, which is why the unit of every test here is the trained model. (4) *Table 3's
+#   other switches* (`no-tcn-view`, `no-separate-latents`, one training seed each so far; `no-text`
+#   and `no-full-body` still to run): their gaps lie between `full`'s two seeds, so nothing can be
+#   read from them yet. (5) *Table 2's generation half* (the `G=` rows, one or two training seeds
+#   each): every count's motion follows its speech (every gap test p < 1e-4). Against `G=4` (same
+#   tokenizer seed), one and two granularities have smaller gaps and three and five about the same,
+#   within the seed-to-seed spread; `G=2` is the jerkiest row (its Accel `*` against `full`).
+#   The paper's peak at G = 4 is neither shown nor refuted at these counts of trained models.
 # - **BC** ranks jerky motion high; it cannot be read as "better" on its own.
 #
 # Why our numbers can differ from the paper's: 8.6 minutes of synthetic speech and motion instead
