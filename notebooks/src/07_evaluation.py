@@ -13,7 +13,8 @@
 #
 # **Modules explained:** `m3g_lite.metrics` (`fgd`, `beat_consistency`, `diversity`, `face_mse`,
 # `face_lvd`), `m3g_lite.feature_net` (FGD's network), `m3g_lite.pairing` (paired metrics),
-# `m3g_lite.evaluate` (the tables), `m3g_lite.generation_ablation` (Tables 3 and 2 for generation).
+# `m3g_lite.smoothing` (the low-pass after the decoder), `m3g_lite.evaluate` (the tables),
+# `m3g_lite.generation_ablation` (Tables 3 and 2 for generation).
 #
 # The runs behind the tables take hours on a 2-core CPU (the ablation alone about 11 minutes of one
 # core per trained model), so the notebook loads their results (`results/evaluation.json` and
