@@ -699,7 +699,7 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #   trained models, which is why the unit of every test here is the trained model. (4) *Table 3's
 #   other switches* (`no-tcn-view`, `no-separate-latents`, one training seed each so far; `no-text`
 #   and `no-full-body` still to run): their gaps lie between `full`'s two seeds, so nothing can be
-#   read from them yet. (5) *Table 2's generation half* (the `G=` rows, one or two training seeds
+#   read from them yet. (5) *Table 2's generation half* (the `G=` rows, two training seeds
 #   each): every count's motion follows its speech (every gap test p < 1e-4). Against `G=4` (same
 #   tokenizer seed), one and two granularities have smaller gaps and three and five about the same,
 #   within the seed-to-seed spread; `G=2` is the jerkiest row (its Accel `*` against `full`).
