@@ -48,7 +48,7 @@ DATA_SAMPLES = PACKAGE_DIR.parent / "data_samples"                     # the cou
 CHECKPOINT = PACKAGE_DIR.parent / "checkpoints" / "predictor_m3g.pt"   # the shipped M3G model
 
 __all__ = ["BENCHES", "HEADLINES", "TABLES", "TOKENIZER_PARTS", "format_summary", "bench_quantizer", "bench_tokenizer",
-           "bench_generate", "generate_worker", "bench_busy", "busy_worker", "format_figures", "format_tokenizer_table",
+           "bench_generate", "generate_worker", "bench_busy", "format_figures", "format_tokenizer_table",
            "main_bench", "timeit_ms"]
 
 
@@ -402,29 +402,6 @@ def bench_generate(threads: int = 2, seconds: float = 60.0, long_seconds: float 
     return figures
 
 
-def busy_worker(seconds: float, repeats: int, threads: int) -> float:
-    """Median wall seconds of generating ``seconds`` of corpus speech at ``threads`` (a fresh process:
-    OMP_WAIT_POLICY is read when torch loads)."""
-    import tempfile
-    from pathlib import Path
-
-    from .generate import generate_file
-    from .stage2 import m3g_from_checkpoint
-
-    torch.set_num_threads(threads)
-    with tempfile.TemporaryDirectory() as tmp:
-        wav, out = Path(tmp) / "speech.wav", Path(tmp) / "out.npz"
-        _speech_wav(seconds, wav)
-        model = m3g_from_checkpoint(CHECKPOINT)
-        generate_file(wav, out, model=model)  # warm-up (librosa's JIT, first allocations)
-        times = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            generate_file(wav, out, model=model)
-            times.append(time.perf_counter() - t0)
-    return statistics.median(times)
-
-
 # A process holding one core the way another job does: one thread of matrix products. (Real jobs can be
 # harsher: with this project's two 1-thread training runs on the 2 cores, 18 s of speech took 25 s at 2
 # spinning threads; two of these hogs cost about 4.6x.)
@@ -445,8 +422,8 @@ def bench_busy(seconds: float = 10.0, repeats: int = 3, loads=(0, 1, 2)) -> dict
         try:
             for policy in ("ACTIVE", "PASSIVE"):
                 for threads in (1, 2):
-                    code = (f"from m3g_lite.bench import busy_worker; "
-                            f"print(busy_worker({seconds}, {repeats}, {threads}))")
+                    code = (f"from m3g_lite.bench import generate_worker; "  # a fresh process: the policy is
+                            f"print(generate_worker({seconds}, {repeats}, {threads})['wall_s'])")  # read at torch's load
                     env = {**os.environ, "OMP_WAIT_POLICY": policy}
                     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
                     if run.returncode:

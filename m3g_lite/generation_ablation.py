@@ -16,7 +16,8 @@ MSE, LVD) and its paired ones (Sync, Sync gap, Accel). Two kinds of row:
   with ``full`` (the shipped tokenizer is sweep seed 1) to see what the tokenizer's seed alone does.
 
 Every row decodes its tokens as the paper does (no low-pass: ``decode_sigma=0``, so its Accel column
-reads about 2x, where ``evaluate``'s M3G row, filtered, reads about 1.3x). Every row is trained like the shipped predictor (1000 steps, batch 32; at 300 steps the full model's
+reads about 2x, where ``evaluate``'s M3G row, filtered, reads about 1.3x). Every row is trained like
+the shipped predictor (1000 steps, batch 32; at 300 steps the full model's
 motion does not yet follow its speech: its paired columns sit at their floor, notebook 07), at
 training seeds 0..seeds-1, and each trained model generates at generation
 seeds 0..gen_seeds-1 (the paper: 5 runs). The unit of the Welch test against ``full`` is the

@@ -51,8 +51,8 @@ import numpy as np
 from .motion import Motion
 from .skeleton import JOINT_NAMES, PARTS
 
-__all__ = ["SYNC_JOINTS", "WRIST_JOINTS", "MIN_SHIFT_S", "speed_envelope", "onset_envelope", "lagged_correlation", "ShiftTest",
-           "shift_test", "synchrony_matrix", "Retrieval", "retrieval", "matched_gap", "bc_shift_curve",
+__all__ = ["SYNC_JOINTS", "WRIST_JOINTS", "MIN_SHIFT_S", "speed_envelope", "onset_envelope", "lagged_correlation",
+           "ShiftTest", "shift_test", "synchrony_matrix", "Retrieval", "retrieval", "matched_gap", "bc_shift_curve",
            "EXCESS_SHIFTS_S", "bc_excess", "Smoothness", "smoothness", "relative_smoothness", "bandwidth_hz"]
 
 # The joints that gesture: arms and head of the upper body, and every finger joint.

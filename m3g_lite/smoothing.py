@@ -91,20 +91,10 @@ def fit_sigma(make: Callable[[float], Sequence], references: Sequence, grid: Seq
     return SigmaFit(float(grid[best]), data_hz, tuple(float(g) for g in grid), tuple(float(h) for h in hz))
 
 
-@torch.no_grad()
 def fit_reconstruction_sigma(tokenizers, motions: Sequence, grid: Sequence[float] = SIGMA_GRID) -> SigmaFit:
-    """:func:`fit_sigma` for ``tokenizers``' reconstructions of ``motions`` (each through its tokens once,
-    the decoded output filtered at every sigma): the tokenizer's own flicker."""
-    from .motion import part_features
-
+    """:func:`fit_sigma` for ``tokenizers``' reconstructions of ``motions``: the tokenizer's own flicker."""
     motions = list(motions)
-    decoded = []
-    for m in motions:
-        tokens = tokenizers.encode_motion(m)
-        ys = {p: tokenizers.tokenizers[p].decode([s[None] for s in tokens[p]])[0] for p in tokenizers.parts}  # (T, C)
-        decoded.append((ys, m, part_features(m.to_features())))
-    return fit_sigma(lambda sigma: [tokenizers.motion_from_model(ys, m.trans[0], m.betas, fill, sigma=sigma)
-                                    for ys, m, fill in decoded], motions, grid)
+    return fit_sigma(lambda sigma: [tokenizers.reconstruct(m, sigma=sigma) for m in motions], motions, grid)
 
 
 def fit_generation_sigma(model, clips: Sequence, vocab, grid: Sequence[float] = SIGMA_GRID, seed: int = 0) -> SigmaFit:
