@@ -28,12 +28,18 @@ import soundfile as sf
 from .errors import DataError
 from .fileio import atomic_write
 
-__all__ = ["SAMPLE_RATE", "FPS", "FEATURE_NAMES", "Audio", "load_audio", "n_motion_frames",
+__all__ = ["SAMPLE_RATE", "FPS", "FEATURE_NAMES", "BAND_NAMES", "BAND_EDGES", "Audio", "load_audio", "n_motion_frames",
            "frame_features", "onset_times", "mel_spectrogram", "write_wav", "warm_up"]
 
 SAMPLE_RATE = 16000  # BEAT2's wave16k/ folder: every clip is resampled to this
 FPS = 30             # BEAT2 motion frame rate (mocap_frame_rate in the npz)
-FEATURE_NAMES = ("onset", "amplitude")  # the two columns of frame_features
+FEATURE_NAMES = ("onset", "amplitude")  # the two columns of frame_features: the paper's r (Eq. 8)
+# Three more columns with bands=True (m3g_lite's deviation "band-audio", m3g_lite.stage2.DEVIATIONS; the
+# paper's r has only onset and amplitude): the log energy of three ranges of the 64 mel bands. The ranges
+# are m3g_lite's choice, untuned: below about 0.75 kHz (voicing: pitch and the first formant), 0.75-2.4 kHz
+# (the second formant: which vowel), above 2.4 kHz (fricatives and bursts: s, t, k).
+BAND_NAMES = ("band_low", "band_mid", "band_high")
+BAND_EDGES = (0, 16, 40, 64)  # mel band indices: BAND_NAMES[j] sums bands BAND_EDGES[j] .. BAND_EDGES[j+1]-1
 
 # Fine analysis grid: 160 samples = 10 ms at 16 kHz. A motion frame (33.3 ms)
 # always holds 3 or 4 of these, so pooling never meets an empty frame.
@@ -141,10 +147,10 @@ def n_motion_frames(n_samples: int, fps: int = FPS, sr: int = SAMPLE_RATE) -> in
     return (2 * n_samples * fps + sr) // (2 * sr)
 
 
-def frame_features(wav_path_or_array, sr: int | None = None, fps: int = FPS) -> np.ndarray:
+def frame_features(wav_path_or_array, sr: int | None = None, fps: int = FPS, bands: bool = False) -> np.ndarray:
     """Rhythmic features r = (onset o, amplitude a) per motion frame (Eq. 8).
 
-    Returns (T, 2) float32 with T = :func:`n_motion_frames` (N), N the number of
+    Returns (T, 2) float32 (``bands``: (T, 5), see below) with T = :func:`n_motion_frames` (N), N the number of
     samples at 16 kHz. Motion frame t covers the time span [t/fps, (t+1)/fps).
     Both features are computed on a fine 10 ms grid (hop 160) and pooled over
     the fine frames whose centres fall inside that span:
@@ -157,6 +163,10 @@ def frame_features(wav_path_or_array, sr: int | None = None, fps: int = FPS) -> 
     - column 1, amplitude: RMS of the waveform (samples in [-1, 1], so RMS is
       in [0, 1]), pooled as the root of the mean power over the span. Its 32 ms
       windows are centred, so a sound reaches the frame before it by <= 16 ms.
+    - columns 2-4 with ``bands`` (:data:`BAND_NAMES`): 10 log10 of the mel power summed over
+      each range of :data:`BAND_EDGES`, averaged over the span (power, then dB; 1e-10 floor, so
+      silence reads -100 dB). They come from the same mel spectrogram the onset is computed
+      from, so columns 0-1 are the same numbers with or without them.
     """
     import librosa
     samples, _ = load_audio(wav_path_or_array, sr=sr)
@@ -164,28 +174,37 @@ def frame_features(wav_path_or_array, sr: int | None = None, fps: int = FPS) -> 
         raise ValueError(f"fps must be in (0, {SAMPLE_RATE // _FINE_HOP}] so that every motion frame "
                          f"holds a 10 ms analysis frame, got {fps}")
     T = n_motion_frames(samples.size, fps)
+    C = 2 + len(BAND_NAMES) * bands
     if T == 0:  # under half a frame of audio
-        return np.zeros((0, 2), np.float32)
+        return np.zeros((0, C), np.float32)
 
     if samples.size < _FINE_NFFT:  # trailing zeros spare librosa's short-signal warning;
         samples = np.pad(samples, (0, _FINE_NFFT - samples.size))  # frames past T are dropped
     # (K,) fine frames, K = 1 + N // 160, fine frame k centred at sample k * 160
-    onset = librosa.onset.onset_strength(y=samples, sr=SAMPLE_RATE, hop_length=_FINE_HOP,
-                                         n_fft=_FINE_NFFT, n_mels=_N_MELS)
+    # (M, K) mel power, computed once: onset_strength(S=dB of it) is bit for bit onset_strength(y=...)
+    mel = librosa.feature.melspectrogram(y=samples, sr=SAMPLE_RATE, n_fft=_FINE_NFFT, hop_length=_FINE_HOP,
+                                         n_mels=_N_MELS)
+    onset = librosa.onset.onset_strength(S=librosa.power_to_db(mel), sr=SAMPLE_RATE, hop_length=_FINE_HOP,
+                                         n_fft=_FINE_NFFT)
     rms = librosa.feature.rms(y=samples, frame_length=_RMS_FRAME, hop_length=_FINE_HOP)[0]
     K = min(onset.size, rms.size)
     onset, rms = onset[:K], rms[:K]
+    band = np.stack([mel[a:b, :K].sum(0) for a, b in zip(BAND_EDGES[:-1], BAND_EDGES[1:])], axis=1)  # (K, 3)
 
     # motion frame of each fine frame: floor(k * hop * fps / sr), integer math
     frame_of = (np.arange(K) * _FINE_HOP * fps) // SAMPLE_RATE  # (K,) non-decreasing
     keep = frame_of < T                   # fine frames past the last motion frame
-    frame_of, onset, rms = frame_of[keep], onset[keep], rms[keep]
+    frame_of, onset, rms, band = frame_of[keep], onset[keep], rms[keep], band[keep]
     starts = np.searchsorted(frame_of, np.arange(T))  # (T,) first fine frame of each motion frame
     assert np.array_equal(frame_of[starts], np.arange(T)), "a motion frame without a fine frame"
     o = np.maximum.reduceat(onset, starts)                                   # (T,)
     counts = np.diff(np.append(starts, frame_of.size))                       # (T,) fine frames each
     a = np.sqrt(np.add.reduceat(rms.astype(np.float64) ** 2, starts) / counts)  # (T,)
-    return np.stack([o, a], axis=1).astype(np.float32)  # (T, 2)
+    cols = [o, a]
+    if bands:
+        power = np.add.reduceat(band.astype(np.float64), starts, axis=0) / counts[:, None]  # (T, 3)
+        cols += list((10.0 * np.log10(np.maximum(power, 1e-10))).T)
+    return np.stack(cols, axis=1).astype(np.float32)  # (T, C)
 
 
 def onset_times(samples, sr: int = SAMPLE_RATE) -> np.ndarray:

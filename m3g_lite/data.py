@@ -49,7 +49,9 @@ def speaker_of(clip_id: str) -> int:
 class Clip:
     """One recording, every stream at 30 fps and of the same length T.
 
-    audio: (T, 2) float32 onset strength and amplitude per frame (``audio.frame_features``);
+    audio: (T, 5) float32 per frame (``audio.frame_features(..., bands=True)``): onset strength and
+    amplitude (the paper's r), then three band energies (``audio.BAND_NAMES``) that only a predictor
+    with ``audio_dim=5`` reads (m3g_lite's deviation "band-audio"; every other reads columns 0-1);
     words: (T,) list of the word spoken at each frame ('' for silence);
     word_intervals: [(start_s, end_s, word), ...] from the TextGrid's word tier.
     """
@@ -92,7 +94,7 @@ def load_clip(npz_path, wav_path=None, textgrid_path=None, clip_id: str | None =
         samples, sr = audio_mod.load_audio(wav_path)
         if tiers is not None:
             text_mod.check_duration(tiers, len(samples) / sr, textgrid_path)
-        feats = audio_mod.frame_features(samples, sr=sr, fps=FPS)
+        feats = audio_mod.frame_features(samples, sr=sr, fps=FPS, bands=True)
         Ta = len(feats)
         if abs(Ta - T) > 1:
             gap = abs(Ta - T) / FPS
@@ -220,7 +222,7 @@ class Windows:
     """Fixed-length training windows over clips (a map-style torch dataset).
 
     Each item is a dict: ``features`` (L, 437) float32 (normalised when ``stats``
-    is given), ``audio`` (L, 2), ``words`` (L,) int64 vocabulary indices (when a
+    is given), ``audio`` (L, 5) (see :class:`Clip`), ``words`` (L,) int64 vocabulary indices (when a
     ``vocab`` with ``.index(word)`` is given), ``speaker`` int, ``clip`` id, ``start`` frame.
     A clip shorter than ``length`` gives no window; the tail after the last full
     window is dropped here (training only: evaluation uses whole clips).
@@ -239,8 +241,14 @@ class Windows:
         return len(self.index)
 
     def __getitem__(self, i: int) -> dict:
-        ci, s = self.index[i]
+        return self.item_at(*self.index[i])
+
+    def item_at(self, ci: int, s: int) -> dict:
+        """The window of clip ``ci`` that starts at frame ``s`` (0 <= s <= len - length), whether or not the
+        stride puts one there."""
         clip, sl = self.clips[ci], slice(s, s + self.length)
+        if not 0 <= s <= len(clip) - self.length:
+            raise IndexError(f"Windows.item_at: clip {clip.id} has no {self.length}-frame window at frame {s}")
         f = self._features[ci][sl]
         item = {"features": (self.stats.normalize(f) if self.stats else f).astype(np.float32),
                 "speaker": clip.speaker if clip.speaker is not None else 0, "clip": clip.id, "start": s}

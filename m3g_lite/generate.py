@@ -2,7 +2,7 @@
 
 The pipeline of the paper's Figure 1, stage 2 at inference::
 
-    wav --librosa--> onset, amplitude (T, 2)        m3g_lite.audio.frame_features
+    wav --librosa--> onset, amplitude (T, 2) (+ 3 band energies)   m3g_lite.audio.frame_features
     transcript --TextGrid or pocketsphinx--> word per frame (T,)   m3g_lite.text / m3g_lite.align
     windows of 64 frames --TokenPredictor--> token scores per part and series
     tokens (argmax, or sampled) --the tokenizers' decoders, windows cross-faded--> Motion (BEAT2 npz)
@@ -77,7 +77,7 @@ WINDOWS_PER_CHAIN, MAX_CHAINS = 4, 8  # generate_motion's default batching of wi
 
 
 class SpeechInputs(NamedTuple):
-    audio: np.ndarray            # (T, 2) onset strength, amplitude per frame
+    audio: np.ndarray            # (T, 5) onset strength, amplitude, 3 band energies per frame (audio.frame_features)
     words: np.ndarray            # (T,) int64 vocabulary indices (all 0 in audio-only mode)
     intervals: list              # [(start_s, end_s, word)] used ([] in audio-only mode)
     mode: str                    # "textgrid" | "aligned transcript" | "audio only"
@@ -106,7 +106,7 @@ def speech_inputs(wav, transcript: str | None = None, textgrid=None, vocab=None,
     # One BLAS thread for librosa: OpenBLAS's worker threads keep spinning after a call and then
     # compete with torch's for the two cores (measured: generation 0.35 s -> 0.26 s for 60 s).
     with threadpoolctl.threadpool_limits(limits=1, user_api="blas"):
-        feats = frame_features(samples, sr=sr)  # (T, 2)
+        feats = frame_features(samples, sr=sr, bands=True)  # (T, 5): every predictor reads what it needs
     T = len(feats)
     if T < min_frames:
         raise DataError(path, "duration", f"at least {min_frames} motion frames ({min_frames / FPS:.2f} s) of audio, "
@@ -167,7 +167,7 @@ def generate_motion(model: M3G, audio: np.ndarray, words: np.ndarray | None = No
                     seed_motion: Motion | None = None, temperature: float = DEFAULT_TEMPERATURE, seed: int = 0,
                     start_trans=None, window: int = WINDOW, chains: int | None = None,
                     sample_finest: bool = False, decode_sigma: float = DECODE_SIGMA) -> Generation:
-    """Motion for per-frame inputs ``audio`` (T, 2) and ``words`` (T,) (None: audio only); see the module docstring.
+    """Motion for per-frame inputs ``audio`` (T, C) and ``words`` (T,) (None: audio only); see the module docstring.
 
     ``speaker``: an id the model was trained on (default: its first). ``temperature`` 0 takes
     the most likely token; > 0 samples from softmax(scores / temperature), reproducibly for a

@@ -58,6 +58,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from .attention import SAN, TCAT, MultiGranularPositions, sinusoidal
+from .audio import BAND_NAMES, FEATURE_NAMES
 from .errors import DataError
 from .fusion import AudioTextFusion
 from .motion import PART_DIMS
@@ -73,6 +74,7 @@ SEED_FRAMES = 8  # Eq. 9: "the first 8 frames are set to be the ground truth"
 # The temperature scheduled sampling draws the coarse tokens at: generation's default for the coarse series
 # (m3g_lite.generate.DEFAULT_TEMPERATURE; tests/test_predictor.py keeps the two equal).
 SAMPLE_TEMPERATURE = 0.8
+AUDIO_DIMS = (len(FEATURE_NAMES), len(FEATURE_NAMES) + len(BAND_NAMES))  # PredictorConfig.audio_dim: r, r + bands
 
 
 def hint_dim() -> int:
@@ -86,7 +88,9 @@ class PredictorConfig:
     granularities: int = 4          # G: must equal the tokenizers'
     codebook_size: int = 256        # K: the tokenizers'
     latent_dim: int = 64            # D: the tokenizers' code width (Eq. 14 regresses to it)
-    audio_dim: int = 2              # onset, amplitude (m3g_lite.audio.frame_features)
+    # Eq. 8's r: onset, amplitude (m3g_lite.audio.frame_features). 5 = m3g_lite's deviation "band-audio": also
+    # the three band energies (m3g_lite.audio.BAND_NAMES). The predictor reads the first audio_dim columns.
+    audio_dim: int = 2
     word_dim: int = 50              # E: GloVe 6B 50-d (the paper: fastText 300-d)
     vocab_size: int = 6046          # rows of the word table incl. silence and unknown
     speakers: tuple[int, ...] = (1, 2, 3, 4)  # speaker ids with an embedding p_f
@@ -120,6 +124,12 @@ class PredictorConfig:
     # seed_dropout: in training, this share of the windows gets no seed frames (g_masked all zero), so the
     # model must start from the speech alone, as generation's first window nearly does (mean pose held still).
     seed_dropout: float = 0.0
+    # generated_seeds: in training, this share of the windows gets as its seed frames the motion the model itself
+    # generates there, as generation's windows do: the window before (56 frames earlier, seeded by the ground
+    # truth) is generated without gradient, sampled coarse to fine at SAMPLE_TEMPERATURE, decoded, and its last
+    # 8 frames become this window's seed (a window that starts too early keeps its ground-truth seed).
+    # One step of generation's chain, not the whole chain: m3g_lite's choice, untuned.
+    generated_seeds: float = 0.0
     separate_body_latents: bool = True  # Eq. 10; False = "w/o separate body latents": one MLP for all three
     use_text: bool = True               # Eq. 8; False = "w/o text": alpha = 1, f = r
     use_tcn_view: bool = True           # Eq. 12; False = "w/o TCN encoder": H_tcn := H_mean
@@ -146,6 +156,11 @@ class PredictorConfig:
             raise ValueError(f"PredictorConfig.body_audio must be 'attention' or 'attention+frame', got {self.body_audio!r}")
         if not 0.0 <= self.seed_dropout <= 1.0:
             raise ValueError(f"PredictorConfig.seed_dropout must be in [0, 1], got {self.seed_dropout}")
+        if not 0.0 <= self.generated_seeds <= 1.0:
+            raise ValueError(f"PredictorConfig.generated_seeds must be in [0, 1], got {self.generated_seeds}")
+        if self.audio_dim not in AUDIO_DIMS:
+            raise ValueError(f"PredictorConfig.audio_dim must be one of {AUDIO_DIMS} (onset and amplitude, "
+                             f"+ the band energies), got {self.audio_dim}")
 
     @property
     def body_parts(self) -> tuple[str, ...]:
@@ -370,7 +385,8 @@ class M3G(nn.Module):
     def upgrade_config(stored: dict) -> dict:
         """A checkpoint's stored config with the tokenizer fields it predates filled in."""
         return {**stored, "predictor": {"tcn_init": "pytorch", "coarse_input": "soft", "body_audio": "attention",
-                                               "seed_dropout": 0.0, "scheduled_sampling": 0.0, **stored["predictor"]},
+                                               "seed_dropout": 0.0, "scheduled_sampling": 0.0, "generated_seeds": 0.0,
+                                               **stored["predictor"]},
                 "tokenizers": PartTokenizers.upgrade_config(stored["tokenizers"])}
 
     def __init__(self, tokenizers: PartTokenizers, config: PredictorConfig | None = None, word_table=None):
@@ -410,7 +426,7 @@ class M3G(nn.Module):
     def fit_stats(self, windows) -> "M3G":
         """Audio normalisation and the default seed pose from training windows (items with
         ``audio`` (T, 2) and ``features`` (T, 437))."""
-        audio = torch.cat([torch.as_tensor(w["audio"]) for w in windows]).double()  # (sum T, 2)
+        audio = torch.cat([self.audio_columns(torch.as_tensor(w["audio"])) for w in windows]).double()  # (sum T, C)
         self.audio_mean.copy_(audio.mean(0))
         self.audio_std.copy_(audio.std(0).clamp_min(1e-4))
         feats = torch.stack([torch.as_tensor(w["features"][0]) for w in windows])  # (W, 437) first frames
@@ -438,20 +454,65 @@ class M3G(nn.Module):
         mask[:, :known] = 1.0
         return torch.cat([body * mask, mask], dim=-1)
 
-    def inputs(self, batch: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """The predictor's four inputs from a batch (words may be absent: audio-only, zeros)."""
-        audio = (batch["audio"] - self.audio_mean.float()) / self.audio_std.float()
+    def audio_columns(self, audio: torch.Tensor) -> torch.Tensor:
+        """(..., T, >= audio_dim) frame features -> (..., T, audio_dim): the columns this predictor reads."""
+        C = self.config.predictor.audio_dim
+        if audio.shape[-1] < C:
+            raise DataError(None, "audio", f"{C} feature columns per frame (onset, amplitude, band energies: "
+                            "m3g_lite.audio.frame_features(..., bands=True))", f"{audio.shape[-1]}")
+        return audio[..., :C]
+
+    def _speech(self, batch: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """Normalised audio (B, T, C), word vectors (B, T, E) (zeros when words are absent: audio only)
+        and speaker rows (B,) of a batch."""
+        audio = (self.audio_columns(batch["audio"]) - self.audio_mean.float()) / self.audio_std.float()
         words = batch.get("words")
         vecs = (F.embedding(words, self.word_table) if words is not None
                 else audio.new_zeros(*audio.shape[:2], self.word_table.shape[1]))  # (B, T, E)
+        return {"audio": audio, "words": vecs, "speaker": self.speaker_index(batch["speaker"])}
+
+    def inputs(self, batch: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """The predictor's four inputs from a batch (words may be absent: audio only, zeros)."""
+        c = self.config.predictor
+        x = self._speech(batch)
         hints = batch.get("hints")
         if hints is None:
-            hints = self.hints(self.body_features(batch["features"]), self.config.predictor.seed_frames)
-            p = self.config.predictor.seed_dropout
-            if self.training and p > 0:  # deviation: some windows start from the speech alone (no seed)
-                keep = (torch.rand(hints.shape[0], 1, 1, device=hints.device) >= p).to(hints.dtype)  # (B, 1, 1)
-                hints = hints * keep
-        return {"audio": audio, "words": vecs, "speaker": self.speaker_index(batch["speaker"]), "hints": hints}
+            hints = self.hints(self.body_features(batch["features"]), c.seed_frames)
+            if self.training and c.generated_seeds > 0 and "before/features" in batch:
+                hints = self._generated_seeds(batch, hints)  # deviation: seeds as generation makes them
+            if self.training and c.seed_dropout > 0:  # deviation: some windows start from the speech alone (no seed)
+                keep = (torch.rand(hints.shape[0], 1, 1, device=hints.device) >= c.seed_dropout).to(hints.dtype)
+                hints = hints * keep  # (B, T, 320)
+        return {**x, "hints": hints}
+
+    @torch.no_grad()
+    def _generated_seeds(self, batch: Mapping[str, torch.Tensor], hints: torch.Tensor) -> torch.Tensor:
+        """PredictorConfig.generated_seeds: for a share of the windows whose ``before/*`` window exists
+        (m3g_lite.stage2.TokenCache adds it), the seed frames become the last O frames of the motion
+        generated for that window (sampled coarse to fine, decoded); hints (B, T, 320) -> (B, T, 320)."""
+        c = self.config.predictor
+        O = c.seed_frames
+        use = (torch.rand(hints.shape[0], device=hints.device) < c.generated_seeds) & (batch["before/ok"] > 0)  # (B,)
+        if not use.any() or not O:
+            return hints
+        prev = {k.split("/", 1)[1]: v[use] for k, v in batch.items() if k.startswith("before/")}
+        prev["speaker"] = batch["speaker"][use]
+        x = self._speech(prev)
+        x["hints"] = self.hints(self.body_features(prev["features"]), O)  # the window before: ground-truth seed
+
+        def sample(lg: torch.Tensor, i: int) -> torch.Tensor:  # generation's default: the finest takes its argmax
+            return torch.distributions.Categorical(logits=lg / SAMPLE_TEMPERATURE).sample() if i else lg.argmax(-1)
+
+        if c.coarse_input == "chosen":
+            toks = self.predictor(**x, latents=False, choose=lambda p, i, lg: sample(lg, i)).tokens
+        else:
+            logits = self.predictor(**x, latents=False).logits
+            toks = {p: [sample(lg, i) for i, lg in enumerate(lgs)] for p, lgs in logits.items()}
+        L = hints.shape[1]
+        seed = torch.cat([self.tokenizers[p].decode(toks[p])[:, L - O:] for p in BODY_PARTS], dim=-1)  # (b, O, 319)
+        hints = hints.clone()
+        hints[use, :O, :-1] = seed.to(hints.dtype)
+        return hints
 
     @torch.no_grad()
     def targets(self, features: torch.Tensor) -> tuple[dict[str, list[torch.Tensor]], dict[str, list[torch.Tensor]]]:

@@ -50,6 +50,8 @@ ABLATIONS = {
 DEVIATIONS = {
     "frame-audio": {"body_audio": "attention+frame"},
     "seed-dropout": {"seed_dropout": 0.3},  # 0.3: m3g_lite's choice, untuned
+    "generated-seeds": {"generated_seeds": 0.3},  # 0.3 as seed-dropout's: m3g_lite's choice, untuned
+    "band-audio": {"audio_dim": 5},  # onset, amplitude + 3 band energies (m3g_lite.audio.BAND_NAMES)
 }
 
 
@@ -120,11 +122,18 @@ class TokenCache:
 
     The tokenizer is frozen, so its tokens of a window never change; computing them once
     takes a second and saves a tenth of every training step (measured on the corpus).
+
+    With ``PredictorConfig.generated_seeds`` (a deviation, m3g_lite.predictor) each item also carries
+    the window L - O frames earlier, whose last O frames are this window's seed frames, as
+    ``before/<key>`` (features, audio, words) and ``before/ok`` (0: the window starts too early,
+    ``before/*`` repeat the window itself and go unused).
     """
 
     def __init__(self, windows, model: M3G, batch_size: int = 128):
         self.windows = windows
         self.tokens: list[dict] = []
+        c = model.config.predictor
+        self.before = windows.length - c.seed_frames if c.generated_seeds > 0 else 0
         for s in range(0, len(windows), batch_size):
             feats = collate([windows[i] for i in range(s, min(s + batch_size, len(windows)))])["features"]
             toks, _ = model.targets(feats)
@@ -135,7 +144,14 @@ class TokenCache:
         return len(self.windows)
 
     def __getitem__(self, i: int) -> dict:
-        return {**self.windows[i], **self.tokens[i]}
+        item = {**self.windows[i], **self.tokens[i]}
+        if self.before:
+            ci, s = self.windows.index[i]
+            ok = s >= self.before
+            prev = self.windows.item_at(ci, s - self.before) if ok else self.windows[i]
+            item.update({f"before/{k}": prev[k] for k in ("features", "audio", "words") if k in prev})
+            item["before/ok"] = float(ok)
+        return item
 
 
 def _build(tokenizers: PartTokenizers, config: PredictorConfig, data: PredictorData) -> M3G:

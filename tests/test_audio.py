@@ -39,6 +39,19 @@ def test_one_feature_row_per_motion_frame(seconds, sr):
     assert (f[:, 0] >= 0).all() and (f[:, 1] >= 0).all() and (f[:, 1] <= 1).all()
 
 
+def test_band_energies_follow_the_tone_and_leave_r_unchanged():
+    """bands=True adds three log band energies; columns 0-1 are the same numbers bit for bit."""
+    for hz, loudest in ((200, 0), (1500, 1), (5000, 2)):
+        y = tone(hz, 1.0, SR, amp=0.5)
+        f5, f2 = audio.frame_features(y, sr=SR, bands=True), audio.frame_features(y, sr=SR)
+        assert f5.shape == (30, 2 + len(audio.BAND_NAMES)) and f5.dtype == np.float32
+        np.testing.assert_array_equal(f5[:, :2], f2)
+        assert (f5[2:-2, 2:].argmax(1) == loudest).all(), (hz, f5[15, 2:])
+    quiet = audio.frame_features(np.zeros(16000, np.float32), sr=SR, bands=True)
+    np.testing.assert_allclose(quiet[:, 2:], -100.0)  # the floor, not -inf
+    assert audio.frame_features(np.zeros(100, np.float32), sr=SR, bands=True).shape == (0, 5)
+
+
 def test_frame_count_rule():
     # round(N * 30 / 16000), halves up; BEAT2 pairs 16000/30 samples with a frame
     assert audio.n_motion_frames(1_016_000) == 1905      # 63.5 s

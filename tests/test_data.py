@@ -45,7 +45,7 @@ def test_load_clip_aligns_streams(folder):
         clip = load_clip(folder / "smplxflame_30/2_demo_0_1_1.npz", folder / "wave16k/2_demo_0_1_1.wav",
                          folder / "textgrid/2_demo_0_1_1.TextGrid")
     T = len(clip.motion)
-    assert T == 105 and clip.audio.shape == (T, 2) and len(clip.words) == T
+    assert T == 105 and clip.audio.shape == (T, 5) and len(clip.words) == T
     assert clip.words[15:30] == ["hello"] * 15 and clip.words[0] == "" and clip.speaker == 2
 
 
@@ -77,7 +77,12 @@ def test_folder_splits_speakers_and_windows(folder):
     # 120 and 105 frames -> floor((T - 64) / 20) + 1 windows each
     assert len(w) == (120 - 64) // 20 + 1 + (105 - 64) // 20 + 1
     item = w[0]
-    assert item["features"].shape == (64, 437) and item["audio"].shape == (64, 2)
+    assert item["features"].shape == (64, 437) and item["audio"].shape == (64, 5)
+    # any start, stride or not; out of range is an error naming the clip
+    np.testing.assert_array_equal(w.item_at(0, 20)["features"], w[1]["features"])
+    assert w.item_at(0, 7)["start"] == 7
+    with pytest.raises(IndexError, match=clips[0].id):
+        w.item_at(0, 120 - 63)
     stats = FeatureStats.from_arrays([c.motion.to_features() for c in clips])
     normed = Windows(clips, stats=stats)[0]["features"]
     assert np.isfinite(normed).all() and stats.std.min() > 0

@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from m3g_lite.attention import SAN, TCAT, MultiGranularPositions, sinusoidal, token_times
+from m3g_lite.errors import DataError
 from m3g_lite.fusion import AudioTextFusion
 from m3g_lite.predictor import (M3G, CoarseToFineHeads, MultiGranularTCN, PredictorConfig, TokenPredictor, hint_dim,
                                 mean_views)
@@ -299,3 +300,47 @@ def test_scheduled_sampling_mixes_the_models_own_coarse_tokens_in_training_only(
         PredictorConfig(scheduled_sampling=0.3)
     with pytest.raises(ValueError, match="must be in"):
         PredictorConfig(coarse_input="chosen", scheduled_sampling=1.5)
+
+
+def test_band_audio_reads_five_columns_and_the_paper_reading_two():
+    batch = motion_batch()
+    g = torch.Generator().manual_seed(1)
+    five = {**batch, "audio": torch.rand(4, 32, 5, generator=g)}
+    louder = {**five, "audio": five["audio"] + torch.tensor([0, 0, 1.0, 1.0, 1.0])}  # only the band columns move
+    with torch.no_grad():
+        for dim, hears in ((2, False), (5, True)):
+            model = small_m3g(audio_dim=dim).eval()
+            a, b = model(five).logits["upper"][0], model(louder).logits["upper"][0]
+            assert (not torch.allclose(a, b)) == hears, dim
+        with pytest.raises(DataError, match="5 feature columns"):
+            small_m3g(audio_dim=5)(batch)  # (B, T, 2) audio for a model that reads 5
+    with pytest.raises(ValueError, match="audio_dim"):
+        PredictorConfig(audio_dim=3)
+
+
+def test_generated_seeds_come_from_the_window_before_in_training_only():
+    O = SMALL.seed_frames
+    batch = motion_batch()
+    before = motion_batch(seed=7)
+    batch.update({f"before/{k}": before[k] for k in ("features", "audio", "words")})
+    batch["before/ok"] = torch.tensor([1.0, 0.0, 1.0, 0.0])
+    for coarse in ("soft", "chosen"):
+        model = small_m3g(generated_seeds=1.0, coarse_input=coarse)
+        truth = model.hints(model.body_features(batch["features"]), O)
+        model.train()
+        torch.manual_seed(0)
+        hints = model.inputs(batch)["hints"]
+        assert torch.equal(hints[[1, 3]], truth[[1, 3]])  # no window before: the ground-truth seed stays
+        assert not torch.allclose(hints[[0, 2], :O, :-1], truth[[0, 2], :O, :-1])
+        assert torch.equal(hints[..., -1], truth[..., -1]) and torch.count_nonzero(hints[:, O:]) == 0
+        # the generated seed depends on the window before, not on this window's own frames
+        other = {**batch, "features": batch["features"] + 1.0}
+        torch.manual_seed(0)
+        assert torch.equal(model.inputs(other)["hints"][[0, 2], :O], hints[[0, 2], :O])
+        model.eval()
+        assert torch.equal(model.inputs(batch)["hints"], truth)  # evaluation and generation: untouched
+    off = small_m3g().train()
+    torch.manual_seed(0)
+    assert torch.equal(off.inputs(batch)["hints"], off.hints(off.body_features(batch["features"]), O))
+    with pytest.raises(ValueError, match="generated_seeds"):
+        PredictorConfig(generated_seeds=-0.1)

@@ -91,3 +91,29 @@ def test_majority_baseline_answers_the_most_frequent_training_token(model):
             top = torch.bincount(tr).argmax()
             keep = torch.from_numpy(scored_tokens(va[p][i].shape[1], i, c.seed_frames))
             assert got[p][i] == pytest.approx((va[p][i][:, keep] == top).float().mean().item())
+
+
+def test_token_cache_gives_each_window_the_window_its_seed_is_generated_in(tiny_m3g):
+    """generated_seeds: the window before ends where this window's seed ends (L - O frames earlier)."""
+    from m3g_lite.data import Clip, Windows
+    from m3g_lite.motion import Motion
+    from m3g_lite.stage2 import TokenCache
+
+    rng = np.random.default_rng(0)
+    clips = [Clip(c, Motion.from_features(rng.normal(size=(T, FEATURE_DIM)).astype(np.float32) * 0.1),
+                  rng.random((T, 5), dtype=np.float32), ["w"] * T, None, 1) for c, T in (("a", 200), ("b", 100))]
+    wins = Windows(clips, length=64, stride=20)
+    O = 8
+    plain = TokenCache(wins, tiny_m3g())
+    assert not any(k.startswith("before/") for k in plain[0])  # the paper's training: nothing added
+    cache = TokenCache(wins, tiny_m3g(generated_seeds=0.5))
+    starts = [wins.index[i] for i in range(len(wins))]
+    for i, (ci, s) in enumerate(starts):
+        item = cache[i]
+        assert item["before/ok"] == float(s >= 64 - O)
+        if s >= 64 - O:
+            np.testing.assert_array_equal(item["before/features"][-O:], item["features"][:O])
+            np.testing.assert_array_equal(item["before/audio"], clips[ci].audio[s - 56:s + 8])
+        else:
+            np.testing.assert_array_equal(item["before/features"], item["features"])
+    assert {cache[i]["before/ok"] for i in range(len(wins))} == {0.0, 1.0}
