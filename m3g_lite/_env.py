@@ -10,7 +10,7 @@ import os
 import sys
 from pathlib import Path
 
-PACKAGE_DIR = Path(__file__).resolve().parent
+from .paths import PACKAGE_DIR
 
 
 def project_root() -> Path | None:

@@ -1,113 +1,30 @@
-"""Training and comparing tokenizers on any BEAT2-layout folder: the paper's Tables 2 and 4 in miniature.
+"""Comparing tokenizers on any BEAT2-layout folder: the paper's Tables 2 and 4 in miniature.
 
-Verbs ``train-tokenizer`` and ``ablate-tokenizer`` (and notebooks 03-04) use
-this module. A *variant* names one row of the paper's tables:
-
-    vqvae            the single-granular baseline (EMAGE-style VQ-VAE; Table 4 "VQ-VAE")
-    mgvqvae          the shipped MGVQ-VAE (Eq. 2-5, 7) with G granularities (Table 2 sweeps G = 1..5);
-                     Eq. 6 off (the paper's "Unscaled" row), coarse-to-fine dropout on
-    eq6-compensated  + Eq. 6's division, weights started x ks (Table 4 "MGVQ-VAE", repaired start)
-    eq6-literal      + Eq. 6's division on PyTorch's default weights (Table 4 "MGVQ-VAE", read literally)
-    plain-sum        without coarse-to-fine dropout: the G decoders trained only as a sum (Eq. 5 as written)
-    tcn-decoder      a plain TCN decoder instead of TransTCN (Table 3 "w/o TransTCN")
-
-The codebook cures (k-means start, dead-code reset), the constant-channel mask and the translation
-path term are in every variant, the VQ-VAE's included (m3g_lite.tokenizer.TokenizerConfig).
-
-Data: windows of the folder's train split for training (64 frames, stride 20
-as EMAGE), whole clips of its test split (else val) for evaluation; a folder
-without such a split (e.g. one clip of a user's own) is cut in time instead: the
-first 80 % of each clip trains, the rest evaluates. Errors are JRMSE per part
-(:mod:`m3g_lite.metrics`), over all evaluation frames.
+The verb ``ablate-tokenizer`` (and notebooks 03-04) use this module: every variant of
+:data:`m3g_lite.stage1.VARIANTS` (training and loading live there; their names are re-exported
+here) at several seeds, scored by JRMSE per part (:mod:`m3g_lite.metrics`) over all held-out
+frames, summarised as mean ± std with Welch's test against the MGVQ-VAE.
 """
 from __future__ import annotations
 
-import dataclasses
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from .data import Beat2Folder, Clip, Windows
+from .fileio import append_jsonl, read_jsonl
 from .metrics import jrmse, mean_angle_deg
+from .seedstats import seed_summary
 from .motion import Motion
-from .tokenizer import LEGACY_FIELDS, PART_NAMES, PartTokenizers, TokenizerConfig, part_config, vqvae_part_config
-from .train import TrainConfig, TrainResult, train
+from .stage1 import (VARIANTS, TokenizerData, load_or_train_tokenizers, tokenizer_data,  # noqa: F401 (re-exported)
+                     tokenizers_from_checkpoint, tokenizers_from_config, train_tokenizers, variant_config)
+from .tokenizer import PART_NAMES, PartTokenizers
+from .train import TrainConfig
 
 __all__ = ["VARIANTS", "variant_config", "TokenizerData", "tokenizer_data", "train_tokenizers",
            "load_or_train_tokenizers", "tokenizers_from_checkpoint", "tokenizers_from_config",
            "evaluate_tokenizers", "run_ablation", "summarize_results", "format_table"]
-
-VARIANTS = ("vqvae", "mgvqvae", "eq6-compensated", "eq6-literal", "plain-sum", "tcn-decoder")
-HOLDOUT = 0.2  # fraction of each clip held out when a folder has no test/val split
-_VARIANT_FIELDS = {"mgvqvae": {}, "eq6-compensated": dict(scaled=True, scaled_init="compensated"),
-                   "eq6-literal": dict(scaled=True, scaled_init="pytorch"), "plain-sum": dict(drop_fine=0.0),
-                   "tcn-decoder": dict(decoder="tcn")}
-
-
-def variant_config(variant: str, part: str, granularities: int = 4, **overrides) -> TokenizerConfig:
-    """The tokenizer config of one table row for one part."""
-    if variant == "vqvae":
-        return vqvae_part_config(part, **overrides)  # G = 1 by definition: one token per frame
-    if variant not in _VARIANT_FIELDS:
-        raise ValueError(f"unknown tokenizer variant {variant!r}; known: {', '.join(VARIANTS)}")
-    return part_config(part, granularities=granularities, **{**_VARIANT_FIELDS[variant], **overrides})
-
-
-@dataclasses.dataclass
-class TokenizerData:
-    train: Windows            # training windows, raw (un-normalised) 437-d features
-    eval_motions: list[Motion]  # whole held-out clips
-    eval_ids: list[str]
-    how: str                  # what was held out, for the printed table
-
-
-def _motion_clip(folder: Beat2Folder, clip_id: str) -> Clip:
-    """Only the motion of a clip (tokenizers need no audio): fast, and no audio file required."""
-    m = Motion.load(folder.paths(clip_id).npz)
-    return Clip(clip_id, m, None, None, None, Beat2Folder._speaker(clip_id), split=folder.split_of.get(clip_id))
-
-
-def tokenizer_data(root, length: int = 64, stride: int = 20, max_train_clips: int | None = None,
-                   speakers: list[int] | None = None) -> TokenizerData:
-    folder = Beat2Folder(root)
-
-    def pick(ids):  # BEAT2's split file lists every speaker; the paper trains on speaker 2 alone
-        return [i for i in ids if speakers is None or Beat2Folder._speaker(i) in speakers]
-
-    train_ids = pick(folder.ids("train"))[:max_train_clips]
-    eval_ids = pick(folder.ids("test")) or pick(folder.ids("val"))
-    if train_ids and eval_ids:
-        clips = [_motion_clip(folder, i) for i in train_ids]
-        evals = [Motion.load(folder.paths(i).npz) for i in eval_ids]
-        how = f"{len(train_ids)} train clips, {len(eval_ids)} held-out clips ({'test' if folder.ids('test') else 'val'} split)"
-    else:  # no split to speak of: hold out the end of every clip
-        ids = pick(folder.ids())
-        clips, evals = [], []
-        for i in ids:
-            c = _motion_clip(folder, i)
-            cut = int(len(c.motion) * (1 - HOLDOUT))
-            clips.append(dataclasses.replace(c, motion=c.motion.slice(0, cut)))
-            evals.append(c.motion.slice(cut, len(c.motion)))
-        eval_ids = ids
-        how = f"{len(ids)} clips, last {HOLDOUT:.0%} of each held out"
-    return TokenizerData(Windows(clips, length=length, stride=stride), evals, list(eval_ids), how)
-
-
-def train_tokenizers(data: TokenizerData, variant: str = "mgvqvae", granularities: int = 4,
-                     parts=PART_NAMES, cfg: TrainConfig = TrainConfig(steps=1000, batch_size=32),
-                     checkpoint=None, progress=None, overrides=None) -> tuple[PartTokenizers, TrainResult]:
-    """Build one variant's part tokenizers, fit their normalisation on the training windows, train.
-
-    ``overrides``: TokenizerConfig fields set for every part (e.g. ``{"hidden": 80}``)."""
-    torch.manual_seed(cfg.seed)
-    tok = PartTokenizers(lambda p: variant_config(variant, p, granularities, **(overrides or {})), parts=parts)
-    tok.fit_stats([c.motion.to_features() for c in data.train.clips])
-    result = train(tok, data.train, None, cfg, checkpoint=checkpoint, progress=progress)
-    return tok, result
-
 
 def evaluate_tokenizers(tok: PartTokenizers, motions: list[Motion]) -> dict[str, dict[str, float]]:
     """{part: {"jrmse": ..., "angle_deg": ...}} over all frames of ``motions`` (frame-weighted means)."""
@@ -141,18 +58,6 @@ def series_health(tok: PartTokenizers, motions: list[Motion]) -> dict[str, dict[
     return out
 
 
-def _read_rows(path: Path) -> list[dict]:
-    """The rows of a results file (JSON lines); a line cut short by a kill is skipped."""
-    rows = []
-    if path.exists():
-        for line in path.read_text().splitlines():
-            try:
-                rows.append(json.loads(line))
-            except json.JSONDecodeError:
-                continue
-    return rows
-
-
 def run_ablation(root, parts=("upper", "hands", "lower", "face"), granularities=(4,), variants=VARIANTS,
                  steps: int = 1000, seeds: int = 3, batch_size: int = 32, threads: int = 1,
                  log=print, results: str | Path | None = None, save_dir: str | Path | None = None) -> dict:
@@ -169,7 +74,7 @@ def run_ablation(root, parts=("upper", "hands", "lower", "face"), granularities=
     torch.set_num_threads(threads)
     data = tokenizer_data(root)
     path = Path(results) if results is not None else None
-    rows = [r for r in _read_rows(path) if r.get("steps") == steps and r.get("batch_size", batch_size) == batch_size
+    rows = [r for r in read_jsonl(path) if r.get("steps") == steps and r.get("batch_size", batch_size) == batch_size
             ] if path is not None else []
     done = {(r["variant"], r["granularities"], r["seed"]) for r in rows if r["part"] in parts}
     runs = [(v, g, seed) for seed in range(seeds) for v in variants
@@ -194,9 +99,7 @@ def run_ablation(root, parts=("upper", "hands", "lower", "face"), granularities=
                         "seconds": round(secs, 1)})
         rows += new
         if path is not None:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            with open(path, "a") as f:  # one line per row, appended whole: a kill loses at most this run
-                f.write("".join(json.dumps(r) + "\n" for r in new))
+            append_jsonl(path, new)  # appended whole: a kill loses at most this run
         log(f"{variant:11s} G={g} seed={seed}: " + ", ".join(f"{p} {s['jrmse']:.4g}" for p, s in scores.items())
             + f"  ({secs:.0f} s)")
     rows = [r for r in rows if r["part"] in (*parts, "global") and r["variant"] in variants and r["seed"] < seeds]
@@ -207,35 +110,20 @@ def run_ablation(root, parts=("upper", "hands", "lower", "face"), granularities=
             "threads": threads, "results": rows, "floors": floor_table(data, parts=columns)}
 
 
-def hedges_g(xs, ys) -> float:
-    """Effect size of mean(xs) - mean(ys) in pooled standard deviations, small-sample corrected (Hedges' g)."""
-    nx, ny = len(xs), len(ys)
-    pooled = np.sqrt(((nx - 1) * np.var(xs, ddof=1) + (ny - 1) * np.var(ys, ddof=1)) / (nx + ny - 2))
-    if pooled == 0:
-        return 0.0 if np.mean(xs) == np.mean(ys) else float("inf") * np.sign(np.mean(xs) - np.mean(ys))
-    return float((np.mean(xs) - np.mean(ys)) / pooled * (1 - 3 / (4 * (nx + ny) - 9)))
-
-
 def summarize_results(results: list[dict], reference=("mgvqvae", 4)) -> list[dict]:
     """Mean ± std over seeds per (variant, G, part), with Welch's t-test and Hedges' g against ``reference``.
 
     ``g_vs_reference`` > 0: this row's error is larger than the reference's, in pooled stds.
     """
-    from scipy import stats
-
     groups: dict[tuple, list[float]] = {}
     for r in results:
         groups.setdefault((r["variant"], r["granularities"], r["part"]), []).append(r["jrmse"])
     out = []
     for (v, g, p), xs in groups.items():
-        ref = groups.get((*reference, p))
-        pval = eff = None
-        if ref is not None and (v, g) != tuple(reference) and len(xs) > 1 and len(ref) > 1:
-            pval = float(stats.ttest_ind(xs, ref, equal_var=False).pvalue)
-            eff = hedges_g(xs, ref)
-        out.append({"variant": v, "granularities": g, "part": p, "n": len(xs), "mean": float(np.mean(xs)),
-                    "std": float(np.std(xs, ddof=1)) if len(xs) > 1 else 0.0, "p_vs_reference": pval,
-                    "g_vs_reference": eff})
+        ref = groups.get((*reference, p)) if (v, g) != tuple(reference) else None
+        s = seed_summary(xs, ref)
+        out.append({"variant": v, "granularities": g, "part": p, "n": s.n, "mean": s.mean, "std": s.std,
+                    "p_vs_reference": s.p, "g_vs_reference": s.g})
     return out
 
 
@@ -273,56 +161,6 @@ def format_table(summary: list[dict], floors: dict | None = None) -> str:
                  "Welch's t-test p < 0.05" + ("; floors: m3g_lite.floors, (copied) = the floor copies that part, "
                                               "(oracle) = the floor has seen the clip)" if floors else ")"))
     return "\n".join(lines)
-
-
-def load_or_train_tokenizers(checkpoint, data: TokenizerData | None = None, variant: str = "mgvqvae",
-                             granularities: int = 4, parts=PART_NAMES,
-                             cfg: TrainConfig = TrainConfig(steps=1000, batch_size=32)) -> PartTokenizers:
-    """The notebooks' one call: the shipped tokenizer checkpoint if it fits, else train it (and save it).
-
-    ``data`` is only needed when training; :func:`train_tokenizers` is what runs then.
-    """
-    from .train import load_or_train
-
-    def make():
-        return PartTokenizers(lambda p: variant_config(variant, p, granularities), parts=parts)
-
-    def fit(model):
-        if data is None:
-            raise ValueError(f"no usable checkpoint at {checkpoint} and no data given to train one")
-        model.fit_stats([c.motion.to_features() for c in data.train.clips])
-        return train(model, data.train, None, cfg, checkpoint=checkpoint, progress=None)
-
-    model, _ = load_or_train(make, checkpoint, cfg=cfg, train_fn=fit)
-    return model
-
-
-def tokenizers_from_checkpoint(path) -> PartTokenizers:
-    """Rebuild a :class:`PartTokenizers` from a checkpoint written by ``train-tokenizer`` (configs are stored in it)."""
-    from .errors import DataError
-    from .train import load_checkpoint
-
-    ck = load_checkpoint(path)
-    if ck.model_class != "PartTokenizers" or not ck.model_config:
-        raise DataError(path, "model_class", "a PartTokenizers checkpoint (python -m m3g_lite train-tokenizer)",
-                        ck.model_class)
-    tok = tokenizers_from_config(ck.model_config)
-    load_checkpoint(path, tok)  # checks the config again and loads weights and statistics
-    return tok.eval()
-
-
-def tokenizers_from_config(model_config: dict) -> PartTokenizers:
-    """An untrained :class:`PartTokenizers` of the shape a checkpoint's stored config describes."""
-    fields = {f.name for f in dataclasses.fields(TokenizerConfig)}
-    configs = {}
-    for name, cfg in model_config["parts"]:
-        # A field a checkpoint does not store was added later: the value such checkpoints were trained with.
-        cfg = {**LEGACY_FIELDS, **{k: v for k, v in cfg.items() if k in fields}}
-        for key in ("rot_slices", "path_slices"):  # JSON lists back to tuples
-            if key in cfg:
-                cfg[key] = tuple(tuple(r) for r in cfg[key])
-        configs[name] = TokenizerConfig(**cfg)
-    return PartTokenizers(configs)
 
 
 # ---- the command line ------------------------------------------------------------------------------

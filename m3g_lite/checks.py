@@ -23,11 +23,12 @@ Shapes: B batch, T frames, N vectors, K codes, D width, J joints.
 from __future__ import annotations
 
 from collections.abc import Callable
-from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 import torch
+
+from .paths import DATA_SAMPLES
 
 __all__ = ["CheckResult", "rot6d_to_matrix", "foot_contacts", "granularity_of", "gesture_share",
            "nearest_code", "ema_step", "geodesic_loss", "velocity_loss", "scaled_conv", "mean_pool", "pool_max", "fusion_step",
@@ -335,7 +336,7 @@ LITERAL_RECIPE = {"scaled": True, "scaled_init": "pytorch", "reset_dead_codes": 
 # recipe 1.08-1.17; compensated start + k-means + reset 2.10-7.62; the shipped defaults 2.31-5.50.
 ALIVE_PERPLEXITY = 2.0
 DEAD_LATENT = 0.01       # input dependence at or below this: the latent is the same for every clip
-_CORPUS = Path(__file__).resolve().parent.parent / "data_samples"  # the course corpus of a checkout
+_CORPUS = DATA_SAMPLES  # the course corpus of a checkout
 
 
 def coarse_series_alive(make_config, steps: int = 300, seed: int = 0, quiet: bool = False) -> CheckResult:
@@ -357,7 +358,7 @@ def coarse_series_alive(make_config, steps: int = 300, seed: int = 0, quiet: boo
     """
     import dataclasses
 
-    from .ablation import tokenizer_data
+    from .stage1 import tokenizer_data
     from .granularity import part_input_dependence, series_usage
     from .motion import PART_DIMS
     from .tokenizer import PartTokenizers, TokenizerConfig, part_config

@@ -30,11 +30,12 @@ from .fileio import atomic_write
 from .motion import FPS, Motion
 
 __all__ = ["Clip", "ClipPaths", "Beat2Folder", "load_clip", "FeatureStats", "Windows", "speaker_of",
-           "summarize", "SPLITS", "MAX_MISMATCH_S"]
+           "summarize", "SPLITS", "MAX_MISMATCH_S", "HOLDOUT", "Split", "split_folder"]
 
 SPLITS = ("train", "val", "test", "additional")
 # Motion and audio of one BEAT2 recording differ by a few frames; beyond this they are not a pair.
 MAX_MISMATCH_S = 2.0
+HOLDOUT = 0.2  # fraction of each clip held out when a folder has no train and test/val split
 
 
 def speaker_of(clip_id: str) -> int:
@@ -183,6 +184,43 @@ class Beat2Folder:
     def clips(self, split: str | None = None, speakers: list[int] | None = None) -> list[Clip]:
         ids = [i for i in self.ids(split) if speakers is None or self._speaker(i) in speakers]
         return [self.load(i) for i in ids]
+
+
+@dataclasses.dataclass(frozen=True)
+class Split:
+    """Which clips of a folder train and which are held out: the one rule every stage uses.
+
+    ``held_split`` "test" (else "val") names the held-out split. ``None``: the folder has no train and
+    test/val split to speak of (e.g. one clip of a user's own), so every clip trains on its first
+    ``1 - HOLDOUT`` and is evaluated on the rest (:meth:`cut`); ``train`` and ``held_out`` then list the same ids.
+    """
+
+    train: tuple[str, ...]
+    held_out: tuple[str, ...]
+    held_split: str | None
+
+    @property
+    def tails(self) -> bool:
+        return self.held_split is None
+
+    @staticmethod
+    def cut(n_frames: int) -> int:
+        """The first held-out frame of an ``n_frames`` clip when :attr:`tails`."""
+        return int(n_frames * (1 - HOLDOUT))
+
+
+def split_folder(folder: "Beat2Folder", speakers: list[int] | None = None) -> Split:
+    """The train and held-out clips of ``folder`` (of ``speakers`` only, when given: BEAT2's split file
+    lists every speaker, the paper trains on speaker 2 alone)."""
+    def pick(split):
+        return tuple(i for i in folder.ids(split) if speakers is None or folder._speaker(i) in speakers)
+
+    train, test, val = pick("train"), pick("test"), pick("val")
+    held, name = (test, "test") if test else (val, "val")
+    if train and held:
+        return Split(train, held, name)
+    every = pick(None)
+    return Split(every, every, None)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -30,11 +30,13 @@ import json
 import re
 from pathlib import Path
 
+from . import paths
+
 __all__ = ["SOLUTION", "END", "stub_source", "student_notebook", "build_student_edition", "check_student_edition",
            "solution_cells", "INSTRUCTOR_DIR", "STUDENT_DIR"]
 
-ROOT = Path(__file__).resolve().parent.parent
-INSTRUCTOR_DIR, STUDENT_DIR = ROOT / "notebooks", ROOT / "student"
+ROOT = paths.ROOT
+INSTRUCTOR_DIR, STUDENT_DIR = paths.NOTEBOOKS, paths.STUDENT
 SOLUTION = re.compile(r"^(?P<indent>\s*)# SOLUTION(?::\s*(?P<hint>.*?))?\s*$")
 END = re.compile(r"^\s*# END SOLUTION\s*$")
 STUB_MARK = "# YOUR CODE: write the body (the instructor edition has a solution here)"

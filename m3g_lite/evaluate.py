@@ -51,7 +51,6 @@ Shapes: T frames.
 from __future__ import annotations
 
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -64,7 +63,9 @@ from .floors import training_mean
 from .generate import generate_motion
 from .smoothing import DECODE_SIGMA
 from .motion import Motion
+from .paths import CHECKPOINTS
 from .predictor import M3G
+from .seedstats import seed_summary
 
 __all__ = ["METHODS", "TRAINING_MEAN", "METRICS", "PAIRED", "HIGHER_IS_BETTER", "score", "paired_gap_test", "generate_for", "random_tokens_motion",
            "evaluate_methods", "summarize", "format_table", "test_clips", "CHECKPOINTS"]
@@ -84,7 +85,6 @@ METHODS = ("ground truth", "reconstruction", "M3G", "M3G unfiltered", "M3G argma
 DETERMINISTIC = ("ground truth", "reconstruction", "M3G argmax", TRAINING_MEAN)  # run once, whatever ``seeds``
 HIGHER_IS_BETTER = {"FGD": False, "BC": True, "Diversity": True, "MSE": False, "LVD": False,
                     "Sync": True, "Sync gap": True, "BC excess": True, "Accel": None}  # None: 1 (the data's own value) is best
-CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
 
 
 def score(gt: list[Motion], gen: list[Motion], wavs: list, onsets: list[np.ndarray] | None = None) -> dict:
@@ -206,8 +206,6 @@ def evaluate_methods(clips: list[Clip], wavs: list, model: M3G, baseline: M3G | 
 
 def summarize(rows: list[dict], reference: str = "M3G", key: str = "method") -> list[dict]:
     """Mean ± std over seeds per method and metric, with Welch's t-test against ``reference``."""
-    from scipy import stats
-
     groups: dict[str, list[dict]] = {}
     for r in rows:
         groups.setdefault(r[key], []).append(r)
@@ -215,15 +213,9 @@ def summarize(rows: list[dict], reference: str = "M3G", key: str = "method") -> 
     for name, rs in groups.items():
         entry = {key: name, "n": len(rs)}
         for m in (*METRICS, *(m for m in PAIRED if all(m in r for r in rs))):
-            xs = [r[m] for r in rs]
-            ref = [r[m] for r in groups.get(reference, [])]
-            p = None
-            if name != reference and len(xs) > 1 and len(ref) > 1 and (np.std(xs) > 0 or np.std(ref) > 0):
-                with warnings.catch_warnings():  # near-identical samples: scipy warns, the p-value stands
-                    warnings.simplefilter("ignore", RuntimeWarning)
-                    p = float(stats.ttest_ind(xs, ref, equal_var=False).pvalue)
-            entry[m] = {"mean": float(np.mean(xs)), "std": float(np.std(xs, ddof=1)) if len(xs) > 1 else 0.0,
-                        "p_vs_" + reference.replace(" ", "_"): p}
+            ref = [r[m] for r in groups.get(reference, [])] if name != reference else None
+            s = seed_summary([r[m] for r in rs], ref)
+            entry[m] = {"mean": s.mean, "std": s.std, "p_vs_" + reference.replace(" ", "_"): s.p}
         out.append(entry)
     return out
 
@@ -276,7 +268,7 @@ def _held_out(root, speakers: list[int] | None = None):
     wavs = [(c.wav_path if c.wav_path is not None else None) for c in data.test]
     if any(w is None for w in wavs):
         raise DataError(root, "wave16k/", "a wav file for every evaluated clip", "missing")
-    if data.how.startswith(f"{len(data.test)} clips, last"):  # held-out tails: score against their own audio
+    if data.split.tails:  # held-out tails: score against their own audio
         from .audio import SAMPLE_RATE, load_audio
 
         cut = [load_audio(c.wav_path).samples for c in data.test]

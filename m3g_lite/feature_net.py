@@ -37,12 +37,13 @@ from torch import nn
 from torch.nn import functional as F
 
 from .motion import Motion
-from .train import LossOutput
+from .paths import CHECKPOINTS
+from .losses import LossOutput
 
 __all__ = ["FeatureNetConfig", "MotionAutoencoder", "CROP", "DEFAULT_PATH", "shipped_feature_net", "bc_joints"]
 
 CROP = 32  # sequences are cropped to a multiple of 32 frames before encoding (as EMAGE's evaluator)
-DEFAULT_PATH = Path(__file__).resolve().parent.parent / "checkpoints" / "feature_net.pt"
+DEFAULT_PATH = CHECKPOINTS / "feature_net.pt"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -136,7 +137,7 @@ def shipped_feature_net(path: str | Path = DEFAULT_PATH) -> MotionAutoencoder:
 def _train_verb(args) -> int:
     import json
 
-    from .ablation import tokenizer_data
+    from .stage1 import tokenizer_data
     from .train import TrainConfig, load_checkpoint, save_checkpoint, train
 
     torch.set_num_threads(args.threads)

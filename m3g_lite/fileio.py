@@ -7,10 +7,12 @@ Windows when source and target are on the same file system.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import json
 import os
 import tempfile
 from pathlib import Path
-from typing import IO, Iterator
+from typing import IO, Any, Iterator
 
 
 def _default_mode() -> int:
@@ -63,3 +65,36 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
         raise
+
+
+def to_plain(config: Any) -> dict | None:
+    """A config as plain JSON values (what ``torch.load(weights_only=True)`` accepts):
+    dataclass -> dict, tuples -> lists, anything odd (paths, enums) -> str."""
+    if config is None:
+        return None
+    if dataclasses.is_dataclass(config) and not isinstance(config, type):
+        config = dataclasses.asdict(config)
+    return json.loads(json.dumps(config, default=str))
+
+
+# ---- results files: JSON lines that a long run appends to and a rerun resumes from ----------------
+
+def read_jsonl(path) -> list[dict]:
+    """The rows of a results file (JSON lines); a line cut short by a kill is skipped, a missing file is empty."""
+    path = Path(path)
+    rows = []
+    if path.exists():
+        for line in path.read_text().splitlines():
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError:
+                continue
+    return rows
+
+
+def append_jsonl(path, rows) -> None:
+    """Append ``rows`` to a results file in one write, so a kill loses at most these rows, never earlier ones."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a") as f:
+        f.write("".join(json.dumps(r) + "\n" for r in rows))

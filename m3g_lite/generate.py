@@ -56,13 +56,14 @@ import torch
 
 from .errors import DataError
 from .motion import FPS, Motion
+from .paths import CHECKPOINTS
 from .predictor import M3G
 from .smoothing import DECODE_SIGMA
 
 __all__ = ["DEFAULT_TEMPERATURE", "SpeechInputs", "speech_inputs", "Generation", "generate_motion", "generate_file", "drift",
            "DEFAULT_CHECKPOINT", "WINDOW"]
 
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parent.parent / "checkpoints" / "predictor_m3g.pt"
+DEFAULT_CHECKPOINT = CHECKPOINTS / "predictor_m3g.pt"
 WINDOW = 64  # frames per predictor window: the training length (m3g_lite.data.Windows)
 SILENCE_RMS = 1e-4  # peak frame amplitude below this: the file is silent
 # How tokens are read from the predicted distributions (the paper does not say). Measured on the

@@ -31,12 +31,12 @@ what is there.
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 
 import numpy as np
 
 from .evaluate import CHECKPOINTS, METRICS, PAIRED, generate_for, paired_gap_test, score, summarize, test_clips
+from .fileio import append_jsonl, read_jsonl
 from .stage2 import ABLATIONS, DEVIATIONS
 
 __all__ = ["ROWS", "TOKENIZER_ROWS", "SWEEP_DIR", "run_generation_ablation", "load_results", "summarize_ablation", "add_cli"]
@@ -61,9 +61,7 @@ def load_results(path, steps: int | None = None, gen_seeds: int | None = None) -
     """The finished rows of a results file: a (row, training seed) counts once every generation seed
     0..gen_seeds-1 is there (default: as many as the file's most complete run has); a run redone after a
     kill replaces its earlier half. ``steps``: keep only runs of that many training steps."""
-    from .ablation import _read_rows
-
-    rows = [r for r in _read_rows(Path(path)) if steps is None or r.get("steps") == steps]
+    rows = [r for r in read_jsonl(path) if steps is None or r.get("steps") == steps]
     if gen_seeds is None:
         gen_seeds = 1 + max((r["gen_seed"] for r in rows), default=0)
     last = {(r["ablation"], r["seed"], r["gen_seed"]): r for r in rows if r["gen_seed"] < gen_seeds}
@@ -80,7 +78,7 @@ def run_generation_ablation(root, rows=None, steps: int = 1000, seeds: int = 3, 
     columns, per-clip values, "token_accuracy"}."""
     import torch
 
-    from .ablation import tokenizers_from_checkpoint
+    from .stage1 import tokenizers_from_checkpoint
     from .errors import DataError
     from .stage2 import ablation_config, predictor_data, token_accuracy, train_predictor
     from .train import TrainConfig
@@ -122,9 +120,7 @@ def run_generation_ablation(root, rows=None, steps: int = 1000, seeds: int = 3, 
                             **score(gt, gen, wavs)})
             out += new
             if path is not None:
-                path.parent.mkdir(parents=True, exist_ok=True)
-                with open(path, "a") as f:  # appended whole: a kill loses at most this (row, seed)
-                    f.write("".join(json.dumps(r) + "\n" for r in new))
+                append_jsonl(path, new)  # appended whole: a kill loses at most this (row, seed)
             log(f"{name} seed {s}: " + ", ".join(f"{k} {np.mean([r[k] for r in new]):.4g}" for k in (*METRICS, *PAIRED))
                 + f" ({res.seconds:.0f} s)")
     return [r for r in out if r["ablation"] in rows and r["seed"] < seeds]

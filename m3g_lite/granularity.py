@@ -538,9 +538,9 @@ def format_carry_table(table: CarryTable) -> str:
 
 
 def _held_out(root, annotations):
-    """A folder's held-out clips {id: Motion} (as :func:`m3g_lite.ablation.tokenizer_data` picks them) and,
+    """A folder's held-out clips {id: Motion} (as :func:`m3g_lite.stage1.tokenizer_data` picks them) and,
     with ``annotations="auto"``, their primitives shifted to the held-out frames."""
-    from .ablation import tokenizer_data
+    from .stage1 import tokenizer_data
     from .data import Beat2Folder
 
     data = tokenizer_data(root)

@@ -42,7 +42,6 @@ Shapes: T frames (30 fps), J joints, N clips, L lags.
 """
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 from typing import NamedTuple
 

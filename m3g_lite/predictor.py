@@ -60,11 +60,12 @@ from torch import nn
 from .attention import SAN, TCAT, MultiGranularPositions, sinusoidal
 from .audio import BAND_NAMES, FEATURE_NAMES
 from .errors import DataError
+from .fileio import to_plain
 from .fusion import AudioTextFusion
 from .motion import PART_DIMS
 from .tcn import TCNEncoder
 from .tokenizer import PartTokenizers
-from .train import LossOutput
+from .losses import LossOutput
 
 __all__ = ["PredictorConfig", "PredictorOutput", "mean_views", "MultiGranularTCN", "CoarseToFineHeads",
            "TokenPredictor", "M3G", "BODY_PARTS", "SEED_FRAMES", "hint_dim"]
@@ -391,7 +392,6 @@ class M3G(nn.Module):
 
     def __init__(self, tokenizers: PartTokenizers, config: PredictorConfig | None = None, word_table=None):
         super().__init__()
-        from .train import _plain
         from .text import WordVectors
 
         table = np.asarray(word_table if word_table is not None else WordVectors.load().weights, np.float32)
@@ -403,7 +403,7 @@ class M3G(nn.Module):
             raise ValueError("M3G: every part's tokenizer must have the same granularities, codebook size and width")
         c = dataclasses.replace(c, parts=tokenizers.parts, granularities=G.pop(), codebook_size=K.pop(),
                                 latent_dim=D.pop(), vocab_size=table.shape[0], word_dim=table.shape[1])
-        self.config = M3GConfig(c, _plain(tokenizers.config))
+        self.config = M3GConfig(c, to_plain(tokenizers.config))
         self.tokenizers = tokenizers.requires_grad_(False).eval()
         self.predictor = TokenPredictor(c)
         self.register_buffer("word_table", torch.from_numpy(table), persistent=False)  # shipped asset, not trained

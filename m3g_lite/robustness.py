@@ -76,13 +76,14 @@ def sweep_health(save_dir, root, results, splits: Sequence[str] = ("test", "val"
                  parts: Sequence[str] = ("upper", "hands"), log=print) -> list[dict]:
     """:func:`run_health` for every multi-granular run kept in ``save_dir``, each split; rows appended to
     ``results`` (JSON lines) as they are measured, runs already there skipped. Returns every row."""
-    from .ablation import _read_rows, tokenizers_from_checkpoint
+    from .fileio import read_jsonl
+    from .stage1 import tokenizers_from_checkpoint
 
     save_dir, results = Path(save_dir), Path(results)
     if not save_dir.is_dir():
         raise DataError(save_dir, "save_dir", "a folder of sweep checkpoints (ablate-tokenizer --save-dir)",
                         "no such folder")
-    rows = _read_rows(results)
+    rows = read_jsonl(results)
     done = {(r["variant"], r["granularities"], r["seed"], r["split"], r["part"]) for r in rows}
     clips = {s: held_out_clips(root, s) for s in splits}
     for path in sorted(save_dir.glob("*.pt")):

@@ -18,9 +18,10 @@ import json
 import re
 from pathlib import Path
 
+from .paths import NOTEBOOKS, STUDENT
+
 __all__ = ["RUN_TIMES", "lesson_info", "build_site"]
 
-ROOT = Path(__file__).resolve().parent.parent
 # Run times measured under `make test` on the project's 2-core machine (nbval, shipped checkpoints).
 RUN_TIMES = {"00_setup": "< 30 s", "01_motion_as_data": "< 1 min", "01b_gesture_grammar": "< 1 min",
              "02_vector_quantization": "< 1 min", "03_vqvae_tokenizer": "< 1 min",
@@ -89,7 +90,7 @@ def build_site(out_dir, edition: str = "instructor", notebooks_dir=None) -> list
 
     if edition not in ("instructor", "student"):
         raise ValueError(f"site: edition must be 'instructor' or 'student', got {edition!r}")
-    src = Path(notebooks_dir) if notebooks_dir else ROOT / ("notebooks" if edition == "instructor" else "student")
+    src = Path(notebooks_dir) if notebooks_dir else (NOTEBOOKS if edition == "instructor" else STUDENT)
     paths = sorted(src.glob("*.ipynb"))
     if not paths:
         raise FileNotFoundError(f"site: no notebooks in {src}" + (" (run python -m m3g_lite student-edition)"

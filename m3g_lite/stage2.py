@@ -25,13 +25,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .ablation import HOLDOUT, tokenizers_from_checkpoint, tokenizers_from_config
-from .data import Beat2Folder, Clip, Windows
+from .data import HOLDOUT, Beat2Folder, Clip, Split, Windows, split_folder
 from .errors import DataError
+from .paths import CHECKPOINTS
 from .predictor import M3G, PredictorConfig
+from .stage1 import tokenizers_from_checkpoint, tokenizers_from_config
 from .text import WordVectors
 from .tokenizer import PartTokenizers
-from .train import TrainConfig, TrainResult, collate, load_checkpoint, load_or_train, save_checkpoint, train
+from .train import TrainConfig, TrainResult, collate, load_checkpoint, save_checkpoint, train
 
 __all__ = ["ABLATIONS", "DEVIATIONS", "ablation_config", "PredictorData", "predictor_data", "TokenCache", "train_predictor",
            "load_or_train_m3g", "m3g_from_checkpoint", "token_accuracy", "majority_accuracy", "scored_tokens", "SPEECH"]
@@ -70,6 +71,7 @@ class PredictorData:
     test: list[Clip]      # whole held-out clips (generation, evaluation)
     speakers: tuple[int, ...]
     how: str
+    split: Split          # which clips train and which are held out (m3g_lite.data.split_folder)
 
 
 def _slice_clip(c: Clip, a: int, b: int) -> Clip:
@@ -91,18 +93,16 @@ def predictor_data(root, length: int = 64, stride: int = 20, vocab: WordVectors 
     """Windows and held-out clips of a BEAT2-layout folder (see the module docstring)."""
     folder = Beat2Folder(root)
     vocab = vocab or WordVectors.load()
-    train_ids, held_ids = folder.ids("train"), folder.ids("test") or folder.ids("val")
-    pick = (lambda ids: [i for i in ids if speakers is None or Beat2Folder._speaker(i) in speakers])
-    train_ids, held_ids = pick(train_ids), pick(held_ids)
-    if train_ids and held_ids:
-        train_clips = [_checked(folder.load(i)) for i in train_ids]
-        test = [_checked(folder.load(i)) for i in held_ids]
+    split = split_folder(folder, speakers)
+    if not split.tails:
+        train_clips = [_checked(folder.load(i)) for i in split.train]
+        test = [_checked(folder.load(i)) for i in split.held_out]
         how = f"{len(train_clips)} train clips, {len(test)} held-out clips"
     else:
         train_clips, test = [], []
-        for i in pick(folder.ids()):
+        for i in split.held_out:
             c = _checked(folder.load(i))
-            cut = int(len(c) * (1 - HOLDOUT))
+            cut = Split.cut(len(c))
             train_clips.append(_slice_clip(c, 0, cut))
             test.append(_slice_clip(c, cut, len(c)))
         how = f"{len(train_clips)} clips, last {HOLDOUT:.0%} of each held out"
@@ -114,7 +114,7 @@ def predictor_data(root, length: int = 64, stride: int = 20, vocab: WordVectors 
     # short clip) shortens them all, to a multiple of 8 frames (the coarsest token).
     val_len = max(8, min([length] + [len(c) for c in test]) // 8 * 8)
     return PredictorData(Windows(train_clips, length, stride, vocab=vocab),
-                         Windows(test, val_len, val_len, vocab=vocab), test, spk, how)
+                         Windows(test, val_len, val_len, vocab=vocab), test, spk, how, split)
 
 
 class TokenCache:
@@ -327,8 +327,7 @@ def add_cli(sub) -> None:
                        description="Stage 2 of M3G: train the token predictor against a trained tokenizer "
                                    "checkpoint; prints held-out token accuracy per part and granularity.")
     p.add_argument("--data", required=True, help="a BEAT2-layout folder with wave16k/ (and textgrid/)")
-    ck = Path(__file__).resolve().parent.parent / "checkpoints"
-    p.add_argument("--tokenizer", default=str(ck / "tokenizer_mgvqvae.pt"), help="tokenizer checkpoint (stage 1)")
+    p.add_argument("--tokenizer", default=str(CHECKPOINTS / "tokenizer_mgvqvae.pt"), help="tokenizer checkpoint (stage 1)")
     p.add_argument("-o", "--output", required=True, help="where to save the M3G checkpoint (.pt)")
     p.add_argument("--ablation", default="full", choices=[*ABLATIONS, *DEVIATIONS],
                    help="a Table 3 ablation or a named deviation (default: full)")

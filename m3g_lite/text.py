@@ -30,6 +30,7 @@ import numpy as np
 
 from .errors import DataError
 from .fileio import atomic_write
+from .paths import ASSETS
 
 __all__ = ["Interval", "Tiers", "read_textgrid", "write_textgrid", "check_duration",
            "words_per_frame", "word_indices_per_frame", "frame_word_embeddings",
@@ -41,7 +42,7 @@ Tiers = dict[str, list[Interval]]     # {tier name: intervals in time order}
 SILENCE = 0   # vocabulary index of silence and padding (empty word)
 UNKNOWN = 1   # vocabulary index of a word the table does not hold
 _EPS = 1e-6   # seconds: aligners print rounded floats, so tiny overlaps are not errors
-WORD_VECTORS_PATH = Path(__file__).parent / "assets" / "word_vectors.npz"
+WORD_VECTORS_PATH = ASSETS / "word_vectors.npz"
 
 
 # ----------------------------------------------------------------------------- TextGrid

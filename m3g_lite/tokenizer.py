@@ -54,12 +54,12 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from .losses import LossOutput, geodesic_loss
+from .losses import weighted_l1 as _l1  # the name bench.profile_tokenizer times
 from .motion import FEATURE_DIM, PART_DIMS, Motion, features_from_parts, part_features
 from .quantize import QuantizerConfig, VectorQuantizer, perplexity
-from .rotations import geodesic_distance, rot6d_to_matrix
 from .skeleton import PARTS
 from .tcn import TCNDecoder, TCNEncoder, TransTCNDecoder
-from .train import LossOutput
 
 __all__ = ["TokenizerConfig", "TokenizerOutput", "MGVQVAE", "VQVAE", "part_config", "vqvae_part_config",
            "PartTokenizersConfig", "PartTokenizers", "PART_NAMES", "geodesic_loss"]
@@ -141,23 +141,6 @@ class TokenizerOutput(NamedTuple):
     vq_loss: torch.Tensor               # () codebook + commitment terms, over all tokens of all series
     perplexity: list[torch.Tensor]      # G x () exp(entropy) of each series' code use in this batch
     usage: torch.Tensor                 # () fraction of the K codes used by this batch (all series together)
-
-
-def _l1(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
-    """Mean |pred - target| over (..., C) with channel c weighted by weight[c] (C,): a mean over the kept channels."""
-    return ((pred - target).abs() * weight).sum() / (weight.sum().clamp_min(1) * pred[..., 0].numel())
-
-
-def geodesic_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """Mean geodesic angle (radians) between Rot6D channels (..., 6 J) -> ().
-
-    Both sides go through ``rot6d_to_matrix`` (Gram-Schmidt), so only the
-    rotation the 6 numbers stand for counts, not their scale (paper, Eq. 7's L_rec).
-    """
-    shape = pred.shape[:-1] + (-1, 6)
-    R1 = rot6d_to_matrix(pred.reshape(shape))  # (..., J, 3, 3)
-    R2 = rot6d_to_matrix(target.reshape(shape))
-    return geodesic_distance(R1, R2).mean()
 
 
 class MGVQVAE(nn.Module):

@@ -39,13 +39,12 @@ logs (the training terms of its own shard) and writes the checkpoint.
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import sys
 import time
 import warnings
 from pathlib import Path
-from typing import Any, Callable, Iterator, NamedTuple
+from typing import Callable, Iterator, NamedTuple
 
 import numpy as np
 import torch
@@ -53,6 +52,8 @@ from torch import nn
 
 from .errors import DataError
 from .fileio import atomic_write
+from .fileio import to_plain as _plain
+from .losses import LossOutput
 
 __all__ = ["TrainConfig", "LossOutput", "TrainResult", "Checkpoint", "train", "evaluate", "collate", "distributed",
            "epoch_batches", "save_checkpoint", "load_checkpoint", "load_or_train", "FORMAT", "VERSION"]
@@ -81,11 +82,6 @@ class TrainConfig:
                 raise ValueError(f"TrainConfig.{name} must be >= 1, got {getattr(self, name)}")
         if self.steps < 0 or self.save_every < 0:
             raise ValueError(f"TrainConfig: steps and save_every must be >= 0, got {self.steps}, {self.save_every}")
-
-
-class LossOutput(NamedTuple):
-    total: torch.Tensor                      # () what the optimizer minimises
-    terms: dict[str, float | torch.Tensor]   # named scalars to log (parts of total, usage, perplexity, ...)
 
 
 class TrainResult(NamedTuple):
@@ -384,16 +380,6 @@ def _warn_recipe_change(ck: Checkpoint, cfg: TrainConfig) -> None:
 
 
 # ---- checkpoints ----------------------------------------------------------------------------
-
-def _plain(config: Any) -> dict | None:
-    """A config as plain JSON values (what ``torch.load(weights_only=True)`` accepts):
-    dataclass -> dict, tuples -> lists, anything odd (paths, enums) -> str."""
-    if config is None:
-        return None
-    if dataclasses.is_dataclass(config) and not isinstance(config, type):
-        config = dataclasses.asdict(config)
-    return json.loads(json.dumps(config, default=str))
-
 
 def _flatten(d: dict, prefix: str = "") -> dict:
     out = {}

@@ -29,7 +29,7 @@ from m3g_lite.evaluate import _held_out, evaluate_methods, summarize  # noqa: E4
 from m3g_lite.fileio import atomic_write  # noqa: E402
 from m3g_lite.stage2 import (ablation_config, m3g_from_checkpoint, majority_accuracy, predictor_data,  # noqa: E402
                              token_accuracy, train_predictor)
-from m3g_lite.ablation import tokenizers_from_checkpoint  # noqa: E402
+from m3g_lite.stage1 import tokenizers_from_checkpoint  # noqa: E402
 from m3g_lite.train import TrainConfig, load_checkpoint, save_checkpoint  # noqa: E402
 
 def main() -> int:

@@ -18,7 +18,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import torch  # noqa: E402
 
-from m3g_lite.ablation import evaluate_tokenizers, tokenizer_data, train_tokenizers  # noqa: E402
+from m3g_lite.ablation import evaluate_tokenizers  # noqa: E402
+from m3g_lite.fileio import append_jsonl  # noqa: E402
+from m3g_lite.stage1 import tokenizer_data, train_tokenizers  # noqa: E402
 from m3g_lite.train import TrainConfig  # noqa: E402
 
 SETTINGS = {"shipped": (40, 1500), "width x2": (80, 1500), "steps x2": (40, 3000)}  # name: (hidden, steps)
@@ -46,9 +48,7 @@ def main() -> int:
                 score = evaluate_tokenizers(tok, data.eval_motions)["hands"]["jrmse"]
                 row = {"variant": variant, "setting": setting, "hidden": hidden, "steps": steps, "seed": seed,
                        "jrmse": score, "seconds": round(time.perf_counter() - t0, 1)}
-                path.parent.mkdir(parents=True, exist_ok=True)
-                with open(path, "a") as f:  # one whole line per run: a kill loses at most this run
-                    f.write(json.dumps(row) + "\n")
+                append_jsonl(path, [row])  # one whole line per run: a kill loses at most this run
                 print(f"{variant:8s} {setting:9s} seed {seed}: hands JRMSE {score / 1e-2:.3f} x1e-2 "
                       f"({row['seconds']:.0f} s)", flush=True)
     return 0

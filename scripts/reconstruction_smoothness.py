@@ -23,7 +23,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import torch  # noqa: E402
 
 from m3g_lite import pairing as P  # noqa: E402
-from m3g_lite.ablation import _read_rows, tokenizer_data, tokenizers_from_checkpoint  # noqa: E402
+from m3g_lite.fileio import append_jsonl, read_jsonl  # noqa: E402
+from m3g_lite.stage1 import tokenizer_data, tokenizers_from_checkpoint  # noqa: E402
 from m3g_lite.tokenizer import MGVQVAE  # noqa: E402
 
 
@@ -53,7 +54,7 @@ def main() -> int:
     args = ap.parse_args()
     torch.set_num_threads(1)
     path = Path(args.results)
-    done = {(r["checkpoint"], r["reading"]) for r in _read_rows(path)}
+    done = {(r["checkpoint"], r["reading"]) for r in read_jsonl(path)}
     gts = tokenizer_data(args.data).eval_motions
     for ck in sorted(Path(args.sweep_dir).glob("*_G*_seed*.pt")):
         variant, g, seed = re.fullmatch(r"(.+)_G(\d+)_seed(\d+)\.pt", ck.name).groups()
@@ -69,9 +70,7 @@ def main() -> int:
                 recs = [tok.reconstruct(m) for m in gts]
             row = {"checkpoint": ck.name, "variant": variant, "granularities": int(g), "seed": int(seed),
                    "reading": reading, **{k: round(v, 4) for k, v in P.relative_smoothness(recs, gts).items()}}
-            path.parent.mkdir(parents=True, exist_ok=True)
-            with open(path, "a") as f:
-                f.write(json.dumps(row) + "\n")
+            append_jsonl(path, [row])
             print(json.dumps(row), flush=True)
     return 0
 

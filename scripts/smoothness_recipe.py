@@ -22,7 +22,9 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from m3g_lite import pairing as P  # noqa: E402
-from m3g_lite.ablation import _read_rows, evaluate_tokenizers, tokenizer_data, train_tokenizers  # noqa: E402
+from m3g_lite.ablation import evaluate_tokenizers  # noqa: E402
+from m3g_lite.fileio import append_jsonl, read_jsonl  # noqa: E402
+from m3g_lite.stage1 import tokenizer_data, train_tokenizers  # noqa: E402
 from m3g_lite.train import TrainConfig  # noqa: E402
 
 SETTINGS = {"shipped": (1500, {}), "acc x3": (1500, {"w_acc": 3.0}), "acc x10": (1500, {"w_acc": 10.0}),
@@ -37,7 +39,7 @@ def main() -> int:
     args = ap.parse_args()
     torch.set_num_threads(1)
     path = Path(args.results)
-    done = {r["setting"] for r in _read_rows(path)}
+    done = {r["setting"] for r in read_jsonl(path)}
     data = tokenizer_data(args.data)
     gts = data.eval_motions
     for name in args.settings:
@@ -54,9 +56,7 @@ def main() -> int:
                "bandwidth_hz": float(np.mean([P.bandwidth_hz(r) for r in recs])),
                "upper": ev["upper"]["jrmse"], "hands": ev["hands"]["jrmse"],
                "seconds": round(time.perf_counter() - t0, 1)}
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with open(path, "a") as f:
-            f.write(json.dumps(row) + "\n")
+        append_jsonl(path, [row])
         print(json.dumps(row), flush=True)
     return 0
 

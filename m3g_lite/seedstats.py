@@ -1,0 +1,53 @@
+"""Numbers over seeds: mean ± std, Welch's t-test and Hedges' g against a reference row.
+
+Every table of the course that compares runs (tokenizer sweeps, evaluation methods, generation
+ablations) summarises its seeds with :func:`seed_summary`, so the test and the effect size are
+computed one way.
+"""
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = ["SeedSummary", "seed_summary", "welch_p", "hedges_g"]
+
+
+class SeedSummary(NamedTuple):
+    n: int
+    mean: float
+    std: float          # sample std (ddof 1); 0 for one seed
+    p: float | None     # Welch's two-sided p against the reference; None without one or with < 2 seeds a side
+    g: float | None     # Hedges' g of mean - reference mean in pooled stds; None as p
+
+
+def welch_p(xs: Sequence[float], ref: Sequence[float]) -> float | None:
+    """Welch's t-test (unequal variances), two-sided; None with fewer than 2 values a side or no spread at all."""
+    from scipy import stats
+
+    if len(xs) < 2 or len(ref) < 2 or (np.std(xs) == 0 and np.std(ref) == 0):
+        return None
+    with warnings.catch_warnings():  # near-identical samples: scipy warns, the p-value stands
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return float(stats.ttest_ind(xs, ref, equal_var=False).pvalue)
+
+
+def hedges_g(xs: Sequence[float], ys: Sequence[float]) -> float:
+    """Effect size of mean(xs) - mean(ys) in pooled standard deviations, small-sample corrected (Hedges' g)."""
+    nx, ny = len(xs), len(ys)
+    pooled = np.sqrt(((nx - 1) * np.var(xs, ddof=1) + (ny - 1) * np.var(ys, ddof=1)) / (nx + ny - 2))
+    if pooled == 0:
+        return 0.0 if np.mean(xs) == np.mean(ys) else float("inf") * np.sign(np.mean(xs) - np.mean(ys))
+    return float((np.mean(xs) - np.mean(ys)) / pooled * (1 - 3 / (4 * (nx + ny) - 9)))
+
+
+def seed_summary(xs: Sequence[float], ref: Sequence[float] | None = None) -> SeedSummary:
+    """``xs`` (one value per seed) summarised, and tested against ``ref`` (the reference row's values) when given."""
+    xs = [float(x) for x in xs]
+    p = g = None
+    if ref is not None and len(xs) > 1 and len(ref) > 1:
+        p = welch_p(xs, ref)
+        g = hedges_g(xs, ref)
+    return SeedSummary(len(xs), float(np.mean(xs)), float(np.std(xs, ddof=1)) if len(xs) > 1 else 0.0, p, g)

@@ -1,0 +1,140 @@
+"""Stage 1 of M3G: training and loading the part tokenizers, on any BEAT2-layout folder.
+
+A *variant* names one tokenizer row of the paper's tables (:data:`VARIANTS`):
+
+    vqvae            the single-granular baseline (EMAGE-style VQ-VAE; Table 4 "VQ-VAE")
+    mgvqvae          the shipped MGVQ-VAE (Eq. 2-5, 7) with G granularities (Table 2 sweeps G = 1..5);
+                     Eq. 6 off (the paper's "Unscaled" row), coarse-to-fine dropout on
+    eq6-compensated  + Eq. 6's division, weights started x ks (Table 4 "MGVQ-VAE", repaired start)
+    eq6-literal      + Eq. 6's division on PyTorch's default weights (Table 4 "MGVQ-VAE", read literally)
+    plain-sum        without coarse-to-fine dropout: the G decoders trained only as a sum (Eq. 5 as written)
+    tcn-decoder      a plain TCN decoder instead of TransTCN (Table 3 "w/o TransTCN")
+
+The codebook cures (k-means start, dead-code reset), the constant-channel mask and the translation
+path term are in every variant, the VQ-VAE's included (m3g_lite.tokenizer.TokenizerConfig).
+
+Data: windows of the folder's train split (64 frames, stride 20 as EMAGE), whole clips of its test
+split (else val) for evaluation; a folder without such a split is cut in time instead
+(:func:`m3g_lite.data.split_folder`). Comparing variants is :mod:`m3g_lite.ablation`'s.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+
+from .data import HOLDOUT, Beat2Folder, Clip, Split, Windows, split_folder
+from .errors import DataError
+from .motion import Motion
+from .tokenizer import LEGACY_FIELDS, PART_NAMES, PartTokenizers, TokenizerConfig, part_config, vqvae_part_config
+from .train import TrainConfig, TrainResult, load_checkpoint, load_or_train, train
+
+__all__ = ["VARIANTS", "variant_config", "TokenizerData", "tokenizer_data", "train_tokenizers",
+           "load_or_train_tokenizers", "tokenizers_from_checkpoint", "tokenizers_from_config"]
+
+VARIANTS = ("vqvae", "mgvqvae", "eq6-compensated", "eq6-literal", "plain-sum", "tcn-decoder")
+_VARIANT_FIELDS = {"mgvqvae": {}, "eq6-compensated": dict(scaled=True, scaled_init="compensated"),
+                   "eq6-literal": dict(scaled=True, scaled_init="pytorch"), "plain-sum": dict(drop_fine=0.0),
+                   "tcn-decoder": dict(decoder="tcn")}
+
+
+def variant_config(variant: str, part: str, granularities: int = 4, **overrides) -> TokenizerConfig:
+    """The tokenizer config of one table row for one part."""
+    if variant == "vqvae":
+        return vqvae_part_config(part, **overrides)  # G = 1 by definition: one token per frame
+    if variant not in _VARIANT_FIELDS:
+        raise ValueError(f"unknown tokenizer variant {variant!r}; known: {', '.join(VARIANTS)}")
+    return part_config(part, granularities=granularities, **{**_VARIANT_FIELDS[variant], **overrides})
+
+
+@dataclasses.dataclass
+class TokenizerData:
+    train: Windows            # training windows, raw (un-normalised) 437-d features
+    eval_motions: list[Motion]  # whole held-out clips
+    eval_ids: list[str]
+    how: str                  # what was held out, for the printed table
+
+
+def _motion_clip(folder: Beat2Folder, clip_id: str) -> Clip:
+    """Only the motion of a clip (tokenizers need no audio): fast, and no audio file required."""
+    m = Motion.load(folder.paths(clip_id).npz)
+    return Clip(clip_id, m, None, None, None, Beat2Folder._speaker(clip_id), split=folder.split_of.get(clip_id))
+
+
+def tokenizer_data(root, length: int = 64, stride: int = 20, max_train_clips: int | None = None,
+                   speakers: list[int] | None = None) -> TokenizerData:
+    """Training windows and held-out clips of a BEAT2-layout folder (the rule: :func:`m3g_lite.data.split_folder`)."""
+    folder = Beat2Folder(root)
+    split = split_folder(folder, speakers)
+    if not split.tails:
+        train_ids = split.train[:max_train_clips]
+        clips = [_motion_clip(folder, i) for i in train_ids]
+        evals = [Motion.load(folder.paths(i).npz) for i in split.held_out]
+        how = f"{len(train_ids)} train clips, {len(split.held_out)} held-out clips ({split.held_split} split)"
+    else:  # no split to speak of: hold out the end of every clip
+        clips, evals = [], []
+        for i in split.held_out:
+            c = _motion_clip(folder, i)
+            cut = Split.cut(len(c.motion))
+            clips.append(dataclasses.replace(c, motion=c.motion.slice(0, cut)))
+            evals.append(c.motion.slice(cut, len(c.motion)))
+        how = f"{len(split.held_out)} clips, last {HOLDOUT:.0%} of each held out"
+    return TokenizerData(Windows(clips, length=length, stride=stride), evals, list(split.held_out), how)
+
+
+def train_tokenizers(data: TokenizerData, variant: str = "mgvqvae", granularities: int = 4,
+                     parts=PART_NAMES, cfg: TrainConfig = TrainConfig(steps=1000, batch_size=32),
+                     checkpoint=None, progress=None, overrides=None) -> tuple[PartTokenizers, TrainResult]:
+    """Build one variant's part tokenizers, fit their normalisation on the training windows, train.
+
+    ``overrides``: TokenizerConfig fields set for every part (e.g. ``{"hidden": 80}``)."""
+    torch.manual_seed(cfg.seed)
+    tok = PartTokenizers(lambda p: variant_config(variant, p, granularities, **(overrides or {})), parts=parts)
+    tok.fit_stats([c.motion.to_features() for c in data.train.clips])
+    result = train(tok, data.train, None, cfg, checkpoint=checkpoint, progress=progress)
+    return tok, result
+
+
+def load_or_train_tokenizers(checkpoint, data: TokenizerData | None = None, variant: str = "mgvqvae",
+                             granularities: int = 4, parts=PART_NAMES,
+                             cfg: TrainConfig = TrainConfig(steps=1000, batch_size=32)) -> PartTokenizers:
+    """The notebooks' one call: the shipped tokenizer checkpoint if it fits, else train it (and save it).
+
+    ``data`` is only needed when training; :func:`train_tokenizers` is what runs then.
+    """
+    def make():
+        return PartTokenizers(lambda p: variant_config(variant, p, granularities), parts=parts)
+
+    def fit(model):
+        if data is None:
+            raise ValueError(f"no usable checkpoint at {checkpoint} and no data given to train one")
+        model.fit_stats([c.motion.to_features() for c in data.train.clips])
+        return train(model, data.train, None, cfg, checkpoint=checkpoint, progress=None)
+
+    model, _ = load_or_train(make, checkpoint, cfg=cfg, train_fn=fit)
+    return model
+
+
+def tokenizers_from_checkpoint(path) -> PartTokenizers:
+    """Rebuild a :class:`PartTokenizers` from a checkpoint written by ``train-tokenizer`` (configs are stored in it)."""
+    ck = load_checkpoint(path)
+    if ck.model_class != "PartTokenizers" or not ck.model_config:
+        raise DataError(path, "model_class", "a PartTokenizers checkpoint (python -m m3g_lite train-tokenizer)",
+                        ck.model_class)
+    tok = tokenizers_from_config(ck.model_config)
+    load_checkpoint(path, tok)  # checks the config again and loads weights and statistics
+    return tok.eval()
+
+
+def tokenizers_from_config(model_config: dict) -> PartTokenizers:
+    """An untrained :class:`PartTokenizers` of the shape a checkpoint's stored config describes."""
+    fields = {f.name for f in dataclasses.fields(TokenizerConfig)}
+    configs = {}
+    for name, cfg in model_config["parts"]:
+        # A field a checkpoint does not store was added later: the value such checkpoints were trained with.
+        cfg = {**LEGACY_FIELDS, **{k: v for k, v in cfg.items() if k in fields}}
+        for key in ("rot_slices", "path_slices"):  # JSON lists back to tuples
+            if key in cfg:
+                cfg[key] = tuple(tuple(r) for r in cfg[key])
+        configs[name] = TokenizerConfig(**cfg)
+    return PartTokenizers(configs)
