@@ -38,7 +38,7 @@ help:
 	@echo "make lab          set up .venv (first time ~2-3 min), open JupyterLab on notebooks/"
 	@echo "make test         set up .venv, run unit tests (pytest tests) and all notebooks (nbval)"
 	@echo "make setup        only the set-up (scripts/setup_env.sh)"
-	@echo "make notebooks    rebuild notebooks/*.ipynb from notebooks/src/*.py and run them"
+	@echo "make notebooks    bring notebooks/*.ipynb in line with notebooks/src/*.py (jupytext) and run them"
 	@echo "make refresh-notebooks  re-run all notebooks in place in the test environment (NOTEBOOKS=... for some)"
 	@echo "make nbval NB=... nbval on some notebooks only"
 	@echo "make clean-cache  delete .cache/ (numba, matplotlib, pyvista caches)"
@@ -70,6 +70,7 @@ test refresh-notebooks nbval: export MPLBACKEND := Agg
 test refresh-notebooks nbval: export VTK_DEFAULT_OPENGL_WINDOW := vtkEGLRenderWindow
 test refresh-notebooks nbval: export PYVISTA_OFF_SCREEN := true
 test refresh-notebooks nbval: export PYVISTA_JUPYTER_BACKEND := static
+test refresh-notebooks nbval: export TQDM_DISABLE := 1
 
 test: setup
 	@echo "== unit tests: pytest tests"
@@ -94,12 +95,14 @@ refresh-notebooks: setup
 	    echo "== executing $$nb"; \
 	    MPLBACKEND=$(INLINE_MPL) $(VENV)/bin/jupyter nbconvert --to notebook --execute --inplace \
 	        --ExecutePreprocessor.kernel_name=m3g_lite --ExecutePreprocessor.timeout=600 "$$nb"; \
-	    $(PY) scripts/build_notebooks.py --strip-widgets "$$nb"; \
+	    $(PY) scripts/strip_widget_state.py "$$nb"; \
 	done
 
-# Rebuild the notebooks from their sources in notebooks/src/, then store fresh outputs.
+# Each notebook is paired with its source notebooks/src/NAME.py by jupytext (the ipynb's metadata says so;
+# JupyterLab saves both). --sync takes the inputs from the newer of the two and keeps the outputs of the
+# cells whose code did not change; then every notebook runs to store fresh outputs.
 notebooks: setup
-	$(PY) scripts/build_notebooks.py
+	$(VENV)/bin/jupytext --sync notebooks/src/*.py
 	$(MAKE) refresh-notebooks
 
 clean-cache:

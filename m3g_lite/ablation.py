@@ -14,7 +14,7 @@ import numpy as np
 import torch
 
 from .fileio import append_jsonl, read_jsonl
-from .metrics import jrmse, mean_angle_deg
+from .metrics import TABLE_PARTS, jrmse, mean_angle_deg
 from .seedstats import seed_summary
 from .motion import Motion
 from .stage1 import (VARIANTS, TokenizerData, load_or_train_tokenizers, tokenizer_data,  # noqa: F401 (re-exported)
@@ -58,7 +58,7 @@ def series_health(tok: PartTokenizers, motions: list[Motion]) -> dict[str, dict[
     return out
 
 
-def run_ablation(root, parts=("upper", "hands", "lower", "face"), granularities=(4,), variants=VARIANTS,
+def run_ablation(root, parts=PART_NAMES, granularities=(4,), variants=VARIANTS,
                  steps: int = 1000, seeds: int = 3, batch_size: int = 32, threads: int = 1,
                  log=print, results: str | Path | None = None, save_dir: str | Path | None = None) -> dict:
     """Train and evaluate every (variant, G, seed); one row per part. The JSON the verb prints.
@@ -136,7 +136,7 @@ def format_table(summary: list[dict], floors: dict | None = None) -> str:
     """
     from .metrics import PAPER_SCALE
 
-    parts = [p for p in ("face", "upper", "hands", "lower", "global") if any(s["part"] == p for s in summary)]
+    parts = [p for p in TABLE_PARTS if any(s["part"] == p for s in summary)]
     keys = sorted({(s["variant"], s["granularities"]) for s in summary}, key=lambda k: (VARIANTS.index(k[0]) if k[0] in VARIANTS else 9, k[1]))
     cell = {(s["variant"], s["granularities"], s["part"]): s for s in summary}
     head = f"{'variant':18s}" + "".join(f"{p + f' x1e{int(np.log10(PAPER_SCALE[p]))}':>22s}" for p in parts)
@@ -161,96 +161,3 @@ def format_table(summary: list[dict], floors: dict | None = None) -> str:
                  "Welch's t-test p < 0.05" + ("; floors: m3g_lite.floors, (copied) = the floor copies that part, "
                                               "(oracle) = the floor has seen the clip)" if floors else ")"))
     return "\n".join(lines)
-
-
-# ---- the command line ------------------------------------------------------------------------------
-
-def _train_verb(args) -> int:
-    import json
-
-    torch.set_num_threads(args.threads)
-    data = tokenizer_data(args.data, speakers=args.speakers)
-    cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed, threads=args.threads,
-                      device=args.device)
-    t0 = time.perf_counter()
-    tok, res = train_tokenizers(data, args.variant, args.granularities, tuple(args.parts), cfg,
-                                checkpoint=args.output, progress=None if not args.json else False)
-    if args.ship:  # weights, statistics and configs only: a third of the size, cannot be resumed
-        from .train import load_checkpoint, save_checkpoint
-
-        ck = load_checkpoint(args.output)
-        save_checkpoint(args.output, tok, None, ck.step, ck.history, train_config=cfg)
-    scores = evaluate_tokenizers(tok, data.eval_motions)
-    figures = {"variant": args.variant, "granularities": 1 if args.variant == "vqvae" else args.granularities,
-               "steps": res.steps_done, "train_seconds": round(res.seconds, 1), "total_seconds": round(time.perf_counter() - t0, 1),
-               "held_out": data.how, "checkpoint": str(args.output),
-               "jrmse": {p: s["jrmse"] for p, s in scores.items()},
-               "angle_deg": {p: s["angle_deg"] for p, s in scores.items() if p != "global"}}
-    if args.json:
-        print(json.dumps(figures))
-    else:
-        from .metrics import format_jrmse
-
-        print(f"trained {args.variant} (G={figures['granularities']}) for {res.steps_done} steps in {res.seconds:.0f} s; "
-              f"held out: {data.how}; checkpoint {args.output}")
-        for p, s in scores.items():
-            print("  " + format_jrmse(p, s["jrmse"]) + ("" if p == "global" else f", mean angle {s['angle_deg']:.2f} deg"))
-    return 0
-
-
-def _ablate_verb(args) -> int:
-    import json
-    import sys
-
-    log = (lambda *_: None) if args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
-    out = run_ablation(args.data, tuple(args.parts), tuple(args.granularities), tuple(args.variants), args.steps,
-                       args.seeds, args.batch_size, args.threads, log=log, results=args.results,
-                       save_dir=args.save_dir)
-    ref = ("mgvqvae", 4 if 4 in args.granularities else args.granularities[-1])
-    out["summary"] = summarize_results(out["results"], reference=ref)
-    out["reference"] = list(ref)
-    if args.json:
-        print(json.dumps(out))
-    else:
-        print(f"data: {args.data} ({out['held_out']}); {args.steps} steps, {args.seeds} seeds")
-        print(format_table(out["summary"], out.get("floors")))
-    return 0
-
-
-def add_cli(sub) -> None:
-    """Register ``train-tokenizer`` and ``ablate-tokenizer`` on the CLI's subparsers."""
-    def common(p):
-        p.add_argument("--data", required=True, help="a BEAT2-layout folder (the corpus, a BEAT2 download, one clip)")
-        p.add_argument("--parts", nargs="+", default=list(PART_NAMES), choices=list(PART_NAMES), help="body parts")
-        p.add_argument("--steps", type=int, default=1000, help="optimizer steps per training (default 1000)")
-        p.add_argument("--batch-size", type=int, default=32, help="windows of 64 frames per step (default 32)")
-        p.add_argument("--threads", type=int, default=2, help="torch CPU threads (results reproduce at a fixed count)")
-        p.add_argument("--json", action="store_true", help="print one JSON object")
-
-    p = sub.add_parser("train-tokenizer", help="train per-part tokenizers on a BEAT2-layout folder",
-                       description="Train one tokenizer variant for each body part and save a checkpoint; "
-                                   "prints the held-out JRMSE per part.")
-    common(p)
-    p.add_argument("--variant", default="mgvqvae", choices=VARIANTS, help="which tokenizer (default mgvqvae)")
-    p.add_argument("--granularities", type=int, default=4, help="G, the number of granularities (token sizes 1..2^(G-1))")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("-o", "--output", required=True, help="checkpoint path (.pt); an existing one is resumed")
-    p.add_argument("--ship", action="store_true", help="drop the optimizer state at the end (smaller; no resume)")
-    p.add_argument("--device", default="auto", help="auto (cuda when available), cpu, cuda, cuda:1, ...")
-    p.add_argument("--speakers", type=int, nargs="+", default=None, help="train on these speaker ids only")
-    p.set_defaults(func=_train_verb)
-
-    p = sub.add_parser("ablate-tokenizer", help="the paper's tokenizer tables in miniature (mean ± std over seeds)",
-                       description="Train every variant x granularity count x seed, evaluate per-part JRMSE on held-out "
-                                   "clips, print a table (or with --json every figure).")
-    common(p)
-    p.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS)
-    p.add_argument("--granularities", nargs="+", type=int, default=[4],
-                   help="numbers of granularities G to sweep for the multi-granular variants, e.g. 1 2 3 4 5 "
-                        "(G=4 means token sizes 1, 2, 4, 8 frames)")
-    p.add_argument("--seeds", type=int, default=3, help="seeds per configuration (default 3)")
-    p.add_argument("--results", default=None, help="a .jsonl file each finished run appends to; runs already "
-                   "in it are skipped (stop and resume a long sweep)")
-    p.add_argument("--save-dir", default=None, help="keep every run's tokenizers there as <variant>_G<g>_seed<s>.pt")
-    p.set_defaults(func=_ablate_verb)
-

@@ -503,12 +503,3 @@ def format_summary(results: dict[str, dict]) -> str:
     lines = ["  ".join(c.ljust(w[i]) for i, c in enumerate(r)).rstrip() for r in rows]
     lines.insert(1, "  ".join("-" * x for x in w))
     return "\n".join(lines)
-
-
-def add_cli(sub) -> None:
-    """Register the ``bench`` verb on the CLI's subparsers (for m3g_lite.cli, should it want it)."""
-    p = sub.add_parser("bench", help="time a piece of the library against a baseline",
-                       description="Micro-benchmarks: " + ", ".join(sorted(BENCHES)) + ".")
-    p.add_argument("names", nargs="*", metavar="NAME", help=f"any of: {', '.join(sorted(BENCHES))} (default: all)")
-    p.add_argument("--json", action="store_true", help="print one JSON object per benchmark")
-    p.set_defaults(func=lambda args: main_bench(args.names, args.json))

@@ -125,6 +125,7 @@ def student_notebook(nb: dict, name: str = "notebook") -> dict:
         cell["execution_count"] = None
         cell.setdefault("metadata", {})["m3g_lite"] = {"stub": n}
     out.setdefault("metadata", {})["m3g_lite_edition"] = "student"
+    out["metadata"].pop("jupytext", None)  # the instructor notebook's pairing with notebooks/src: not the student's
     return out
 
 
@@ -190,28 +191,3 @@ def check_student_edition(src_dir=INSTRUCTOR_DIR, out_dir=STUDENT_DIR) -> list[s
         if not any(p.startswith(f"{out_dir / name}") for p in problems):
             problems.append(f"{out_dir / name}: stale (metadata); run python -m m3g_lite student-edition")
     return problems
-
-
-def _verb(args) -> int:
-    import sys
-
-    if args.check:
-        problems = check_student_edition(args.source, args.output)
-        for p in problems:
-            print(p, file=sys.stderr)
-        print(f"student edition {'up to date' if not problems else f'has {len(problems)} problem(s)'}: {args.output}")
-        return 1 if problems else 0
-    written = build_student_edition(args.source, args.output)
-    n = sum(len(solution_cells(json.loads((Path(args.source) / p.name).read_text()))) for p in written)
-    print(f"wrote {len(written)} student notebooks with {n} stubs to {args.output}")
-    return 0
-
-
-def add_cli(sub) -> None:
-    p = sub.add_parser("student-edition", help="write (or --check) the student edition of the notebooks",
-                       description="Replace every exercise solution of the instructor notebooks by a stub that "
-                                   "raises NotImplementedError with a hint, and clear those cells' outputs.")
-    p.add_argument("--source", default=str(INSTRUCTOR_DIR), help="instructor notebooks (default notebooks/)")
-    p.add_argument("-o", "--output", default=str(STUDENT_DIR), help="where the student edition goes (default student/)")
-    p.add_argument("--check", action="store_true", help="only check that the written edition is up to date")
-    p.set_defaults(func=_verb)

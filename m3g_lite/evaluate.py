@@ -50,13 +50,16 @@ Shapes: T frames.
 """
 from __future__ import annotations
 
+import dataclasses
+import functools
 import time
-from pathlib import Path
+from collections.abc import Callable
 
 import numpy as np
 import torch
 
 from . import metrics as M
+from . import pairing as P
 from .data import Clip
 from .errors import DataError
 from .floors import training_mean
@@ -66,42 +69,117 @@ from .motion import Motion
 from .paths import CHECKPOINTS
 from .predictor import M3G
 from .seedstats import seed_summary
+from .tokenizer import token_lengths
 
-__all__ = ["METHODS", "TRAINING_MEAN", "METRICS", "PAIRED", "HIGHER_IS_BETTER", "score", "paired_gap_test", "generate_for", "random_tokens_motion",
-           "evaluate_methods", "summarize", "format_table", "test_clips", "CHECKPOINTS"]
+__all__ = ["Metric", "Run", "METRIC_TABLE", "METHODS", "TRAINING_MEAN", "METRICS", "PAIRED", "HIGHER_IS_BETTER",
+           "format_metric", "score", "paired_gap_test", "generate_for", "random_tokens_motion",
+           "evaluate_methods", "summarize", "format_table", "test_clips", "held_out", "CHECKPOINTS"]
 
-METRICS = ("FGD", "BC", "Diversity", "MSE", "LVD")
-# Paired columns (m3g_lite.pairing; not in the paper): do the motions follow *their own* speech, and how
-# jerky are they? Sync: lag-0 correlation of the gesturing joints' speed with the clip's onset envelope;
+@dataclasses.dataclass(frozen=True)
+class Metric:
+    """One column of the generation tables: how it is scored on a :class:`Run`, its unit, and how tables print it."""
+    name: str
+    score: Callable[["Run"], float]  # the value for one method on one run
+    unit: str
+    better: str                      # "higher", "lower", or "one" (1, the data's own value, is best)
+    table_scale: float = 1.0         # the course's tables print value / table_scale
+    paper_scale: float | None = None  # how the paper's Table 1 prints it; None: not one of its columns (paired)
+
+    @property
+    def paired(self) -> bool:
+        return self.paper_scale is None
+
+
+class Run:
+    """One method's motions on one run (``gen``, paired with ``gt`` and their audio ``wavs``): what every
+    :class:`Metric` scores. The paired columns share one synchrony matrix, computed once."""
+
+    def __init__(self, gt: list[Motion], gen: list[Motion], wavs: list, onsets: list[np.ndarray] | None = None):
+        self.gt, self.gen, self.wavs = gt, gen, wavs
+        self.onsets = onsets if onsets is not None else [P.onset_envelope(w, n_frames=len(m)) for w, m in zip(wavs, gt)]
+
+    @functools.cached_property
+    def synchrony(self) -> np.ndarray | None:
+        """(n, n) lag-0 correlation of clip i's speed with clip j's onsets (None for one clip)."""
+        return P.synchrony_matrix([P.speed_envelope(g) for g in self.gen], self.onsets) if len(self.gen) > 1 else None
+
+    @functools.cached_property
+    def sync(self) -> np.ndarray:
+        """(n,) each clip's correlation with its own onsets."""
+        if self.synchrony is None:
+            return np.array([P.lagged_correlation(P.speed_envelope(self.gen[0]), self.onsets[0], [0])[0]])
+        return np.diag(self.synchrony)
+
+    @functools.cached_property
+    def gap(self) -> np.ndarray:
+        """(n,) matched minus mismatched correlation per clip (NaN for one clip)."""
+        return P.matched_gap(self.synchrony) if self.synchrony is not None else np.full(1, np.nan)
+
+
+def _bc(r: Run) -> float:
+    return float(np.mean([M.beat_consistency(g, w) for g, w in zip(r.gen, r.wavs)]))
+
+
+def _bc_excess(r: Run) -> float:
+    return float(np.mean([P.bc_excess(g, w) for g, w in zip(r.gen, r.wavs)]))
+
+
+def _accel(r: Run) -> float:
+    return P.relative_smoothness(r.gen, r.gt)["accel"]
+
+
+# Every column of the generation tables, once. The paper's Table 1 (FGD, BC, Diversity, face MSE, LVD):
+# BC and Diversity in the paper's units and scaling. FGD depends on the feature network and the face metrics
+# are on parameters, not vertices, so their paper scalings would print meaningless digits (a face MSE of
+# 0.004 at x1e-8 reads 417453): the course prints those three x1e-3, and says so next to every value.
+# Then the paired columns (m3g_lite.pairing; not in the paper): do the motions follow *their own* speech, and
+# how jerky are they? Sync: lag-0 correlation of the gesturing joints' speed with the clip's onset envelope;
 # Sync gap: Sync minus the mean correlation with the other test clips' audio (matched minus mismatched);
 # BC excess: BC minus BC against the same audio shifted by 2-4 s (the BC that jitter cannot raise);
 # Accel: mean joint acceleration over the ground truth's (1 = as smooth as the data).
-PAIRED = ("Sync", "Sync gap", "BC excess", "Accel")
-PAIRED_UNITS = {"Sync": "Pearson r", "Sync gap": "difference of Pearson r", "BC excess": "difference of BC",
-                "Accel": "ratio to ground truth"}
+# A new column is one entry here (and its function).
+METRIC_TABLE: dict[str, Metric] = {m.name: m for m in (
+    Metric("FGD", lambda r: M.fgd(r.gt, r.gen), "squared feature units of m3g_lite's FGD network", "lower", 1e-3, 1e-1),
+    Metric("BC", _bc, "dimensionless, 0..1", "higher", 1e-1, 1e-1),
+    Metric("Diversity", lambda r: M.diversity(r.gen), "metres (L1 over joints and axes)", "higher", 1.0, 1.0),
+    Metric("MSE", lambda r: M.face_mse(r.gt, r.gen),
+           "jaw axis-angle + expression coefficients squared, NOT FLAME vertices", "lower", 1e-3, 1e-8),
+    Metric("LVD", lambda r: M.face_lvd(r.gt, r.gen), "jaw axis-angle + expression coefficients, NOT FLAME vertices",
+           "lower", 1e-3, 1e-5),
+    Metric("Sync", lambda r: float(r.sync.mean()), "Pearson r", "higher"),
+    Metric("Sync gap", lambda r: float(r.gap.mean()), "difference of Pearson r", "higher"),
+    Metric("BC excess", _bc_excess, "difference of BC", "higher"),
+    Metric("Accel", _accel, "ratio to ground truth", "one"),
+)}
+METRICS = tuple(n for n, m in METRIC_TABLE.items() if not m.paired)  # the paper's Table 1 columns
+PAIRED = tuple(n for n, m in METRIC_TABLE.items() if m.paired)       # m3g_lite's paired columns
+HIGHER_IS_BETTER = {n: {"higher": True, "lower": False, "one": None}[m.better] for n, m in METRIC_TABLE.items()}
 TRAINING_MEAN = "training mean pose"  # the floor row: needs the training motions, printed last by format_table
 METHODS = ("ground truth", "reconstruction", "M3G", "M3G unfiltered", "M3G argmax", "single-granular",
            "random tokens", "mismatched audio", TRAINING_MEAN)
 DETERMINISTIC = ("ground truth", "reconstruction", "M3G argmax", TRAINING_MEAN)  # run once, whatever ``seeds``
-HIGHER_IS_BETTER = {"FGD": False, "BC": True, "Diversity": True, "MSE": False, "LVD": False,
-                    "Sync": True, "Sync gap": True, "BC excess": True, "Accel": None}  # None: 1 (the data's own value) is best
 
 
 def score(gt: list[Motion], gen: list[Motion], wavs: list, onsets: list[np.ndarray] | None = None) -> dict:
-    """The metrics of one method on one run: FGD over the set, BC / Diversity / MSE / LVD over clips, and
-    the paired columns (:data:`PAIRED`), with their per-clip values ("sync_per_clip", "gap_per_clip") for
-    tests over clips x seeds. ``onsets``: each clip's onset envelope (computed from ``wavs`` if None)."""
-    from . import pairing as P
+    """Every column of :data:`METRIC_TABLE` for one method on one run (FGD over the set, the others over
+    clips), with the paired columns' per-clip values ("sync_per_clip", "gap_per_clip") for tests over clips x
+    seeds. ``onsets``: each clip's onset envelope (computed from ``wavs`` if None)."""
+    run = Run(gt, gen, wavs, onsets)
+    return {**{n: m.score(run) for n, m in METRIC_TABLE.items()},
+            "sync_per_clip": [float(v) for v in run.sync], "gap_per_clip": [float(v) for v in run.gap]}
 
-    onsets = onsets if onsets is not None else [P.onset_envelope(w, n_frames=len(m)) for w, m in zip(wavs, gt)]
-    S = P.synchrony_matrix([P.speed_envelope(g) for g in gen], onsets) if len(gen) > 1 else None
-    sync = np.diag(S) if S is not None else np.array([P.lagged_correlation(P.speed_envelope(gen[0]), onsets[0], [0])[0]])
-    gap = P.matched_gap(S) if S is not None else np.full(1, np.nan)
-    return {"FGD": M.fgd(gt, gen), "BC": float(np.mean([M.beat_consistency(g, w) for g, w in zip(gen, wavs)])),
-            "Diversity": M.diversity(gen), "MSE": M.face_mse(gt, gen), "LVD": M.face_lvd(gt, gen),
-            "Sync": float(sync.mean()), "Sync gap": float(gap.mean()),
-            "BC excess": float(np.mean([P.bc_excess(g, w) for g, w in zip(gen, wavs)])), "Accel": P.relative_smoothness(gen, gt)["accel"],
-            "sync_per_clip": [float(v) for v in sync], "gap_per_clip": [float(v) for v in gap]}
+
+def format_metric(name: str, value: float, std: float | None = None) -> str:
+    """'BC 7.398 ± 0.010 (x1e-1, dimensionless, 0..1; the paper's table: x1e-1)': the course's table
+    scaling, the unit, and the paper's scaling for the same column."""
+    m = METRIC_TABLE[name]
+    exp = int(round(np.log10(m.table_scale)))
+    body = f"{value / m.table_scale:.3f}" + ("" if std is None else f" ± {std / m.table_scale:.3f}")
+    scale = f"x1e{exp}, " if exp else ""
+    if m.paper_scale is None:
+        return f"{name} {body} ({scale}{m.unit}; not in the paper)"
+    pexp = int(round(np.log10(m.paper_scale)))
+    return f"{name} {body} ({scale}{m.unit}; the paper's table: {'x1e' + str(pexp) if pexp else 'as is'})"
 
 
 def paired_gap_test(rows: list[dict], method: str, key: str = "method") -> dict:
@@ -144,7 +222,7 @@ def random_tokens_motion(model: M3G, clip: Clip, seed: int, sigma: float = DECOD
     g = torch.Generator().manual_seed(seed)
     c = model.config.predictor
     T = len(clip)
-    tokens = {p: [torch.randint(0, c.codebook_size, (-(-T // 2 ** i),), generator=g) for i in range(c.granularities)]
+    tokens = {p: [torch.randint(0, c.codebook_size, (n,), generator=g) for n in token_lengths(T, c.granularities)]
               for p in c.parts}
     return model.tokenizers.decode_tokens(tokens, start_trans=clip.motion.trans[0], sigma=sigma)
 
@@ -212,7 +290,7 @@ def summarize(rows: list[dict], reference: str = "M3G", key: str = "method") -> 
     out = []
     for name, rs in groups.items():
         entry = {key: name, "n": len(rs)}
-        for m in (*METRICS, *(m for m in PAIRED if all(m in r for r in rs))):
+        for m in (n for n, metric in METRIC_TABLE.items() if all(n in r for r in rs) or not metric.paired):
             ref = [r[m] for r in groups.get(reference, [])] if name != reference else None
             s = seed_summary([r[m] for r in rs], ref)
             entry[m] = {"mean": s.mean, "std": s.std, "p_vs_" + reference.replace(" ", "_"): s.p}
@@ -224,13 +302,14 @@ def format_table(summary: list[dict], key: str = "method", metrics=METRICS) -> s
     """The paper's Table 1 layout: rows = methods, columns FGD, BC, Diversity, MSE, LVD, in its scaling;
     ``metrics=PAIRED`` prints the paired columns instead."""
     def scale(m):
-        return M.TABLE_SCALE.get(m, 1.0)
+        return METRIC_TABLE[m].table_scale
 
     def title(m):
         return m if scale(m) == 1 else f"{m} x{scale(m):.0e}".replace("e-0", "e-")
 
     def arrow(m):
-        return "1 is best" if HIGHER_IS_BETTER[m] is None else ("higher" if HIGHER_IS_BETTER[m] else "lower") + " is better"
+        better = METRIC_TABLE[m].better
+        return "1 is best" if better == "one" else f"{better} is better"
 
     metrics = [m for m in metrics if all(m in e for e in summary)]
     head = f"{key:<22}" + "".join(f"{title(m):>22}" for m in metrics)
@@ -246,7 +325,7 @@ def format_table(summary: list[dict], key: str = "method", metrics=METRICS) -> s
             cells.append(f"{v:.3f} ± {s:.3f}" + ("*" if p is not None and p < 0.05 else " "))  # same width: aligned
         lines.append(f"{e[key]:<22}" + "".join(f"{c:>22}" for c in cells) + f"   (n={e['n']})")
     lines.append("± : std over seeds; * : p < 0.05 (Welch) against the reference row. Units: "
-                 + "; ".join(f"{m} {M.UNITS.get(m) or PAIRED_UNITS[m]}" for m in metrics))
+                 + "; ".join(f"{m} {METRIC_TABLE[m].unit}" for m in metrics))
     if any(e[key] == TRAINING_MEAN for e in summary):
         lines.append(f"{TRAINING_MEAN}: the floor, the training clips' mean pose and face held still "
                      "(no network; a statue: Diversity 0, no motion beats)")
@@ -255,11 +334,11 @@ def format_table(summary: list[dict], key: str = "method", metrics=METRICS) -> s
 
 def test_clips(root, speakers: list[int] | None = None) -> tuple[list[Clip], list, str]:
     """The clips a folder is evaluated on, their audio, and what was held out."""
-    data, wavs = _held_out(root, speakers)
+    data, wavs = held_out(root, speakers)
     return data.test, wavs, data.how
 
 
-def _held_out(root, speakers: list[int] | None = None):
+def held_out(root, speakers: list[int] | None = None):
     """:func:`m3g_lite.stage2.predictor_data` of the folder and the audio of its held-out clips
     (see :func:`test_clips`); ``data.train.clips`` are the training clips of the same split."""
     from .stage2 import predictor_data
@@ -277,48 +356,3 @@ def _held_out(root, speakers: list[int] | None = None):
             n = len(c) * SAMPLE_RATE // 30
             wavs.append(full[len(full) - n:])
     return data, wavs
-
-
-def _evaluate_verb(args) -> int:
-    import json
-    import sys
-
-    from .stage2 import m3g_from_checkpoint
-
-    torch.set_num_threads(args.threads)
-    log = (lambda *_: None) if args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
-    data, wavs = _held_out(args.data, args.speakers)
-    clips, how = data.test, data.how
-    model = m3g_from_checkpoint(args.checkpoint)
-    baseline = m3g_from_checkpoint(args.baseline) if args.baseline and Path(args.baseline).exists() else None
-    methods = [m for m in args.methods if m != "single-granular" or baseline is not None]
-    # the training clips of the same split (held-out tails: the first 80 % of each clip)
-    rows = evaluate_methods(clips, wavs, model, baseline, args.seeds, methods, log=log,
-                            train_motions=[c.motion for c in data.train.clips])
-    summary = summarize(rows)
-    out = {"data": str(args.data), "held_out": how, "checkpoint": str(args.checkpoint), "seeds": args.seeds,
-           "results": rows, "summary": summary}
-    if args.json:
-        print(json.dumps(out))
-    else:
-        print(f"data: {args.data} ({how}); {args.seeds} seeds; checkpoint {args.checkpoint}")
-        print(format_table(summary))
-        print(format_table(summary, metrics=PAIRED))
-    return 0
-
-
-def add_cli(sub) -> None:
-    p = sub.add_parser("evaluate", help="score a predictor checkpoint on a folder's test split (FGD, BC, ...)",
-                       description="The paper's Table 1 in miniature: FGD, BC, Diversity, face MSE and LVD, "
-                                   "mean ± std over seeds, next to baselines computed the same way.")
-    p.add_argument("--data", required=True, help="a BEAT2-layout folder")
-    p.add_argument("--checkpoint", default=str(CHECKPOINTS / "predictor_m3g.pt"), help="M3G checkpoint")
-    p.add_argument("--baseline", default=str(CHECKPOINTS / "predictor_vqvae.pt"),
-                   help="single-granular predictor checkpoint (its row is skipped if the file is absent)")
-    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS), metavar="METHOD",
-                   help="rows to compute (default: all)")
-    p.add_argument("--seeds", type=int, default=3, help="generation seeds (paper: 5 runs)")
-    p.add_argument("--speakers", type=int, nargs="+", default=None, help="evaluate these speaker ids only")
-    p.add_argument("--threads", type=int, default=2)
-    p.add_argument("--json", action="store_true")
-    p.set_defaults(func=_evaluate_verb)

@@ -45,8 +45,8 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 import numpy as np
 import torch
 
-from .metrics import PAPER_SCALE, jrmse
-from .motion import N_EXPRESSIONS, Motion
+from .metrics import PAPER_SCALE, TABLE_PARTS, jrmse
+from .motion import N_EXPRESSIONS, PART_NAMES, Motion
 from .quantize import QuantizerConfig, VectorQuantizer
 from .rotations import axis_angle_to_rot6d, rot6d_to_axis_angle
 from .skeleton import NUM_JOINTS, PARTS
@@ -55,8 +55,7 @@ __all__ = ["Floor", "training_mean", "clip_mean", "no_translation", "kmeans_fram
            "floor_table", "format_floor_rows", "flag_columns", "best_model_scores",
            "ORACLE_MARK", "KMEANS_ITERS", "TABLE_PARTS"]
 
-TABLE_PARTS = ("face", "upper", "hands", "lower", "global")  # the columns of the reconstruction tables
-POSE_PARTS = ("face", "upper", "hands", "lower")              # the parts that have a tokenizer
+POSE_PARTS = PART_NAMES  # the parts that have a tokenizer
 KMEANS_NAME = "k-means of frames"  # the floor that is a real (context-free) quantizer, see kmeans_frames
 ORACLE_MARK = "(oracle)"   # a floor whose name ends so has seen the clip it reconstructs
 KMEANS_ITERS = 25          # Lloyd steps, a fixed number (not "until converged"): on data_samples the training

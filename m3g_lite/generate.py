@@ -15,20 +15,12 @@ predictor receives as the 8 "seed frames" of its body hints (Eq. 9), so each
 window continues the pose and motion of the last. The first window's seed is
 the mean pose of training (or a ``seed_motion`` given by the caller).
 
-Seams: each window's tokens are decoded on their own and neighbouring windows
-are cross-faded over the O frames they share (weights ramping linearly, on the
-decoders' outputs, before translation is integrated). A first version decoded
-the concatenated tokens of all windows in one pass, so the decoder never saw a
-boundary, yet the motion still jumped there: the joint speed at the switch from
-one window's tokens to the next peaked at 2.5x its mean (argmax) and 1.45x
-(temperature 0.8), measured over a minute of held-out speech. The jump was in
-the *tokens* (two windows disagree), not in the decoder. With the cross-fade the
-speed in the 8 frames before and after a boundary stays within 0.7-1.2x of its mean
-with the default sampling, as it does elsewhere (at temperature 0 the cross-faded
-frames still move 1.2-1.5x faster than the mean: argmax windows disagree more, and
-the calm argmax motion makes any blend stand out).
-``Generation.tokens`` holds the tokens of the frames each window adds (window
-0's all, then each window's frames after the overlap).
+Seams: each window's tokens are decoded on their own and neighbouring windows are cross-faded over
+the O frames they share (linear ramps on the decoders' outputs, before translation is integrated):
+decoding all windows in one pass still jumps at the boundaries, because two windows disagree in their
+*tokens*, not in the decoder (notebook 06 measures the speed at the seams).
+``Generation.tokens`` holds the tokens of the frames each window adds (window 0's all, then each
+window's frames after the overlap).
 
 Translation: the lower-body tokenizer carries x/z as per-frame velocity;
 decoding integrates it over the whole clip, so errors add up. :func:`drift`
@@ -55,12 +47,13 @@ import threadpoolctl
 import torch
 
 from .errors import DataError
-from .motion import FPS, Motion
+from .motion import BODY_PARTS, FPS, Motion
 from .paths import CHECKPOINTS
 from .predictor import M3G
 from .smoothing import DECODE_SIGMA
+from .tokenizer import token_lengths
 
-__all__ = ["DEFAULT_TEMPERATURE", "SpeechInputs", "speech_inputs", "Generation", "generate_motion", "generate_file", "drift",
+__all__ = ["DEFAULT_TEMPERATURE", "SpeechInputs", "speech_inputs", "Generation", "generate_motion", "generate_reference", "generate_file", "drift",
            "DEFAULT_CHECKPOINT", "WINDOW"]
 
 DEFAULT_CHECKPOINT = CHECKPOINTS / "predictor_m3g.pt"
@@ -219,7 +212,7 @@ def generate_motion(model: M3G, audio: np.ndarray, words: np.ndarray | None = No
             raise DataError(None, "seed_motion", f"at least {O} frames", f"{first_seed.shape[0]}")
     else:  # the mean pose of training, held still
         first_seed = model.seed_pose.float()[None].expand(O, -1)
-    body_parts = [p for p in ("upper", "hands", "lower") if p in c.parts]
+    body_parts = [p for p in BODY_PARTS if p in c.parts]
 
     def run(ks: list[int], seeds: torch.Tensor) -> list[tuple]:
         """Windows ``ks`` (one batch) with seed frames (B, O, 319) -> per window
@@ -250,8 +243,62 @@ def generate_motion(model: M3G, audio: np.ndarray, words: np.ndarray | None = No
     with _plain_convolutions():
         tokens, alpha_f, alpha_b, window_tokens, decoded = _windows(model, run, first_seed, n_win, chains, O, G, T)
     motion = _crossfade_decode(model, window_tokens, S, O, start_trans, decoded, decode_sigma).slice(0, T)
-    crop = {p: [q[:-(-T // 2 ** i)].numpy() for i, q in enumerate(qs)] for p, qs in tokens.items()}
+    crop = {p: [q[:n].numpy() for q, n in zip(qs, token_lengths(T, G))] for p, qs in tokens.items()}
     return Generation(motion, crop, alpha_f.numpy(), alpha_b.numpy(), n_win, time.perf_counter() - t0)
+
+
+@torch.inference_mode()
+def generate_reference(model: M3G, audio: np.ndarray, words: np.ndarray | None = None, speaker: int | None = None,
+                       seed_motion: Motion | None = None, temperature: float = DEFAULT_TEMPERATURE, seed: int = 0,
+                       start_trans=None, window: int = WINDOW, sample_finest: bool = False,
+                       decode_sigma: float = DECODE_SIGMA) -> Motion:
+    """The generation loop written plainly, one window after the other: read this one, run
+    :func:`generate_motion` (which batches windows into chains, and equals this with ``chains=1``: tested).
+
+    Each window of ``window`` frames starts ``S = window - O`` frames after the last; its first O frames are
+    the seed: the motion the previous window generated there (window 0: ``seed_motion``'s first frames,
+    else the mean pose of training held still). The windows' decoded outputs are cross-faded over the O
+    frames they share, then low-passed (``decode_sigma``) and turned into a Motion.
+    """
+    c = model.config.predictor
+    m = 2 ** (c.granularities - 1)
+    O = -(-c.seed_frames // m) * m  # the seed frames rounded up to whole coarsest tokens
+    S = window - O
+    T = len(audio)
+    if S <= 0 or window % m or T < m:
+        raise ValueError(f"generate_reference: window {window} (a multiple of {m}, > {O}) and >= {m} frames")
+    model.eval()
+    n_win = max(1, -(-(T - O) // S))
+    a = np.zeros((O + n_win * S, audio.shape[1]), np.float32)  # padded: every window full; padding is silence
+    a[:T] = audio
+    w = np.zeros(len(a), np.int64)
+    if words is not None:
+        w[:T] = words
+    gen = torch.Generator().manual_seed(seed) if temperature > 0 else None
+    if seed_motion is not None:
+        seed_frames = model.body_features(torch.from_numpy(seed_motion.to_features()[:O])[None])[0]  # (O, 319)
+    else:
+        seed_frames = model.seed_pose.float()[None].expand(O, -1)
+    speaker = c.speakers[0] if speaker is None else int(speaker)
+    all_tokens, all_body = [], []
+    with _plain_convolutions():  # the convolutions generate_motion's window loop uses
+        for k in range(n_win):
+            body = torch.zeros(1, window, seed_frames.shape[-1])
+            body[0, :O] = seed_frames  # known frames; the rest is what the model generates
+            batch = {"audio": torch.from_numpy(a[k * S:k * S + window])[None],
+                     "words": torch.from_numpy(w[k * S:k * S + window])[None],
+                     "speaker": torch.tensor([speaker]), "hints": model.hints(body, c.seed_frames)}
+            if c.coarse_input == "chosen":  # coarse to fine: each finer head sees the token chosen above it
+                toks = model(batch, latents=False, choose=lambda p, i, lg: _choose_series(lg, i, temperature, gen,
+                                                                                           sample_finest)).tokens
+            else:
+                toks = _choose_all(model(batch, latents=False).logits, temperature, gen, sample_finest)
+            decoded = {p: model.tokenizers[p].decode(toks[p]) for p in BODY_PARTS if p in c.parts}  # (1, L, C)
+            if decoded:  # the next window's seed: this window's motion where the next one starts
+                seed_frames = torch.cat([decoded[p][0, S:S + O] for p in BODY_PARTS if p in decoded], dim=-1)
+            all_tokens.append({p: [q[0] for q in toks[p]] for p in c.parts})
+            all_body.append({p: y[0] for p, y in decoded.items()})
+    return _crossfade_decode(model, all_tokens, S, O, start_trans, all_body, decode_sigma).slice(0, T)
 
 
 def _choose_series(logits: torch.Tensor, i: int, temperature: float, gen, sample_finest: bool) -> torch.Tensor:
@@ -351,16 +398,14 @@ def drift(motion: Motion) -> dict[str, float]:
 
 
 def generate_file(wav, output, transcript: str | None = None, textgrid=None, speaker: int | None = None,
-                  checkpoint=DEFAULT_CHECKPOINT, video=None, temperature: float = DEFAULT_TEMPERATURE, seed: int = 0,
+                  checkpoint=DEFAULT_CHECKPOINT, temperature: float = DEFAULT_TEMPERATURE, seed: int = 0,
                   model: M3G | None = None, decode_sigma: float = DECODE_SIGMA) -> tuple[Generation, SpeechInputs]:
-    """``python -m m3g_lite generate``: wav (+ transcript) -> BEAT2 npz (+ MP4 with the audio muxed in)."""
+    """``python -m m3g_lite generate``: wav (+ transcript) -> BEAT2 npz (the verb renders the video)."""
     from .stage2 import m3g_from_checkpoint
 
     output = Path(output)
     if output.suffix != ".npz":
         raise DataError(output, "output", "a .npz path (the BEAT2 motion format)", repr(output.suffix or "no extension"))
-    if video is not None and Path(video).suffix.lower() not in (".mp4", ".gif"):
-        raise DataError(video, "video", "a .mp4 (or .gif) path", repr(Path(video).suffix or "no extension"))
     model = model or m3g_from_checkpoint(checkpoint)
     if speaker is not None:
         model.speaker_index(torch.tensor([int(speaker)]))  # an unknown id fails here, before any work
@@ -368,75 +413,5 @@ def generate_file(wav, output, transcript: str | None = None, textgrid=None, spe
     gen = generate_motion(model, inputs.audio, inputs.words, speaker, temperature=temperature, seed=seed,
                           decode_sigma=decode_sigma)
     gen.motion.save(output, compressed=False)  # deflate took 0.17 s for 60 s of motion: longer than generating it
-    if video is not None:
-        from .render import save_animation
-
-        save_animation(gen.motion, video, audio=(inputs.samples, 16000))
     return gen, inputs
-
-
 # ---- the command line ------------------------------------------------------------------------------
-
-def _generate_verb(args) -> int:
-    import json
-
-    torch.set_num_threads(args.threads)
-    t0 = time.perf_counter()
-    gen, inputs = generate_file(args.wav, args.output, args.transcript, args.textgrid, args.speaker,
-                                args.checkpoint, args.video, args.temperature, args.seed,
-                                decode_sigma=args.decode_sigma)
-    d = drift(gen.motion)
-    sync = _synchrony(gen.motion, inputs.audio)
-    figures = {"output": str(args.output), "video": args.video, "frames": len(gen.motion),
-               "seconds_of_speech": round(len(gen.motion) / FPS, 2), "mode": inputs.mode, "notes": inputs.notes,
-               "windows": gen.windows, "generation_seconds": round(gen.seconds, 3),
-               "total_seconds": round(time.perf_counter() - t0, 2), "drift_end_m": round(d["end_m"], 3),
-               "drift_max_m": round(d["max_m"], 3), **sync}
-    if args.json:
-        print(json.dumps(figures))
-    else:
-        for n in inputs.notes:
-            print(f"note: {n}")
-        print(f"wrote {args.output}: {figures['frames']} frames ({figures['seconds_of_speech']} s), mode "
-              f"{inputs.mode}, {gen.windows} windows in {gen.seconds:.2f} s; root drift {d['end_m']:.2f} m "
-              f"(max {d['max_m']:.2f} m)" + (f"; video {args.video}" if args.video else ""))
-        if sync["synchrony"] is not None:
-            print(f"joint speed vs the speech's onsets: r = {sync['synchrony']:.3f} (circularly shifted speech: "
-                  f"95th percentile {sync['synchrony_shifted_p95']:.3f}, p = {sync['synchrony_p']:.3f}; "
-                  "m3g_lite.pairing)")
-    return 0
-
-
-def _synchrony(motion: Motion, audio_features: np.ndarray) -> dict:
-    """Does the generated motion follow this speech? The shift test of :mod:`m3g_lite.pairing` (None for a
-    clip too short to shift by 2 s each way)."""
-    from . import pairing as P
-
-    speed, onset = P.speed_envelope(motion), P.onset_envelope(audio_features, n_frames=len(motion))
-    try:
-        t = P.shift_test(speed, onset)
-    except ValueError:
-        return {"synchrony": None, "synchrony_shifted_p95": None, "synchrony_p": None}
-    return {"synchrony": round(t.r, 4), "synchrony_shifted_p95": round(t.percentile95, 4), "synchrony_p": round(t.p, 4)}
-
-
-def add_cli(sub) -> None:
-    p = sub.add_parser("generate", help="speech (.wav) -> full-body motion (.npz, BEAT2 format), optionally an MP4",
-                       description="Generate full-body motion for a speech recording with a trained M3G checkpoint.")
-    p.add_argument("wav", help="speech recording (any sample rate; resampled to 16 kHz)")
-    p.add_argument("-o", "--output", required=True, help="motion .npz to write (opens in the SMPL-X Blender add-on)")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--transcript", help="the words spoken (aligned offline with pocketsphinx)")
-    g.add_argument("--textgrid", help="a Praat TextGrid with a 'words' tier (as BEAT2 ships)")
-    p.add_argument("--speaker", type=int, default=None, help="speaker id the model was trained on (default: first)")
-    p.add_argument("--video", default=None, help="also write an MP4 (skeleton + the audio) or GIF")
-    p.add_argument("--checkpoint", default=str(DEFAULT_CHECKPOINT), help="M3G checkpoint (train-predictor)")
-    p.add_argument("--temperature", type=float, default=DEFAULT_TEMPERATURE,
-                   help=f"0: most likely tokens (a calm speaker); > 0: sample (default {DEFAULT_TEMPERATURE})")
-    p.add_argument("--seed", type=int, default=0, help="random seed for sampling")
-    p.add_argument("--decode-sigma", type=float, default=DECODE_SIGMA,
-                   help=f"low-pass over the decoded motion, frames (default {DECODE_SIGMA}: fitted to the data's "
-                        "bandwidth, m3g_lite.smoothing; 0: the paper's decoding, about twice the data's acceleration)")
-    p.add_argument("--threads", type=int, default=2, help="torch CPU threads")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=_generate_verb)

@@ -30,7 +30,6 @@ what is there.
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -39,7 +38,7 @@ from .evaluate import CHECKPOINTS, METRICS, PAIRED, generate_for, paired_gap_tes
 from .fileio import append_jsonl, read_jsonl
 from .stage2 import ABLATIONS, DEVIATIONS
 
-__all__ = ["ROWS", "TOKENIZER_ROWS", "SWEEP_DIR", "run_generation_ablation", "load_results", "summarize_ablation", "add_cli"]
+__all__ = ["ROWS", "TOKENIZER_ROWS", "SWEEP_DIR", "run_generation_ablation", "load_results", "summarize_ablation"]
 
 SWEEP_DIR = Path(".cache/sweep")
 # row name -> the sweep checkpoint its predictor is trained on (m3g_lite.ablation.run_ablation's names)
@@ -139,51 +138,3 @@ def summarize_ablation(rows: list[dict]) -> dict:
     gaps = [paired_gap_test(rows, n, key="ablation") for n in names
             if sum(len(r.get("gap_per_clip", [])) for r in rows if r["ablation"] == n) >= 2]
     return {"summary": summarize(means, reference="full", key="ablation"), "gap_tests": gaps}
-
-
-# ---- the command line ------------------------------------------------------------------------------
-
-def _ablate_verb(args) -> int:
-    import sys
-
-    from .evaluate import format_table
-
-    log = (lambda *_: None) if args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
-    rows = run_generation_ablation(args.data, args.ablations, args.steps, args.seeds, args.gen_seeds, args.batch_size,
-                                   args.threads, args.tokenizer, args.sweep_dir, args.results, log=log)
-    _, _, how = test_clips(args.data)
-    out = {"data": str(args.data), "held_out": how, "steps": args.steps, "seeds": args.seeds,
-           "gen_seeds": args.gen_seeds, "batch_size": args.batch_size, "results": rows, **summarize_ablation(rows)}
-    if args.json:
-        print(json.dumps(out))
-    else:
-        print(f"data: {args.data} ({how}); {args.steps} steps, {args.seeds} training x {args.gen_seeds} generation seeds")
-        print(format_table(out["summary"], key="ablation"))
-        print(format_table(out["summary"], key="ablation", metrics=PAIRED))
-        for t in out["gap_tests"]:
-            print(f"{t['method']}: matched - mismatched {t['mean']:+.3f}, "
-                  f"{t['positive']}/{t['n']} positive, p = {t['p']:.2g}")
-    return 0
-
-
-def add_cli(sub) -> None:
-    p = sub.add_parser("ablate-predictor", help="the paper's Table 3 (and Table 2's generation half) in miniature",
-                       description="Train each generation ablation for several training seeds, generate at several "
-                                   "generation seeds, and score (FGD, BC, Diversity, MSE, LVD, Sync, Sync gap, Accel; "
-                                   "Welch's t-test over training seeds against full).")
-    p.add_argument("--data", required=True, help="a BEAT2-layout folder")
-    p.add_argument("--ablations", nargs="+", default=None, choices=list(ROWS), metavar="ROW",
-                   help=f"rows to run (default: all of {list(ROWS)})")
-    p.add_argument("--tokenizer", default=str(CHECKPOINTS / "tokenizer_mgvqvae.pt"),
-                   help="the tokenizer of the predictor-ablation rows")
-    p.add_argument("--sweep-dir", default=str(SWEEP_DIR), help="where the tokenizer rows' checkpoints are")
-    p.add_argument("--steps", type=int, default=1000,
-                   help="training steps per model (default: the shipped predictor's 1000; at 300 it does not yet "
-                        "follow the speech, notebook 07)")
-    p.add_argument("--seeds", type=int, default=3, help="training seeds")
-    p.add_argument("--gen-seeds", type=int, default=5, help="generation seeds per trained model (paper: 5)")
-    p.add_argument("--batch-size", type=int, default=32)
-    p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--results", default=None, help="JSON-lines file to append finished runs to (resumable)")
-    p.add_argument("--json", action="store_true")
-    p.set_defaults(func=_ablate_verb)

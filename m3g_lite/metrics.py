@@ -1,9 +1,10 @@
 """Metrics of the paper's tables: reconstruction (JRMSE) and generation (FGD, BC, Diversity, face MSE, LVD).
 
 Every metric takes :class:`~m3g_lite.motion.Motion` objects (or lists of them)
-and returns a float in its own unit; :data:`UNITS` and :data:`PAPER_SCALE`
-say what that unit is and how the paper's tables scale it, and
-:func:`format_metric` prints both, because EMAGE's users report mistaking the
+and returns a float in its own unit. :data:`PAPER_SCALE` (here, for JRMSE) and
+:data:`m3g_lite.evaluate.METRIC_TABLE` (for the generation columns) say what that
+unit is and how the paper's tables scale it, and ``format_jrmse`` /
+``evaluate.format_metric`` print both, because EMAGE's users report mistaking the
 table's x1e-1 / x1e-8 for the numbers themselves (PantoMatrix issue tracker).
 
 Generation metrics (the field's definitions: BEAT, Liu et al. ECCV 2022; EMAGE, Liu et al. CVPR 2024):
@@ -52,13 +53,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .motion import Motion, part_features
+from .motion import PART_NAMES, Motion, part_features
 from .rotations import axis_angle_to_matrix, geodesic_distance
 from .skeleton import PARTS
 
-__all__ = ["jrmse", "jrmse_all", "mean_angle_deg", "PAPER_SCALE", "JRMSE_UNITS", "format_jrmse",
+__all__ = ["TABLE_PARTS", "jrmse", "jrmse_all", "mean_angle_deg", "PAPER_SCALE", "JRMSE_UNITS", "format_jrmse",
            "frechet_distance", "fgd", "beat_consistency", "motion_beats", "audio_onsets", "beat_score", "diversity", "face_mse", "face_lvd",
-           "UNITS", "TABLE_SCALE", "PAPER_TABLE_SCALE", "format_metric", "BC_SIGMA_S", "BC_SKIP_S"]
+           "BC_SIGMA_S", "BC_SKIP_S"]
 
 PAPER_SCALE = {"face": 1e-3, "upper": 1e-2, "hands": 1e-2, "lower": 1e-2, "global": 1e-2}
 JRMSE_UNITS = {"face": "Rot6D+expr MSE", "upper": "Rot6D MSE", "hands": "Rot6D MSE", "lower": "Rot6D MSE",
@@ -84,9 +85,12 @@ def jrmse(gt: Motion, pred: Motion, part: str) -> float:
     return float(np.mean((a[:, :n] - b[:, :n]) ** 2))
 
 
+TABLE_PARTS: tuple[str, ...] = (*PART_NAMES, "global")  # the columns of every reconstruction table: parts + translation
+
+
 def jrmse_all(gt: Motion, pred: Motion) -> dict[str, float]:
-    """{"face", "upper", "hands", "lower", "global"} -> JRMSE."""
-    return {p: jrmse(gt, pred, p) for p in ("face", "upper", "hands", "lower", "global")}
+    """{part of TABLE_PARTS: JRMSE}."""
+    return {p: jrmse(gt, pred, p) for p in TABLE_PARTS}
 
 
 def mean_angle_deg(gt: Motion, pred: Motion, part: str) -> float:
@@ -108,17 +112,6 @@ def format_jrmse(part: str, value: float, std: float | None = None) -> str:
 
 # ---- generation metrics -------------------------------------------------------------------------
 
-# How the paper's Table 1 prints each metric (x1e-1 means the table shows value / 1e-1) ...
-PAPER_TABLE_SCALE = {"FGD": 1e-1, "BC": 1e-1, "Diversity": 1.0, "MSE": 1e-8, "LVD": 1e-5}
-# ... and how the course's tables print them. BC and Diversity are in the paper's units and scaling.
-# FGD depends on the feature network and the face metrics are on parameters, not vertices, so their
-# paper scalings would print meaningless digits (a face MSE of 0.004 at x1e-8 reads 417453): the
-# course prints those three x1e-3, and says so next to every value.
-TABLE_SCALE = {"FGD": 1e-3, "BC": 1e-1, "Diversity": 1.0, "MSE": 1e-3, "LVD": 1e-3}
-UNITS = {"FGD": "squared feature units of m3g_lite's FGD network", "BC": "dimensionless, 0..1",
-         "Diversity": "metres (L1 over joints and axes)",
-         "MSE": "jaw axis-angle + expression coefficients squared, NOT FLAME vertices",
-         "LVD": "jaw axis-angle + expression coefficients, NOT FLAME vertices"}
 BC_SIGMA_S = 0.3   # seconds: the Gaussian width of beat consistency (EMAGE's evaluation)
 BC_SKIP_S = 2.0    # seconds skipped at each end of a clip
 BC_ORDER = 3       # a motion beat is a minimum over +-3 frames (a 7-frame neighbourhood)
@@ -237,13 +230,3 @@ def face_lvd(gt, pred) -> float:
     pairs = list(zip(_motions(gt), _motions(pred)))
     err = [np.abs(np.diff(_face(a), axis=0) - np.diff(_face(b), axis=0)).sum() for a, b in pairs if _pair(a, b)]
     return float(sum(err) / sum((len(a) - 1) * 103 for a, _ in pairs))
-
-
-def format_metric(name: str, value: float, std: float | None = None) -> str:
-    """'BC 7.398 ± 0.010 (x1e-1, dimensionless, 0..1; the paper's table: x1e-1)': the course's table
-    scaling, the unit, and the paper's scaling for the same column."""
-    s, ps = TABLE_SCALE[name], PAPER_TABLE_SCALE[name]
-    exp, pexp = int(round(np.log10(s))), int(round(np.log10(ps)))
-    body = f"{value / s:.3f}" + ("" if std is None else f" ± {std / s:.3f}")
-    scale = f"x1e{exp}, " if exp else ""
-    return f"{name} {body} ({scale}{UNITS[name]}; the paper's table: {'x1e' + str(pexp) if pexp else 'as is'})"

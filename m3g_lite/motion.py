@@ -25,8 +25,8 @@ from .fileio import atomic_write
 from .rotations import axis_angle_to_rot6d, rot6d_to_axis_angle, matrix_to_quaternion, quaternion_to_axis_angle, axis_angle_to_matrix
 from .skeleton import FOOT_JOINTS, NUM_JOINTS, PARTS, forward_kinematics
 
-__all__ = ["Motion", "FPS", "N_EXPRESSIONS", "N_BETAS", "FEATURE_DIM", "FEATURE_SLICES", "PART_DIMS",
-           "CONTACT_THRESHOLD_M", "part_features", "features_from_parts"]
+__all__ = ["Motion", "FPS", "N_EXPRESSIONS", "N_BETAS", "FEATURE_DIM", "FEATURE_SLICES", "PART_NAMES", "BODY_PARTS", "PART_DIMS",
+           "CONTACT_THRESHOLD_M", "part_features", "features_from_parts", "joint_speed"]
 
 FPS = 30  # BEAT2's mocap frame rate; the whole course works at 30 fps
 N_EXPRESSIONS = 100  # FLAME-2020 expression coefficients
@@ -43,9 +43,14 @@ FEATURE_SLICES = {
 }
 FEATURE_DIM = 437
 
-# Per-part feature widths (EMAGE's parts, Liu et al. CVPR 2024). The paper leaves open which part carries the
-# global translation; m3g_lite follows EMAGE and gives translation and foot contacts to "lower".
-PART_DIMS = {"upper": 13 * 6, "hands": 30 * 6, "lower": 9 * 6 + 3 + 4, "face": 6 + N_EXPRESSIONS}
+# The body parts, written once (EMAGE's parts, Liu et al. CVPR 2024; their joints: skeleton.PARTS). PART_NAMES is
+# the order every per-part bundle, config and table lists them in; BODY_PARTS the three the predictor's body
+# stream covers (Eq. 10; the face is a stream of its own), in the order of its hint channels.
+PART_NAMES: tuple[str, ...] = ("face", "upper", "hands", "lower")
+BODY_PARTS: tuple[str, ...] = ("upper", "hands", "lower")
+# Per-part feature widths. The paper leaves open which part carries the global translation; m3g_lite follows
+# EMAGE and gives translation and foot contacts to "lower".
+PART_DIMS = {"face": 6 + N_EXPRESSIONS, "upper": 13 * 6, "hands": 30 * 6, "lower": 9 * 6 + 3 + 4}
 
 
 def _check_array(a, shape, field, path, dtype_kind="f"):
@@ -229,7 +234,7 @@ def features_from_parts(parts: dict[str, np.ndarray]) -> np.ndarray:
     rot = np.zeros(lead + (NUM_JOINTS, 6), np.float32)
     rot[..., :] = (1, 0, 0, 0, 1, 0)  # identity in Rot6D (rows)
     out = np.zeros(lead + (FEATURE_DIM,), np.float32)
-    for name in ("upper", "hands", "lower", "face"):
+    for name in PART_NAMES:
         if name not in parts:
             raise DataError(None, name, f"part features for all of {list(PART_DIMS)}", f"parts {list(parts)}")
         x = np.asarray(parts[name])
@@ -282,3 +287,11 @@ def _resample(poses, expressions, trans, fps_in: int, fps_out: int) -> dict:
     qs /= np.linalg.norm(qs, axis=-1, keepdims=True)
     lerp = lambda x: (1 - w) * x[i0] + w * x[i1]
     return dict(poses=quaternion_to_axis_angle(qs), expressions=lerp(expressions), trans=lerp(trans))
+
+
+def joint_speed(joints: np.ndarray, fps: float = 30) -> np.ndarray:
+    """(T, J, 3) positions (m) -> (T, J) speed in m/s (central differences)."""
+    if len(joints) < 2:
+        return np.zeros(joints.shape[:2])
+    vel = np.gradient(joints, axis=0) * fps  # (T, J, 3) m/s
+    return np.linalg.norm(vel, axis=-1)

@@ -47,7 +47,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .motion import Motion
+from .motion import Motion, joint_speed
 from .skeleton import JOINT_NAMES, PARTS
 
 __all__ = ["SYNC_JOINTS", "WRIST_JOINTS", "MIN_SHIFT_S", "speed_envelope", "onset_envelope", "lagged_correlation",
@@ -79,15 +79,14 @@ def _body_joints(motion: Motion) -> np.ndarray:
 
 def speed_envelope(motion: Motion, joints: Sequence[int] = SYNC_JOINTS) -> np.ndarray:
     """(T,) mean speed in m/s of ``joints`` per frame (central differences, root motion removed)."""
-    from .viz import joint_speed
-
     _check_motion(motion, "speed_envelope")
     return joint_speed(_body_joints(motion)[:, list(joints)], motion.fps).mean(1)
 
 
 def onset_envelope(audio, n_frames: int | None = None, sr: int | None = None) -> np.ndarray:
     """(T,) onset strength per motion frame: a wav path or samples (at ``sr``, default 16 kHz), or
-    already computed (T, 2) frame features (:func:`m3g_lite.audio.frame_features`, column 0 is taken).
+    already computed (T, C) frame features (:func:`m3g_lite.audio.frame_features`, C = 2 or 5 with the band
+    energies; column 0, the onset, is taken).
     ``n_frames``: cut to (or pad with zeros to) that many frames."""
     from .audio import SAMPLE_RATE, frame_features
 
@@ -96,8 +95,9 @@ def onset_envelope(audio, n_frames: int | None = None, sr: int | None = None) ->
     else:
         a = np.asarray(audio)
         if a.ndim == 2:
-            if a.shape[1] != 2:
-                raise ValueError(f"onset_envelope: frame features must be (T, 2) (onset, amplitude), got {a.shape}")
+            if a.shape[1] not in (2, 5):
+                raise ValueError("onset_envelope: frame features must be (T, 2) (onset, amplitude) or (T, 5) "
+                                 f"(+ band energies), got {a.shape}")
             env = a[:, 0].astype(np.float64)
         else:  # samples
             env = frame_features(a, sr=sr or SAMPLE_RATE)[:, 0].astype(np.float64)

@@ -62,15 +62,14 @@ from .audio import BAND_NAMES, FEATURE_NAMES
 from .errors import DataError
 from .fileio import to_plain
 from .fusion import AudioTextFusion
-from .motion import PART_DIMS
+from .motion import BODY_PARTS, PART_DIMS, PART_NAMES
 from .tcn import TCNEncoder
-from .tokenizer import PartTokenizers
+from .tokenizer import PartTokenizers, token_lengths
 from .losses import LossOutput
 
 __all__ = ["PredictorConfig", "PredictorOutput", "mean_views", "MultiGranularTCN", "CoarseToFineHeads",
            "TokenPredictor", "M3G", "BODY_PARTS", "SEED_FRAMES", "hint_dim"]
 
-BODY_PARTS: tuple[str, ...] = ("upper", "hands", "lower")
 SEED_FRAMES = 8  # Eq. 9: "the first 8 frames are set to be the ground truth"
 # The temperature scheduled sampling draws the coarse tokens at: generation's default for the coarse series
 # (m3g_lite.generate.DEFAULT_TEMPERATURE; tests/test_predictor.py keeps the two equal).
@@ -85,7 +84,7 @@ def hint_dim() -> int:
 
 @dataclasses.dataclass(frozen=True)
 class PredictorConfig:
-    parts: tuple[str, ...] = ("face", "upper", "hands", "lower")  # must be the tokenizers' parts
+    parts: tuple[str, ...] = PART_NAMES  # must be the tokenizers' parts
     granularities: int = 4          # G: must equal the tokenizers'
     codebook_size: int = 256        # K: the tokenizers'
     latent_dim: int = 64            # D: the tokenizers' code width (Eq. 14 regresses to it)
@@ -316,7 +315,7 @@ class TokenPredictor(nn.Module):
         default argmax) say which token each finer head sees."""
         c = self.config
         T = audio.shape[1]
-        lengths = [-(-T // 2 ** i) for i in range(c.granularities)]  # N_i = ceil(T / 2^i)
+        lengths = token_lengths(T, c.granularities)  # N_i = ceil(T / 2^i)
         audio, words, hints = self._pad(audio, "edge"), self._pad(words, "zero"), self._pad(hints, "zero")
         Tp = audio.shape[1]
         pos = sinusoidal(torch.arange(Tp, device=audio.device), c.width)[None]  # (1, T', h) p_t
@@ -425,7 +424,7 @@ class M3G(nn.Module):
     @torch.no_grad()
     def fit_stats(self, windows) -> "M3G":
         """Audio normalisation and the default seed pose from training windows (items with
-        ``audio`` (T, 2) and ``features`` (T, 437))."""
+        ``audio`` (T, >= audio_dim) and ``features`` (T, 437))."""
         audio = torch.cat([self.audio_columns(torch.as_tensor(w["audio"])) for w in windows]).double()  # (sum T, C)
         self.audio_mean.copy_(audio.mean(0))
         self.audio_std.copy_(audio.std(0).clamp_min(1e-4))

@@ -153,30 +153,3 @@ def healthy_seeds(rows: Sequence[Mapping], variant: str = "mgvqvae", granulariti
         if r["variant"] == variant and r["granularities"] == granularities and r["split"] == split:
             by_seed.setdefault(r["seed"], {})[r["part"]] = r
     return sorted(s for s, got in by_seed.items() if all(p in got and min(got[p]["freeze"]) >= ALIVE for p in parts))
-
-
-def _verb(args) -> int:
-    import sys
-
-    torch.set_num_threads(args.threads)
-    rows = sweep_health(args.save_dir, args.data, args.results, tuple(args.splits), tuple(args.parts),
-                        log=lambda msg: print(msg, file=sys.stderr, flush=True))
-    for split in args.splits:
-        print(f"{split} split:")
-        print(format_health(summarize_health(rows, split)))
-    return 0
-
-
-def add_cli(sub) -> None:
-    """Register ``sweep-health`` on the CLI's subparsers."""
-    p = sub.add_parser("sweep-health", help="per seed of a tokenizer sweep: does every token series carry information?",
-                       description="For every checkpoint a sweep kept (<variant>_G<g>_seed<s>.pt): freeze ratio, input "
-                                   "dependence and perplexity of each token series on the folder's test and val clips; "
-                                   "rows appended to a JSON-lines file (resumable), then summarised over seeds.")
-    p.add_argument("--save-dir", required=True, help="the sweep's --save-dir")
-    p.add_argument("--data", required=True, help="the BEAT2-layout folder the sweep trained on")
-    p.add_argument("--results", required=True, help="a .jsonl file the rows are appended to")
-    p.add_argument("--splits", nargs="+", default=["test", "val"], choices=["test", "val"])
-    p.add_argument("--parts", nargs="+", default=["upper", "hands"], choices=["face", "upper", "hands", "lower"])
-    p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
-    p.set_defaults(func=_verb)

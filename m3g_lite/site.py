@@ -20,13 +20,7 @@ from pathlib import Path
 
 from .paths import NOTEBOOKS, STUDENT
 
-__all__ = ["RUN_TIMES", "lesson_info", "build_site"]
-
-# Run times measured under `make test` on the project's 2-core machine (nbval, shipped checkpoints).
-RUN_TIMES = {"00_setup": "< 30 s", "01_motion_as_data": "< 1 min", "01b_gesture_grammar": "< 1 min",
-             "02_vector_quantization": "< 1 min", "03_vqvae_tokenizer": "< 1 min",
-             "04_multi_granular_tokens": "< 1 min", "05_audio_and_text_features": "< 1 min",
-             "06_token_predictor": "about 1 min", "07_evaluation": "about 1 min", "08_real_beat2": "< 10 s"}
+__all__ = ["lesson_info", "build_site"]
 
 _STYLE = """
 body{font-family:system-ui,-apple-system,'DejaVu Sans',sans-serif;max-width:1000px;margin:2em auto;padding:0 1em;
@@ -58,7 +52,8 @@ def lesson_info(nb: dict, stem: str) -> dict:
             elif line.strip() and not line.startswith("-"):
                 break
     figures = sum(1 for c in nb["cells"] for o in c.get("outputs", []) if {"image/png", "image/gif"} & set(o.get("data", {})))
-    return {"stem": stem, "title": title, "goals": goals, "figures": figures, "run_time": RUN_TIMES.get(stem, "")}
+    run_time = nb.get("metadata", {}).get("m3g_lite", {}).get("run_time", "")  # measured, kept in the notebook
+    return {"stem": stem, "title": title, "goals": goals, "figures": figures, "run_time": run_time}
 
 
 def _md_inline(s: str) -> str:
@@ -129,18 +124,3 @@ def build_site(out_dir, edition: str = "instructor", notebooks_dir=None) -> list
     with atomic_write(out / "index.html", "w") as f:
         f.write(index)
     return [out / "index.html"] + pages
-
-
-def _verb(args) -> int:
-    pages = build_site(args.output, args.edition)
-    size = sum(p.stat().st_size for p in pages) / 1e6
-    print(f"wrote {len(pages)} pages ({size:.1f} MB) to {args.output}; open {Path(args.output) / 'index.html'}")
-    return 0
-
-
-def add_cli(sub) -> None:
-    p = sub.add_parser("site", help="build the course as a static web site from the executed notebooks",
-                       description="A front page and one page per notebook, figures and animations embedded.")
-    p.add_argument("-o", "--output", required=True, help="folder to write the site into")
-    p.add_argument("--edition", default="instructor", choices=("instructor", "student"))
-    p.set_defaults(func=_verb)

@@ -27,12 +27,11 @@ import torch
 
 from .data import HOLDOUT, Beat2Folder, Clip, Split, Windows, split_folder
 from .errors import DataError
-from .paths import CHECKPOINTS
 from .predictor import M3G, PredictorConfig
 from .stage1 import tokenizers_from_checkpoint, tokenizers_from_config
 from .text import WordVectors
 from .tokenizer import PartTokenizers
-from .train import TrainConfig, TrainResult, collate, load_checkpoint, save_checkpoint, train
+from .train import TrainConfig, TrainResult, collate, load_checkpoint, train
 
 __all__ = ["ABLATIONS", "DEVIATIONS", "ablation_config", "PredictorData", "predictor_data", "TokenCache", "train_predictor",
            "load_or_train_m3g", "m3g_from_checkpoint", "token_accuracy", "majority_accuracy", "scored_tokens", "SPEECH"]
@@ -291,59 +290,6 @@ def majority_accuracy(model: M3G, train_windows, windows, skip_seed: bool = True
 
 
 # ---- the command line ------------------------------------------------------------------------------
-
-def _train_verb(args) -> int:
-    import json
-
-    torch.set_num_threads(args.threads)
-    data = predictor_data(args.data, speakers=args.speakers)
-    tok = tokenizers_from_checkpoint(args.tokenizer)
-    cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed, threads=args.threads,
-                      device=args.device)
-    t0 = time.perf_counter()
-    config = dataclasses.replace(ablation_config(args.ablation), coarse_input=args.coarse_input)
-    model, res = train_predictor(data, tok, config, cfg, checkpoint=args.output,
-                                 progress=None if not args.json else False)
-    if args.ship:  # weights and statistics only (no optimizer state): smaller, cannot be resumed
-        ck = load_checkpoint(args.output)
-        save_checkpoint(args.output, model, None, ck.step, ck.history, train_config=cfg)
-    acc = token_accuracy(model, data.val)
-    figures = {"ablation": args.ablation, "steps": res.steps_done, "train_seconds": round(res.seconds, 1),
-               "total_seconds": round(time.perf_counter() - t0, 1), "held_out": data.how,
-               "checkpoint": str(args.output), "token_accuracy": acc,
-               "final_loss": res.history[-1]["loss"] if res.history else None}
-    if args.json:
-        print(json.dumps(figures))
-    else:
-        print(f"trained the predictor ({args.ablation}) for {res.steps_done} steps in {res.seconds:.0f} s; "
-              f"held out: {data.how}; checkpoint {args.output}")
-        for p, a in acc.items():
-            print(f"  {p:>5} token accuracy per granularity: " + ", ".join(f"{x:.3f}" for x in a))
-    return 0
-
-
-def add_cli(sub) -> None:
-    p = sub.add_parser("train-predictor", help="train the multi-granular token predictor on a BEAT2-layout folder",
-                       description="Stage 2 of M3G: train the token predictor against a trained tokenizer "
-                                   "checkpoint; prints held-out token accuracy per part and granularity.")
-    p.add_argument("--data", required=True, help="a BEAT2-layout folder with wave16k/ (and textgrid/)")
-    p.add_argument("--tokenizer", default=str(CHECKPOINTS / "tokenizer_mgvqvae.pt"), help="tokenizer checkpoint (stage 1)")
-    p.add_argument("-o", "--output", required=True, help="where to save the M3G checkpoint (.pt)")
-    p.add_argument("--ablation", default="full", choices=[*ABLATIONS, *DEVIATIONS],
-                   help="a Table 3 ablation or a named deviation (default: full)")
-    p.add_argument("--coarse-input", default="soft", choices=["soft", "chosen"],
-                   help="what each finer head sees of the coarser series (Eq. 16): its soft scores (default) or "
-                        "the token chosen there (teacher-forced in training, sampled coarse to fine in generation)")
-    p.add_argument("--speakers", type=int, nargs="+", default=None, help="train on these speaker ids only")
-    p.add_argument("--steps", type=int, default=800, help="optimizer steps (default 800)")
-    p.add_argument("--batch-size", type=int, default=32, help="windows of 64 frames per step (default 32)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--threads", type=int, default=2, help="torch CPU threads (results reproduce at a fixed count)")
-    p.add_argument("--device", default="auto", help="auto (cuda when available), cpu, cuda, cuda:1, ...")
-    p.add_argument("--ship", action="store_true", help="drop the optimizer state from the saved checkpoint")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=_train_verb)
-
 
 def step_profile(model: M3G, batch: dict, repeats: int = 3) -> dict[str, float]:
     """Where one training step's time goes: milliseconds per component (median over ``repeats``).

@@ -1,63 +1,24 @@
-"""Temporal convolution networks: the encoders and decoders of the MGVQ-VAE.
+"""Temporal convolution networks: the encoders and decoders of the MGVQ-VAE (paper, Eq. 2, 5, 6).
 
-Paper, "Multi-Granular VQ-VAE": the encoder of granularity i is a temporal
-convolution network ``TCN_i`` that turns T frames into T / 2^i embeddings
-(Eq. 2); its decoder is a *transposed* TCN, ``TransTCN_i``, "using the same
-scale of reception field in the encoder" (Eq. 5); and every convolution's
-output is divided by its kernel size (Eq. 6)::
+The encoder of granularity i, ``TCN_i``, turns T frames into T / 2^i embeddings (Eq. 2); its decoder is a
+transposed TCN with "the same scale of reception field" (Eq. 5); Eq. 6 divides every convolution's output
+by its kernel size, ``r = Conv(f, ks, s, p) / ks``. Channels-last at the boundary (B, T, D) like the rest
+of m3g_lite, (B, D, T) inside for ``conv1d``.
 
-    r = Conv(f, ks, s, p) / ks
+- :class:`ScaledConv1d`, :class:`ScaledConvTranspose1d`: Eq. 6, switchable (``scaled``), with two
+  initialisations (:data:`INITS`: "pytorch", the literal reading; "compensated", which starts each scaled
+  conv as its unscaled twin). Notebook 04 measures what each does to the coarse series.
+- :class:`ResBlock`, :class:`TCNEncoder` (B, T, C) -> (B, T / 2^i, D).
+- :data:`DECODERS`: :class:`TransTCNDecoder` (Eq. 5, the mirror of the encoder) and :class:`TCNDecoder`
+  (upsample + convs, the "w/o TransTCN" ablation of Table 3). A new decoder is a class and an entry here.
+- :func:`receptive_field`: how many frames one token sees.
 
-This module holds those pieces, channels-last at the boundary (B, T, D) like the
-rest of m3g_lite, transposed to (B, D, T) inside for ``conv1d``:
+The paper gives no layer counts, widths or kernel sizes; m3g_lite's choices are commented where they are
+made (stride-2 halvings, no normalisation layers: a norm would undo Eq. 6). The shipped tokenizers use
+``scaled=False`` (the paper's "Unscaled" row): notebook 04 shows why, with its numbers.
 
-- :class:`ScaledConv1d`, :class:`ScaledConvTranspose1d`: Eq. 6, switchable off
-  (``scaled=False``) for the "Unscaled MGVQ-VAE" ablation (paper, Table 4);
-- :class:`ResBlock`: ``x + Conv1x1(ReLU(Conv_k3(ReLU(x))))``;
-- :class:`TCNEncoder`: (B, T, C) -> (B, T / 2^i, D);
-- :class:`TransTCNDecoder`: its mirror with transposed convolutions (Eq. 5);
-- :class:`TCNDecoder`: nearest-neighbour upsampling + convolutions, the decoder of
-  earlier VQ-VAEs (EMAGE, T2M-GPT) and of the "w/o TransTCN" ablation (Table 3);
-- :func:`receptive_field`: how many input frames one token sees (and how many
-  output frames one token reaches in a decoder).
-
-The paper gives no layer counts, widths or kernel sizes. m3g_lite's choices,
-each also commented where it is made:
-
-- Stride: encoder i reaches stride 2^i with i stride-2 stages (kernel 4,
-  stride 2, padding 1: the usual halving conv of T2M-GPT-like tokenizers). The
-  paper only says "n TCN networks"; stacking halvings keeps every encoder the
-  same few-layer recipe and costs 4 H^2 parameters per halving, where one conv
-  of kernel ~2^i would cost 2^i H^2.
-- Receptive field: ``(2 n_res + 5) * 2^i`` frames (9, 18, 36, 72 for i = 0..3
-  with n_res = 2): it grows with the granularity, so a coarse token sees as many
-  *tokens* of context as a fine one, but 2^i times as many *frames*.
-- No normalisation layers (BatchNorm, LayerNorm): a norm after a conv would undo
-  any rescaling of its output, and Eq. 6 would do nothing.
-
-Eq. 6's two readings (the paper says nothing about initialisation; ``init``):
-
-- ``"pytorch"``, the literal one: PyTorch's default weights, output divided by
-  ks. Every path through the network starts smaller by the product of its
-  kernel sizes, so the coarse encoders' outputs start as their biases: measured
-  on the corpus (``m3g_lite.granularity.input_dependence``, upper body), the
-  input-dependent part of series 0..3 is 8 %, 1.3 %, 0.07 %, 0.01 % of the
-  input-independent part at initialisation, and the 8-frame series stays an
-  input-independent position code through training (one or two codes).
-- ``"compensated"``: weights (and bias) start at ks times PyTorch's, so
-  ``Conv/ks`` starts exactly as the unscaled conv (14 %, 13 %, 3 %, 1.3 %: the
-  unscaled network's figures). Under Adam, whose steps do not depend on the
-  gradient's scale, the division then changes one thing only: each conv's
-  effective step is lr / ks.
-
-The shipped tokenizers use neither: ``scaled=False``. With PyTorch's fan-in
-initialisation every granularity's latents already start on one scale (the
-paper's reason for Eq. 6), and the compensated division only slowed training:
-upper-body JRMSE after 1000 steps 0.166 (compensated) vs 0.113 (unscaled),
-x1e-2, one seed; notebook 04's sweep compares all three over seeds.
-
-Shapes: B batch, T frames, C input channels, H hidden channels, D latent
-channels; i = log2 of the granularity.
+Shapes: B batch, T frames, C input channels, H hidden channels, D latent channels, N tokens;
+i = log2 of the granularity.
 """
 from __future__ import annotations
 
@@ -67,7 +28,7 @@ from torch import nn
 INITS = ("pytorch", "compensated")  # how a scaled conv's weights start (see _DividedByKernel)
 
 __all__ = ["INITS", "ScaledConv1d", "ScaledConvTranspose1d", "ResBlock", "TCNEncoder", "TransTCNDecoder",
-           "TCNDecoder", "receptive_field"]
+           "TCNDecoder", "DECODERS", "receptive_field"]
 
 
 class _DividedByKernel:
@@ -240,6 +201,10 @@ class TCNDecoder(_Decoder):
         # Nearest (not linear) upsampling, as in T2M-GPT's and EMAGE's decoders.
         return nn.Sequential(nn.Upsample(scale_factor=2, mode="nearest"),
                              ScaledConv1d(hidden, hidden, 3, padding=1, scaled=scaled, init=init), nn.ReLU())
+
+
+# TokenizerConfig.decoder -> the decoder class (one per series, built with the same arguments)
+DECODERS: dict[str, type[_Decoder]] = {"transtcn": TransTCNDecoder, "tcn": TCNDecoder}
 
 
 def receptive_field(downsample_log2: int, n_res: int = 2) -> int:

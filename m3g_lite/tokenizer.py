@@ -44,7 +44,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import math
 import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Literal, NamedTuple
@@ -56,15 +55,19 @@ from torch import nn
 
 from .losses import LossOutput, geodesic_loss
 from .losses import weighted_l1 as _l1  # the name bench.profile_tokenizer times
-from .motion import FEATURE_DIM, PART_DIMS, Motion, features_from_parts, part_features
+from .motion import FEATURE_DIM, PART_DIMS, PART_NAMES, Motion, features_from_parts, part_features
 from .quantize import QuantizerConfig, VectorQuantizer, perplexity
 from .skeleton import PARTS
-from .tcn import TCNDecoder, TCNEncoder, TransTCNDecoder
+from .tcn import DECODERS, TCNEncoder
 
 __all__ = ["TokenizerConfig", "TokenizerOutput", "MGVQVAE", "VQVAE", "part_config", "vqvae_part_config",
-           "PartTokenizersConfig", "PartTokenizers", "PART_NAMES", "geodesic_loss"]
+           "PartTokenizersConfig", "PartTokenizers", "PART_NAMES", "geodesic_loss", "token_lengths"]
 
-PART_NAMES: tuple[str, ...] = ("face", "upper", "hands", "lower")
+
+def token_lengths(T: int, granularities: int) -> list[int]:
+    """N_i = ceil(T / 2^i), i = 0 .. G-1: the tokens of each series that cover at least one of T frames."""
+    return [-(-T // 2 ** i) for i in range(granularities)]
+
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,7 +91,7 @@ class TokenizerConfig:
     # divided (the literal reading: coarse latents start input-independent); "compensated" = weights x ks, so
     # each conv starts as its unscaled twin and Eq. 6 only changes the step size (m3g_lite.tcn).
     scaled_init: Literal["pytorch", "compensated"] = "compensated"
-    decoder: Literal["transtcn", "tcn"] = "transtcn"  # Eq. 5's TransTCN; "tcn" = the "w/o TransTCN" ablation
+    decoder: str = "transtcn"  # m3g_lite.tcn.DECODERS: Eq. 5's TransTCN; "tcn" = the "w/o TransTCN" ablation
     commitment: float = 1.0           # weight of ||F - sg[F^]||^2; Eq. 7 sets it to 1
     ema: bool = False                 # EMA codebook updates (T2M-GPT); off: the paper's plain codebook loss
     # Deviations from the paper (its VQ is plain; notebook 02's cures): without them every codebook collapses
@@ -109,8 +112,8 @@ class TokenizerConfig:
     drop_fine: float = 0.5
 
     def __post_init__(self):
-        if self.decoder not in ("transtcn", "tcn"):
-            raise ValueError(f"TokenizerConfig.decoder must be 'transtcn' or 'tcn', got {self.decoder!r}")
+        if self.decoder not in DECODERS:
+            raise ValueError(f"TokenizerConfig.decoder must be one of {list(DECODERS)}, got {self.decoder!r}")
         if self.granularities < 1:
             raise ValueError(f"TokenizerConfig.granularities must be >= 1, got {self.granularities}")
         for a, b in self.path_slices:
@@ -180,7 +183,7 @@ class MGVQVAE(nn.Module):
             TCNEncoder(cfg.in_dim, cfg.hidden, cfg.latent_dim, i, cfg.scaled, cfg.n_res, cfg.scaled_init)
             for i in range(cfg.granularities))
         self.quantizer = VectorQuantizer(cfg.quantizer_config())  # ONE codebook for every granularity (Eq. 3)
-        Decoder = TransTCNDecoder if cfg.decoder == "transtcn" else TCNDecoder
+        Decoder = DECODERS[cfg.decoder]
         self.decoders = nn.ModuleList(
             Decoder(cfg.latent_dim, cfg.hidden, cfg.in_dim, i, cfg.scaled, cfg.n_res, cfg.scaled_init)
             for i in range(cfg.granularities))
@@ -194,7 +197,7 @@ class MGVQVAE(nn.Module):
 
     def token_lengths(self, T: int) -> list[int]:
         """N_i = ceil(T / 2^i) for each series: the tokens that cover at least one real frame."""
-        return [math.ceil(T / s) for s in self.config.sizes]
+        return token_lengths(T, self.config.granularities)
 
     def _pad(self, x: torch.Tensor) -> torch.Tensor:
         """(B, T, C) -> (B, T', C), T' the next multiple of 2^(G-1), repeating the last frame.

@@ -171,15 +171,12 @@ def _in_notebook() -> bool:
 
 
 def show_progress(progress: bool | None = None) -> bool:
-    """Whether to draw a progress bar. None = auto: off under CI, pytest and the
-    headless runs of ``make test`` / ``make refresh-notebooks`` (PYVISTA_OFF_SCREEN=true,
-    the same marker as :func:`m3g_lite.setup`), where a bar would be noise in logs and in
-    nbval's stored outputs; on in a notebook or a terminal."""
+    """Whether to draw a progress bar. None = auto: on in a notebook or a terminal, off where tqdm's own
+    switch says so (``TQDM_DISABLE=1``: the Makefile's test and refresh targets set it, so no bar lands
+    in logs or in nbval's stored outputs) and where stdout is neither (a pipe, pytest's capture)."""
     if progress is not None:
         return progress
-    if os.environ.get("CI") or os.environ.get("PYTEST_CURRENT_TEST"):
-        return False
-    if os.environ.get("PYVISTA_OFF_SCREEN", "").lower() == "true":
+    if os.environ.get("TQDM_DISABLE", "").strip().lower() not in ("", "0", "false"):
         return False
     return _in_notebook() or sys.stdout.isatty()
 

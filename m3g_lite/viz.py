@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import DataError
+from .motion import joint_speed  # noqa: F401 (re-exported: the notebooks plot it from here)
 from .skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS, PARTS
 
 __all__ = ["PART_COLORS", "AUDIO_COLOR", "JOINT_PART", "plot_joint_curves", "plot_speed_audio",
@@ -56,14 +57,6 @@ def _joint_index(j) -> int:
     if j not in JOINT_NAMES:
         raise ValueError(f"unknown joint {j!r}; names are m3g_lite.skeleton.JOINT_NAMES")
     return JOINT_NAMES.index(j)
-
-
-def joint_speed(joints: np.ndarray, fps: float = 30) -> np.ndarray:
-    """(T, J, 3) positions (m) -> (T, J) speed in m/s (central differences)."""
-    if len(joints) < 2:
-        return np.zeros(joints.shape[:2])
-    vel = np.gradient(joints, axis=0) * fps  # (T, J, 3) m/s
-    return np.linalg.norm(vel, axis=-1)
 
 
 def _smooth(x: np.ndarray, sigma: float) -> np.ndarray:

@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 
 import torch  # noqa: E402
 
-from m3g_lite.evaluate import _held_out, evaluate_methods, summarize  # noqa: E402
+from m3g_lite.evaluate import held_out, evaluate_methods, summarize  # noqa: E402
 from m3g_lite.fileio import atomic_write  # noqa: E402
 from m3g_lite.stage2 import (ablation_config, m3g_from_checkpoint, majority_accuracy, predictor_data,  # noqa: E402
                              token_accuracy, train_predictor)
@@ -55,7 +55,7 @@ def main() -> int:
         ck = load_checkpoint(CK)
         save_checkpoint(CK, model, None, ck.step, ck.history, train_config=cfg)
     train_seconds = load_checkpoint(CK).history[-1].get("seconds") if load_checkpoint(CK).history else None
-    held, wavs = _held_out(ROOT / "data_samples")
+    held, wavs = held_out(ROOT / "data_samples")
     rows = evaluate_methods(held.test, wavs, model, None, 5, ("M3G", "M3G argmax"))
     acc = {s: token_accuracy(model, data.val, speech=s) for s in ("own", "silence", "mismatched")}
     acc["majority"] = majority_accuracy(model, data.train, data.val)

@@ -111,3 +111,26 @@ def test_paired_columns_see_the_pairing(evaluation):
         paired_gap_test(rows, "no such method")
     text = format_table(summarize(rows), metrics=PAIRED)
     assert "Sync gap" in text and "1 is best" in text and "FGD" not in text.splitlines()[0]
+
+
+def test_a_new_column_is_one_registry_entry(monkeypatch):
+    """Adding a metric is one Metric in evaluate.METRIC_TABLE (plus its function): score, summarize, the
+    table and format_metric take it from there."""
+    import numpy as np
+
+    from m3g_lite import evaluate as E
+    from m3g_lite.motion import Motion
+
+    frames = E.Metric("Frames", lambda r: float(sum(len(g) for g in r.gen)), "frames", "higher", 1e1, 1.0)
+    monkeypatch.setitem(E.METRIC_TABLE, "Frames", frames)
+    monkeypatch.setattr(E.P, "onset_envelope", lambda w, n_frames=None: np.ones(n_frames))  # no audio needed
+    for name in [n for n in E.METRIC_TABLE if n != "Frames"]:  # only the new column is computed
+        monkeypatch.setitem(E.METRIC_TABLE, name, E.Metric(name, lambda r: 0.0, "u", "lower", 1.0, 1.0))
+    rows = [{"method": m, **E.score([Motion.rest(40)], [Motion.rest(40 + k)], [None])} for m, k in
+            (("M3G", 0), ("M3G", 2), ("other", 10), ("other", 12))]
+    assert [r["Frames"] for r in rows] == [40.0, 42.0, 50.0, 52.0]
+    summary = E.summarize(rows)
+    assert summary[1]["Frames"]["mean"] == 51.0
+    table = E.format_table(summary, metrics=("Frames",))
+    assert "Frames x1e+01" in table and "higher is better" in table and "Frames frames" in table
+    assert E.format_metric("Frames", 51.0).startswith("Frames 5.100 (x1e1, frames")

@@ -296,3 +296,22 @@ def test_chosen_coarse_input_trains_teacher_forced_and_generates_coarse_to_fine(
     assert len(a.motion) == 200 and all(np.array_equal(x, y) for x, y in zip(a.tokens["upper"], b.tokens["upper"]))
     greedy = generate_motion(m, audio, words, temperature=0.0)
     assert not all(np.array_equal(x, y) for x, y in zip(a.tokens["upper"], greedy.tokens["upper"]))
+
+
+@pytest.mark.parametrize("coarse_input", ["soft", "chosen"])
+@pytest.mark.parametrize("temperature", [0.0, 0.8])
+def test_the_plain_loop_is_the_batched_path_with_one_chain(tiny_m3g, coarse_input, temperature):
+    """generate_reference (one window after another, written to be read) == generate_motion(chains=1);
+    with several chains the batched path differs (each chain starts from the mean pose first)."""
+    from m3g_lite.generate import generate_reference
+
+    model = tiny_m3g(coarse_input=coarse_input)
+    T = 8 + 5 * 56 + 13  # 6 windows, the last one padded
+    audio, words = features(T, seed=3)
+    ref = generate_reference(model, audio, words, temperature=temperature, seed=5)
+    fast = generate_motion(model, audio, words, temperature=temperature, seed=5, chains=1).motion
+    assert len(ref) == len(fast) == T
+    np.testing.assert_array_equal(ref.to_features(), fast.to_features())
+    if temperature > 0:
+        other = generate_motion(model, audio, words, temperature=temperature, seed=5, chains=3).motion
+        assert not np.array_equal(other.to_features(), fast.to_features())

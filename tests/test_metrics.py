@@ -128,5 +128,7 @@ def test_face_metrics_zero_for_identical_faces_and_lvd_ignores_offsets(held_out)
 
 
 def test_format_metric_names_unit_and_both_scalings():
-    s = _M.format_metric("MSE", 0.0041, 0.0001)
+    from m3g_lite.evaluate import format_metric
+
+    s = format_metric("MSE", 0.0041, 0.0001)
     assert s.startswith("MSE 4.100 ± 0.100 (x1e-3") and "NOT FLAME vertices" in s and "x1e-8" in s

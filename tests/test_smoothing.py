@@ -10,8 +10,8 @@ import torch
 
 from m3g_lite import pairing as P
 from m3g_lite.generate import generate_motion
-from m3g_lite.smoothing import (DECODE_SIGMA, FIT_CLIPS, SIGMA_GRID, fit_generation_sigma, fit_reconstruction_sigma,
-                                smooth_time)
+from m3g_lite.smoothing import DECODE_SIGMA, smooth_time
+from m3g_lite.smoothing_fit import FIT_CLIPS, SIGMA_GRID, fit_generation_sigma, fit_reconstruction_sigma
 
 ROOT = Path(__file__).resolve().parent.parent
 TOKENIZER = ROOT / "checkpoints" / "tokenizer_mgvqvae.pt"

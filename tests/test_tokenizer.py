@@ -443,3 +443,20 @@ def test_coarse_to_fine_dropout_trains_coarse_series_alone_and_only_in_training(
     model.eval()
     assert not any(bool((y.abs().sum((1, 2)) == 0).any()) for y in model(x).per_granularity)
     assert MGVQVAE(tiny(G=1, drop_fine=1.0)).train()(x[..., :78] if x.shape[-1] > 78 else x).recon.abs().sum() > 0
+
+
+def test_a_new_decoder_is_one_class_and_one_registry_entry(monkeypatch):
+    """tcn.DECODERS: a decoder class registered under a name is what TokenizerConfig.decoder picks."""
+    from m3g_lite import tcn
+
+    class Linear(tcn.TCNDecoder):  # a stand-in: any (B, N, D) -> (B, N 2^i, C) module with the same arguments
+        pass
+
+    monkeypatch.setitem(tcn.DECODERS, "linear", Linear)
+    cfg = part_config("upper", hidden=8, latent_dim=8, codebook_size=16, granularities=3, decoder="linear")
+    model = MGVQVAE(cfg)
+    assert all(type(d) is Linear for d in model.decoders)
+    x = torch.randn(2, 16, cfg.in_dim)
+    assert model(x).recon.shape == x.shape
+    with pytest.raises(ValueError, match="decoder must be one of"):
+        part_config("upper", decoder="unknown")

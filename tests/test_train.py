@@ -182,6 +182,23 @@ def test_progress_is_quiet_under_pytest(capsys):
     assert captured.out == "" and captured.err == ""
 
 
+def test_progress_follows_tqdm_disable_in_a_terminal(monkeypatch):
+    import sys
+
+    class Tty:
+        def isatty(self):
+            return True
+
+    monkeypatch.setattr(sys, "stdout", Tty())
+    monkeypatch.delenv("TQDM_DISABLE", raising=False)
+    assert show_progress(None) is True  # a terminal: a bar
+    for off in ("1", "true", "yes"):
+        monkeypatch.setenv("TQDM_DISABLE", off)
+        assert show_progress(None) is False
+    monkeypatch.setenv("TQDM_DISABLE", "0")
+    assert show_progress(None) is True and show_progress(False) is False
+
+
 def test_model_without_loss_is_refused():
     with pytest.raises(TypeError, match="loss"):
         train(nn.Linear(2, 2), points(8), cfg=CFG)

@@ -17,14 +17,13 @@ One concept per module:
 - ``gestures``    -- what each primitive does to arms, head and torso;
 - ``arms``, ``hands``, ``lower``, ``face`` -- the body parts; ``curves`` -- envelopes, rotations, IK;
 - ``animate``     -- all of it into a BEAT2 :class:`~m3g_lite.motion.Motion`;
-- ``build``       -- the folder on disk and the ``make-samples`` verb; ``stats`` -- realism numbers.
+- ``build``       -- the folder on disk (the ``make-samples`` verb is in m3g_lite.cli); ``stats`` -- realism numbers.
 """
-from .build import (SLICE_SENTENCES, add_cli, clip_id, main_make_samples, make_clip, make_samples, make_slice,
+from .build import (SLICE_SENTENCES, clip_id, make_clip, make_samples, make_slice,
                     regenerate_motion)
 from .grammar import PRIMITIVES, load_annotations
 from .stats import BEAT2_REFERENCE, corpus_stats, motion_stats
 from .styles import SPEAKERS, SpeakerStyle, speaker_by_id
 
-__all__ = ["make_samples", "make_clip", "make_slice", "regenerate_motion", "load_annotations", "add_cli",
-           "main_make_samples", "clip_id", "PRIMITIVES", "SPEAKERS", "SpeakerStyle", "speaker_by_id",
+__all__ = ["make_samples", "make_clip", "make_slice", "regenerate_motion", "load_annotations", "clip_id", "PRIMITIVES", "SPEAKERS", "SpeakerStyle", "speaker_by_id",
            "motion_stats", "corpus_stats", "BEAT2_REFERENCE", "SLICE_SENTENCES"]

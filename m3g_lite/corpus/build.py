@@ -22,7 +22,6 @@ Every file is written atomically (temporary file, then rename).
 """
 from __future__ import annotations
 
-import argparse
 import csv
 import dataclasses
 import io
@@ -40,8 +39,7 @@ from .speech import SAMPLE_RATE, Speech, Word, require_flite, synthesize_script,
 from .styles import SPEAKERS, SpeakerStyle, speaker_by_id
 from .transcripts import Sentence, parse_sentence, random_sentence
 
-__all__ = ["make_samples", "make_clip", "make_slice", "regenerate_motion", "speech_from_files", "clip_id",
-           "add_cli", "main_make_samples", "SUBDIRS", "SLICE_SENTENCES", "SLICE_SPEAKER", "SLICE_NUMBER"]
+__all__ = ["make_samples", "make_clip", "make_slice", "regenerate_motion", "speech_from_files", "clip_id", "SUBDIRS", "SLICE_SENTENCES", "SLICE_SPEAKER", "SLICE_NUMBER"]
 
 SUBDIRS = {"smplxflame_30": ".npz", "wave16k": ".wav", "textgrid": ".TextGrid", "annotations": ".json"}
 _TOP_FILES = ("train_test_split.csv", "speakers.json")
@@ -246,31 +244,3 @@ def make_samples(out_dir, seed: int = 0, minutes: float = 8.5, overwrite: bool =
 
 
 # ----------------------------------------------------------------------------- command line
-def _run(args) -> int:
-    summary = make_samples(args.out_dir, seed=args.seed, minutes=args.minutes, overwrite=args.overwrite,
-                           speakers=args.speakers, progress=None if args.quiet else print)
-    print(json.dumps(summary, indent=1))
-    return 0
-
-
-def add_cli(subparsers) -> argparse.ArgumentParser:
-    """Register the ``make-samples`` verb on an argparse sub-parser collection."""
-    p = subparsers.add_parser(
-        "make-samples", help="generate the synthetic speech-gesture corpus (BEAT2 layout)",
-        description="Synthesize speech with flite and procedural gestures with known primitives, "
-                    "and write a BEAT2-layout folder (see data_samples/README.md).")
-    p.add_argument("out_dir", metavar="OUT_DIR", help="folder to write (new or empty, or use --overwrite)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0: the committed corpus)")
-    p.add_argument("--minutes", type=float, default=8.5, help="total duration in minutes (default 8.5)")
-    p.add_argument("--speakers", type=int, nargs="+", default=None, help="speaker ids (default: all)")
-    p.add_argument("--overwrite", action="store_true", help="write over an existing corpus in OUT_DIR")
-    p.add_argument("--quiet", action="store_true", help="print only the summary")
-    p.set_defaults(func=_run)
-    return p
-
-
-def main_make_samples(argv: list[str] | None = None) -> int:
-    """Stand-alone entry point ``python -m m3g_lite.corpus make-samples OUT_DIR ...``: the course CLI's verb."""
-    from ..cli import main
-
-    return main(argv)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import argrelextrema
 
-from ..motion import Motion
+from ..motion import BODY_PARTS, Motion
 from ..rotations import axis_angle_to_matrix
 from ..skeleton import PARTS
 
@@ -49,7 +49,7 @@ def motion_stats(motion: Motion) -> dict:
     w = _angular_speed(motion.poses, fps)
     rest_angle = np.linalg.norm(motion.poses.astype(np.float64), axis=-1)  # (T, J)
     out = {}
-    for part in ("upper", "hands", "lower"):
+    for part in BODY_PARTS:
         idx = list(PARTS[part])
         out[f"ang_speed_{part}_mean"] = float(w[:, idx].mean())
         out[f"ang_speed_{part}_p95"] = float(np.percentile(w[:, idx], 95))

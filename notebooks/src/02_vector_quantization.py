@@ -1,3 +1,18 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,src//py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
+#   kernelspec:
+#     display_name: Python (m3g_lite)
+#     language: python
+#     name: m3g_lite
+# ---
+
 # %% [markdown]
 # # 02 · Vector quantization from scratch
 #
@@ -163,6 +178,7 @@ for name, make_loss in [("codebook", lambda zq, z: F.mse_loss(zq, z.detach())),
     print(f"{name:10s} term: gradient to z {z.grad is not None}, to codes {codes.grad is not None}"
           f" ({moved} of {K} codes get one; {i.unique().numel()} codes won a vector)")
 
+
 # %% [markdown]
 # Note the last count: **only codes that won a vector get a gradient**. Remember it for section 3.
 #
@@ -198,6 +214,7 @@ def toy_perplexity(indices, K):
     p = torch.bincount(indices, minlength=K).float() / len(indices)
     p = p[p > 0]  # 0 log 0 = 0
     return torch.exp(-(p * p.log()).sum())
+
 
 # %% [markdown]
 # Now a tiny VQ autoencoder: 2-D point → MLP encoder → 2-D vector → `ToyVQ` with 16 codes →

@@ -1,3 +1,18 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,src//py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
+#   kernelspec:
+#     display_name: Python (m3g_lite)
+#     language: python
+#     name: m3g_lite
+# ---
+
 # %% [markdown]
 # # 07 · Evaluation: the paper's metrics, its tables in miniature, and what they do not say
 #
@@ -13,7 +28,8 @@
 #
 # **Modules explained:** `m3g_lite.metrics` (`fgd`, `beat_consistency`, `diversity`, `face_mse`,
 # `face_lvd`), `m3g_lite.feature_net` (FGD's network), `m3g_lite.pairing` (paired metrics),
-# `m3g_lite.smoothing` (the low-pass after the decoder), `m3g_lite.evaluate` (the tables),
+# `m3g_lite.smoothing` (the low-pass after the decoder) and `m3g_lite.smoothing_fit` (its width),
+# `m3g_lite.evaluate` (the tables),
 # `m3g_lite.generation_ablation` (Tables 3 and 2 for generation).
 #
 # The runs behind the tables take hours on a 2-core CPU (the ablation alone about 11 minutes of one
@@ -59,7 +75,7 @@ print("test clips:", [c.id for c in test], "|", sum(len(c) for c in test) / 30, 
 # %%
 import scipy.linalg
 
-from m3g_lite.evaluate import random_tokens_motion
+from m3g_lite.evaluate import format_metric, random_tokens_motion  # format_metric: value, unit, both scalings
 from m3g_lite.feature_net import shipped_feature_net
 from m3g_lite.generate import generate_motion
 from m3g_lite.stage2 import m3g_from_checkpoint
@@ -93,7 +109,7 @@ sets = {"ground truth": real,
         "training mean pose": [statue(m) for m in real]}
 feats = {k: net.features(v) for k, v in sets.items()}
 for k, v in sets.items():
-    print(f"{k:>15}: {M.format_metric('FGD', M.fgd(real, v))}")
+    print(f"{k:>15}: {format_metric('FGD', M.fgd(real, v))}")
 
 # %%
 # the features on their first two principal axes (of the real ones)
@@ -156,7 +172,7 @@ ax.set(xlim=(2, 12), xlabel="time (s)", ylabel="m/s", title=f"{clip.id}: grey li
 ax.legend(loc="upper right", fontsize=8)
 plt.tight_layout()
 plt.show()
-print(f"BC of {clip.id}: {M.format_metric('BC', M.beat_consistency(clip.motion, wav))}")
+print(f"BC of {clip.id}: {format_metric('BC', M.beat_consistency(clip.motion, wav))}")
 print(f"{len(onsets)} onsets ({len(onsets) / (len(clip) / 30):.1f} per s), right-wrist beats {len(wb)}")
 
 # %% [markdown]
@@ -222,10 +238,10 @@ for sd in (0.0, 0.002, 0.005, 0.02):
 
 # %%
 for k, v in sets.items():
-    print(f"{k:>15}: {M.format_metric('Diversity', M.diversity(v))}")
+    print(f"{k:>15}: {format_metric('Diversity', M.diversity(v))}")
 for k in ("training mean pose", "reconstruction", "M3G", "random tokens"):
-    print(f"{k:>15}: {M.format_metric('MSE', M.face_mse(real, sets[k]))}; "
-          f"{M.format_metric('LVD', M.face_lvd(real, sets[k]))}")
+    print(f"{k:>15}: {format_metric('MSE', M.face_mse(real, sets[k]))}; "
+          f"{format_metric('LVD', M.face_lvd(real, sets[k]))}")
 
 # %% [markdown]
 # *Takeaway:* read the face columns against the statue (the training-mean pose and face, which never
@@ -481,7 +497,7 @@ plt.show()
 # two fits' difference measures.)
 
 # %%
-from m3g_lite.smoothing import FIT_CLIPS, fit_generation_sigma, fit_reconstruction_sigma
+from m3g_lite.smoothing_fit import FIT_CLIPS, fit_generation_sigma, fit_reconstruction_sigma
 
 fit_clips = folder.clips("train")[FIT_CLIPS]
 fits = {"generation": fit_generation_sigma(m3g, fit_clips, vocab),

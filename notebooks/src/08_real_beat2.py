@@ -1,3 +1,18 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,src//py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
+#   kernelspec:
+#     display_name: Python (m3g_lite)
+#     language: python
+#     name: m3g_lite
+# ---
+
 # %% [markdown]
 # # 08 · The same commands on the real BEAT2, on a GPU
 #

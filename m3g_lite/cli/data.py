@@ -1,23 +1,14 @@
-"""The course's one command line: ``python -m m3g_lite VERB [...]``.
-
-Each verb is a small function here that parses its arguments and calls the
-library; verbs that measure or evaluate take ``--json`` and then print exactly
-one JSON object. Bad input ends with a one-line error (exit code 2), not a
-traceback.
-"""
+"""Verbs about data: ``info``, ``render``, ``doctor``, ``make-samples``."""
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
-import os
-import sys
 
-from .errors import DataError
+from . import options
 
 
 def _info(args) -> int:
-    from .data import summarize
+    from ..data import summarize
 
     summary = summarize(args.path)
     if args.json:
@@ -37,8 +28,8 @@ def _info(args) -> int:
 
 
 def _render(args) -> int:
-    from .motion import Motion
-    from .render import save_animation
+    from ..motion import Motion
+    from ..render import save_animation
 
     motion = Motion.load(args.npz)
     if args.seconds is not None:
@@ -49,7 +40,7 @@ def _render(args) -> int:
 
 
 def _doctor(args) -> int:
-    from .doctor import report, run_checks
+    from ..doctor import report, run_checks
 
     checks = run_checks(render=not args.no_render)
     if args.json:
@@ -59,14 +50,20 @@ def _doctor(args) -> int:
     return 0 if all(c.ok for c in checks) else 1
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m m3g_lite", description=__doc__.split("\n")[0])
-    sub = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
+def _make_samples(args) -> int:
+    from ..corpus import make_samples
 
+    summary = make_samples(args.out_dir, seed=args.seed, minutes=args.minutes, overwrite=args.overwrite,
+                           speakers=args.speakers, progress=None if args.quiet else print)
+    print(json.dumps(summary, indent=1))
+    return 0
+
+
+def register(sub) -> None:
     p = sub.add_parser("info", help="summarise a clip (.npz) or a BEAT2-layout folder",
                        description="Frames, duration, speakers, splits and the problems found in a clip or a BEAT2 folder.")
     p.add_argument("path", help="a BEAT2 motion .npz or a BEAT2-layout folder")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    options.json_flag(p)
     p.set_defaults(func=_info)
 
     p = sub.add_parser("render", help="render a clip's skeleton to a GIF or MP4",
@@ -81,34 +78,17 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("doctor", help="check the course environment and say how to fix it",
                        description="Python and package versions, librosa's JIT cache, ffmpeg, the corpus, 3D rendering.")
     p.add_argument("--no-render", action="store_true", help="skip the rendering probe")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    options.json_flag(p)
     p.set_defaults(func=_doctor)
 
-    # Verbs defined next to the code they drive (each module's add_cli registers its own).
-    from . import (ablation, bench, corpus, edition, evaluate, feature_net, generate, generation_ablation, robustness,
-                   site, stage2)
-
-    corpus.add_cli(sub)
-    ablation.add_cli(sub)
-    robustness.add_cli(sub)
-    stage2.add_cli(sub)
-    generate.add_cli(sub)
-    feature_net.add_cli(sub)
-    evaluate.add_cli(sub)
-    generation_ablation.add_cli(sub)
-    edition.add_cli(sub)
-    site.add_cli(sub)
-    bench.add_cli(sub)
-    return parser
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if int(os.environ.get("RANK", "0")) > 0:  # under torchrun only rank 0 reports (every rank trains)
-        sys.stdout = open(os.devnull, "w")
-    try:
-        return int(args.func(args) or 0)
-    except DataError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    p = sub.add_parser(
+        "make-samples", help="generate the synthetic speech-gesture corpus (BEAT2 layout)",
+        description="Synthesize speech with flite and procedural gestures with known primitives, "
+                    "and write a BEAT2-layout folder (see data_samples/README.md).")
+    p.add_argument("out_dir", metavar="OUT_DIR", help="folder to write (new or empty, or use --overwrite)")
+    options.seed(p, "random seed (default 0: the committed corpus)")
+    p.add_argument("--minutes", type=float, default=8.5, help="total duration in minutes (default 8.5)")
+    p.add_argument("--speakers", type=int, nargs="+", default=None, help="speaker ids (default: all)")
+    p.add_argument("--overwrite", action="store_true", help="write over an existing corpus in OUT_DIR")
+    p.add_argument("--quiet", action="store_true", help="print only the summary")
+    p.set_defaults(func=_make_samples)

@@ -1,0 +1,63 @@
+"""Course tooling verbs: ``student-edition``, ``site``, ``bench``."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from ..paths import NOTEBOOKS, STUDENT
+from . import options
+
+
+def _student_edition(args) -> int:
+    from ..edition import build_student_edition, check_student_edition, solution_cells
+
+    if args.check:
+        problems = check_student_edition(args.source, args.output)
+        for p in problems:
+            print(p, file=sys.stderr)
+        print(f"student edition {'up to date' if not problems else f'has {len(problems)} problem(s)'}: {args.output}")
+        return 1 if problems else 0
+    written = build_student_edition(args.source, args.output)
+    n = sum(len(solution_cells(json.loads((Path(args.source) / p.name).read_text()))) for p in written)
+    print(f"wrote {len(written)} student notebooks with {n} stubs to {args.output}")
+    return 0
+
+
+def _site(args) -> int:
+    from ..site import build_site
+
+    pages = build_site(args.output, args.edition)
+    size = sum(p.stat().st_size for p in pages) / 1e6
+    print(f"wrote {len(pages)} pages ({size:.1f} MB) to {args.output}; open {Path(args.output) / 'index.html'}")
+    return 0
+
+
+def _bench(args) -> int:
+    from ..bench import main_bench
+
+    return main_bench(args.names, args.json)
+
+
+def register(sub) -> None:
+    p = sub.add_parser("student-edition", help="write (or --check) the student edition of the notebooks",
+                       description="Replace every exercise solution of the instructor notebooks by a stub that "
+                                   "raises NotImplementedError with a hint, and clear those cells' outputs.")
+    p.add_argument("--source", default=str(NOTEBOOKS), help="instructor notebooks (default notebooks/)")
+    p.add_argument("-o", "--output", default=str(STUDENT), help="where the student edition goes (default student/)")
+    p.add_argument("--check", action="store_true", help="only check that the written edition is up to date")
+    p.set_defaults(func=_student_edition)
+
+    p = sub.add_parser("site", help="build the course as a static web site from the executed notebooks",
+                       description="A front page and one page per notebook, figures and animations embedded.")
+    p.add_argument("-o", "--output", required=True, help="folder to write the site into")
+    p.add_argument("--edition", default="instructor", choices=("instructor", "student"))
+    p.set_defaults(func=_site)
+
+    from ..bench import BENCHES
+
+    p = sub.add_parser("bench", help="time a piece of the library against a baseline",
+                       description="Micro-benchmarks: " + ", ".join(sorted(BENCHES)) + ".")
+    p.add_argument("names", nargs="*", metavar="NAME", help=f"any of: {', '.join(sorted(BENCHES))} (default: all)")
+    options.json_flag(p)
+    p.set_defaults(func=_bench)

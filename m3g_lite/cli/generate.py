@@ -1,0 +1,86 @@
+"""The verb ``generate``: speech in, full-body motion out."""
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+from ..audio import SAMPLE_RATE
+from ..errors import DataError
+from ..generate import DEFAULT_CHECKPOINT, DEFAULT_TEMPERATURE
+from ..smoothing import DECODE_SIGMA
+from . import options
+
+
+def _synchrony(motion, audio_features) -> dict:
+    """Does the generated motion follow this speech? The shift test of :mod:`m3g_lite.pairing` (None for a
+    clip too short to shift by 2 s each way)."""
+    from .. import pairing as P
+
+    speed, onset = P.speed_envelope(motion), P.onset_envelope(audio_features, n_frames=len(motion))
+    try:
+        t = P.shift_test(speed, onset)
+    except ValueError:
+        return {"synchrony": None, "synchrony_shifted_p95": None, "synchrony_p": None}
+    return {"synchrony": round(t.r, 4), "synchrony_shifted_p95": round(t.percentile95, 4), "synchrony_p": round(t.p, 4)}
+
+
+def _generate(args) -> int:
+    import torch
+
+    from ..generate import drift, generate_file
+    from ..motion import FPS
+
+    if args.video is not None and Path(args.video).suffix.lower() not in (".mp4", ".gif"):  # before any work
+        raise DataError(args.video, "video", "a .mp4 (or .gif) path", repr(Path(args.video).suffix or "no extension"))
+    torch.set_num_threads(args.threads)
+    t0 = time.perf_counter()
+    gen, inputs = generate_file(args.wav, args.output, args.transcript, args.textgrid, args.speaker,
+                                checkpoint=args.checkpoint, temperature=args.temperature, seed=args.seed,
+                                decode_sigma=args.decode_sigma)
+    if args.video is not None:
+        from ..render import save_animation
+
+        save_animation(gen.motion, args.video, audio=(inputs.samples, SAMPLE_RATE))
+    d = drift(gen.motion)
+    sync = _synchrony(gen.motion, inputs.audio)
+    figures = {"output": str(args.output), "video": args.video, "frames": len(gen.motion),
+               "seconds_of_speech": round(len(gen.motion) / FPS, 2), "mode": inputs.mode, "notes": inputs.notes,
+               "windows": gen.windows, "generation_seconds": round(gen.seconds, 3),
+               "total_seconds": round(time.perf_counter() - t0, 2), "drift_end_m": round(d["end_m"], 3),
+               "drift_max_m": round(d["max_m"], 3), **sync}
+    if args.json:
+        print(json.dumps(figures))
+    else:
+        for n in inputs.notes:
+            print(f"note: {n}")
+        print(f"wrote {args.output}: {figures['frames']} frames ({figures['seconds_of_speech']} s), mode "
+              f"{inputs.mode}, {gen.windows} windows in {gen.seconds:.2f} s; root drift {d['end_m']:.2f} m "
+              f"(max {d['max_m']:.2f} m)" + (f"; video {args.video}" if args.video else ""))
+        if sync["synchrony"] is not None:
+            print(f"joint speed vs the speech's onsets: r = {sync['synchrony']:.3f} (circularly shifted speech: "
+                  f"95th percentile {sync['synchrony_shifted_p95']:.3f}, p = {sync['synchrony_p']:.3f}; "
+                  "m3g_lite.pairing)")
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("generate", help="speech (.wav) -> full-body motion (.npz, BEAT2 format), optionally an MP4",
+                       description="Generate full-body motion for a speech recording with a trained M3G checkpoint.")
+    p.add_argument("wav", help="speech recording (any sample rate; resampled to 16 kHz)")
+    p.add_argument("-o", "--output", required=True, help="motion .npz to write (opens in the SMPL-X Blender add-on)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--transcript", help="the words spoken (aligned offline with pocketsphinx)")
+    g.add_argument("--textgrid", help="a Praat TextGrid with a 'words' tier (as BEAT2 ships)")
+    p.add_argument("--speaker", type=int, default=None, help="speaker id the model was trained on (default: first)")
+    p.add_argument("--video", default=None, help="also write an MP4 (skeleton + the audio) or GIF")
+    p.add_argument("--checkpoint", default=str(DEFAULT_CHECKPOINT), help="M3G checkpoint (train-predictor)")
+    p.add_argument("--temperature", type=float, default=DEFAULT_TEMPERATURE,
+                   help=f"0: most likely tokens (a calm speaker); > 0: sample (default {DEFAULT_TEMPERATURE})")
+    options.seed(p, "random seed for sampling")
+    p.add_argument("--decode-sigma", type=float, default=DECODE_SIGMA,
+                   help=f"low-pass over the decoded motion, frames (default {DECODE_SIGMA}: fitted to the data's "
+                        "bandwidth, m3g_lite.smoothing; 0: the paper's decoding, about twice the data's acceleration)")
+    options.threads(p)
+    options.json_flag(p)
+    p.set_defaults(func=_generate)

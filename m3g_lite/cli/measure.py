@@ -1,0 +1,166 @@
+"""Measuring verbs: ``ablate-tokenizer`` and ``sweep-health`` (stage 1), ``evaluate`` and ``ablate-predictor`` (stage 2)."""
+from __future__ import annotations
+
+import json
+import sys
+
+from ..evaluate import METHODS, PAIRED
+from ..generation_ablation import ROWS, SWEEP_DIR
+from ..paths import CHECKPOINTS
+from ..stage1 import VARIANTS
+from . import options
+
+
+def _log(args):
+    """Progress lines on stderr, none with --json (stdout then holds exactly one JSON object)."""
+    return (lambda *_: None) if getattr(args, "json", False) else (lambda msg: print(msg, file=sys.stderr, flush=True))
+
+
+def _ablate_tokenizer(args) -> int:
+    from ..ablation import format_table, run_ablation, summarize_results
+
+    out = run_ablation(args.data, tuple(args.parts), tuple(args.granularities), tuple(args.variants), args.steps,
+                       args.seeds, args.batch_size, args.threads, log=_log(args), results=args.results,
+                       save_dir=args.save_dir)
+    ref = ("mgvqvae", 4 if 4 in args.granularities else args.granularities[-1])
+    out["summary"] = summarize_results(out["results"], reference=ref)
+    out["reference"] = list(ref)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"data: {args.data} ({out['held_out']}); {args.steps} steps, {args.seeds} seeds")
+        print(format_table(out["summary"], out.get("floors")))
+    return 0
+
+
+def _sweep_health(args) -> int:
+    import torch
+
+    from ..robustness import format_health, summarize_health, sweep_health
+
+    torch.set_num_threads(args.threads)
+    rows = sweep_health(args.save_dir, args.data, args.results, tuple(args.splits), tuple(args.parts),
+                        log=lambda msg: print(msg, file=sys.stderr, flush=True))
+    for split in args.splits:
+        print(f"{split} split:")
+        print(format_health(summarize_health(rows, split)))
+    return 0
+
+
+def _evaluate(args) -> int:
+    from pathlib import Path
+
+    import torch
+
+    from ..evaluate import evaluate_methods, format_table, held_out, summarize
+    from ..stage2 import m3g_from_checkpoint
+
+    torch.set_num_threads(args.threads)
+    data, wavs = held_out(args.data, args.speakers)
+    clips, how = data.test, data.how
+    model = m3g_from_checkpoint(args.checkpoint)
+    baseline = m3g_from_checkpoint(args.baseline) if args.baseline and Path(args.baseline).exists() else None
+    methods = [m for m in args.methods if m != "single-granular" or baseline is not None]
+    # the training clips of the same split (held-out tails: the first 80 % of each clip)
+    rows = evaluate_methods(clips, wavs, model, baseline, args.seeds, methods, log=_log(args),
+                            train_motions=[c.motion for c in data.train.clips])
+    summary = summarize(rows)
+    out = {"data": str(args.data), "held_out": how, "checkpoint": str(args.checkpoint), "seeds": args.seeds,
+           "results": rows, "summary": summary}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"data: {args.data} ({how}); {args.seeds} seeds; checkpoint {args.checkpoint}")
+        print(format_table(summary))
+        print(format_table(summary, metrics=PAIRED))
+    return 0
+
+
+def _ablate_predictor(args) -> int:
+    from ..evaluate import format_table, test_clips
+    from ..generation_ablation import run_generation_ablation, summarize_ablation
+
+    rows = run_generation_ablation(args.data, args.ablations, args.steps, args.seeds, args.gen_seeds, args.batch_size,
+                                   args.threads, args.tokenizer, args.sweep_dir, args.results, log=_log(args))
+    _, _, how = test_clips(args.data)
+    out = {"data": str(args.data), "held_out": how, "steps": args.steps, "seeds": args.seeds,
+           "gen_seeds": args.gen_seeds, "batch_size": args.batch_size, "results": rows, **summarize_ablation(rows)}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"data: {args.data} ({how}); {args.steps} steps, {args.seeds} training x {args.gen_seeds} generation seeds")
+        print(format_table(out["summary"], key="ablation"))
+        print(format_table(out["summary"], key="ablation", metrics=PAIRED))
+        for t in out["gap_tests"]:
+            print(f"{t['method']}: matched - mismatched {t['mean']:+.3f}, "
+                  f"{t['positive']}/{t['n']} positive, p = {t['p']:.2g}")
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("ablate-tokenizer", help="the paper's tokenizer tables in miniature (mean ± std over seeds)",
+                       description="Train every variant x granularity count x seed, evaluate per-part JRMSE on held-out "
+                                   "clips, print a table (or with --json every figure).")
+    options.data(p)
+    options.parts(p)
+    options.steps(p, 1000, "optimizer steps per training")
+    options.batch_size(p)
+    options.threads(p)
+    options.json_flag(p)
+    p.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS)
+    p.add_argument("--granularities", nargs="+", type=int, default=[4],
+                   help="numbers of granularities G to sweep for the multi-granular variants, e.g. 1 2 3 4 5 "
+                        "(G=4 means token sizes 1, 2, 4, 8 frames)")
+    p.add_argument("--seeds", type=int, default=3, help="seeds per configuration (default 3)")
+    p.add_argument("--results", default=None, help="a .jsonl file each finished run appends to; runs already "
+                   "in it are skipped (stop and resume a long sweep)")
+    p.add_argument("--save-dir", default=None, help="keep every run's tokenizers there as <variant>_G<g>_seed<s>.pt")
+    p.set_defaults(func=_ablate_tokenizer)
+
+    p = sub.add_parser("sweep-health", help="per seed of a tokenizer sweep: does every token series carry information?",
+                       description="For every checkpoint a sweep kept (<variant>_G<g>_seed<s>.pt): freeze ratio, input "
+                                   "dependence and perplexity of each token series on the folder's test and val clips; "
+                                   "rows appended to a JSON-lines file (resumable), then summarised over seeds.")
+    p.add_argument("--save-dir", required=True, help="the sweep's --save-dir")
+    options.data(p, "the BEAT2-layout folder the sweep trained on")
+    p.add_argument("--results", required=True, help="a .jsonl file the rows are appended to")
+    p.add_argument("--splits", nargs="+", default=["test", "val"], choices=["test", "val"])
+    options.parts(p, default=("upper", "hands"))
+    options.threads(p, default=1)
+    p.set_defaults(func=_sweep_health)
+
+    p = sub.add_parser("evaluate", help="score a predictor checkpoint on a folder's test split (FGD, BC, ...)",
+                       description="The paper's Table 1 in miniature: FGD, BC, Diversity, face MSE and LVD, "
+                                   "mean ± std over seeds, next to baselines computed the same way.")
+    options.data(p)
+    p.add_argument("--checkpoint", default=str(CHECKPOINTS / "predictor_m3g.pt"), help="M3G checkpoint")
+    p.add_argument("--baseline", default=str(CHECKPOINTS / "predictor_vqvae.pt"),
+                   help="single-granular predictor checkpoint (its row is skipped if the file is absent)")
+    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS), metavar="METHOD",
+                   help="rows to compute (default: all)")
+    p.add_argument("--seeds", type=int, default=3, help="generation seeds (paper: 5 runs)")
+    options.speakers(p, "evaluate")
+    options.threads(p)
+    options.json_flag(p)
+    p.set_defaults(func=_evaluate)
+
+    p = sub.add_parser("ablate-predictor", help="the paper's Table 3 (and Table 2's generation half) in miniature",
+                       description="Train each generation ablation for several training seeds, generate at several "
+                                   "generation seeds, and score (FGD, BC, Diversity, MSE, LVD, Sync, Sync gap, Accel; "
+                                   "Welch's t-test over training seeds against full).")
+    options.data(p)
+    p.add_argument("--ablations", nargs="+", default=None, choices=list(ROWS), metavar="ROW",
+                   help=f"rows to run (default: all of {list(ROWS)})")
+    p.add_argument("--tokenizer", default=str(CHECKPOINTS / "tokenizer_mgvqvae.pt"),
+                   help="the tokenizer of the predictor-ablation rows")
+    p.add_argument("--sweep-dir", default=str(SWEEP_DIR), help="where the tokenizer rows' checkpoints are")
+    p.add_argument("--steps", type=int, default=1000,
+                   help="training steps per model (default: the shipped predictor's 1000; at 300 it does not yet "
+                        "follow the speech, notebook 07)")
+    p.add_argument("--seeds", type=int, default=3, help="training seeds")
+    p.add_argument("--gen-seeds", type=int, default=5, help="generation seeds per trained model (paper: 5)")
+    options.batch_size(p)
+    options.threads(p, default=1)
+    p.add_argument("--results", default=None, help="JSON-lines file to append finished runs to (resumable)")
+    options.json_flag(p)
+    p.set_defaults(func=_ablate_predictor)

@@ -1,0 +1,62 @@
+"""The options several verbs share, written once: every verb that takes one of these takes it the same way."""
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["data", "json_flag", "threads", "device", "speakers", "seed", "steps", "batch_size", "parts", "ship", "training"]
+
+
+def data(p: argparse.ArgumentParser, help: str = "a BEAT2-layout folder (the corpus, a BEAT2 download, one clip)"):
+    p.add_argument("--data", required=True, help=help)
+
+
+def json_flag(p: argparse.ArgumentParser):
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object")
+
+
+def threads(p: argparse.ArgumentParser, default: int = 2):
+    p.add_argument("--threads", type=int, default=default,
+                   help=f"torch CPU threads (default {default}; results reproduce bit for bit at a fixed count)")
+
+
+def device(p: argparse.ArgumentParser):
+    p.add_argument("--device", default="auto", help="auto (cuda when available), cpu, cuda, cuda:1, ...")
+
+
+def speakers(p: argparse.ArgumentParser, what: str = "train on"):
+    p.add_argument("--speakers", type=int, nargs="+", default=None, help=f"{what} these speaker ids only")
+
+
+def seed(p: argparse.ArgumentParser, help: str = "random seed (default 0)"):
+    p.add_argument("--seed", type=int, default=0, help=help)
+
+
+def steps(p: argparse.ArgumentParser, default: int, what: str = "optimizer steps"):
+    p.add_argument("--steps", type=int, default=default, help=f"{what} (default {default})")
+
+
+def batch_size(p: argparse.ArgumentParser, default: int = 32):
+    p.add_argument("--batch-size", type=int, default=default, help=f"windows of 64 frames per step (default {default})")
+
+
+def parts(p: argparse.ArgumentParser, default=None):
+    from ..motion import PART_NAMES
+
+    p.add_argument("--parts", nargs="+", default=list(default or PART_NAMES), choices=list(PART_NAMES),
+                   help="body parts (default: " + " ".join(default or PART_NAMES) + ")")
+
+
+def ship(p: argparse.ArgumentParser):
+    p.add_argument("--ship", action="store_true", help="drop the optimizer state at the end (smaller; no resume)")
+
+
+def training(p: argparse.ArgumentParser, steps_default: int):
+    """What every training verb takes: data, steps, batch size, seed, threads, device, speakers, json."""
+    data(p)
+    steps(p, steps_default)
+    batch_size(p)
+    seed(p)
+    threads(p)
+    device(p)
+    speakers(p)
+    json_flag(p)

@@ -1,0 +1,150 @@
+"""Training verbs: ``train-tokenizer`` (stage 1), ``train-predictor`` (stage 2), ``train-feature-net`` (FGD)."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+
+from ..paths import CHECKPOINTS
+from ..stage1 import VARIANTS
+from ..stage2 import ABLATIONS, DEVIATIONS
+from . import options
+
+
+def _ship(path, model, cfg) -> None:
+    """Rewrite a finished checkpoint with weights, statistics and configs only (no optimizer state): about a
+    third of the size, and it cannot be resumed."""
+    from ..train import load_checkpoint, save_checkpoint
+
+    ck = load_checkpoint(path)
+    save_checkpoint(path, model, None, ck.step, ck.history, train_config=cfg)
+
+
+def _train_tokenizer(args) -> int:
+    import torch
+
+    from ..ablation import evaluate_tokenizers
+    from ..stage1 import tokenizer_data, train_tokenizers
+    from ..train import TrainConfig
+
+    torch.set_num_threads(args.threads)
+    data = tokenizer_data(args.data, speakers=args.speakers)
+    cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed, threads=args.threads,
+                      device=args.device)
+    t0 = time.perf_counter()
+    tok, res = train_tokenizers(data, args.variant, args.granularities, tuple(args.parts), cfg,
+                                checkpoint=args.output, progress=None if not args.json else False)
+    if args.ship:
+        _ship(args.output, tok, cfg)
+    scores = evaluate_tokenizers(tok, data.eval_motions)
+    figures = {"variant": args.variant, "granularities": 1 if args.variant == "vqvae" else args.granularities,
+               "steps": res.steps_done, "train_seconds": round(res.seconds, 1),
+               "total_seconds": round(time.perf_counter() - t0, 1), "held_out": data.how, "checkpoint": str(args.output),
+               "jrmse": {p: s["jrmse"] for p, s in scores.items()},
+               "angle_deg": {p: s["angle_deg"] for p, s in scores.items() if p != "global"}}
+    if args.json:
+        print(json.dumps(figures))
+    else:
+        from ..metrics import format_jrmse
+
+        print(f"trained {args.variant} (G={figures['granularities']}) for {res.steps_done} steps in {res.seconds:.0f} s; "
+              f"held out: {data.how}; checkpoint {args.output}")
+        for p, s in scores.items():
+            print("  " + format_jrmse(p, s["jrmse"]) + ("" if p == "global" else f", mean angle {s['angle_deg']:.2f} deg"))
+    return 0
+
+
+def _train_predictor(args) -> int:
+    import torch
+
+    from ..stage1 import tokenizers_from_checkpoint
+    from ..stage2 import ablation_config, predictor_data, token_accuracy, train_predictor
+    from ..train import TrainConfig
+
+    torch.set_num_threads(args.threads)
+    data = predictor_data(args.data, speakers=args.speakers)
+    tok = tokenizers_from_checkpoint(args.tokenizer)
+    cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed, threads=args.threads,
+                      device=args.device)
+    t0 = time.perf_counter()
+    config = dataclasses.replace(ablation_config(args.ablation), coarse_input=args.coarse_input)
+    model, res = train_predictor(data, tok, config, cfg, checkpoint=args.output,
+                                 progress=None if not args.json else False)
+    if args.ship:
+        _ship(args.output, model, cfg)
+    acc = token_accuracy(model, data.val)
+    figures = {"ablation": args.ablation, "steps": res.steps_done, "train_seconds": round(res.seconds, 1),
+               "total_seconds": round(time.perf_counter() - t0, 1), "held_out": data.how,
+               "checkpoint": str(args.output), "token_accuracy": acc,
+               "final_loss": res.history[-1]["loss"] if res.history else None}
+    if args.json:
+        print(json.dumps(figures))
+    else:
+        print(f"trained the predictor ({args.ablation}) for {res.steps_done} steps in {res.seconds:.0f} s; "
+              f"held out: {data.how}; checkpoint {args.output}")
+        for p, a in acc.items():
+            print(f"  {p:>5} token accuracy per granularity: " + ", ".join(f"{x:.3f}" for x in a))
+    return 0
+
+
+def _train_feature_net(args) -> int:
+    import numpy as np
+    import torch
+    import torch.nn.functional as F
+
+    from ..feature_net import CROP, MotionAutoencoder
+    from ..stage1 import tokenizer_data
+    from ..train import TrainConfig, train
+
+    torch.set_num_threads(args.threads)
+    data = tokenizer_data(args.data, speakers=args.speakers)
+    torch.manual_seed(args.seed)
+    net = MotionAutoencoder().fit_stats([c.motion for c in data.train.clips])
+    cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed, threads=args.threads,
+                      device=args.device)
+    res = train(net, data.train, None, cfg, checkpoint=args.output, progress=False)
+    _ship(args.output, net, cfg)  # always: FGD's network is never resumed
+    held = net.features(data.eval_motions)
+    with torch.no_grad():
+        errs = [float(F.l1_loss(net(torch.from_numpy(m.to_features()[:len(m) // CROP * CROP, :330])[None]),
+                                torch.from_numpy(m.to_features()[:len(m) // CROP * CROP, :330])[None]))
+                for m in data.eval_motions]
+    figures = {"steps": res.steps_done, "train_seconds": round(res.seconds, 1), "final_loss": res.history[-1]["loss"],
+               "held_out_l1": float(np.mean(errs)), "held_out_features": list(held.shape), "checkpoint": str(args.output)}
+    print(json.dumps(figures) if args.json else
+          f"trained the FGD feature network {res.steps_done} steps in {res.seconds:.0f} s; held-out L1 "
+          f"{figures['held_out_l1']:.4f} (Rot6D units); {held.shape[0]} held-out feature vectors; {args.output}")
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("train-tokenizer", help="train per-part tokenizers on a BEAT2-layout folder",
+                       description="Train one tokenizer variant for each body part and save a checkpoint; "
+                                   "prints the held-out JRMSE per part.")
+    options.training(p, steps_default=1000)
+    options.parts(p)
+    p.add_argument("--variant", default="mgvqvae", choices=VARIANTS, help="which tokenizer (default mgvqvae)")
+    p.add_argument("--granularities", type=int, default=4, help="G, the number of granularities (token sizes 1..2^(G-1))")
+    p.add_argument("-o", "--output", required=True, help="checkpoint path (.pt); an existing one is resumed")
+    options.ship(p)
+    p.set_defaults(func=_train_tokenizer)
+
+    p = sub.add_parser("train-predictor", help="train the multi-granular token predictor on a BEAT2-layout folder",
+                       description="Stage 2 of M3G: train the token predictor against a trained tokenizer "
+                                   "checkpoint; prints held-out token accuracy per part and granularity.")
+    options.training(p, steps_default=800)
+    p.add_argument("--tokenizer", default=str(CHECKPOINTS / "tokenizer_mgvqvae.pt"), help="tokenizer checkpoint (stage 1)")
+    p.add_argument("-o", "--output", required=True, help="where to save the M3G checkpoint (.pt)")
+    p.add_argument("--ablation", default="full", choices=[*ABLATIONS, *DEVIATIONS],
+                   help="a Table 3 ablation or a named deviation (default: full)")
+    p.add_argument("--coarse-input", default="soft", choices=["soft", "chosen"],
+                   help="what each finer head sees of the coarser series (Eq. 16): its soft scores (default) or "
+                        "the token chosen there (teacher-forced in training, sampled coarse to fine in generation)")
+    options.ship(p)
+    p.set_defaults(func=_train_predictor)
+
+    p = sub.add_parser("train-feature-net", help="train the auto-encoder whose features FGD compares",
+                       description="Train m3g_lite's FGD feature network on a BEAT2-layout folder's train split.")
+    options.training(p, steps_default=1500)
+    p.add_argument("-o", "--output", default=str(CHECKPOINTS / "feature_net.pt"), help="checkpoint to write")
+    p.set_defaults(func=_train_feature_net)

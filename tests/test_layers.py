@@ -1,0 +1,140 @@
+"""The package's layers: every module imports only modules above it (lazy imports inside functions count).
+
+The order below is the README's module map from top to bottom: plumbing, data, the synthetic corpus,
+the model, running it, measuring it, pictures, course tooling, and last the command line (and the
+package's own ``__init__``, which re-exports). A module may import any module listed before it, never
+one after it, so there is no import circle and a newcomer can read the package top down.
+"""
+from __future__ import annotations
+
+import ast
+import importlib
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGE = ROOT / "m3g_lite"
+
+LAYERS: dict[str, list[str]] = {
+    "plumbing": ["errors", "paths", "fileio", "_env", "runtime"],
+    "data": ["rotations", "skeleton", "motion", "audio", "text", "align", "data"],
+    "corpus": ["corpus"],  # the package and its modules, in any order among themselves
+    "model": ["losses", "quantize", "tcn", "smoothing", "tokenizer", "fusion", "attention", "predictor"],
+    "running": ["train", "stage1", "stage2", "generate"],
+    "measuring": ["seedstats", "feature_net", "metrics", "pairing", "floors", "evaluate", "smoothing_fit",
+                  "granularity", "ablation", "robustness", "generation_ablation"],
+    "pictures": ["viz", "render", "widgets", "explorer"],
+    "course": ["checks", "doctor", "edition", "site", "bench"],
+    "cli": ["cli", "__main__", "corpus.__main__", ""],  # "": the package __init__ (re-exports, lazy submodules)
+}
+ORDER = [m for layer in LAYERS.values() for m in layer]
+
+
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(PACKAGE).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def rank(name: str) -> int:
+    """Position of a module in ORDER: a submodule of a listed package ranks with its package."""
+    if name in ORDER:
+        return ORDER.index(name)
+    head = name.split(".")[0]
+    if head in ORDER:
+        return ORDER.index(head)
+    raise KeyError(name)
+
+
+PACKAGES = ("corpus", "cli")  # sub-packages whose modules may import each other
+
+
+def imports_of(source: str, name: str, is_package: bool = False) -> list[tuple[str, int]]:
+    """(m3g_lite module imported, line) for every import in ``source`` of module ``name``, at any depth."""
+    package = name if is_package else name.rpartition(".")[0]
+    out = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".") if package else []
+                base = base[:len(base) - (node.level - 1)]
+                target = ".".join(base + ([node.module] if node.module else []))
+                if node.module is None:  # from . import a, b: the submodules themselves
+                    out += [((f"{target}." if target else "") + a.name, node.lineno) for a in node.names]
+                    continue
+            elif node.module and node.module.split(".")[0] == "m3g_lite":
+                target = node.module.partition(".")[2]
+            else:
+                continue
+            out.append((target, node.lineno))
+        elif isinstance(node, ast.Import):
+            out += [(a.name.partition(".")[2], node.lineno) for a in node.names if a.name.split(".")[0] == "m3g_lite"]
+    return out
+
+
+def violations(name: str, imports: list[tuple[str, int]]) -> list[str]:
+    """The imports of module ``name`` that reach its own layer's later modules or a layer below."""
+    bad = []
+    for target, line in imports:
+        if target in ("", "m3g_lite") and name != "":
+            bad.append(f"line {line}: the package itself")
+            continue
+        sibling = name.split(".")[0] == target.split(".")[0] in PACKAGES and name != "corpus.__main__"
+        if target != name and not sibling and rank(target) >= rank(name):
+            bad.append(f"line {line}: {target}")
+    return bad
+
+
+MODULES = sorted(p for p in PACKAGE.rglob("*.py") if "__pycache__" not in p.parts)
+
+
+def test_every_module_has_a_layer():
+    missing = []
+    for p in MODULES:
+        try:
+            rank(module_name(p))
+        except KeyError:
+            missing.append(module_name(p))
+    assert not missing, f"add these modules to a layer in tests/test_layers.py (and the README's map): {missing}"
+
+
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: module_name(p) or "m3g_lite")
+def test_imports_only_from_layers_above(path):
+    name = module_name(path)
+    bad = violations(name, imports_of(path.read_text(), name, path.name == "__init__.py"))
+    assert not bad, f"m3g_lite.{name or '__init__'} imports from a later module of its layer or a layer below: {bad}"
+
+
+def test_the_rule_catches_an_upward_import():
+    """The check can fail: a model module that imports the training loop, even lazily, is reported."""
+    src = (PACKAGE / "tokenizer.py").read_text()
+    assert violations("tokenizer", imports_of(src, "tokenizer")) == []
+    bad = src + "\n\ndef _fit():\n    from .train import train\n"
+    assert violations("tokenizer", imports_of(bad, "tokenizer")) == [f"line {len(bad.splitlines())}: train"]
+    assert violations("metrics", [("feature_net", 1)]) == [] and violations("feature_net", [("metrics", 3)])
+
+
+def _documented_imports() -> list[tuple[str, str, list[str]]]:
+    """(where, module, names) of every ``from m3g_lite... import ...`` in the notebooks' sources and the README."""
+    pattern = re.compile(r"^\s*from (m3g_lite(?:\.[\w.]+)?) import \(?([\w, \n]+?)\)?\s*(?:#.*)?$", re.M)
+    out = []
+    for p in [*sorted((ROOT / "notebooks" / "src").glob("*.py")), ROOT / "README.md"]:
+        text = p.read_text()
+        for m in pattern.finditer(text):
+            names = [n.split(" as ")[0].strip() for n in m.group(2).replace("\n", ",").split(",") if n.strip()]
+            out.append((p.name, m.group(1), names))
+    return out
+
+
+def test_every_import_in_the_notebooks_and_readme_resolves():
+    found = _documented_imports()
+    assert len(found) > 50  # the notebooks import from the library throughout: the pattern must see them
+    missing = []
+    for where, module, names in found:
+        mod = importlib.import_module(module)
+        missing += [f"{where}: from {module} import {n}" for n in names if not hasattr(mod, n)
+                    and not (hasattr(mod, "__path__") and importlib.util.find_spec(f"{module}.{n}"))]
+    assert not missing, missing
