@@ -127,6 +127,9 @@ class Motion:
             data = np.load(path, allow_pickle=False)
         except Exception as e:  # zip errors, pickled objects, truncated files
             raise DataError(path, "file", "a readable .npz (numpy savez) without pickled objects", repr(e)) from None
+        if not isinstance(data, np.lib.npyio.NpzFile):  # a single array (.npy) under an .npz name
+            raise DataError(path, "file", "a BEAT2 .npz archive of named arrays (numpy savez)",
+                            f"one array of shape {np.shape(data)} (a .npy file)")
         with data:
             missing = [k for k in _BEAT2_KEYS if k not in data.files]
             if missing:

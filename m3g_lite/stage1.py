@@ -79,6 +79,9 @@ def tokenizer_data(root, length: int = 64, stride: int = 20, max_train_clips: in
             clips.append(dataclasses.replace(c, motion=c.motion.slice(0, cut)))
             evals.append(c.motion.slice(cut, len(c.motion)))
         how = f"{len(split.held_out)} clips, last {HOLDOUT:.0%} of each held out"
+    if not clips:
+        raise DataError(root, "train_test_split.csv", "at least one clip" + (f" of speakers {speakers}" if speakers
+                                                                             else ""), "none")
     return TokenizerData(Windows(clips, length=length, stride=stride), evals, list(split.held_out), how)
 
 

@@ -193,8 +193,9 @@ def test_generate_command_bad_input(tmp_path, capsys):
 
     assert main(["generate", str(WAV), "-o", str(tmp_path / "x.npz"), "--speaker", "99"]) == 2
     assert "speaker 99" in capsys.readouterr().err
-    assert main(["generate", str(WAV), "-o", str(tmp_path / "x.txt")]) == 2
-    assert ".npz" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:  # refused where it is parsed (tests/test_hostile_inputs.py)
+        main(["generate", str(WAV), "-o", str(tmp_path / "x.txt")])
+    assert e.value.code == 2 and ".npz" in capsys.readouterr().err
     assert not (tmp_path / "x.npz").exists()
 
 

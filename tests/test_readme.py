@@ -41,14 +41,25 @@ def forms(command: str) -> list[str]:
     return [least, most]
 
 
+INPUTS = ("--tokenizer", "--checkpoint", "--baseline")  # flags whose file must exist: made empty under tmp
+
+
 def _argv(command: str, tmp_path: Path) -> list[str]:
     words = shlex.split(command.replace("...", ""))[3:]  # after "python -m m3g_lite"
     out = []
     for w in words:
         w = PLACES.get(w, w.replace("data_samples/smplxflame_30/ID.npz", PLACES["CLIP.npz"]))
-        if re.fullmatch(r"[\w.-]+/?", w) and Path(w).suffix in (".pt", ".npz", ".mp4", ".gif", ".jsonl") \
-                or w in ("site/", "OUT_DIR"):
-            w = str(tmp_path / w)  # an output (or a file the verb would make first): never the checkout's
+        if not w.startswith(("data_samples", "-")) and (Path(w).suffix in (".pt", ".npz", ".mp4", ".gif", ".jsonl")
+                                                         or w in ("site/", "OUT_DIR")):
+            path = tmp_path / w  # an output, or a checkpoint the verb reads: never the checkout's
+            path.parent.mkdir(parents=True, exist_ok=True)
+            if out and out[-1] in INPUTS:
+                path.touch()
+            w = str(path)
+        if out and out[-1] == "--device" and w.startswith("cuda"):
+            import torch
+
+            w = w if torch.cuda.is_available() else "cpu"  # the README's GPU recipe, parsed on a CPU machine
         out.append(w)
     return out
 

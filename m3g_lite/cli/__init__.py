@@ -17,10 +17,17 @@ from ..errors import DataError
 __all__ = ["build_parser", "main"]
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse, but a bad flag ends as one line (``error: VERB: argument --x: expected ...``), exit code 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"error: {self.prog}: {message} (see --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import course, data, generate, measure, train
 
-    parser = argparse.ArgumentParser(prog="python -m m3g_lite", description="The course's one command line.")
+    parser = Parser(prog="python -m m3g_lite", description="The course's one command line.")
     sub = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
     for group in (data, train, measure, generate, course):
         group.register(sub)

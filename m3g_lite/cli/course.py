@@ -7,6 +7,7 @@ from pathlib import Path
 
 from ..paths import NOTEBOOKS, STUDENT
 from . import options
+from . import values as V
 
 
 def _student_edition(args) -> int:
@@ -43,14 +44,14 @@ def register(sub) -> None:
     p = sub.add_parser("student-edition", help="write (or --check) the student edition of the notebooks",
                        description="Replace every exercise solution of the instructor notebooks by a stub that "
                                    "raises NotImplementedError with a hint, and clear those cells' outputs.")
-    p.add_argument("--source", default=str(NOTEBOOKS), help="instructor notebooks (default notebooks/)")
+    p.add_argument("--source", default=str(NOTEBOOKS), type=V.input_folder, help="instructor notebooks (default notebooks/)")
     p.add_argument("-o", "--output", default=str(STUDENT), help="where the student edition goes (default student/)")
     p.add_argument("--check", action="store_true", help="only check that the written edition is up to date")
     p.set_defaults(func=_student_edition)
 
     p = sub.add_parser("site", help="build the course as a static web site from the executed notebooks",
                        description="A front page and one page per notebook, figures and animations embedded.")
-    p.add_argument("-o", "--output", required=True, help="folder to write the site into")
+    p.add_argument("-o", "--output", required=True, type=V.output_folder, help="folder to write the site into")
     p.add_argument("--edition", default="instructor", choices=("instructor", "student"))
     p.set_defaults(func=_site)
 

@@ -5,6 +5,7 @@ import dataclasses
 import json
 
 from . import options
+from . import values as V
 
 
 def _info(args) -> int:
@@ -68,11 +69,11 @@ def register(sub) -> None:
 
     p = sub.add_parser("render", help="render a clip's skeleton to a GIF or MP4",
                        description="Render the 3D skeleton of a BEAT2 .npz; MP4 gets the audio muxed in when --audio is given.")
-    p.add_argument("npz", help="a BEAT2 motion .npz")
-    p.add_argument("--audio", help="a wav to mux into an .mp4")
-    p.add_argument("-o", "--output", required=True, help="OUT.gif or OUT.mp4")
-    p.add_argument("--every", type=int, default=1, help="render every N-th frame (default 1)")
-    p.add_argument("--seconds", type=float, default=None, help="only the first S seconds")
+    p.add_argument("npz", type=V.input_file, help="a BEAT2 motion .npz")
+    p.add_argument("--audio", type=V.input_file, help="a wav to mux into an .mp4")
+    options.output(p, "OUT.gif or OUT.mp4", ".gif", ".mp4")
+    p.add_argument("--every", type=V.whole(1), default=1, help="render every N-th frame (default 1)")
+    p.add_argument("--seconds", type=V.number(0, 1e6, lo_open=True), default=None, help="only the first S seconds")
     p.set_defaults(func=_render)
 
     p = sub.add_parser("doctor", help="check the course environment and say how to fix it",
@@ -87,8 +88,9 @@ def register(sub) -> None:
                     "and write a BEAT2-layout folder (see data_samples/README.md).")
     p.add_argument("out_dir", metavar="OUT_DIR", help="folder to write (new or empty, or use --overwrite)")
     options.seed(p, "random seed (default 0: the committed corpus)")
-    p.add_argument("--minutes", type=float, default=8.5, help="total duration in minutes (default 8.5)")
-    p.add_argument("--speakers", type=int, nargs="+", default=None, help="speaker ids (default: all)")
+    p.add_argument("--minutes", type=V.number(0, 600, lo_open=True), default=8.5,
+                   help="total duration in minutes (default 8.5; at most 600)")
+    p.add_argument("--speakers", type=V.whole(0), nargs="+", default=None, help="speaker ids (default: all)")
     p.add_argument("--overwrite", action="store_true", help="write over an existing corpus in OUT_DIR")
     p.add_argument("--quiet", action="store_true", help="print only the summary")
     p.set_defaults(func=_make_samples)

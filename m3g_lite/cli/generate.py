@@ -3,13 +3,12 @@ from __future__ import annotations
 
 import json
 import time
-from pathlib import Path
 
 from ..audio import SAMPLE_RATE
-from ..errors import DataError
 from ..generate import DEFAULT_CHECKPOINT, DEFAULT_TEMPERATURE
 from ..smoothing import DECODE_SIGMA
 from . import options
+from . import values as V
 
 
 def _synchrony(motion, audio_features) -> dict:
@@ -31,8 +30,6 @@ def _generate(args) -> int:
     from ..generate import drift, generate_file
     from ..motion import FPS
 
-    if args.video is not None and Path(args.video).suffix.lower() not in (".mp4", ".gif"):  # before any work
-        raise DataError(args.video, "video", "a .mp4 (or .gif) path", repr(Path(args.video).suffix or "no extension"))
     torch.set_num_threads(args.threads)
     t0 = time.perf_counter()
     gen, inputs = generate_file(args.wav, args.output, args.transcript, args.textgrid, args.speaker,
@@ -67,18 +64,20 @@ def _generate(args) -> int:
 def register(sub) -> None:
     p = sub.add_parser("generate", help="speech (.wav) -> full-body motion (.npz, BEAT2 format), optionally an MP4",
                        description="Generate full-body motion for a speech recording with a trained M3G checkpoint.")
-    p.add_argument("wav", help="speech recording (any sample rate; resampled to 16 kHz)")
-    p.add_argument("-o", "--output", required=True, help="motion .npz to write (opens in the SMPL-X Blender add-on)")
+    p.add_argument("wav", type=V.input_file, help="speech recording (any sample rate; resampled to 16 kHz)")
+    options.output(p, "motion .npz to write (opens in the SMPL-X Blender add-on)", ".npz")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--transcript", help="the words spoken (aligned offline with pocketsphinx)")
-    g.add_argument("--textgrid", help="a Praat TextGrid with a 'words' tier (as BEAT2 ships)")
-    p.add_argument("--speaker", type=int, default=None, help="speaker id the model was trained on (default: first)")
-    p.add_argument("--video", default=None, help="also write an MP4 (skeleton + the audio) or GIF")
-    p.add_argument("--checkpoint", default=str(DEFAULT_CHECKPOINT), help="M3G checkpoint (train-predictor)")
-    p.add_argument("--temperature", type=float, default=DEFAULT_TEMPERATURE,
+    g.add_argument("--textgrid", type=V.input_file, help="a Praat TextGrid with a 'words' tier (as BEAT2 ships)")
+    p.add_argument("--speaker", type=V.whole(0), default=None, help="speaker id the model was trained on (default: first)")
+    p.add_argument("--video", default=None, type=V.output_file(".mp4", ".gif"),
+                   help="also write an MP4 (skeleton + the audio) or GIF")
+    p.add_argument("--checkpoint", default=str(DEFAULT_CHECKPOINT), type=V.input_file,
+                   help="M3G checkpoint (train-predictor)")
+    p.add_argument("--temperature", type=V.number(0, 10), default=DEFAULT_TEMPERATURE,
                    help=f"0: most likely tokens (a calm speaker); > 0: sample (default {DEFAULT_TEMPERATURE})")
     options.seed(p, "random seed for sampling")
-    p.add_argument("--decode-sigma", type=float, default=DECODE_SIGMA,
+    p.add_argument("--decode-sigma", type=V.number(0, 16), default=DECODE_SIGMA,
                    help=f"low-pass over the decoded motion, frames (default {DECODE_SIGMA}: fitted to the data's "
                         "bandwidth, m3g_lite.smoothing; 0: the paper's decoding, about twice the data's acceleration)")
     options.threads(p)

@@ -9,6 +9,7 @@ from ..generation_ablation import ROWS, SWEEP_DIR
 from ..paths import CHECKPOINTS
 from ..stage1 import VARIANTS
 from . import options
+from . import values as V
 
 
 def _log(args):
@@ -108,10 +109,8 @@ def register(sub) -> None:
     options.threads(p)
     options.json_flag(p)
     p.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS)
-    p.add_argument("--granularities", nargs="+", type=int, default=[4],
-                   help="numbers of granularities G to sweep for the multi-granular variants, e.g. 1 2 3 4 5 "
-                        "(G=4 means token sizes 1, 2, 4, 8 frames)")
-    p.add_argument("--seeds", type=int, default=3, help="seeds per configuration (default 3)")
+    options.granularities(p, many=True)
+    options.seeds(p, 3, "seeds per configuration")
     p.add_argument("--results", default=None, help="a .jsonl file each finished run appends to; runs already "
                    "in it are skipped (stop and resume a long sweep)")
     p.add_argument("--save-dir", default=None, help="keep every run's tokenizers there as <variant>_G<g>_seed<s>.pt")
@@ -121,7 +120,7 @@ def register(sub) -> None:
                        description="For every checkpoint a sweep kept (<variant>_G<g>_seed<s>.pt): freeze ratio, input "
                                    "dependence and perplexity of each token series on the folder's test and val clips; "
                                    "rows appended to a JSON-lines file (resumable), then summarised over seeds.")
-    p.add_argument("--save-dir", required=True, help="the sweep's --save-dir")
+    p.add_argument("--save-dir", required=True, type=V.input_folder, help="the sweep's --save-dir")
     options.data(p, "the BEAT2-layout folder the sweep trained on")
     p.add_argument("--results", required=True, help="a .jsonl file the rows are appended to")
     p.add_argument("--splits", nargs="+", default=["test", "val"], choices=["test", "val"])
@@ -133,12 +132,13 @@ def register(sub) -> None:
                        description="The paper's Table 1 in miniature: FGD, BC, Diversity, face MSE and LVD, "
                                    "mean ± std over seeds, next to baselines computed the same way.")
     options.data(p)
-    p.add_argument("--checkpoint", default=str(CHECKPOINTS / "predictor_m3g.pt"), help="M3G checkpoint")
+    p.add_argument("--checkpoint", default=str(CHECKPOINTS / "predictor_m3g.pt"), type=V.input_file,
+                   help="M3G checkpoint")
     p.add_argument("--baseline", default=str(CHECKPOINTS / "predictor_vqvae.pt"),
                    help="single-granular predictor checkpoint (its row is skipped if the file is absent)")
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS), metavar="METHOD",
                    help="rows to compute (default: all)")
-    p.add_argument("--seeds", type=int, default=3, help="generation seeds (paper: 5 runs)")
+    options.seeds(p, 3, "generation seeds (paper: 5 runs)")
     options.speakers(p, "evaluate")
     options.threads(p)
     options.json_flag(p)
@@ -151,14 +151,13 @@ def register(sub) -> None:
     options.data(p)
     p.add_argument("--ablations", nargs="+", default=None, choices=list(ROWS), metavar="ROW",
                    help=f"rows to run (default: all of {list(ROWS)})")
-    p.add_argument("--tokenizer", default=str(CHECKPOINTS / "tokenizer_mgvqvae.pt"),
+    p.add_argument("--tokenizer", default=str(CHECKPOINTS / "tokenizer_mgvqvae.pt"), type=V.input_file,
                    help="the tokenizer of the predictor-ablation rows")
     p.add_argument("--sweep-dir", default=str(SWEEP_DIR), help="where the tokenizer rows' checkpoints are")
-    p.add_argument("--steps", type=int, default=1000,
-                   help="training steps per model (default: the shipped predictor's 1000; at 300 it does not yet "
-                        "follow the speech, notebook 07)")
-    p.add_argument("--seeds", type=int, default=3, help="training seeds")
-    p.add_argument("--gen-seeds", type=int, default=5, help="generation seeds per trained model (paper: 5)")
+    options.steps(p, 1000, "training steps per model (the shipped predictor's; at 300 it does not yet follow the "
+                           "speech, notebook 07)")
+    options.seeds(p, 3, "training seeds")
+    options.seeds(p, 5, "generation seeds per trained model (paper: 5)", flag="--gen-seeds")
     options.batch_size(p)
     options.threads(p, default=1)
     p.add_argument("--results", default=None, help="JSON-lines file to append finished runs to (resumable)")

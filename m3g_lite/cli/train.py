@@ -9,6 +9,7 @@ from ..paths import CHECKPOINTS
 from ..stage1 import VARIANTS
 from ..stage2 import ABLATIONS, DEVIATIONS
 from . import options
+from . import values as V
 
 
 def _ship(path, model, cfg) -> None:
@@ -124,8 +125,8 @@ def register(sub) -> None:
     options.training(p, steps_default=1000)
     options.parts(p)
     p.add_argument("--variant", default="mgvqvae", choices=VARIANTS, help="which tokenizer (default mgvqvae)")
-    p.add_argument("--granularities", type=int, default=4, help="G, the number of granularities (token sizes 1..2^(G-1))")
-    p.add_argument("-o", "--output", required=True, help="checkpoint path (.pt); an existing one is resumed")
+    options.granularities(p)
+    options.output(p, "checkpoint path (.pt); an existing one is resumed")
     options.ship(p)
     p.set_defaults(func=_train_tokenizer)
 
@@ -133,8 +134,9 @@ def register(sub) -> None:
                        description="Stage 2 of M3G: train the token predictor against a trained tokenizer "
                                    "checkpoint; prints held-out token accuracy per part and granularity.")
     options.training(p, steps_default=800)
-    p.add_argument("--tokenizer", default=str(CHECKPOINTS / "tokenizer_mgvqvae.pt"), help="tokenizer checkpoint (stage 1)")
-    p.add_argument("-o", "--output", required=True, help="where to save the M3G checkpoint (.pt)")
+    p.add_argument("--tokenizer", default=str(CHECKPOINTS / "tokenizer_mgvqvae.pt"), type=V.input_file,
+                   help="tokenizer checkpoint (stage 1)")
+    options.output(p, "where to save the M3G checkpoint (.pt); an existing one is resumed")
     p.add_argument("--ablation", default="full", choices=[*ABLATIONS, *DEVIATIONS],
                    help="a Table 3 ablation or a named deviation (default: full)")
     p.add_argument("--coarse-input", default="soft", choices=["soft", "chosen"],
@@ -146,5 +148,5 @@ def register(sub) -> None:
     p = sub.add_parser("train-feature-net", help="train the auto-encoder whose features FGD compares",
                        description="Train m3g_lite's FGD feature network on a BEAT2-layout folder's train split.")
     options.training(p, steps_default=1500)
-    p.add_argument("-o", "--output", default=str(CHECKPOINTS / "feature_net.pt"), help="checkpoint to write")
+    options.output(p, "checkpoint to write (the shipped one is checkpoints/feature_net.pt)")
     p.set_defaults(func=_train_feature_net)

@@ -50,9 +50,12 @@ DATA, CHECKPOINTS = Path("../data_samples"), Path("../checkpoints")
 # %% [markdown]
 # ## 1. Data: windows with speech, words, speaker and the tokenizer's tokens
 #
-# The predictor trains on the same 64-frame windows as the tokenizers, now with the audio features
-# (onset, amplitude), each frame's word index and the speaker id. Its targets are the frozen
-# MGVQ-VAE's tokens (and codes) of the window's motion, for every part and granularity.
+# The predictor trains on the same 64-frame windows as the tokenizers, now with the audio features,
+# each frame's word index and the speaker id. The audio has five columns per frame: onset and
+# amplitude (Eq. 8's rhythmic features, all the paper's predictor reads) and three band energies
+# (low, middle and high mel bands, read only by the `band-audio` deviation of section 6). Its
+# targets are the frozen MGVQ-VAE's tokens (and codes) of the window's motion, for every part and
+# granularity.
 
 # %%
 from m3g_lite.ablation import tokenizers_from_checkpoint
@@ -347,13 +350,19 @@ show_animation([clip.motion.slice(0, 240), gen.motion.slice(0, 240)], labels=["g
 # (the mean view stands in for Eq. 12's TCN), `use_full_body=False` (no Eq. 15). `python -m m3g_lite
 # train-predictor --ablation no-text ...` trains one; notebook 07 compares them.
 #
-# Two more switches are **m3g_lite's deviations**, not the paper's, off in the shipped model
+# Four more switches are **m3g_lite's deviations**, not the paper's, off in the shipped model
 # (`stage2.DEVIATIONS`): the body hears the speech only through one cross-attention whose queries,
 # after the 8 seed frames, carry nothing but their position (Eq. 9), while the face reads the fused
 # audio frame by frame. `frame-audio` (`body_audio="attention+frame"`) adds each frame's fused audio
 # to `h_body` too; `seed-dropout` (`seed_dropout=0.3`) trains 30 % of the windows without their seed
 # frames, so the model cannot lean on the seed alone (generation's first window has no real seed).
-# Notebook 07's ablation table says whether either makes the body follow the speech better.
+# `generated-seeds` (`generated_seeds=0.3`) gives 30 % of the windows the seed generation would give
+# them: the model generates the window 56 frames earlier (without gradient, sampled as generation
+# samples), and that window's last 8 decoded frames become this window's seed, so training meets
+# the model's own motion as the seed, as every generated window after the first does.
+# `band-audio` (`audio_dim=5`) lets both streams read the three band energies next to onset and
+# amplitude: more of the speech than its rhythm. Notebook 07's ablation table says whether any of
+# them makes the body follow the speech better.
 
 # %%
 from m3g_lite.stage2 import ABLATIONS, DEVIATIONS, ablation_config

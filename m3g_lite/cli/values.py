@@ -1,0 +1,109 @@
+"""The command line's validation boundary: argparse types that refuse a bad value where it is parsed.
+
+Each returns the parsed value or raises ``argparse.ArgumentTypeError`` with what was expected, so a bad
+flag ends as one line naming the flag, the expected value and what was given (argparse adds the flag's
+name), with exit code 2, before any work starts.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from pathlib import Path
+
+__all__ = ["whole", "number", "seed", "device", "output_file", "output_folder", "input_file", "input_folder", "MAX_SEED"]
+
+MAX_SEED = 2 ** 63 - 1  # torch.manual_seed and numpy's generators both take any seed up to this
+
+
+def whole(lo: int = 1, hi: int | None = None):
+    """A whole number in [lo, hi]."""
+    want = f"a whole number >= {lo}" + ("" if hi is None else f" and <= {hi}")
+
+    def parse(text: str) -> int:
+        try:
+            x = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text!r}") from None
+        if x < lo or (hi is not None and x > hi):
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text}")
+        return x
+    parse.__name__ = "whole number"
+    return parse
+
+
+def number(lo: float, hi: float, lo_open: bool = False):
+    """A finite number in [lo, hi] (``lo_open``: lo itself excluded)."""
+    want = f"a finite number {'>' if lo_open else '>='} {lo:g} and <= {hi:g}"
+
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text!r}") from None
+        if not math.isfinite(x) or x < lo or (lo_open and x == lo) or x > hi:
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text}")
+        return x
+    parse.__name__ = "number"
+    return parse
+
+
+seed = whole(0, MAX_SEED)
+
+
+def device(text: str) -> str:
+    """auto, cpu, cuda or cuda:N, and a CUDA device only where torch sees one."""
+    ok = text in ("auto", "cpu", "cuda") or (text.startswith("cuda:") and text[5:].isdigit())
+    if not ok:
+        raise argparse.ArgumentTypeError(f"expected auto, cpu, cuda or cuda:N, got {text!r}")
+    if text.startswith("cuda"):
+        import torch
+
+        n = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        index = int(text[5:]) if ":" in text else 0
+        if index >= n:
+            raise argparse.ArgumentTypeError(f"{text}: this machine has {n or 'no'} CUDA device{'s' * (n != 1)} "
+                                             "that torch can use (use --device cpu, or auto)")
+    return text
+
+
+def output_file(*suffixes: str):
+    """A file to write: not a folder, its folder existing (or creatable) and writable; ``suffixes`` if given."""
+    def parse(text: str) -> Path:
+        p = Path(text)
+        if suffixes and p.suffix.lower() not in suffixes:
+            raise argparse.ArgumentTypeError(f"expected a {' or '.join(suffixes)} path, got {text!r}")
+        if p.is_dir():
+            raise argparse.ArgumentTypeError(f"{text} is a folder: expected a file name to write")
+        parent = p.parent if str(p.parent) else Path(".")
+        existing = next((q for q in (parent, *parent.parents) if q.exists()), Path("."))
+        if not existing.is_dir() or not os.access(existing, os.W_OK):
+            raise argparse.ArgumentTypeError(f"{text}: cannot write in {existing} (not a writable folder)")
+        return p
+    parse.__name__ = "output file"
+    return parse
+
+
+def output_folder(text: str) -> Path:
+    """A folder to write into: a new one or an existing folder, not a file."""
+    p = Path(text)
+    if p.exists() and not p.is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a file: expected a folder to write into")
+    existing = next((q for q in (p, *p.parents) if q.exists()), Path("."))
+    if not os.access(existing, os.W_OK):
+        raise argparse.ArgumentTypeError(f"{text}: cannot write in {existing}")
+    return p
+
+
+def input_file(text: str) -> Path:
+    p = Path(text)
+    if not p.is_file():
+        raise argparse.ArgumentTypeError(f"{text}: " + ("a folder, expected a file" if p.is_dir() else "no such file"))
+    return p
+
+
+def input_folder(text: str) -> Path:
+    p = Path(text)
+    if not p.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: " + ("a file, expected a folder" if p.exists() else "no such folder"))
+    return p

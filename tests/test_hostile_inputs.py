@@ -1,0 +1,86 @@
+"""Bad input, verb by verb: each row is (verb and arguments, expected exit code, a fragment of the message).
+
+A bad value ends as one line on stderr naming the flag or the file, what was expected and what was given,
+with exit code 2, before any work starts; nothing on disk is touched. Adding a verb means adding rows.
+``{tmp}`` in a row is a fresh folder, ``{file}`` an existing file in it, ``{wav}`` / ``{npz}`` corpus files.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from m3g_lite.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+WAV = ROOT / "data_samples" / "wave16k" / "1_kal_0_1_1.wav"
+NPZ = ROOT / "data_samples" / "smplxflame_30" / "1_kal_0_1_1.npz"
+DATA = ROOT / "data_samples"
+
+ROWS = [
+    # (arguments, exit code, fragment of the one-line message)
+    ("train-tokenizer --data {data} --threads 0 -o {tmp}/t.pt", 2, "--threads: expected a whole number >= 1"),
+    ("train-tokenizer --data {data} --steps -3 -o {tmp}/t.pt", 2, "--steps: expected a whole number >= 1, got -3"),
+    ("train-tokenizer --data {data} --batch-size 0 -o {tmp}/t.pt", 2, "--batch-size: expected a whole number >= 1"),
+    ("train-tokenizer --data {data} --granularities 0 -o {tmp}/t.pt", 2, "--granularities: expected a whole number >= 1"),
+    ("train-tokenizer --data {data} --granularities 12 -o {tmp}/t.pt", 2, "and <= 7, got 12"),
+    ("train-tokenizer --data {data} --seed 99999999999999999999 -o {tmp}/t.pt", 2, "--seed: expected a whole number"),
+    ("train-tokenizer --data {data} --device tpu -o {tmp}/t.pt", 2, "--device: expected auto, cpu, cuda or cuda:N"),
+    ("train-tokenizer --data {data} --device cuda:7 -o {tmp}/t.pt", 2, "CUDA device"),
+    ("train-tokenizer --data {tmp}/missing -o {tmp}/t.pt", 2, "--data: " + "{tmp}/missing: no such folder"),
+    ("train-tokenizer --data {file} -o {tmp}/t.pt", 2, "a file, expected a folder"),
+    ("train-tokenizer --data {data} -o {tmp}", 2, "is a folder: expected a file name to write"),
+    ("train-predictor --data {data} --tokenizer {tmp}/none.pt -o {tmp}/m.pt", 2, "--tokenizer: {tmp}/none.pt: no such file"),
+    ("train-predictor --data {data} --threads two -o {tmp}/m.pt", 2, "expected a whole number >= 1 and <= 256, got 'two'"),
+    ("train-feature-net --data {data}", 2, "-o/--output"),  # never a silent overwrite of the shipped network
+    ("ablate-tokenizer --data {data} --seeds 0", 2, "--seeds: expected a whole number >= 1, got 0"),
+    ("ablate-tokenizer --data {data} --granularities 2 9", 2, "--granularities: expected a whole number >= 1 and <= 7"),
+    ("ablate-predictor --data {data} --gen-seeds 0", 2, "--gen-seeds: expected a whole number >= 1"),
+    ("evaluate --data {data} --seeds 0", 2, "--seeds: expected a whole number >= 1, got 0"),
+    ("evaluate --data {data} --checkpoint {tmp}/none.pt", 2, "no such file"),
+    ("generate {wav} -o {tmp}/g.npz --temperature -1", 2, "--temperature: expected a finite number >= 0 and <= 10"),
+    ("generate {wav} -o {tmp}/g.npz --temperature nan", 2, "got nan"),
+    ("generate {wav} -o {tmp}/g.npz --temperature inf", 2, "got inf"),
+    ("generate {wav} -o {tmp}/g.npz --temperature 1e6", 2, "got 1e6"),
+    ("generate {wav} -o {tmp}/g.npz --decode-sigma -0.5", 2, "--decode-sigma: expected a finite number >= 0"),
+    ("generate {wav} -o {tmp}/g.npy", 2, "expected a .npz path"),
+    ("generate {wav} -o {tmp}/g.npz --video {tmp}/g.avi", 2, "--video: expected a .mp4 or .gif path"),
+    ("generate {tmp}/none.wav -o {tmp}/g.npz", 2, "no such file"),
+    ("generate {tmp} -o {tmp}/g.npz", 2, "a folder, expected a file"),
+    ("generate {wav} -o {tmp}/g.npz --speaker -1", 2, "--speaker: expected a whole number >= 0"),
+    ("render {npz} -o {tmp}/r.gif --every 0", 2, "--every: expected a whole number >= 1, got 0"),
+    ("render {npz} -o {tmp}/r.gif --seconds -1", 2, "--seconds: expected a finite number > 0"),
+    ("render {npz} -o {tmp}/r.avi", 2, "expected a .gif or .mp4 path"),
+    ("render {npz} -o {tmp}/r.gif --audio {tmp}/none.wav", 2, "--audio: {tmp}/none.wav: no such file"),
+    ("make-samples {tmp}/corpus --minutes inf", 2, "--minutes: expected a finite number > 0 and <= 600, got inf"),
+    ("make-samples {tmp}/corpus --minutes nan", 2, "got nan"),
+    ("make-samples {tmp}/corpus --minutes 0", 2, "got 0"),
+    ("site -o {file}", 2, "is a file: expected a folder to write into"),
+    ("student-edition --source {tmp}/missing", 2, "--source: {tmp}/missing: no such folder"),
+    ("sweep-health --save-dir {tmp}/missing --data {data} --results {tmp}/h.jsonl", 2, "no such folder"),
+    # found by the library, not the parser: the same one line (m3g_lite.errors.DataError), exit code 2
+    ("train-tokenizer --data {data} --speakers 99 --steps 1 -o {tmp}/t.pt", 2,
+     "expected at least one clip of speakers [99], got none"),
+    ("train-predictor --data {data} --speakers 99 --steps 1 -o {tmp}/m.pt", 2,
+     "expected at least one training clip of speakers [99], got none"),
+    ("generate {file} -o {tmp}/g.npz", 2, "existing.txt"),
+]
+
+
+@pytest.mark.parametrize("row", ROWS, ids=[r[0].split()[0] + ": " + r[2][:40] for r in ROWS])
+def test_bad_input_is_one_clear_line(row, tmp_path, capsys):
+    args, code, fragment = row
+    file = tmp_path / "existing.txt"
+    file.write_text("keep me\n")
+    fill = {"tmp": str(tmp_path), "file": str(file), "wav": str(WAV), "npz": str(NPZ), "data": str(DATA)}
+    argv = args.format(**fill).split()
+    before = sorted(p.name for p in tmp_path.iterdir())
+    try:
+        got = main(argv)
+    except SystemExit as e:  # refused by the parser
+        got = e.code
+    err = capsys.readouterr().err
+    assert got == code, err
+    assert fragment.format(**fill) in err, err
+    assert err.count("\n") == 1 and err.startswith("error: "), f"not one line: {err!r}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == before and file.read_text() == "keep me\n"  # nothing written
