@@ -356,10 +356,14 @@ def _summarize_file(path: Path) -> dict:
     except DataError as e:
         out["problems"].append(str(e))
         return out
+    if not len(m):  # a valid file with no frames: nothing to learn from, and no mean to print (JSON has no NaN)
+        out.update(frames=0, seconds=0.0, fps=m.fps, speaker=Beat2Folder._speaker(path.stem))
+        out["problems"].append(f"{path}: field 'poses': expected at least one frame, got 0 frames")
+        return out
     contacts = m.foot_contacts()
     out.update(frames=len(m), seconds=round(m.duration, 2), fps=m.fps,
                speaker=Beat2Folder._speaker(path.stem), foot_contact=round(float(contacts.mean()), 3),
-               trans_range_m=[round(float(r), 3) for r in np.ptp(m.trans, axis=0)] if len(m) else [0.0, 0.0, 0.0])
+               trans_range_m=[round(float(r), 3) for r in np.ptp(m.trans, axis=0)])
     # Sibling audio / TextGrid in the BEAT2 layout, when the clip sits in one.
     root = path.parent.parent
     wav, tg = root / "wave16k" / f"{path.stem}.wav", root / "textgrid" / f"{path.stem}.TextGrid"

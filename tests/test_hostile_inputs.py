@@ -67,6 +67,24 @@ ROWS = [
 ]
 
 
+def test_a_clip_without_frames_is_a_problem_not_a_nan(tmp_path, capsys):
+    """info on a valid npz of 0 frames: a named problem and exit code 1, as text and as JSON (no NaN)."""
+    import json
+
+    from m3g_lite.motion import Motion
+
+    path = Motion.rest(0).save(tmp_path / "2_empty_0_1_1.npz")
+    assert main(["info", str(path)]) == 1
+    assert "expected at least one frame, got 0 frames" in capsys.readouterr().out
+    assert main(["info", str(path), "--json"]) == 1
+    summary = json.loads(capsys.readouterr().out)  # strict JSON: NaN would not parse back as a number
+    assert summary["frames"] == 0 and "foot_contact" not in summary and len(summary["problems"]) == 1
+    empty = tmp_path / "folder"
+    empty.mkdir()
+    codes = [main(["info", str(empty)]), main(["info", str(empty), "--json"])]
+    assert codes == [1, 1]  # the same verdict either way
+
+
 @pytest.mark.parametrize("row", ROWS, ids=[r[0].split()[0] + ": " + r[2][:40] for r in ROWS])
 def test_bad_input_is_one_clear_line(row, tmp_path, capsys):
     args, code, fragment = row

@@ -12,9 +12,10 @@ def _info(args) -> int:
     from ..data import summarize
 
     summary = summarize(args.path)
+    ok = 0 if summary.get("frames") else 1  # the same rule as text and as JSON: nothing readable is a failure
     if args.json:
-        print(json.dumps(summary))
-        return 0 if not summary.get("problems") or summary.get("frames") else 1
+        print(json.dumps(summary, allow_nan=False))
+        return ok
     print(f"{summary['path']} ({summary['kind']})")
     for key in ("frames", "seconds", "fps", "speaker", "speakers", "clips", "foot_contact", "trans_range_m", "words", "audio"):
         if key in summary and summary[key] is not None:
@@ -25,7 +26,7 @@ def _info(args) -> int:
     print(f"  problems: {len(problems)}")
     for p in problems:
         print(f"    - {p}")
-    return 0 if "frames" in summary else 1
+    return ok
 
 
 def _render(args) -> int:
