@@ -107,8 +107,7 @@ def load_clip(npz_path, wav_path=None, textgrid_path=None, clip_id: str | None =
         motion = motion.slice(0, T) if T < len(motion) else motion
         feats = feats[:T]
     if tiers is not None:
-        tier = "words" if "words" in tiers else next(iter(tiers))
-        intervals = tiers[tier]
+        intervals = text_mod.word_tier(tiers, textgrid_path)
         words = text_mod.words_per_frame(intervals, T, fps=FPS)
     return Clip(clip_id, motion, feats, words, intervals, speaker, Path(wav_path) if wav_path else None)
 
@@ -142,7 +141,7 @@ class Beat2Folder:
             # A folder with no split file (e.g. one clip of the user's own): everything is "train";
             # training verbs then hold out windows themselves.
             return {i: "train" for i in on_disk}
-        with open(csv_path, newline="") as f:
+        with open(csv_path, newline="", encoding="utf-8-sig") as f:  # -sig: a spreadsheet's byte-order mark
             reader = csv.DictReader(f)
             if reader.fieldnames is None or not {"id", "type"} <= set(reader.fieldnames):
                 raise DataError(csv_path, "header", "columns id,type", str(reader.fieldnames))

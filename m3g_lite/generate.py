@@ -90,7 +90,7 @@ def _shipped_vocab():
 def speech_inputs(wav, transcript: str | None = None, textgrid=None, vocab=None, min_frames: int = 8) -> SpeechInputs:
     """Features of a speech file (any rate: resampled to 16 kHz) and its words, per motion frame."""
     from .audio import frame_features, load_audio
-    from .text import check_duration, read_textgrid, word_indices_per_frame
+    from .text import check_duration, read_textgrid, word_indices_per_frame, word_tier
 
     vocab = vocab or _shipped_vocab()
     path = Path(wav) if isinstance(wav, (str, Path)) else None
@@ -112,7 +112,7 @@ def speech_inputs(wav, transcript: str | None = None, textgrid=None, vocab=None,
     if textgrid is not None:
         tiers = read_textgrid(textgrid)
         check_duration(tiers, len(samples) / sr, textgrid)
-        intervals, mode = tiers["words" if "words" in tiers else next(iter(tiers))], "textgrid"
+        intervals, mode = word_tier(tiers, textgrid), "textgrid"
     elif transcript is not None and transcript.strip():
         from .align import align_transcript
 

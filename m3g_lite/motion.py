@@ -59,8 +59,8 @@ def _check_array(a, shape, field, path, dtype_kind="f"):
     if a.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, a.shape)):
         want = "(" + ", ".join("T" if s is None else str(s) for s in shape) + ")"
         raise DataError(path, field, f"an array of shape {want}", f"shape {a.shape}")
-    if dtype_kind == "f" and not np.issubdtype(a.dtype, np.number):
-        raise DataError(path, field, "numbers", f"dtype {a.dtype}")
+    if dtype_kind == "f" and not np.issubdtype(a.dtype, np.floating):  # int16 poses would be whole radians
+        raise DataError(path, field, "floating-point numbers", f"dtype {a.dtype}")
     if a.size and not np.isfinite(a).all():
         bad = np.argwhere(~np.isfinite(a))[0]
         raise DataError(path, field, "finite values", f"NaN or inf at index {tuple(int(i) for i in bad)}")
@@ -121,12 +121,16 @@ class Motion:
         resamples it to 30 fps (rotations by quaternion slerp, the rest linearly).
         """
         path = Path(path)
-        if not path.exists():
-            raise DataError(path, "file", "a BEAT2 motion .npz", "no such file")
+        if not path.is_file():
+            raise DataError(path, "file", "a BEAT2 motion .npz", "a folder" if path.is_dir() else "no such file")
+        with open(path, "rb") as f:
+            magic = f.read(6)
+        if magic[:4] != b"PK\x03\x04" and magic != b"\x93NUMPY":  # neither a zip (npz) nor an npy
+            raise DataError(path, "file", "a BEAT2 .npz archive (numpy savez)", f"a file starting {magic!r}, not numpy's")
         try:
             data = np.load(path, allow_pickle=False)
-        except Exception as e:  # zip errors, pickled objects, truncated files
-            raise DataError(path, "file", "a readable .npz (numpy savez) without pickled objects", repr(e)) from None
+        except Exception as e:  # zip errors, truncated files
+            raise DataError(path, "file", "a readable .npz (numpy savez)", f"{type(e).__name__}: {e}") from None
         if not isinstance(data, np.lib.npyio.NpzFile):  # a single array (.npy) under an .npz name
             raise DataError(path, "file", "a BEAT2 .npz archive of named arrays (numpy savez)",
                             f"one array of shape {np.shape(data)} (a .npy file)")
@@ -134,12 +138,22 @@ class Motion:
             missing = [k for k in _BEAT2_KEYS if k not in data.files]
             if missing:
                 raise DataError(path, missing[0], f"the BEAT2 keys {list(_BEAT2_KEYS)}", f"missing {missing}; keys {data.files}")
-            arrays = {k: data[k] for k in data.files}
+            arrays = {}
+            for k in (*_BEAT2_KEYS, "gender"):  # only what is used: another key may hold anything
+                if k in data.files:
+                    try:
+                        arrays[k] = data[k]
+                    except ValueError:  # an object array: numpy would need pickle, which is never allowed here
+                        raise DataError(path, k, "an array of numbers or text", "pickled Python objects "
+                                        "(refused: loading them would run code from the file)") from None
         fps_arr = arrays["mocap_frame_rate"]
         try:
-            fps = int(np.asarray(fps_arr).reshape(-1)[0])
-        except (ValueError, IndexError):
+            fps_f = float(np.asarray(fps_arr).reshape(-1)[0])
+        except (ValueError, IndexError, TypeError):
             raise DataError(path, "mocap_frame_rate", "an integer frame rate", repr(fps_arr)) from None
+        if not np.isfinite(fps_f) or fps_f <= 0 or abs(fps_f - round(fps_f)) > 1e-6:  # 29.97 is not 29
+            raise DataError(path, "mocap_frame_rate", "a whole number of frames per second", repr(fps_f))
+        fps = int(round(fps_f))
         poses = _check_array(arrays["poses"], (None, NUM_JOINTS * 3), "poses", path)
         gender = str(arrays["gender"]) if "gender" in arrays else "neutral"
         kw = dict(expressions=arrays["expressions"], trans=arrays["trans"], betas=arrays["betas"], gender=gender, source=str(path))

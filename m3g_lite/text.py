@@ -32,7 +32,7 @@ from .errors import DataError
 from .fileio import atomic_write
 from .paths import ASSETS
 
-__all__ = ["Interval", "Tiers", "read_textgrid", "write_textgrid", "check_duration",
+__all__ = ["Interval", "Tiers", "read_textgrid", "write_textgrid", "word_tier", "check_duration",
            "words_per_frame", "word_indices_per_frame", "frame_word_embeddings",
            "WordVectors", "Lookup", "normalise_word", "SILENCE", "UNKNOWN", "WORD_VECTORS_PATH"]
 
@@ -236,6 +236,16 @@ def write_textgrid(path: str | Path, tiers: Tiers, xmax: float | None = None) ->
     with atomic_write(path, "w") as f:
         f.write("\n".join(lines) + "\n")
     return path
+
+
+def word_tier(tiers: Tiers, path: str | Path | None = None) -> list[Interval]:
+    """The word intervals of a TextGrid: its "words" tier (BEAT2's name), or its only tier. A TextGrid with
+    several tiers and none named "words" is an error naming them: taking the first could read phones as words."""
+    if "words" in tiers:
+        return tiers["words"]
+    if len(tiers) == 1:
+        return next(iter(tiers.values()))
+    raise DataError(path, "tiers", "a tier named 'words' (or a single tier)", f"tiers {list(tiers)}")
 
 
 def check_duration(tiers: Tiers, duration_s: float, path: str | Path | None = None,

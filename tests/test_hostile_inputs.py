@@ -102,3 +102,30 @@ def test_bad_input_is_one_clear_line(row, tmp_path, capsys):
     assert fragment.format(**fill) in err, err
     assert err.count("\n") == 1 and err.startswith("error: "), f"not one line: {err!r}"
     assert sorted(p.name for p in tmp_path.iterdir()) == before and file.read_text() == "keep me\n"  # nothing written
+
+
+def test_textgrid_without_a_words_tier_is_named_not_guessed(tmp_path, capsys):
+    """Several tiers and none called "words": an error naming them (the first tier could be phones)."""
+    import soundfile as sf
+
+    from m3g_lite.text import write_textgrid
+
+    end = sf.info(str(WAV)).duration  # the TextGrid must cover the audio, or that error comes first
+    tg = write_textgrid(tmp_path / "x.TextGrid", {"phones": [(0.0, 0.5, "HH")], "notes": [(0.0, 0.5, "x")]}, xmax=end)
+    code = main(["generate", str(WAV), "-o", str(tmp_path / "g.npz"), "--textgrid", str(tg)])
+    err = capsys.readouterr().err
+    assert code == 2 and "expected a tier named 'words' (or a single tier), got tiers ['phones', 'notes']" in err
+    assert not (tmp_path / "g.npz").exists()
+
+
+def test_split_file_saved_by_a_spreadsheet_is_read(tmp_path):
+    """A UTF-8 byte-order mark before the header (Excel's "CSV UTF-8") is not a broken header."""
+    import shutil
+
+    from m3g_lite.data import Beat2Folder
+
+    folder = tmp_path / "beat2"
+    shutil.copytree(DATA / "slice", folder)
+    text = (folder / "train_test_split.csv").read_text()
+    (folder / "train_test_split.csv").write_bytes("\ufeff".encode() + text.encode())
+    assert Beat2Folder(folder).split_of == Beat2Folder(DATA / "slice").split_of

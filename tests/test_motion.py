@@ -121,8 +121,25 @@ def test_missing_and_corrupt_files(tmp_path):
     with pytest.raises(DataError, match="no such file"):
         Motion.load(tmp_path / "nope.npz")
     (tmp_path / "junk.npz").write_bytes(b"not a zip")
-    with pytest.raises(DataError, match="junk.npz.*readable"):
+    with pytest.raises(DataError, match="junk.npz.*not numpy's") as e:
         Motion.load(tmp_path / "junk.npz")
+    assert "allow_pickle" not in str(e.value) and "unsafe" not in str(e.value)  # never advice to load unsafely
+    (tmp_path / "cut.npz").write_bytes(b"PK\x03\x04" + b"\0" * 20)  # a zip header, then nothing
+    with pytest.raises(DataError, match="cut.npz.*readable"):
+        Motion.load(tmp_path / "cut.npz")
+
+
+def test_npz_checks_only_what_it_uses(tmp_path):
+    """An extra key holding pickled objects is never read; one in a used key is refused by name; 29.97 fps and
+    integer poses are refused, not truncated or taken as radians."""
+    path = _write(tmp_path / "extra.npz", notes=np.array([{"a": 1}], dtype=object))
+    assert len(Motion.load(path)) == 10
+    with pytest.raises(DataError, match="'gender'.*pickled"):
+        Motion.load(_write(tmp_path / "g.npz", gender=np.array([{"a": 1}], dtype=object)))
+    with pytest.raises(DataError, match="'mocap_frame_rate'.*whole number.*29.97"):
+        Motion.load(_write(tmp_path / "ntsc.npz", mocap_frame_rate=np.array(29.97)))
+    with pytest.raises(DataError, match="'poses'.*floating-point"):
+        Motion.load(_write(tmp_path / "int.npz", poses=np.zeros((10, 165), np.int16)))
 
 
 def test_other_frame_rate_resamples_on_request(tmp_path):
