@@ -88,10 +88,33 @@ def _check_samples(x: np.ndarray, path) -> None:
         raise DataError(path, "samples", "finite values", got=f"{n_nan} NaN and {int(bad.sum()) - n_nan} inf")
 
 
+def _check_wav_length(path: Path) -> None:
+    """A WAV whose header promises more sample data than the file holds was cut short (a copy stopped
+    early): libsndfile reads what is there without a word, so the header is read here."""
+    with open(path, "rb") as f:
+        head = f.read(12)
+        if head[:4] != b"RIFF" or head[8:12] != b"WAVE":
+            return
+        size = path.stat().st_size
+        while True:
+            chunk = f.read(8)
+            if len(chunk) < 8:
+                return
+            n = int.from_bytes(chunk[4:8], "little")
+            if chunk[:4] == b"data":
+                have = size - f.tell()
+                if n != 0xFFFFFFFF and n > have:  # 0xFFFFFFFF: a streamed file that does not know its length
+                    raise DataError(path, "data", f"{n} bytes of samples, as its header says",
+                                    f"{have} bytes: the file is cut short ({have / max(n, 1):.0%} of it)")
+                return
+            f.seek(n + (n & 1), 1)  # chunks are padded to an even length
+
+
 def _read_file(path: Path) -> tuple[np.ndarray, int]:
     """(N,) mono samples and rate. soundfile first; librosa (audioread) after."""
     if not path.is_file():
-        raise DataError(path, "file", "an existing audio file", got="no such file")
+        raise DataError(path, "file", "an audio file", got="a folder" if path.is_dir() else "no such file")
+    _check_wav_length(path)
     try:
         x, sr = sf.read(str(path), dtype="float32", always_2d=True)  # (N, C)
         return _mono(x, path, channel_axis=1), int(sr)

@@ -89,6 +89,7 @@ class TrainResult(NamedTuple):
     steps_done: int            # the step the model is at (== cfg.steps unless interrupted)
     seconds: float             # wall time of this call (0 when nothing was left to train)
     checkpoint: Path | None    # where the final state was saved, if anywhere
+    steps_run: int = 0         # the steps this call ran (steps_done minus where a resumed run started)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -310,7 +311,7 @@ def train(model: nn.Module, train_data, val_data=None, cfg: TrainConfig = TrainC
         step_loss = ddp
     else:
         step_loss = _LossModule(model)
-    start = time.perf_counter()
+    start, first_step = time.perf_counter(), step
     model.train()
     try:
         while step < cfg.steps:
@@ -354,7 +355,7 @@ def train(model: nn.Module, train_data, val_data=None, cfg: TrainConfig = TrainC
 
         dist.barrier()  # the checkpoint is complete before any process goes on
     model.cpu().eval()  # evaluation, generation and notebooks run on the cpu
-    return TrainResult(history, step, seconds, checkpoint)
+    return TrainResult(history, step, seconds, checkpoint, step - first_step)
 
 
 def _resolve_device(name: str) -> torch.device:

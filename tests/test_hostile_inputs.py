@@ -129,3 +129,40 @@ def test_split_file_saved_by_a_spreadsheet_is_read(tmp_path):
     text = (folder / "train_test_split.csv").read_text()
     (folder / "train_test_split.csv").write_bytes("\ufeff".encode() + text.encode())
     assert Beat2Folder(folder).split_of == Beat2Folder(DATA / "slice").split_of
+
+
+def test_a_wav_cut_short_is_named_not_shortened(tmp_path, capsys):
+    """A copy that stopped early: the header says 17.5 s, the file holds about a third. Not 6 s of motion."""
+    cut = tmp_path / "cut.wav"
+    cut.write_bytes(WAV.read_bytes()[:200_000])
+    code = main(["generate", str(cut), "-o", str(tmp_path / "g.npz")])
+    err = capsys.readouterr().err
+    assert code == 2 and "field 'data'" in err and "the file is cut short" in err and err.count("\n") == 1
+    assert not (tmp_path / "g.npz").exists()
+
+
+def test_interrupted_training_is_one_line_and_resumes(tmp_path, capsys, monkeypatch):
+    """Ctrl-C during training: the checkpoint is saved, one line says so, exit code 130; the next run
+    resumes and its summary counts only the steps it ran."""
+    from m3g_lite import train as T
+
+    real = T.epoch_batches
+
+    def interrupt_after(n):
+        def batches(*a, **k):
+            for i, b in enumerate(real(*a, **k)):
+                if i == n:
+                    raise KeyboardInterrupt
+                yield b
+        return batches
+
+    out = tmp_path / "tok.pt"
+    args = ["train-tokenizer", "--data", str(DATA / "slice"), "--parts", "upper", "--steps", "6", "--threads", "1",
+            "-o", str(out)]
+    monkeypatch.setattr(T, "epoch_batches", interrupt_after(4))
+    assert main(args) == 130
+    err = capsys.readouterr()
+    assert "interrupted at step 4: saved" in err.out and err.err.count("\n") == 1 and "Traceback" not in err.err
+    monkeypatch.setattr(T, "epoch_batches", real)
+    assert main(args) == 0
+    assert "to step 6 (2 steps this run)" in capsys.readouterr().out

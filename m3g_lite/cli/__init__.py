@@ -44,3 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     except DataError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # training has saved its checkpoint by now (m3g_lite.train.train)
+        print(f"interrupted: {args.verb} stopped; a training verb resumes from its saved checkpoint when run again",
+              file=sys.stderr)
+        return 130

@@ -61,6 +61,9 @@ def training(p: argparse.ArgumentParser, steps_default: int):
     threads(p)
     device(p)
     speakers(p)
+    p.add_argument("--save-every", type=V.whole(0), default=0,
+                   help="also save the checkpoint every N steps (default 0: at the end and on Ctrl-C); a long run "
+                        "killed or pre-empted then resumes from the last save (a multiple of 50 resumes exactly)")
     json_flag(p)
 
 

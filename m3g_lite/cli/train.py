@@ -12,6 +12,11 @@ from . import options
 from . import values as V
 
 
+def _ran(res) -> str:
+    """'420 steps this run', or how far a resumed run got: the summary never credits a run with earlier steps."""
+    return f"{res.steps_run} steps this run" if res.steps_run != res.steps_done else "all in this run"
+
+
 def _ship(path, model, cfg) -> None:
     """Rewrite a finished checkpoint with weights, statistics and configs only (no optimizer state): about a
     third of the size, and it cannot be resumed."""
@@ -31,7 +36,7 @@ def _train_tokenizer(args) -> int:
     torch.set_num_threads(args.threads)
     data = tokenizer_data(args.data, speakers=args.speakers)
     cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed, threads=args.threads,
-                      device=args.device)
+                      device=args.device, save_every=args.save_every)
     t0 = time.perf_counter()
     tok, res = train_tokenizers(data, args.variant, args.granularities, tuple(args.parts), cfg,
                                 checkpoint=args.output, progress=None if not args.json else False)
@@ -39,7 +44,7 @@ def _train_tokenizer(args) -> int:
         _ship(args.output, tok, cfg)
     scores = evaluate_tokenizers(tok, data.eval_motions)
     figures = {"variant": args.variant, "granularities": 1 if args.variant == "vqvae" else args.granularities,
-               "steps": res.steps_done, "train_seconds": round(res.seconds, 1),
+               "steps": res.steps_done, "steps_run": res.steps_run, "train_seconds": round(res.seconds, 1),
                "total_seconds": round(time.perf_counter() - t0, 1), "held_out": data.how, "checkpoint": str(args.output),
                "jrmse": {p: s["jrmse"] for p, s in scores.items()},
                "angle_deg": {p: s["angle_deg"] for p, s in scores.items() if p != "global"}}
@@ -48,7 +53,8 @@ def _train_tokenizer(args) -> int:
     else:
         from ..metrics import format_jrmse
 
-        print(f"trained {args.variant} (G={figures['granularities']}) for {res.steps_done} steps in {res.seconds:.0f} s; "
+        print(f"trained {args.variant} (G={figures['granularities']}) to step {res.steps_done} ({_ran(res)}) in "
+              f"{res.seconds:.0f} s; "
               f"held out: {data.how}; checkpoint {args.output}")
         for p, s in scores.items():
             print("  " + format_jrmse(p, s["jrmse"]) + ("" if p == "global" else f", mean angle {s['angle_deg']:.2f} deg"))
@@ -66,7 +72,7 @@ def _train_predictor(args) -> int:
     data = predictor_data(args.data, speakers=args.speakers)
     tok = tokenizers_from_checkpoint(args.tokenizer)
     cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed, threads=args.threads,
-                      device=args.device)
+                      device=args.device, save_every=args.save_every)
     t0 = time.perf_counter()
     config = dataclasses.replace(ablation_config(args.ablation), coarse_input=args.coarse_input)
     model, res = train_predictor(data, tok, config, cfg, checkpoint=args.output,
@@ -74,14 +80,15 @@ def _train_predictor(args) -> int:
     if args.ship:
         _ship(args.output, model, cfg)
     acc = token_accuracy(model, data.val)
-    figures = {"ablation": args.ablation, "steps": res.steps_done, "train_seconds": round(res.seconds, 1),
+    figures = {"ablation": args.ablation, "steps": res.steps_done, "steps_run": res.steps_run,
+               "train_seconds": round(res.seconds, 1),
                "total_seconds": round(time.perf_counter() - t0, 1), "held_out": data.how,
                "checkpoint": str(args.output), "token_accuracy": acc,
                "final_loss": res.history[-1]["loss"] if res.history else None}
     if args.json:
         print(json.dumps(figures))
     else:
-        print(f"trained the predictor ({args.ablation}) for {res.steps_done} steps in {res.seconds:.0f} s; "
+        print(f"trained the predictor ({args.ablation}) to step {res.steps_done} ({_ran(res)}) in {res.seconds:.0f} s; "
               f"held out: {data.how}; checkpoint {args.output}")
         for p, a in acc.items():
             print(f"  {p:>5} token accuracy per granularity: " + ", ".join(f"{x:.3f}" for x in a))
@@ -102,7 +109,7 @@ def _train_feature_net(args) -> int:
     torch.manual_seed(args.seed)
     net = MotionAutoencoder().fit_stats([c.motion for c in data.train.clips])
     cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed, threads=args.threads,
-                      device=args.device)
+                      device=args.device, save_every=args.save_every)
     res = train(net, data.train, None, cfg, checkpoint=args.output, progress=False)
     _ship(args.output, net, cfg)  # always: FGD's network is never resumed
     held = net.features(data.eval_motions)
@@ -110,10 +117,11 @@ def _train_feature_net(args) -> int:
         errs = [float(F.l1_loss(net(torch.from_numpy(m.to_features()[:len(m) // CROP * CROP, :330])[None]),
                                 torch.from_numpy(m.to_features()[:len(m) // CROP * CROP, :330])[None]))
                 for m in data.eval_motions]
-    figures = {"steps": res.steps_done, "train_seconds": round(res.seconds, 1), "final_loss": res.history[-1]["loss"],
+    figures = {"steps": res.steps_done, "steps_run": res.steps_run, "train_seconds": round(res.seconds, 1),
+               "final_loss": res.history[-1]["loss"],
                "held_out_l1": float(np.mean(errs)), "held_out_features": list(held.shape), "checkpoint": str(args.output)}
     print(json.dumps(figures) if args.json else
-          f"trained the FGD feature network {res.steps_done} steps in {res.seconds:.0f} s; held-out L1 "
+          f"trained the FGD feature network to step {res.steps_done} ({_ran(res)}) in {res.seconds:.0f} s; held-out L1 "
           f"{figures['held_out_l1']:.4f} (Rot6D units); {held.shape[0]} held-out feature vectors; {args.output}")
     return 0
 
