@@ -17,8 +17,10 @@ from .fileio import append_jsonl, read_jsonl
 from .metrics import TABLE_PARTS, jrmse, mean_angle_deg
 from .seedstats import seed_summary
 from .motion import Motion
-from .stage1 import (VARIANTS, TokenizerData, load_or_train_tokenizers, tokenizer_data,  # noqa: F401 (re-exported)
-                     tokenizers_from_checkpoint, tokenizers_from_config, train_tokenizers, variant_config)
+# stage 1's names, re-exported: the notebooks import them from here
+from .stage1 import (TOKENIZER_STEPS, VARIANTS, TokenizerData, load_or_train_tokenizers,  # noqa: F401
+                     tokenizer_data, tokenizers_from_checkpoint, tokenizers_from_config, train_tokenizers,
+                     variant_config)
 from .tokenizer import PART_NAMES, PartTokenizers
 from .train import TrainConfig
 
@@ -59,7 +61,7 @@ def series_health(tok: PartTokenizers, motions: list[Motion]) -> dict[str, dict[
 
 
 def run_ablation(root, parts=PART_NAMES, granularities=(4,), variants=VARIANTS,
-                 steps: int = 1000, seeds: int = 3, batch_size: int = 32, threads: int = 1,
+                 steps: int = TOKENIZER_STEPS, seeds: int = 3, batch_size: int = 32, threads: int = 1,
                  log=print, results: str | Path | None = None, save_dir: str | Path | None = None) -> dict:
     """Train and evaluate every (variant, G, seed); one row per part. The JSON the verb prints.
 

@@ -36,7 +36,7 @@ import numpy as np
 
 from .evaluate import CHECKPOINTS, METRICS, PAIRED, generate_for, paired_gap_test, score, summarize, test_clips
 from .fileio import append_jsonl, read_jsonl
-from .stage2 import ABLATIONS, DEVIATIONS
+from .stage2 import ABLATIONS, DEVIATIONS, PREDICTOR_STEPS
 
 __all__ = ["ROWS", "TOKENIZER_ROWS", "SWEEP_DIR", "run_generation_ablation", "load_results", "summarize_ablation"]
 
@@ -68,7 +68,7 @@ def load_results(path, steps: int | None = None, gen_seeds: int | None = None) -
     return [r for (a, s, g), r in last.items() if (a, s) in done]
 
 
-def run_generation_ablation(root, rows=None, steps: int = 1000, seeds: int = 3, gen_seeds: int = 5,
+def run_generation_ablation(root, rows=None, steps: int = PREDICTOR_STEPS, seeds: int = 3, gen_seeds: int = 5,
                             batch_size: int = 32, threads: int = 1, tokenizer=CHECKPOINTS / "tokenizer_mgvqvae.pt",
                             sweep_dir=SWEEP_DIR, results: str | Path | None = None,
                             log=lambda msg: None) -> list[dict]:

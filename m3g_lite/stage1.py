@@ -29,9 +29,10 @@ from .motion import Motion
 from .tokenizer import LEGACY_FIELDS, PART_NAMES, PartTokenizers, TokenizerConfig, part_config, vqvae_part_config
 from .train import TrainConfig, TrainResult, load_checkpoint, load_or_train, train
 
-__all__ = ["VARIANTS", "variant_config", "TokenizerData", "tokenizer_data", "train_tokenizers",
+__all__ = ["TOKENIZER_STEPS", "VARIANTS", "variant_config", "TokenizerData", "tokenizer_data", "train_tokenizers",
            "load_or_train_tokenizers", "tokenizers_from_checkpoint", "tokenizers_from_config"]
 
+TOKENIZER_STEPS = 1500  # the shipped tokenizers' recipe (scripts/train_checkpoints.sh); the CLI's default too
 VARIANTS = ("vqvae", "mgvqvae", "eq6-compensated", "eq6-literal", "plain-sum", "tcn-decoder")
 _VARIANT_FIELDS = {"mgvqvae": {}, "eq6-compensated": dict(scaled=True, scaled_init="compensated"),
                    "eq6-literal": dict(scaled=True, scaled_init="pytorch"), "plain-sum": dict(drop_fine=0.0),
@@ -86,7 +87,7 @@ def tokenizer_data(root, length: int = 64, stride: int = 20, max_train_clips: in
 
 
 def train_tokenizers(data: TokenizerData, variant: str = "mgvqvae", granularities: int = 4,
-                     parts=PART_NAMES, cfg: TrainConfig = TrainConfig(steps=1000, batch_size=32),
+                     parts=PART_NAMES, cfg: TrainConfig = TrainConfig(steps=TOKENIZER_STEPS, batch_size=32),
                      checkpoint=None, progress=None, overrides=None) -> tuple[PartTokenizers, TrainResult]:
     """Build one variant's part tokenizers, fit their normalisation on the training windows, train.
 
@@ -100,7 +101,7 @@ def train_tokenizers(data: TokenizerData, variant: str = "mgvqvae", granularitie
 
 def load_or_train_tokenizers(checkpoint, data: TokenizerData | None = None, variant: str = "mgvqvae",
                              granularities: int = 4, parts=PART_NAMES,
-                             cfg: TrainConfig = TrainConfig(steps=1000, batch_size=32)) -> PartTokenizers:
+                             cfg: TrainConfig = TrainConfig(steps=TOKENIZER_STEPS, batch_size=32)) -> PartTokenizers:
     """The notebooks' one call: the shipped tokenizer checkpoint if it fits, else train it (and save it).
 
     ``data`` is only needed when training; :func:`train_tokenizers` is what runs then.

@@ -33,8 +33,10 @@ from .text import WordVectors
 from .tokenizer import PartTokenizers
 from .train import TrainConfig, TrainResult, collate, load_checkpoint, train
 
-__all__ = ["ABLATIONS", "DEVIATIONS", "ablation_config", "PredictorData", "predictor_data", "TokenCache", "train_predictor",
+__all__ = ["PREDICTOR_STEPS", "ABLATIONS", "DEVIATIONS", "ablation_config", "PredictorData", "predictor_data", "TokenCache", "train_predictor",
            "load_or_train_m3g", "m3g_from_checkpoint", "token_accuracy", "majority_accuracy", "scored_tokens", "SPEECH"]
+
+PREDICTOR_STEPS = 1000  # the shipped predictors' recipe (scripts/train_predictor.sh); the CLI's default too
 
 # name -> the PredictorConfig switch it turns off (Table 3 of the paper)
 ABLATIONS = {
@@ -158,7 +160,7 @@ def _build(tokenizers: PartTokenizers, config: PredictorConfig, data: PredictorD
 
 
 def train_predictor(data: PredictorData, tokenizers: PartTokenizers, config: PredictorConfig = PredictorConfig(),
-                    cfg: TrainConfig = TrainConfig(steps=800, batch_size=32), checkpoint=None,
+                    cfg: TrainConfig = TrainConfig(steps=PREDICTOR_STEPS, batch_size=32), checkpoint=None,
                     progress=None) -> tuple[M3G, TrainResult]:
     """Build the M3G bundle, fit its audio statistics, cache the tokens, train the predictor."""
     torch.manual_seed(cfg.seed)
@@ -186,7 +188,7 @@ def m3g_from_checkpoint(path) -> M3G:
 
 def load_or_train_m3g(checkpoint, tokenizer_checkpoint, data: PredictorData | None = None,
                       config: PredictorConfig = PredictorConfig(),
-                      cfg: TrainConfig = TrainConfig(steps=800, batch_size=32)) -> M3G:
+                      cfg: TrainConfig = TrainConfig(steps=PREDICTOR_STEPS, batch_size=32)) -> M3G:
     """The notebooks' call: the shipped M3G checkpoint when it fits, else train one (needs ``data``)."""
     path = Path(checkpoint)
     if path.exists():

@@ -7,7 +7,8 @@ import sys
 from ..evaluate import METHODS, PAIRED
 from ..generation_ablation import ROWS, SWEEP_DIR
 from ..paths import CHECKPOINTS
-from ..stage1 import VARIANTS
+from ..stage1 import TOKENIZER_STEPS, VARIANTS
+from ..stage2 import PREDICTOR_STEPS
 from . import options
 from . import values as V
 
@@ -104,7 +105,7 @@ def register(sub) -> None:
                                    "clips, print a table (or with --json every figure).")
     options.data(p)
     options.parts(p)
-    options.steps(p, 1000, "optimizer steps per training")
+    options.steps(p, TOKENIZER_STEPS, "optimizer steps per training")
     options.batch_size(p)
     options.threads(p)
     options.json_flag(p)
@@ -154,7 +155,7 @@ def register(sub) -> None:
     p.add_argument("--tokenizer", default=str(CHECKPOINTS / "tokenizer_mgvqvae.pt"), type=V.input_file,
                    help="the tokenizer of the predictor-ablation rows")
     p.add_argument("--sweep-dir", default=str(SWEEP_DIR), help="where the tokenizer rows' checkpoints are")
-    options.steps(p, 1000, "training steps per model (the shipped predictor's; at 300 it does not yet follow the "
+    options.steps(p, PREDICTOR_STEPS, "training steps per model (the shipped predictor's; at 300 it does not yet follow the "
                            "speech, notebook 07)")
     options.seeds(p, 3, "training seeds")
     options.seeds(p, 5, "generation seeds per trained model (paper: 5)", flag="--gen-seeds")

@@ -6,8 +6,8 @@ import json
 import time
 
 from ..paths import CHECKPOINTS
-from ..stage1 import VARIANTS
-from ..stage2 import ABLATIONS, DEVIATIONS
+from ..stage1 import TOKENIZER_STEPS, VARIANTS
+from ..stage2 import ABLATIONS, DEVIATIONS, PREDICTOR_STEPS
 from . import options
 from . import values as V
 
@@ -130,7 +130,7 @@ def register(sub) -> None:
     p = sub.add_parser("train-tokenizer", help="train per-part tokenizers on a BEAT2-layout folder",
                        description="Train one tokenizer variant for each body part and save a checkpoint; "
                                    "prints the held-out JRMSE per part.")
-    options.training(p, steps_default=1000)
+    options.training(p, steps_default=TOKENIZER_STEPS)
     options.parts(p)
     p.add_argument("--variant", default="mgvqvae", choices=VARIANTS, help="which tokenizer (default mgvqvae)")
     options.granularities(p)
@@ -141,7 +141,7 @@ def register(sub) -> None:
     p = sub.add_parser("train-predictor", help="train the multi-granular token predictor on a BEAT2-layout folder",
                        description="Stage 2 of M3G: train the token predictor against a trained tokenizer "
                                    "checkpoint; prints held-out token accuracy per part and granularity.")
-    options.training(p, steps_default=800)
+    options.training(p, steps_default=PREDICTOR_STEPS)
     p.add_argument("--tokenizer", default=str(CHECKPOINTS / "tokenizer_mgvqvae.pt"), type=V.input_file,
                    help="tokenizer checkpoint (stage 1)")
     options.output(p, "where to save the M3G checkpoint (.pt); an existing one is resumed")

@@ -275,7 +275,7 @@ for p, (short, long_) in (("upper", ("beat", "phrase")), ("hands", ("word", "phr
 # information"), measure it on every run of the sweep (section 6 trains 5 seeds of this recipe and
 # keeps each checkpoint). `m3g_lite.robustness.sweep_health` does that once per kept run, on the
 # test clips and on the validation clips, and appends a row per run to
-# `results/tokenizer_sweep_health.jsonl`; here are the rows the sweep has so far, summarised over
+# `results/tokenizer_sweep_health.jsonl`; here are the sweep's rows, summarised over
 # seeds, then the hands' 8-frame series seed by seed with the two diagnostics of section 3.
 
 # %%
@@ -303,15 +303,16 @@ print(f"\nseeds whose every upper and hands series is alive (>= x{ALIVE}) on the
 # rule out (exercise 6 asks for a cure). The shipped tokenizer is the first seed whose every upper
 # and hands series is alive on the *validation* clips, a rule fixed before its test figures were read
 # (`scripts/train_checkpoints.sh`); sections 3-5 were measured on it, and these rows say how typical
-# it is. The other variants' rows (up to three seeds so far, `[k/n]` says) add two measured facts.
+# it is. The other variants' rows (three seeds each, `[k/n]` says) add two measured facts.
 # With Eq. 6's compensated start the upper body's 4- and 8-frame series end 1500 steps carrying
 # almost nothing (about x1.0 in every seed), while the literal reading, with the same codebook cures
 # and dropout, keeps nearly all its series alive (the exception, printed in brackets, is one seed's
 # upper 8-frame series): the start is not the whole story, and why the compensated one loses its
 # coarse series is still open. And without coarse-to-fine dropout (`plain-sum`) the hands' 2-, 4- and
 # 8-frame series carry nothing in every seed: the 1-frame series does all the work, which is what
-# the dropout is for. The granularity rows (two seeds each so far) add a third: with five series the
-# hands' 2- and 4-frame series are dead in both seeds, while every upper-body series stays alive.
+# the dropout is for. The granularity rows (three seeds each) add a third: with five series the
+# hands' 4-frame series is dead in all three seeds and its 2-frame series in two, while every upper-body
+# series stays alive.
 # More series than the hands need share the work unevenly, and some are left with none of it.
 
 # %% [markdown]
@@ -326,8 +327,8 @@ print(f"\nseeds whose every upper and hands series is alive (>= x{ALIVE}) on the
 # split and evaluated on its test clips, by the resumable sweep `scripts/tokenizer_sweep.sh`, which
 # appends each finished run to `results/tokenizer_sweep_*.jsonl`. At a given seed every variant sees
 # the same batches in the same order and starts from the same random numbers. The column `n` of the
-# summary says how many seeds each row has so far: the sweep takes hours on a 2-core CPU and is
-# filled in over several sessions.
+# summary says how many seeds each row has: the sweep takes hours on a 2-core CPU and was filled in
+# over several sessions (5 seeds for VQ-VAE and MGVQ-VAE, 3 for every other row).
 #
 # Under the variants, the floors of notebook 03 (computed here, in a few seconds), and a row that
 # flags any column which cannot rank the variants (its best variant is within 20 % of a constant).
@@ -482,9 +483,8 @@ print(f"ground truth bandwidth: {gt_bw:.1f} Hz (95 % of the velocity's power bel
 # fitted to the training motion's bandwidth (`m3g_lite/smoothing.py`, a named deviation).
 
 # %% [markdown]
-# **What reproduces and what does not, so far.** The printed lines are the evidence; this reads them
-# as of this execution (`n` in the summary says how many seeds each row has; the sweep resumes where it
-# stopped, and the rows with one seed print "no test").
+# **What reproduces and what does not.** The printed lines are the evidence; this reads them as of
+# this execution (`n` in the summary says how many seeds each row has).
 #
 # - **Table 4, MGVQ-VAE against VQ-VAE, 5 seeds:** the MGVQ-VAE's error is lower on the face, the
 #   upper body, the lower body and the translation, each significant (p < 0.05) with a large effect
@@ -508,12 +508,15 @@ print(f"ground truth bandwidth: {gt_bw:.1f} Hz (95 % of the velocity's power bel
 #   reconstructs face and upper body significantly better here, hands, lower body and translation
 #   within noise: the paper's largest Table 3 effect is not reproduced on this corpus's
 #   reconstruction (notebook 07 finds it in generation, on a paired metric).
-# - **Table 2, the number of granularities** (G = 4 has the MGVQ-VAE's 5 seeds, G = 1 three, the
-#   others two): one granularity against four is significantly worse on face and upper body; G = 2
-#   and G = 3 lie in between (higher than G = 4 on face, upper and lower body, significantly only on
-#   G = 3's lower body at two seeds); G = 5 ties G = 4 on every column (every p > 0.2). On the hands
-#   no count separates from another. So more granularities help up to four and the fifth adds
-#   nothing measurable, close to the paper's finding that G = 4 is best, with G = 5 a tie here
+# - **Table 2, the number of granularities** (G = 4 has the MGVQ-VAE's 5 seeds, every other count
+#   three): the face error falls with every granularity added up to four (G = 1, 2 and 3 each
+#   significantly above G = 4, p < 0.01), and so does the lower body's (G = 2 and G = 3 significantly
+#   above G = 4); on the upper body one granularity is significantly worse than four, two and three
+#   lie in between without a significant difference. G = 5 ties G = 4 on every column (every p > 0.25),
+#   and G = 4 has the lowest mean error on every column but the hands'.
+#   On the hands no count separates from another. So more granularities help up to four and the
+#   fifth adds nothing measurable, close to the paper's finding that G = 4 is best, with G = 5 a tie
+#   here
 #   rather than a loss. G = 1 *is* the VQ-VAE: with one series TransTCN has no transposed stage and
 #   the dropout nothing to drop, so its numbers equal the VQ-VAE's seed for seed.
 # - **Floors:** both tokenizers are far below the trivial floors in every column, so every column
@@ -572,8 +575,8 @@ explorer
 #   The shipped seed was picked by a rule on the validation clips.
 # - Tables 2-4 in miniature, with floors, Welch's test and Hedges' g: over 5 seeds the MGVQ-VAE beats
 #   the VQ-VAE significantly on face, upper body, lower body and translation, and not on the hands,
-#   where one seed at twice the steps points to under-training; the other rows fill in as the
-#   resumable sweep runs.
+#   where one seed at twice the steps points to under-training; more granularities help up to four
+#   (three seeds per count) and a fifth adds nothing measurable.
 # - Every tokenizer's reconstruction is about twice as jerky as the data. For the VQ-VAE that is
 #   quantisation (its decoder fed continuous latents is nearly as smooth as the data); the MGVQ-VAE
 #   is significantly smoother than the VQ-VAE; the recipe buys smoothness only with error (Eq. 7's
