@@ -7,6 +7,8 @@ limit, not the granularities. Resumable: each finished run appends one row to th
 rerun skips the runs already there. One torch thread: rows reproduce bit for bit.
 
     .venv/bin/python scripts/hands_capacity.py [--seeds 1] [--results results/tokenizer_hands_capacity.jsonl]
+    # the test at power: twice the steps, 5 seeds (about 12 minutes of one core per seed)
+    .venv/bin/python scripts/hands_capacity.py --settings "steps x2" --seeds 5 --results results/tokenizer_hands_steps.jsonl
 """
 import argparse
 import json
@@ -31,6 +33,8 @@ def main() -> int:
     ap.add_argument("--data", default="data_samples")
     ap.add_argument("--seeds", type=int, default=1)
     ap.add_argument("--results", default="results/tokenizer_hands_capacity.jsonl")
+    ap.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS),
+                    help="which settings to run (default: all)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     path = Path(args.results)
@@ -38,7 +42,7 @@ def main() -> int:
     done = {(r["variant"], r["setting"], r["seed"]) for r in rows}
     data = tokenizer_data(args.data)
     for seed in range(args.seeds):
-        for setting, (hidden, steps) in SETTINGS.items():
+        for setting, (hidden, steps) in ((k, SETTINGS[k]) for k in args.settings):
             for variant in ("vqvae", "mgvqvae"):
                 if (variant, setting, seed) in done:
                     continue
