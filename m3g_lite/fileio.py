@@ -14,12 +14,28 @@ import tempfile
 from pathlib import Path
 from typing import IO, Any, Iterator
 
+from .errors import DataError
+
 
 def _default_mode() -> int:
     """Permissions an ordinary ``open(..., "w")`` would give (mkstemp makes files private: 0600)."""
     umask = os.umask(0)
     os.umask(umask)
     return 0o666 & ~umask
+
+
+def _temporary(path: Path, prefix: str, suffix: str) -> tuple[int, str]:
+    """A temporary file beside ``path``; a folder in the way or a place the user cannot write to is an
+    error naming ``path`` (not the temporary name), before anything is written."""
+    if path.is_dir():
+        raise DataError(path, "file", "a file name to write", "a folder")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=prefix, suffix=suffix)
+    except OSError as e:
+        raise DataError(path, "file", "a place this user can write to", f"{type(e).__name__}: {e.strerror}") from None
+    os.chmod(tmp, _default_mode())
+    return fd, tmp
 
 
 @contextlib.contextmanager
@@ -30,9 +46,7 @@ def atomic_write(path: str | Path, mode: str = "wb", suffix: str | None = None) 
     writers look at it); by default it is the target's own suffix.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix if suffix is not None else path.suffix + ".tmp")
-    os.chmod(tmp, _default_mode())
+    fd, tmp = _temporary(path, f".{path.name}.", suffix if suffix is not None else path.suffix + ".tmp")
     try:
         with os.fdopen(fd, mode) as f:
             yield f
@@ -53,10 +67,8 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     It is renamed onto ``path`` only if the block finishes without an error.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.tmp.", suffix=path.suffix)
+    fd, tmp = _temporary(path, f".{path.stem}.tmp.", path.suffix)
     os.close(fd)
-    os.chmod(tmp, _default_mode())
     tmp_path = Path(tmp)
     try:
         yield tmp_path

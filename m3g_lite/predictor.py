@@ -394,6 +394,10 @@ class M3G(nn.Module):
         from .text import WordVectors
 
         table = np.asarray(word_table if word_table is not None else WordVectors.load().weights, np.float32)
+        missing = [p for p in BODY_PARTS if p not in tokenizers.parts]
+        if missing:  # the body stream's hints (Eq. 9) are the three body parts' features
+            raise DataError(None, "tokenizers", f"tokenizers of every body part {list(BODY_PARTS)} (the body "
+                            "stream's hints read all three)", f"parts {list(tokenizers.parts)}")
         c = config or PredictorConfig()
         tc = {p: cfg for p, cfg in tokenizers.config.parts}
         G, K, D = {cfg.granularities for cfg in tc.values()}, {cfg.codebook_size for cfg in tc.values()}, \

@@ -166,3 +166,31 @@ def test_interrupted_training_is_one_line_and_resumes(tmp_path, capsys, monkeypa
     monkeypatch.setattr(T, "epoch_batches", real)
     assert main(args) == 0
     assert "to step 6 (2 steps this run)" in capsys.readouterr().out
+
+
+def test_writes_name_the_users_path_not_a_temporary_one(tmp_path):
+    """A folder where a file should go, or a folder that cannot be created: the error names the target."""
+    from m3g_lite.errors import DataError
+    from m3g_lite.fileio import atomic_write
+
+    (tmp_path / "out.npz").mkdir()
+    with pytest.raises(DataError, match=r"out\.npz.*expected a file name to write, got a folder"):
+        with atomic_write(tmp_path / "out.npz") as f:
+            f.write(b"x")
+    blocker = tmp_path / "file"
+    blocker.write_text("keep me\n")
+    with pytest.raises(DataError, match=r"file/sub/x\.pt.*a place this user can write to") as e:
+        with atomic_write(blocker / "sub" / "x.pt") as f:
+            f.write(b"x")
+    assert ".tmp" not in str(e.value) and blocker.read_text() == "keep me\n"
+
+
+def test_a_tokenizer_of_some_parts_is_refused_by_train_predictor(tmp_path, capsys):
+    tok = tmp_path / "upper.pt"
+    assert main(["train-tokenizer", "--data", str(DATA / "slice"), "--parts", "upper", "--steps", "1", "--threads", "1",
+                 "--json", "-o", str(tok)]) == 0
+    capsys.readouterr()
+    code = main(["train-predictor", "--data", str(DATA / "slice"), "--tokenizer", str(tok), "-o", str(tmp_path / "m.pt")])
+    err = capsys.readouterr().err
+    assert code == 2 and "upper.pt: field 'parts': expected tokenizers of every body part" in err and "['upper']" in err
+    assert not (tmp_path / "m.pt").exists()
