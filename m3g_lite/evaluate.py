@@ -250,6 +250,9 @@ def evaluate_methods(clips: list[Clip], wavs: list, model: M3G, baseline: M3G | 
         floor = training_mean(train_motions)
     rows = []
     for method in methods:
+        if method == "mismatched audio" and len(clips) < 2:  # another clip's speech: there is none
+            log("mismatched audio: skipped, it needs at least two held-out clips (with one it is the model itself)")
+            continue
         runs = [0] if method in DETERMINISTIC else range(seeds)
         for s in runs:
             t0 = time.perf_counter()

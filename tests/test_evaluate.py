@@ -134,3 +134,14 @@ def test_a_new_column_is_one_registry_entry(monkeypatch):
     table = E.format_table(summary, metrics=("Frames",))
     assert "Frames x1e+01" in table and "higher is better" in table and "Frames frames" in table
     assert E.format_metric("Frames", 51.0).startswith("Frames 5.100 (x1e1, frames")
+
+
+def test_mismatched_audio_needs_two_clips(tiny_m3g):
+    """With one held-out clip there is no other clip's speech: the row is skipped and the log says why."""
+    from m3g_lite.data import Beat2Folder
+    from m3g_lite.evaluate import evaluate_methods
+
+    clip = Beat2Folder(Path(__file__).resolve().parent.parent / "data_samples" / "slice").clips()[0]
+    said = []
+    rows = evaluate_methods([clip], [clip.wav_path], tiny_m3g(), methods=["mismatched audio"], log=said.append)
+    assert rows == [] and "needs at least two held-out clips" in said[0]
