@@ -135,7 +135,7 @@ def read_textgrid(path: str | Path) -> Tiers:
         raise DataError(path, "file", "a Praat TextGrid", got="an empty file")
     r = _Reader(path, _tokens(text))
     header = [t.value for t in r.toks[:2]]
-    if header != ["ooTextFile", "TextGrid"]:
+    if header not in (["ooTextFile", "TextGrid"], ["ooTextFile short", "TextGrid"]):  # the second: older Praat
         raise DataError(path, "header", 'File type = "ooTextFile" and Object class = "TextGrid"',
                         got=repr(text.strip().splitlines()[0][:80]))
     r.i = 2

@@ -79,6 +79,16 @@ def test_short_format_and_points(tmp_path):
     assert_tiers_close(again, tiers)  # the point tier stays a point tier
 
 
+def test_legacy_short_header(tmp_path):
+    """Older Praat versions wrote the short format with the header 'File type = "ooTextFile short"'."""
+    path = tmp_path / "legacy.TextGrid"
+    lines = SHORT.splitlines()
+    assert lines[0] == 'File type = "ooTextFile"'
+    path.write_text("\n".join(['File type = "ooTextFile short"', *lines[1:]]) + "\n")
+    (tmp_path / "short.TextGrid").write_text(SHORT)
+    assert text.read_textgrid(path) == text.read_textgrid(tmp_path / "short.TextGrid")
+
+
 def test_utf16_file(tmp_path):
     path = tmp_path / "u16.TextGrid"
     path.write_bytes(SHORT.replace('"yes"', '"café"').encode("utf-16"))  # Praat's non-ASCII encoding
