@@ -262,8 +262,9 @@ class _MplScene:
         self.fig.clear()
 
 
-def _render(joints: np.ndarray, frame_ids, size, cam: Camera, backend: str) -> np.ndarray:
-    """(T, J, 3) joints -> (N, H, W, 3) uint8 for the given frame indices."""
+def _render_iter(joints: np.ndarray, frame_ids, size, cam: Camera, backend: str):
+    """(T, J, 3) joints -> the (H, W, 3) uint8 frames of the given indices, one at a time (one scene for
+    all of them): a video streams them to its encoder instead of holding the whole clip in memory."""
     w, h = _check_size(size)
     if len(joints) == 0:
         raise ValueError("cannot render an empty clip (0 frames)")
@@ -279,12 +280,21 @@ def _render(joints: np.ndarray, frame_ids, size, cam: Camera, backend: str) -> n
         scene = _VtkScene((w, h), floor_y, roots, cam)
     else:
         scene = _MplScene((w, h), floor_y, joints[frame_ids[0] if len(frame_ids) else 0], cam)
-    out = np.empty((len(frame_ids), h, w, 3), np.uint8)
     try:
-        for n, t in enumerate(frame_ids):
-            out[n] = scene.frame(joints[t], roots[t] if follow else centre)
+        for t in frame_ids:
+            yield scene.frame(joints[t], roots[t] if follow else centre)
     finally:
         scene.close()
+
+
+def _render(joints: np.ndarray, frame_ids, size, cam: Camera, backend: str) -> np.ndarray:
+    """(T, J, 3) joints -> (N, H, W, 3) uint8 for the given frame indices."""
+    w, h = _check_size(size)
+    if len(joints) == 0:
+        raise ValueError("cannot render an empty clip (0 frames)")
+    out = np.empty((len(frame_ids), h, w, 3), np.uint8)
+    for n, frame in enumerate(_render_iter(joints, frame_ids, size, cam, backend)):
+        out[n] = frame
     return out
 
 
@@ -420,10 +430,17 @@ def save_animation(motion, out_path, audio=None, fps: float | None = None, size=
     ext = out.suffix.lower()
     if ext not in (".gif", ".mp4"):
         raise DataError(out, "out", ".gif or .mp4", repr(out.suffix or "no extension"))
+    if every < 1:
+        raise ValueError(f"every must be >= 1, got {every}")
     if isinstance(motion, (list, tuple)):
         fps = float(fps or motion[0].fps / every)
         frames = render_side_by_side(motion, labels, size=size, every=every, camera=camera, backend=backend)
-    else:
+    elif ext == ".mp4":  # streamed to the encoder frame by frame: memory does not grow with the clip
+        fps = float(fps or motion.fps / every)
+        w, h = _check_size(size)
+        ids = list(range(0, len(motion), every))
+        frames = _Frames(_render_iter(motion.joints(), ids, size, camera or Camera(), backend), len(ids), h, w)
+    else:  # a GIF's palette is drawn from frames spread over the whole clip: it needs them all
         fps = float(fps or motion.fps / every)
         frames = render_frames(motion, size=size, every=every, camera=camera, backend=backend)
     with atomic_path(out) as tmp:
@@ -432,6 +449,16 @@ def save_animation(motion, out_path, audio=None, fps: float | None = None, size=
         else:
             _encode_mp4(frames, tmp, fps, audio)
     return out
+
+
+class _Frames:
+    """Frames to come, with the (N, H, W, 3) shape an array of them would have: what the MP4 encoder reads."""
+
+    def __init__(self, frames, n: int, h: int, w: int):
+        self._frames, self.shape = frames, (n, h, w, 3)
+
+    def __iter__(self):
+        return iter(self._frames)
 
 
 def show_animation(motion, audio=None, every: int = 2, size=SMALL_SIZE, camera: Camera | None = None,

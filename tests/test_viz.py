@@ -327,3 +327,33 @@ def test_side_by_side_panels_and_labels(tmp_path):
     assert not np.array_equal(frames[0, :, :160], frames[0, :, 160:])  # the poses differ
     out = save_animation([a, b], tmp_path / "pair.gif", size=(160, 128), backend="matplotlib", labels=["a", "b"])
     assert out.exists() and out.stat().st_size > 0
+
+
+def test_mp4_frames_are_streamed_and_the_bytes_are_those_of_the_whole_array(tmp_path):
+    """save_animation sends an MP4's frames to the encoder one by one (memory does not grow with the
+    clip); the file is byte for byte what encoding the array of all frames gives."""
+    import numpy as np
+
+    from m3g_lite import render as R
+    from m3g_lite.motion import Motion
+
+    m = Motion.rest(20)
+    m.poses[:, 19, 2] = np.linspace(0, 1.0, 20)  # bend the right elbow
+    kw = dict(size=(96, 96), backend="matplotlib")
+    streamed = R.save_animation(m, tmp_path / "s.mp4", every=2, **kw)
+    frames = R.render_frames(m, every=2, **kw)
+    R._encode_mp4(frames, tmp_path / "a.mp4", m.fps / 2)
+    assert streamed.read_bytes() == (tmp_path / "a.mp4").read_bytes()
+    seen = []
+    real = R._render_iter
+
+    def spy(*a, **k):
+        for f in real(*a, **k):
+            seen.append(f.nbytes)
+            yield f
+    R._render_iter = spy
+    try:
+        R.save_animation(m, tmp_path / "t.mp4", **kw)
+    finally:
+        R._render_iter = real
+    assert len(seen) == 20  # every frame came through the frame-by-frame generator

@@ -581,11 +581,14 @@ print(format_table(summarize(rows)))
 #
 # - **Table 3's predictor switches**, on the shipped tokenizer: `full`, and each of `no-text`,
 #   `no-tcn-view`, `no-full-body`, `no-separate-latents` turned off;
-# - **two deviations of m3g_lite's**, also on the shipped tokenizer: `frame-audio` adds each frame's
-#   fused audio to the body stream (Eq. 9 lets the body hear the speech only through one
-#   cross-attention whose queries carry nothing but their position), `seed-dropout` trains 30 % of
-#   the windows without their seed frames (generation's first window has no real seed). Do they
-#   make the body follow the speech better? The paired columns say;
+# - **four deviations of m3g_lite's** (notebook 06, section 6), also on the shipped tokenizer:
+#   `frame-audio` adds each frame's fused audio to the body stream (Eq. 9 lets the body hear the
+#   speech only through one cross-attention whose queries carry nothing but their position),
+#   `seed-dropout` trains 30 % of the windows without their seed frames (generation's first window
+#   has no real seed), `generated-seeds` gives 30 % of the windows the seed the model itself
+#   generates (as every generated window after the first gets), `band-audio` adds three band
+#   energies of the speech to onset and amplitude. Do they make the body follow the speech better?
+#   The paired columns say;
 # - **tokenizer rows**: the full predictor on another tokenizer of notebook 04's sweep:
 #   `no-transtcn` is Table 3's "w/o TransTCN" (the paper's largest effect), `G=1` .. `G=5` Table 2's
 #   generation metrics per number of granularities. These tokenizers are all sweep seed 0, and so is
@@ -703,22 +706,26 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #   error or changing Sync.
 # - **Ablations** (section 7; 1000 steps, the training seeds each row has so far, 5 generation
 #   seeds each): the significance lines are the evidence, and differences without a `*` are within
-#   seed-to-seed noise. Three readings, as of this execution. (1) *Without TransTCN* the predictor's
+#   seed-to-seed noise. Five readings, as of this execution. (1) *Without TransTCN* the predictor's
 #   motion stops following its speech: its gap test is the only one that is not significant, and
 #   its gap is far below `G=4`'s, trained on a tokenizer of the same seed, while its FGD is no
 #   worse: the paper's largest Table 3 effect shows up here on a paired metric, not on FGD (two
-#   seeds: a strong lead, not yet a test between the rows). (2) *Neither listening deviation helps
-#   the paired columns*: `frame-audio` lowers FGD and raises Diversity but makes the motion
-#   significantly jerkier; `seed-dropout` costs FGD; their gaps are within noise of `full`'s. Both
-#   stay off. (3) *The training seed matters as much as any switch*: `full`'s gap is far larger at
-#   training seed 0 (the shipped model) than at seed 1, so a claim about "the model" needs several
-#   trained models, which is why the unit of every test here is the trained model. (4) *Table 3's
-#   other switches* (`no-tcn-view`, `no-separate-latents`, one training seed each so far; `no-text`
-#   and `no-full-body` still to run): their gaps lie between `full`'s two seeds, so nothing can be
-#   read from them yet. (5) *Table 2's generation half* (the `G=` rows, two training seeds
+#   seeds: a strong lead, not yet a test between the rows). (2) *No listening deviation helps the
+#   paired columns*: `frame-audio` lowers FGD and raises Diversity but makes the motion
+#   significantly jerkier; `seed-dropout` costs FGD; `generated-seeds` and `band-audio` (one training
+#   seed each so far) have gaps of about 0.10, between `full`'s two seeds. None stays on. (3) *The
+#   training seed matters as much as any switch*: `full`'s gap is far larger at training seed 0 (the
+#   shipped model) than at seed 1, so a claim about "the model" needs several trained models, which
+#   is why the unit of every test here is the trained model. (4) *Table 3's other switches* (one
+#   training seed each so far): `no-tcn-view` and `no-separate-latents` have gaps between `full`'s
+#   two seeds; `no-text` has the largest gap of any row, with three times `full`'s FGD: without the
+#   words the body follows the audio at least as much, while its motion's distribution moves away
+#   from the data's (the paper's text path pays off in FGD, not in synchrony, at one seed);
+#   NO_FULL_BODY_READING (5) *Table 2's generation half* (the `G=` rows, two training seeds
 #   each): every count's motion follows its speech (every gap test p < 1e-4). Against `G=4` (same
 #   tokenizer seed), one and two granularities have smaller gaps and three and five about the same,
-#   within the seed-to-seed spread; `G=2` is the jerkiest row (its Accel `*` against `full`).
+#   within the seed-to-seed spread; `G=2` and `G=3` are significantly jerkier than `full` (Accel `*`),
+#   `G=2` the jerkiest row.
 #   The paper's peak at G = 4 is neither shown nor refuted at these counts of trained models.
 # - **BC** ranks jerky motion high; it cannot be read as "better" on its own.
 #
