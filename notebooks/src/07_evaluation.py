@@ -596,7 +596,7 @@ print(format_table(summarize(rows)))
 #   with `full` (whose tokenizer is sweep seed 1) to see what the tokenizer's seed alone does.
 #
 # The unit of each test is the trained model: a row's generation seeds are averaged first, and `n`
-# counts training seeds. `*`: Welch's p < 0.05 against `full`. The whole table is about 7 hours of
+# counts training seeds. `*`: Welch's p < 0.05 against `full`. The whole table is about 8 hours of
 # one core; rows fill in over sessions, and the first line printed says which are still to run.
 
 # %%
@@ -721,7 +721,9 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #   two seeds; `no-text` has the largest gap of any row, with three times `full`'s FGD: without the
 #   words the body follows the audio at least as much, while its motion's distribution moves away
 #   from the data's (the paper's text path pays off in FGD, not in synchrony, at one seed);
-#   NO_FULL_BODY_READING (5) *Table 2's generation half* (the `G=` rows, two training seeds
+#   `no-full-body` has twice `full`'s FGD and a gap like `full`'s mean: Eq. 15's full-body latent
+#   shows up in the distribution, not in the pairing. Both FGD leads are one trained model each,
+#   leads rather than tests. (5) *Table 2's generation half* (the `G=` rows, two training seeds
 #   each): every count's motion follows its speech (every gap test p < 1e-4). Against `G=4` (same
 #   tokenizer seed), one and two granularities have smaller gaps and three and five about the same,
 #   within the seed-to-seed spread; `G=2` and `G=3` are significantly jerkier than `full` (Accel `*`),
