@@ -30,7 +30,7 @@ from .errors import DataError
 from .predictor import M3G, PredictorConfig
 from .stage1 import tokenizers_from_checkpoint, tokenizers_from_config
 from .text import WordVectors
-from .tokenizer import PartTokenizers
+from .tokenizer import PartTokenizers, token_sizes
 from .train import TrainConfig, TrainResult, collate, load_checkpoint, train
 
 __all__ = ["PREDICTOR_STEPS", "ABLATIONS", "DEVIATIONS", "ablation_config", "PredictorData", "predictor_data", "TokenCache", "train_predictor",
@@ -112,8 +112,9 @@ def predictor_data(root, length: int = 64, stride: int = 20, vocab: WordVectors 
                         + (f" of speakers {speakers}" if speakers else ""), "none")
     spk = tuple(sorted({c.speaker if c.speaker is not None else 0 for c in train_clips}))
     # Held-out windows do not overlap; a held-out piece shorter than a window (the last 20 % of a
-    # short clip) shortens them all, to a multiple of 8 frames (the coarsest token).
-    val_len = max(8, min([length] + [len(c) for c in test]) // 8 * 8)
+    # short clip) shortens them all, to whole coarsest tokens of the default G (8 frames at G = 4).
+    m = token_sizes(PredictorConfig().granularities)[-1]
+    val_len = max(m, min([length] + [len(c) for c in test]) // m * m)
     return PredictorData(Windows(train_clips, length, stride, vocab=vocab),
                          Windows(test, val_len, val_len, vocab=vocab), test, spk, how, split)
 

@@ -61,7 +61,12 @@ from .skeleton import PARTS
 from .tcn import DECODERS, TCNEncoder
 
 __all__ = ["TokenizerConfig", "TokenizerOutput", "MGVQVAE", "VQVAE", "part_config", "vqvae_part_config",
-           "PartTokenizersConfig", "PartTokenizers", "PART_NAMES", "geodesic_loss", "token_lengths"]
+           "PartTokenizersConfig", "PartTokenizers", "PART_NAMES", "geodesic_loss", "token_sizes", "token_lengths"]
+
+
+def token_sizes(granularities: int) -> tuple[int, ...]:
+    """Frames per token of each series, 2^i for i = 0 .. G-1: (1, 2, 4, 8) at G = 4."""
+    return tuple(2 ** i for i in range(granularities))
 
 
 def token_lengths(T: int, granularities: int) -> list[int]:
@@ -127,7 +132,7 @@ class TokenizerConfig:
     @property
     def sizes(self) -> tuple[int, ...]:
         """Frames per token of each series: (1, 2, 4, 8) for G = 4 (the paper's size list)."""
-        return tuple(2 ** i for i in range(self.granularities))
+        return token_sizes(self.granularities)
 
     def quantizer_config(self) -> QuantizerConfig:
         """The ONE quantizer's config: every granularity is quantised against this codebook (Eq. 3)."""
