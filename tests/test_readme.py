@@ -56,6 +56,9 @@ def _argv(command: str, tmp_path: Path) -> list[str]:
             if out and out[-1] in INPUTS:
                 path.touch()
             w = str(path)
+        if out and out[-1] == "--save-dir" and not w.startswith(str(tmp_path)):  # a sweep's folder: made empty
+            (tmp_path / "sweep").mkdir(exist_ok=True)
+            w = str(tmp_path / "sweep")
         if out and out[-1] == "--device" and w.startswith("cuda"):
             import torch
 
