@@ -529,18 +529,19 @@ print(f"ground truth bandwidth: {gt_bw:.1f} Hz (95 % of the velocity's power bel
 #
 # The whole sweep is too long for a notebook; here is one cell of it, small: upper body only, 2
 # granularities against the VQ-VAE, 60 steps each, one seed. (Too short to decide anything: it
-# shows the machinery the sweep ran.)
+# shows the machinery the sweep ran.) The error is printed to one decimal: in one fresh-clone test
+# run the third decimal of this 60-step, 2-thread run came out one unit off the stored value, which
+# no rerun reproduced, so the digits that can move are not printed.
 
 # %%
 from m3g_lite.ablation import evaluate_tokenizers, train_tokenizers
-from m3g_lite.metrics import format_jrmse
 from m3g_lite.train import TrainConfig
 
 small = TrainConfig(steps=60, batch_size=16, log_every=30)
 for variant, g in (("vqvae", 1), ("mgvqvae", 2)):
     tok, res = train_tokenizers(data, variant, g, ("upper",), small)
     score = evaluate_tokenizers(tok, data.eval_motions[:1])["upper"]["jrmse"]
-    print(f"{variant:8s} G={g}: {format_jrmse('upper', score)} after {res.steps_done} steps")
+    print(f"{variant:8s} G={g}: upper JRMSE {score / 1e-2:.1f} x1e-2 (Rot6D MSE) after {res.steps_done} steps")
 
 # %% [markdown]
 # ## 8. Explore it yourself
