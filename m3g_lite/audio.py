@@ -28,7 +28,7 @@ import soundfile as sf
 from .errors import DataError
 from .fileio import atomic_write
 
-__all__ = ["SAMPLE_RATE", "FPS", "FEATURE_NAMES", "BAND_NAMES", "BAND_EDGES", "Audio", "load_audio", "n_motion_frames",
+__all__ = ["SAMPLE_RATE", "FPS", "FEATURE_NAMES", "BAND_NAMES", "BAND_EDGES", "AUDIO_DIMS", "Audio", "load_audio", "n_motion_frames",
            "frame_features", "onset_times", "mel_spectrogram", "write_wav", "warm_up"]
 
 SAMPLE_RATE = 16000  # BEAT2's wave16k/ folder: every clip is resampled to this
@@ -40,6 +40,7 @@ FEATURE_NAMES = ("onset", "amplitude")  # the two columns of frame_features: the
 # (the second formant: which vowel), above 2.4 kHz (fricatives and bursts: s, t, k).
 BAND_NAMES = ("band_low", "band_mid", "band_high")
 BAND_EDGES = (0, 16, 40, 64)  # mel band indices: BAND_NAMES[j] sums bands BAND_EDGES[j] .. BAND_EDGES[j+1]-1
+AUDIO_DIMS = (len(FEATURE_NAMES), len(FEATURE_NAMES) + len(BAND_NAMES))  # columns of frame_features: r, r + bands
 
 # Fine analysis grid: 160 samples = 10 ms at 16 kHz. A motion frame (33.3 ms)
 # always holds 3 or 4 of these, so pooling never meets an empty frame.

@@ -88,14 +88,14 @@ def onset_envelope(audio, n_frames: int | None = None, sr: int | None = None) ->
     already computed (T, C) frame features (:func:`m3g_lite.audio.frame_features`, C = 2 or 5 with the band
     energies; column 0, the onset, is taken).
     ``n_frames``: cut to (or pad with zeros to) that many frames."""
-    from .audio import SAMPLE_RATE, frame_features
+    from .audio import AUDIO_DIMS, SAMPLE_RATE, frame_features
 
     if isinstance(audio, str) or hasattr(audio, "__fspath__"):
         env = frame_features(audio)[:, 0].astype(np.float64)
     else:
         a = np.asarray(audio)
         if a.ndim == 2:
-            if a.shape[1] not in (2, 5):
+            if a.shape[1] not in AUDIO_DIMS:
                 raise ValueError("onset_envelope: frame features must be (T, 2) (onset, amplitude) or (T, 5) "
                                  f"(+ band energies), got {a.shape}")
             env = a[:, 0].astype(np.float64)

@@ -58,7 +58,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from .attention import SAN, TCAT, MultiGranularPositions, sinusoidal
-from .audio import BAND_NAMES, FEATURE_NAMES
+from .audio import AUDIO_DIMS  # PredictorConfig.audio_dim: onset and amplitude, + the band energies
 from .errors import DataError
 from .fileio import to_plain
 from .fusion import AudioTextFusion
@@ -68,13 +68,20 @@ from .tokenizer import PartTokenizers, token_lengths
 from .losses import LossOutput
 
 __all__ = ["PredictorConfig", "PredictorOutput", "mean_views", "MultiGranularTCN", "CoarseToFineHeads",
-           "TokenPredictor", "M3G", "BODY_PARTS", "SEED_FRAMES", "hint_dim"]
+           "TokenPredictor", "M3G", "BODY_PARTS", "SEED_FRAMES", "hint_dim", "require_body_parts"]
 
 SEED_FRAMES = 8  # Eq. 9: "the first 8 frames are set to be the ground truth"
 # The temperature scheduled sampling draws the coarse tokens at: generation's default for the coarse series
 # (m3g_lite.generate.DEFAULT_TEMPERATURE; tests/test_predictor.py keeps the two equal).
 SAMPLE_TEMPERATURE = 0.8
-AUDIO_DIMS = (len(FEATURE_NAMES), len(FEATURE_NAMES) + len(BAND_NAMES))  # PredictorConfig.audio_dim: r, r + bands
+
+
+def require_body_parts(tokenizers: PartTokenizers, path=None) -> None:
+    """A DataError (naming ``path``, the tokenizer checkpoint, when given) unless ``tokenizers`` has every body
+    part: the body stream's hints (Eq. 9) are the three body parts' features."""
+    if any(p not in tokenizers.parts for p in BODY_PARTS):
+        raise DataError(path, "parts", f"tokenizers of every body part {list(BODY_PARTS)} (the predictor's body "
+                        "stream reads all three)", f"parts {list(tokenizers.parts)} (train-tokenizer --parts)")
 
 
 def hint_dim() -> int:
@@ -394,10 +401,7 @@ class M3G(nn.Module):
         from .text import WordVectors
 
         table = np.asarray(word_table if word_table is not None else WordVectors.load().weights, np.float32)
-        missing = [p for p in BODY_PARTS if p not in tokenizers.parts]
-        if missing:  # the body stream's hints (Eq. 9) are the three body parts' features
-            raise DataError(None, "tokenizers", f"tokenizers of every body part {list(BODY_PARTS)} (the body "
-                            "stream's hints read all three)", f"parts {list(tokenizers.parts)}")
+        require_body_parts(tokenizers)
         c = config or PredictorConfig()
         tc = {p: cfg for p, cfg in tokenizers.config.parts}
         G, K, D = {cfg.granularities for cfg in tc.values()}, {cfg.codebook_size for cfg in tc.values()}, \

@@ -64,18 +64,14 @@ def _train_tokenizer(args) -> int:
 def _train_predictor(args) -> int:
     import torch
 
-    from ..errors import DataError
-    from ..motion import BODY_PARTS
+    from ..predictor import require_body_parts
     from ..stage1 import tokenizers_from_checkpoint
     from ..stage2 import ablation_config, predictor_data, token_accuracy, train_predictor
     from ..train import TrainConfig
 
     torch.set_num_threads(args.threads)
     tok = tokenizers_from_checkpoint(args.tokenizer)
-    missing = [p for p in BODY_PARTS if p not in tok.parts]
-    if missing:  # before loading any data
-        raise DataError(args.tokenizer, "parts", f"tokenizers of every body part {list(BODY_PARTS)} (the predictor's "
-                        "body stream reads all three)", f"parts {list(tok.parts)} (train-tokenizer --parts)")
+    require_body_parts(tok, args.tokenizer)  # before loading any data
     data = predictor_data(args.data, speakers=args.speakers)
     cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed, threads=args.threads,
                       device=args.device, save_every=args.save_every)
