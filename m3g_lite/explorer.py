@@ -115,7 +115,6 @@ class TokenizerExplorer:
 
     def update(self):
         import matplotlib.pyplot as plt
-        from IPython.display import display
 
         from .metrics import jrmse
         from .render import render_side_by_side

@@ -46,6 +46,8 @@ import numpy as np
 import threadpoolctl
 import torch
 
+from .bounds import DECODE_SIGMA as _SIGMA_RANGE
+from .bounds import SEED, TEMPERATURE
 from .errors import DataError
 from .motion import BODY_PARTS, FPS, Motion
 from .paths import CHECKPOINTS
@@ -182,6 +184,9 @@ def generate_motion(model: M3G, audio: np.ndarray, words: np.ndarray | None = No
     :mod:`m3g_lite.smoothing`; 0 decodes as the paper does). It changes no token: the window seeds
     are taken before it, so the same ``seed`` gives the same tokens at every ``decode_sigma``.
     """
+    temperature = TEMPERATURE.check("generate_motion: temperature", temperature)  # as --temperature
+    decode_sigma = _SIGMA_RANGE.check("generate_motion: decode_sigma", decode_sigma)
+    seed = SEED.check("generate_motion: seed", seed)
     c = model.config.predictor
     G, O = c.granularities, c.seed_frames
     m = 2 ** (G - 1)
@@ -260,6 +265,9 @@ def generate_reference(model: M3G, audio: np.ndarray, words: np.ndarray | None =
     else the mean pose of training held still). The windows' decoded outputs are cross-faded over the O
     frames they share, then low-passed (``decode_sigma``) and turned into a Motion.
     """
+    temperature = TEMPERATURE.check("generate_reference: temperature", temperature)
+    decode_sigma = _SIGMA_RANGE.check("generate_reference: decode_sigma", decode_sigma)
+    seed = SEED.check("generate_reference: seed", seed)
     c = model.config.predictor
     m = 2 ** (c.granularities - 1)
     O = -(-c.seed_frames // m) * m  # the seed frames rounded up to whole coarsest tokens

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .bounds import Whole
 from .errors import DataError
 from .fileio import atomic_path
 from .skeleton import FOOT_JOINTS, REST_JOINTS
@@ -267,7 +268,7 @@ def _render_iter(joints: np.ndarray, frame_ids, size, cam: Camera, backend: str)
     all of them): a video streams them to its encoder instead of holding the whole clip in memory."""
     w, h = _check_size(size)
     if len(joints) == 0:
-        raise ValueError("cannot render an empty clip (0 frames)")
+        raise DataError(None, "motion", "at least one frame to render", "0 frames")
     cam = cam or Camera()
     floor_y = _floor_height(joints)
     roots = joints[:, 0]  # (T, 3) pelvis
@@ -291,7 +292,7 @@ def _render(joints: np.ndarray, frame_ids, size, cam: Camera, backend: str) -> n
     """(T, J, 3) joints -> (N, H, W, 3) uint8 for the given frame indices."""
     w, h = _check_size(size)
     if len(joints) == 0:
-        raise ValueError("cannot render an empty clip (0 frames)")
+        raise DataError(None, "motion", "at least one frame to render", "0 frames")
     out = np.empty((len(frame_ids), h, w, 3), np.uint8)
     for n, frame in enumerate(_render_iter(joints, frame_ids, size, cam, backend)):
         out[n] = frame
@@ -306,8 +307,7 @@ def render_frames(motion, size=DEFAULT_SIZE, every: int = 1, camera: Camera | No
     once per process), ``"pyvista"`` (VTK, still only after the probe passed: never a crashed
     kernel) or ``"matplotlib"``. Same input, same pixels, run to run.
     """
-    if every < 1:
-        raise ValueError(f"every must be >= 1, got {every}")
+    Whole(1).check("render_frames: every", every)
     return _render(motion.joints(), list(range(0, len(motion), every)), size, camera or Camera(), backend)
 
 
@@ -430,8 +430,7 @@ def save_animation(motion, out_path, audio=None, fps: float | None = None, size=
     ext = out.suffix.lower()
     if ext not in (".gif", ".mp4"):
         raise DataError(out, "out", ".gif or .mp4", repr(out.suffix or "no extension"))
-    if every < 1:
-        raise ValueError(f"every must be >= 1, got {every}")
+    Whole(1).check("save_animation: every", every)
     if isinstance(motion, (list, tuple)):
         fps = float(fps or motion[0].fps / every)
         frames = render_side_by_side(motion, labels, size=size, every=every, camera=camera, backend=backend)

@@ -32,12 +32,22 @@ from .errors import DataError
 from .fileio import atomic_write
 from .paths import ASSETS
 
-__all__ = ["Interval", "Tiers", "read_textgrid", "write_textgrid", "word_tier", "check_duration",
+__all__ = ["Interval", "Tiers", "TextGrid", "read_textgrid", "write_textgrid", "word_tier", "check_duration",
            "words_per_frame", "word_indices_per_frame", "frame_word_embeddings",
            "WordVectors", "Lookup", "normalise_word", "SILENCE", "UNKNOWN", "WORD_VECTORS_PATH"]
 
 Interval = tuple[float, float, str]   # (start s, end s, text); a point is (t, t, mark)
 Tiers = dict[str, list[Interval]]     # {tier name: intervals in time order}
+
+
+class TextGrid(dict):
+    """What :func:`read_textgrid` returns: the tiers ({name: intervals}, compared as a plain dict) and the
+    file's own time span, ``xmin`` / ``xmax`` of its header (Praat's: every tier covers it)."""
+
+    def __init__(self, tiers: Tiers, xmin: float = 0.0, xmax: float | None = None):
+        super().__init__(tiers)
+        self.xmin = float(xmin)
+        self.xmax = float(xmax) if xmax is not None else max((iv[1] for ivs in tiers.values() for iv in ivs), default=0.0)
 
 SILENCE = 0   # vocabulary index of silence and padding (empty word)
 UNKNOWN = 1   # vocabulary index of a word the table does not hold
@@ -119,8 +129,9 @@ class _Reader:
         return int(x)
 
 
-def read_textgrid(path: str | Path) -> Tiers:
-    """Read a Praat TextGrid (long or short text format) into {tier: [(start, end, text)]}.
+def read_textgrid(path: str | Path) -> TextGrid:
+    """Read a Praat TextGrid (long or short text format) into {tier: [(start, end, text)]} (a :class:`TextGrid`,
+    which also keeps the header's xmin / xmax).
 
     Interval tiers give their intervals; point tiers ("TextTier") give (t, t, mark).
     Texts are returned as written (BEAT2: "" for silence). Raises DataError for a
@@ -139,8 +150,9 @@ def read_textgrid(path: str | Path) -> Tiers:
         raise DataError(path, "header", 'File type = "ooTextFile" and Object class = "TextGrid"',
                         got=repr(text.strip().splitlines()[0][:80]))
     r.i = 2
-    r.num("xmin")
-    r.num("xmax")
+    xmin, xmax = r.num("xmin"), r.num("xmax")
+    if not (math.isfinite(xmin) and math.isfinite(xmax) and xmax >= xmin):
+        raise DataError(path, "xmax", "finite header times with xmax >= xmin", got=f"xmin={xmin}, xmax={xmax}")
     flag = r._next("tiers?", "<exists> or <absent>")
     if flag.kind != "flag":
         raise DataError(path, "tiers?", "<exists> or <absent>", got=f"{flag.value!r} (line {flag.line})")
@@ -177,7 +189,7 @@ def read_textgrid(path: str | Path) -> Tiers:
                                 "intervals in time order, not overlapping", got=f"xmin={start}")
             items.append((start, end, label))
         tiers[name] = items
-    return tiers
+    return TextGrid(tiers, xmin, xmax)
 
 
 def _fmt(x: float) -> str:
@@ -251,8 +263,10 @@ def word_tier(tiers: Tiers, path: str | Path | None = None) -> list[Interval]:
 def check_duration(tiers: Tiers, duration_s: float, path: str | Path | None = None,
                    tol_s: float = 1 / 30) -> float:
     """Raise DataError if the TextGrid ends more than ``tol_s`` (one 30-fps frame)
-    before or after the audio; return the signed difference in seconds."""
-    end = max((iv[1] for ivs in tiers.values() for iv in ivs), default=0.0)
+    before or after the audio; return the signed difference in seconds. Its end is the header's ``xmax``
+    where the tiers come from a file (:class:`TextGrid`: trailing silence may have no interval), else the
+    latest interval end."""
+    end = tiers.xmax if isinstance(tiers, TextGrid) else max((iv[1] for ivs in tiers.values() for iv in ivs), default=0.0)
     diff = end - float(duration_s)
     if abs(diff) > tol_s:
         raise DataError(path, "xmax", f"within {tol_s:.4f} s of the audio duration {duration_s:.3f} s",

@@ -53,6 +53,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from .bounds import GRANULARITIES
 from .losses import LossOutput, geodesic_loss
 from .losses import weighted_l1 as _l1  # the name bench.profile_tokenizer times
 from .motion import FEATURE_DIM, PART_DIMS, PART_NAMES, Motion, features_from_parts, part_features
@@ -119,8 +120,7 @@ class TokenizerConfig:
     def __post_init__(self):
         if self.decoder not in DECODERS:
             raise ValueError(f"TokenizerConfig.decoder must be one of {list(DECODERS)}, got {self.decoder!r}")
-        if self.granularities < 1:
-            raise ValueError(f"TokenizerConfig.granularities must be >= 1, got {self.granularities}")
+        GRANULARITIES.check("TokenizerConfig.granularities", self.granularities)
         for a, b in self.path_slices:
             if not 0 <= a < b <= self.in_dim:
                 raise ValueError(f"TokenizerConfig.path_slices: ({a}, {b}) is not a channel range of the {self.in_dim} channels")

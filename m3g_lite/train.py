@@ -50,6 +50,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from .bounds import SEED, THREADS, Number, Whole
 from .errors import DataError
 from .fileio import atomic_write
 from .fileio import to_plain as _plain
@@ -76,12 +77,11 @@ class TrainConfig:
     threads: int = 2                 # torch CPU threads: results are bit-reproducible only at a fixed count
     device: str = "auto"             # "auto": cuda when available, else cpu; the model comes back on the cpu
 
-    def __post_init__(self):
-        for name in ("batch_size", "val_every", "log_every", "threads"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"TrainConfig.{name} must be >= 1, got {getattr(self, name)}")
-        if self.steps < 0 or self.save_every < 0:
-            raise ValueError(f"TrainConfig: steps and save_every must be >= 0, got {self.steps}, {self.save_every}")
+    def __post_init__(self):  # the command line's ranges (m3g_lite.bounds), with the same words
+        for name, bound in (("steps", Whole(0)), ("batch_size", Whole(1)), ("val_every", Whole(1)),
+                            ("log_every", Whole(1)), ("save_every", Whole(0)), ("seed", SEED), ("threads", THREADS)):
+            bound.check(f"TrainConfig.{name}", getattr(self, name))
+        Number(0, 1, lo_open=True).check("TrainConfig.lr", self.lr)
 
 
 class TrainResult(NamedTuple):
@@ -379,10 +379,17 @@ def _warn_recipe_change(ck: Checkpoint, cfg: TrainConfig) -> None:
 
 # ---- checkpoints ----------------------------------------------------------------------------
 
-def _flatten(d: dict, prefix: str = "") -> dict:
+def _flatten(d, prefix: str = "") -> dict:
+    """Nested config -> {"parts.upper.granularities": 3, ...}: dicts by key, a list of (name, config) pairs
+    (a PartTokenizers' ``parts``) by name, so a mismatch names the leaf that differs, not the whole list."""
+    if isinstance(d, (list, tuple)) and d and all(isinstance(x, (list, tuple)) and len(x) == 2
+                                                  and isinstance(x[0], str) for x in d):
+        d = dict(d)
+    if not isinstance(d, dict):
+        return {prefix[:-1]: d}
     out = {}
     for k, v in d.items():
-        if isinstance(v, dict):
+        if isinstance(v, (dict, list, tuple)) and v and (isinstance(v, dict) or isinstance(v[0], (list, tuple))):
             out.update(_flatten(v, f"{prefix}{k}."))
         else:
             out[f"{prefix}{k}"] = v
@@ -462,9 +469,23 @@ def _check_fits(ck: Checkpoint, model: nn.Module) -> None:
     missing = object()
     diff = sorted(k for k in want.keys() | have.keys() if want.get(k, missing) != have.get(k, missing))
     if diff:
-        def show(d):
-            return ", ".join(f"{k}={d[k]!r}" if k in d else f"{k} absent" for k in diff)
-        raise DataError(ck.path, "config", f"{show(want)} (the model's config)", f"{show(have)} (the checkpoint's)")
+        def subtree(k, d):  # the shortest prefix of k that d has nothing under ("parts.hands" for a part)
+            bits = k.split(".")
+            return next(p for p in (".".join(bits[:i]) for i in range(1, len(bits) + 1))
+                        if not any(q == p or q.startswith(p + ".") for q in d))
+
+        def show(d, other):
+            shown = []
+            for k in diff:
+                if k in d and k in other:
+                    item = f"{k}={d[k]!r}"
+                elif k in d:  # the other side lacks it: name the whole branch it lacks, once
+                    item = f"{subtree(k, other)} present" if subtree(k, other) != k else f"{k}={d[k]!r}"
+                else:
+                    item = f"{subtree(k, d)} absent"
+                shown += [item] if item not in shown else []
+            return ", ".join(shown)
+        raise DataError(ck.path, "config", f"{show(want, have)} (the model's config)", f"{show(have, want)} (the checkpoint's)")
 
 
 def load_or_train(make_model: Callable[[], nn.Module], checkpoint_path: str | Path, train_data=None,

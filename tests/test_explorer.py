@@ -1,5 +1,4 @@
 """Token timelines and the tokenizer explorer (notebook 04)."""
-import warnings
 
 import matplotlib
 import numpy as np

@@ -11,7 +11,6 @@ from m3g_lite.floors import (best_model_scores, clip_mean, flag_columns, floor_t
 from m3g_lite.metrics import diversity, jrmse
 from m3g_lite.motion import Motion
 from m3g_lite.rotations import rot6d_to_matrix
-from m3g_lite.skeleton import PARTS
 
 DATA = Path(__file__).resolve().parents[1] / "data_samples"
 POSE = ("face", "upper", "hands", "lower")

@@ -2,12 +2,14 @@
 
 A bad value ends as one line on stderr naming the flag or the file, what was expected and what was given,
 with exit code 2, before any work starts; nothing on disk is touched. Adding a verb means adding rows.
-``{tmp}`` in a row is a fresh folder, ``{file}`` an existing file in it, ``{wav}`` / ``{npz}`` corpus files.
+``{tmp}`` in a row is a fresh folder, ``{file}`` an existing file in it, ``{wav}`` / ``{npz}`` corpus files,
+``{empty}`` a valid npz of 0 frames, ``{nodata}`` an empty folder, ``{fifo}`` a named pipe.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from m3g_lite.cli import main
@@ -64,6 +66,12 @@ ROWS = [
     ("train-predictor --data {data} --speakers 99 --steps 1 -o {tmp}/m.pt", 2,
      "expected at least one training clip of speakers [99], got none"),
     ("generate {file} -o {tmp}/g.npz", 2, "existing.txt"),
+    ("generate {fifo} -o {tmp}/g.npz", 2, "not a regular file (a pipe or a device), expected a file"),
+    ("render {empty} -o {tmp}/r.gif", 2, "field 'poses': expected at least one frame to render, got 0 frames"),
+    ("render {npz} -o {tmp}/r.gif --seconds 0.01", 2, "got 0 frames in its first 0.01 s"),
+    ("make-samples {tmp}/corpus --speakers 42", 2, "--speakers: invalid choice: 42 (choose from 1, 2, 3, 4)"),
+    ("train-tokenizer --data {nodata} --steps 1 -o {tmp}/t.pt", 2, "expected a folder of motion .npz files"),
+    ("train-predictor --data {nodata} --steps 1 -o {tmp}/m.pt", 2, "expected a folder of motion .npz files"),
 ]
 
 
@@ -88,9 +96,17 @@ def test_a_clip_without_frames_is_a_problem_not_a_nan(tmp_path, capsys):
 @pytest.mark.parametrize("row", ROWS, ids=[r[0].split()[0] + ": " + r[2][:40] for r in ROWS])
 def test_bad_input_is_one_clear_line(row, tmp_path, capsys):
     args, code, fragment = row
+    import os
+
+    from m3g_lite.motion import Motion
+
     file = tmp_path / "existing.txt"
     file.write_text("keep me\n")
-    fill = {"tmp": str(tmp_path), "file": str(file), "wav": str(WAV), "npz": str(NPZ), "data": str(DATA)}
+    (tmp_path / "nodata").mkdir()
+    os.mkfifo(tmp_path / "speech.wav")
+    fill = {"tmp": str(tmp_path), "file": str(file), "wav": str(WAV), "npz": str(NPZ), "data": str(DATA),
+            "empty": str(Motion.rest(0).save(tmp_path / "2_empty_0_1_1.npz")), "nodata": str(tmp_path / "nodata"),
+            "fifo": str(tmp_path / "speech.wav")}
     argv = args.format(**fill).split()
     before = sorted(p.name for p in tmp_path.iterdir())
     try:
@@ -194,3 +210,85 @@ def test_a_tokenizer_of_some_parts_is_refused_by_train_predictor(tmp_path, capsy
     err = capsys.readouterr().err
     assert code == 2 and "upper.pt: field 'parts': expected tokenizers of every body part" in err and "['upper']" in err
     assert not (tmp_path / "m.pt").exists()
+
+
+# The library refuses the values the command line refuses, in the same words (m3g_lite.bounds).
+LIBRARY_CASES = [
+    # (the call, the fragment of its message, the command line's row of the same value)
+    ("TrainConfig(steps=-3)", "TrainConfig.steps: expected a whole number >= 0, got -3"),
+    ("TrainConfig(batch_size=0)", "TrainConfig.batch_size: expected a whole number >= 1, got 0"),
+    ("TrainConfig(threads=0)", "TrainConfig.threads: expected a whole number >= 1 and <= 256, got 0"),
+    ("TrainConfig(seed=10**20)", "TrainConfig.seed: expected a whole number >= 0 and <= 9223372036854775807"),
+    ("TrainConfig(steps=2.5)", "TrainConfig.steps: expected a whole number >= 0, got 2.5"),
+    ("TrainConfig(lr=float('nan'))", "TrainConfig.lr: expected a finite number > 0 and <= 1, got nan"),
+    ("TokenizerConfig(granularities=12)", "TokenizerConfig.granularities: expected a whole number >= 1 and <= 7, got 12"),
+    ("make_samples('unused', minutes=float('inf'))", "minutes: expected a finite number > 0 and <= 600, got inf"),
+    ("make_samples('unused', speakers=[42])", "speakers: expected one of the synthetic speakers 1 (kal)"),
+    ("render_frames(Motion.rest(3), every=0)", "render_frames: every: expected a whole number >= 1, got 0"),
+]
+
+
+@pytest.mark.parametrize("call, fragment", LIBRARY_CASES, ids=[c[0] for c in LIBRARY_CASES])
+def test_the_library_refuses_what_the_command_line_refuses(call, fragment, tmp_path, monkeypatch):
+    from m3g_lite.corpus import make_samples
+    from m3g_lite.motion import Motion
+    from m3g_lite.render import render_frames
+    from m3g_lite.tokenizer import TokenizerConfig
+    from m3g_lite.train import TrainConfig
+
+    names = {"make_samples": make_samples, "Motion": Motion, "render_frames": render_frames,
+             "TokenizerConfig": TokenizerConfig, "TrainConfig": TrainConfig}  # what the calls above may use
+    monkeypatch.chdir(tmp_path)  # make_samples must refuse before it writes anything
+    with pytest.raises(ValueError) as e:
+        eval(call, names)
+    assert fragment in str(e.value)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("flag, bad", [("--temperature", "nan"), ("--temperature", "-1"), ("--decode-sigma", "99")])
+def test_generate_motion_refuses_what_generate_refuses(flag, bad, tmp_path, capsys):
+    """The same value given to the verb and to the function: the same 'expected ..., got ...'."""
+    from m3g_lite.generate import DEFAULT_CHECKPOINT, generate_motion
+    from m3g_lite.stage2 import m3g_from_checkpoint
+
+    with pytest.raises(SystemExit):
+        main(["generate", str(WAV), "-o", str(tmp_path / "g.npz"), flag, bad])
+    cli = capsys.readouterr().err
+    model = m3g_from_checkpoint(DEFAULT_CHECKPOINT)
+    with pytest.raises(ValueError) as e:
+        generate_motion(model, np.zeros((64, model.config.predictor.audio_dim), np.float32),
+                        **{flag[2:].replace("-", "_"): float(bad)})
+    expected = str(e.value).split(": ", 2)[-1].split(", got")[0]
+    assert expected.startswith("expected a finite number") and expected in cli
+
+
+def test_a_checkpoint_of_another_config_names_the_fields_that_differ(tmp_path, capsys):
+    """Not both configs in full (2.7 KB): the one leaf that differs, or the part one side lacks."""
+    out = tmp_path / "t.pt"
+    base = ["train-tokenizer", "--data", str(DATA / "slice"), "--steps", "1", "--threads", "1", "-o", str(out)]
+    assert main(base + ["--parts", "upper", "--granularities", "2"]) == 0
+    capsys.readouterr()
+    assert main(base + ["--parts", "upper", "--granularities", "3"]) == 2
+    err = capsys.readouterr().err
+    assert ("field 'config': expected parts.upper.granularities=3 (the model's config), "
+            "got parts.upper.granularities=2 (the checkpoint's)") in err and len(err) < 300
+    assert main(base + ["--parts", "upper", "hands", "--granularities", "2"]) == 2
+    err = capsys.readouterr().err
+    assert "expected parts.hands present (the model's config), got parts.hands absent" in err and len(err) < 300
+
+
+def test_a_textgrid_is_as_long_as_its_header_says(tmp_path):
+    """Praat's xmax, not the last interval's end: a grid whose words stop at 1 s in 3 s of audio fits 3 s."""
+    from m3g_lite.errors import DataError
+    from m3g_lite.text import check_duration, read_textgrid
+
+    tg = tmp_path / "x.TextGrid"
+    tg.write_text('File type = "ooTextFile"\nObject class = "TextGrid"\n\nxmin = 0\nxmax = 3\ntiers? <exists>\n'
+                  'size = 1\nitem []:\n    item [1]:\n        class = "IntervalTier"\n        name = "words"\n'
+                  '        xmin = 0\n        xmax = 3\n        intervals: size = 1\n        intervals [1]:\n'
+                  '            xmin = 0\n            xmax = 1\n            text = "hello"\n')
+    grid = read_textgrid(tg)
+    assert grid == {"words": [(0.0, 1.0, "hello")]} and grid.xmax == 3.0
+    assert check_duration(grid, 3.0, tg) == 0.0
+    with pytest.raises(DataError, match=r"x\.TextGrid: field 'xmax': expected within .* of the audio duration 1\.000"):
+        check_duration(grid, 1.0, tg)

@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "m3g_lite"
 
 LAYERS: dict[str, list[str]] = {
-    "plumbing": ["errors", "paths", "fileio", "_env", "runtime"],
+    "plumbing": ["errors", "bounds", "paths", "fileio", "_env", "runtime"],
     "data": ["rotations", "skeleton", "motion", "audio", "text", "align", "data"],
     "corpus": ["corpus"],  # the package and its modules, in any order among themselves
     "model": ["losses", "quantize", "tcn", "smoothing", "tokenizer", "fusion", "attention", "predictor"],

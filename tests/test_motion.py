@@ -1,5 +1,4 @@
 """Motion: BEAT2 npz io, foot contacts, the feature vector and the body parts."""
-import zipfile
 
 import numpy as np
 import pytest

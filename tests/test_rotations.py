@@ -50,7 +50,6 @@ def test_rot6d_to_matrix_orthonormalises_any_input():
 
 
 def test_geodesic_distance_matches_scipy_angle():
-    rng = np.random.default_rng(2)
     a, b = Rotation.random(200, random_state=3), Rotation.random(200, random_state=4)
     want = (a * b.inv()).magnitude()
     got = R.geodesic_distance(a.as_matrix(), b.as_matrix(), eps=0.0)

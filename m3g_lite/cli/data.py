@@ -4,6 +4,9 @@ from __future__ import annotations
 import dataclasses
 import json
 
+from .. import bounds
+from ..errors import DataError
+from ..corpus.styles import SPEAKERS
 from . import options
 from . import values as V
 
@@ -36,6 +39,9 @@ def _render(args) -> int:
     motion = Motion.load(args.npz)
     if args.seconds is not None:
         motion = motion.slice(0, int(round(args.seconds * motion.fps)))
+    if len(motion) == 0:  # before the renderer starts: nothing to draw is the input's fault, said as such
+        got = "0 frames" + ("" if args.seconds is None else f" in its first {args.seconds:g} s")
+        raise DataError(args.npz, "poses", "at least one frame to render", got)
     out = save_animation(motion, args.output, audio=args.audio, every=args.every)
     print(f"wrote {out} ({len(motion)} frames, every {args.every})")
     return 0
@@ -89,9 +95,10 @@ def register(sub) -> None:
                     "and write a BEAT2-layout folder (see data_samples/README.md).")
     p.add_argument("out_dir", metavar="OUT_DIR", help="folder to write (new or empty, or use --overwrite)")
     options.seed(p, "random seed (default 0: the committed corpus)")
-    p.add_argument("--minutes", type=V.number(0, 600, lo_open=True), default=8.5,
+    p.add_argument("--minutes", type=V.bounded(bounds.MINUTES), default=8.5,
                    help="total duration in minutes (default 8.5; at most 600)")
-    p.add_argument("--speakers", type=V.whole(0), nargs="+", default=None, help="speaker ids (default: all)")
+    p.add_argument("--speakers", type=int, nargs="+", default=None, choices=[s.id for s in SPEAKERS],
+                   help="speaker ids (default: all)")
     p.add_argument("--overwrite", action="store_true", help="write over an existing corpus in OUT_DIR")
     p.add_argument("--quiet", action="store_true", help="print only the summary")
     p.set_defaults(func=_make_samples)

@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import time
 
+from .. import bounds
 from ..audio import SAMPLE_RATE
 from ..generate import DEFAULT_CHECKPOINT, DEFAULT_TEMPERATURE
 from ..smoothing import DECODE_SIGMA
@@ -74,10 +75,10 @@ def register(sub) -> None:
                    help="also write an MP4 (skeleton + the audio) or GIF")
     p.add_argument("--checkpoint", default=str(DEFAULT_CHECKPOINT), type=V.input_file,
                    help="M3G checkpoint (train-predictor)")
-    p.add_argument("--temperature", type=V.number(0, 10), default=DEFAULT_TEMPERATURE,
+    p.add_argument("--temperature", type=V.bounded(bounds.TEMPERATURE), default=DEFAULT_TEMPERATURE,
                    help=f"0: most likely tokens (a calm speaker); > 0: sample (default {DEFAULT_TEMPERATURE})")
     options.seed(p, "random seed for sampling")
-    p.add_argument("--decode-sigma", type=V.number(0, 16), default=DECODE_SIGMA,
+    p.add_argument("--decode-sigma", type=V.bounded(bounds.DECODE_SIGMA), default=DECODE_SIGMA,
                    help=f"low-pass over the decoded motion, frames (default {DECODE_SIGMA}: fitted to the data's "
                         "bandwidth, m3g_lite.smoothing; 0: the paper's decoding, about twice the data's acceleration)")
     options.threads(p)

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import argparse
 
+from .. import bounds
+from ..bounds import THREADS
 from . import values as V
 
 __all__ = ["output", "seeds", "granularities", "data", "json_flag", "threads", "device", "speakers", "seed", "steps", "batch_size", "parts", "ship", "training"]
@@ -17,7 +19,7 @@ def json_flag(p: argparse.ArgumentParser):
 
 
 def threads(p: argparse.ArgumentParser, default: int = 2):
-    p.add_argument("--threads", type=V.whole(1, 256), default=default,
+    p.add_argument("--threads", type=V.bounded(THREADS), default=default,
                    help=f"torch CPU threads (default {default}; results reproduce bit for bit at a fixed count)")
 
 
@@ -76,7 +78,7 @@ def seeds(p: argparse.ArgumentParser, default: int, help: str, flag: str = "--se
     p.add_argument(flag, type=V.whole(1), default=default, help=f"{help} (default {default})")
 
 
-GRANULARITIES = V.whole(1, 7)  # 2^(G-1) frames per coarsest token must fit the 64-frame training window
+GRANULARITIES = V.bounded(bounds.GRANULARITIES)
 
 
 def granularities(p: argparse.ArgumentParser, many: bool = False):

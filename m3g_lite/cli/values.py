@@ -1,54 +1,48 @@
 """The command line's validation boundary: argparse types that refuse a bad value where it is parsed.
 
-Each returns the parsed value or raises ``argparse.ArgumentTypeError`` with what was expected, so a bad
-flag ends as one line naming the flag, the expected value and what was given (argparse adds the flag's
-name), with exit code 2, before any work starts.
+The ranges themselves live in :mod:`m3g_lite.bounds`, which the library checks too. Each type returns the
+parsed value or raises ``argparse.ArgumentTypeError`` with what was expected, so a bad flag ends as one
+line naming the flag, the expected value and what was given (argparse adds the flag's name), with exit
+code 2, before any work starts.
 """
 from __future__ import annotations
 
 import argparse
-import math
 import os
 from pathlib import Path
 
-__all__ = ["whole", "number", "seed", "device", "output_file", "output_folder", "input_file", "input_folder", "MAX_SEED"]
+from ..bounds import MAX_SEED, SEED, BadValue, Number, Whole
 
-MAX_SEED = 2 ** 63 - 1  # torch.manual_seed and numpy's generators both take any seed up to this
+__all__ = ["whole", "number", "seed", "device", "output_file", "output_folder", "input_file", "input_folder", "bounded", "MAX_SEED"]
+
+
+def _argparse_type(bound, name: str):
+    """A :mod:`m3g_lite.bounds` range as an argparse type: the same words, raised as argparse expects."""
+    def parse(text: str):
+        try:
+            return bound.parse(text)
+        except BadValue as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+    parse.__name__ = name
+    return parse
 
 
 def whole(lo: int = 1, hi: int | None = None):
     """A whole number in [lo, hi]."""
-    want = f"a whole number >= {lo}" + ("" if hi is None else f" and <= {hi}")
-
-    def parse(text: str) -> int:
-        try:
-            x = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {want}, got {text!r}") from None
-        if x < lo or (hi is not None and x > hi):
-            raise argparse.ArgumentTypeError(f"expected {want}, got {text}")
-        return x
-    parse.__name__ = "whole number"
-    return parse
+    return _argparse_type(Whole(lo, hi), "whole number")
 
 
 def number(lo: float, hi: float, lo_open: bool = False):
     """A finite number in [lo, hi] (``lo_open``: lo itself excluded)."""
-    want = f"a finite number {'>' if lo_open else '>='} {lo:g} and <= {hi:g}"
-
-    def parse(text: str) -> float:
-        try:
-            x = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {want}, got {text!r}") from None
-        if not math.isfinite(x) or x < lo or (lo_open and x == lo) or x > hi:
-            raise argparse.ArgumentTypeError(f"expected {want}, got {text}")
-        return x
-    parse.__name__ = "number"
-    return parse
+    return _argparse_type(Number(lo, hi, lo_open), "number")
 
 
-seed = whole(0, MAX_SEED)
+def bounded(bound):
+    """A named range of :mod:`m3g_lite.bounds` (e.g. ``bounds.TEMPERATURE``), checked as the library checks it."""
+    return _argparse_type(bound, "whole number" if isinstance(bound, Whole) else "number")
+
+
+seed = bounded(SEED)
 
 
 def device(text: str) -> str:
@@ -98,7 +92,9 @@ def output_folder(text: str) -> Path:
 def input_file(text: str) -> Path:
     p = Path(text)
     if not p.is_file():
-        raise argparse.ArgumentTypeError(f"{text}: " + ("a folder, expected a file" if p.is_dir() else "no such file"))
+        why = ("a folder, expected a file" if p.is_dir() else
+               "not a regular file (a pipe or a device), expected a file" if p.exists() else "no such file")
+        raise argparse.ArgumentTypeError(f"{text}: {why}")
     return p
 
 

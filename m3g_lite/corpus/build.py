@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..bounds import MINUTES
 from ..errors import DataError
 from ..fileio import atomic_write
 from .animate import animate, clip_rngs
@@ -202,8 +203,7 @@ def make_samples(out_dir, seed: int = 0, minutes: float = 8.5, overwrite: bool =
     """
     t0 = time.perf_counter()
     out_dir = Path(out_dir)
-    if not minutes or minutes <= 0:
-        raise DataError(None, "minutes", "a positive duration in minutes", repr(minutes))
+    MINUTES.check("make_samples: minutes", minutes)  # as --minutes: finite (inf never ends), > 0, <= 600
     styles = [speaker_by_id(s) for s in speakers] if speakers else list(SPEAKERS)
     require_flite()
     for s in styles:

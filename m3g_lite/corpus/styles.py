@@ -100,4 +100,5 @@ def speaker_by_id(speaker: int | str) -> SpeakerStyle:
     for s in SPEAKERS:
         if s.id == speaker or s.name == speaker or str(s.id) == str(speaker):
             return s
-    raise KeyError(f"no synthetic speaker {speaker!r}; known: {[f'{s.id}_{s.name}' for s in SPEAKERS]}")
+    known = ", ".join(f"{s.id} ({s.name})" for s in SPEAKERS)
+    raise ValueError(f"speakers: expected one of the synthetic speakers {known}, got {speaker!r}")
