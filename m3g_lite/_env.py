@@ -33,11 +33,10 @@ def configure_environment() -> None:
         "PYVISTA_USERDATA_PATH": cache / "pyvista",
     }
     # OpenMP threads that wait for work sleep instead of spinning. torch's default (spinning) turns a CPU
-    # that is busy with something else into a stall. Measured on the course's 2-core machine, generation at
-    # 2 threads: with one core taken (`python -m m3g_lite bench busy`), 3.5x its idle time spinning, 1.15x
-    # sleeping; with two training jobs on both cores, 25 s against 0.6 s for 18 s of speech. The price,
-    # idle: 0.19 against 0.13 s for 10 s of speech. Results are the same bit for bit: only the waiting
-    # changes. Read when torch loads its OpenMP, hence here, before torch is imported.
+    # that is busy with something else into a stall: on the course's 2-core machine, 60 s of speech through
+    # `generate` at 2 threads with both cores taken by other work took 30.5 s spinning, 0.83 s sleeping
+    # (`python -m m3g_lite bench busy`; the README's table). Results are the same bit for bit: only the
+    # waiting changes. Read when torch loads its OpenMP, hence here, before torch is imported.
     defaults["OMP_WAIT_POLICY"] = "PASSIVE"
     if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
         # No screen: go straight to EGL offscreen instead of trying X first (measured: EGL works headless).

@@ -43,8 +43,11 @@ def test_bench_busy_reports_every_setting_and_its_ratio_to_idle():
         for threads in (1, 2):
             key = f"load1.{policy}.threads{threads}"
             assert f[f"{key}_over_idle"] == round(f[f"{key}_s"] / f[f"load0.{policy}.threads{threads}_s"], 2)
+        for load in (0, 1):
+            key = f"load{load}.{policy}"
+            assert f[f"{key}.threads2_over_threads1"] == round(f[f"{key}.threads2_s"] / f[f"{key}.threads1_s"], 2)
     head, target = HEADLINES["busy"]
-    assert head in f and target == "<= 2"
+    assert head == "load1.passive.threads2_over_threads1" and head in f and target == "<= 1.3"
 
 
 def test_openmp_threads_sleep_unless_the_user_says_otherwise(monkeypatch):

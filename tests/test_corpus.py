@@ -289,6 +289,21 @@ def test_refuses_a_folder_holding_other_files_unless_told_to_overwrite(tmp_path)
     assert not [p for p in out.rglob("*") if p.name.startswith(".")]  # no temporary files left behind
 
 
+@needs_flite
+def test_a_run_stopped_half_way_leaves_a_corpus_of_the_clips_it_finished(tmp_path):
+    """Ctrl-C after the first clip: the split file already lists it, and the folder opens as a corpus."""
+    from m3g_lite.data import Beat2Folder
+
+    def stop_after_one(line):
+        raise KeyboardInterrupt
+
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        make_samples(out, minutes=0.6, speakers=[1], with_slice=False, progress=stop_after_one)
+    folder = Beat2Folder(out)
+    assert len(folder.ids()) == 1 and folder.ids()[0].startswith("1_kal_0_1_")
+
+
 def test_minimum_jerk_envelope_and_ik_basics():
     assert minimum_jerk(0.0) == 0 and minimum_jerk(1.0) == 1 and abs(minimum_jerk(0.5) - 0.5) < 1e-12
     w = envelope(20, 6, 8)

@@ -210,6 +210,7 @@ def make_samples(out_dir, seed: int = 0, minutes: float = 8.5, overwrite: bool =
         _require_voice(s.voice)
     _check_out_dir(out_dir, overwrite)
     out_dir.mkdir(parents=True, exist_ok=True)
+    _write_speakers(out_dir, styles)
     per_speaker = minutes * 60.0 / len(styles)
     rows, infos = [], []
     for style in styles:
@@ -220,14 +221,15 @@ def make_samples(out_dir, seed: int = 0, minutes: float = 8.5, overwrite: bool =
             info = make_clip(out_dir, style, number, seed=seed, seconds=target)
             rows.append((info["id"], info["split"]))
             infos.append(info)
+            # The split file after every clip (atomically): a run stopped half-way leaves a folder that
+            # lists the clips it finished and opens as a corpus, not clips that no split file names.
+            _write_split(out_dir, rows)
             done += info["seconds"]
             number += 1
             if progress:
                 progress(f"{info['id']}: {info['seconds']:.1f} s, {info['primitives']} primitives ({info['split']})")
     if overwrite:
         _remove_stale(out_dir, {i for i, _ in rows})
-    _write_split(out_dir, rows)
-    _write_speakers(out_dir, styles)
     if with_slice:
         s = make_slice(out_dir / "slice", seed=seed)
         if progress:
