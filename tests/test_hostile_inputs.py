@@ -292,3 +292,25 @@ def test_a_textgrid_is_as_long_as_its_header_says(tmp_path):
     assert check_duration(grid, 3.0, tg) == 0.0
     with pytest.raises(DataError, match=r"x\.TextGrid: field 'xmax': expected within .* of the audio duration 1\.000"):
         check_duration(grid, 1.0, tg)
+
+
+def test_one_bad_file_does_not_hide_the_others(tmp_path, capsys):
+    """info FOLDER with a pickled-object npz and a text file named .npz: each is a named problem, the good clip
+    is still summarised, and no message suggests loading unsafely."""
+    import shutil
+
+    folder = tmp_path / "beat2"
+    shutil.copytree(DATA / "slice", folder)
+    good = next((folder / "smplxflame_30").glob("*.npz"))
+    arrays = dict(np.load(good))
+    arrays["poses"] = np.array([{"a": 1}], dtype=object)
+    np.savez(folder / "smplxflame_30" / "bad_obj.npz", **arrays)
+    (folder / "smplxflame_30" / "bad_txt.npz").write_text("hello")
+    with open(folder / "train_test_split.csv", "a") as f:
+        f.write("bad_obj,train\nbad_txt,train\n")
+    main(["info", str(folder)])
+    out = capsys.readouterr().out
+    assert "clips: 1" in out and f"frames: {len(np.load(good)['poses'])}" in out
+    assert "bad_obj.npz: field 'poses': expected an array of numbers or text, got pickled Python objects" in out
+    assert "bad_txt.npz: field 'file': expected a BEAT2 .npz archive" in out
+    assert "allow_pickle" not in out and "unsafe" not in out
