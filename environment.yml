@@ -39,6 +39,7 @@ dependencies:
       - ipywidgets==8.1.9
       - pytest==9.2.0
       - nbval==0.11.0
+      - bvh==0.3
       - nbconvert==7.18.0
       - nbclient==0.11.0
       - nbformat==5.11.1

@@ -41,7 +41,7 @@ def forms(command: str) -> list[str]:
     return [least, most]
 
 
-INPUTS = ("--tokenizer", "--checkpoint", "--baseline")  # flags whose file must exist: made empty under tmp
+INPUTS = ("--tokenizer", "--checkpoint", "--baseline", "--rest-joints")  # flags whose file must exist: made empty under tmp
 
 
 def _argv(command: str, tmp_path: Path) -> list[str]:
@@ -49,7 +49,7 @@ def _argv(command: str, tmp_path: Path) -> list[str]:
     out = []
     for w in words:
         w = PLACES.get(w, w.replace("data_samples/smplxflame_30/ID.npz", PLACES["CLIP.npz"]))
-        if not w.startswith(("data_samples", "-")) and (Path(w).suffix in (".pt", ".npz", ".mp4", ".gif", ".jsonl")
+        if not w.startswith(("data_samples", "-")) and (Path(w).suffix in (".pt", ".npz", ".mp4", ".gif", ".jsonl", ".bvh", ".npy")
                                                          or w in ("site/", "OUT_DIR")):
             path = tmp_path / w  # an output, or a checkpoint the verb reads: never the checkout's
             path.parent.mkdir(parents=True, exist_ok=True)

@@ -47,6 +47,29 @@ def _render(args) -> int:
     return 0
 
 
+def _export(args) -> int:
+    import numpy as np
+
+    from ..bvh import EULER_ORDER, write_bvh
+    from ..motion import Motion
+
+    motion = Motion.load(args.npz)
+    rest = None
+    if args.rest_joints is not None:
+        try:
+            rest = np.load(args.rest_joints, allow_pickle=False)
+        except (OSError, ValueError) as e:
+            raise DataError(args.rest_joints, "file", "a .npy of (55, 3) joint positions in metres",
+                            str(e).splitlines()[0][:200]) from None
+        if rest.shape != (55, 3) or not np.issubdtype(rest.dtype, np.floating) or not np.isfinite(rest).all():
+            raise DataError(args.rest_joints, "array", "(55, 3) finite joint positions in metres (float)",
+                            f"{rest.shape} {rest.dtype}")
+    out = write_bvh(motion, args.output, rest_joints=rest)
+    print(f"wrote {out}: {len(motion)} frames at {motion.fps} fps, 55 joints, Y up, metres, Euler "
+          f"{' '.join(a + 'rotation' for a in EULER_ORDER)} (degrees)")
+    return 0
+
+
 def _doctor(args) -> int:
     from ..doctor import report, run_checks
 
@@ -82,6 +105,16 @@ def register(sub) -> None:
     p.add_argument("--every", type=V.whole(1), default=1, help="render every N-th frame (default 1)")
     p.add_argument("--seconds", type=V.number(0, 1e6, lo_open=True), default=None, help="only the first S seconds")
     p.set_defaults(func=_render)
+
+    p = sub.add_parser("export", help="a clip (.npz: ground truth, reconstruction, generated) as a BVH",
+                       description="Write a BEAT2 .npz as BVH: the 55-joint SMPL-X hierarchy on m3g_lite's rest "
+                                   "skeleton (or --rest-joints), 30 fps, Y up, metres, Euler angles in degrees in "
+                                   "the order Z X Y (m3g_lite.bvh).")
+    p.add_argument("npz", type=V.input_file, help="a BEAT2 motion .npz")
+    options.output(p, "OUT.bvh", ".bvh")
+    p.add_argument("--rest-joints", type=V.input_file, default=None,
+                   help="a .npy of your SMPL-X model's (55, 3) rest joints in metres (default: m3g_lite's skeleton)")
+    p.set_defaults(func=_export)
 
     p = sub.add_parser("doctor", help="check the course environment and say how to fix it",
                        description="Python and package versions, librosa's JIT cache, ffmpeg, the corpus, 3D rendering.")

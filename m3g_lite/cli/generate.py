@@ -40,9 +40,14 @@ def _generate(args) -> int:
         from ..render import save_animation
 
         save_animation(gen.motion, args.video, audio=(inputs.samples, SAMPLE_RATE))
+    if args.bvh is not None:
+        from ..bvh import write_bvh
+
+        write_bvh(gen.motion, args.bvh)
     d = drift(gen.motion)
     sync = _synchrony(gen.motion, inputs.audio)
-    figures = {"output": str(args.output), "video": args.video, "frames": len(gen.motion),
+    figures = {"output": str(args.output), "video": args.video,
+               "bvh": None if args.bvh is None else str(args.bvh), "frames": len(gen.motion),
                "seconds_of_speech": round(len(gen.motion) / FPS, 2), "mode": inputs.mode, "notes": inputs.notes,
                "windows": gen.windows, "generation_seconds": round(gen.seconds, 3),
                "total_seconds": round(time.perf_counter() - t0, 2), "drift_end_m": round(d["end_m"], 3),
@@ -54,7 +59,8 @@ def _generate(args) -> int:
             print(f"note: {n}")
         print(f"wrote {args.output}: {figures['frames']} frames ({figures['seconds_of_speech']} s), mode "
               f"{inputs.mode}, {gen.windows} windows in {gen.seconds:.2f} s; root drift {d['end_m']:.2f} m "
-              f"(max {d['max_m']:.2f} m)" + (f"; video {args.video}" if args.video else ""))
+              f"(max {d['max_m']:.2f} m)" + (f"; video {args.video}" if args.video else "")
+              + (f"; BVH {args.bvh}" if args.bvh else ""))
         if sync["synchrony"] is not None:
             print(f"joint speed vs the speech's onsets: r = {sync['synchrony']:.3f} (circularly shifted speech: "
                   f"95th percentile {sync['synchrony_shifted_p95']:.3f}, p = {sync['synchrony_p']:.3f}; "
@@ -73,6 +79,8 @@ def register(sub) -> None:
     p.add_argument("--speaker", type=V.whole(0), default=None, help="speaker id the model was trained on (default: first)")
     p.add_argument("--video", default=None, type=V.output_file(".mp4", ".gif"),
                    help="also write an MP4 (skeleton + the audio) or GIF")
+    p.add_argument("--bvh", default=None, type=V.output_file(".bvh"),
+                   help="also write a BVH (55 SMPL-X joints, Y up, metres; opens in Blender and other tools)")
     p.add_argument("--checkpoint", default=str(DEFAULT_CHECKPOINT), type=V.input_file,
                    help="M3G checkpoint (train-predictor)")
     p.add_argument("--temperature", type=V.bounded(bounds.TEMPERATURE), default=DEFAULT_TEMPERATURE,
