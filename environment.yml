@@ -43,6 +43,7 @@ dependencies:
       - nbconvert==7.18.0
       - nbclient==0.11.0
       - nbformat==5.11.1
+      - jupyter-server-mathjax==0.2.6
       - jupytext==1.19.8
       - packaging==26.4
       - pyyaml==6.0.4

@@ -5,8 +5,10 @@
 time and figure count) and one page per notebook (nbconvert's HTML export, so
 figures, GIF animations and tables are embedded in the page, no other files
 needed), each with links to the front page and the lessons before and after.
-Everything is local: no page loads anything from the network (MathJax is left
-out; the notebooks' formulas read as their LaTeX source).
+Everything is local: no page loads anything from the network. Formulas are typeset
+by MathJax 2.7, the version nbconvert's pages are written for, copied into
+``DIR/mathjax/`` from the PyPI package ``jupyter-server-mathjax`` (which ships it
+for Jupyter), so a page opened from disk shows lesson 02's formulas typeset.
 
 The student edition (``student/``, :mod:`m3g_lite.edition`) gives the same site
 with the exercise solutions replaced by stubs.
@@ -20,7 +22,7 @@ from pathlib import Path
 
 from .paths import NOTEBOOKS, STUDENT
 
-__all__ = ["lesson_info", "build_site"]
+__all__ = ["lesson_info", "build_site", "copy_mathjax", "MATHJAX_URL"]
 
 _STYLE = """
 body{font-family:system-ui,-apple-system,'DejaVu Sans',sans-serif;max-width:1000px;margin:2em auto;padding:0 1em;
@@ -63,12 +65,33 @@ def _md_inline(s: str) -> str:
     return re.sub(r"\*\*([^*]+)\*\*", r"<b>\1</b>", s)
 
 
+# MathJax's entry point relative to a page, with the configuration the package ships (TeX and MathML in,
+# HTML-CSS out; nbconvert's own config block sets the $ and $$ delimiters), and its "Safe" extension.
+MATHJAX_URL = "mathjax/MathJax.js?config=TeX-AMS-MML_HTMLorMML-full,Safe"
+
+
+def mathjax_source() -> Path:
+    """The MathJax 2 tree of the ``jupyter-server-mathjax`` package (its ``static`` folder)."""
+    import jupyter_server_mathjax
+
+    return Path(jupyter_server_mathjax.__file__).parent / "static"
+
+
+def copy_mathjax(out: Path) -> Path:
+    """``out/mathjax``: MathJax without its translations of the menus (2 of its 12 MB)."""
+    import shutil
+
+    dest = out / "mathjax"
+    shutil.copytree(mathjax_source(), dest, dirs_exist_ok=True, ignore=shutil.ignore_patterns("localization"))
+    return dest
+
+
 def _export(nb_path: Path) -> str:
     import nbformat
     from nbconvert import HTMLExporter
 
     exporter = HTMLExporter(template_name="lab")
-    exporter.mathjax_url = ""  # no network: formulas stay as their LaTeX source
+    exporter.mathjax_url = MATHJAX_URL  # the local copy (copy_mathjax): no network
     body, _ = exporter.from_notebook_node(nbformat.read(nb_path, as_version=4))
     # drop every remote <script src=...> / <link href=...> the template may still name
     body = re.sub(r'<script[^>]+src="https?://[^"]*"[^>]*>\s*</script>', "", body)
@@ -92,6 +115,7 @@ def build_site(out_dir, edition: str = "instructor", notebooks_dir=None) -> list
                                                                    if edition == "student" else ""))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    copy_mathjax(out)
     infos = [lesson_info(json.loads(p.read_text()), p.stem) for p in paths]
     pages = []
     for k, (p, info) in enumerate(zip(paths, infos)):

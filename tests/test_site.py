@@ -73,6 +73,40 @@ def test_front_page_and_a_lesson_render_with_their_images(site, tmp_path):
         shutil.copy(tall, ROOT / ".cache" / "site_lesson.png")
 
 
+# After MathJax's queue has run: how many typeset formulas, and how much LaTeX source is left in the text of
+# the markdown cells (code and outputs may hold a "$" of their own).
+MATH_PROBE = """<script>window.addEventListener('load', () => {
+  const report = () => {
+    const prose = [...document.querySelectorAll('.jp-MarkdownOutput')].map(e => e.innerText).join(' ');
+    document.body.setAttribute('data-math', document.querySelectorAll('.MathJax, .MathJax_Display').length);
+    document.body.setAttribute('data-latex-left', (prose.match(/\\$\\$|\\\\\\|/g) || []).length);
+  };
+  if (window.MathJax && window.MathJax.Hub) { MathJax.Hub.Queue(report); }
+  else { document.body.setAttribute('data-math', 'no MathJax'); }
+});</script></body>"""
+
+
+@needs_chromium
+def test_formulas_are_typeset_offline_on_every_page(site, tmp_path):
+    """No page shows LaTeX source where a formula should be: MathJax (the site's own copy) typesets them."""
+    out, pages = site
+    assert (out / "mathjax" / "MathJax.js").is_file()
+    typeset = {}
+    for page in pages[1:]:
+        text = page.read_text()
+        formulas = len(re.findall(r"\$\$", text)) // 2 - 1  # the template's own config names "$$" twice (one pair)
+        probe = page.with_name(f"probe_{page.name}")
+        probe.write_text(text.replace("</body>", MATH_PROBE, 1))
+        dom = chromium(tmp_path, "--virtual-time-budget=20000", "--dump-dom", probe.as_uri())
+        probe.unlink()
+        got = re.search(r'data-math="([^"]*)" data-latex-left="(\d+)"', dom)
+        assert got, f"{page.name}: the probe did not report (MathJax did not load?)"
+        assert int(got.group(2)) == 0, f"{page.name}: {got.group(2)} pieces of LaTeX source left in the prose"
+        typeset[page.stem] = int(got.group(1))
+        assert typeset[page.stem] >= formulas, (page.name, typeset[page.stem], formulas)
+    assert typeset["02_vector_quantization"] >= 1  # lesson 02's nearest-code expansion, at least
+
+
 def test_student_site_needs_the_student_edition(tmp_path):
     with pytest.raises(FileNotFoundError, match="student-edition"):
         build_site(tmp_path / "s", "student", notebooks_dir=tmp_path / "empty")
