@@ -426,6 +426,43 @@ for label, res in (("chosen", chosen), ("sampled", sampled)):
 # `train-predictor --coarse-input chosen` trains the other.
 
 # %% [markdown]
+# ## 8. Take it to Blender
+#
+# Generated motion leaves the course in two formats. The BEAT2 npz keeps the SMPL-X parameters, and
+# opening it needs the SMPL-X Blender add-on and a licensed model file. The BVH needs neither: every
+# animation tool reads it. It holds the 55 joints under their parents on m3g_lite's rest skeleton, Y up,
+# metres, 30 fps. Each joint has three rotation channels, Euler angles in degrees in the order Z X Y:
+# R = Rz Rx Ry, the order the channels list. The conversion from axis-angle is exact, and Euler
+# angles lose nothing, even at gimbal lock (`m3g_lite/bvh.py`).
+#
+#     python -m m3g_lite generate speech.wav -o out.npz --bvh out.bvh
+#     python -m m3g_lite export CLIP.npz -o out.bvh        # any clip: ground truth, reconstruction, generated
+#
+# In Blender, use File > Import > Motion Capture (.bvh) with the defaults. The importer turns the file's
+# Y-up into Blender's Z-up. `tests/test_bvh.py` opens a generated clip with that importer, headless,
+# and checks every joint against `forward_kinematics`: all within 1 mm. Below, section 5's generation
+# as BVH (the start of the file), and one frame of it that Blender rendered headless from such a file
+# (`scripts/blender_still.py`: the same clip and seed, the frame where the right wrist is highest).
+
+# %%
+from IPython.display import Image
+
+from m3g_lite.bvh import bvh_text
+from m3g_lite.paths import NOTEBOOKS
+
+lines = bvh_text(gen.motion).splitlines()
+print("\n".join(lines[:5]) + "\n  ...")
+print(next(line for line in lines if line.startswith("Frames")), "|", next(line for line in lines if line.startswith("Frame Time")))
+print(sum(line.strip().startswith(("ROOT", "JOINT")) for line in lines), "joints;",
+      sum(line.strip() == "End Site" for line in lines), "end sites")
+Image(filename=str(NOTEBOOKS / "figures" / "06_blender_still.png"), width=300)
+
+# %% [markdown]
+# **Takeaway.** Blender's own importer, which m3g_lite did not write, reads the motion back where the
+# course's forward kinematics puts it. What it shows is m3g_lite's skeleton, spheres and rods. For a
+# body with skin, open the npz with the SMPL-X add-on instead.
+
+# %% [markdown]
 # ## Summary
 # - The predictor turns per-frame speech features into token scores for every part and
 #   granularity; each block is one equation of the paper, and each open choice is commented where
@@ -443,6 +480,8 @@ for label, res in (("chosen", chosen), ("sampled", sampled)):
 #   frequent token; the silence and mismatched-speech baselines say that the face's tokens follow
 #   this speech and the body's mostly follow *that* someone speaks. Whether the body moves at the
 #   right moments is for a paired metric: notebook 07, section 5.
+# - Any motion leaves the course as BVH (`export`, `generate --bvh`), which Blender's own importer
+#   reads within 1 mm of the course's forward kinematics (section 8).
 #
 # ## Exercises
 # 1. **The speaker embedding.** Generate the held-out clip once as each of the four training
