@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["SeedSummary", "seed_summary", "welch_p", "hedges_g"]
+__all__ = ["SeedSummary", "seed_summary", "welch_p", "paired_p", "hedges_g"]
 
 
 class SeedSummary(NamedTuple):
@@ -32,6 +32,17 @@ def welch_p(xs: Sequence[float], ref: Sequence[float]) -> float | None:
     with warnings.catch_warnings():  # near-identical samples: scipy warns, the p-value stands
         warnings.simplefilter("ignore", RuntimeWarning)
         return float(stats.ttest_ind(xs, ref, equal_var=False).pvalue)
+
+
+def paired_p(xs: Sequence[float], ys: Sequence[float]) -> float | None:
+    """Paired t-test, two-sided, of xs[i] against ys[i] (runs that share seed i: the same data order and the
+    same initial random numbers); None with fewer than 2 pairs or no spread in the differences."""
+    from scipy import stats
+
+    d = np.asarray(xs, float) - np.asarray(ys, float)
+    if len(d) < 2 or np.std(d) == 0:
+        return None
+    return float(stats.ttest_rel(xs, ys).pvalue)
 
 
 def hedges_g(xs: Sequence[float], ys: Sequence[float]) -> float:

@@ -409,6 +409,41 @@ for setting in dict.fromkeys(r["setting"] for r in cap):
     print(f"  {setting:9s} (width {first['hidden']}, {first['steps']} steps): {cells}")
 
 # %% [markdown]
+# One seed says little. Twice the steps is the setting that moved both variants most, so it was rerun
+# at five seeds (`scripts/hands_capacity.py --settings "steps x2" --seeds 5`, about 12 minutes of one
+# core per seed, in `results/tokenizer_hands_steps.jsonl`). At a given seed both variants see the same
+# batches in the same order, so the two runs of a seed form a pair. Below are the pairs, Welch's test,
+# which ignores the pairing, the paired t-test, which uses it, and Hedges' g.
+
+# %%
+from m3g_lite.seedstats import paired_p, seed_summary
+
+steps_path = RESULTS / "tokenizer_hands_steps.jsonl"
+st = [json.loads(line) for line in steps_path.read_text().splitlines() if line.strip()] if steps_path.exists() else []
+by_seed = {(r["variant"], r["seed"]): r["jrmse"] for r in st}
+pair_seeds = sorted(s for v, s in by_seed if v == "mgvqvae" and ("vqvae", s) in by_seed)
+mg_h, vq_h = [by_seed["mgvqvae", s] for s in pair_seeds], [by_seed["vqvae", s] for s in pair_seeds]
+print("hands JRMSE (x1e-2), hands-only tokenizers, 3000 steps, width 40")
+for s, a, b in zip(pair_seeds, mg_h, vq_h):
+    print(f"  seed {s}: MGVQ-VAE {a / 1e-2:.3f}  VQ-VAE {b / 1e-2:.3f}  difference {(a - b) / 1e-2:+.3f}")
+if len(pair_seeds) >= 2:
+    t = seed_summary(mg_h, vq_h)
+    ref = seed_summary(vq_h)
+    print(f"MGVQ-VAE {t.mean / 1e-2:.3f} ± {t.std / 1e-2:.3f}, VQ-VAE {ref.mean / 1e-2:.3f} ± {ref.std / 1e-2:.3f} "
+          f"(n={t.n}); MGVQ-VAE lower in {sum(a < b for a, b in zip(mg_h, vq_h))} of {t.n} seeds")
+    print(f"Welch p = {t.p:.2g}, paired t-test p = {paired_p(mg_h, vq_h):.2g}, Hedges' g = {t.g:.1f}")
+else:
+    print("not run yet")
+
+# %% [markdown]
+# **Takeaway.** At twice the steps the MGVQ-VAE reconstructs the hands better than the VQ-VAE: lower
+# in every seed, significant by both tests, with a large effect. At the sweep's 1500 steps the two do
+# not separate on the hands (the table above). So the hands column of Table 4 in miniature measures a
+# budget that is too small for the hands, the part with the most channels (180 of them), and not an
+# absence of benefit from the granularities. We did not rerun the whole sweep at 3000 steps: that
+# would cost twice its hours.
+
+# %% [markdown]
 # ### How smooth is a reconstruction?
 #
 # Notebook 07 finds generated motion about twice as jerky as the data. Before blaming the predictor,
@@ -488,11 +523,12 @@ print(f"ground truth bandwidth: {gt_bw:.1f} Hz (95 % of the velocity's power bel
 #
 # - **Table 4, MGVQ-VAE against VQ-VAE, 5 seeds:** the MGVQ-VAE's error is lower on the face, the
 #   upper body, the lower body and the translation, each significant (p < 0.05) with a large effect
-#   (|g| > 1.5). On the **hands** the two are equal within noise, so the paper's claim is not shown
-#   for them. Why, as far as it was measured: at 1500 steps the hands are still learning. Hands-only
-#   runs at twice the steps lower both (and bring both below the k-means floor) and open a gap in the
-#   paper's direction; twice the width helps both a little without separating them (one seed each,
-#   so a lead, not a test: 5 seeds at 3000 steps would be, about two hours of one core).
+#   (|g| > 1.5). On the **hands** the two are equal within noise at the sweep's 1500 steps, so there
+#   the paper's claim is not shown. The reason, as measured: at 1500 steps the hands are still
+#   learning. Hands-only runs at twice the steps lower both (and bring both below the k-means floor).
+#   Over 5 paired seeds, the MGVQ-VAE is then lower in every seed, significant by Welch's and by the
+#   paired test. Twice the width helps both a little without separating them (one seed only). So the
+#   claim holds for the hands too, given the budget they need.
 # - **Eq. 6** (both readings, 3 seeds each, against the shipped recipe, which is the paper's
 #   "Unscaled" row): the paper finds the division helps; here it hurts. With either start the error
 #   is higher on every column: significantly on face, upper body and hands with the compensated
@@ -575,9 +611,10 @@ explorer
 #   seed, and one hands series died in two seeds (the diagnosis: its input dependence fell below 0.1).
 #   The shipped seed was picked by a rule on the validation clips.
 # - Tables 2-4 in miniature, with floors, Welch's test and Hedges' g: over 5 seeds the MGVQ-VAE beats
-#   the VQ-VAE significantly on face, upper body, lower body and translation, and not on the hands,
-#   where one seed at twice the steps points to under-training; more granularities help up to four
-#   (three seeds per count) and a fifth adds nothing measurable.
+#   the VQ-VAE significantly on face, upper body, lower body and translation. On the hands it does not
+#   at 1500 steps, but it does at twice the steps: lower in each of 5 paired seeds, significant by
+#   Welch's and the paired test. The hands need the larger budget. More granularities help up to
+#   four (three seeds per count), and a fifth adds nothing measurable.
 # - Every tokenizer's reconstruction is about twice as jerky as the data. For the VQ-VAE that is
 #   quantisation (its decoder fed continuous latents is nearly as smooth as the data); the MGVQ-VAE
 #   is significantly smoother than the VQ-VAE; the recipe buys smoothness only with error (Eq. 7's
