@@ -712,18 +712,19 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #   worse: the paper's largest Table 3 effect shows up here on a paired metric, not on FGD (two
 #   seeds: a strong lead, not yet a test between the rows). (2) *No listening deviation helps the
 #   paired columns*: `frame-audio` lowers FGD and raises Diversity but makes the motion
-#   significantly jerkier; `seed-dropout` costs FGD; `generated-seeds` and `band-audio` (one training
-#   seed each so far) have gaps of about 0.10, between `full`'s two seeds. None stays on. (3) *The
+#   significantly jerkier; `seed-dropout` costs FGD. Over their two trained models, `generated-seeds` has
+#   a smaller mean gap than `full` and `band-audio` a larger one, positive in every (clip, seed) pair;
+#   neither differs significantly from `full` on any column. None stays on. (3) *The
 #   training seed matters as much as any switch*: `full`'s gap is far larger at training seed 0 (the
 #   shipped model) than at seed 1, so a claim about "the model" needs several trained models, which
-#   is why the unit of every test here is the trained model. (4) *Table 3's other switches* (one
-#   training seed each so far): `no-tcn-view` and `no-separate-latents` have gaps between `full`'s
-#   two seeds; `no-text` has the largest gap of any row, with three times `full`'s FGD: without the
-#   words the body follows the audio at least as much, while its motion's distribution moves away
-#   from the data's (the paper's text path pays off in FGD, not in synchrony, at one seed);
-#   `no-full-body` has twice `full`'s FGD and a gap like `full`'s mean: Eq. 15's full-body latent
-#   shows up in the distribution, not in the pairing. Both FGD leads are one trained model each,
-#   leads rather than tests. (5) *Table 2's generation half* (the `G=` rows, two training seeds
+#   is why the unit of every test here is the trained model. (4) *Table 3's other switches* (two
+#   training seeds each): none differs significantly from `full` on any column. `no-tcn-view` and
+#   `no-separate-latents` have smaller mean gaps than `full`, within its seed-to-seed spread. At
+#   training seed 0, `no-text` had three times `full`'s FGD and `no-full-body` twice, which looked
+#   like the text path and Eq. 15's full-body latent paying off in the distribution. At seed 1 both
+#   leads are gone (`no-text`'s FGD falls below `full`'s), so they were one trained model's noise.
+#   Apart from TransTCN's effect on the paired metric, the paper's Table 3 effects are not shown at
+#   this count of trained models. (5) *Table 2's generation half* (the `G=` rows, two training seeds
 #   each): every count's motion follows its speech (every gap test p < 1e-4). Against `G=4` (same
 #   tokenizer seed), one and two granularities have smaller gaps and three and five about the same,
 #   within the seed-to-seed spread; `G=2` and `G=3` are significantly jerkier than `full` (Accel `*`),
