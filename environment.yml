@@ -40,6 +40,7 @@ dependencies:
       - pytest==9.2.0
       - nbval==0.11.0
       - bvh==0.3
+      - playwright==1.66.0
       - nbconvert==7.18.0
       - nbclient==0.11.0
       - nbformat==5.11.1

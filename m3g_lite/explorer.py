@@ -82,6 +82,9 @@ def plot_freeze_by_level(report, parts, levels=("beat", "word", "phrase", "postu
     return fig
 
 
+ALL = -1  # the explorer's "decode every series" choice
+
+
 class TokenizerExplorer:
     """Pick a tokenizer, a clip and the granularities to decode; see tokens and reconstruction.
 
@@ -110,8 +113,10 @@ class TokenizerExplorer:
     def _set_only_options(self):
         tok = self.tokenizers[self.tok_w.value]
         sizes = tok[self.part].config.sizes
-        self.only_w.options = [("all granularities (sum)", None)] + [(f"only {s} frame/token", i) for i, s in enumerate(sizes)]
-        self.only_w.value = None
+        # ALL, not None, for "every series": to an ipywidgets Dropdown None means "nothing selected", and the
+        # browser then shows an empty box (found by the JupyterLab test, tests/test_lab.py)
+        self.only_w.options = [("all granularities (sum)", ALL)] + [(f"only {s} frame/token", i) for i, s in enumerate(sizes)]
+        self.only_w.value = ALL
 
     def update(self):
         import matplotlib.pyplot as plt
@@ -122,11 +127,12 @@ class TokenizerExplorer:
         tok = self.tokenizers[self.tok_w.value]
         motion = self.clips[self.clip_w.value].slice(0, self.frames)
         tokens = tok.encode_motion(motion)
-        recon = tok.decode_tokens(tokens, only=self.only_w.value, start_trans=motion.trans[0], betas=motion.betas)
+        only = None if self.only_w.value == ALL else self.only_w.value
+        recon = tok.decode_tokens(tokens, only=only, start_trans=motion.trans[0], betas=motion.betas)
         notes = [a for a in self.annotations.get(self.clip_w.value, []) if a["start"] < self.frames]
         # what is on screen, as numbers (tests and curious students read these)
         self.shown = {"tokens": [len(t) for t in tokens[self.part]], "frames": len(recon),
-                      "jrmse": jrmse(motion, recon, self.part), "only": self.only_w.value}
+                      "jrmse": jrmse(motion, recon, self.part), "only": only}
         self.out.clear_output(wait=True)
         with self.out:
             sizes = tok[self.part].config.sizes

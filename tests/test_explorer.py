@@ -34,7 +34,8 @@ def test_explorer_builds_and_switches(monkeypatch):
     clips = {"a": Motion(rng.normal(0, 0.1, (40, 55, 3)), np.zeros((40, 100)), np.zeros((40, 3)))}
     ex = TokenizerExplorer(toks, clips, seconds=1.0)
     ex.tok_w.value = "G=3"
-    assert [v for _, v in ex.only_w.options] == [None, 0, 1, 2]
+    assert [v for _, v in ex.only_w.options] == [-1, 0, 1, 2] and ex.only_w.value == -1  # -1: all (None: empty box)
+    assert ex.only_w.label == "all granularities (sum)"
     full = ex.shown
     assert full["tokens"] == [30, 15, 8] and full["frames"] == 30 and full["only"] is None
     ex.only_w.value = 2  # decode the coarsest series alone
