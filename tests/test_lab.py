@@ -186,8 +186,9 @@ def test_notebook_04_tokenizer_explorer_responds_in_jupyterlab(lab, browser):
     before = _pixels(output)
     _shot(page, "04_explorer_before.png")
     decode = explorer.locator(".widget-dropdown select").nth(2)
-    assert decode.evaluate("s => s.options[s.selectedIndex] && s.options[s.selectedIndex].text") == \
-        "all granularities (sum)"  # what is decoded is on screen, not an empty box
+    shown = decode.evaluate("s => s.options[s.selectedIndex] ? s.options[s.selectedIndex].text : ''")
+    assert shown.replace("\xa0", " ") == "all granularities (sum)"  # on screen, not an empty box (ipywidgets
+    # writes the spaces of an option as no-break spaces)
     clip = explorer.locator(".widget-dropdown select").nth(1)  # tokenizer, clip, decode
     options = clip.locator("option").all_text_contents()
     assert len(options) >= 2, options
