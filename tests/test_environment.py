@@ -33,6 +33,8 @@ def _exact_pins(lines: list[str], source: str) -> dict[str, Version]:
         if not line or line.startswith("-"):
             continue
         req = Requirement(line)
+        if req.marker is not None and not req.marker.evaluate():
+            continue  # a pin for another Python (e.g. Debian 12's 3.11.2): not this environment's
         specs = list(req.specifier)
         assert len(specs) == 1 and specs[0].operator == "==", (
             f"{source}: {line!r} is not an exact '==' pin"
