@@ -204,10 +204,19 @@ def test_vocabulary_file_matches_the_grammar():
 
 
 # ----------------------------------------------------------------------------- regeneration
+def same_npz(a: Path, b: Path) -> bool:
+    """The same members with the same bytes (every array's .npy, header included). Not the container's own
+    bytes: Python's zipfile writes "version needed to extract" 45 or 20 for numpy's zip64 members depending
+    on its patch release (3.11.7 and 3.11.2 differ), which says nothing about the data."""
+    with zipfile.ZipFile(a) as za, zipfile.ZipFile(b) as zb:
+        names = [i.filename for i in za.infolist()]
+        return names == [i.filename for i in zb.infolist()] and all(za.read(n) == zb.read(n) for n in names)
+
+
 def test_slice_motion_regenerates_byte_identical_from_its_files(tmp_path):
     motion, _ = regenerate_motion(SLICE, SLICE_ID)
     motion.save(tmp_path / "regen.npz")
-    assert filecmp.cmp(tmp_path / "regen.npz", SLICE / "smplxflame_30" / f"{SLICE_ID}.npz", shallow=False)
+    assert same_npz(tmp_path / "regen.npz", SLICE / "smplxflame_30" / f"{SLICE_ID}.npz")
     # and the file is deterministic as a zip: fixed member dates
     with zipfile.ZipFile(tmp_path / "regen.npz") as z:
         assert {i.date_time for i in z.infolist()} == {(1980, 1, 1, 0, 0, 0)}
@@ -216,7 +225,8 @@ def test_slice_motion_regenerates_byte_identical_from_its_files(tmp_path):
 @needs_flite
 def test_slice_regenerates_byte_identical_from_scratch(tmp_path):
     make_slice(tmp_path)
-    for sub, ext in (("smplxflame_30", ".npz"), ("wave16k", ".wav"), ("textgrid", ".TextGrid"), ("annotations", ".json")):
+    assert same_npz(tmp_path / "smplxflame_30" / f"{SLICE_ID}.npz", SLICE / "smplxflame_30" / f"{SLICE_ID}.npz")
+    for sub, ext in (("wave16k", ".wav"), ("textgrid", ".TextGrid"), ("annotations", ".json")):
         assert filecmp.cmp(tmp_path / sub / f"{SLICE_ID}{ext}", SLICE / sub / f"{SLICE_ID}{ext}", shallow=False), sub
     assert (tmp_path / "train_test_split.csv").read_text() == (SLICE / "train_test_split.csv").read_text()
 
@@ -227,7 +237,7 @@ def test_one_corpus_clip_regenerates_byte_identical(tmp_path):
     meta = json.loads((CORPUS / "annotations" / f"{cid}.json").read_text())
     make_clip(tmp_path, speaker_by_id(4), 2, seed=meta["seed"], seconds=meta["target_seconds"])
     assert filecmp.cmp(tmp_path / "wave16k" / f"{cid}.wav", CORPUS / "wave16k" / f"{cid}.wav", shallow=False)
-    assert filecmp.cmp(tmp_path / "smplxflame_30" / f"{cid}.npz", CORPUS / "smplxflame_30" / f"{cid}.npz", shallow=False)
+    assert same_npz(tmp_path / "smplxflame_30" / f"{cid}.npz", CORPUS / "smplxflame_30" / f"{cid}.npz")
     assert json.loads((tmp_path / "annotations" / f"{cid}.json").read_text()) == meta
 
 
