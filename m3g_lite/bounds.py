@@ -22,8 +22,45 @@ class BadValue(ValueError):
     """A value outside its range: ``"<field>: expected <what>, got <value>"``."""
 
 
+class _Range:
+    """What both kinds of range share: the words, and parsing a flag's text or checking a Python value."""
+    wanted: str
+
+    def _ok(self, x) -> bool:
+        raise NotImplementedError
+
+    def _from_text(self, text: str):
+        raise NotImplementedError
+
+    def _from_value(self, value):  # raises TypeError or ValueError for a value of the wrong kind
+        raise NotImplementedError
+
+    def parse(self, text: str):
+        """A flag's text -> the value; BadValue with the expected range (the command line's check)."""
+        try:
+            x = self._from_text(text)
+        except ValueError:
+            raise BadValue(f"expected {self.wanted}, got {text!r}") from None
+        if not self._ok(x):
+            raise BadValue(f"expected {self.wanted}, got {text}")
+        return x
+
+    def check(self, field: str, value):
+        """A value given in Python -> the value; BadValue naming ``field`` (the library's check)."""
+        try:
+            x = self._from_value(value)
+        except (TypeError, ValueError):
+            raise BadValue(f"{field}: expected {self.wanted}, got {value!r}") from None
+        if not self._ok(x):
+            raise BadValue(f"{field}: expected {self.wanted}, got {self._shown(value, x)}")
+        return x
+
+    def _shown(self, value, x) -> str:
+        return repr(value)
+
+
 @dataclasses.dataclass(frozen=True)
-class Whole:
+class Whole(_Range):
     """A whole number in [lo, hi] (hi None: no upper bound)."""
     lo: int = 1
     hi: int | None = None
@@ -35,31 +72,20 @@ class Whole:
     def _ok(self, x: int) -> bool:
         return x >= self.lo and (self.hi is None or x <= self.hi)
 
-    def parse(self, text: str) -> int:
-        """A flag's text -> int; ValueError with the expected range (the command line's check)."""
-        try:
-            x = int(text)
-        except ValueError:
-            raise BadValue(f"expected {self.wanted}, got {text!r}") from None
-        if not self._ok(x):
-            raise BadValue(f"expected {self.wanted}, got {text}")
-        return x
+    def _from_text(self, text: str) -> int:
+        return int(text)
 
-    def check(self, field: str, value) -> int:
-        """A value given in Python -> int (bools and floats refused); BadValue naming ``field``."""
-        try:
-            if isinstance(value, bool):
-                raise TypeError
-            x = operator.index(value)  # ints and numpy integers; 3.0 and "3" are not whole numbers here
-        except TypeError:
-            raise BadValue(f"{field}: expected {self.wanted}, got {value!r}") from None
-        if not self._ok(x):
-            raise BadValue(f"{field}: expected {self.wanted}, got {x}")
-        return x
+    def _from_value(self, value) -> int:
+        if isinstance(value, bool):
+            raise TypeError
+        return operator.index(value)  # ints and numpy integers; 3.0 and "3" are not whole numbers here
+
+    def _shown(self, value, x) -> str:
+        return str(x)  # a numpy integer as its number
 
 
 @dataclasses.dataclass(frozen=True)
-class Number:
+class Number(_Range):
     """A finite number in [lo, hi] (``lo_open``: lo itself excluded)."""
     lo: float
     hi: float
@@ -72,25 +98,13 @@ class Number:
     def _ok(self, x: float) -> bool:
         return math.isfinite(x) and x >= self.lo and not (self.lo_open and x == self.lo) and x <= self.hi
 
-    def parse(self, text: str) -> float:
-        try:
-            x = float(text)
-        except ValueError:
-            raise BadValue(f"expected {self.wanted}, got {text!r}") from None
-        if not self._ok(x):
-            raise BadValue(f"expected {self.wanted}, got {text}")
-        return x
+    def _from_text(self, text: str) -> float:
+        return float(text)
 
-    def check(self, field: str, value) -> float:
-        try:
-            if isinstance(value, (bool, str)):
-                raise TypeError
-            x = float(value)
-        except (TypeError, ValueError):
-            raise BadValue(f"{field}: expected {self.wanted}, got {value!r}") from None
-        if not self._ok(x):
-            raise BadValue(f"{field}: expected {self.wanted}, got {value!r}")
-        return x
+    def _from_value(self, value) -> float:
+        if isinstance(value, (bool, str)):
+            raise TypeError
+        return float(value)
 
 
 SEED = Whole(0, MAX_SEED)

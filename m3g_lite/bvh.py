@@ -32,7 +32,7 @@ from .errors import DataError
 from .fileio import atomic_write
 from .skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS, REST_JOINTS
 
-__all__ = ["EULER_ORDER", "write_bvh", "bvh_text", "euler_from_axis_angle"]
+__all__ = ["EULER_ORDER", "write_bvh", "bvh_text", "rest_joints_of", "euler_from_axis_angle"]
 
 EULER_ORDER = "ZXY"  # the CHANNELS order of every joint (a common mocap order; any order is exact)
 
@@ -88,11 +88,29 @@ def _order() -> list[int]:
     return order
 
 
-def bvh_text(motion, rest_joints: np.ndarray | None = None) -> str:
-    """The whole BVH file of ``motion`` as text (see the module docstring for every convention)."""
-    rest = np.asarray(REST_JOINTS if rest_joints is None else rest_joints, np.float64)
-    if rest.shape != (NUM_JOINTS, 3) or not np.isfinite(rest).all():
-        raise DataError(None, "rest_joints", f"({NUM_JOINTS}, 3) finite joint positions in metres", f"{rest.shape}")
+def rest_joints_of(rest_joints=None) -> np.ndarray:
+    """(J, 3) float64 rest joints: m3g_lite's skeleton (None), an array, or a .npy file (errors name it)."""
+    if rest_joints is None:
+        return np.asarray(REST_JOINTS, np.float64)
+    source = None
+    if isinstance(rest_joints, (str, Path)):
+        source = rest_joints
+        try:
+            rest_joints = np.load(rest_joints, allow_pickle=False)
+        except (OSError, ValueError) as e:
+            raise DataError(source, "file", f"a .npy of ({NUM_JOINTS}, 3) joint positions in metres",
+                            str(e).splitlines()[0][:200]) from None
+    rest = np.asarray(rest_joints)
+    if rest.shape != (NUM_JOINTS, 3) or not np.issubdtype(rest.dtype, np.floating) or not np.isfinite(rest).all():
+        raise DataError(source, "array", f"({NUM_JOINTS}, 3) finite joint positions in metres (float)",
+                        f"{rest.shape} {rest.dtype}")
+    return rest.astype(np.float64)
+
+
+def bvh_text(motion, rest_joints=None) -> str:
+    """The whole BVH file of ``motion`` as text (see the module docstring for every convention).
+    ``rest_joints``: None (m3g_lite's skeleton), a (55, 3) array or a .npy path (:func:`rest_joints_of`)."""
+    rest = rest_joints_of(rest_joints)
     T = len(motion)
     if T == 0:
         raise DataError(motion.source, "poses", "at least one frame to export", "0 frames")
@@ -106,7 +124,7 @@ def bvh_text(motion, rest_joints: np.ndarray | None = None) -> str:
             + body.getvalue())
 
 
-def write_bvh(motion, path: str | Path, rest_joints: np.ndarray | None = None) -> Path:
+def write_bvh(motion, path: str | Path, rest_joints=None) -> Path:
     """Write ``motion`` to ``path`` (.bvh) atomically (a failed write leaves an existing file as it was)."""
     path = Path(path)
     if path.suffix.lower() != ".bvh":

@@ -265,11 +265,16 @@ class _MplScene:
 
 def _render_iter(joints: np.ndarray, frame_ids, size, cam: Camera, backend: str):
     """(T, J, 3) joints -> the (H, W, 3) uint8 frames of the given indices, one at a time (one scene for
-    all of them): a video streams them to its encoder instead of holding the whole clip in memory."""
+    all of them): a video streams them to its encoder instead of holding the whole clip in memory.
+    The size and the clip are checked here, at the call (a generator would check only at its first frame)."""
     w, h = _check_size(size)
     if len(joints) == 0:
         raise DataError(None, "motion", "at least one frame to render", "0 frames")
-    cam = cam or Camera()
+    return _frames(joints, frame_ids, (w, h), cam or Camera(), backend)
+
+
+def _frames(joints: np.ndarray, frame_ids, size: tuple[int, int], cam: Camera, backend: str):
+    w, h = size
     floor_y = _floor_height(joints)
     roots = joints[:, 0]  # (T, 3) pelvis
     which = _choose_backend(backend)
@@ -290,11 +295,10 @@ def _render_iter(joints: np.ndarray, frame_ids, size, cam: Camera, backend: str)
 
 def _render(joints: np.ndarray, frame_ids, size, cam: Camera, backend: str) -> np.ndarray:
     """(T, J, 3) joints -> (N, H, W, 3) uint8 for the given frame indices."""
+    frames = _render_iter(joints, frame_ids, size, cam, backend)
     w, h = _check_size(size)
-    if len(joints) == 0:
-        raise DataError(None, "motion", "at least one frame to render", "0 frames")
     out = np.empty((len(frame_ids), h, w, 3), np.uint8)
-    for n, frame in enumerate(_render_iter(joints, frame_ids, size, cam, backend)):
+    for n, frame in enumerate(frames):
         out[n] = frame
     return out
 

@@ -48,23 +48,11 @@ def _render(args) -> int:
 
 
 def _export(args) -> int:
-    import numpy as np
-
     from ..bvh import EULER_ORDER, write_bvh
     from ..motion import Motion
 
     motion = Motion.load(args.npz)
-    rest = None
-    if args.rest_joints is not None:
-        try:
-            rest = np.load(args.rest_joints, allow_pickle=False)
-        except (OSError, ValueError) as e:
-            raise DataError(args.rest_joints, "file", "a .npy of (55, 3) joint positions in metres",
-                            str(e).splitlines()[0][:200]) from None
-        if rest.shape != (55, 3) or not np.issubdtype(rest.dtype, np.floating) or not np.isfinite(rest).all():
-            raise DataError(args.rest_joints, "array", "(55, 3) finite joint positions in metres (float)",
-                            f"{rest.shape} {rest.dtype}")
-    out = write_bvh(motion, args.output, rest_joints=rest)
+    out = write_bvh(motion, args.output, rest_joints=args.rest_joints)  # a bad .npy is named by the library
     print(f"wrote {out}: {len(motion)} frames at {motion.fps} fps, 55 joints, Y up, metres, Euler "
           f"{' '.join(a + 'rotation' for a in EULER_ORDER)} (degrees)")
     return 0
