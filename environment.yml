@@ -30,6 +30,7 @@ dependencies:
       - matplotlib==3.11.2
       - pyvista==0.49.3
       - vtk==9.7.2
+      - trame-pyvista[jupyter]==0.3.6
       - imageio==2.38.2
       - imageio-ffmpeg==0.8.2
       - tqdm==4.70.1

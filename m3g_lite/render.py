@@ -211,12 +211,16 @@ class _VtkScene:
         self.head.copy_from(pv.Sphere(radius=HEAD_RADIUS, center=head_center(joints_t), theta_resolution=20,
                                       phi_resolution=20))
 
-    def frame(self, joints_t: np.ndarray, root: np.ndarray) -> np.ndarray:
+    def pose(self, joints_t: np.ndarray, root: np.ndarray) -> None:
+        """Put the skeleton in pose ``joints_t`` (J, 3) and the camera on ``root``'s look-at point."""
         self._update(joints_t)
         eye, target = _eye(root, self.floor_y, self.cam)
         self.plotter.camera_position = [tuple(eye), tuple(target), (0.0, 1.0, 0.0)]
         self.plotter.camera.view_angle = self.cam.fov
         self.plotter.reset_camera_clipping_range()
+
+    def frame(self, joints_t: np.ndarray, root: np.ndarray) -> np.ndarray:
+        self.pose(joints_t, root)
         self.plotter.render()  # screenshot() alone would not redraw changed meshes
         return np.asarray(self.plotter.screenshot(return_img=True))[..., :3].copy()
 

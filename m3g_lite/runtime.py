@@ -21,12 +21,21 @@ class Runtime:
     jupyter_backend: str
 
 
+def _live_backend() -> str:
+    """pyvista's interactive Jupyter backend where its packages are installed (they are: requirements.txt)."""
+    import importlib.util
+
+    return "trame" if importlib.util.find_spec("trame") and importlib.util.find_spec("trame_vtk") else "static"
+
+
 def setup(seed: int = 0, threads: int = 2, headless: bool | None = None) -> Runtime:
     """Seed python/numpy/torch, fix torch's thread count, configure plotting and 3D rendering.
 
     headless: use the ``static`` pyvista Jupyter backend and matplotlib's inline
-    PNGs (what nbval and CI need). Default: headless when ``CI`` or
-    ``PYVISTA_OFF_SCREEN`` is set, i.e. under ``make test``.
+    PNGs (what nbval, CI and the course site need). Default: headless when ``CI`` or
+    ``PYVISTA_OFF_SCREEN`` is set, i.e. under ``make test``. Otherwise (``make lab``) the
+    3D views of :mod:`m3g_lite.view3d` are live: pyvista's ``trame`` backend, or
+    ``PYVISTA_JUPYTER_BACKEND`` where a person set it.
     """
     import torch
 
@@ -36,7 +45,7 @@ def setup(seed: int = 0, threads: int = 2, headless: bool | None = None) -> Runt
     torch.set_num_threads(threads)
     if headless is None:
         headless = bool(os.environ.get("CI")) or os.environ.get("PYVISTA_OFF_SCREEN", "").lower() == "true"
-    backend = "static" if headless else os.environ.get("PYVISTA_JUPYTER_BACKEND", "static")
+    backend = "static" if headless else os.environ.get("PYVISTA_JUPYTER_BACKEND") or _live_backend()
     os.environ["PYVISTA_JUPYTER_BACKEND"] = backend
     try:
         import matplotlib

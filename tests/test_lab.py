@@ -5,7 +5,8 @@ port), on copies of notebooks 01 and 04 with their outputs cleared. Playwright d
 Chromium (``/usr/bin/chromium``: no browser is downloaded), runs every cell from the Run menu, and checks
 that no cell printed an error, that the widgets are on the page, that moving the frame scrubber's slider
 (01) or choosing another clip in the tokenizer explorer (04) changes what the widget shows (its pixels,
-before and after), and that the kernel is still alive at the end. The screenshots are kept in
+before and after), that notebook 01's live 3D view (pyvista's trame backend, which the setup call picks in
+a person's JupyterLab) appears and turns when dragged, and that the kernel is still alive at the end. The screenshots are kept in
 ``.cache/lab/`` for a person to look at.
 """
 from __future__ import annotations
@@ -61,8 +62,11 @@ def lab(tmp_path_factory):
                 cell["outputs"], cell["execution_count"] = [], None
         (tmp / "notebooks" / name).write_text(json.dumps(nb))
     port = _free_port()
-    env = {k: v for k, v in os.environ.items() if k not in ("MPLBACKEND",)}  # the kernel's own inline backend
-    env["PYVISTA_OFF_SCREEN"] = "true"  # no display here: pyvista's static images (the setup call reads it)
+    # As `make lab` starts it: the kernel's own inline matplotlib, a person's settings (not CI's), so the
+    # setup call picks the live 3D backend (m3g_lite.runtime); VTK renders offscreen through EGL.
+    env = {k: v for k, v in os.environ.items() if k not in ("MPLBACKEND", "CI", "PYVISTA_JUPYTER_BACKEND")}
+    env["PYVISTA_OFF_SCREEN"] = "false"
+    env.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
     log = open(tmp / "lab.log", "w")
     server = subprocess.Popen([str(JUPYTER), "lab", "--no-browser", "--ip=127.0.0.1", f"--port={port}",
                                f"--ServerApp.token={TOKEN}", f"--ServerApp.root_dir={tmp / 'notebooks'}",
@@ -172,8 +176,30 @@ def test_notebook_01_frame_scrubber_moves_in_jupyterlab(lab, browser):
     after = _pixels(image)
     _shot(page, "01_scrubber_after.png")
     assert before.shape == after.shape and np.abs(before - after).mean() > 0.5, "the skeleton image did not change"
+    _turn_the_3d_view(page)
     _kernel_alive(lab)
     page.close()
+
+
+def _turn_the_3d_view(page):
+    """Section 9's live view (pyvista's trame backend, in an iframe): it appears, and a drag turns it."""
+    frame = page.locator(".jp-OutputArea-output iframe").last
+    frame.scroll_into_view_if_needed()
+    frame.wait_for(state="visible", timeout=60_000)
+    page.wait_for_timeout(4000)  # the trame page loads and draws its first image
+    before = _pixels(frame)
+    _shot(page, "01_view3d_before.png")
+    assert before.std() > 5, "the 3D view is blank"
+    box = frame.bounding_box()
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + 0.3 * box["width"], y, steps=15)  # orbit by a third of the view's width
+    page.mouse.up()
+    page.wait_for_timeout(3000)
+    after = _pixels(frame)
+    _shot(page, "01_view3d_after.png")
+    assert before.shape == after.shape and np.abs(before - after).mean() > 0.5, "dragging did not turn the view"
 
 
 def test_notebook_04_tokenizer_explorer_responds_in_jupyterlab(lab, browser):

@@ -25,7 +25,7 @@
 #
 # **Modules explained:** `m3g_lite.motion` (the clip and its feature vector), `m3g_lite.rotations`,
 # `m3g_lite.skeleton` (joints, parents, parts, forward kinematics), `m3g_lite.audio`,
-# `m3g_lite.text`, `m3g_lite.data` (BEAT2 folders), `m3g_lite.viz` / `m3g_lite.render` (pictures).
+# `m3g_lite.text`, `m3g_lite.data` (BEAT2 folders), `m3g_lite.viz` / `m3g_lite.render` / `m3g_lite.view3d` (pictures).
 #
 # The data are the course corpus in `data_samples/`: synthesized speech and procedurally generated
 # gestures in exactly the BEAT2 layout (its card, `data_samples/README.md`, says how it was made).
@@ -239,6 +239,26 @@ show_animation(motion.slice(0, 150), audio=paths.wav, every=2)
 from m3g_lite.widgets import scrubber
 
 scrubber(motion.slice(0, 150), audio=paths.wav)
+
+# %% [markdown]
+# ## 9. Turn it around
+#
+# A rendered frame hides what is behind the body: is the left hand in front of the chest or beside
+# it? `view3d.show_pose` puts one pose in a 3D view you can turn. In JupyterLab (`make lab`) it is
+# live: drag to orbit, scroll to zoom (pyvista's trame backend, chosen by the setup call: the scene
+# stays in the kernel, which renders each view and sends it to the page). Under the tests and on the
+# course site, where no kernel answers, the same call shows a picture of the same scene.
+
+# %%
+# NBVAL_IGNORE_OUTPUT
+from m3g_lite.view3d import show_pose
+
+show_pose(motion, frame=90)
+
+# %% [markdown]
+# *Takeaway:* frame 90 from the front, as the animation shows it. Drag it to the side (in
+# JupyterLab) and the depth that a single camera flattens comes back: how far the hands are in front
+# of the torso is exactly what the hands' 180 feature channels have to encode.
 
 # %% [markdown]
 # ## Summary
