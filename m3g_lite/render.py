@@ -412,16 +412,26 @@ def render_side_by_side(motions, labels=None, size=SMALL_SIZE, every: int = 1, c
     panels = [render_frames(m.slice(0, n), size=size, every=every, camera=camera, backend=backend) for m in motions]
     frames = np.concatenate(panels, axis=2)  # (N, H, k W, 3): panels side by side
     if labels:
-        w = _check_size(size)[0]
+        w, h = _check_size(size)
+        font = _label_font(max(12, h // 16))  # 15 px in a 240-pixel notebook panel, 45 px on a 720 p slide
         out = []
         for f in frames:
             img = PILImage.fromarray(f)
             draw = ImageDraw.Draw(img)
-            for k, text in enumerate(labels):
-                draw.text((k * w + 8, 6), str(text), fill=(20, 20, 20))
+            for k, text in enumerate(labels):  # centred at the top of its panel, dark on the white background
+                draw.text((k * w + w / 2, h // 40 + 2), str(text), fill=(25, 25, 25), font=font, anchor="mt")
             out.append(np.asarray(img))
         frames = np.stack(out)
     return frames
+
+
+def _label_font(px: int):
+    """DejaVu Sans Bold at ``px`` pixels: the font matplotlib ships, so labels look the same on every machine."""
+    from matplotlib import font_manager
+    from PIL import ImageFont
+
+    path = font_manager.findfont(font_manager.FontProperties(family="DejaVu Sans", weight="bold"))
+    return ImageFont.truetype(path, px)
 
 
 def save_animation(motion, out_path, audio=None, fps: float | None = None, size=DEFAULT_SIZE, every: int = 1,

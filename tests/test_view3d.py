@@ -1,4 +1,6 @@
 """The 3D view to turn (m3g_lite.view3d) and the setup call that picks its backend (m3g_lite.runtime)."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -6,6 +8,7 @@ from m3g_lite import render, runtime, view3d
 from m3g_lite.motion import Motion
 
 SIZE = (160, 128)
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def raised_arm(T=3):
@@ -72,3 +75,98 @@ def test_setup_picks_the_3d_backend(monkeypatch, env, headless, expected):
         assert runtime.setup(threads=1, headless=headless).jupyter_backend == expected
     finally:
         torch.set_num_threads(threads)
+
+
+# ------------------------------------------------------------------ slides (m3g_lite.slides)
+from m3g_lite import slides  # noqa: E402
+
+
+def _colour_rows(img):
+    """Rows holding body-part colours (saturated; background, floor and labels are grey)."""
+    rgb = img.astype(int)
+    return np.flatnonzero(((rgb.max(-1) - rgb.min(-1)) > 60).any(1))
+
+
+@needs_vtk
+@pytest.mark.parametrize("k, least", [(1, 0.75), (3, 0.55)])
+def test_a_slide_is_filled_by_the_skeleton_under_readable_labels(tmp_path, k, least):
+    """One arm held out sideways in three narrow panels is the hardest case: the camera stays centred on the
+    pelvis, so the arm's side sets the width and the body takes a little over half of it (0.57 measured)."""
+    m = raised_arm(4)
+    size = (640, 368)
+    labels = [f"clip {i}" for i in range(k)]
+    img = slides.slide_frames([m] * k, labels, size=size)[1]  # frame 1: the arm up, the clip's tallest pose
+    band = slides._band(size, labels)
+    assert img.shape[0] == size[1] and img.shape[1] <= size[0]
+    rows = _colour_rows(img)
+    assert rows.min() > band, "the skeleton reaches into the label band"
+    assert rows.max() < size[1] - 1, "the skeleton is cut at the bottom"
+    pw = img.shape[1] // k
+    fill_h = (rows.max() - rows.min() + 1) / (size[1] - band)
+    fill_w = max(np.ptp(_colour_rows(img[:, i * pw:(i + 1) * pw].transpose(1, 0, 2))) + 1 for i in range(k)) / pw
+    # the tighter of the two extents fills the frame: height for one wide panel, width for three narrow ones
+    assert least <= max(fill_h, fill_w) and fill_h <= 0.95 and fill_w <= 0.95, (fill_h, fill_w)
+    dark = (img[:band].max(-1) < 80)  # label text: near-black pixels in the band
+    for i in range(k):
+        cols = np.flatnonzero(dark[:, i * pw:(i + 1) * pw].any(0))
+        assert len(cols) and dark[:, i * pw:(i + 1) * pw].sum(0).max() >= 0.3 * band * 0.62 * 0.5, f"panel {i} has no label"
+        assert abs((cols.min() + cols.max()) / 2 - pw / 2) < 0.1 * pw  # centred over its panel
+
+
+@needs_vtk
+def test_the_default_camera_leaves_the_skeleton_smaller():
+    """What the slide camera is for: the notebook camera's skeleton is visibly shorter in the same frame."""
+    from m3g_lite.data import Beat2Folder
+
+    m = Beat2Folder(ROOT / "data_samples").clips("test")[0].motion.slice(0, 120)  # a speaker, not a test pose
+    size = (640, 368)
+    height = lambda img: np.ptp(_colour_rows(img))
+    notebook = height(render.still_image(m, frame=60, size=size))
+    slide = height(slides.slide_frames([m.slice(60, 61)], size=size, camera=slides.fit_camera([m], size))[0])
+    assert slide > 1.15 * notebook, (slide, notebook)  # measured: 315 against 244 pixels of 368
+    assert slide > 0.8 * size[1]
+
+
+@needs_vtk
+def test_save_slide_and_its_animation(tmp_path):
+    m = raised_arm(6)
+    m.poses[:, 17, 2] = -np.radians(np.linspace(0, 80, 6))  # the arm rising: six different frames
+    png = slides.save_slide([m, m], tmp_path / "s.png", labels=["a", "b"], frame=1, size=(640, 368))
+    from PIL import Image
+
+    assert Image.open(png).size == (640, 368)
+    gif = slides.save_slide_animation([m, m], tmp_path / "s.gif", labels=["a", "b"], size=(640, 368))
+    assert Image.open(gif).n_frames == 6 and gif.stat().st_size < 200_000
+
+
+def test_slide_inputs_are_checked(tmp_path):
+    m = raised_arm(4)
+    with pytest.raises(ValueError, match="as .png"):
+        slides.save_slide([m], tmp_path / "s.jpg")
+    with pytest.raises(ValueError, match="frame 4 outside"):
+        slides.save_slide([m], tmp_path / "s.png", frame=4)
+    with pytest.raises(ValueError, match="1 labels for 2 clips"):
+        slides.slide_frames([m, m], ["only one"])
+    with pytest.raises(ValueError, match="no room for 9 panels"):
+        slides.slide_frames([m] * 9, size=(128, 96))
+    with pytest.raises(ValueError, match="fill must be"):
+        slides.fit_camera([m], fill=1.5)
+    assert not list(tmp_path.iterdir())
+
+
+@needs_vtk
+def test_slide_command(tmp_path, capsys):
+    from PIL import Image
+
+    from m3g_lite.cli import main
+
+    npz = ROOT / "data_samples" / "smplxflame_30" / "1_kal_0_1_1.npz"
+    out = tmp_path / "s.png"
+    assert main(["slide", str(npz), str(npz), "-o", str(out), "--labels", "ground truth", "again",
+                 "--frame", "30", "--size", "640", "368"]) == 0
+    assert "frame 30 of 2 clip(s), 640x368" in capsys.readouterr().out
+    img = np.asarray(Image.open(out).convert("RGB"))
+    assert img.shape == (368, 640, 3)
+    band = slides._band((640, 368), ["a"])
+    assert np.array_equal(img[band:, :320], img[band:, 320:])  # the same clip twice: identical panels
+    assert not np.array_equal(img[:band, :320], img[:band, 320:])  # under their own labels

@@ -1,6 +1,7 @@
 """Verbs about data: ``info``, ``render``, ``doctor``, ``make-samples``."""
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 
@@ -44,6 +45,42 @@ def _render(args) -> int:
         raise DataError(args.npz, "poses", "at least one frame to render", got)
     out = save_animation(motion, args.output, audio=args.audio, every=args.every)
     print(f"wrote {out} ({len(motion)} frames, every {args.every})")
+    return 0
+
+
+def _pixels(text: str) -> int:
+    """A slide's width or height: a positive multiple of 16 (what the video encoders take)."""
+    n = V.whole(16)(text)
+    if n % 16:
+        raise argparse.ArgumentTypeError(f"expected a multiple of 16 pixels, got {text!r}")
+    return n
+
+
+def _slide(args) -> int:
+    from ..motion import Motion
+    from ..slides import save_slide, save_slide_animation
+
+    if args.labels is not None and len(args.labels) != len(args.npz):  # before any file is read
+        args.parser.error(f"argument --labels: expected one label per clip ({len(args.npz)}), "
+                          f"got {len(args.labels)}")
+    motions = [Motion.load(p) for p in args.npz]
+    if args.seconds is not None:
+        motions = [m.slice(0, int(round(args.seconds * m.fps))) for m in motions]
+    for p, m in zip(args.npz, motions):
+        if len(m) == 0:
+            raise DataError(p, "poses", "at least one frame to render", "0 frames")
+    n = min(len(m) for m in motions)
+    if args.output.suffix.lower() == ".png":
+        if not 0 <= args.frame < n:
+            shortest = min(zip(args.npz, motions), key=lambda pm: len(pm[1]))[0]
+            raise DataError(shortest, "poses", f"at least {args.frame + 1} frames for --frame {args.frame}",
+                            f"{n} frames")
+        out = save_slide(motions, args.output, labels=args.labels, frame=args.frame, size=tuple(args.size))
+        print(f"wrote {out}: frame {args.frame} of {len(motions)} clip(s), {args.size[0]}x{args.size[1]}")
+    else:
+        out = save_slide_animation(motions, args.output, labels=args.labels, audio=args.audio,
+                                   size=tuple(args.size), every=args.every)
+        print(f"wrote {out}: {n} frames (every {args.every}) of {len(motions)} clip(s), {args.size[0]}x{args.size[1]}")
     return 0
 
 
@@ -93,6 +130,21 @@ def register(sub) -> None:
     p.add_argument("--every", type=V.whole(1), default=1, help="render every N-th frame (default 1)")
     p.add_argument("--seconds", type=V.number(0, 1e6, lo_open=True), default=None, help="only the first S seconds")
     p.set_defaults(func=_render)
+
+    p = sub.add_parser("slide", help="clips side by side for a slide: the skeleton fills the frame, labels readable",
+                       description="Render one or more BEAT2 .npz side by side with a camera fitted to them (the "
+                                   "skeleton fills most of the frame), each under its label: a PNG of one frame, or "
+                                   "a GIF / MP4 (with --audio) of the clips (m3g_lite.slides).")
+    p.add_argument("npz", nargs="+", type=V.input_file, help="BEAT2 motion .npz files, left to right")
+    options.output(p, "OUT.png (one frame), OUT.gif or OUT.mp4", ".png", ".gif", ".mp4")
+    p.add_argument("--labels", nargs="+", default=None, help="one label per clip, e.g. 'ground truth' 'M3G'")
+    p.add_argument("--frame", type=V.whole(0), default=0, help="the frame a PNG shows (default 0)")
+    p.add_argument("--size", nargs=2, type=_pixels, default=[1280, 720], metavar=("W", "H"),
+                   help="the slide's width and height in pixels, multiples of 16 (default 1280 720)")
+    p.add_argument("--audio", type=V.input_file, help="a wav to mux into an .mp4")
+    p.add_argument("--every", type=V.whole(1), default=1, help="animate every N-th frame (default 1)")
+    p.add_argument("--seconds", type=V.number(0, 1e6, lo_open=True), default=None, help="only the first S seconds")
+    p.set_defaults(func=_slide, parser=p)
 
     p = sub.add_parser("export", help="a clip (.npz: ground truth, reconstruction, generated) as a BVH",
                        description="Write a BEAT2 .npz as BVH: the 55-joint SMPL-X hierarchy on m3g_lite's rest "

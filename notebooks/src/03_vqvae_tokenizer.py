@@ -27,7 +27,8 @@
 #
 # **Modules explained:** `m3g_lite.tcn` (encoders and decoders), `m3g_lite.tokenizer` (`VQVAE`,
 # `PartTokenizers`), `m3g_lite.quantize`, `m3g_lite.train` (`train`, `load_or_train`),
-# `m3g_lite.metrics` (`jrmse`), `m3g_lite.ablation` (data and training helpers).
+# `m3g_lite.metrics` (`jrmse`), `m3g_lite.ablation` (data and training helpers), `m3g_lite.slides`
+# (renders for a slide).
 #
 # The single-granular VQ-VAE is the tokenizer of EMAGE and the baseline of the paper's Table 4:
 # **one token per frame**. Notebook 04 replaces it with the multi-granular MGVQ-VAE.
@@ -229,6 +230,48 @@ print(f"right wrist position error: mean {gap.mean() * 100:.1f} cm, max {gap.max
 from m3g_lite.render import show_animation
 
 show_animation([clip, recon], labels=["original", "VQ-VAE"], every=2)
+
+# %% [markdown]
+# ### For a slide
+#
+# The notebook's renders keep a wide margin so that any raised hand stays in frame; on a projector
+# that leaves a small figure. `m3g_lite.slides` fits the camera to the clips shown (their whole
+# extent over every frame fills 85 % of the frame), puts the panels side by side at 1280 x 720 under
+# labels in a band of their own, and writes a PNG (`save_slide`) or a GIF / MP4
+# (`save_slide_animation`). From a terminal: `python -m m3g_lite slide A.npz B.npz -o slide.png
+# --labels "original" "VQ-VAE" --frame 60`.
+
+# %%
+import io
+import tempfile
+import PIL.Image
+from IPython.display import Image as ShowImage
+from m3g_lite.slides import save_slide
+
+with tempfile.TemporaryDirectory() as tmp:
+    png = save_slide([clip, recon], Path(tmp) / "slide.png", labels=["original", "VQ-VAE"], frame=60)
+    picture = png.read_bytes()
+slide = np.asarray(PIL.Image.open(io.BytesIO(picture)).convert("RGB"))
+print("slide (width, height):", slide.shape[1::-1])
+
+
+def skeleton_share(img):
+    """Share of the image's height between the highest and lowest pixel of a body-part colour."""
+    rgb = img.astype(int)
+    rows = np.flatnonzero(((rgb.max(-1) - rgb.min(-1)) > 60).any(1))  # saturated: not floor, background, text
+    return (rows.max() - rows.min() + 1) / len(rgb)
+
+
+print(f"skeleton height: {skeleton_share(slide):.0%} of the slide, {skeleton_share(still):.0%} of the notebook render")
+shown = io.BytesIO()  # shown at half size, so the stored notebook stays small; the file itself is 1280 x 720
+PIL.Image.fromarray(slide).resize((640, 360), PIL.Image.LANCZOS).save(shown, format="PNG", optimize=True)
+ShowImage(data=shown.getvalue())
+
+# %% [markdown]
+# *Takeaway:* the same frame 60 as above; the printed shares say how much more of the frame's
+# height the figure takes on the slide than in the notebook render, and the labels now read from the
+# back of a room; the camera is the same for both panels, so the two
+# skeletons compare at one scale.
 
 # %% [markdown]
 # ## 7. What the tokens look like
