@@ -19,6 +19,7 @@
 # **Learning goals**
 # - build the MGVQ-VAE of the paper (Eq. 2-7): G encoders, one token series per granularity
 #   (1, 2, 4, 8 frames per token), one shared codebook, G TransTCN decoders whose outputs are summed;
+#   first from scratch (two granularities, one class), then checked against the library's `MGVQVAE`;
 # - diagnose a granularity that carries nothing (its latents do not depend on the input, its tokens
 #   use one code, freezing it changes nothing), trace it to a reading of Eq. 6, and repair it;
 # - measure what each granularity carries, broken down by the gesture levels the corpus annotates;
@@ -92,6 +93,124 @@ print("sum of per-granularity outputs == reconstruction:",
       bool(torch.allclose(sum(out.per_granularity), out.recon, atol=1e-5)))
 print("decode(only=i) == i-th summand:",
       all(torch.allclose(a, p, atol=1e-5) for a, p in zip(alone, out.per_granularity)))
+
+# %% [markdown]
+# ### Build it yourself: a small MGVQ-VAE from scratch
+#
+# Notebook 02 wrote the quantizer by hand before using the library's; here the same for the whole
+# tokenizer, with two granularities. The encoders and decoders are notebook 03's TCN blocks; what is
+# new is the multi-granular assembly, and it fits in one class: pad the clip to a multiple of the
+# coarsest token, run G encoders, quantize **all** their latents against one codebook (Eq. 3-4),
+# decode each series with its own decoder, add the G reconstructions (Eq. 5). Eq. 6's kernel scaling
+# is off, as in the shipped recipe (section 3 says why).
+
+# %%
+import torch.nn.functional as F
+from torch import nn
+from m3g_lite.tcn import TCNEncoder, TransTCNDecoder  # notebook 03's building blocks
+
+
+class TinyMGVQVAE(nn.Module):
+    """Eq. 2-5 written out for G granularities: G encoders, ONE codebook, G decoders, a sum."""
+
+    def __init__(self, in_dim: int, G: int = 2, hidden: int = 40, D: int = 64, K: int = 256):
+        super().__init__()
+        self.G, self.started = G, False
+        # Eq. 2: encoder i halves time i times (one token per 2^i frames); Eq. 6 off, as in the shipped recipe
+        self.encoders = nn.ModuleList(TCNEncoder(in_dim, hidden, D, i, scaled=False) for i in range(G))
+        self.codebook = nn.Parameter(torch.empty(K, D).uniform_(-1 / K, 1 / K))  # Eq. 3: one Z for every series
+        self.decoders = nn.ModuleList(TransTCNDecoder(D, hidden, in_dim, i, scaled=False) for i in range(G))
+
+    def forward(self, x):                                   # x (B, T, C)
+        T, m = x.shape[1], 2 ** (self.G - 1)
+        x = torch.cat([x, x[:, -1:].expand(-1, -T % m, -1)], dim=1)  # pad to a multiple of 2^(G-1): repeat the last frame
+        f = [enc(x)[:, : -(-T // 2 ** i)] for i, enc in enumerate(self.encoders)]  # G x (B, N_i, D), N_i = ceil(T / 2^i)
+        flat = torch.cat(f, dim=1)                          # (B, sum N_i, D): all series against one codebook
+        if self.training and not self.started:              # start the codes on the data (notebook 02's cure for
+            with torch.no_grad():                           # collapse; random codes all lose to one or two)
+                pool = flat.reshape(-1, flat.shape[-1])
+                self.codebook.copy_(pool[torch.randperm(len(pool))[: len(self.codebook)]])
+            self.started = True
+        d = (flat.detach()[..., None, :] - self.codebook).pow(2).sum(-1)  # (B, sum N_i, K) squared distances
+        q = d.argmin(-1)                                    # (B, sum N_i) the tokens (Eq. 3)
+        # (B, sum N_i, D) the lookup (Eq. 4). Not self.codebook[q]: on the CPU that indexing's backward adds
+        # the gradients of repeated tokens in an order that varies run to run (measured here), embedding's does not
+        zq = F.embedding(q, self.codebook)
+        vq_loss = F.mse_loss(zq, flat.detach()) + F.mse_loss(flat, zq.detach())  # Eq. 7's codebook + commitment
+        zq = flat + (zq - flat).detach()                    # straight-through: the decoders' gradient reaches f
+        lengths = [fi.shape[1] for fi in f]
+        per_g = [dec(z)[:, :T] for dec, z in zip(self.decoders, zq.split(lengths, dim=1))]  # G x (B, T, C)
+        return sum(per_g), list(q.split(lengths, dim=1)), vq_loss, flat   # Eq. 5: the reconstructions add up
+
+
+from m3g_lite.motion import part_features
+
+windows = torch.from_numpy(np.stack([part_features(w["features"])["upper"] for w in data.train]))  # (N, 64, 78)
+print("training windows (upper body):", tuple(windows.shape))
+
+# %% [markdown]
+# Train it on the corpus's upper body for 200 steps: L1 reconstruction plus Eq. 7's two VQ terms.
+# Two of notebook 02's cures are needed even at this size. Without them, measured: with random codes,
+# one or two codes win every token within 100 steps; started on the data, it still falls to 1-3 codes
+# per series by step 100. So the codes start on the first batch's latents (inside `forward`), and a
+# code that no token chose for 10 steps restarts on a random latent (the loop below). The library
+# does both (`codebook_init`, `reset_dead_codes`).
+
+# %%
+torch.manual_seed(0)
+tiny = TinyMGVQVAE(in_dim=78, G=2)
+opt = torch.optim.Adam(tiny.parameters(), lr=2e-3)
+wins = torch.zeros(len(tiny.codebook))  # (K,) how often each code won since the last reset
+for step in range(201):
+    x = windows[torch.randint(len(windows), (16,))]  # (16, 64, 78)
+    recon, tokens, vq_loss, latents = tiny(x)
+    loss = F.l1_loss(recon, x) + vq_loss
+    opt.zero_grad()
+    loss.backward()
+    opt.step()
+    with torch.no_grad():  # dead-code reset: a code no token chose in 10 steps restarts on a latent
+        wins += torch.bincount(torch.cat(tokens, 1).flatten(), minlength=len(wins))
+        if step % 10 == 9:
+            dead = (wins == 0).nonzero().flatten()
+            pool = latents.reshape(-1, latents.shape[-1])
+            tiny.codebook[dead] = pool[torch.randint(len(pool), (len(dead),))]
+            wins.zero_()
+    if step % 100 == 0:
+        print(f"step {step:3d}: loss {loss.item():.3f}, codes used per series {[len(torch.unique(t)) for t in tokens]}")
+
+# %% [markdown]
+# Now the library's `MGVQVAE` with the same configuration (G = 2, the same widths, no coarse-to-fine
+# dropout, which only acts in training), given the from-scratch model's weights. Its parameters
+# have the same names, except that the codebook lives in its quantizer; the two buffers it reports
+# missing are the quantizer's bookkeeping (win counts, "initialised"), which do not enter a forward
+# pass in evaluation mode. Same weights, same held-out clip: the same tokens and the same motion?
+
+# %%
+from m3g_lite.tokenizer import MGVQVAE, TokenizerConfig
+
+cfg = TokenizerConfig(in_dim=78, rot_slices=((0, 78),), granularities=2, codebook_init="first_batch",
+                      reset_dead_codes=False, drop_fine=0.0)
+lib = MGVQVAE(cfg)
+state = {k: v for k, v in tiny.state_dict().items() if k != "codebook"}
+state["quantizer.codebook"] = tiny.codebook.detach()
+missing, unexpected = lib.load_state_dict(state, strict=False)
+print("missing:", missing, "unexpected:", unexpected)
+held_out = torch.from_numpy(part_features(data.eval_motions[0].slice(0, 70).to_features())["upper"]).float()[None]
+tiny.eval()
+lib.eval()
+with torch.no_grad():
+    mine, my_tokens, my_vq, _ = tiny(held_out)
+    out = lib(held_out)
+print("tokens per series:", [t.shape[1] for t in my_tokens], "for 70 frames")
+print("same tokens:", all(torch.equal(a, b) for a, b in zip(my_tokens, out.indices)))
+print(f"largest difference of the reconstructions: {(mine - out.recon).abs().max().item():.1e}")
+print("same VQ loss:", bool(torch.allclose(my_vq, out.vq_loss)))
+
+# %% [markdown]
+# *Takeaway:* the library's tokenizer is this class plus what a real run needs: the loss of Eq. 7
+# on rotations (geodesic) with velocity and acceleration terms, per-part normalisation, the two
+# codebook cures, coarse-to-fine dropout, and checks on every shape. The multi-granular idea
+# itself is the thirty lines above.
 
 # %% [markdown]
 # ## 3. A granularity that carries nothing, and why
@@ -597,7 +716,9 @@ explorer
 # %% [markdown]
 # ## Summary
 # - The MGVQ-VAE encodes a part into G token series of 1, 2, 4, 8 frames per token against one
-#   codebook, and reconstructs by summing G decoders.
+#   codebook, and reconstructs by summing G decoders. A two-granularity one fits in one class; with the
+#   library's weights loaded it gives the library's tokens and motion exactly, and even it needs
+#   notebook 02's codebook cures to keep more than a few codes alive.
 # - A series can be present and carry nothing. Input dependence, perplexity and the freeze test find
 #   it; under the literal reading of Eq. 6 (PyTorch's default weights, divided by the kernel size) the
 #   8-frame series is such a position code. The compensated initialisation repairs the start, but
