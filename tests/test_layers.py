@@ -25,7 +25,7 @@ LAYERS: dict[str, list[str]] = {
     "running": ["train", "stage1", "stage2", "generate"],
     "measuring": ["seedstats", "feature_net", "metrics", "pairing", "floors", "evaluate", "smoothing_fit",
                   "granularity", "ablation", "robustness", "generation_ablation"],
-    "pictures": ["viz", "render", "view3d", "slides", "widgets", "explorer"],
+    "pictures": ["viz", "render", "view3d", "slides", "predictor_map", "widgets", "explorer"],
     "course": ["checks", "doctor", "edition", "site", "bench"],
     "cli": ["cli", "__main__", "corpus.__main__", ""],  # "": the package __init__ (re-exports, lazy submodules)
 }

@@ -29,7 +29,7 @@
 #
 # **Modules explained:** `m3g_lite.predictor` (`TokenPredictor`, `M3G`), `m3g_lite.attention`
 # (`SAN`, `TCAT`), `m3g_lite.fusion`, `m3g_lite.stage2` (data, training, token accuracy),
-# `m3g_lite.generate` (windowed generation, `python -m m3g_lite generate`).
+# `m3g_lite.generate` (windowed generation, `python -m m3g_lite generate`), `m3g_lite.predictor_map` (the map).
 #
 # Stage 2 of M3G: the tokenizers of notebooks 03-04 are frozen; the predictor learns to produce
 # their tokens from speech.
@@ -147,6 +147,35 @@ print("parameters:", sum(p.numel() for p in P.parameters()),
       "| per part branch:", sum(p.numel() for p in P.branches["upper"].parameters()))
 loss = model.loss(batch)
 print(f"untrained loss {loss.total:.2f} (ln 256 = {np.log(256):.2f} per series, x 4 parts, plus the MSE terms)")
+
+# %% [markdown]
+# ### The map: every block, its equation, its shapes, its owner
+#
+# Three objects with similar names hold the model. `M3G` is the bundle a checkpoint holds: it owns
+# a frozen `PartTokenizers` (`M3G.tokenizers`: the four part tokenizers of notebooks 03-04, which turn
+# the ground-truth motion into the tokens Q and codes F^ the predictor is trained toward) and the
+# `TokenPredictor` (`M3G.predictor`: Eq. 8-10, shared by every part), which holds one `_PartBranch`
+# per part (`M3G.predictor.branches[part]`: Eq. 11-16). `predictor_map.trace` runs one forward pass
+# with a hook on each block and records what it received and returned, so the shapes below are
+# measured on this batch (4 windows of 64 frames), not typed in.
+
+# %%
+from m3g_lite import predictor_map
+
+traced = predictor_map.trace(model, batch)
+print(len(traced), "blocks traced;", {o: sum(t.owner == o for t in traced) for o in predictor_map.OWNER_COLORS})
+fig = predictor_map.draw(traced, title="M3G, traced on one batch: in / out shapes (batch x frames x width)")
+plt.show()
+
+# %% [markdown]
+# *Takeaway:* the speech enters at the top twice (Eq. 8: one fusion for the face, one for the body);
+# the body stream starts from the 8 seed frames (hints) and attends to the speech once (Eq. 9's
+# TCAT), then splits into three parts (Eq. 10); from there every part runs the same branch: a
+# multi-granular TCN view next to mean pooling (Eq. 11-12), a TCAT between them, a latent head
+# trained toward the tokenizer's codes (Eq. 13-14), for body parts a second TCAT on the full-body
+# latent (Eq. 15), and coarse-to-fine heads (Eq. 16), trained toward the tokenizer's tokens (Eq. 17,
+# dashed). The 64 frames become 120 = 64 + 32 + 16 + 8 positions when the four series are
+# concatenated.
 
 # %% [markdown]
 # ## 3. A short training run, live
