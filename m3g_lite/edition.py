@@ -14,7 +14,8 @@ place between two marker lines::
 same relative paths to ``data_samples/``): in every marked block, imports stay,
 each ``def`` (and each method of a ``class``) keeps its signature and docstring
 and gets the body ``raise NotImplementedError("Exercise: <hint>")``, everything
-else in the block goes; the cell's outputs are cleared. The check call after the
+else in the block goes; the cell's outputs are cleared. Markdown cells that open with
+:data:`INSTRUCTOR_ONLY` (the answers to the conceptual questions) are left out. The check call after the
 block stays, so a student who runs the cell sees the hint until the function is
 written, and then the check's verdict.
 
@@ -32,12 +33,14 @@ from pathlib import Path
 
 from . import paths
 
-__all__ = ["SOLUTION", "END", "stub_source", "student_notebook", "build_student_edition", "check_student_edition",
+__all__ = ["SOLUTION", "END", "INSTRUCTOR_ONLY", "instructor_only", "stub_source", "student_notebook", "build_student_edition", "check_student_edition",
            "solution_cells", "INSTRUCTOR_DIR", "STUDENT_DIR"]
 
 ROOT = paths.ROOT
 INSTRUCTOR_DIR, STUDENT_DIR = paths.NOTEBOOKS, paths.STUDENT
 SOLUTION = re.compile(r"^(?P<indent>\s*)# SOLUTION(?::\s*(?P<hint>.*?))?\s*$")
+# The first line of an instructor-only markdown cell (the answers to the conceptual questions)
+INSTRUCTOR_ONLY = "<!-- instructor only: the student edition leaves this cell out -->"
 END = re.compile(r"^\s*# END SOLUTION\s*$")
 STUB_MARK = "# YOUR CODE: write the body (the instructor edition has a solution here)"
 
@@ -114,6 +117,12 @@ def solution_cells(nb: dict) -> list[int]:
             and any(SOLUTION.match(line) for line in "".join(c["source"]).split("\n"))]
 
 
+def instructor_only(cell: dict) -> bool:
+    """A markdown cell for the instructor alone (the answers to the conceptual questions): it opens with
+    :data:`INSTRUCTOR_ONLY`, and the student edition leaves it out."""
+    return cell["cell_type"] == "markdown" and "".join(cell["source"]).lstrip().startswith(INSTRUCTOR_ONLY)
+
+
 def student_notebook(nb: dict, name: str = "notebook") -> dict:
     """The student version of a notebook (a new dict; the input is not changed)."""
     out = copy.deepcopy(nb)
@@ -124,6 +133,7 @@ def student_notebook(nb: dict, name: str = "notebook") -> dict:
         cell["outputs"] = []
         cell["execution_count"] = None
         cell.setdefault("metadata", {})["m3g_lite"] = {"stub": n}
+    out["cells"] = [c for c in out["cells"] if not instructor_only(c)]
     out.setdefault("metadata", {})["m3g_lite_edition"] = "student"
     out["metadata"].pop("jupytext", None)  # the instructor notebook's pairing with notebooks/src: not the student's
     return out
@@ -173,8 +183,10 @@ def check_student_edition(src_dir=INSTRUCTOR_DIR, out_dir=STUDENT_DIR) -> list[s
         text = (out_dir / name).read_text()
         if text == want[name]:
             continue
-        inst = json.loads((src_dir / name).read_text())
+        full = json.loads((src_dir / name).read_text())
         stud = json.loads(text)
+        # compared cell by cell with the instructor cells a student sees (the instructor-only ones left out)
+        inst = dict(full, cells=[c for c in full["cells"] if not instructor_only(c)])
         sol = set(solution_cells(inst))
         if len(stud.get("cells", [])) != len(inst["cells"]):
             problems.append(f"{out_dir / name}: {len(stud.get('cells', []))} cells, the instructor edition has "

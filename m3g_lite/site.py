@@ -11,7 +11,8 @@ by MathJax 2.7, the version nbconvert's pages are written for, copied into
 for Jupyter), so a page opened from disk shows lesson 02's formulas typeset.
 
 The student edition (``student/``, :mod:`m3g_lite.edition`) gives the same site
-with the exercise solutions replaced by stubs.
+with the exercise solutions replaced by stubs and the answers left out; the instructor
+edition adds ``guide.html``, the instructor's guide (:mod:`m3g_lite.guide`).
 """
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ import json
 import re
 from pathlib import Path
 
+from .guide import lesson_info  # noqa: F401 -- re-exported: the front page and the guide read lessons alike
 from .paths import NOTEBOOKS, STUDENT
 
 __all__ = ["lesson_info", "build_site", "copy_mathjax", "MATHJAX_URL"]
@@ -34,28 +36,6 @@ h1{font-size:1.8em;margin-bottom:.2em} .lead{color:#555;margin-top:0}
 """
 _NAV = ('<nav style="font-family:system-ui,sans-serif;margin:.6em 0;padding:.5em .8em;background:#f3f5f8;'
         'border-radius:6px">{links}</nav>')
-
-
-def lesson_info(nb: dict, stem: str) -> dict:
-    """Title, learning goals and figure count of an executed notebook."""
-    first = next((c for c in nb["cells"] if c["cell_type"] == "markdown"), None)
-    text = "".join(first["source"]) if first else stem
-    title = next((line.lstrip("# ").strip() for line in text.splitlines() if line.startswith("#")), stem)
-    goals, grab = [], False
-    for line in text.splitlines():
-        if "Learning goals" in line:
-            grab = True
-            continue
-        if grab:
-            if line.startswith("- "):
-                goals.append(line[2:].strip())
-            elif line.startswith("  ") and goals:
-                goals[-1] += " " + line.strip()
-            elif line.strip() and not line.startswith("-"):
-                break
-    figures = sum(1 for c in nb["cells"] for o in c.get("outputs", []) if {"image/png", "image/gif"} & set(o.get("data", {})))
-    run_time = nb.get("metadata", {}).get("m3g_lite", {}).get("run_time", "")  # measured, kept in the notebook
-    return {"stem": stem, "title": title, "goals": goals, "figures": figures, "run_time": run_time}
 
 
 def _md_inline(s: str) -> str:
@@ -102,6 +82,26 @@ def _export(nb_path: Path) -> str:
     return body
 
 
+def _guide_page(out: Path, notebooks_dir: Path, nav: str) -> Path:
+    """``guide.html``: the instructor's guide of ``notebooks_dir``, exported like a lesson (formulas typeset)."""
+    import tempfile
+
+    import nbformat
+
+    from .fileio import atomic_write
+    from .guide import guide_markdown
+
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_markdown_cell(guide_markdown(notebooks_dir))])
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "guide.ipynb"
+        nbformat.write(nb, path)
+        page = _export(path)
+    page = re.sub(r"(<body[^>]*>)", lambda m: m.group(1) + nav, page, count=1)
+    with atomic_write(out / "guide.html", "w") as f:
+        f.write(page)
+    return out / "guide.html"
+
+
 def build_site(out_dir, edition: str = "instructor", notebooks_dir=None) -> list[Path]:
     """Write the site; returns the pages written (index first)."""
     from .fileio import atomic_write
@@ -131,6 +131,8 @@ def build_site(out_dir, edition: str = "instructor", notebooks_dir=None) -> list
         with atomic_write(out / f"{p.stem}.html", "w") as f:
             f.write(page)
         pages.append(out / f"{p.stem}.html")
+    if edition == "instructor":  # the instructor's guide (m3g_lite.guide), as one more page
+        pages.append(_guide_page(out, src, _NAV.format(links='<a href="index.html">course front page</a>')))
     cards = []
     for info in infos:
         goals = "".join(f"<li>{_md_inline(g)}</li>" for g in info["goals"])
@@ -142,7 +144,9 @@ def build_site(out_dir, edition: str = "instructor", notebooks_dir=None) -> list
              f'<p class="lead">A reference implementation of M3G (IJCAI 2025) taught in {len(infos)} notebooks: '
              f"motion as data, vector quantization, the multi-granular tokenizer, the token predictor, evaluation. "
              f"This is the <b>{edition} edition</b>"
-             + (" (exercise solutions in place)." if edition == "instructor" else
+             + (' (exercise solutions in place; the <a href="guide.html">instructor\'s guide</a>: lesson times, '
+                'figures for slides, the mistakes each check catches, the answers to the conceptual questions).'
+                if edition == "instructor" else
                 " (exercises to solve; each ends with a check).")
              + "</p>" + "".join(cards) + "</body></html>\n")
     with atomic_write(out / "index.html", "w") as f:

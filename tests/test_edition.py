@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from pathlib import Path
 
 import nbformat
@@ -96,7 +97,8 @@ def test_student_edition_runs_up_to_its_first_stub(name):
     from nbclient.exceptions import CellExecutionError
 
     nb = nbformat.read(STUDENT_DIR / name, as_version=4)
-    first = solution_cells(json.loads((ROOT / "notebooks" / name).read_text()))[0]
+    # the first stub, counted in the student notebook (it lacks the instructor-only answer cells)
+    first = next(k for k, c in enumerate(nb.cells) if c.get("metadata", {}).get("m3g_lite", {}).get("stub"))
     os.environ.setdefault("MPLBACKEND", "module://matplotlib_inline.backend_inline")
     client = NotebookClient(nb, kernel_name="python3", timeout=600,
                             resources={"metadata": {"path": str(STUDENT_DIR)}})
@@ -106,3 +108,53 @@ def test_student_edition_runs_up_to_its_first_stub(name):
     failed = [k for k, c in enumerate(nb.cells) if c.cell_type == "code"
               and any(o.get("output_type") == "error" for o in c.get("outputs", []))]
     assert failed == [first], f"{name}: the first error is in cell {failed}, the first stub is cell {first}"
+
+
+# ---- the instructor's guide and the instructor-only answers (m3g_lite.guide) --------------------------
+
+def test_instructor_only_cells_stay_out_of_the_student_edition(tmp_path):
+    from m3g_lite.edition import INSTRUCTOR_ONLY
+
+    nb = small_notebook()
+    nb["cells"].insert(2, json.loads(nbformat.writes(nbformat.v4.new_notebook(cells=[
+        nbformat.v4.new_markdown_cell(INSTRUCTOR_ONLY + "\n**Answers**\n1. because.")])))["cells"][0])
+    st = student_notebook(nb, "small")
+    assert len(st["cells"]) == len(nb["cells"]) - 1
+    assert not any(INSTRUCTOR_ONLY in "".join(c["source"]) for c in st["cells"])
+    src, out = tmp_path / "notebooks", tmp_path / "student"
+    src.mkdir()
+    (src / "small.ipynb").write_text(json.dumps(nb))
+    build_student_edition(src, out)
+    assert check_student_edition(src, out) == []  # cell by cell against what a student sees
+
+
+def test_every_shipped_notebook_answers_its_conceptual_questions_for_the_instructor_only():
+    from m3g_lite.edition import instructor_only
+
+    for p in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        nb = json.loads(p.read_text())
+        asked = sum("".join(c["source"]).count("*(Conceptual)*") for c in nb["cells"] if c["cell_type"] == "markdown")
+        answers = "".join("".join(c["source"]) for c in nb["cells"] if instructor_only(c))
+        numbered = len([line for line in answers.splitlines() if line[:1].isdigit() and line[1:3] == ". "])
+        assert numbered == asked, f"{p.name}: {asked} conceptual questions, {numbered} answers"
+        student = (STUDENT_DIR / p.name).read_text()
+        assert "Answers to the conceptual questions" not in student
+
+
+def test_the_guide_is_read_from_the_notebooks_and_the_checks(tmp_path):
+    from m3g_lite.guide import check_guide, check_hints, guide_markdown, write_guide
+
+    hints = check_hints()
+    assert set(hints) >= {"rot6d_to_matrix", "nearest_code", "coarse_series_alive"}
+    assert "rows convention" in hints["rot6d_to_matrix"][1]  # the hint the check prints, from its source
+    text = guide_markdown(ROOT / "notebooks")
+    for p in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        assert f"(`notebooks/{p.name}`)" in text
+        for name in set(re.findall(r"\bchecks\.([a-z_0-9]+)\(", p.read_text())) & set(hints):
+            assert f"`checks.{name}`" in text, f"{p.name}: checks.{name} missing from the guide"
+    assert text.count("**Answers to the conceptual questions**") == 9  # every notebook with a conceptual question
+    assert "**Figures worth a slide**" in text and "## Summary" not in text  # takeaways alone, not what follows
+    assert check_guide() == [], "docs/instructor_guide.md is stale: run python -m m3g_lite student-edition"
+    stale = write_guide(tmp_path / "g.md", ROOT / "notebooks")
+    stale.write_text(stale.read_text() + "edited by hand\n")
+    assert check_guide(stale, ROOT / "notebooks") == [f"{stale}: stale (run python -m m3g_lite student-edition)"]

@@ -36,7 +36,8 @@ def site(tmp_path_factory):
 def test_every_notebook_has_a_page_and_the_front_page_links_them(site):
     out, pages = site
     stems = sorted(p.stem for p in (ROOT / "notebooks").glob("*.ipynb"))
-    assert sorted(p.stem for p in pages[1:]) == stems
+    assert sorted(p.stem for p in pages[1:] if p.stem != "guide") == stems
+    assert "guide" in {p.stem for p in pages} and 'href="guide.html"' in (out / "index.html").read_text()
     index = (out / "index.html").read_text()
     assert all(f'href="{s}.html"' in index for s in stems) and "Learning goals" not in index  # goals as lists
     assert index.count("<li>") >= 2 * len(stems)

@@ -5,6 +5,7 @@ import json
 import sys
 from pathlib import Path
 
+from ..guide import GUIDE
 from ..paths import NOTEBOOKS, STUDENT
 from . import options
 from . import values as V
@@ -12,16 +13,19 @@ from . import values as V
 
 def _student_edition(args) -> int:
     from ..edition import build_student_edition, check_student_edition, solution_cells
+    from ..guide import check_guide, write_guide
 
     if args.check:
-        problems = check_student_edition(args.source, args.output)
+        problems = check_student_edition(args.source, args.output) + check_guide(args.guide, args.source)
         for p in problems:
             print(p, file=sys.stderr)
-        print(f"student edition {'up to date' if not problems else f'has {len(problems)} problem(s)'}: {args.output}")
+        print(f"student edition and guide {'up to date' if not problems else f'have {len(problems)} problem(s)'}: "
+              f"{args.output}, {args.guide}")
         return 1 if problems else 0
     written = build_student_edition(args.source, args.output)
     n = sum(len(solution_cells(json.loads((Path(args.source) / p.name).read_text()))) for p in written)
     print(f"wrote {len(written)} student notebooks with {n} stubs to {args.output}")
+    print(f"wrote the instructor's guide to {write_guide(args.guide, args.source)}")
     return 0
 
 
@@ -43,10 +47,12 @@ def _bench(args) -> int:
 def register(sub) -> None:
     p = sub.add_parser("student-edition", help="write (or --check) the student edition of the notebooks",
                        description="Replace every exercise solution of the instructor notebooks by a stub that "
-                                   "raises NotImplementedError with a hint, and clear those cells' outputs.")
+                                   "raises NotImplementedError with a hint, clear those cells' outputs, leave out "
+                                   "the instructor-only answers, and write the instructor's guide.")
     p.add_argument("--source", default=str(NOTEBOOKS), type=V.input_folder, help="instructor notebooks (default notebooks/)")
     p.add_argument("-o", "--output", default=str(STUDENT), help="where the student edition goes (default student/)")
-    p.add_argument("--check", action="store_true", help="only check that the written edition is up to date")
+    p.add_argument("--guide", default=str(GUIDE), help="where the instructor's guide goes (default docs/instructor_guide.md)")
+    p.add_argument("--check", action="store_true", help="only check that the written edition and guide are up to date")
     p.set_defaults(func=_student_edition)
 
     p = sub.add_parser("site", help="build the course as a static web site from the executed notebooks",

@@ -282,6 +282,16 @@ show_pose(motion, frame=90)
 #    although the contacts follow from the rotations. Why might a generator still want them?
 
 # %% [markdown]
+# <!-- instructor only: the student edition leaves this cell out -->
+# **Answers to the conceptual questions** (instructor edition)
+#
+# 4. The contacts follow from the *true* rotations, but a generator outputs approximate ones: a
+#    foot that should be planted slides a little. Predicting the contact as its own channel gives a
+#    clean 0/1 signal that is easy to learn and that a post-process can enforce (pin the foot where the
+#    contact says so, the usual cure for foot skating); and as a loss target it makes planted feet
+#    matter, which a mean rotation error over 55 joints barely notices.
+
+# %% [markdown]
 # ## Coding exercises, checked
 #
 # Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh

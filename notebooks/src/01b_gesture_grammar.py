@@ -271,6 +271,16 @@ for key, ref in BEAT2_REFERENCE.items():
 #    tokenizer's reconstruction error compared with BEAT2's, and why would that flatter it?
 
 # %% [markdown]
+# <!-- instructor only: the student edition leaves this cell out -->
+# **Answers to the conceptual questions** (instructor edition)
+#
+# 3. A part that barely moves has little variance, so any tokenizer, even one that outputs the
+#    mean pose, gets a small lower-body error on it. On BEAT2 speakers shift their weight and step, so
+#    the same tokenizer would score worse there. The small number flatters it because it measures the
+#    corpus's stillness, not the tokenizer's skill: read it against its floor (the mean pose, the
+#    no-op), as notebook 03's tables do.
+
+# %% [markdown]
 # ## Coding exercises, checked
 #
 # Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh

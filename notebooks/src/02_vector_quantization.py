@@ -697,6 +697,24 @@ print("toy == library:", all(checks.values()))
 #    although all were used on training frames. Is that collapse?
 
 # %% [markdown]
+# <!-- instructor only: the student edition leaves this cell out -->
+# **Answers to the conceptual questions** (instructor edition)
+#
+# 5. Perplexity is exp(entropy) of the code-use distribution, and the entropy of a distribution over
+#    n codes with non-zero use is at most log n (equal only when all n are used equally often). So
+#    perplexity <= live codes. 512 live codes at perplexity 20: every code wins sometimes, but most
+#    tokens go to about twenty of them; not collapse, but a skewed, wasteful codebook (look at the
+#    sorted use curve before calling it healthy).
+# 6. Without the commitment term nothing pulls the encoder toward the codes: its outputs can drift
+#    and grow while the codes chase them, and the quantisation error (what the decoder sees as noise)
+#    grows. Without the codebook term (and without EMA) the codes never move: only the encoder is
+#    trained (straight-through and commitment), so it must find the random initial codes, and the few
+#    nearest to the data win everything: collapse.
+# 7. No. Collapse means codes that win nothing on the data the model trains on. A code that serves a
+#    rare training pose can simply be missing from a small validation sample. Compare the validation
+#    frames' usage with that of an equally large sample of training frames before calling it dead.
+
+# %% [markdown]
 # ## Coding exercises, checked
 #
 # Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh

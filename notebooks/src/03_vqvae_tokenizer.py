@@ -313,6 +313,16 @@ print(f"{len(tokens)} tokens, {len(set(tokens.tolist()))} distinct, the token ch
 #    whole body?
 
 # %% [markdown]
+# <!-- instructor only: the student edition leaves this cell out -->
+# **Answers to the conceptual questions** (instructor edition)
+#
+# 3. Parts move largely independently: the hands gesture while the legs stand. One codebook for the
+#    whole body would need a code for every combination of part states (with K states per part, K^4
+#    combinations), so K codes would cover only a few common whole-body poses. Per part, each
+#    codebook covers one part's states and the predictor combines them; the parts also have very
+#    different channel counts and scales (78, 180, 61, 106), which one encoder would weigh unevenly.
+
+# %% [markdown]
 # ## Coding exercises, checked
 #
 # Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh

@@ -763,6 +763,24 @@ explorer
 #    `python -m m3g_lite sweep-health`.
 
 # %% [markdown]
+# <!-- instructor only: the student edition leaves this cell out -->
+# **Answers to the conceptual questions** (instructor edition)
+#
+# 4. Scale each Eq. 6 convolution's learning rate by its kernel size (a parameter group per kernel
+#    size, lr x ks). Adam's step is nearly invariant to the gradient's scale, so both networks move
+#    each *weight* by about lr per step; but the compensated network's effective weight is weight / ks,
+#    so its function moves ks times slower. With lr x ks the effective weights take the same steps,
+#    and the runs agree up to rounding and Adam's epsilon (whose size relative to the gradients now
+#    differs). Gradient clipping breaks the equality: it clips the *global* gradient norm, and the
+#    compensated network's gradients are ks times smaller, so the two clip at different steps, by
+#    different factors.
+# 5. Each series' encoder already sees far more than its token size: the receptive field is
+#    (2 n_res + 5) 2^i frames, 72 frames for the 8-frame series, so phrase-scale context reaches the
+#    coarsest tokens at G = 4. A 16-frame series adds only four tokens per 64-frame window for the
+#    predictor to guess from speech, another decoder whose output is added to the sum, and another
+#    share of the same codebook. Notebook 04's Table 2 rows say whether G = 5 helps here.
+
+# %% [markdown]
 # ## Coding exercises, checked
 #
 # Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh

@@ -271,6 +271,21 @@ plt.show()
 #    and which must come from the audio?
 
 # %% [markdown]
+# <!-- instructor only: the student edition leaves this cell out -->
+# **Answers to the conceptual questions** (instructor edition)
+#
+# 3. f = alpha * r + (1 - alpha) * c, so on a channel with alpha near 1 the words contribute almost
+#    nothing: that channel carries the rhythm, and the text encoder gets almost no gradient through it.
+#    "w/o text" fixes alpha = 1 on every channel and every frame, so f = r everywhere and the text
+#    encoder is unused; a learned alpha near 1 is a choice the model made for one channel, and it can
+#    still use the words on the others.
+# 4. A stream that is constant within a word changes only at word boundaries, so it can place a
+#    gesture at a word (a deictic at "there", an emblem for "two") and say which kind of gesture fits
+#    the content. It cannot time anything inside a word: the stressed syllable, the beat's stroke
+#    within a phrase, the pause before a word. That timing has to come from the audio's onsets and
+#    amplitude.
+
+# %% [markdown]
 # ## Coding exercises, checked
 #
 # Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh

@@ -528,6 +528,17 @@ Image(filename=str(NOTEBOOKS / "figures" / "06_blender_still.png"), width=300)
 #    wrong at generation time if the model saw the whole ground-truth window as hints?
 
 # %% [markdown]
+# <!-- instructor only: the student edition leaves this cell out -->
+# **Answers to the conceptual questions** (instructor edition)
+#
+# 4. At generation the model knows only the first 8 frames of a window (the previous window's last
+#    frames) and must produce the rest from the speech. Training must show it the same: hints for 8
+#    frames, zeros after. With the whole ground-truth window as hints it would learn to copy the motion
+#    it is given (the tokens are a function of the hints) and ignore the speech; at generation the
+#    hints after frame 8 are zeros, an input it never saw, and it would produce the mean pose or noise
+#    rather than gestures.
+
+# %% [markdown]
 # ## Coding exercises, checked
 #
 # Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh

@@ -772,6 +772,17 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #    what would you need to compare ours with the paper's?
 
 # %% [markdown]
+# <!-- instructor only: the student edition leaves this cell out -->
+# **Answers to the conceptual questions** (instructor edition)
+#
+# 5. FGD is a Frechet distance between Gaussians fitted to *features*, so its value depends on the
+#    feature space: another network (other weights, another width, another training set) gives other
+#    means, covariances and scales, and the numbers are not comparable even for the same motion. To
+#    compare ours with the paper's you need its feature network (BEAT2's pretrained motion
+#    autoencoder), the same test clips (BEAT2's split, the same speakers), the same motion
+#    representation and frame rate, and the same window length.
+
+# %% [markdown]
 # ## Coding exercises, checked
 #
 # Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh

@@ -159,3 +159,18 @@ run(f"generate {wav} --textgrid {BEAT2 / 'textgrid' / '2_scott_0_1_1.TextGrid' i
 #    know the tokenizer is big enough (notebook 02's perplexity, notebook 04's per-granularity use)?
 # 2. *(Conceptual)* Why hold out whole recordings (BEAT2's split) rather than the last 20 % of each
 #    clip, as the verbs do for a folder without a split file?
+
+# %% [markdown]
+# <!-- instructor only: the student edition leaves this cell out -->
+# **Answers to the conceptual questions** (instructor edition)
+#
+# 1. The tokenizer's widths first (hidden 40 and latent 64, against EMAGE's 256): 70 times more windows
+#    carry far more distinct poses than 256 codes of width 64 behind 40-wide convolutions can represent.
+#    Watch each series' perplexity and the share of live codes (notebook 02: perplexity far below the
+#    live codes, or usage falling, means the codebook is the limit), each granularity's input
+#    dependence and freeze ratio (notebook 04: a dead series), and held-out reconstruction error against
+#    its floors as the width grows: stop where it no longer falls.
+# 2. The last 20 % of a recording shares its speaker's state, topic, microphone and room with the first
+#    80 %, and neighbouring frames are strongly correlated, so a model can score well there by having
+#    seen nearly the same motion and audio. Whole held-out recordings test what the course claims: new
+#    speech content, a new take. The verbs fall back to tails only when a folder has no split file.
