@@ -312,6 +312,16 @@ plt.show()
 # bare loop (not `train`, for a reason that comes below): random batches, the codebook term as the
 # loss (the commitment term has nothing to move here: the points have no parameters), and every
 # 10 steps a measurement on all points with the codebook frozen (`eval` mode).
+#
+# **Predict, then run.** Before running the next cell, write down a number: `predict.ask` poses the
+# question, `predict.reveal` (at the end of the cell after) sets your number beside the measured one.
+
+# %%
+from m3g_lite import predict
+
+predict.ask("collapse", "32 codes start in a small blob at (4, 4), away from every point. After 300 steps "
+            "of plain gradient updates, how many of them will win at least one point?", lo=0, hi=32)
+my_prediction = None  # your number, before you run the next cell
 
 # %%
 K = 32
@@ -359,6 +369,7 @@ plain = start_far(ToyVQ(K, 2))
 runs = {"plain": fit_codebook(plain, X)}
 print(f"plain, codes start far: live codes {runs['plain']['live'][0]} -> {runs['plain']['live'][-1]} of {K}, "
       f"perplexity {runs['plain']['perplexity'][-1]:.3g}")
+predict.reveal("collapse", my_prediction, measured=runs["plain"]["live"][-1])
 
 # %% [markdown]
 # Collapsed. Three cures, each a separate, named piece (as in `m3g_lite.quantize`, where all are

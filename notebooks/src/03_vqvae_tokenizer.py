@@ -203,6 +203,16 @@ print(format_table(summarize_results(rows), floors))
 #
 # One held-out clip through the tokenizer: every frame becomes one token per part, and the
 # decoder rebuilds the motion from the tokens alone.
+#
+# **Predict, then run.** The upper body's JRMSE above is an error of Rot6D numbers, hard to feel.
+# In centimetres: how far from the original will the reconstructed right wrist be, on average?
+
+# %%
+from m3g_lite import predict
+
+predict.ask("wrist", "the mean distance, in cm, between the original and the reconstructed right wrist "
+            "over 6 s of a held-out clip", lo=0, hi=50)
+my_prediction = None  # your number, before you run the next cell
 
 # %%
 clip = data.eval_motions[0].slice(0, 180)
@@ -220,6 +230,7 @@ from m3g_lite.skeleton import JOINT_NAMES
 wrist = JOINT_NAMES.index("right_wrist")
 gap = np.linalg.norm(clip.joints()[:, wrist] - recon.joints()[:, wrist], axis=-1)
 print(f"right wrist position error: mean {gap.mean() * 100:.1f} cm, max {gap.max() * 100:.1f} cm")
+predict.reveal("wrist", my_prediction, measured=round(gap.mean() * 100, 1))
 
 # %% [markdown]
 # *Takeaway:* the reconstruction keeps the posture and the large arm movements; the printed wrist

@@ -175,8 +175,9 @@ for step in range(201):
             pool = latents.reshape(-1, latents.shape[-1])
             tiny.codebook[dead] = pool[torch.randint(len(pool), (len(dead),))]
             wins.zero_()
-    if step % 100 == 0:
-        print(f"step {step:3d}: loss {loss.item():.3f}, codes used per series {[len(torch.unique(t)) for t in tokens]}")
+    if step % 100 == 0:  # coarse on purpose: the exact counts move with the CPU's arithmetic, the verdict does not
+        alive = all(len(torch.unique(t)) >= 20 for t in tokens)
+        print(f"step {step:3d}: loss {loss.item():.2f}, every series uses at least 20 codes in this batch: {alive}")
 
 # %% [markdown]
 # Now the library's `MGVQVAE` with the same configuration (G = 2, the same widths, no coarse-to-fine
