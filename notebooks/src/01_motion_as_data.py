@@ -170,6 +170,15 @@ print(f"round trip through features: largest rotation-matrix entry error {err:.0
 # A foot is in contact where its ankle or toe joint moves less than 1 cm to the next frame (at
 # 30 fps, EMAGE's threshold). The labels are derived from FK, so they are only as good as the skeleton:
 # with m3g_lite's bones they match SMPL-X's to a few millimetres of motion.
+#
+# **Predict, then run.** This speaker stands and talks. In what percentage of the frames is the left
+# ankle planted?
+
+# %%
+from m3g_lite import predict
+
+predict.ask("contact", "the percentage of this clip's frames in which the left ankle is planted", lo=0, hi=100)
+my_prediction = None  # your number, before you run the next cell
 
 # %%
 contacts = motion.foot_contacts()
@@ -182,6 +191,7 @@ ax.set(yticks=np.arange(4) + 0.4, yticklabels=["L ankle", "R ankle", "L foot", "
 plt.tight_layout()
 plt.show()
 print("fraction of frames in contact per joint:", contacts.mean(0).round(3))
+predict.reveal("contact", my_prediction, measured=round(100 * float(contacts[:, 0].mean()), 1))
 
 # %% [markdown]
 # *Takeaway:* the feet are planted almost all the time; the gaps are the few steps and weight
