@@ -219,6 +219,16 @@ print(", ".join(f"{k} {v:.0f}" for k, v in prof.items()))
 #
 # Where the model's own-speech figure is above the silence and mismatched ones, the speech is what
 # it uses; where they are equal, the accuracy comes from the seed frames and the speaker.
+#
+# **Predict, then run.** The face's 8-frame tokens: 256 codes to choose from, after 1000 training
+# steps on 500 windows. What accuracy (in %) will the model reach on held-out windows?
+
+# %%
+from m3g_lite import predict
+
+predict.ask("face_acc", "the held-out accuracy, in %, of the face's 8-frame tokens with the clip's own speech",
+            lo=0, hi=100)
+my_prediction = None  # your number, before you run the next cell
 
 # %%
 from m3g_lite.stage2 import load_or_train_m3g, majority_accuracy, token_accuracy
@@ -234,6 +244,7 @@ for p in m3g.config.predictor.parts:
 for p in m3g.config.predictor.parts:
     gain = np.mean([acc["own"][p][i] - max(acc["silence"][p][i], acc["mismatched"][p][i]) for i in range(4)])
     print(f"{p:>6}: own speech minus the better of silence and mismatched, mean over series: {gain:+.3f}")
+predict.reveal("face_acc", my_prediction, measured=round(100 * acc["own"]["face"][3], 1))
 
 # %% [markdown]
 # *Takeaway:* almost every model figure is above the majority one; the other two baselines say
