@@ -2,8 +2,8 @@
 # The results notebook 07 loads: exactly how they were made (run from the repository root).
 #   results/evaluation.json             python -m m3g_lite evaluate (Table 1 rows + baselines, 5 generation seeds)
 #   results/predictor_ablation.jsonl    python -m m3g_lite ablate-predictor (Table 3 and Table 2's generation
-#                                       half: 13 rows x 3 training seeds x 5 generation seeds, 1000 steps
-#                                       each: about 11 minutes of one core per model, 7 hours in all)
+#                                       half: 15 rows x 3 training seeds x 5 generation seeds, 1000 steps
+#                                       each: about 11 minutes of one core per model, about 8 hours in all)
 # evaluation.json is written to a temporary name first and renamed, so a failed run loses nothing; the
 # ablation appends one finished (row, training seed) at a time and skips those already there, so it can be
 # stopped and resumed. Its tokenizer rows (no-transtcn, G=1..5) need the sweep's checkpoints in

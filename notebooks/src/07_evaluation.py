@@ -706,30 +706,33 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #   error or changing Sync.
 # - **Ablations** (section 7; 1000 steps, the training seeds each row has so far, 5 generation
 #   seeds each): the significance lines are the evidence, and differences without a `*` are within
-#   seed-to-seed noise. Five readings, as of this execution. (1) *Without TransTCN* the predictor's
-#   motion stops following its speech: its gap test is the only one that is not significant, and
-#   its gap is far below `G=4`'s, trained on a tokenizer of the same seed, while its FGD is no
-#   worse: the paper's largest Table 3 effect shows up here on a paired metric, not on FGD (two
-#   seeds: a strong lead, not yet a test between the rows). (2) *No listening deviation helps the
-#   paired columns*: `frame-audio` lowers FGD and raises Diversity but makes the motion
-#   significantly jerkier; `seed-dropout` costs FGD. Over their two trained models, `generated-seeds` has
-#   a smaller mean gap than `full` and `band-audio` a larger one, positive in every (clip, seed) pair;
-#   neither differs significantly from `full` on any column. None stays on. (3) *The
-#   training seed matters as much as any switch*: `full`'s gap is far larger at training seed 0 (the
-#   shipped model) than at seed 1, so a claim about "the model" needs several trained models, which
-#   is why the unit of every test here is the trained model. (4) *Table 3's other switches* (two
-#   training seeds each): none differs significantly from `full` on any column. `no-tcn-view` and
-#   `no-separate-latents` have smaller mean gaps than `full`, within its seed-to-seed spread. At
-#   training seed 0, `no-text` had three times `full`'s FGD and `no-full-body` twice, which looked
-#   like the text path and Eq. 15's full-body latent paying off in the distribution. At seed 1 both
-#   leads are gone (`no-text`'s FGD falls below `full`'s), so they were one trained model's noise.
-#   Apart from TransTCN's effect on the paired metric, the paper's Table 3 effects are not shown at
-#   this count of trained models. (5) *Table 2's generation half* (the `G=` rows, two training seeds
-#   each): every count's motion follows its speech (every gap test p < 1e-4). Against `G=4` (same
-#   tokenizer seed), one and two granularities have smaller gaps and three and five about the same,
-#   within the seed-to-seed spread; `G=2` and `G=3` are significantly jerkier than `full` (Accel `*`),
-#   `G=2` the jerkiest row.
-#   The paper's peak at G = 4 is neither shown nor refuted at these counts of trained models.
+#   seed-to-seed noise. They are 112 tests (14 rows x 8 columns) at p < 0.05, so about five are
+#   expected by chance alone: a single `*` is a lead to re-test, not a finding. Five readings, as of this execution (three
+#   training seeds for the predictor rows, two for the tokenizer rows). (1) *Without TransTCN* the
+#   predictor's motion stops following its speech: its gap test is the only one that is not
+#   significant, and its gap is far below `G=4`'s, trained on a tokenizer of the same seed, while its
+#   FGD is no worse: the paper's largest Table 3 effect shows up here on a paired metric, not on FGD
+#   (two seeds: a strong lead, not yet a test between the rows). (2) *No listening deviation helps the
+#   paired columns*: none has a `*` on Sync, Sync gap or BC excess, and their mean gaps sit within
+#   0.004 of `full`'s. `frame-audio` lowers FGD and raises Diversity, both significantly, but makes the
+#   motion significantly jerkier (the largest Accel of the four); `generated-seeds` lowers FGD
+#   (p just under 0.05) at no cost on any other column, the one lead worth re-testing with more
+#   trained models; `seed-dropout`'s FGD cost at two seeds is gone at three. None stays on. (3) *The
+#   training seed matters as much as any switch*: `full`'s gap at training seed 0 (the shipped model)
+#   is three times its gap at seed 1, with seed 2 in between, so a claim about "the model" needs
+#   several trained models, which is why the unit of every test here is the trained model. (4)
+#   *Table 3's other switches* (three training seeds each): without the text path or without separate
+#   body latents the motion is significantly jerkier (Accel `*`); no switch changes FGD or a paired
+#   column significantly. `no-full-body` has the smallest mean gap of the four, but its seeds spread
+#   from about zero to `full`'s level, so it is not a test. The FGD leads that `no-text` and
+#   `no-full-body` showed at one training seed did not survive two. Apart from TransTCN's effect on the
+#   paired metric and the two Accel costs, the paper's Table 3 effects are not shown at this count of
+#   trained models. (5) *Table 2's generation half* (the `G=` rows, two training seeds each): every
+#   count's motion follows its speech (every gap test p < 1e-4). Against `G=4` (same tokenizer seed),
+#   one and two granularities have smaller gaps and three and five about the same, within the
+#   seed-to-seed spread; `G=2` and `G=3` are significantly jerkier than `full` (Accel `*`), `G=2` the
+#   jerkiest row, although `G=2` also has the one significant BC excess. The paper's peak at G = 4 is
+#   neither shown nor refuted at these counts of trained models.
 # - **BC** ranks jerky motion high; it cannot be read as "better" on its own.
 #
 # Why our numbers can differ from the paper's: 8.6 minutes of synthetic speech and motion instead
