@@ -53,7 +53,7 @@ def _argv(command: str, tmp_path: Path) -> list[str]:
                                                          or w in ("site/", "OUT_DIR")):
             path = tmp_path / w  # an output, or a checkpoint the verb reads: never the checkout's
             path.parent.mkdir(parents=True, exist_ok=True)
-            if out and out[-1] in INPUTS:
+            if out and out[-1] in INPUTS or (words[0] == "slide" and w.endswith(".npz")):  # files the verb reads
                 path.touch()
             w = str(path)
         if out and out[-1] == "--save-dir" and not w.startswith(str(tmp_path)):  # a sweep's folder: made empty
