@@ -225,6 +225,8 @@ def toy_perplexity(indices, K):
 # of dicts of arrays; `TrainConfig` holds the recipe (steps, batch size, learning rate, seed).
 
 # %%
+# NBVAL_IGNORE_OUTPUT
+# (its last printed digit depends on the CPU's arithmetic: the same code prints it differently on another CPU)
 import dataclasses
 
 from m3g_lite.train import LossOutput, TrainConfig, train
@@ -286,7 +288,7 @@ plt.tight_layout()
 plt.show()
 
 # %% [markdown]
-# *Takeaway:* the reconstruction error falls from 1.93 to 0.0445 in 800 steps. The codebook (=
+# *Takeaway:* the reconstruction error falls from 1.93 to about 0.045 in 800 steps. The codebook (=
 # commitment) term first rises, as the encoder spreads its outputs away from the tiny initial
 # codes, then falls as the codes follow. The decoder turns all 2 048 points into exactly 16
 # distinct outputs, one per code used: a VQ autoencoder can only output as many different things
@@ -499,6 +501,8 @@ print(f"dead-code reset: all {K} codes live from step {revived}; "
 # Only the motion files are read (`Motion.load`), not the audio, to keep the cell fast.
 
 # %%
+# NBVAL_IGNORE_OUTPUT
+# (its last printed digit depends on the CPU's arithmetic: the same code prints it differently on another CPU)
 from m3g_lite import rotations as R
 from m3g_lite.data import Beat2Folder
 from m3g_lite.motion import Motion, part_features

@@ -183,6 +183,8 @@ for part, s in scores.items():
 # column cannot rank tokenizers.
 
 # %%
+# NBVAL_IGNORE_OUTPUT
+# (its last printed digit depends on the CPU's arithmetic: the same code prints it differently on another CPU)
 from m3g_lite.ablation import format_table, summarize_results
 from m3g_lite.floors import floor_table
 

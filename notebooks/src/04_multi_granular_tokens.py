@@ -454,6 +454,8 @@ print(f"\nseeds whose every upper and hands series is alive (>= x{ALIVE}) on the
 # flags any column which cannot rank the variants (its best variant is within 20 % of a constant).
 
 # %%
+# NBVAL_IGNORE_OUTPUT
+# (its last printed digit depends on the CPU's arithmetic: the same code prints it differently on another CPU)
 from m3g_lite.ablation import format_table, summarize_results
 from m3g_lite.floors import floor_table
 
@@ -516,6 +518,8 @@ else:
 # `results/tokenizer_hands_capacity.jsonl`. Next to them, the k-means floor of the table above.
 
 # %%
+# NBVAL_IGNORE_OUTPUT
+# (its last printed digit depends on the CPU's arithmetic: the same code prints it differently on another CPU)
 from m3g_lite.floors import KMEANS_NAME
 
 cap_path = RESULTS / "tokenizer_hands_capacity.jsonl"
