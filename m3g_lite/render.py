@@ -460,8 +460,13 @@ def save_animation(motion, out_path, audio=None, fps: float | None = None, size=
     else:  # a GIF's palette is drawn from frames spread over the whole clip: it needs them all
         fps = float(fps or motion.fps / every)
         frames = render_frames(motion, size=size, every=every, camera=camera, backend=backend)
+    return _write_animation(frames, out, fps, audio)
+
+
+def _write_animation(frames, out: Path, fps: float, audio=None) -> Path:
+    """Frames (N, H, W, 3) to ``out`` (.gif, or .mp4 with ``audio``), atomically: a failure keeps the old file."""
     with atomic_path(out) as tmp:
-        if ext == ".gif":
+        if out.suffix.lower() == ".gif":
             _encode_gif(frames, tmp, fps)
         else:
             _encode_mp4(frames, tmp, fps, audio)

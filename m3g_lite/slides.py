@@ -130,7 +130,7 @@ def save_slide_animation(motions, out_path, labels=None, audio=None, size=SLIDE_
                          fill: float = FILL, backend: str = "auto") -> Path:
     """The clips side by side as a looping GIF or an MP4 (with ``audio``: a path or (samples, sr)), under
     their labels, camera fitted; written atomically (:func:`m3g_lite.render.save_animation`'s encoders)."""
-    from .render import _encode_gif, _encode_mp4
+    from .render import _write_animation
 
     out = Path(out_path)
     ext = out.suffix.lower()
@@ -138,10 +138,4 @@ def save_slide_animation(motions, out_path, labels=None, audio=None, size=SLIDE_
         raise ValueError(f"{out}: a slide animation is .gif or .mp4, got {out.suffix or 'no extension'!r}")
     motions = list(motions) if isinstance(motions, (list, tuple)) else [motions]
     frames = slide_frames(motions, labels, size, every=every, fill=fill, backend=backend)
-    fps = float(motions[0].fps / every)
-    with atomic_path(out) as tmp:
-        if ext == ".gif":
-            _encode_gif(frames, tmp, fps)
-        else:
-            _encode_mp4(frames, tmp, fps, audio)
-    return out
+    return _write_animation(frames, out, float(motions[0].fps / every), audio)

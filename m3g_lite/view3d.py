@@ -47,10 +47,10 @@ def show_pose(motion, frame: int = 0, size=DEFAULT_SIZE, camera: Camera | None =
     backend, a picture otherwise. ``backend``: a pyvista Jupyter backend; default the one the setup call
     chose (``PYVISTA_JUPYTER_BACKEND``). Returns what pyvista returns (the widget of a live view)."""
     backend = backend or os.environ.get("PYVISTA_JUPYTER_BACKEND", "static")
-    if _choose_backend("auto") != "pyvista":  # no working VTK here: never touch it in-process
-        from IPython.display import display
-        from PIL import Image
+    from IPython.display import display
+    from PIL import Image
 
+    if _choose_backend("auto") != "pyvista":  # no working VTK here: never touch it in-process
         display(Image.fromarray(still_image(motion, frame, size, camera, backend="matplotlib")))
         return None
     plotter = pose_plotter(motion, frame, size, camera)
@@ -58,8 +58,5 @@ def show_pose(motion, frame: int = 0, size=DEFAULT_SIZE, camera: Camera | None =
         return plotter.show(jupyter_backend=backend, return_viewer=True)
     image = np.asarray(plotter.screenshot(return_img=True))[..., :3].copy()  # (H, W, 3)
     plotter.close()
-    from IPython.display import display
-    from PIL import Image
-
     display(Image.fromarray(image))
     return None
