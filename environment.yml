@@ -25,6 +25,7 @@ dependencies:
       - numpy==2.4.6
       - scipy==1.17.1
       - librosa==0.11.0
+      - soxr==1.2.0
       - soundfile==0.14.0
       - pocketsphinx==5.1.1
       - matplotlib==3.11.2

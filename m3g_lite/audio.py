@@ -18,6 +18,7 @@ Shapes: N audio samples, T motion frames, C channels.
 """
 from __future__ import annotations
 
+import functools
 import warnings
 from pathlib import Path
 from typing import NamedTuple
@@ -155,9 +156,20 @@ def load_audio(path_or_array, sr: int | None = None) -> Audio:
         x = _mono(_to_float(np.asarray(path_or_array), None), None)
     _check_samples(x, path)  # before resampling, which would smear a NaN everywhere
     if sr != SAMPLE_RATE:
-        import librosa
-        x = librosa.resample(x, orig_sr=sr, target_sr=SAMPLE_RATE, res_type="soxr_hq")
+        x = _resample(x, sr)
     return Audio(np.ascontiguousarray(x, dtype=np.float32), SAMPLE_RATE)
+
+
+def _resample(x: np.ndarray, sr: int) -> np.ndarray:
+    """(N,) at ``sr`` -> 16 kHz: soxr's high-quality resampler, the length ceil(N * 16000 / sr) (cut or
+    zero-padded). This is what ``librosa.resample(res_type="soxr_hq")`` does, called without librosa, whose
+    import costs a fresh process about a second; tests/test_audio.py holds the two equal bit for bit."""
+    import soxr
+
+    n = int(np.ceil(x.shape[-1] * (float(SAMPLE_RATE) / sr)))
+    y = soxr.resample(x, sr, SAMPLE_RATE, quality="soxr_hq")
+    y = y[:n] if len(y) >= n else np.pad(y, (0, n - len(y)))
+    return np.asarray(y, dtype=x.dtype)
 
 
 def n_motion_frames(n_samples: int, fps: int = FPS, sr: int = SAMPLE_RATE) -> int:
@@ -179,8 +191,9 @@ def frame_features(wav_path_or_array, sr: int | None = None, fps: int = FPS, ban
     Both features are computed on a fine 10 ms grid (hop 160) and pooled over
     the fine frames whose centres fall inside that span:
 
-    - column 0, onset: ``librosa.onset.onset_strength`` (spectral flux of the
-      log-mel spectrogram, in dB, >= 0), left as librosa gives it -- no
+    - column 0, onset: ``librosa.onset.onset_strength``'s number (spectral flux of the
+      log-mel spectrogram, in dB, >= 0; computed here with NumPy, bit for bit
+      librosa's, see :func:`_mel_power`), left as librosa gives it -- no
       per-clip rescaling, so a 64-frame training window and the full clip see
       the same numbers. Pooled by the **max**: an onset is a peak, and an
       average would blur it.
@@ -192,7 +205,6 @@ def frame_features(wav_path_or_array, sr: int | None = None, fps: int = FPS, ban
       silence reads -100 dB). They come from the same mel spectrogram the onset is computed
       from, so columns 0-1 are the same numbers with or without them.
     """
-    import librosa
     samples, _ = load_audio(wav_path_or_array, sr=sr)
     if not (0 < fps <= SAMPLE_RATE // _FINE_HOP):
         raise ValueError(f"fps must be in (0, {SAMPLE_RATE // _FINE_HOP}] so that every motion frame "
@@ -205,12 +217,9 @@ def frame_features(wav_path_or_array, sr: int | None = None, fps: int = FPS, ban
     if samples.size < _FINE_NFFT:  # trailing zeros spare librosa's short-signal warning;
         samples = np.pad(samples, (0, _FINE_NFFT - samples.size))  # frames past T are dropped
     # (K,) fine frames, K = 1 + N // 160, fine frame k centred at sample k * 160
-    # (M, K) mel power, computed once: onset_strength(S=dB of it) is bit for bit onset_strength(y=...)
-    mel = librosa.feature.melspectrogram(y=samples, sr=SAMPLE_RATE, n_fft=_FINE_NFFT, hop_length=_FINE_HOP,
-                                         n_mels=_N_MELS)
-    onset = librosa.onset.onset_strength(S=librosa.power_to_db(mel), sr=SAMPLE_RATE, hop_length=_FINE_HOP,
-                                         n_fft=_FINE_NFFT)
-    rms = librosa.feature.rms(y=samples, frame_length=_RMS_FRAME, hop_length=_FINE_HOP)[0]
+    mel = _mel_power(samples)            # (M, K)
+    onset = _onset_strength(mel)         # (K,)
+    rms = _rms(samples)                  # (K,)
     K = min(onset.size, rms.size)
     onset, rms = onset[:K], rms[:K]
     band = np.stack([mel[a:b, :K].sum(0) for a, b in zip(BAND_EDGES[:-1], BAND_EDGES[1:])], axis=1)  # (K, 3)
@@ -229,6 +238,74 @@ def frame_features(wav_path_or_array, sr: int | None = None, fps: int = FPS, ban
         power = np.add.reduceat(band.astype(np.float64), starts, axis=0) / counts[:, None]  # (T, 3)
         cols += list((10.0 * np.log10(np.maximum(power, 1e-10))).T)
     return np.stack(cols, axis=1).astype(np.float32)  # (T, C)
+
+
+# ---- the fine-grid spectra, without librosa ------------------------------------------------------------
+# frame_features needs three of librosa's functions (melspectrogram, onset_strength, rms) at fixed settings.
+# Importing librosa (and its numba JIT) costs a fresh `generate` process more than the whole model, so they
+# are written out here for exactly those settings: the same definitions, the same NumPy calls in the same
+# precision, so the results are bit for bit librosa 0.11's (tests/test_audio.py compares them on every corpus
+# clip, noise, a short clip and resampled speech). The metrics (onset_times) and the plots keep librosa.
+
+def _hann(n: int) -> np.ndarray:
+    """(n,) float64 periodic Hann window, computed as scipy.signal.get_window('hann', n) computes it."""
+    return 0.5 + 0.5 * np.cos(np.linspace(-np.pi, np.pi, n + 1)[:-1])
+
+
+def _hz_to_mel(f: np.ndarray) -> np.ndarray:
+    """Slaney's mel scale: linear below 1 kHz (200/3 Hz per mel), logarithmic above (27 mels per factor 6.4)."""
+    f = np.asarray(f, dtype=np.float64)
+    log = f >= 1000.0
+    return np.where(log, 15.0 + np.log(np.where(log, f, 1000.0) / 1000.0) / (np.log(6.4) / 27.0), f / (200.0 / 3))
+
+
+def _mel_to_hz(m: np.ndarray) -> np.ndarray:
+    m = np.asarray(m, dtype=np.float64)
+    return np.where(m >= 15.0, 1000.0 * np.exp((np.log(6.4) / 27.0) * (m - 15.0)), (200.0 / 3) * m)
+
+
+@functools.lru_cache(maxsize=1)
+def _mel_basis() -> np.ndarray:
+    """(M, F) float32 triangular mel filters over the F = 513 FFT bins, 0 Hz to 8 kHz, each divided by its
+    width in Hz (Slaney's area normalisation): librosa.filters.mel's defaults at 16 kHz, n_fft 1024, 64 bands."""
+    fft_hz = np.linspace(0, SAMPLE_RATE / 2, 1 + _FINE_NFFT // 2)
+    edges = _mel_to_hz(np.linspace(_hz_to_mel(0.0), _hz_to_mel(SAMPLE_RATE / 2.0), _N_MELS + 2))  # (M + 2,) Hz
+    width = np.diff(edges)
+    ramps = np.subtract.outer(edges, fft_hz)  # (M + 2, F)
+    w = np.zeros((_N_MELS, 1 + _FINE_NFFT // 2), np.float32)
+    for i in range(_N_MELS):  # rising from edge i to i + 1, falling to edge i + 2
+        w[i] = np.maximum(0, np.minimum(-ramps[i] / width[i], ramps[i + 2] / width[i + 1]))
+    w *= (2.0 / (edges[2:] - edges[:-2]))[:, None]
+    return w
+
+
+def _frames(y: np.ndarray, length: int) -> np.ndarray:
+    """(K, length) windows of y centred at every 160th sample (zero-padded at both ends), K = 1 + N // 160."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    return sliding_window_view(np.pad(y, length // 2), length)[::_FINE_HOP]
+
+
+def _mel_power(y: np.ndarray) -> np.ndarray:
+    """(M, K) float32 mel power of (N,) float32 samples: |STFT|^2 (Hann, 1024, hop 160) through the filters."""
+    spec = np.fft.rfft(_hann(_FINE_NFFT) * _frames(y, _FINE_NFFT), axis=-1).astype(np.complex64)  # (K, F)
+    power = (np.abs(spec) ** 2).T  # (F, K)
+    return np.einsum("...ft,mf->...mt", power, _mel_basis(), optimize=True)
+
+
+def _onset_strength(mel: np.ndarray) -> np.ndarray:
+    """(K,) spectral flux: per fine frame, the mean over bands of the rise in dB since the frame before
+    (falls count 0), the dB floored at 1e-10 power and at 80 dB below the loudest bin; shifted by 4 fine
+    frames (one of the difference, three of the window's centring), the first ones 0."""
+    db = 10.0 * np.log10(np.maximum(1e-10, mel))
+    db = np.maximum(db, db.max() - 80.0)
+    flux = np.maximum(0.0, db[:, 1:] - db[:, :-1]).mean(axis=0)  # (K - 1,)
+    return np.pad(flux, (1 + _FINE_NFFT // (2 * _FINE_HOP), 0))[: db.shape[1]]
+
+
+def _rms(y: np.ndarray) -> np.ndarray:
+    """(K,) root mean square of the 512-sample windows centred at every 160th sample."""
+    return np.sqrt(np.mean(np.abs(_frames(y, _RMS_FRAME)) ** 2, axis=-1))
 
 
 def onset_times(samples, sr: int = SAMPLE_RATE) -> np.ndarray:

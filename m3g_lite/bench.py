@@ -21,11 +21,13 @@ ratio), MGVQ over VQ, target <= 1.2.
 
 ``generate``: end-to-end generation with the shipped M3G checkpoint, wav ->
 npz (audio features, predictor, decoding and writing included), for 60 s of
-corpus speech and for 10 minutes; the first call (librosa's numba JIT) is timed
-separately. Each length runs in a fresh process so its peak memory is its own.
-Target: at least 200x faster than real time for 60 s (the reference
-implementation, EMAGE, does about 24x on a GPU: Liu et al., CVPR 2024). Also the
-predictor's training step per component (``m3g_lite.stage2.step_profile``).
+corpus speech and for 10 minutes; the first call is timed separately. Each length
+runs in a fresh process so its peak memory is its own. Target: at least 300x
+faster than real time for 60 s (the reference implementation, EMAGE, does about
+24x on a GPU: Liu et al., CVPR 2024), 10 minutes within 600 MB. Also the command
+line from the shell (:func:`cold_cli`: a fresh ``python -m m3g_lite generate`` for
+60 s of speech against a bare ``import torch``; target 1.5 s), and the predictor's
+training step per component (``m3g_lite.stage2.step_profile``).
 
 ``busy``: the same generation (60 s of speech) on a machine that is busy with other work, 0, 1 or 2
 processes each holding a core, at 1 and 2 torch threads, with OpenMP's idle threads spinning (torch's
@@ -374,6 +376,30 @@ def generate_worker(seconds: float, repeats: int, threads: int) -> dict:
             "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
 
 
+def cold_cli(seconds: float = 60.0, repeats: int = 3) -> dict:
+    """The command a student types, timed from the shell: ``python -m m3g_lite generate`` on ``seconds`` of
+    speech in a fresh process each time (median of ``repeats``, after one untimed run that fills the OS's
+    file cache), against the floor no fresh process can beat here: ``python -c "import torch"``."""
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    def wall(cmd: list[str]) -> float:
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True)
+        return time.perf_counter() - t0
+
+    with tempfile.TemporaryDirectory() as tmp:
+        wav, out = Path(tmp) / "speech.wav", Path(tmp) / "out.npz"
+        _speech_wav(seconds, wav)
+        cli = [sys.executable, "-m", "m3g_lite", "generate", str(wav), "-o", str(out)]
+        wall(cli)
+        cold = statistics.median(wall(cli) for _ in range(repeats))
+        floor = statistics.median(wall([sys.executable, "-c", "import torch"]) for _ in range(repeats))
+    return {"cold_cli_s": round(cold, 2), "torch_import_s": round(floor, 2),
+            "cold_cli_over_torch_import": round(cold / floor, 2)}
+
+
 def bench_generate(threads: int = 2, seconds: float = 60.0, long_seconds: float = 600.0) -> dict:
     """wav -> npz speed and memory for ``seconds`` and ``long_seconds`` of speech, and the
     predictor's training step per component (batch 32 x 64 frames)."""
@@ -387,6 +413,7 @@ def bench_generate(threads: int = 2, seconds: float = 60.0, long_seconds: float 
         if run.returncode:
             raise RuntimeError(f"bench generate ({length} s) failed:\n{run.stderr[-2000:]}")
         figures.update({prefix + k: v for k, v in json.loads(run.stdout.strip().splitlines()[-1]).items()})
+    figures.update(cold_cli(seconds))
     from .stage2 import predictor_data, step_profile, m3g_from_checkpoint
     from .train import collate
 
@@ -491,7 +518,7 @@ def main_bench(names: list[str] | str, as_json: bool = False) -> int:
 
 # the figure each benchmark is judged by, and its target (set by the project; see the module docstring)
 HEADLINES = {"quantizer": ("search_over_matmul", "<= 2"), "tokenizer": ("time_over_flop_ratio", "<= 1.2"),
-             "generate": ("realtime_factor", ">= 200"),
+             "generate": ("realtime_factor", ">= 300"),
              # one of two cores taken: the default's 2 threads cost at most 1.3x one thread on that machine
              "busy": ("load1.passive.threads2_over_threads1", "<= 1.3")}
 

@@ -99,8 +99,9 @@ def speech_inputs(wav, transcript: str | None = None, textgrid=None, vocab=None,
     if path is not None and not path.is_file():
         raise DataError(path, "file", "a speech recording (.wav, .flac, ...)", "no such file")
     samples, sr = load_audio(wav) if path is not None else load_audio(*wav)
-    # One BLAS thread for librosa: OpenBLAS's worker threads keep spinning after a call and then
-    # compete with torch's for the two cores (measured: generation 0.35 s -> 0.26 s for 60 s).
+    # One BLAS thread for the features (their mel filterbank is a matrix product): OpenBLAS's worker threads
+    # keep spinning after a call and then compete with torch's for the two cores (measured when the features
+    # still came from librosa: generation 0.35 s -> 0.26 s for 60 s).
     with threadpoolctl.threadpool_limits(limits=1, user_api="blas"):
         feats = frame_features(samples, sr=sr, bands=True)  # (T, 5): every predictor reads what it needs
     T = len(feats)

@@ -157,3 +157,60 @@ def test_missing_and_unreadable_files(tmp_path):
     with pytest.raises(DataError, match="field 'samples'") as e:
         audio.load_audio(empty)
     assert str(empty) in str(e.value)
+
+
+# ---- the NumPy feature path against librosa's own calls ------------------------------------------------------
+
+def _librosa_reference(y: np.ndarray):
+    """What frame_features computed before it stopped importing librosa: (mel, onset, rms) on the fine grid."""
+    import librosa
+
+    mel = librosa.feature.melspectrogram(y=y, sr=16000, n_fft=1024, hop_length=160, n_mels=64)
+    onset = librosa.onset.onset_strength(S=librosa.power_to_db(mel), sr=16000, hop_length=160, n_fft=1024)
+    rms = librosa.feature.rms(y=y, frame_length=512, hop_length=160)[0]
+    return mel, onset, rms
+
+
+def _signals():
+    from m3g_lite.data import Beat2Folder
+    from m3g_lite.paths import DATA_SAMPLES
+
+    f = Beat2Folder(DATA_SAMPLES)
+    out = [(i, audio.load_audio(f.paths(i).wav).samples) for i in f.ids()]
+    r = np.random.default_rng(0)
+    out.append(("white noise", (0.1 * r.standard_normal(16000 * 3)).astype(np.float32)))
+    out.append(("1100 samples", (0.3 * r.standard_normal(1100)).astype(np.float32)))
+    out.append(("silence", np.zeros(8000, np.float32)))
+    return out
+
+
+def test_the_numpy_spectra_are_librosas_bit_for_bit():
+    import librosa
+
+    assert np.array_equal(audio._mel_basis(), librosa.filters.mel(sr=16000, n_fft=1024, n_mels=64))
+    for name, y in _signals():
+        mel, onset, rms = _librosa_reference(y)
+        assert np.array_equal(audio._mel_power(y), mel), name
+        assert np.array_equal(audio._onset_strength(audio._mel_power(y)), onset), name
+        assert np.array_equal(audio._rms(y), rms), name
+
+
+@pytest.mark.parametrize("sr", [44100, 22050, 8000, 48000])
+def test_resampling_is_librosas_bit_for_bit(sr):
+    import librosa
+
+    r = np.random.default_rng(sr)
+    x = (0.2 * np.sin(2 * np.pi * 300 * np.arange(sr * 2) / sr) + 0.01 * r.standard_normal(sr * 2)).astype(np.float32)
+    ours = audio.load_audio(x, sr=sr).samples
+    theirs = librosa.resample(x, orig_sr=sr, target_sr=16000, res_type="soxr_hq")
+    assert ours.dtype == theirs.dtype and np.array_equal(ours, theirs)
+
+
+def test_generation_features_need_no_librosa():
+    import subprocess
+    import sys
+
+    code = ("import sys, numpy as np; from m3g_lite.audio import frame_features, load_audio; "
+            "frame_features(load_audio(np.zeros(44100, np.float32), sr=44100).samples, sr=16000); "
+            "print('librosa' in sys.modules)")
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "False"

@@ -61,3 +61,13 @@ def test_openmp_threads_sleep_unless_the_user_says_otherwise(monkeypatch):
     monkeypatch.setenv("OMP_WAIT_POLICY", "ACTIVE")
     configure_environment()
     assert os.environ["OMP_WAIT_POLICY"] == "ACTIVE"  # a value already set wins
+
+
+def test_cold_cli_times_the_shell_command_against_a_bare_torch_import():
+    from m3g_lite.bench import cold_cli
+
+    f = cold_cli(seconds=2.0, repeats=1)
+    assert set(f) == {"cold_cli_s", "torch_import_s", "cold_cli_over_torch_import"}
+    assert f["cold_cli_s"] > 0 and f["torch_import_s"] > 0
+    assert abs(f["cold_cli_over_torch_import"] - f["cold_cli_s"] / f["torch_import_s"]) < 0.02  # (of the unrounded)
+    assert HEADLINES["generate"] == ("realtime_factor", ">= 300")

@@ -20,6 +20,24 @@ def test_expected_verbs_exist():
     assert {"info", "render", "doctor"} <= set(verbs())
 
 
+def test_every_verb_is_in_the_lazy_table_and_its_own_parser_knows_it():
+    from m3g_lite.cli import GROUPS
+
+    assert set(GROUPS) == set(verbs())
+    for verb in GROUPS:
+        sub = next(a for a in build_parser(verb)._actions if a.dest == "verb")
+        assert verb in sub.choices and set(sub.choices) <= set(GROUPS)
+
+
+def test_a_verb_imports_only_its_own_group():
+    code = ("import sys; from m3g_lite.cli import build_parser; build_parser('generate'); "
+            "print(' '.join(sorted(m for m in sys.modules if m.startswith('m3g_lite.'))))")
+    loaded = set(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split())
+    assert "m3g_lite.cli.generate" in loaded
+    assert not loaded & {"m3g_lite.cli.data", "m3g_lite.cli.course", "m3g_lite.cli.measure", "m3g_lite.cli.train",
+                         "m3g_lite.corpus", "m3g_lite.guide", "m3g_lite.evaluate"}
+
+
 @pytest.mark.parametrize("verb", verbs())
 def test_every_verb_has_help(verb, capsys):
     with pytest.raises(SystemExit) as e:

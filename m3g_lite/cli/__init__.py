@@ -24,18 +24,30 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"error: {self.prog}: {message} (see --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from . import course, data, generate, measure, train
+# verb -> the module that registers it. `main` imports only that module, so a verb pays for its own imports and
+# no other's (a fresh `generate` process would otherwise import the corpus generator, scipy, the evaluation and
+# the course tooling just to build their parsers). tests/test_cli.py checks this table against the parsers.
+GROUPS = {"info": "data", "render": "data", "slide": "data", "export": "data", "doctor": "data", "make-samples": "data",
+          "train-tokenizer": "train", "train-predictor": "train", "train-feature-net": "train",
+          "ablate-tokenizer": "measure", "sweep-health": "measure", "evaluate": "measure", "ablate-predictor": "measure",
+          "generate": "generate", "student-edition": "course", "site": "course", "bench": "course"}
+_ORDER = ("data", "train", "measure", "generate", "course")  # the order of `--help`'s verb list
+
+
+def build_parser(verb: str | None = None) -> argparse.ArgumentParser:
+    """The whole parser, or (``verb`` one of :data:`GROUPS`) one with only that verb's group registered."""
+    import importlib
 
     parser = Parser(prog="python -m m3g_lite", description="The course's one command line.")
     sub = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
-    for group in (data, train, measure, generate, course):
-        group.register(sub)
+    for name in ((GROUPS[verb],) if verb in GROUPS else _ORDER):
+        importlib.import_module(f".{name}", __name__).register(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv[0] if argv else None)
     args = parser.parse_args(argv)
     if int(os.environ.get("RANK", "0")) > 0:  # under torchrun only rank 0 reports (every rank trains)
         sys.stdout = open(os.devnull, "w")
