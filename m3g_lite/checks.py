@@ -1,6 +1,6 @@
 """Checks for the notebooks' coding exercises: your function against the library's, on fresh inputs.
 
-Every exercise of notebooks 01-07 that asks for code ends with one call::
+Every build exercise of notebooks 01-07 ends with one call::
 
     from m3g_lite import checks
     checks.rot6d_to_matrix(my_rot6d_to_matrix)
@@ -18,6 +18,9 @@ The references are the library's own functions (the exercise's solution in
 the instructor edition calls nothing else), so a passing check means "agrees
 with m3g_lite", nothing more.
 
+These are the checks of the *build* exercises. The investigate / repair exercises have no reference
+answer: their checks measure what the student made (:mod:`m3g_lite.outcomes`).
+
 Shapes: B batch, T frames, N vectors, K codes, D width, J joints.
 """
 from __future__ import annotations
@@ -28,11 +31,10 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
-from .paths import DATA_SAMPLES
 
 __all__ = ["CheckResult", "rot6d_to_matrix", "foot_contacts", "granularity_of", "gesture_share",
            "nearest_code", "ema_step", "geodesic_loss", "velocity_loss", "scaled_conv", "mean_pool", "pool_max", "fusion_step",
-           "coarse_series_alive", "coarse_upsample", "hint_mask", "diversity", "beat_score", "CHECKS"]
+           "coarse_upsample", "hint_mask", "diversity", "beat_score", "CHECKS"]
 
 
 class CheckResult(NamedTuple):
@@ -131,9 +133,9 @@ def rot6d_to_matrix(fn, seed: int | None = None, quiet: bool = False) -> CheckRe
              ("50 random rotations", lambda: fn(real.copy()), lambda: ref(real), 1e-5),
              ("rows of other lengths", lambda: fn(scaled.copy()), lambda: ref(scaled), 1e-5),
              ("arbitrary 6-vectors, shape (4, 7, 6)", lambda: fn(raw.copy()), lambda: ref(raw), 1e-5)]
-    return _run("rot6d_to_matrix", cases, "rows convention: the 6 numbers are the matrix's first two ROWS; "
-                "normalise row 1, remove its component from row 2 and normalise, row 3 = cross(row 1, row 2), "
-                "stack them as rows", quiet)
+    return _run("rot6d_to_matrix", cases, "the six numbers are the first two ROWS of the matrix, not its columns, and a network's "
+               "six numbers are not orthonormal: your rows must come out unit length and perpendicular "
+               "whatever the input, and the first two fix the third", quiet)
 
 
 def foot_contacts(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
@@ -150,8 +152,9 @@ def foot_contacts(fn, seed: int | None = None, quiet: bool = False) -> CheckResu
     walk = np.cumsum(r.normal(0, 0.008, size=(60, 55, 3)), axis=0)
     cases = [(f"random walk, threshold {th} m", lambda th=th: fn(walk.copy(), th), lambda th=th: ref(walk, th), 0)
              for th in (0.005, 0.01, 0.02)]
-    return _run("foot_contacts", cases, "the joints are 7, 8, 10, 11 (L/R ankle, L/R foot); compare each joint's "
-                "move to the NEXT frame with the threshold; the last frame copies the one before", quiet)
+    return _run("foot_contacts", cases, "which joints are the ankles and the feet (skeleton.JOINT_NAMES)? A foot is planted when "
+               "it barely moves from one frame to the NEXT; the output needs one row for every frame, "
+               "the last one included", quiet)
 
 
 # ---- notebook 01b ----------------------------------------------------------------------------------
@@ -167,8 +170,8 @@ def granularity_of(fn, quiet: bool = False, seed: int | None = None) -> CheckRes
     ds = [1, 3, 6, 11, 12, 45, 110, int(r.integers(1, 200))]
     cases = [(f"{d} frames" if k < 7 else "a random duration", lambda d=d: np.int64(fn(d, sizes)),
               lambda d=d: np.int64(ref(d, sizes)), 0) for k, d in enumerate(ds)]
-    return _run("granularity_of", cases, "compare log2(duration) with log2(size); 3 frames is as close to 2 as to "
-                "4 in log 2 only by accident: compute, do not guess", quiet)
+    return _run("granularity_of", cases, "compare durations as ratios (on a log-2 axis), not as differences: there, 12 frames is "
+               "nearer 16 than 8; on an exact tie the smaller size wins", quiet)
 
 
 def gesture_share(fn, quiet: bool = False, seed: int | None = None) -> CheckResult:
@@ -185,8 +188,8 @@ def gesture_share(fn, quiet: bool = False, seed: int | None = None) -> CheckResu
              for lv, s in zip(r.choice(["beat", "word", "phrase"], 30), r.integers(0, 560, 30))]
     cases = [(f"level {lv!r}, overlapping gestures", lambda lv=lv: np.float64(fn(notes, lv, 600)),
               lambda lv=lv: np.float64(ref(notes, lv, 600)), 1e-9) for lv in ("beat", "word", "phrase")]
-    return _run("gesture_share", cases, "two gestures of one level can overlap: count a frame once "
-                "(mark frames in a boolean array, end exclusive)", quiet)
+    return _run("gesture_share", cases, "two gestures of one level can overlap, and a frame covered twice is still one frame; a "
+               "gesture's end frame is not part of it", quiet)
 
 
 # ---- notebook 02 ------------------------------------------------------------------------------------
@@ -203,8 +206,9 @@ def nearest_code(fn, seed: int | None = None, quiet: bool = False) -> CheckResul
     cases = [("N=5000, K=64, D=16", lambda: fn(z, C), lambda: ref(z, C), 0),
              ("D=1", lambda: fn(z1, C1), lambda: ref(z1, C1), 0),
              ("a code equal to an input", lambda: fn(C[:5].clone(), C), lambda: torch.arange(5), 0)]
-    return _run("nearest_code", cases, "argmin over codes (dim 1) of ||z||^2 - 2 z C^T + ||C||^2; "
-                "the ||z||^2 term does not change the argmin", quiet)
+    return _run("nearest_code", cases, "the tokens must be the library's exactly: the same distance, the same tie-break (the "
+               "first code), every chunk including a last, shorter one; a term that is the same for "
+               "every code cannot change which one is nearest", quiet)
 
 
 def _ema_reference(codebook, embed_sum, count, z, indices, decay, eps):
@@ -236,8 +240,10 @@ def ema_step(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
                           lambda k=k, st=state, z=z, idx=idx: fn(*[t.clone() for t in st], z, idx, 0.99, 1e-5)[k],
                           lambda k=k, w=want: w[k], 1e-5))
         state = want
-    return _run("ema_step", cases, "count <- decay count + (1 - decay) wins, embed_sum likewise with the sum of "
-                "the assigned z; codebook = embed_sum / smoothed count, smoothed = (count + eps) / (n + K eps) n", quiet)
+    return _run("ema_step", cases, "compare your three outputs one by one in the failing case. Both running averages keep "
+               "decay of their old value and take (1 - decay) of this batch's (what each code won, and "
+               "the sum of the vectors it won); the smoothed counts must add up to the same total as the "
+               "counts", quiet)
 
 
 # ---- notebook 03 ------------------------------------------------------------------------------------
@@ -256,8 +262,9 @@ def geodesic_loss(fn, seed: int | None = None, quiet: bool = False) -> CheckResu
              ("nearly identical", lambda: fn(a, near), lambda: ref(a, near), 1e-3),
              ("half a turn apart", lambda: fn(torch.tensor([[1.0, 0, 0, 0, 1, 0]]), torch.tensor([[-1.0, 0, 0, 0, -1, 0]])),
               lambda: ref(torch.tensor([[1.0, 0, 0, 0, 1, 0]]), torch.tensor([[-1.0, 0, 0, 0, -1, 0]])), 1e-2)]
-    return _run("geodesic_loss", cases, "acos(clamp((trace(R1 R2^T) - 1) / 2, -1 + eps, 1 - eps)), then the mean "
-                "over joints and batch; reshape (..., 6 J) to (..., J, 6) first", quiet)
+    return _run("geodesic_loss", cases, "the angle between two rotations comes from the trace of one times the other's transpose; "
+               "acos has an infinite slope at +-1, so the gradient at identical rotations is nan unless "
+               "its argument stays strictly inside; the last axis holds 6 numbers per joint", quiet)
 
 
 def velocity_loss(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
@@ -272,8 +279,8 @@ def velocity_loss(fn, seed: int | None = None, quiet: bool = False) -> CheckResu
 
     cases = [("random", lambda: fn(a, b), lambda: ref(a, b), 1e-6),
              ("a constant offset costs nothing", lambda: fn(a, a + 3.0), lambda: torch.tensor(0.0), 1e-5)]
-    return _run("velocity_loss", cases, "difference along time (dim 1), x[:, 1:] - x[:, :-1], for both, then the "
-                "mean absolute difference", quiet)
+    return _run("velocity_loss", cases, "compare how each sequence changes from one frame to the next along TIME (dim 1, not the "
+               "channels), and average the absolute differences (L1, not squared)", quiet)
 
 
 # ---- notebook 04 ------------------------------------------------------------------------------------
@@ -303,8 +310,8 @@ def scaled_conv(cls, seed: int | None = None, quiet: bool = False) -> CheckResul
                 return mine(x)
 
         cases.append((f"kernel {k}, stride {s}, padding {p}", run, lambda ref=ref, x=x: ref(x).detach(), 1e-6))
-    return _run("scaled_conv", cases, "subclass nn.Conv1d and return super().forward(x) / self.kernel_size[0]: "
-                "the bias is divided too", quiet)
+    return _run("scaled_conv", cases, "Eq. 6 divides the convolution's whole output by its kernel size, the bias included, for "
+               "every kernel size; your layer must load an nn.Conv1d's weights and give that result", quiet)
 
 
 def mean_pool(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
@@ -323,143 +330,9 @@ def mean_pool(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
     odd = torch.randn(2, 37, 4, generator=g)
     cases = [(f"T=64, i={i}", lambda i=i: fn(h, i), lambda i=i: ref(h, i), 1e-6) for i in (0, 1, 3)]
     cases.append(("T=37 (padding), i=2", lambda: fn(odd, 2), lambda: ref(odd, 2), 1e-6))
-    return _run("mean_pool", cases, "reshape (B, T', D) to (B, T'/2^i, 2^i, D) and average dim 2; pad with "
-                "h[:, -1:] repeated, not zeros", quiet)
-
-
-# The paper's recipe read literally, what notebook 04's repair exercise starts from and the check reports
-# changes against: Eq. 6 on PyTorch's default weights, a random codebook, no dead-code reset, the G decoders
-# trained only as a sum (Eq. 5). Every one of these differs from the shipped TokenizerConfig defaults.
-LITERAL_RECIPE = {"scaled": True, "scaled_init": "pytorch", "reset_dead_codes": False, "codebook_init": "random",
-                  "drop_fine": 0.0}
-# The 8-frame series must carry at least one bit per token. Measured at 300 steps, seeds 0-4: the literal
-# recipe 1.08-1.17; compensated start + k-means + reset 2.10-7.62; the shipped defaults 2.31-5.50.
-ALIVE_PERPLEXITY = 2.0
-DEAD_LATENT = 0.01       # input dependence at or below this: the latent is the same for every clip
-_CORPUS = DATA_SAMPLES  # the course corpus of a checkout
-
-
-def coarse_series_alive(make_config, steps: int = 300, seed: int = 0, quiet: bool = False) -> CheckResult:
-    """``make_config(part)`` -> a ``TokenizerConfig``: does the upper body's 8-frame series (G = 4) stay alive?
-
-    Trains an upper-body :class:`~m3g_lite.tokenizer.PartTokenizers` built from
-    ``make_config("upper")`` for ``steps`` (at most 300) optimizer steps on the
-    course corpus (batch 32, 1 CPU thread, ``seed``: the same config gives the
-    same report on one machine), then encodes the held-out clips. Prints, per
-    token series, its perplexity, the codes it used and the input dependence of
-    its latents (:func:`m3g_lite.granularity.input_dependence`, over 64-frame
-    windows of those clips). Passes when the 8-frame series' perplexity is at
-    least ``ALIVE_PERPLEXITY`` (2: one bit per token; a collapsed series has
-    about 1.1). The hint on failure depends on what failed: latents that do not
-    depend on the input, or latents that do but land on a few codes. Takes
-    20-50 s (300 steps at 1 thread). Leaves the caller's torch RNG and thread
-    count as they were; ``make_config`` raising ``NotImplementedError`` (the
-    student edition's stub) propagates.
-    """
-    import dataclasses
-
-    from .stage1 import tokenizer_data
-    from .granularity import part_input_dependence, series_usage
-    from .motion import PART_DIMS
-    from .tokenizer import PartTokenizers, TokenizerConfig, part_config
-    from .train import TrainConfig, train
-
-    if not 1 <= steps <= 300:
-        raise ValueError(f"checks.coarse_series_alive: steps must be 1..300 (the check trains on a CPU), got {steps}")
-    name = "coarse_series_alive"
-
-    def verdict(ok: bool, head: str, lines: list[str], hint: str = "") -> CheckResult:
-        lines = [f"{'PASSED' if ok else 'FAILED'} checks.{name}: {head}"] + lines
-        if not ok and hint:
-            lines.append(f"  hint: {hint}")
-        result = CheckResult(ok, name, lines)
-        if not quiet:
-            print(result)
-        return result
-
-    # ---- the config the student's function returns -------------------------------------------
-    try:
-        cfg = make_config("upper")
-    except NotImplementedError:
-        raise  # a stub: the student edition stops here on purpose
-    except Exception as e:  # noqa: BLE001 -- report any error as a failed check
-        return verdict(False, "make_config('upper') raised an error",
-                       [f"  x  make_config('upper') raised {type(e).__name__}: {e}"])
-    problem = None
-    if cfg is None:
-        problem = "make_config('upper') returned None (a missing `return`?)"
-    elif not isinstance(cfg, TokenizerConfig):
-        problem = (f"make_config('upper') returned a {type(cfg).__name__}, expected a TokenizerConfig "
-                   "(part_config(part, ...) makes one)")
-    elif cfg.in_dim != PART_DIMS["upper"]:
-        other = next((p for p, d in PART_DIMS.items() if d == cfg.in_dim), None)
-        problem = (f"in_dim={cfg.in_dim}" + (f" is the {other} part's width" if other else "")
-                   + f": make_config('upper') must return the upper body's config ({PART_DIMS['upper']} channels); "
-                   "build it from the `part` argument")
-    elif cfg.granularities != 4:
-        problem = f"granularities={cfg.granularities}: the exercise is about the 8-frame series of G=4"
-    if problem is not None:
-        return verdict(False, "not the upper body's G=4 config", [f"  x  {problem}"])
-    literal = part_config("upper", **LITERAL_RECIPE)
-    changes = [f"{f.name}={getattr(cfg, f.name)!r}" + (" (unused: scaled=False)" if f.name == "scaled_init"
-                                                        and not cfg.scaled else "")
-               for f in dataclasses.fields(cfg) if getattr(cfg, f.name) != getattr(literal, f.name)]
-    lines = ["  changed from the literal recipe: " + (", ".join(changes) if changes else "nothing")]
-
-    # ---- train it, then measure every series on the held-out clips -----------------------------------
-    threads = torch.get_num_threads()
-    try:
-        torch.set_num_threads(1)  # all of it, statistics and measurements too: bit-reproducible at a fixed count
-        data = tokenizer_data(_CORPUS)
-        with torch.random.fork_rng(devices=[]):  # the caller's torch RNG comes back untouched
-            torch.manual_seed(seed)
-            tok = PartTokenizers(lambda part: cfg, parts=("upper",))
-            tok.fit_stats([c.motion.to_features() for c in data.train.clips])
-            train(tok, data.train, None, TrainConfig(steps=steps, batch_size=32, seed=seed, threads=1, device="cpu",
-                                                     log_every=steps), progress=False)
-        stats = series_usage(tok, data.eval_motions, "upper")
-        feats = [torch.from_numpy(m.to_features()) for m in data.eval_motions]
-        L = min(64, min(len(f) for f in feats))
-        wins = torch.stack([f[s:s + L] for f in feats for s in range(0, len(f) - L + 1, L)])  # (B, L, 437)
-        dep = part_input_dependence(tok, "upper", wins)  # G values
-    except NotImplementedError:
-        raise
-    except Exception as e:  # noqa: BLE001 -- e.g. a config value the quantizer rejects
-        return verdict(False, "training with your config raised an error",
-                       lines + [f"  x  training raised {type(e).__name__}: {e}"])
-    finally:
-        torch.set_num_threads(threads)  # the caller's thread count back
-
-    K = cfg.codebook_size
-    frames = sum(len(m) for m in data.eval_motions)
-    lines.append(f"  trained {steps} steps (batch 32, seed {seed}); tokens of {len(data.eval_motions)} held-out clips "
-                 f"({frames} frames), input dependence over {len(wins)} windows of {L} frames")
-    lines.append(f"     {'series':16s}{'perplexity':>11s}{'codes used':>14s}{'input dependence':>18s}")
-    for st, d in zip(stats, dep):
-        coarse = st.series == cfg.granularities - 1
-        mark = ("ok" if st.perplexity >= ALIVE_PERPLEXITY else "x ") if coarse else "  "
-        label = f"{st.frames_per_token} frame{'s' if st.frames_per_token > 1 else ''}/token"
-        dtxt = f"{d:.3f}" if d >= 0.01 else f"{d:.1e}"  # nan fails both tests: printed as nan
-        lines.append(f"  {mark} {label:16s}{st.perplexity:>11.2f}{f'{st.distinct} of {K}':>14s}{dtxt:>18s}"
-                     + (f"   <- must reach {ALIVE_PERPLEXITY:g}" if coarse else ""))
-    last, d8 = stats[-1], dep[-1]
-    lines.append(f"  (input dependence: rms(f - mean f) / rms(mean f) of a series' latents f over the windows; "
-                 f"{DEAD_LATENT:g} or less: the same latent for every clip)")
-    if last.perplexity >= ALIVE_PERPLEXITY:
-        return verdict(True, f"the 8-frame series is alive (perplexity {last.perplexity:.2f} >= {ALIVE_PERPLEXITY:g})",
-                       lines)
-    head = f"the 8-frame series has collapsed (perplexity {last.perplexity:.2f} < {ALIVE_PERPLEXITY:g})"
-    if not d8 > DEAD_LATENT:  # (also nan: an all-zero latent)
-        hint = (f"the 8-frame latents barely depend on the input (input dependence {d8:.1e}): every clip gets "
-                "about the same latent, so no codebook can tell clips apart (a codebook cure cannot fix this on "
-                "its own). Compare the finer series' input dependence above, and ask what sets the size of a "
-                "coarse encoder's output when training starts (m3g_lite/tcn.py's docstring, on Eq. 6)")
-    else:
-        hint = (f"the 8-frame latents do depend on the input (input dependence {d8:.3f}), yet they land on "
-                f"{last.distinct} code{'s' if last.distinct > 1 else ''}: the encoder is not the problem, the "
-                "codebook is. Notebook 02, section 3 ('Codebook collapse, and three cures') shows how codes die "
-                "and what brings them back; which of those does your config use?")
-    return verdict(False, head, lines, hint)
+    return _run("mean_pool", cases, "each output row is the mean of 2^i consecutive frames; when T is not a multiple of 2^i "
+               "the last block is completed with copies of the last frame (zeros would pull its mean "
+               "down)", quiet)
 
 
 # ---- notebook 05 ------------------------------------------------------------------------------------
@@ -476,8 +349,8 @@ def pool_max(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
         want = np.array([fine[frame_of == t].max() for t in range(T)])
         cases.append((f"K={K} fine frames into T={T}", lambda f=fine, fo=frame_of, T=T: fn(f.copy(), fo.copy(), T),
                       lambda w=want: w, 1e-12))
-    return _run("pool_max", cases, "np.maximum.reduceat(fine, starts) with starts = np.searchsorted(frame_of, "
-                "np.arange(T)): the first fine frame of each motion frame", quiet)
+    return _run("pool_max", cases, "each motion frame takes the LARGEST of the fine values assigned to it by frame_of (not "
+               "their mean, not the first), and every motion frame 0..T-1 gets one value", quiet)
 
 
 def fusion_step(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
@@ -498,8 +371,8 @@ def fusion_step(fn, seed: int | None = None, quiet: bool = False) -> CheckResult
         return mine
 
     cases = [("alpha", part(1), lambda: ref()[1], 1e-6), ("f", part(0), lambda: ref()[0], 1e-6)]
-    return _run("fusion_step", cases, "alpha = softmax over the LAST axis (the pair r / c), then take index 0; "
-                "f = alpha * r + (1 - alpha) * c", quiet)
+    return _run("fusion_step", cases, "a channel's two logits compete with each other (a softmax over the pair, the last axis), "
+               "and alpha is the weight on r, the rhythm", quiet)
 
 
 # ---- notebook 06 ------------------------------------------------------------------------------------
@@ -515,8 +388,8 @@ def coarse_upsample(fn, seed: int | None = None, quiet: bool = False) -> CheckRe
         return (p @ W).repeat_interleave(2, dim=1)[:, :n]
 
     cases = [(f"n_fine={n}", lambda n=n: fn(p, W, n), lambda n=n: ref(n), 1e-6) for n in (10, 9)]
-    return _run("coarse_upsample", cases, "project first (probs @ W), then repeat_interleave(2, dim=1) -- not "
-                "repeat(), which tiles the whole sequence -- and crop to n_fine", quiet)
+    return _run("coarse_upsample", cases, "each coarse token covers two fine ones, so each coarse row must appear twice IN A ROW "
+               "(not the whole sequence twice), and the output has exactly n_fine rows", quiet)
 
 
 def hint_mask(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
@@ -530,8 +403,8 @@ def hint_mask(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
         return torch.cat([body * mask, mask], -1)
 
     cases = [(f"known={k}", lambda k=k: fn(body.clone(), k), lambda k=k: ref(k), 0) for k in (8, 0, 16)]
-    return _run("hint_mask", cases, "multiply by the mask (do not slice: T must stay), and append the mask "
-                "itself as the last channel", quiet)
+    return _run("hint_mask", cases, "the time axis keeps all T frames: hidden frames are zeros, not removed; the extra "
+               "channel says, frame by frame, which frames are known", quiet)
 
 
 # ---- notebook 07 ------------------------------------------------------------------------------------
@@ -545,8 +418,9 @@ def diversity(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
     moving = Motion(r.normal(0, 0.3, (40, 55, 3)), np.zeros((40, 100)), r.normal(0, 1, (40, 3)))
     cases = [("a static pose", lambda: np.float64(fn(Motion.rest(20))), lambda: np.float64(0.0), 1e-9),
              ("random poses, moving root", lambda: np.float64(fn(moving)), lambda: np.float64(ref(moving)), 1e-6)]
-    return _run("diversity", cases, "subtract the root joint from every joint first (root-relative), then the "
-                "clip's mean pose; sum |.| over joints and axes, mean over frames", quiet)
+    return _run("diversity", cases, "diversity measures how far the body moves from its own mean pose, so the root's travel "
+               "must not count (joints relative to the root first); L1 means absolute values, summed "
+               "over joints and axes", quiet)
 
 
 def beat_score(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
@@ -560,12 +434,11 @@ def beat_score(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
 
     cases = [(f"sigma {s}", lambda s=s: np.float64(fn(on.copy(), bt.copy(), s)), lambda s=s: np.float64(ref(s)), 1e-9)
              for s in (0.3, 0.1)]
-    return _run("beat_score", cases, "for each ONSET take the nearest motion beat (min over beats), not the other "
-                "way round; the Gaussian has 2 sigma^2 in the denominator", quiet)
+    return _run("beat_score", cases, "the score averages over the ONSETS (each onset's nearest motion beat), not over the "
+               "beats; and look at the Gaussian's width: two sigma squared in the denominator", quiet)
 
 
 # notebook -> the checks its exercises end with (the student-edition tests use this)
 CHECKS = {"01": ("rot6d_to_matrix", "foot_contacts"), "01b": ("granularity_of", "gesture_share"),
-          "02": ("nearest_code", "ema_step"), "03": ("geodesic_loss", "velocity_loss"),
-          "04": ("scaled_conv", "mean_pool", "coarse_series_alive"),
+          "02": ("nearest_code", "ema_step"), "03": ("geodesic_loss", "velocity_loss"), "04": ("scaled_conv", "mean_pool"),
           "05": ("pool_max", "fusion_step"), "06": ("coarse_upsample", "hint_mask"), "07": ("diversity", "beat_score")}

@@ -11,8 +11,15 @@ Everything in it is read from the notebooks and the checks, so it cannot drift f
 * the mistakes each check catches: for every ``checks.X(...)`` the notebook calls, what the
   student's function must do (the check's docstring) and the hint it prints when the answer is wrong
   (read from :mod:`m3g_lite.checks` itself);
+* the exercises, numbered as the notebook numbers them, with their kind and the check that checks each;
 * the answers to the conceptual questions: the notebook's instructor-only cells
   (:data:`m3g_lite.edition.INSTRUCTOR_ONLY`), which the student edition leaves out.
+
+:func:`exercises` reads a notebook's exercises from the two places they appear: the list under
+``## Exercises`` (``N. **Kind · Title.**``) and the cell that poses each one (``**Exercise N · Kind ·
+Title.**``, followed by the code cells that call its check). :func:`exercise_problems` says where the
+two disagree (``tests/test_exercises.py`` runs it on every notebook), so the numbering in the text,
+in the checked cells and in the student edition (which keeps both) stays one to one.
 """
 from __future__ import annotations
 
@@ -21,37 +28,147 @@ import inspect
 import json
 import re
 from pathlib import Path
+from typing import NamedTuple
 
 from .edition import instructor_only
+from .outcomes import CASES, OUTCOMES
 from .paths import NOTEBOOKS, ROOT
 
-__all__ = ["GUIDE", "lesson_info", "check_hints", "lesson_plan", "guide_markdown", "write_guide", "check_guide"]
+__all__ = ["GUIDE", "KINDS", "Exercise", "exercises", "exercise_problems", "lesson_info", "check_hints", "lesson_plan",
+           "guide_markdown", "write_guide", "check_guide"]
 
 GUIDE = ROOT / "docs" / "instructor_guide.md"
 WORDS_PER_MIN = 150        # reading speed assumed for the prose
 MIN_PER_EXERCISE = 10      # class time assumed per checked coding exercise
-_CHECK_CALL = re.compile(r"\bchecks\.([a-z_0-9]+)\(")
+_CHECK_CALL = re.compile(r"\b(?:checks|outcomes)\.([a-z_0-9]+)\(")
+_ASK_CALL = re.compile(r"\bpredict\.ask\(\s*\"([a-z_0-9]+)\"")
+KINDS = ("Build", "Predict", "Investigate")  # the three kinds of exercise every notebook 01-07 has
+_KIND = "|".join(KINDS)
+_EX_ITEM = re.compile(rf"^(\d+)\. \*\*({_KIND}) · (.+?)\*\*")                # in the list under ## Exercises
+_EX_HEAD = re.compile(rf"^\*\*Exercise (\d+) · ({_KIND}) · (.+?)\*\*", re.M)  # a line of the cell that poses it
+_ANY_HEAD = re.compile(r"^\*\*Exercise ([0-9]+[a-z]?)\b(.*)$", re.M)
+
+
+class Exercise(NamedTuple):
+    number: int
+    kind: str            # one of KINDS
+    title: str
+    calls: tuple         # checks.<name> / outcomes.<name>, or "predict:<question>", called by its cells
+    cells: tuple = ()    # indices of its code cells (those after the cell that poses it, to the next markdown)
+
+
+def _home(name: str) -> str:
+    """The module a check lives in: 'outcomes' for the investigate checks, else 'checks'."""
+    return "outcomes" if any(name in names for names in OUTCOMES.values()) else "checks"
+
+
+def _title(t: str) -> str:
+    return t.strip().rstrip(".").strip()
+
+
+def exercises(nb: dict) -> tuple[list[tuple[int, str, str]], list[Exercise]]:
+    """(the list under ``## Exercises`` as (number, kind, title), the posed exercises in cell order)."""
+    cells = nb["cells"]
+    listed, posed = [], []
+    for k, c in enumerate(cells):
+        if c["cell_type"] != "markdown":
+            continue
+        src = _text(c)
+        if any(line.startswith("## Exercises") for line in src.splitlines()):
+            listed += [(int(m[1]), m[2], _title(m[3])) for m in map(_EX_ITEM.match, src.splitlines()) if m]
+        head = _EX_HEAD.search(src)
+        if head:
+            calls, own = [], []
+            for k2 in range(k + 1, len(cells)):
+                c2 = cells[k2]
+                if c2["cell_type"] == "markdown":
+                    break
+                own.append(k2)
+                code = _text(c2)
+                calls += [f"{_home(n)}.{n}" for n in _CHECK_CALL.findall(code) if n not in CASES]
+                calls += [f"predict:{q}" for q in _ASK_CALL.findall(code)]
+            posed.append(Exercise(int(head[1]), head[2], _title(head[3]), tuple(dict.fromkeys(calls)), tuple(own)))
+    return listed, posed
+
+
+def exercise_problems(nb: dict, stem: str) -> list[str]:
+    """Where a notebook's exercises are not numbered one to one, miss a kind, or go unchecked ([] if none)."""
+    from .checks import CHECKS
+
+    listed, posed = exercises(nb)
+    out = []
+    numbers = [n for n, _, _ in listed]
+    if numbers != list(range(1, len(numbers) + 1)):
+        out.append(f"{stem}: the exercise list is numbered {numbers}, not 1..{len(numbers)}")
+    for c in nb["cells"]:  # a posed exercise the strict pattern did not read (a number such as 2b, a kind left out)
+        for m in _ANY_HEAD.finditer(_text(c) if c["cell_type"] == "markdown" else ""):
+            if not _EX_HEAD.match(m[0]):
+                out.append(f"{stem}: 'Exercise {m[1]}' is not posed as '**Exercise N · Kind · Title.**' (Kind: {', '.join(KINDS)})")
+    by_number = {}
+    for e in posed:
+        if e.number in by_number:
+            out.append(f"{stem}: exercise {e.number} is posed twice")
+        by_number[e.number] = e
+    for n, kind, title in listed:
+        e = by_number.get(n)
+        if e is None:
+            out.append(f"{stem}: exercise {n} ({kind} · {title}) is listed but no cell poses it")
+        elif (e.kind, e.title) != (kind, title):
+            out.append(f"{stem}: exercise {n} is listed as '{kind} · {title}' but posed as '{e.kind} · {e.title}'")
+    for n in sorted(set(by_number) - set(numbers)):
+        out.append(f"{stem}: exercise {n} is posed but not listed under ## Exercises")
+    for kind in KINDS:
+        if not any(k == kind for _, k, _ in listed):
+            out.append(f"{stem}: no {kind} exercise")
+    checked = set()
+    for e in posed:
+        checks_called = [c for c in e.calls if not c.startswith("predict:")]
+        if e.kind == "Predict" and not any(c.startswith("predict:") for c in e.calls):
+            out.append(f"{stem}: exercise {e.number} (Predict) asks nothing: its next code cell must call predict.ask")
+        if e.kind != "Predict" and not checks_called:
+            out.append(f"{stem}: exercise {e.number} ({e.kind}) calls no check")
+        checked |= {c.split(".", 1)[1] for c in checks_called}
+    key = stem.split("_")[0]
+    registered = set(CHECKS.get(key, ())) | set(OUTCOMES.get(key, ()))
+    if checked != registered:
+        out.append(f"{stem}: its exercises call {sorted(checked)}, checks.CHECKS and outcomes.OUTCOMES list "
+                   f"{sorted(registered)}")
+    return out
+
+
+def _literal(node) -> str:
+    """A string expression's text; an f-string's fields become '...'."""
+    if isinstance(node, ast.Constant) and isinstance(node.value, str):
+        return node.value
+    if isinstance(node, ast.JoinedStr):
+        return "".join(v.value if isinstance(v, ast.Constant) else "..." for v in node.values)
+    return ""
 
 
 def check_hints() -> dict[str, tuple[str, str]]:
     """{check name: (what the function must do, the hint printed when it is wrong)} for every check of
-    :mod:`m3g_lite.checks`, read from its source (the hint is the string its ``_run`` call passes)."""
-    from . import checks
+    :mod:`m3g_lite.checks` and :mod:`m3g_lite.outcomes`, read from their source: a build check's hint is the
+    string its ``_run`` call passes; an outcome check's hints are the strings it assigns to ``hint`` (one per
+    way of missing the goal, joined by ' / ')."""
+    from . import checks, outcomes
 
-    tree = ast.parse(inspect.getsource(checks))
     out = {}
-    for node in tree.body:
-        if not isinstance(node, ast.FunctionDef) or node.name.startswith("_"):
-            continue
-        doc = (ast.get_docstring(node) or "").split("\n\n")[0].replace("\n", " ")
-        hint = ""
-        for call in ast.walk(node):
-            if isinstance(call, ast.Call) and getattr(call.func, "id", "") == "_run" and len(call.args) >= 3:
-                try:
-                    hint = ast.literal_eval(call.args[2])
-                except ValueError:  # a hint built at run time: not quotable here
-                    hint = ""
-        out[node.name] = (doc, hint)
+    for module in (checks, outcomes):
+        for node in ast.parse(inspect.getsource(module)).body:
+            if not isinstance(node, ast.FunctionDef) or node.name.startswith("_") or node.name in outcomes.CASES:
+                continue
+            doc = (ast.get_docstring(node) or "").split("\n\n")[0].replace("\n", " ")
+            hints = []
+            for call in ast.walk(node):
+                if isinstance(call, ast.Call) and getattr(call.func, "id", "") == "_run" and len(call.args) >= 3:
+                    try:
+                        hints.append(ast.literal_eval(call.args[2]))
+                    except ValueError:  # a hint built at run time: not quotable here
+                        pass
+                if isinstance(call, ast.Assign) and any(getattr(t, "id", "") == "hint" for t in call.targets):
+                    v = call.value.body if isinstance(call.value, ast.IfExp) else call.value
+                    hints.append(_literal(v))
+            out[node.name] = (doc, " / ".join(h for h in hints if h))
     return out
 
 
@@ -107,6 +224,7 @@ def lesson_plan(nb: dict, stem: str, hints: dict | None = None) -> dict:
             slides.append((section, " ".join(first.split())[len("*Takeaway:*"):].strip()))
     prose = sum(_words(_text(c)) for c in cells if c["cell_type"] == "markdown" and not instructor_only(c))
     return {**info, "slides": slides, "answers": answers, "checks": [(n, *hints[n]) for n in used],
+            "exercises": sorted(exercises(nb)[1], key=lambda e: e.number),
             "reading_min": round(prose / WORDS_PER_MIN), "prose_words": prose}
 
 
@@ -133,7 +251,7 @@ def guide_markdown(notebooks_dir=NOTEBOOKS) -> str:
            "discussion and the open exercises come on top.", ""]
     for p in paths:
         plan = lesson_plan(json.loads(p.read_text()), p.stem, hints)
-        n_ex = len(plan["checks"])
+        n_ex = sum(e.kind != "Predict" for e in plan["exercises"]) or len(plan["checks"])
         total = plan["reading_min"] + _run_min(plan["run_time"]) + MIN_PER_EXERCISE * n_ex
         out += [f"## {plan['title']} (`notebooks/{p.name}`)", "", "**Learning goals**", ""]
         out += [f"- {g}" for g in plan["goals"]] or ["- (none listed)"]
@@ -144,10 +262,16 @@ def guide_markdown(notebooks_dir=NOTEBOOKS) -> str:
             out += ["**Figures worth a slide** (section: the takeaway under the figure)", ""]
             out += [f"{i}. *{sec or 'introduction'}*: {take}" for i, (sec, take) in enumerate(plan["slides"], 1)]
             out.append("")
+        if plan["exercises"]:
+            out += ["**Exercises** (numbered as in the notebook and the student edition)", ""]
+            out += [f"{e.number}. *{e.kind}*: {e.title}"
+                    + (f" (`{', '.join(c for c in e.calls if not c.startswith('predict:'))}`)" if e.kind != "Predict" else
+                       " (inside the lesson, `m3g_lite.predict`)") for e in plan["exercises"]]
+            out.append("")
         if plan["checks"]:
             out += ["**What the checks catch** (the check, what the function must do, the hint it prints "
                     "when the answer is wrong)", ""]
-            out += [f"- `checks.{n}`: {doc}" + (f" Hint on a wrong answer: *{hint}*" if hint else "")
+            out += [f"- `{_home(n)}.{n}`: {doc}" + (f" Hint on a wrong answer: *{hint}*" if hint else "")
                     for n, doc, hint in plan["checks"]]
             out.append("")
         if plan["answers"]:

@@ -7,7 +7,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from m3g_lite import checks
+from m3g_lite import checks, outcomes
 from m3g_lite.tokenizer import TokenizerConfig, part_config
 
 torch.set_num_threads(1)
@@ -274,13 +274,13 @@ def test_coarse_series_alive_fails_the_literal_recipe_and_blames_the_latents(cap
     state, threads = torch.get_rng_state(), torch.get_num_threads()
     torch.set_num_threads(2)
     try:
-        result = checks.coarse_series_alive(literal_recipe, steps=150)
+        result = outcomes.coarse_series_alive(literal_recipe, steps=150)
         assert torch.get_num_threads() == 2, "the check must give the caller's thread count back"
     finally:
         torch.set_num_threads(threads)
     assert torch.equal(state, torch.get_rng_state()), "the check must leave the caller's torch RNG alone"
     text = capsys.readouterr().out
-    assert not result and text.startswith("FAILED checks.coarse_series_alive: the 8-frame series has collapsed")
+    assert not result and text.startswith("FAILED outcomes.coarse_series_alive: the 8-frame series has collapsed")
     assert "changed from the literal recipe: nothing" in text
     assert "x  8 frames/token" in text and "hint: the 8-frame latents barely depend on the input" in text
     assert "the codebook is" not in text
@@ -290,7 +290,7 @@ def test_coarse_series_alive_blames_the_codebook_when_the_latents_are_alive(caps
     def compensated_only(part):  # the latents are revived, the codebook still collapses
         return literal_recipe(part, scaled_init="compensated")
 
-    assert not checks.coarse_series_alive(compensated_only, steps=150)
+    assert not outcomes.coarse_series_alive(compensated_only, steps=150)
     text = capsys.readouterr().out
     assert "changed from the literal recipe: scaled_init='compensated'" in text
     assert "hint: the 8-frame latents do depend on the input" in text and "the codebook is" in text
@@ -301,9 +301,9 @@ def test_coarse_series_alive_passes_a_repaired_recipe(capsys):
     def repaired(part):  # Eq. 6 kept, but started as the unscaled convs; k-means codebook, dead-code reset
         return literal_recipe(part, scaled_init="compensated", reset_dead_codes=True, codebook_init="kmeans")
 
-    result = checks.coarse_series_alive(repaired)  # the check's own 300 steps: at 150 it is barely alive (2.4)
+    result = outcomes.coarse_series_alive(repaired)  # the check's own 300 steps: at 150 it is barely alive (2.4)
     text = capsys.readouterr().out
-    assert result and text.startswith("PASSED checks.coarse_series_alive: the 8-frame series is alive")
+    assert result and text.startswith("PASSED outcomes.coarse_series_alive: the 8-frame series is alive")
     assert "ok 8 frames/token" in text and "hint:" not in text
     assert result.lines[1].endswith("scaled_init='compensated', reset_dead_codes=True, codebook_init='kmeans'")
 
@@ -318,9 +318,9 @@ def test_coarse_series_alive_passes_a_repaired_recipe(capsys):
     (lambda part: part_config(part, codebook_init="centroids"), "raised ValueError"),  # the quantizer rejects it
 ], ids=["wrong part", "wrong G", "None", "a dict", "an error", "a bad value"])
 def test_coarse_series_alive_says_what_is_wrong_with_the_config(make, why, capsys):
-    assert not checks.coarse_series_alive(make)  # no training: rejected before the first step
+    assert not outcomes.coarse_series_alive(make)  # no training: rejected before the first step
     text = capsys.readouterr().out
-    assert text.startswith("FAILED checks.coarse_series_alive") and why in text
+    assert text.startswith("FAILED outcomes.coarse_series_alive") and why in text
 
 
 def test_coarse_series_alive_does_not_swallow_a_stub():
@@ -328,6 +328,6 @@ def test_coarse_series_alive_does_not_swallow_a_stub():
         raise NotImplementedError("write me")
 
     with pytest.raises(NotImplementedError):
-        checks.coarse_series_alive(make_config)
+        outcomes.coarse_series_alive(make_config)
     with pytest.raises(ValueError, match="steps must be 1..300"):
-        checks.coarse_series_alive(literal_recipe, steps=1000)
+        outcomes.coarse_series_alive(literal_recipe, steps=1000)

@@ -133,10 +133,15 @@ def test_every_shipped_notebook_answers_its_conceptual_questions_for_the_instruc
 
     for p in sorted((ROOT / "notebooks").glob("*.ipynb")):
         nb = json.loads(p.read_text())
-        asked = sum("".join(c["source"]).count("*(Conceptual)*") for c in nb["cells"] if c["cell_type"] == "markdown")
+        asked_md = "".join("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "markdown"
+                           and not instructor_only(c))
+        # notebooks 01-07 number their questions to discuss Q1, Q2, ...; 00 and 08 mark them *(Conceptual)*
+        asked = asked_md.count("*(Conceptual)*") + len(re.findall(r"^- \*\*Q(\d+)\.\*\*", asked_md, re.M))
         answers = "".join("".join(c["source"]) for c in nb["cells"] if instructor_only(c))
-        numbered = len([line for line in answers.splitlines() if line[:1].isdigit() and line[1:3] == ". "])
+        numbered = len([line for line in answers.splitlines() if (line[:1].isdigit() and line[1:3] == ". ")
+                        or re.match(r"\*\*Q\d+\.\*\*", line)])
         assert numbered == asked, f"{p.name}: {asked} conceptual questions, {numbered} answers"
+        assert re.findall(r"^- \*\*(Q\d+)\.\*\*", asked_md, re.M) == re.findall(r"^\*\*(Q\d+)\.\*\*", answers, re.M)
         student = (STUDENT_DIR / p.name).read_text()
         assert "Answers to the conceptual questions" not in student
 
@@ -145,13 +150,16 @@ def test_the_guide_is_read_from_the_notebooks_and_the_checks(tmp_path):
     from m3g_lite.guide import check_guide, check_hints, guide_markdown, write_guide
 
     hints = check_hints()
-    assert set(hints) >= {"rot6d_to_matrix", "nearest_code", "coarse_series_alive"}
-    assert "rows convention" in hints["rot6d_to_matrix"][1]  # the hint the check prints, from its source
+    assert set(hints) >= {"rot6d_to_matrix", "nearest_code", "coarse_series_alive", "clip_repaired"}
+    assert "first two ROWS" in hints["rot6d_to_matrix"][1]  # the hint the check prints, from its source
+    assert "in what unit is trans stored" in hints["clip_repaired"][1]  # an outcome check's hints, from its source
+    assert "broken_clip" not in hints  # it hands out an exercise's input: not a check
     text = guide_markdown(ROOT / "notebooks")
     for p in sorted((ROOT / "notebooks").glob("*.ipynb")):
         assert f"(`notebooks/{p.name}`)" in text
-        for name in set(re.findall(r"\bchecks\.([a-z_0-9]+)\(", p.read_text())) & set(hints):
-            assert f"`checks.{name}`" in text, f"{p.name}: checks.{name} missing from the guide"
+        for module, name in set(re.findall(r"\b(checks|outcomes)\.([a-z_0-9]+)\(", p.read_text())):
+            if name in hints:
+                assert f"`{module}.{name}`" in text, f"{p.name}: {module}.{name} missing from the guide"
     assert text.count("**Answers to the conceptual questions**") == 9  # every notebook with a conceptual question
     assert "**Figures worth a slide**" in text and "## Summary" not in text  # takeaways alone, not what follows
     assert check_guide() == [], "docs/instructor_guide.md is stale: run python -m m3g_lite student-edition"

@@ -26,7 +26,7 @@ LAYERS: dict[str, list[str]] = {
     "measuring": ["seedstats", "feature_net", "metrics", "pairing", "floors", "evaluate", "smoothing_fit",
                   "granularity", "ablation", "robustness", "generation_ablation"],
     "pictures": ["viz", "render", "view3d", "slides", "predictor_map", "widgets", "explorer"],
-    "course": ["checks", "predict", "doctor", "edition", "guide", "site", "bench"],
+    "course": ["checks", "outcomes", "predict", "doctor", "edition", "guide", "site", "bench"],
     "cli": ["cli", "__main__", "corpus.__main__", ""],  # "": the package __init__ (re-exports, lazy submodules)
 }
 ORDER = [m for layer in LAYERS.values() for m in layer]

@@ -171,8 +171,9 @@ print(f"round trip through features: largest rotation-matrix entry error {err:.0
 # 30 fps, EMAGE's threshold). The labels are derived from FK, so they are only as good as the skeleton:
 # with m3g_lite's bones they match SMPL-X's to a few millimetres of motion.
 #
-# **Predict, then run.** This speaker stands and talks. In what percentage of the frames is the left
-# ankle planted?
+# **Exercise 3 · Predict · How often is a foot planted?** This speaker stands and talks. In what
+# percentage of the frames is the left ankle planted? Write your number into `my_prediction` before
+# you run the cell after the next one.
 
 # %%
 from m3g_lite import predict
@@ -280,42 +281,72 @@ show_pose(motion, frame=90)
 # - Foot contacts come from FK; audio onsets, amplitude and words align frame by frame.
 #
 # ## Exercises
-# 1. **Rotation composition.** Rotate the right elbow (joint 19) by 0.5 rad about x and then by
-#    0.5 rad about z, by multiplying matrices. Compare with *adding* the two axis-angle vectors:
-#    how far apart are the results (`rotations.geodesic_distance`)? Why do the corpus generator's
-#    docs insist on composing, never adding?
-# 2. **Contacts.** Change the 1 cm threshold to 0.5 cm and 2 cm in a copy of `Motion.foot_contacts`
-#    and plot the fraction in contact. Which threshold would you trust for a speaker who sways?
-# 3. **Rot6D by hand.** Write `my_rot6d_to_matrix(d6)` with Gram-Schmidt and check it against
-#    `rotations.rot6d_to_matrix` on random inputs (also inputs that are not rotations at all).
-# 4. *(Conceptual)* The paper's feature vector carries both the rotations and the foot contacts,
-#    although the contacts follow from the rotations. Why might a generator still want them?
+#
+# Every exercise is checked, and each takes under 2 minutes on 2 cores. Three kinds:
+# - **Build**: write a piece of the pipeline from its description. `m3g_lite.checks` runs it on fresh
+#   inputs against the library and, when it is wrong, prints a hint for the slip it sees.
+# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.predict`
+#   sets it beside the measurement (`predict.summary()` lists yours).
+# - **Investigate**: reach a goal by experiment. `m3g_lite.outcomes` measures what you made and, when
+#   the goal is missed, says what its numbers point at.
+#
+# 1. **Build · Rot6D by hand.** Write `my_rot6d_to_matrix(d6)`: six numbers per rotation in, the
+#    rotation matrix that `rotations.rot6d_to_matrix` would give out, also for six numbers that are
+#    not two orthonormal rows (a network's raw output). Section 2 says which two rows they are.
+# 2. **Build · Foot contacts.** Write `my_foot_contacts(joints, threshold)`: joint positions in, one
+#    0/1 label per frame for each of the four foot joints, as section 5 defines a planted foot.
+# 3. **Predict · How often is a foot planted?** In section 5, before the contact plot.
+# 4. **Investigate · Repair a broken export.** `outcomes.broken_clip()` is one of the corpus's test clips
+#    as a careless export left it: two things are wrong with it, and nothing says which. Find them with
+#    what this notebook measures (durations, forward kinematics, speeds, contacts) and return the
+#    repaired clip. The check compares it with the original, joint by joint.
+#
+# **Questions to discuss** (the instructor's guide has answers)
+#
+# - **Q1.** Rotate the right elbow (joint 19) by 0.5 rad about x and then by 0.5 rad about z by
+#   multiplying matrices, and compare with *adding* the two axis-angle vectors
+#   (`rotations.geodesic_distance`). Why do the corpus generator's docs insist on composing, never adding?
+# - **Q2.** With a contact threshold of 0.5 cm or 2 cm instead of 1 cm, how does the fraction of planted
+#   frames change? Which threshold would you trust for a speaker who sways?
+# - **Q3.** The paper's feature vector carries both the rotations and the foot contacts, although the
+#   contacts follow from the rotations. Why might a generator still want them?
 
 # %% [markdown]
 # <!-- instructor only: the student edition leaves this cell out -->
 # **Answers to the conceptual questions** (instructor edition)
 #
-# 4. The contacts follow from the *true* rotations, but a generator outputs approximate ones: a
+# **Q1.** Two rotations compose by multiplying their matrices, R_z R_x; adding axis-angle vectors is a
+# different rotation whenever the axes differ (rotations do not commute, vector sums do). For two
+# 0.5 rad turns about perpendicular axes the two results differ by 0.12 rad (7 degrees), and the
+# error grows with the angles. The generator layers many small rotations (rest posture, gesture,
+# beat, sway) on each joint, so adding them would bend joints in directions no motion asked for.
+#
+# **Q2.** A lower threshold marks fewer frames as planted (the feet of a standing speaker still drift by
+# millimetres), a higher one marks more, including slow slides. For a speaker who sways the 2 cm
+# threshold calls a sliding foot planted; 1 cm (EMAGE's) separates a planted foot from a shifting one
+# at 30 fps, and 0.5 cm flickers on mocap noise. Look at the contact plot at each threshold: the right
+# one gives long runs with clean gaps where the speaker steps.
+#
+# **Q3.** The contacts follow from the *true* rotations, but a generator outputs approximate ones: a
 #    foot that should be planted slides a little. Predicting the contact as its own channel gives a
 #    clean 0/1 signal that is easy to learn and that a post-process can enforce (pin the foot where the
 #    contact says so, the usual cure for foot skating); and as a loss target it makes planted feet
 #    matter, which a mean rotation error over 55 joints barely notices.
 
 # %% [markdown]
-# ## Coding exercises, checked
+# ## Checked exercises
 #
-# Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh
-# inputs against the library and says which case fails and why. In the instructor edition the
-# solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
-# student-edition` replaces it by a stub that raises `NotImplementedError`.
+# Each exercise ends with a call to `m3g_lite.checks` or `m3g_lite.outcomes`. In the instructor edition
+# the solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
+# student-edition` replaces it by a stub that raises `NotImplementedError` and states the goal.
 
 # %% [markdown]
-# **Exercise 3 · Rot6D by hand.**
+# **Exercise 1 · Build · Rot6D by hand.**
 
 # %%
 from m3g_lite import checks
 
-# SOLUTION: Gram-Schmidt on the first two ROWS: normalise row 1, remove its component from row 2, normalise, cross product
+# SOLUTION: return the rotation matrices whose first two rows the six numbers give, made orthonormal as the library does
 def my_rot6d_to_matrix(d6):
     """(..., 6) numpy -> (..., 3, 3): the 6 numbers are the first two rows of the matrix."""
     d6 = np.asarray(d6, dtype=np.float64)
@@ -328,12 +359,12 @@ def my_rot6d_to_matrix(d6):
 checks.rot6d_to_matrix(my_rot6d_to_matrix)
 
 # %% [markdown]
-# **Exercise 2 · Contacts with your own threshold.**
+# **Exercise 2 · Build · Foot contacts.**
 
 # %%
 from m3g_lite import checks
 
-# SOLUTION: take joints 7, 8, 10, 11; a contact where the joint moves less than the threshold to the next frame; the last frame copies the previous one
+# SOLUTION: return a (T, 4) array of 0/1 labels, 1 where that foot joint is planted (section 5's definition)
 def my_foot_contacts(joints, threshold=0.01):
     """(T, 55, 3) metres -> (T, 4) float32 in {0, 1} (L ankle, R ankle, L foot, R foot)."""
     feet = joints[:, [7, 8, 10, 11]]  # (T, 4, 3)
@@ -343,3 +374,27 @@ def my_foot_contacts(joints, threshold=0.01):
 # END SOLUTION
 
 checks.foot_contacts(my_foot_contacts)
+
+# %% [markdown]
+# **Exercise 4 · Investigate · Repair a broken export.** Start by measuring the broken clip as sections
+# 1-5 measured a good one; the check's hints point at the measurement that shows what is wrong.
+
+# %%
+import dataclasses
+
+from m3g_lite import outcomes
+
+broken = outcomes.broken_clip()
+print(f"{len(broken)} frames ({broken.duration:.1f} s); pelvis path {np.ptp(broken.trans, axis=0).round(2)} (trans units)")
+
+
+# SOLUTION: return a Motion that is the original clip: measure the broken one until you know what the export did
+def my_repair(broken):
+    """A Motion with two defects -> the clip as it was recorded."""
+    # The speech lasts half as long as the motion, and every frame equals the next: each frame was written
+    # twice. The pelvis travels metres where a speaker standing and talking moves centimetres: trans is in cm.
+    return dataclasses.replace(broken, poses=broken.poses[::2], expressions=broken.expressions[::2],
+                               trans=broken.trans[::2] / 100.0)
+# END SOLUTION
+
+outcomes.clip_repaired(my_repair(broken))

@@ -102,6 +102,16 @@ for st in SPEAKERS:
 # granularities of 2^i frames: 1, 2, 4, 8 (and 16 with five granularities). If gestures of a
 # given length are best captured by tokens of a similar length, the histogram says which
 # granularity should matter for which kind of gesture.
+#
+# **Exercise 3 · Predict · How long is a beat?** A beat is the small up-down flick of a hand on a
+# stressed syllable. How many frames (at 30 fps) does the median beat of the corpus last? Write your
+# number into `my_prediction` before you run the cell after the next one.
+
+# %%
+from m3g_lite import predict
+
+predict.ask("beat", "the median duration, in frames at 30 fps, of the corpus's beat gestures", lo=1, hi=128)
+my_prediction = None  # your number, before you run the next cell
 
 # %%
 # hand_* records are the finger-shape companions of arm gestures (same span): count each gesture once
@@ -124,6 +134,7 @@ plt.tight_layout()
 plt.show()
 for lvl, d in durations.items():
     print(f"{lvl:8s} n={len(d):4d}  median {np.median(d):5.1f} frames  range {d.min()}-{d.max()}")
+predict.reveal("beat", my_prediction, measured=float(np.median(durations["beat"])))
 
 # %% [markdown]
 # *Takeaway:* the levels occupy separate octaves (medians printed above). Beats sit between
@@ -261,40 +272,57 @@ for key, ref in BEAT2_REFERENCE.items():
 # - Regenerate it with `python -m m3g_lite make-samples data_samples --seed 0 --overwrite`.
 #
 # ## Exercises
-# 1. **Which granularity for which gesture?** For each level, compute the fraction of its
-#    annotations whose duration is closest (in log 2) to granularity 1, 2, 4, 8 and 16. Which
-#    granularity would you expect notebook 04 to need most for beats? for phrase gestures?
-# 2. **A speaker of your own.** Copy a `SpeakerStyle` with `dataclasses.replace` (say, twice the
-#    amplitude and left-handed), generate a clip with `make_clip`, and measure its mean wrist
-#    speed against speaker 2's.
-# 3. *(Conceptual)* Our corpus's lower body barely moves. What does that predict for the lower-body
-#    tokenizer's reconstruction error compared with BEAT2's, and why would that flatter it?
+#
+# Every exercise is checked, and each takes under 2 minutes on 2 cores. Three kinds:
+# - **Build**: write a piece of the pipeline from its description. `m3g_lite.checks` runs it on fresh
+#   inputs against the library and, when it is wrong, prints a hint for the slip it sees.
+# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.predict`
+#   sets it beside the measurement (`predict.summary()` lists yours).
+# - **Investigate**: reach a goal by experiment. `m3g_lite.outcomes` measures what you made and, when
+#   the goal is missed, says what its numbers point at.
+#
+# 1. **Build · Which granularity for which gesture?** Write `my_granularity_of(duration_frames, sizes)`:
+#    the token size whose length is closest to a gesture's duration, on the log-2 axis of section 3 (the
+#    smaller size on a tie). Then apply it to every annotation: which granularity would you expect
+#    notebook 04 to need most for beats, and which for phrase gestures?
+# 2. **Build · How much of a clip does each level fill?** Write `my_gesture_share(annotations, level,
+#    n_frames)`: the fraction of a clip's frames covered by at least one gesture of that level
+#    (annotations overlap: a frame covered twice counts once).
+# 3. **Predict · How long is a beat?** In section 3, before the duration histogram.
+# 4. **Investigate · A speaker of your own.** Design a `SpeakerStyle` (start from
+#    `dataclasses.replace(speaker_by_id(2), ...)`) whose left wrist moves at least 1.35x as fast as
+#    speaker 2's and at least 1.3x as fast as its own right wrist: a lively, left-handed speaker. The
+#    check has the generator perform two sentences with your speaker and with speaker 2, and measures.
+#
+# **Questions to discuss** (the instructor's guide has answers)
+#
+# - **Q1.** Our corpus's lower body barely moves. What does that predict for the lower-body
+#   tokenizer's reconstruction error compared with BEAT2's, and why would that flatter it?
 
 # %% [markdown]
 # <!-- instructor only: the student edition leaves this cell out -->
 # **Answers to the conceptual questions** (instructor edition)
 #
-# 3. A part that barely moves has little variance, so any tokenizer, even one that outputs the
-#    mean pose, gets a small lower-body error on it. On BEAT2 speakers shift their weight and step, so
-#    the same tokenizer would score worse there. The small number flatters it because it measures the
-#    corpus's stillness, not the tokenizer's skill: read it against its floor (the mean pose, the
-#    no-op), as notebook 03's tables do.
+# **Q1.** A part that barely moves has little variance, so any tokenizer, even one that outputs the
+# mean pose, gets a small lower-body error on it. On BEAT2 speakers shift their weight and step, so
+# the same tokenizer would score worse there. The small number flatters it because it measures the
+# corpus's stillness, not the tokenizer's skill: read it against its floor (the mean pose, the
+# no-op), as notebook 03's tables do.
 
 # %% [markdown]
-# ## Coding exercises, checked
+# ## Checked exercises
 #
-# Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh
-# inputs against the library and says which case fails and why. In the instructor edition the
-# solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
-# student-edition` replaces it by a stub that raises `NotImplementedError`.
+# Each exercise ends with a call to `m3g_lite.checks` or `m3g_lite.outcomes`. In the instructor edition
+# the solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
+# student-edition` replaces it by a stub that raises `NotImplementedError` and states the goal.
 
 # %% [markdown]
-# **Exercise 1 · Which granularity for which gesture?.**
+# **Exercise 1 · Build · Which granularity for which gesture?**
 
 # %%
 from m3g_lite import checks
 
-# SOLUTION: compare log2(duration) with log2(size) and take the nearest
+# SOLUTION: return the element of sizes nearest to the duration on a log-2 axis (the smaller one on a tie)
 def my_granularity_of(duration_frames, sizes=(1, 2, 4, 8, 16)):
     """The token size closest to a gesture's duration in log 2 (the smaller one on a tie)."""
     distance = np.abs(np.log2(duration_frames) - np.log2(np.asarray(sizes, dtype=float)))
@@ -304,12 +332,12 @@ def my_granularity_of(duration_frames, sizes=(1, 2, 4, 8, 16)):
 checks.granularity_of(my_granularity_of)
 
 # %% [markdown]
-# **Exercise 1b · How much of a clip does each level of gesture fill?.**
+# **Exercise 2 · Build · How much of a clip does each level fill?**
 
 # %%
 from m3g_lite import checks
 
-# SOLUTION: mark the frames [start, end) of every gesture of the level in a boolean array, then take its mean
+# SOLUTION: return the fraction (0..1) of the n_frames frames that lie inside at least one gesture of the level
 def my_gesture_share(annotations, level, n_frames):
     """Fraction of the clip's frames inside at least one gesture of ``level``."""
     covered = np.zeros(n_frames, dtype=bool)
@@ -320,3 +348,24 @@ def my_gesture_share(annotations, level, n_frames):
 # END SOLUTION
 
 checks.gesture_share(my_gesture_share)
+
+# %% [markdown]
+# **Exercise 4 · Investigate · A speaker of your own.** Section 6 measured the speakers' wrist speeds;
+# `SpeakerStyle`'s field comments (`m3g_lite/corpus/styles.py`) say what each field does.
+
+# %%
+import dataclasses
+
+from m3g_lite import outcomes
+from m3g_lite.corpus import speaker_by_id
+
+
+# SOLUTION: return a SpeakerStyle whose left wrist is lively and leads; try fields and measure with the check
+def my_speaker():
+    """-> a SpeakerStyle: a lively, left-handed speaker."""
+    # Handedness alone moves the left wrist to about 1.26x speaker 2's; a larger excursion on top of it
+    # (amplitude) makes it fast enough.
+    return dataclasses.replace(speaker_by_id(2), handedness="left", amplitude=2.0 * speaker_by_id(2).amplitude)
+# END SOLUTION
+
+outcomes.own_speaker(my_speaker())

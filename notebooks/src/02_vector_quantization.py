@@ -315,8 +315,9 @@ plt.show()
 # loss (the commitment term has nothing to move here: the points have no parameters), and every
 # 10 steps a measurement on all points with the codebook frozen (`eval` mode).
 #
-# **Predict, then run.** Before running the next cell, write down a number: `predict.ask` poses the
-# question, `predict.reveal` (at the end of the cell after) sets your number beside the measured one.
+# **Exercise 3 · Predict · How many codes survive?** Before running the next cell, write down a
+# number: `predict.ask` poses the question, `predict.reveal` (at the end of the cell after) sets your
+# number beside the measured one.
 
 # %%
 from m3g_lite import predict
@@ -682,68 +683,86 @@ print("toy == library:", all(checks.values()))
 #   `m3g_lite.train.train` trains any model with a `loss(batch) -> LossOutput`.
 #
 # ## Exercises
-# 1. **Nearest-code search for large N.** Write `nearest_chunked(z, C, chunk=1024)` with one
-#    matrix product per chunk of rows, leaving out `||z||²` as the library does. Check it:
-#    `torch.equal(nearest_chunked(z, C), vq.nearest(z))` for `vq = VectorQuantizer(QuantizerConfig(
-#    codebook_size=512, dim=16))` with `vq.codebook` filled by `normal_()`, and fresh
-#    `z = torch.randn(100_000, 16)`. How much memory does the (N, K) matrix take unchunked?
-# 2. **The EMA update.** Write `ema_step(codebook, embed_sum, count, z, indices, decay=0.99, eps=1e-5)`
-#    from the formulas of section 3 (smooth the counts as the library does:
-#    `(count + eps) / (n + K eps) · n` with `n = count.sum()`). Check it against the library: make
-#    `vq = VectorQuantizer(QuantizerConfig(codebook_size=16, dim=2, ema=True)).train()`, copy its
-#    `codebook`, `embed_sum` and `code_count` buffers, run `vq(z)` on a few fresh batches and your
-#    `ema_step` on the same batches (assign with `toy_nearest` before updating), and compare with
-#    `torch.allclose(my_codebook, vq.codebook, atol=1e-6)`. Then explain from your code why EMA
-#    alone left the far codes of section 3 where they were.
-# 3. **k-means initialisation.** Write 10 Lloyd iterations (assign with `toy_nearest`, move each
-#    code to the mean of its points, leave codes that win nothing in place), starting from
-#    `X[torch.randperm(len(X))[:K]]`. Compare with `vq.init_from_data(X, "kmeans")` after the same
-#    `torch.manual_seed`: the codebooks should be equal. Use it in section 3's run: live codes,
-#    perplexity and error at step 0 and at the end?
-# 4. **Without the straight-through estimator.** In `ToyVQAE.loss`, feed the decoder
-#    `self.vq.codebook[q.indices]` instead of `q.quantized` and train again. The reconstruction
-#    still improves: which parameters does its gradient reach now, and what is the encoder left to
-#    learn from?
-# 5. *(Conceptual)* Why can perplexity never exceed the number of live codes? A codebook has 512
-#    live codes and perplexity 20: healthy or not?
-# 6. *(Conceptual)* What would happen to the encoder outputs if the commitment weight were 0, and
-#    to the codes if the codebook term were dropped (without EMA)?
-# 7. *(Conceptual)* Section 4's K = 128 codebook leaves some codes unused on validation frames
-#    although all were used on training frames. Is that collapse?
+#
+# Every exercise is checked, and each takes under 2 minutes on 2 cores. Three kinds:
+# - **Build**: write a piece of the pipeline from its description. `m3g_lite.checks` runs it on fresh
+#   inputs against the library and, when it is wrong, prints a hint for the slip it sees.
+# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.predict`
+#   sets it beside the measurement (`predict.summary()` lists yours).
+# - **Investigate**: reach a goal by experiment. `m3g_lite.outcomes` measures what you made and, when
+#   the goal is missed, says what its numbers point at.
+#
+# 1. **Build · Nearest-code search for large N.** Write `nearest_chunked(z, C, chunk=1024)`: the same
+#    tokens as `VectorQuantizer.nearest`, bit for bit, but never holding more than a (chunk, K)
+#    distance matrix in memory. How much memory would the (N, K) matrix take for N = 100 000 and K = 512?
+# 2. **Build · The EMA update.** Write `ema_step(codebook, embed_sum, count, z, indices, decay, eps)`:
+#    one step of section 3's EMA cure, returning the new codebook and the two running averages, so that
+#    it agrees with `QuantizerConfig(ema=True)` step after step (the library smooths the counts so that
+#    a code that won nothing does not divide by zero). Then explain from your code why EMA alone left
+#    the far codes of section 3 where they were.
+# 3. **Predict · How many codes survive?** In section 3, before the collapse run.
+# 4. **Investigate · Keep a motion codebook alive.** `ToyVQ(32, 78)` started as it is (a small blob
+#    at the origin) collapses on section 4's upper-body frames: try it. Make a 32-code quantizer for
+#    those frames, trained with `fit_codebook` for at most 500 steps, of which at least 28 codes win a
+#    validation frame and whose mean joint-angle error on the validation frames is at most 3.5
+#    degrees. The check measures your trained quantizer.
+#
+# **Questions to discuss** (the instructor's guide has answers)
+#
+# - **Q1.** k-means initialisation: start section 3's far codebook instead from 10 Lloyd iterations
+#   on the data (`vq.init_from_data(X, "kmeans")`). What do live codes, perplexity and error look like
+#   at step 0, and what is left for the training steps to do?
+# - **Q2.** Without the straight-through estimator: feed the decoder `self.vq.codebook[q.indices]`
+#   instead of `q.quantized` in `ToyVQAE.loss`. The reconstruction still improves: which parameters
+#   does its gradient reach now, and what is the encoder left to learn from?
+# - **Q3.** Why can perplexity never exceed the number of live codes? A codebook has 512 live codes
+#   and perplexity 20: healthy or not?
+# - **Q4.** What would happen to the encoder outputs if the commitment weight were 0, and to the
+#   codes if the codebook term were dropped (without EMA)?
+# - **Q5.** Section 4's K = 128 codebook leaves some codes unused on validation frames although all
+#   were used on training frames. Is that collapse?
 
 # %% [markdown]
 # <!-- instructor only: the student edition leaves this cell out -->
 # **Answers to the conceptual questions** (instructor edition)
 #
-# 5. Perplexity is exp(entropy) of the code-use distribution, and the entropy of a distribution over
+# **Q1.** k-means puts every code on a cluster of points before the first step, so nearly all K codes are
+#    live at step 0, the perplexity is close to K and the error is already near its final value: the
+#    training steps only polish. It is the strongest of the three cures here, and the most expensive
+#    (a few passes over the data), which is why the library offers it only at initialisation.
+# **Q2.** The decoder then reads the codes themselves, so the reconstruction's gradient reaches the
+#    decoder and the codebook (each code that won a vector moves to reconstruct better), but not the
+#    encoder: the lookup by index has no gradient. The encoder learns only from the commitment term,
+#    which pulls its outputs toward whatever codes they are nearest to. Nothing tells it to put two
+#    different inputs on different codes, so it learns nothing about the reconstruction.
+# **Q3.** Perplexity is exp(entropy) of the code-use distribution, and the entropy of a distribution over
 #    n codes with non-zero use is at most log n (equal only when all n are used equally often). So
 #    perplexity <= live codes. 512 live codes at perplexity 20: every code wins sometimes, but most
 #    tokens go to about twenty of them; not collapse, but a skewed, wasteful codebook (look at the
 #    sorted use curve before calling it healthy).
-# 6. Without the commitment term nothing pulls the encoder toward the codes: its outputs can drift
+# **Q4.** Without the commitment term nothing pulls the encoder toward the codes: its outputs can drift
 #    and grow while the codes chase them, and the quantisation error (what the decoder sees as noise)
 #    grows. Without the codebook term (and without EMA) the codes never move: only the encoder is
 #    trained (straight-through and commitment), so it must find the random initial codes, and the few
 #    nearest to the data win everything: collapse.
-# 7. No. Collapse means codes that win nothing on the data the model trains on. A code that serves a
+# **Q5.** No. Collapse means codes that win nothing on the data the model trains on. A code that serves a
 #    rare training pose can simply be missing from a small validation sample. Compare the validation
 #    frames' usage with that of an equally large sample of training frames before calling it dead.
 
 # %% [markdown]
-# ## Coding exercises, checked
+# ## Checked exercises
 #
-# Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh
-# inputs against the library and says which case fails and why. In the instructor edition the
-# solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
-# student-edition` replaces it by a stub that raises `NotImplementedError`.
+# Each exercise ends with a call to `m3g_lite.checks` or `m3g_lite.outcomes`. In the instructor edition
+# the solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
+# student-edition` replaces it by a stub that raises `NotImplementedError` and states the goal.
 
 # %% [markdown]
-# **Exercise 1 · Nearest-code search for large N.**
+# **Exercise 1 · Build · Nearest-code search for large N.**
 
 # %%
 from m3g_lite import checks
 
-# SOLUTION: split z into chunks of `chunk` rows and take the argmin of squared_distances for each
+# SOLUTION: return the index of the nearest code for every row of z, the library's tokens exactly, holding at most (chunk, K) distances at a time
 def nearest_chunked(z, C, chunk=1024):
     """(N, D), (K, D) -> (N,) int64, one (chunk, K) distance matrix at a time."""
     return torch.cat([squared_distances(z[s:s + chunk], C).argmin(1) for s in range(0, len(z), chunk)])
@@ -752,12 +771,12 @@ def nearest_chunked(z, C, chunk=1024):
 checks.nearest_code(nearest_chunked)
 
 # %% [markdown]
-# **Exercise 2 · The EMA update.**
+# **Exercise 2 · Build · The EMA update.**
 
 # %%
 from m3g_lite import checks
 
-# SOLUTION: count and embed_sum are exponential moving averages of the wins and of the sum of the assigned vectors; the codebook is their ratio, with the counts Laplace-smoothed
+# SOLUTION: return (codebook, embed_sum, count) after one EMA step on the batch z and its indices, as QuantizerConfig(ema=True) updates them
 def ema_step(codebook, embed_sum, count, z, indices, decay=0.99, eps=1e-5):
     """One EMA codebook step: -> (codebook, embed_sum, count)."""
     K = codebook.shape[0]
@@ -769,3 +788,33 @@ def ema_step(codebook, embed_sum, count, z, indices, decay=0.99, eps=1e-5):
 # END SOLUTION
 
 checks.ema_step(ema_step)
+
+# %% [markdown]
+# **Exercise 4 · Investigate · Keep a motion codebook alive.** First the collapse, measured: a plain
+# `ToyVQ(32, 78)` from its own start, trained like section 4's codebooks.
+
+# %%
+from m3g_lite import outcomes
+
+torch.manual_seed(0)
+plain_motion = ToyVQ(32, 78)
+fit_codebook(plain_motion, train_frames, steps=500, lr=3e-3, batch=256, every=500)
+outcomes.motion_codebook(plain_motion)
+
+
+# %%
+# NBVAL_IGNORE_OUTPUT
+# (the numbers' last digit depends on the CPU's arithmetic, as section 4's table; tests/test_outcomes.py checks the check)
+from m3g_lite import outcomes
+# SOLUTION: return a 32-code quantizer for the (N, 78) upper-body frames, trained with fit_codebook for at most 500 steps, that stays alive
+def my_motion_codebook():
+    """-> a trained quantizer with a (32, 78) codebook."""
+    # The plain codebook's codes start where no frame is, so one wins everything and the rest never move.
+    # The dead-code reset moves every code that wins nothing onto a frame of the batch, keeping the start.
+    torch.manual_seed(0)
+    vq = ToyVQReset(32, 78)
+    fit_codebook(vq, train_frames, steps=500, lr=3e-3, batch=256, every=500)
+    return vq
+# END SOLUTION
+
+outcomes.motion_codebook(my_motion_codebook())

@@ -206,8 +206,9 @@ print(format_table(summarize_results(rows), floors))
 # One held-out clip through the tokenizer: every frame becomes one token per part, and the
 # decoder rebuilds the motion from the tokens alone.
 #
-# **Predict, then run.** The upper body's JRMSE above is an error of Rot6D numbers, hard to feel.
-# In centimetres: how far from the original will the reconstructed right wrist be, on average?
+# **Exercise 3 · Predict · How far off is the wrist?** The upper body's JRMSE above is an error of
+# Rot6D numbers, hard to feel. In centimetres: how far from the original will the reconstructed right
+# wrist be, on average?
 
 # %%
 from m3g_lite import predict
@@ -317,39 +318,64 @@ print(f"{len(tokens)} tokens, {len(set(tokens.tolist()))} distinct, the token ch
 #   scaling (comparable within this course only).
 #
 # ## Exercises
-# 1. **The geodesic loss by hand.** Write `my_geodesic(pred6d, target6d)` from `rot6d_to_matrix`
-#    and `acos((trace(R1 R2^T) - 1) / 2)`, and check it against `m3g_lite.tokenizer.geodesic_loss`
-#    on random inputs. Why clamp the argument of `acos`?
-# 2. **Velocity matters.** Train the live run above with `vqvae_part_config("upper", w_vel=0,
-#    w_acc=0)` for the same steps and compare the wrist error. What does the reconstruction lose?
-# 3. *(Conceptual)* Why does each body part get its own codebook, instead of one tokenizer for the
-#    whole body?
+#
+# Every exercise is checked, and each takes under 2 minutes on 2 cores. Three kinds:
+# - **Build**: write a piece of the pipeline from its description. `m3g_lite.checks` runs it on fresh
+#   inputs against the library and, when it is wrong, prints a hint for the slip it sees.
+# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.predict`
+#   sets it beside the measurement (`predict.summary()` lists yours).
+# - **Investigate**: reach a goal by experiment. `m3g_lite.outcomes` measures what you made and, when
+#   the goal is missed, says what its numbers point at.
+#
+# 1. **Build · The geodesic loss.** Write `my_geodesic(pred6d, target6d)`: the mean angle, in radians,
+#    of the rotation that takes each predicted joint rotation to its target (Eq. 7's L_rec), for any
+#    number of leading dimensions and joints, and with a gradient that never becomes nan, not even for
+#    identical rotations. Why could it?
+# 2. **Build · The velocity term.** Write `my_velocity_loss(pred, target)`: Eq. 7's L_vel for
+#    (B, T, C) sequences, the L1 distance between how fast the two change from frame to frame.
+# 3. **Predict · How far off is the wrist?** In section 6, before the side-by-side render.
+# 4. **Investigate · Beat doing nothing.** Section 4's live run (60 steps) reconstructs the held-out
+#    clips *worse* than the training mean held still (section 5's floor): the check below measures it.
+#    Train an upper-body VQ-VAE, in under 2 minutes, whose held-out upper-body JRMSE is at most half
+#    the floor's. What did you have to change, and what does the loss curve say about why?
+#
+# **Questions to discuss** (the instructor's guide has answers)
+#
+# - **Q1.** Why does each body part get its own codebook, instead of one tokenizer for the whole body?
+# - **Q2.** Retrain the live run with `vqvae_part_config("upper", w_vel=0, w_acc=0)`: what does the
+#   reconstruction lose, and where would you see it (a number, a plot)?
 
 # %% [markdown]
 # <!-- instructor only: the student edition leaves this cell out -->
 # **Answers to the conceptual questions** (instructor edition)
 #
-# 3. Parts move largely independently: the hands gesture while the legs stand. One codebook for the
+# **Q1.** Parts move largely independently: the hands gesture while the legs stand. One codebook for the
 #    whole body would need a code for every combination of part states (with K states per part, K^4
 #    combinations), so K codes would cover only a few common whole-body poses. Per part, each
 #    codebook covers one part's states and the predictor combines them; the parts also have very
 #    different channel counts and scales (78, 180, 61, 106), which one encoder would weigh unevenly.
-
-# %% [markdown]
-# ## Coding exercises, checked
 #
-# Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh
-# inputs against the library and says which case fails and why. In the instructor edition the
-# solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
-# student-edition` replaces it by a stub that raises `NotImplementedError`.
+# **Q2.** The rotation term scores each frame alone, so without the velocity and acceleration terms
+#    nothing asks consecutive frames to change as the original does. What to expect, and to let the
+#    students measure: poses still roughly right, but more frame-to-frame jitter (a token boundary
+#    becomes a jump) and fast small movements smoothed away. The place to see it is the joint
+#    accelerations over the ground truth's (`pairing.relative_smoothness`, notebook 07) or a plot of
+#    the wrist's speed, rather than the JRMSE, which scores poses frame by frame.
 
 # %% [markdown]
-# **Exercise 1 · The geodesic loss by hand.**
+# ## Checked exercises
+#
+# Each exercise ends with a call to `m3g_lite.checks` or `m3g_lite.outcomes`. In the instructor edition
+# the solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
+# student-edition` replaces it by a stub that raises `NotImplementedError` and states the goal.
+
+# %% [markdown]
+# **Exercise 1 · Build · The geodesic loss.**
 
 # %%
 from m3g_lite import checks
 
-# SOLUTION: reshape to (..., J, 6), make rotation matrices, acos of (trace(R1 R2^T) - 1) / 2 clamped inside (-1, 1)
+# SOLUTION: return the mean angle (radians) between the predicted and target rotations, finite in value and gradient everywhere
 from m3g_lite.rotations import rot6d_to_matrix
 
 
@@ -364,12 +390,12 @@ def my_geodesic(pred6d, target6d, eps=1e-7):
 checks.geodesic_loss(my_geodesic)
 
 # %% [markdown]
-# **Exercise 2b · The velocity term (what exercise 2 switches off).**
+# **Exercise 2 · Build · The velocity term.**
 
 # %%
 from m3g_lite import checks
 
-# SOLUTION: differences along time (dim 1) of both, then the mean absolute difference
+# SOLUTION: return Eq. 7's L_vel, a scalar: how far the two sequences' frame-to-frame changes differ (L1)
 import torch.nn.functional as F
 
 
@@ -379,3 +405,26 @@ def my_velocity_loss(pred, target):
 # END SOLUTION
 
 checks.velocity_loss(my_velocity_loss)
+
+# %% [markdown]
+# **Exercise 4 · Investigate · Beat doing nothing.** First the live run of section 4, measured against
+# the floor.
+
+# %%
+from m3g_lite import outcomes
+
+outcomes.beats_the_floor(live)
+
+
+# %%
+from m3g_lite import outcomes
+# SOLUTION: return an upper-body PartTokenizers you trained (in under 2 minutes) to at most half the floor's JRMSE
+def my_tokenizer():
+    """-> PartTokenizers with the upper body, trained here."""
+    # 60 steps of batch 16 stop while the codebook is still reorganising (the usage column of section 4);
+    # 300 steps of batch 32 take about 20 s on one core and reach about x0.4 of the floor.
+    tok, _ = train_tokenizers(data, "vqvae", 1, ("upper",), TrainConfig(steps=300, batch_size=32, log_every=300))
+    return tok
+# END SOLUTION
+
+outcomes.beats_the_floor(my_tokenizer())

@@ -231,6 +231,18 @@ print("same VQ loss:", bool(torch.allclose(my_vq, out.vq_loss)))
 # size, and the weights keep PyTorch's default initialisation (the paper says nothing else), a plain
 # codebook started at random (the paper's VQ). This model was trained 1500 steps on the corpus,
 # like the shipped one.
+#
+# **Exercise 3 · Predict · How many codes does a dead series use?** The literal reading's upper-body
+# 8-frame series: what will its perplexity be on the held-out clips (1: one code for everything;
+# 256: every code equally often)? Write your number into `my_prediction` before you run the cell
+# after the next one.
+
+# %%
+from m3g_lite import predict
+
+predict.ask("dead_series", "the perplexity of the literal reading's upper-body 8-frame token series on the "
+            "held-out clips", lo=1, hi=256)
+my_prediction = None  # your number, before you run the next cell
 
 # %%
 from m3g_lite.granularity import format_input_dependence, freeze_effect, part_input_dependence, series_usage
@@ -245,6 +257,8 @@ for name, tok in (("literal reading (paper recipe)", literal_tok), ("shipped MGV
     report = freeze_effect(tok, data.eval_motions, ("upper", "hands"))
     for p in ("upper", "hands"):
         print(f"  {p:5s} JRMSE frozen / real, per series:", [f"x{r.ratio:.2f}" for r in report.rows if r.part == p])
+predict.reveal("dead_series", my_prediction,
+               measured=round(series_usage(literal_tok, data.eval_motions, "upper")[-1].perplexity, 2))
 
 # %% [markdown]
 # *Takeaway:* under the literal reading the 8-frame series of both parts is dead: its latent hardly
@@ -298,7 +312,7 @@ for name, dep in fresh.items():
 # 1-frame series alone has enough capacity to reconstruct everything: left to itself, training lets
 # the coarse series carry almost nothing. The shipped recipe decodes half of the training windows
 # from the coarse series only, down to a random cut-off (`drop_fine=0.5`, m3g_lite's addition, like
-# quantizer dropout in residual VQ; the variant `plain-sum` turns it off). Exercise 3 asks you to
+# quantizer dropout in residual VQ; the variant `plain-sum` turns it off). Exercise 4 asks you to
 # find out which of these the coarse series needs.
 
 # %% [markdown]
@@ -420,7 +434,7 @@ print(f"\nseeds whose every upper and hands series is alive (>= x{ALIVE}) on the
 # its 2-frame one), and both times the dead series' input dependence had fallen below 0.1 while every
 # live series sits at 0.2 or more: the position code of section 3, in a recipe that usually avoids
 # it. So a dead series is a seed's failure here, not a law of the recipe, but one the recipe does not
-# rule out (exercise 6 asks for a cure). The shipped tokenizer is the first seed whose every upper
+# rule out (the project after the exercises asks for a cure). The shipped tokenizer is the first seed whose every upper
 # and hands series is alive on the *validation* clips, a rule fixed before its test figures were read
 # (`scripts/train_checkpoints.sh`); sections 3-5 were measured on it, and these rows say how typical
 # it is. The other variants' rows (three seeds each, `[k/n]` says) add two measured facts.
@@ -748,30 +762,49 @@ explorer
 #   without error (notebook 07, section 5b).
 #
 # ## Exercises
-# 1. **Kernel scaling by hand** (checked below). Then explain why dividing a conv by a constant changes
-#    training under Adam although it does not change what the network can represent.
-# 2. **Mean pooling over 2^i frames** (checked below): the "mean view" of the predictor (Eq. 11).
-# 3. **Repair the collapse** (checked below): start from the literal recipe and bring the 8-frame
-#    series' perplexity to 2 or more within 300 steps. Which of the changes of section 3 does the
-#    coarse series need, and why (look at the input dependence the check prints)?
-# 4. *(Conceptual)* Under Adam, the compensated Eq. 6 network and the unscaled one start from the same
-#    function. What single change to the optimiser would make their whole training runs identical
-#    (up to rounding, and ignoring the gradient clipping of `TrainConfig.grad_clip`: why does it matter)?
-# 5. *(Conceptual)* The corpus's phrase gestures last 27-64 frames, longer than the largest token
-#    (8 frames) at G = 4. Why might G = 5 still not help, as the paper also found? Check your answer
-#    against the granularity sweep's rows once it has them.
-# 6. *(Open)* In two of the five seeds one hands series died (section 5's per-seed lines: its input
-#    dependence fell below 0.1 while the live ones sit at 0.2-1.7). Notebook 02's dead-code reset
-#    re-seeds a code that nothing uses; design the analogue for a series that the decoder does not
-#    listen to. How would you detect it during training, cheaply, and what would you re-initialise?
-#    Test your cure on those seeds with `python -m m3g_lite ablate-tokenizer --save-dir ...` and
-#    `python -m m3g_lite sweep-health`.
+#
+# Every exercise is checked, and each takes under 2 minutes on 2 cores. Three kinds:
+# - **Build**: write a piece of the pipeline from its description. `m3g_lite.checks` runs it on fresh
+#   inputs against the library and, when it is wrong, prints a hint for the slip it sees.
+# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.predict`
+#   sets it beside the measurement (`predict.summary()` lists yours).
+# - **Investigate**: reach a goal by experiment. `m3g_lite.outcomes` measures what you made and, when
+#   the goal is missed, says what its numbers point at.
+#
+# 1. **Build · Kernel scaling.** Write `MyScaledConv1d`, a drop-in `nn.Conv1d` that computes Eq. 6,
+#    `Conv(f, ks, s, p) / ks`, for any kernel size, stride and padding, bias included. Then explain why
+#    dividing a conv by a constant changes training under Adam although it does not change what the
+#    network can represent.
+# 2. **Build · Mean pooling over 2^i frames.** Write `pool(h, i)`: (B, T, D) in, the means of
+#    consecutive blocks of 2^i frames out, for any T (a last, shorter block is completed by repeating
+#    the last frame): the predictor's "mean view" (Eq. 11).
+# 3. **Predict · How many codes does a dead series use?** In section 3, before the literal reading's
+#    measurements.
+# 4. **Investigate · Repair the collapse.** Start from the literal recipe and bring the upper body's
+#    8-frame series' perplexity to 2 or more within 300 steps. Which of the changes of section 3 does
+#    the coarse series need, and why (look at the input dependence the check prints)?
+#
+# **Questions to discuss** (the instructor's guide has answers)
+#
+# - **Q1.** Under Adam, the compensated Eq. 6 network and the unscaled one start from the same
+#   function. What single change to the optimiser would make their whole training runs identical
+#   (up to rounding, and ignoring the gradient clipping of `TrainConfig.grad_clip`: why does it matter)?
+# - **Q2.** The corpus's phrase gestures last 27-64 frames, longer than the largest token (8 frames) at
+#   G = 4. Why might G = 5 still not help, as the paper also found? Check your answer against the
+#   granularity sweep's rows.
+#
+# **A project** (longer than a lesson, not checked): in two of the five seeds one hands series died
+# (section 5's per-seed lines: its input dependence fell below 0.1 while the live ones sit at 0.2-1.7).
+# Notebook 02's dead-code reset re-seeds a code that nothing uses; design the analogue for a series
+# that the decoder does not listen to. How would you detect it during training, cheaply, and what would
+# you re-initialise? Test your cure on those seeds with `python -m m3g_lite ablate-tokenizer
+# --save-dir ...` and `python -m m3g_lite sweep-health`.
 
 # %% [markdown]
 # <!-- instructor only: the student edition leaves this cell out -->
 # **Answers to the conceptual questions** (instructor edition)
 #
-# 4. Scale each Eq. 6 convolution's learning rate by its kernel size (a parameter group per kernel
+# **Q1.** Scale each Eq. 6 convolution's learning rate by its kernel size (a parameter group per kernel
 #    size, lr x ks). Adam's step is nearly invariant to the gradient's scale, so both networks move
 #    each *weight* by about lr per step; but the compensated network's effective weight is weight / ks,
 #    so its function moves ks times slower. With lr x ks the effective weights take the same steps,
@@ -779,27 +812,27 @@ explorer
 #    differs). Gradient clipping breaks the equality: it clips the *global* gradient norm, and the
 #    compensated network's gradients are ks times smaller, so the two clip at different steps, by
 #    different factors.
-# 5. Each series' encoder already sees far more than its token size: the receptive field is
+#
+# **Q2.** Each series' encoder already sees far more than its token size: the receptive field is
 #    (2 n_res + 5) 2^i frames, 72 frames for the 8-frame series, so phrase-scale context reaches the
 #    coarsest tokens at G = 4. A 16-frame series adds only four tokens per 64-frame window for the
 #    predictor to guess from speech, another decoder whose output is added to the sum, and another
 #    share of the same codebook. Notebook 04's Table 2 rows say whether G = 5 helps here.
 
 # %% [markdown]
-# ## Coding exercises, checked
+# ## Checked exercises
 #
-# Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh
-# inputs against the library and says which case fails and why. In the instructor edition the
-# solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
-# student-edition` replaces it by a stub that raises `NotImplementedError`.
+# Each exercise ends with a call to `m3g_lite.checks` or `m3g_lite.outcomes`. In the instructor edition
+# the solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
+# student-edition` replaces it by a stub that raises `NotImplementedError` and states the goal.
 
 # %% [markdown]
-# **Exercise 1 · Kernel scaling by hand.**
+# **Exercise 1 · Build · Kernel scaling.**
 
 # %%
 from m3g_lite import checks
 
-# SOLUTION: subclass nn.Conv1d; divide the whole output (bias included) by the kernel size
+# SOLUTION: a drop-in nn.Conv1d whose output is Eq. 6's, Conv(f, ks, s, p) / ks, bias included
 from torch import nn
 
 
@@ -813,12 +846,12 @@ class MyScaledConv1d(nn.Conv1d):
 checks.scaled_conv(MyScaledConv1d)
 
 # %% [markdown]
-# **Exercise 2 · Mean pooling over 2^i frames.**
+# **Exercise 2 · Build · Mean pooling over 2^i frames.**
 
 # %%
 from m3g_lite import checks
 
-# SOLUTION: pad with the last frame repeated, reshape to (B, T'/2^i, 2^i, D), mean over dim 2
+# SOLUTION: return (B, ceil(T / 2^i), D), the mean of every block of 2^i consecutive frames (the last block completed with the last frame)
 def pool(h, i):
     """(B, T, D) -> (B, ceil(T / 2^i), D): means of consecutive blocks of 2^i frames."""
     m = 2 ** i
@@ -831,7 +864,7 @@ def pool(h, i):
 checks.mean_pool(pool)
 
 # %% [markdown]
-# **Exercise 3 · Repair the collapse (investigate, then repair).** Section 3 showed the literal
+# **Exercise 4 · Investigate · Repair the collapse.** Section 3 showed the literal
 # recipe's 8-frame series dead. Write `make_config(part)`: start from the literal recipe (its five
 # settings, in the docstring, each differ from the shipped defaults) and change only what you think
 # brings the upper body's 8-frame series back. The check trains the upper body with your config for
@@ -840,14 +873,14 @@ checks.mean_pool(pool)
 # or less is a position code). It passes when the 8-frame series' perplexity reaches 2, one bit per
 # token (a dead series has about 1.1). Run it once on the literal recipe unchanged and read the last
 # column before changing anything: does the encoder fail, or the codebook? Then change one thing at
-# a time. (`checks.coarse_series_alive(make_config, seed=1)` retrains from another start: a change
+# a time. (`outcomes.coarse_series_alive(make_config, seed=1)` retrains from another start: a change
 # that revives the series only sometimes is not a repair.)
 
 # %%
-from m3g_lite import checks
+from m3g_lite import outcomes
 from m3g_lite.tokenizer import part_config
 
-# SOLUTION: start from the literal recipe in the docstring and change what the check's numbers point at
+# SOLUTION: return the literal recipe's TokenizerConfig with the changes the check's numbers point at
 def make_config(part):
     """The tokenizer config of ``part`` (the check asks for "upper", G = 4): the literal recipe, repaired.
 
@@ -862,4 +895,4 @@ def make_config(part):
                        codebook_init="kmeans", drop_fine=0.0)
 # END SOLUTION
 
-checks.coarse_series_alive(make_config)
+outcomes.coarse_series_alive(make_config)

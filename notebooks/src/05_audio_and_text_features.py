@@ -204,6 +204,16 @@ print("Eq. 8 holds:", torch.allclose(out.fused, out.alpha * out.rhythm + (1 - ou
 # The shipped model (notebook 06 trains it; `scripts/train_predictor.sh` made it) returns the
 # alpha of both streams when it generates. Averaged over the 64 channels, alpha per frame says
 # how much of the fused feature comes from the audio at that instant.
+#
+# **Exercise 3 · Predict · How much does the body listen to the audio?** Averaged over the clip and
+# the 64 channels, what will the body stream's alpha be (0: only the words, 1: only the audio)?
+# Write your number into `my_prediction` before you run the cell after the next one.
+
+# %%
+from m3g_lite import predict
+
+predict.ask("alpha_body", "the body stream's mean alpha over this clip (0: only words, 1: only audio)", lo=0, hi=1)
+my_prediction = None  # your number, before you run the next cell
 
 # %%
 from m3g_lite.generate import generate_motion
@@ -221,6 +231,7 @@ for name, a in (("face", a_face), ("body", a_body)):
     lean = "the audio" if a.mean() > 0.5 else "the words"
     more = "inside words" if a[in_word].mean() > a[~in_word].mean() else "in pauses"
     print(f"-> the {name} stream leans to {lean} (mean alpha {a.mean():.2f}) and listens to the audio more {more}")
+predict.reveal("alpha_body", my_prediction, measured=round(float(a_body.mean()), 3))
 
 # %%
 fig, axes = plt.subplots(3, 1, figsize=(9, 5.2), sharex=True, gridspec_kw={"height_ratios": [1, 1, 2]})
@@ -248,7 +259,7 @@ plt.show()
 # word is spoken, the face (orange) far more sharply than the body, whose mean alpha moves only a
 # little around 0.45. (An earlier checkpoint, trained on another tokenizer, had the body the other
 # way round: such readings belong to one trained model.) The model learned this on 27 synthetic
-# clips, so treat it as how to read alpha, not as a finding about human speech. Exercise 3 asks
+# clips, so treat it as how to read alpha, not as a finding about human speech. Question Q1 asks
 # what a channel that stays near 1 means.
 
 # %% [markdown]
@@ -260,46 +271,75 @@ plt.show()
 #   and a body stream with their own weights.
 #
 # ## Exercises
-# 1. **Pooling by hand.** Write `pool_max(fine, frame_of, T)` that max-pools the 10 ms onset
-#    curve into motion frames (use `np.maximum.reduceat`) and check it against column 0 of
-#    `audio.frame_features`.
-# 2. **One fusion step.** Given `r`, `c` (T, d) and an MLP's logits (T, d, 2), write the two
-#    lines of Eq. 8 and check them against `AudioTextFusion` (copy its weights, or call its `mlp`).
-# 3. *(Conceptual)* A channel whose alpha is near 1 in every frame: what does the model do with
-#    the words on that channel? And what changes in the "w/o text" ablation (`use_text=False`)?
-# 4. *(Conceptual)* The content stream is constant within a word. Which gestures can it time,
-#    and which must come from the audio?
+#
+# Every exercise is checked, and each takes under 2 minutes on 2 cores. Three kinds:
+# - **Build**: write a piece of the pipeline from its description. `m3g_lite.checks` runs it on fresh
+#   inputs against the library and, when it is wrong, prints a hint for the slip it sees.
+# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.predict`
+#   sets it beside the measurement (`predict.summary()` lists yours).
+# - **Investigate**: reach a goal by experiment. `m3g_lite.outcomes` measures what you made and, when
+#   the goal is missed, says what its numbers point at.
+#
+# 1. **Build · Pooling onto motion frames.** Write `pool_max(fine, frame_of, T)`: values on the 10 ms
+#    grid in, one value per motion frame out, the largest of the fine values that fall in it
+#    (section 2 says why the maximum), as column 0 of `audio.frame_features`.
+# 2. **Build · One fusion step.** Write `fusion_step(r, c, logits)`: given the rhythm and content
+#    features (T, d) and the MLP's two logits per channel (T, d, 2), return Eq. 8's fused feature and
+#    the weight alpha on the rhythm, as `AudioTextFusion` computes them.
+# 3. **Predict · How much does the body listen to the audio?** In section 6, before the alpha table.
+# 4. **Investigate · Audio that starts late.** `outcomes.late_audio()` gives a corpus clip whose speech
+#    starts an unknown 0.2-0.8 s late, as when a recording's audio and video drift apart. Using only
+#    the clip's motion and the late audio, find the delay and return the speech moved back into place
+#    (the same length). The check compares it with the original recording.
+#
+# **Questions to discuss** (the instructor's guide has answers)
+#
+# - **Q1.** A channel whose alpha is near 1 in every frame: what does the model do with the words on
+#   that channel? And what changes in the "w/o text" ablation (`use_text=False`)?
+# - **Q2.** The content stream is constant within a word. Which gestures can it time, and which must
+#   come from the audio?
+# - **Q3.** After exercise 4: your delay estimate is off the true one by a frame or two even on a clip
+#   whose motion was generated from its speech. Why would it be off on a real speaker, and in which
+#   direction?
 
 # %% [markdown]
 # <!-- instructor only: the student edition leaves this cell out -->
 # **Answers to the conceptual questions** (instructor edition)
 #
-# 3. f = alpha * r + (1 - alpha) * c, so on a channel with alpha near 1 the words contribute almost
+# **Q1.** f = alpha * r + (1 - alpha) * c, so on a channel with alpha near 1 the words contribute almost
 #    nothing: that channel carries the rhythm, and the text encoder gets almost no gradient through it.
 #    "w/o text" fixes alpha = 1 on every channel and every frame, so f = r everywhere and the text
 #    encoder is unused; a learned alpha near 1 is a choice the model made for one channel, and it can
 #    still use the words on the others.
-# 4. A stream that is constant within a word changes only at word boundaries, so it can place a
+#
+# **Q2.** A stream that is constant within a word changes only at word boundaries, so it can place a
 #    gesture at a word (a deictic at "there", an emblem for "two") and say which kind of gesture fits
 #    the content. It cannot time anything inside a word: the stressed syllable, the beat's stroke
 #    within a phrase, the pause before a word. That timing has to come from the audio's onsets and
 #    amplitude.
-
-# %% [markdown]
-# ## Coding exercises, checked
 #
-# Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh
-# inputs against the library and says which case fails and why. In the instructor edition the
-# solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
-# student-edition` replaces it by a stub that raises `NotImplementedError`.
+# **Q3.** The estimate is the lag at which joint speed and onset strength correlate best, which is the
+#    delay plus the lag the speaker's own motion has against the speech. Gesture strokes tend to start
+#    slightly *before* the stressed syllable they go with (the gesture literature's anticipation,
+#    e.g. McNeill 1992), so on a real speaker the motion leads its audio and the estimate is biased by
+#    that lead, typically a few frames; speed also peaks between a stroke's start and end, not at the
+#    onset. The estimate is a correlation peak, not a clock: good to a few frames, which is why the
+#    check allows 3.
 
 # %% [markdown]
-# **Exercise 1 · Pooling by hand.**
+# ## Checked exercises
+#
+# Each exercise ends with a call to `m3g_lite.checks` or `m3g_lite.outcomes`. In the instructor edition
+# the solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
+# student-edition` replaces it by a stub that raises `NotImplementedError` and states the goal.
+
+# %% [markdown]
+# **Exercise 1 · Build · Pooling onto motion frames.**
 
 # %%
 from m3g_lite import checks
 
-# SOLUTION: np.maximum.reduceat over the first fine frame of each motion frame (np.searchsorted)
+# SOLUTION: return (T,) values: for each motion frame the largest fine value whose frame_of is that frame
 def pool_max(fine, frame_of, T):
     """fine (K,), frame_of (K,) non-decreasing motion frame of each fine frame -> (T,) maxima."""
     starts = np.searchsorted(frame_of, np.arange(T))
@@ -309,12 +349,12 @@ def pool_max(fine, frame_of, T):
 checks.pool_max(pool_max)
 
 # %% [markdown]
-# **Exercise 2 · One fusion step.**
+# **Exercise 2 · Build · One fusion step.**
 
 # %%
 from m3g_lite import checks
 
-# SOLUTION: softmax over the last axis (the pair), alpha is its first entry
+# SOLUTION: return (f, alpha): Eq. 8's fused (T, d) feature and the (T, d) weight on r, from the two logits per channel
 def fusion_step(r, c, logits):
     """r, c (T, d); logits (T, d, 2) -> (f, alpha): Eq. 8."""
     alpha = logits.softmax(dim=-1)[..., 0]
@@ -322,3 +362,29 @@ def fusion_step(r, c, logits):
 # END SOLUTION
 
 checks.fusion_step(fusion_step)
+
+# %% [markdown]
+# **Exercise 4 · Investigate · Audio that starts late.** `m3g_lite.pairing` (notebook 07 teaches it)
+# has the two envelopes: the joints' speed per frame, and the audio's onset strength per frame.
+
+# %%
+from m3g_lite import outcomes
+from m3g_lite import pairing as P
+
+case = outcomes.late_audio()
+print(f"clip {case.clip_id}: {len(case.motion)} frames, {len(case.samples) / case.sr:.2f} s of late audio at {case.sr} Hz")
+
+
+# SOLUTION: return the late samples moved back into place (same length), the delay found from the motion and the audio alone
+def my_realign(case):
+    """LateAudio -> (n,) samples aligned with case.motion."""
+    # The lag at which joint speed follows onset strength best is the delay (the motion now comes
+    # before its sound, so the lag is negative); move the samples that many frames earlier.
+    lags = np.arange(-45, 46)
+    onset = P.onset_envelope(case.samples, len(case.motion), sr=case.sr)
+    r = P.lagged_correlation(P.speed_envelope(case.motion), onset, lags)
+    n = int(round(-lags[np.argmax(r)] / 30 * case.sr))  # samples to move back
+    return np.concatenate([case.samples[n:], np.zeros(n, np.float32)]) if n > 0 else case.samples
+# END SOLUTION
+
+outcomes.audio_realigned(case, my_realign(case))

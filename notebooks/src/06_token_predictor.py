@@ -220,8 +220,9 @@ print(", ".join(f"{k} {v:.0f}" for k, v in prof.items()))
 # Where the model's own-speech figure is above the silence and mismatched ones, the speech is what
 # it uses; where they are equal, the accuracy comes from the seed frames and the speaker.
 #
-# **Predict, then run.** The face's 8-frame tokens: 256 codes to choose from, after 1000 training
-# steps on 500 windows. What accuracy (in %) will the model reach on held-out windows?
+# **Exercise 3 · Predict · How often is a face token right?** The face's 8-frame tokens: 256 codes to
+# choose from, after 1000 training steps on 500 windows. What accuracy (in %) will the model reach on
+# held-out windows?
 
 # %%
 from m3g_lite import predict
@@ -524,46 +525,78 @@ Image(filename=str(NOTEBOOKS / "figures" / "06_blender_still.png"), width=300)
 #   reads within 1 mm of the course's forward kinematics (section 8).
 #
 # ## Exercises
-# 1. **The speaker embedding.** Generate the held-out clip once as each of the four training
-#    speakers (`speaker=1..4`) and compare the wrist speeds with each speaker's ground-truth style
-#    (notebook 01b's style table). Does the embedding p_f carry the style?
-# 2. **Coarse to fine.** In `CoarseToFineHeads.forward`, the coarser scores are turned into
-#    probabilities, projected and repeated. Write the upsampling step yourself for probabilities
-#    (B, N, K) and a matrix (K, h), and check it against the module's `coarse[i]` and
-#    `repeat_interleave`. Then: what changes if you feed the coarser *argmax* as a one-hot
-#    instead?
-# 3. **Temperature.** Generate the held-out clip at temperatures 0, 0.4, 0.8, 1.2 and plot the
-#    wrist speed and acceleration against the ground truth's. Which temperature would you ship,
-#    and why is the question not settled by one clip? What does `sample_finest=True` change?
-# 4. *(Conceptual)* Why are the seed frames masked after frame 8 during training, and what would go
-#    wrong at generation time if the model saw the whole ground-truth window as hints?
+#
+# Every exercise is checked, and each takes under 2 minutes on 2 cores. Three kinds:
+# - **Build**: write a piece of the pipeline from its description. `m3g_lite.checks` runs it on fresh
+#   inputs against the library and, when it is wrong, prints a hint for the slip it sees.
+# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.predict`
+#   sets it beside the measurement (`predict.summary()` lists yours).
+# - **Investigate**: reach a goal by experiment. `m3g_lite.outcomes` measures what you made and, when
+#   the goal is missed, says what its numbers point at.
+#
+# 1. **Build · Coarse to fine.** Write `coarse_upsample(probs, W, n_fine)`: the coarser series' token
+#    probabilities (B, N, K) and a projection (K, h) in, the coarse input to the next finer series out,
+#    one row per fine token (Eq. 16; a fine token covers half a coarse one), as `CoarseToFineHeads`
+#    computes it. Then: what changes if you feed the coarser *argmax* as a one-hot instead?
+# 2. **Build · The masked hints.** Write `hint_mask(body, known)`: the body features (B, T, C) with
+#    every frame from `known` on hidden, plus one channel that says which frames are known (Eq. 9's
+#    g_masked), as the predictor builds them.
+# 3. **Predict · How often is a face token right?** In section 4, before the accuracy table.
+# 4. **Investigate · A speaker as lively as the data.** Section 5 measured the default temperature's
+#    wrists slower than the ground truth's. Find the sampling temperature at which the shipped model's
+#    wrists move, on average over the test clips, within 5 % of the ground truth's speed; the check
+#    generates at your temperature and also prints what it costs in acceleration.
+#
+# **Questions to discuss** (the instructor's guide has answers)
+#
+# - **Q1.** Why are the seed frames masked after frame 8 during training, and what would go wrong at
+#   generation time if the model saw the whole ground-truth window as hints?
+# - **Q2.** Generate the held-out clip once as each of the four training speakers (`speaker=1..4`) and
+#   compare the wrist speeds with each speaker's ground-truth style (notebook 01b, section 6). What would
+#   show that the embedding p_f carries the style, and what would show it does not?
+# - **Q3.** After exercise 4: the temperature that matches the data's speed makes the wrists jerkier
+#   than the data's. Why do speed and jerkiness move together under temperature, and which knob of
+#   generation could separate them (notebook 07, section 5b)?
 
 # %% [markdown]
 # <!-- instructor only: the student edition leaves this cell out -->
 # **Answers to the conceptual questions** (instructor edition)
 #
-# 4. At generation the model knows only the first 8 frames of a window (the previous window's last
+# **Q1.** At generation the model knows only the first 8 frames of a window (the previous window's last
 #    frames) and must produce the rest from the speech. Training must show it the same: hints for 8
 #    frames, zeros after. With the whole ground-truth window as hints it would learn to copy the motion
 #    it is given (the tokens are a function of the hints) and ignore the speech; at generation the
 #    hints after frame 8 are zeros, an input it never saw, and it would produce the mean pose or noise
 #    rather than gestures.
-
-# %% [markdown]
-# ## Coding exercises, checked
 #
-# Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh
-# inputs against the library and says which case fails and why. In the instructor edition the
-# solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
-# student-edition` replaces it by a stub that raises `NotImplementedError`.
+# **Q2.** The style is carried if the generated speeds *rank* the speakers as their ground truth does
+#    (the speaker with the fastest wrists in 01b's table is also the fastest generated, from the same
+#    audio) and the differences are larger than the spread over generation seeds; it is not if all four
+#    come out alike within that spread. Compare at several seeds, on one clip's audio, so that only the
+#    speaker id changes.
+#
+# **Q3.** A higher temperature picks less likely tokens more often, and in the 2-, 4- and 8-frame series
+#    each unlikely pick is a jump to another pose for a few frames: more movement and more abrupt
+#    movement at once, because the jumps are the movement. The low-pass after the decoder
+#    (`decode_sigma`) acts on the other side: it removes fast changes more than slow ones, so as it
+#    widens the acceleration falls faster than the speed (notebook 07, section 5b, measures both). The
+#    two knobs together trade speed against jitter; whether one pair of values matches the data on both
+#    is a measurement worth making in class (notebook 07's exercise 4 fits the filter alone).
 
 # %% [markdown]
-# **Exercise 2 · Coarse to fine.**
+# ## Checked exercises
+#
+# Each exercise ends with a call to `m3g_lite.checks` or `m3g_lite.outcomes`. In the instructor edition
+# the solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
+# student-edition` replaces it by a stub that raises `NotImplementedError` and states the goal.
+
+# %% [markdown]
+# **Exercise 1 · Build · Coarse to fine.**
 
 # %%
 from m3g_lite import checks
 
-# SOLUTION: project the probabilities with W first, then repeat_interleave(2) in time and crop
+# SOLUTION: return (B, n_fine, h): every fine token gets the projected probabilities of the coarse token it lies in
 def coarse_upsample(probs, W, n_fine):
     """probs (B, N, K), W (K, h) -> (B, n_fine, h): Eq. 16's coarse input to the finer series."""
     return (probs @ W).repeat_interleave(2, dim=1)[:, :n_fine]
@@ -572,12 +605,12 @@ def coarse_upsample(probs, W, n_fine):
 checks.coarse_upsample(coarse_upsample)
 
 # %% [markdown]
-# **Exercise 4b · The masked hints.**
+# **Exercise 2 · Build · The masked hints.**
 
 # %%
 from m3g_lite import checks
 
-# SOLUTION: multiply the body features by a 0/1 mask of the known frames and append the mask as a channel
+# SOLUTION: return (B, T, C + 1): the features with frames from `known` on set to zero, and a last channel that is 1 where a frame is known
 def hint_mask(body, known):
     """(B, T, C) -> (B, T, C + 1): Eq. 9's g_masked, frames >= known zeroed, plus the known channel."""
     mask = torch.zeros(*body.shape[:2], 1, dtype=body.dtype)
@@ -586,3 +619,24 @@ def hint_mask(body, known):
 # END SOLUTION
 
 checks.hint_mask(hint_mask)
+
+# %% [markdown]
+# **Exercise 4 · Investigate · A speaker as lively as the data.** The check generates all four test
+# clips at the temperature you give it (about 10 s a call): measure a few temperatures with it, quietly.
+
+# %%
+from m3g_lite import outcomes
+
+
+# SOLUTION: return the temperature (a number) at which the generated wrist speed is within 5 % of the ground truth's
+def my_temperature():
+    """-> a temperature, found by measuring."""
+    # Speed rises with the temperature (section 5's rows): step it up from the default until the
+    # generated wrists are within 5 % of the data's, measuring each value with the check itself.
+    for t in (0.8, 1.0, 1.2, 1.3, 1.4, 1.6):
+        if outcomes.lively_temperature(t, quiet=True):
+            return t
+    return None
+# END SOLUTION
+
+outcomes.lively_temperature(my_temperature())

@@ -197,13 +197,24 @@ for d, v in zip(shifts, curve):
 # the corpus's alignment, weakly. The test suite checks the same with shuffled audio
 # (`tests/test_metrics.py`).
 #
-# **What BC rewards besides alignment.** Jitter creates many tiny speed minima, each a "beat":
+# **What BC rewards besides alignment.** Jitter creates many tiny speed minima, each a "beat".
+#
+# **Exercise 3 · Predict · What does noise do to BC?** Add Gaussian noise of 0.02 rad to every joint
+# angle of this clip: the motion gets visibly worse. What will its BC be (the clean clip's is printed
+# above)? Write your number into `my_prediction` before you run the cell after the next one.
+
+# %%
+from m3g_lite import predict
+
+predict.ask("bc_noise", "the BC of this ground-truth clip with 0.02 rad of noise on every joint angle", lo=0, hi=1)
+my_prediction = None  # your number, before you run the next cell
 
 # %%
 noisy = dataclasses.replace(clip.motion, poses=clip.motion.poses
                             + np.random.default_rng(0).normal(0, 0.02, clip.motion.poses.shape))
 print(f"ground truth     : BC {M.beat_consistency(clip.motion, wav):.3f}")
 print(f"+ 0.02 rad noise : BC {M.beat_consistency(noisy, wav):.3f}  (the motion got worse, BC went up)")
+predict.reveal("bc_noise", my_prediction, measured=round(M.beat_consistency(noisy, wav), 3))
 
 # %% [markdown]
 # *Takeaway:* a higher BC is not always better. Jerky motion (random tokens, or our sampled
@@ -755,51 +766,85 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #   them.
 #
 # ## Exercises
-# 1. **A metric by hand.** Write `my_diversity(motion)` from `motion.joints()` and check it against
-#    `metrics.diversity` on a test clip; then a static clip (`Motion.rest(100)`).
-# 2. **BC's window.** Recompute the shift curve of section 2 with sigma 0.1 s instead of 0.3 s.
-#    Does BC separate aligned from shifted audio better? What does a smaller sigma do to jittery
-#    motion's score?
-# 3. **Why the other fixes of BC fail.** The docstring of `m3g_lite/pairing.py` lists three
-#    attempts at a BC that jitter does not raise that failed before `bc_excess`, with their numbers.
-#    Pick one, reproduce its number on a test clip with 0.005 rad of noise, and explain from the
-#    onset rate printed in section 2 why it could not work. Then: can `bc_excess` be fooled? Build a
-#    motion that scores a high excess without following the speech (hint: what does it assume about
-#    the audio's own structure at 2-4 s?).
-# 4. **The filter's width.** Generate one test clip at `decode_sigma` 0, 0.75, 1.5 and 3 (same
-#    seed: the same tokens) and print, for each, the wrist speed and acceleration over the ground
-#    truth's (`P.relative_smoothness(..., P.WRIST_JOINTS)`) and the lag-0 synchrony. From what width
-#    on does synchrony fall, and why does a blur that matches the data's *bandwidth* still leave the
-#    speed below the data's?
-# 5. *(Conceptual)* Why must FGD use the same feature network to compare two papers' numbers, and
-#    what would you need to compare ours with the paper's?
+#
+# Every exercise is checked, and each takes under 2 minutes on 2 cores. Three kinds:
+# - **Build**: write a piece of the pipeline from its description. `m3g_lite.checks` runs it on fresh
+#   inputs against the library and, when it is wrong, prints a hint for the slip it sees.
+# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.predict`
+#   sets it beside the measurement (`predict.summary()` lists yours).
+# - **Investigate**: reach a goal by experiment. `m3g_lite.outcomes` measures what you made and, when
+#   the goal is missed, says what its numbers point at.
+#
+# 1. **Build · Diversity by hand.** Write `my_diversity(motion)`: the L1 diversity of one clip in
+#    metres as section 3 defines it (how far, on average, the body's joints are from the clip's mean
+#    pose, with the root's own motion removed), as `metrics.diversity` computes it. What should a
+#    clip that stands still score?
+# 2. **Build · BC's score for one joint.** Write `beat_score(onsets, beats, sigma)`: section 2's score
+#    of one joint's motion beats against the audio onsets (both in seconds).
+# 3. **Predict · What does noise do to BC?** In section 2, before the noisy clip's BC.
+# 4. **Investigate · As smooth as the data.** Section 5b blurs the decoded motion along time
+#    (`decode_sigma`). Find the width at which the shipped model's generated wrists are as smooth as
+#    the ground truth's: mean acceleration within 10 % of the data's over the test clips. The check
+#    generates at your width and prints what it costs in speed and synchrony.
+#
+# **Questions to discuss** (the instructor's guide has answers)
+#
+# - **Q1.** Why must FGD use the same feature network to compare two papers' numbers, and what would
+#   you need to compare ours with the paper's?
+# - **Q2.** Recompute the shift curve of section 2 with sigma 0.1 s instead of 0.3 s. What do you
+#   expect for aligned against shifted audio, and for jittery motion's score?
+# - **Q3.** The docstring of `m3g_lite/pairing.py` lists three attempts at a BC that jitter does not
+#   raise, which failed before `bc_excess`, with their numbers. From the onset rate printed in section 2,
+#   why could they not work? And can `bc_excess` be fooled: what does it assume about the audio's own
+#   structure at 2-4 s?
+# - **Q4.** After exercise 4: the width that makes the wrists as smooth as the data also leaves them
+#   slower than the data's. Why does a blur that matches the data's smoothness still cost speed?
 
 # %% [markdown]
 # <!-- instructor only: the student edition leaves this cell out -->
 # **Answers to the conceptual questions** (instructor edition)
 #
-# 5. FGD is a Frechet distance between Gaussians fitted to *features*, so its value depends on the
+# **Q1.** FGD is a Frechet distance between Gaussians fitted to *features*, so its value depends on the
 #    feature space: another network (other weights, another width, another training set) gives other
 #    means, covariances and scales, and the numbers are not comparable even for the same motion. To
 #    compare ours with the paper's you need its feature network (BEAT2's pretrained motion
 #    autoencoder), the same test clips (BEAT2's split, the same speakers), the same motion
 #    representation and frame rate, and the same window length.
-
-# %% [markdown]
-# ## Coding exercises, checked
 #
-# Each coding exercise ends with a call to `m3g_lite.checks`, which runs your function on fresh
-# inputs against the library and says which case fails and why. In the instructor edition the
-# solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
-# student-edition` replaces it by a stub that raises `NotImplementedError`.
+# **Q2.** A narrower Gaussian rewards only beats very close to an onset, so aligned audio keeps more of
+#    its score than shifted audio does: the separation should improve, at the price of a noisier score
+#    (fewer onsets count). Jittery motion has a beat almost everywhere, so even a narrow window finds
+#    one near most onsets: its score falls less than smooth motion's, and the narrow window does not
+#    cure BC's bias for jitter; only a measure against shifted audio (the excess) does.
+#
+# **Q3.** Onsets come 2-4 times a second (section 2), and BC's Gaussian is 0.3 s wide, so nearly every
+#    instant is near some onset: any filter or prominence rule that still leaves a few beats per second
+#    scores high, aligned or not, and a reverse score (beats near onsets) is high for the same reason.
+#    `bc_excess` compares against the *same* audio shifted by 2-4 s, so it assumes the audio's onsets at
+#    2-4 s shifts are unrelated to those at 0. Speech with a steady rhythm (a chant, a metronome, a
+#    speaker who stresses every half second) breaks that: a motion that beats at the rhythm's period
+#    scores as high against the shifted audio as against its own, so its excess says nothing.
+#
+# **Q4.** A Gaussian blur removes fast changes, but the generated motion's extra acceleration is not
+#    only jitter on top of the right movement: part of the generated speed *is* those fast changes
+#    (token jumps), so removing them removes speed too. The data's speed comes from slower, larger
+#    movements that the model under-produces; no filter can add them. Smoothness and speed matching
+#    the data at once would need the tokens themselves to change (notebook 06's exercise 4, and Q3 there).
 
 # %% [markdown]
-# **Exercise 1 · A metric by hand.**
+# ## Checked exercises
+#
+# Each exercise ends with a call to `m3g_lite.checks` or `m3g_lite.outcomes`. In the instructor edition
+# the solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
+# student-edition` replaces it by a stub that raises `NotImplementedError` and states the goal.
+
+# %% [markdown]
+# **Exercise 1 · Build · Diversity by hand.**
 
 # %%
 from m3g_lite import checks
 
-# SOLUTION: root-relative joints, minus the clip's mean pose, |.| summed over joints and axes, mean over frames
+# SOLUTION: return the clip's L1 diversity in metres, as metrics.diversity computes it
 def my_diversity(motion):
     """L1div of one clip, metres."""
     j = motion.joints()
@@ -810,12 +855,12 @@ def my_diversity(motion):
 checks.diversity(my_diversity)
 
 # %% [markdown]
-# **Exercise 2 · BC's score for one joint.**
+# **Exercise 2 · Build · BC's score for one joint.**
 
 # %%
 from m3g_lite import checks
 
-# SOLUTION: for every onset the distance to its nearest beat, then the Gaussian, then the mean
+# SOLUTION: return the mean, over the onsets, of the Gaussian score of the distance to the nearest beat
 def beat_score(onsets, beats, sigma=0.3):
     """Mean over audio onsets of exp(-d^2 / (2 sigma^2)), d = seconds to the nearest motion beat."""
     d = np.abs(onsets[:, None] - beats[None]).min(axis=1)
@@ -823,3 +868,24 @@ def beat_score(onsets, beats, sigma=0.3):
 # END SOLUTION
 
 checks.beat_score(beat_score)
+
+# %% [markdown]
+# **Exercise 4 · Investigate · As smooth as the data.** The check generates all four test clips with
+# the width you give it (about 10 s a call): measure a few widths with it, quietly.
+
+# %%
+from m3g_lite import outcomes
+
+
+# SOLUTION: return the decode_sigma (frames) at which the generated wrist acceleration is within 10 % of the ground truth's
+def my_sigma():
+    """-> a filter width in frames, found by measuring."""
+    # Acceleration falls as the Gaussian widens (section 5b's rows): widen it from the paper's decoding
+    # (0) until the generated wrists are within 10 % of the data's, measuring each width with the check.
+    for s in (0.0, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0):
+        if outcomes.smooth_as_data(s, quiet=True):
+            return s
+    return None
+# END SOLUTION
+
+outcomes.smooth_as_data(my_sigma())
