@@ -286,11 +286,20 @@ def _frames(y: np.ndarray, length: int) -> np.ndarray:
     return sliding_window_view(np.pad(y, length // 2), length)[::_FINE_HOP]
 
 
+_BLOCK = 2048  # fine frames per block (20 s of audio): memory stays flat however long the recording
+
+
 def _mel_power(y: np.ndarray) -> np.ndarray:
-    """(M, K) float32 mel power of (N,) float32 samples: |STFT|^2 (Hann, 1024, hop 160) through the filters."""
-    spec = np.fft.rfft(_hann(_FINE_NFFT) * _frames(y, _FINE_NFFT), axis=-1).astype(np.complex64)  # (K, F)
-    power = (np.abs(spec) ** 2).T  # (F, K)
-    return np.einsum("...ft,mf->...mt", power, _mel_basis(), optimize=True)
+    """(M, K) float32 mel power of (N,) float32 samples: |STFT|^2 (Hann, 1024, hop 160) through the filters.
+
+    Computed in blocks of :data:`_BLOCK` frames: a frame's spectrum depends on its own samples only, so
+    the blocks give the same numbers as one pass, with a peak of about 50 MB instead of 1 GB for 10 minutes."""
+    frames, window, basis = _frames(y, _FINE_NFFT), _hann(_FINE_NFFT), _mel_basis()
+    out = np.empty((_N_MELS, len(frames)), np.float32)
+    for a in range(0, len(frames), _BLOCK):
+        spec = np.fft.rfft(window * frames[a:a + _BLOCK], axis=-1).astype(np.complex64)  # (B, F)
+        out[:, a:a + _BLOCK] = np.einsum("...ft,mf->...mt", (np.abs(spec) ** 2).T, basis, optimize=True)
+    return out
 
 
 def _onset_strength(mel: np.ndarray) -> np.ndarray:
@@ -304,8 +313,10 @@ def _onset_strength(mel: np.ndarray) -> np.ndarray:
 
 
 def _rms(y: np.ndarray) -> np.ndarray:
-    """(K,) root mean square of the 512-sample windows centred at every 160th sample."""
-    return np.sqrt(np.mean(np.abs(_frames(y, _RMS_FRAME)) ** 2, axis=-1))
+    """(K,) root mean square of the 512-sample windows centred at every 160th sample (in blocks, as above)."""
+    frames = _frames(y, _RMS_FRAME)
+    return np.concatenate([np.sqrt(np.mean(np.abs(frames[a:a + _BLOCK]) ** 2, axis=-1))
+                           for a in range(0, len(frames), _BLOCK)])
 
 
 def onset_times(samples, sr: int = SAMPLE_RATE) -> np.ndarray:

@@ -367,6 +367,14 @@ def _windows(model: M3G, run, first_seed: torch.Tensor, n_win: int, chains: int 
     return tokens, alpha_f, alpha_b, [r[0] for r in results], [r[4] for r in results]
 
 
+# Windows decoded per batch by the cross-fade. One batch for every window made the decoders' activations grow
+# with the recording (10 minutes: 322 windows); 32 windows (about a minute of speech) keep it flat. A recording
+# of up to 32 windows (every corpus clip, bench generate's 60 s) decodes in one batch as before; a longer one
+# may differ from one batch in the last bits (a convolution can take another kernel for another batch size; the
+# shipped model's 10 minutes came out bit for bit the same).
+DECODE_BATCH = 32
+
+
 def _crossfade_decode(model: M3G, window_tokens: list[dict], S: int, O: int, start_trans,
                       decoded: list[dict] | None = None, sigma: float = 0.0) -> Motion:
     """Decode every window's tokens on its own, cross-fade neighbours over their O shared frames.
@@ -391,7 +399,8 @@ def _crossfade_decode(model: M3G, window_tokens: list[dict], S: int, O: int, sta
         else:
             G = len(window_tokens[0][p])
             series = [torch.stack([wt[p][i] for wt in window_tokens]) for i in range(G)]  # G x (W, L / 2^i)
-            y = model.tokenizers[p].decode(series)  # (W, L, C), one batch
+            y = torch.cat([model.tokenizers[p].decode([s[a:a + DECODE_BATCH] for s in series])
+                           for a in range(0, n_win, DECODE_BATCH)])  # (W, L, C), DECODE_BATCH windows at a time
         full = y.new_zeros(O + n_win * S, y.shape[-1])  # (Tp, C)
         for k in range(n_win):
             full[k * S:k * S + L] += w[k, :, None] * y[k]

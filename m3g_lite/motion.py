@@ -190,8 +190,13 @@ class Motion:
 
     # ---------------------------------------------------------- derived views
     def joints(self, rest_joints=None) -> np.ndarray:
-        """(T, 55, 3) joint positions in metres (forward kinematics on m3g_lite's skeleton)."""
-        return forward_kinematics(self.poses.astype(np.float64), self.trans, rest_joints=rest_joints)
+        """(T, 55, 3) joint positions in metres (forward kinematics on m3g_lite's skeleton), 2048 frames at a
+        time (each frame on its own: the same numbers, with flat memory for a long clip)."""
+        T = len(self)
+        if T <= 2048:
+            return forward_kinematics(self.poses.astype(np.float64), self.trans, rest_joints=rest_joints)
+        return np.concatenate([forward_kinematics(self.poses[a:a + 2048].astype(np.float64), self.trans[a:a + 2048],
+                                                  rest_joints=rest_joints) for a in range(0, T, 2048)])
 
     def foot_contacts(self, joints: np.ndarray | None = None) -> np.ndarray:
         """(T, 4) float32 in {0, 1}: L ankle, R ankle, L foot, R foot (as EMAGE's labels).
@@ -218,7 +223,11 @@ class Motion:
         """Inverse of :meth:`to_features` (contacts are dropped: they are recomputed from FK)."""
         f = _check_array(features, (None, FEATURE_DIM), "features", None)
         T = len(f)
-        poses = rot6d_to_axis_angle(f[:, FEATURE_SLICES["rot6d"]].reshape(T, NUM_JOINTS, 6).astype(np.float64))
+        d6 = f[:, FEATURE_SLICES["rot6d"]].reshape(T, NUM_JOINTS, 6)
+        # 2048 frames at a time: the conversion's intermediates (55 rotations a frame, float64) would otherwise
+        # take about 700 MB for 10 minutes; each rotation is converted on its own, so the result is the same
+        poses = np.concatenate([rot6d_to_axis_angle(d6[a:a + 2048].astype(np.float64)) for a in range(0, T, 2048)]) \
+            if T else rot6d_to_axis_angle(d6.astype(np.float64))
         kw = {} if betas is None else {"betas": betas}
         return cls(poses=poses, expressions=f[:, FEATURE_SLICES["expressions"]],
                    trans=f[:, FEATURE_SLICES["trans"]], fps=fps, **kw)

@@ -576,8 +576,10 @@ class PartTokenizers(nn.Module):
             st = None if start_trans is None else torch.as_tensor(np.asarray(start_trans, np.float32), device=y.device)
             out[p] = self.from_model(p, y[None], st)[0].cpu().numpy()
         T = len(next(iter(out.values())))
-        rest = part_features(_rest_features(T))
-        parts = {p: out[p] if p in out else np.asarray((fill or {}).get(p, rest[p])) for p in PART_NAMES}
+        fill = fill or {}
+        # the rest pose only where a part is neither decoded nor filled (it is T x 437 floats: 31 MB for 10 minutes)
+        rest = part_features(_rest_features(T)) if any(p not in out and p not in fill for p in PART_NAMES) else {}
+        parts = {p: out[p] if p in out else np.asarray(fill[p] if p in fill else rest[p]) for p in PART_NAMES}
         return Motion.from_features(features_from_parts(parts), betas=betas)
 
     def reconstruct(self, motion: Motion, only: int | None = None, sigma: float = 0.0) -> Motion:

@@ -260,6 +260,21 @@ def test_crossfade_keeps_single_windows_and_blends_only_the_overlaps(model):
     assert np.allclose(three.poses[64:112], mid.poses[8:56], atol=1e-4)
 
 
+def test_long_recordings_decode_in_batches_to_the_same_motion(model, monkeypatch):
+    """The cross-fade decodes DECODE_BATCH windows at a time (flat memory for long speech): the motion is the
+    one a single batch gives, up to rounding."""
+    import m3g_lite.generate as G
+
+    audio, words = features(8 + 40 * 56)  # 40 windows
+    batched = generate_motion(model, audio, words, seed=3)
+    monkeypatch.setattr(G, "DECODE_BATCH", 10_000)
+    whole = generate_motion(model, audio, words, seed=3)
+    assert batched.windows == 40 and G.DECODE_BATCH == 10_000  # (restored after the test)
+    # the same up to float rounding: a convolution may take another kernel for another batch size
+    assert np.abs(batched.motion.poses - whole.motion.poses).max() < 1e-5
+    assert np.abs(batched.motion.trans - whole.motion.trans).max() < 1e-5
+
+
 @needs_ckpt
 def test_train_predictor_command_on_a_single_clip_folder(tmp_path, capsys):
     """A folder with one clip and no split file: the last 20 % is held out, training runs, JSON comes out."""

@@ -153,3 +153,17 @@ def test_other_frame_rate_resamples_on_request(tmp_path):
     t30 = np.arange(61) / 30
     np.testing.assert_allclose(m.poses[:, 19, 2], 0.5 * np.sin(2 * np.pi * t30), atol=1e-6)
     np.testing.assert_allclose(m.trans[:, 0], t30, atol=1e-9)
+
+
+def test_long_clips_convert_in_chunks_to_the_same_numbers():
+    """Motion.joints and Motion.from_features work 2048 frames at a time (flat memory): the same numbers."""
+    from m3g_lite.rotations import rot6d_to_axis_angle
+    from m3g_lite.skeleton import forward_kinematics
+
+    r = np.random.default_rng(0)
+    T = 5000
+    m = Motion(0.4 * r.standard_normal((T, 55, 3)), 0.1 * r.standard_normal((T, 100)), r.standard_normal((T, 3)))
+    assert np.array_equal(m.joints(), forward_kinematics(m.poses.astype(np.float64), m.trans))
+    f = m.to_features()
+    whole = rot6d_to_axis_angle(f[:, :330].reshape(T, 55, 6).astype(np.float64)).astype(np.float32)
+    assert np.array_equal(Motion.from_features(f).poses, whole)
