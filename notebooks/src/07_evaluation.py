@@ -718,14 +718,17 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 # - **Ablations** (section 7; 1000 steps, the training seeds each row has so far, 5 generation
 #   seeds each): the significance lines are the evidence, and differences without a `*` are within
 #   seed-to-seed noise. They are 112 tests (14 rows x 8 columns) at p < 0.05, so about five are
-#   expected by chance alone: a single `*` is a lead to re-test, not a finding. Five readings, as of this execution (three
-#   training seeds for the predictor rows, two for the tokenizer rows). (1) *Without TransTCN* the
-#   predictor's motion stops following its speech: its gap test is the only one that is not
-#   significant, and its gap is far below `G=4`'s, trained on a tokenizer of the same seed, while its
-#   FGD is no worse: the paper's largest Table 3 effect shows up here on a paired metric, not on FGD
-#   (two seeds: a strong lead, not yet a test between the rows). (2) *No listening deviation helps the
-#   paired columns*: none has a `*` on Sync, Sync gap or BC excess, and their mean gaps sit within
-#   0.004 of `full`'s. `frame-audio` lowers FGD and raises Diversity, both significantly, but makes the
+#   expected by chance alone: a single `*` is a lead to re-test, not a finding. Five readings, as of
+#   this execution (three training seeds for every row but `G=5`, which has two). (1) *Without
+#   TransTCN* the predictor's motion follows its speech far less: its mean gap is the smallest of all
+#   rows, a fifth of `G=4`'s (trained on a tokenizer of the same seed), each of its three seeds below
+#   `G=4`'s lowest, and its gap test the weakest (about two thirds of the pairs positive, where every
+#   other row has p < 1e-5), while its FGD is no worse: the paper's largest Table 3 effect shows up
+#   here on a paired metric, not on FGD. The table's `*` against `full` does not mark it, because
+#   `full`'s gap spreads widely over its seeds. Its significant LVD is shared by every tokenizer row
+#   (all on sweep seed 0, `full` on seed 1): the tokenizer's seed, not the switch. (2) *No listening
+#   deviation helps the paired columns*: none has a `*` on Sync, Sync gap or BC excess, and their mean
+#   gaps sit within 0.004 of `full`'s. `frame-audio` lowers FGD and raises Diversity, both significantly, but makes the
 #   motion significantly jerkier (the largest Accel of the four); `generated-seeds` lowers FGD
 #   (p just under 0.05) at no cost on any other column, the one lead worth re-testing with more
 #   trained models; `seed-dropout`'s FGD cost at two seeds is gone at three. None stays on. (3) *The
@@ -738,12 +741,16 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #   from about zero to `full`'s level, so it is not a test. The FGD leads that `no-text` and
 #   `no-full-body` showed at one training seed did not survive two. Apart from TransTCN's effect on the
 #   paired metric and the two Accel costs, the paper's Table 3 effects are not shown at this count of
-#   trained models. (5) *Table 2's generation half* (the `G=` rows, two training seeds each): every
-#   count's motion follows its speech (every gap test p < 1e-4). Against `G=4` (same tokenizer seed),
-#   one and two granularities have smaller gaps and three and five about the same, within the
-#   seed-to-seed spread; `G=2` and `G=3` are significantly jerkier than `full` (Accel `*`), `G=2` the
-#   jerkiest row, although `G=2` also has the one significant BC excess. The paper's peak at G = 4 is
-#   neither shown nor refuted at these counts of trained models.
+#   trained models. (5) *Table 2's generation half* (the `G=` rows, three training seeds, `G=5` two):
+#   every count's motion follows its speech (every gap test p < 1e-10). The two kinds of column disagree
+#   about the number of granularities. On FGD one granularity (the single-granular tokenizer) is best,
+#   the only `G=` row significantly below `full`, with significantly more Diversity and better face MSE
+#   and LVD too, and `G=4` has the highest FGD of the `G=` rows. On the paired gap the order turns round:
+#   one and two granularities have the smallest gaps, three, four and five the largest, `G=5` highest
+#   (two seeds). `G=2` is the jerkiest row of the table (Accel `*`), although it has the one significant
+#   BC excess; `G=3` is significantly jerkier than `full` too. The paper's peak at G = 4 is not shown:
+#   fewer granularities match the data's distribution better, more follow the speech better, at these
+#   counts of trained models.
 # - **BC** ranks jerky motion high; it cannot be read as "better" on its own.
 #
 # Why our numbers can differ from the paper's: 8.6 minutes of synthetic speech and motion instead
