@@ -719,7 +719,7 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #   seeds each): the significance lines are the evidence, and differences without a `*` are within
 #   seed-to-seed noise. They are 112 tests (14 rows x 8 columns) at p < 0.05, so about five are
 #   expected by chance alone: a single `*` is a lead to re-test, not a finding. Five readings, as of
-#   this execution (three training seeds for every row but `G=5`, which has two). (1) *Without
+#   this execution (three training seeds for every row). (1) *Without
 #   TransTCN* the predictor's motion follows its speech far less: its mean gap is the smallest of all
 #   rows, a fifth of `G=4`'s (trained on a tokenizer of the same seed), each of its three seeds below
 #   `G=4`'s lowest, and its gap test the weakest (about two thirds of the pairs positive, where every
@@ -741,13 +741,13 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #   from about zero to `full`'s level, so it is not a test. The FGD leads that `no-text` and
 #   `no-full-body` showed at one training seed did not survive two. Apart from TransTCN's effect on the
 #   paired metric and the two Accel costs, the paper's Table 3 effects are not shown at this count of
-#   trained models. (5) *Table 2's generation half* (the `G=` rows, three training seeds, `G=5` two):
+#   trained models. (5) *Table 2's generation half* (the `G=` rows, three training seeds each):
 #   every count's motion follows its speech (every gap test p < 1e-10). The two kinds of column disagree
 #   about the number of granularities. On FGD one granularity (the single-granular tokenizer) is best,
 #   the only `G=` row significantly below `full`, with significantly more Diversity and better face MSE
 #   and LVD too, and `G=4` has the highest FGD of the `G=` rows. On the paired gap the order turns round:
-#   one and two granularities have the smallest gaps, three, four and five the largest, `G=5` highest
-#   (two seeds). `G=2` is the jerkiest row of the table (Accel `*`), although it has the one significant
+#   one and two granularities have the smallest gaps, three, four and five the largest, about level
+#   with each other. `G=2` is the jerkiest row of the table (Accel `*`), although it has the one significant
 #   BC excess; `G=3` is significantly jerkier than `full` too. The paper's peak at G = 4 is not shown:
 #   fewer granularities match the data's distribution better, more follow the speech better, at these
 #   counts of trained models.
