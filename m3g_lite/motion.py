@@ -53,6 +53,11 @@ BODY_PARTS: tuple[str, ...] = ("upper", "hands", "lower")
 PART_DIMS = {"face": 6 + N_EXPRESSIONS, "upper": 13 * 6, "hands": 30 * 6, "lower": 9 * 6 + 3 + 4}
 
 
+# Frames per chunk where a whole long clip at once would hold hundreds of MB of float64 intermediates
+# (Motion.joints, Motion.from_features): every frame is computed on its own, so chunks change no number.
+_CHUNK = 2048
+
+
 def _check_array(a, shape, field, path, dtype_kind="f"):
     """Validate one array: shape pattern (None = any length) and finite values."""
     a = np.asarray(a)
@@ -192,11 +197,11 @@ class Motion:
     def joints(self, rest_joints=None) -> np.ndarray:
         """(T, 55, 3) joint positions in metres (forward kinematics on m3g_lite's skeleton), 2048 frames at a
         time (each frame on its own: the same numbers, with flat memory for a long clip)."""
-        T = len(self)
-        if T <= 2048:
+        T, C = len(self), _CHUNK
+        if T <= C:
             return forward_kinematics(self.poses.astype(np.float64), self.trans, rest_joints=rest_joints)
-        return np.concatenate([forward_kinematics(self.poses[a:a + 2048].astype(np.float64), self.trans[a:a + 2048],
-                                                  rest_joints=rest_joints) for a in range(0, T, 2048)])
+        return np.concatenate([forward_kinematics(self.poses[a:a + C].astype(np.float64), self.trans[a:a + C],
+                                                  rest_joints=rest_joints) for a in range(0, T, C)])
 
     def foot_contacts(self, joints: np.ndarray | None = None) -> np.ndarray:
         """(T, 4) float32 in {0, 1}: L ankle, R ankle, L foot, R foot (as EMAGE's labels).
@@ -226,7 +231,7 @@ class Motion:
         d6 = f[:, FEATURE_SLICES["rot6d"]].reshape(T, NUM_JOINTS, 6)
         # 2048 frames at a time: the conversion's intermediates (55 rotations a frame, float64) would otherwise
         # take about 700 MB for 10 minutes; each rotation is converted on its own, so the result is the same
-        poses = np.concatenate([rot6d_to_axis_angle(d6[a:a + 2048].astype(np.float64)) for a in range(0, T, 2048)]) \
+        poses = np.concatenate([rot6d_to_axis_angle(d6[a:a + _CHUNK].astype(np.float64)) for a in range(0, T, _CHUNK)]) \
             if T else rot6d_to_axis_angle(d6.astype(np.float64))
         kw = {} if betas is None else {"betas": betas}
         return cls(poses=poses, expressions=f[:, FEATURE_SLICES["expressions"]],

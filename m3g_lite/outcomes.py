@@ -317,13 +317,7 @@ def coarse_series_alive(make_config, steps: int = 300, seed: int = 0, quiet: boo
     name = "coarse_series_alive"
 
     def verdict(ok: bool, head: str, lines: list[str], hint: str = ""):
-        lines = [f"{'PASSED' if ok else 'FAILED'} outcomes.{name}: {head}"] + lines
-        if not ok and hint:
-            lines.append(f"  hint: {hint}")
-        result = CheckResult(ok, name, lines)
-        if not quiet:
-            print(result)
-        return result
+        return _verdict(name, ok, head, lines, hint, quiet)
 
     # ---- the config the student's function returns -------------------------------------------
     try:
