@@ -394,16 +394,18 @@ def _crossfade_decode(model: M3G, window_tokens: list[dict], S: int, O: int, sta
     w[:-1, S:] = 1 - ramp
     outputs = {}
     for p in model.tokenizers.parts:
-        if decoded is not None and p in decoded[0]:
-            y = torch.stack([d[p] for d in decoded])  # (W, L, C)
-        else:
-            G = len(window_tokens[0][p])
-            series = [torch.stack([wt[p][i] for wt in window_tokens]) for i in range(G)]  # G x (W, L / 2^i)
-            y = torch.cat([model.tokenizers[p].decode([s[a:a + DECODE_BATCH] for s in series])
-                           for a in range(0, n_win, DECODE_BATCH)])  # (W, L, C), DECODE_BATCH windows at a time
-        full = y.new_zeros(O + n_win * S, y.shape[-1])  # (Tp, C)
-        for k in range(n_win):
-            full[k * S:k * S + L] += w[k, :, None] * y[k]
+        full = None  # (Tp, C) the blended output, filled window by window (no (W, L, C) stack of every window)
+        for a in range(0, n_win, DECODE_BATCH):
+            if decoded is not None and p in decoded[0]:
+                y = [d[p] for d in decoded[a:a + DECODE_BATCH]]  # each (L, C)
+            else:
+                G = len(window_tokens[0][p])
+                y = model.tokenizers[p].decode([torch.stack([wt[p][i] for wt in window_tokens[a:a + DECODE_BATCH]])
+                                                for i in range(G)])  # (<= DECODE_BATCH, L, C)
+            if full is None:
+                full = y[0].new_zeros(O + n_win * S, y[0].shape[-1])
+            for k, yk in enumerate(y, start=a):
+                full[k * S:k * S + L] += w[k, :, None] * yk
         outputs[p] = full
     return model.tokenizers.motion_from_model(outputs, start_trans, sigma=sigma)
 

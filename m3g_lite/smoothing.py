@@ -32,12 +32,18 @@ import math
 import torch
 import torch.nn.functional as F
 
-__all__ = ["DECODE_SIGMA", "smooth_time"]
+__all__ = ["DECODE_SIGMA", "radius", "smooth_time"]
 
 # Frames: m3g_lite.smoothing_fit.fit_generation_sigma of the shipped checkpoints/predictor_m3g.pt on FIT_CLIPS
 # of the corpus's training split (tests/test_smoothing.py refits it and fails if it moves). The same fit on the
 # tokenizer's reconstructions alone (fit_reconstruction_sigma) gives 0.625: the predictor's token choices add flicker.
 DECODE_SIGMA = 0.75
+
+
+def radius(sigma: float) -> int:
+    """Frames :func:`smooth_time` reads on each side of a frame (0 for ``sigma`` 0): a chunk of a long clip
+    low-passed with this many frames of its neighbours gets the same numbers as the whole clip."""
+    return max(1, math.ceil(3 * sigma)) if sigma > 0 else 0
 
 
 def smooth_time(y: torch.Tensor, sigma: float) -> torch.Tensor:
@@ -48,7 +54,7 @@ def smooth_time(y: torch.Tensor, sigma: float) -> torch.Tensor:
         raise ValueError(f"smooth_time: sigma must be a finite number >= 0 (frames), got {sigma}")
     if sigma == 0:
         return y
-    r = max(1, math.ceil(3 * sigma))
+    r = radius(sigma)
     t = torch.arange(-r, r + 1, dtype=y.dtype, device=y.device)
     k = torch.exp(-0.5 * (t / sigma) ** 2)
     k = k / k.sum()  # (2r + 1,)

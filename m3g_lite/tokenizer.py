@@ -56,7 +56,7 @@ from torch import nn
 from .bounds import GRANULARITIES
 from .losses import LossOutput, geodesic_loss
 from .losses import weighted_l1 as _l1  # the name bench.profile_tokenizer times
-from .motion import FEATURE_DIM, PART_DIMS, PART_NAMES, Motion, features_from_parts, part_features
+from .motion import _CHUNK, FEATURE_DIM, PART_DIMS, PART_NAMES, Motion, features_from_parts, part_features
 from .quantize import QuantizerConfig, VectorQuantizer, perplexity
 from .skeleton import PARTS
 from .tcn import DECODERS, TCNEncoder
@@ -568,19 +568,37 @@ class PartTokenizers(nn.Module):
         default here, decodes as the paper does; generation defaults to
         :data:`m3g_lite.smoothing.DECODE_SIGMA`).
         """
-        from .smoothing import smooth_time
+        from .smoothing import radius, smooth_time
 
-        out = {}
-        for p, y in outputs.items():
-            y = smooth_time(y, sigma)
-            st = None if start_trans is None else torch.as_tensor(np.asarray(start_trans, np.float32), device=y.device)
-            out[p] = self.from_model(p, y[None], st)[0].cpu().numpy()
-        T = len(next(iter(out.values())))
+        T = len(next(iter(outputs.values())))
+        st = None if start_trans is None else torch.as_tensor(np.asarray(start_trans, np.float32))
+        trans = None
+        if "lower" in outputs:  # integrated over the whole clip at once (T x 3 numbers), so the chunks join exactly
+            m, s = self.lower_mean[_TRANS], self.lower_std[_TRANS]
+            y = outputs["lower"][:, _TRANS]
+            trans = _velocity_to_trans((smooth_time(y, sigma) * s + m)[None], None if st is None else st.to(y.device))[0]
         fill = fill or {}
-        # the rest pose only where a part is neither decoded nor filled (it is T x 437 floats: 31 MB for 10 minutes)
-        rest = part_features(_rest_features(T)) if any(p not in out and p not in fill for p in PART_NAMES) else {}
-        parts = {p: out[p] if p in out else np.asarray(fill[p] if p in fill else rest[p]) for p in PART_NAMES}
-        return Motion.from_features(features_from_parts(parts), betas=betas)
+        # the rest pose only where a part is neither decoded nor filled
+        need_rest = any(p not in outputs and p not in fill for p in PART_NAMES)
+        r = radius(sigma)  # frames of context the low-pass reads on each side
+        pieces = []
+        # _CHUNK frames at a time, so what a long clip allocates on the way stays flat (10 minutes once peaked
+        # at +300 MB here); each chunk low-passes with r frames of its neighbours, the same numbers as one pass
+        for a in range(0, T, _CHUNK):
+            b = min(T, a + _CHUNK)
+            lo, hi = max(0, a - r), min(T, b + r)
+            out = {}
+            for p, y in outputs.items():
+                x = self.from_model(p, smooth_time(y[lo:hi], sigma)[None])[0, a - lo:b - lo]  # (b - a, C)
+                if p == "lower":
+                    x[:, _TRANS] = trans[a:b]
+                out[p] = x.cpu().numpy()
+            rest = part_features(_rest_features(b - a)) if need_rest else {}
+            parts = {p: out[p] if p in out else np.asarray(fill[p][a:b] if p in fill else rest[p]) for p in PART_NAMES}
+            pieces.append(Motion.from_features(features_from_parts(parts)))
+        kw = {} if betas is None else {"betas": betas}
+        return Motion(poses=np.concatenate([m.poses for m in pieces]), expressions=np.concatenate(
+            [m.expressions for m in pieces]), trans=np.concatenate([m.trans for m in pieces]), **kw)
 
     def reconstruct(self, motion: Motion, only: int | None = None, sigma: float = 0.0) -> Motion:
         """decode_tokens(encode_motion(motion)): the clip through its tokens, same length.
