@@ -30,7 +30,7 @@ from .errors import DataError
 from .fileio import atomic_write
 
 __all__ = ["SAMPLE_RATE", "FPS", "FEATURE_NAMES", "BAND_NAMES", "BAND_EDGES", "AUDIO_DIMS", "Audio", "load_audio", "n_motion_frames",
-           "frame_features", "onset_times", "mel_spectrogram", "write_wav", "warm_up"]
+           "frame_features", "loudest_db", "onset_times", "mel_spectrogram", "write_wav", "warm_up"]
 
 SAMPLE_RATE = 16000  # BEAT2's wave16k/ folder: every clip is resampled to this
 FPS = 30             # BEAT2 motion frame rate (mocap_frame_rate in the npz)
@@ -183,7 +183,8 @@ def n_motion_frames(n_samples: int, fps: int = FPS, sr: int = SAMPLE_RATE) -> in
     return (2 * n_samples * fps + sr) // (2 * sr)
 
 
-def frame_features(wav_path_or_array, sr: int | None = None, fps: int = FPS, bands: bool = False) -> np.ndarray:
+def frame_features(wav_path_or_array, sr: int | None = None, fps: int = FPS, bands: bool = False,
+                   loudest_db: float | None = None) -> np.ndarray:
     """Rhythmic features r = (onset o, amplitude a) per motion frame (Eq. 8).
 
     Returns (T, 2) float32 (``bands``: (T, 5), see below) with T = :func:`n_motion_frames` (N), N the number of
@@ -196,7 +197,9 @@ def frame_features(wav_path_or_array, sr: int | None = None, fps: int = FPS, ban
       librosa's, see :func:`_mel_power`), left as librosa gives it -- no
       per-clip rescaling, so a 64-frame training window and the full clip see
       the same numbers. Pooled by the **max**: an onset is a peak, and an
-      average would blur it.
+      average would blur it. Its dB are floored 80 dB below the loudest bin of
+      the signal (librosa's ``top_db``), or below ``loudest_db`` where that is
+      louder: streaming (:mod:`m3g_lite.stream`) passes the loudest heard so far.
     - column 1, amplitude: RMS of the waveform (samples in [-1, 1], so RMS is
       in [0, 1]), pooled as the root of the mean power over the span. Its 32 ms
       windows are centred, so a sound reaches the frame before it by <= 16 ms.
@@ -218,7 +221,7 @@ def frame_features(wav_path_or_array, sr: int | None = None, fps: int = FPS, ban
         samples = np.pad(samples, (0, _FINE_NFFT - samples.size))  # frames past T are dropped
     # (K,) fine frames, K = 1 + N // 160, fine frame k centred at sample k * 160
     mel = _mel_power(samples)            # (M, K)
-    onset = _onset_strength(mel)         # (K,)
+    onset = _onset_strength(mel, loudest_db)  # (K,)
     rms = _rms(samples)                  # (K,)
     K = min(onset.size, rms.size)
     onset, rms = onset[:K], rms[:K]
@@ -302,14 +305,23 @@ def _mel_power(y: np.ndarray) -> np.ndarray:
     return out
 
 
-def _onset_strength(mel: np.ndarray) -> np.ndarray:
+def _onset_strength(mel: np.ndarray, loudest_db: float | None = None) -> np.ndarray:
     """(K,) spectral flux: per fine frame, the mean over bands of the rise in dB since the frame before
     (falls count 0), the dB floored at 1e-10 power and at 80 dB below the loudest bin; shifted by 4 fine
     frames (one of the difference, three of the window's centring), the first ones 0."""
     db = 10.0 * np.log10(np.maximum(1e-10, mel))
-    db = np.maximum(db, db.max() - 80.0)
+    top = db.max() if loudest_db is None else max(db.max(), loudest_db)
+    db = np.maximum(db, top - 80.0)
     flux = np.maximum(0.0, db[:, 1:] - db[:, :-1]).mean(axis=0)  # (K - 1,)
     return np.pad(flux, (1 + _FINE_NFFT // (2 * _FINE_HOP), 0))[: db.shape[1]]
+
+
+def loudest_db(samples: np.ndarray) -> float:
+    """The loudest mel bin of 16 kHz ``samples`` in dB (what :func:`frame_features` floors the onset's dB from)."""
+    y = np.asarray(samples, np.float32)
+    if y.size < _FINE_NFFT:
+        y = np.pad(y, (0, _FINE_NFFT - y.size))
+    return float((10.0 * np.log10(np.maximum(1e-10, _mel_power(y)))).max())  # as _onset_strength computes it
 
 
 def _rms(y: np.ndarray) -> np.ndarray:

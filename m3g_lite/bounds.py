@@ -113,3 +113,5 @@ GRANULARITIES = Whole(1, 7)     # 2^(G-1) frames per coarsest token must fit the
 TEMPERATURE = Number(0, 10)     # 0: argmax; above 10 the softmax is uniform noise to float precision
 DECODE_SIGMA = Number(0, 16)    # frames of the decoding low-pass (m3g_lite.smoothing); 16 is half a second
 MINUTES = Number(0, 600, lo_open=True)  # make-samples: ten hours of corpus is more than any lesson needs
+LOOKAHEAD = Whole(0, 16)        # streaming: frames of future audio a step waits for (m3g_lite.stream.StreamConfig)
+CHUNK_MS = Number(1, 2000)      # streaming: milliseconds of audio per pushed chunk

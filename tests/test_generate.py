@@ -331,3 +331,19 @@ def test_the_plain_loop_is_the_batched_path_with_one_chain(tiny_m3g, coarse_inpu
     if temperature > 0:
         other = generate_motion(model, audio, words, temperature=temperature, seed=5, chains=3).motion
         assert not np.array_equal(other.to_features(), fast.to_features())
+
+
+@pytest.mark.parametrize("sigma", [0.0, 0.75, 3.0])
+def test_motion_from_model_in_chunks_equals_one_pass(model, monkeypatch, sigma):
+    """A long clip is converted 2048 frames at a time: the same numbers as the whole clip at once."""
+    import m3g_lite.tokenizer as tk
+
+    rng = np.random.default_rng(0)
+    outputs = {p: torch.from_numpy(rng.normal(size=(5000, d)).astype(np.float32))
+               for p, d in (("upper", 78), ("hands", 180), ("lower", 61), ("face", 106))}
+    start = np.array([0.5, 0.9, -1.0])
+    chunked = model.tokenizers.motion_from_model(outputs, start, sigma=sigma)
+    monkeypatch.setattr(tk, "_CHUNK", 10 ** 6)
+    whole = model.tokenizers.motion_from_model(outputs, start, sigma=sigma)
+    for f in ("poses", "expressions", "trans"):
+        assert np.array_equal(getattr(chunked, f), getattr(whole, f)), f

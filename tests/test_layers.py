@@ -22,9 +22,9 @@ LAYERS: dict[str, list[str]] = {
     "data": ["rotations", "skeleton", "motion", "bvh", "audio", "text", "align", "data"],
     "corpus": ["corpus"],  # the package and its modules, in any order among themselves
     "model": ["losses", "quantize", "tcn", "smoothing", "tokenizer", "fusion", "attention", "predictor"],
-    "running": ["train", "stage1", "stage2", "generate"],
+    "running": ["train", "stage1", "stage2", "generate", "stream"],
     "measuring": ["seedstats", "feature_net", "metrics", "pairing", "floors", "evaluate", "smoothing_fit",
-                  "granularity", "ablation", "robustness", "generation_ablation"],
+                  "granularity", "ablation", "robustness", "generation_ablation", "stream_quality"],
     "pictures": ["viz", "render", "view3d", "slides", "predictor_map", "widgets", "explorer"],
     "course": ["checks", "outcomes", "predict", "doctor", "edition", "guide", "site", "bench"],
     "cli": ["cli", "__main__", "corpus.__main__", ""],  # "": the package __init__ (re-exports, lazy submodules)

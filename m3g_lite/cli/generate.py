@@ -25,25 +25,79 @@ def _synchrony(motion, audio_features) -> dict:
     return {"synchrony": round(t.r, 4), "synchrony_shifted_p95": round(t.percentile95, 4), "synchrony_p": round(t.p, 4)}
 
 
+def _stream(args) -> int:
+    """``generate --stream``: the wav pushed in chunks as if it arrived live (m3g_lite.stream)."""
+    import numpy as np
+
+    from ..audio import load_audio
+    from ..errors import DataError
+    from ..generate import drift
+    from ..motion import FPS
+    from ..stage2 import m3g_from_checkpoint
+    from ..stream import StreamConfig, stream_motion
+
+    if args.transcript is not None or args.textgrid is not None:
+        raise DataError(None, "--stream", "audio only (live speech comes without its words)",
+                        "--transcript" if args.transcript is not None else "--textgrid")
+    t0 = time.perf_counter()
+    model = m3g_from_checkpoint(args.checkpoint)
+    samples = load_audio(args.wav).samples
+    motion, st = stream_motion(model, samples, chunk_s=args.chunk_ms / 1000, config=StreamConfig(lookahead=args.lookahead),
+                               speaker=args.speaker, temperature=args.temperature, seed=args.seed,
+                               decode_sigma=args.decode_sigma)
+    motion.save(args.output, compressed=False)
+    _extras(args, motion, samples)
+    ms = np.asarray(st.compute_ms)
+    d = drift(motion)
+    figures = {"output": str(args.output), "frames": len(motion), "seconds_of_speech": round(len(motion) / FPS, 2),
+               "mode": "stream (audio only)", "lookahead_frames": args.lookahead, "chunk_ms": args.chunk_ms,
+               "latency_s": round(st.latency_s, 3), "measured_latency_s": round(float(st.measured_latency_s()[16:].max()), 3)
+               if len(motion) > 16 else None, "chunks": len(ms), "chunk_compute_ms_median": round(float(np.median(ms)), 1),
+               "chunk_compute_ms_p95": round(float(np.percentile(ms, 95)), 1), "chunk_compute_ms_max": round(float(ms.max()), 1),
+               "total_seconds": round(time.perf_counter() - t0, 2), "drift_end_m": round(d["end_m"], 3),
+               **_synchrony(motion, st.audio)}
+    if args.json:
+        print(json.dumps(figures))
+        return 0
+    print(f"wrote {args.output}: {len(motion)} frames ({figures['seconds_of_speech']} s) streamed in "
+          f"{len(ms)} chunks of {args.chunk_ms:g} ms, audio only")
+    print(f"latency: {st.latency_s:.3f} s of future audio per frame (lookahead {args.lookahead} frames + the features' "
+          f"32 ms); with the chunks' own wait, at most {figures['measured_latency_s']} s measured")
+    print(f"compute per chunk: median {figures['chunk_compute_ms_median']} ms, p95 {figures['chunk_compute_ms_p95']} ms, "
+          f"max {figures['chunk_compute_ms_max']} ms (real time needs < {args.chunk_ms:g} ms)")
+    if figures["synchrony"] is not None:
+        print(f"joint speed vs the speech's onsets: r = {figures['synchrony']:.3f} (circularly shifted speech: "
+              f"95th percentile {figures['synchrony_shifted_p95']:.3f}, p = {figures['synchrony_p']:.3f})")
+    return 0
+
+
+def _extras(args, motion, samples) -> None:
+    """--video and --bvh."""
+    if args.video is not None:
+        from ..render import save_animation
+
+        save_animation(motion, args.video, audio=(samples, SAMPLE_RATE))
+    if args.bvh is not None:
+        from ..bvh import write_bvh
+
+        write_bvh(motion, args.bvh)
+
+
 def _generate(args) -> int:
     import torch
+
+    torch.set_num_threads(args.threads if args.threads is not None else 1 if args.stream else 2)
+    if args.stream:
+        return _stream(args)
 
     from ..generate import drift, generate_file
     from ..motion import FPS
 
-    torch.set_num_threads(args.threads)
     t0 = time.perf_counter()
     gen, inputs = generate_file(args.wav, args.output, args.transcript, args.textgrid, args.speaker,
                                 checkpoint=args.checkpoint, temperature=args.temperature, seed=args.seed,
                                 decode_sigma=args.decode_sigma)
-    if args.video is not None:
-        from ..render import save_animation
-
-        save_animation(gen.motion, args.video, audio=(inputs.samples, SAMPLE_RATE))
-    if args.bvh is not None:
-        from ..bvh import write_bvh
-
-        write_bvh(gen.motion, args.bvh)
+    _extras(args, gen.motion, inputs.samples)
     d = drift(gen.motion)
     sync = _synchrony(gen.motion, inputs.audio)
     figures = {"output": str(args.output), "video": args.video,
@@ -89,6 +143,15 @@ def register(sub) -> None:
     p.add_argument("--decode-sigma", type=V.bounded(bounds.DECODE_SIGMA), default=DECODE_SIGMA,
                    help=f"low-pass over the decoded motion, frames (default {DECODE_SIGMA}: fitted to the data's "
                         "bandwidth, m3g_lite.smoothing; 0: the paper's decoding, about twice the data's acceleration)")
-    options.threads(p)
+    p.add_argument("--stream", action="store_true",
+                   help="read the wav as if it arrived live: 100 ms chunks in, motion out as soon as its window "
+                        "allows (m3g_lite.stream; audio only); prints the latency and the compute per chunk")
+    p.add_argument("--lookahead", type=V.bounded(bounds.LOOKAHEAD), default=4,
+                   help="--stream: frames of future audio each step waits for (default 4: 0.43 s of latency)")
+    p.add_argument("--chunk-ms", type=V.bounded(bounds.CHUNK_MS), default=100,
+                   help="--stream: milliseconds of audio per chunk (default 100)")
+    p.add_argument("--threads", type=V.bounded(bounds.THREADS), default=None,
+                   help="torch CPU threads (default 2, and 1 with --stream: one short window a step runs faster "
+                        "on one; results reproduce bit for bit at a fixed count)")
     options.json_flag(p)
     p.set_defaults(func=_generate)

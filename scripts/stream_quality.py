@@ -1,0 +1,22 @@
+"""Streaming against offline generation on the corpus's test split: results/stream_quality.jsonl.
+
+    python scripts/stream_quality.py [--seeds 5] [--results results/stream_quality.jsonl]
+
+Appends one row per (method, generation seed) as it goes and skips rows already there, so a stopped run
+resumes. About a minute per seed on 2 cores. Notebook 06 reads the file (m3g_lite.stream_quality).
+"""
+import argparse
+import time
+
+from m3g_lite.bench import DATA_SAMPLES
+from m3g_lite.stream_quality import RESULTS, format_stream_quality, run_stream_quality, summarize_stream_quality
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--results", default=str(RESULTS))
+    args = ap.parse_args()
+    t0 = time.time()
+    rows = run_stream_quality(DATA_SAMPLES, seeds=args.seeds, results=args.results,
+                              log=lambda m: print(f"[{time.time() - t0:5.0f} s] {m}", flush=True))
+    print(format_stream_quality(summarize_stream_quality(rows)))
