@@ -29,6 +29,10 @@ line from the shell (:func:`cold_cli`: a fresh ``python -m m3g_lite generate`` f
 60 s of speech against a bare ``import torch``; target 1.5 s), and the predictor's
 training step per component (``m3g_lite.stage2.step_profile``).
 
+``stream``: streaming generation (:mod:`m3g_lite.stream`) of 60 s of speech in 100 ms chunks: the
+algorithmic latency (target <= 0.5 s), the compute per chunk (target p95 <= 50 ms), at 1 and 2 threads, idle
+and with one core taken.
+
 ``busy``: the same generation (60 s of speech) on a machine that is busy with other work, 0, 1 or 2
 processes each holding a core, at 1 and 2 torch threads, with OpenMP's idle threads spinning (torch's
 default) or sleeping (m3g_lite's default, set in ``m3g_lite._env``). Target: with one core taken, the
@@ -51,7 +55,7 @@ DATA_SAMPLES = PACKAGE_DIR.parent / "data_samples"                     # the cou
 CHECKPOINT = PACKAGE_DIR.parent / "checkpoints" / "predictor_m3g.pt"   # the shipped M3G model
 
 __all__ = ["BENCHES", "HEADLINES", "TABLES", "TOKENIZER_PARTS", "format_summary", "bench_quantizer", "bench_tokenizer",
-           "bench_generate", "generate_worker", "bench_busy", "format_figures", "format_tokenizer_table",
+           "bench_generate", "generate_worker", "bench_busy", "bench_stream", "format_figures", "format_tokenizer_table",
            "main_bench", "timeit_ms"]
 
 
@@ -353,6 +357,8 @@ def generate_worker(seconds: float, repeats: int, threads: int) -> dict:
     from .generate import generate_file
     from .stage2 import m3g_from_checkpoint
 
+    from .generate import generate_motion, speech_inputs
+
     torch.set_num_threads(threads)
     with tempfile.TemporaryDirectory() as tmp:
         wav, out = Path(tmp) / "speech.wav", Path(tmp) / "out.npz"
@@ -369,11 +375,24 @@ def generate_worker(seconds: float, repeats: int, threads: int) -> dict:
             gen, _ = generate_file(wav, out, model=model)
             times.append(time.perf_counter() - t0)
             model_s.append(gen.seconds)
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # before the stage runs below add theirs
+        stages: dict[str, list[float]] = {"features": [], "windows": [], "decode": [], "write": []}
+        for _ in range(repeats):  # generate_file's three steps, each timed (the same calls)
+            t0 = time.perf_counter()
+            inputs = speech_inputs(wav, min_frames=2 ** (model.config.predictor.granularities - 1))
+            t1 = time.perf_counter()
+            g = generate_motion(model, inputs.audio, inputs.words)
+            t2 = time.perf_counter()
+            g.motion.save(out, compressed=False)
+            stages["features"].append(t1 - t0)
+            stages["windows"].append(g.stages["windows"])
+            stages["decode"].append(g.stages["decode"])
+            stages["write"].append(time.perf_counter() - t2)
     best = statistics.median(times)
     return {"speech_s": seconds, "wall_s": round(best, 3), "realtime_factor": round(seconds / best, 1),
             "predictor_and_decoder_s": round(statistics.median(model_s), 3), "first_call_s": round(first, 2),
-            "load_checkpoint_s": round(load_s, 2), "windows": gen.windows,
-            "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
+            "load_checkpoint_s": round(load_s, 2), "windows": gen.windows, "peak_rss_mb": round(peak, 1),
+            **{f"stage_{k}_s": round(statistics.median(v), 4) for k, v in stages.items()}}
 
 
 def cold_cli(seconds: float = 60.0, repeats: int = 3) -> dict:
@@ -430,6 +449,66 @@ def bench_generate(threads: int = 2, seconds: float = 60.0, long_seconds: float 
     return figures
 
 
+def _stream_figures(model, samples, seconds: float, threads: int, chunk_s: float) -> dict:
+    """One stream of ``samples`` at ``threads``: compute per chunk and per step, speed against real time."""
+    import numpy as np
+
+    from .stream import stream_motion
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        stream_motion(model, samples[:16000 * 3], chunk_s=chunk_s)  # warm-up
+        t0 = time.perf_counter()
+        _, st = stream_motion(model, samples, chunk_s=chunk_s)
+        wall = time.perf_counter() - t0
+    finally:
+        torch.set_num_threads(before)
+    ms = np.asarray(st.compute_ms)
+    return {"chunk_ms_median": round(float(np.median(ms)), 2), "chunk_ms_p95": round(float(np.percentile(ms, 95)), 2),
+            "chunk_ms_max": round(float(ms.max()), 2), "step_ms_median": round(float(np.median(st.steps_ms)), 2),
+            "realtime_factor": round(seconds / wall, 1)}
+
+
+def bench_stream(seconds: float = 60.0, chunk_s: float = 0.1) -> dict:
+    """``generate --stream`` without the command: ``seconds`` of corpus speech pushed ``chunk_s`` at a time
+    (:func:`m3g_lite.stream.stream_motion`), at 1 and 2 torch threads, on the idle machine and with one core
+    taken by another process (:data:`_HOG`). Figures: the algorithmic latency (stated, and measured per
+    frame with the chunks' own wait), the compute per chunk (median, p95, max; target p95 <= 50 ms for
+    100 ms chunks) and per step, and the stream's speed against real time."""
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    from .audio import load_audio
+    from .stage2 import m3g_from_checkpoint
+    from .stream import stream_motion
+
+    with tempfile.TemporaryDirectory() as tmp:
+        wav = Path(tmp) / "speech.wav"
+        _speech_wav(seconds, wav)
+        samples = load_audio(wav).samples
+    model = m3g_from_checkpoint(CHECKPOINT)
+    _, run = stream_motion(model, samples[:16000 * 10], chunk_s=chunk_s)
+    figures: dict = {"speech_s": seconds, "chunk_s": chunk_s, "lookahead_frames": run.config.lookahead,
+                     "latency_s": round(run.latency_s, 3),
+                     "measured_latency_s": round(float(run.measured_latency_s()[16:].max()), 3)}
+    for load in (0, 1):
+        hogs = [subprocess.Popen([sys.executable, "-c", _HOG]) for _ in range(load)]
+        try:
+            for threads in (1, 2):
+                figures.update({f"load{load}.threads{threads}.{k}": v
+                                for k, v in _stream_figures(model, samples, seconds, threads, chunk_s).items()})
+        finally:
+            for h in hogs:
+                h.kill()
+                h.wait()
+    figures["chunk_ms_p95"] = figures["load0.threads1.chunk_ms_p95"]  # the default: 1 thread (generate --stream)
+    figures["busy_over_idle_p95"] = round(figures["load1.threads1.chunk_ms_p95"] / figures["chunk_ms_p95"], 2)
+    figures["threads2_over_threads1_p95"] = round(figures["load0.threads2.chunk_ms_p95"] / figures["chunk_ms_p95"], 2)
+    return figures
+
+
 # A process holding one core the way another job does: one thread of matrix products. (Real jobs can be
 # harsher: with this project's two 1-thread training runs on the 2 cores, 18 s of speech took 25 s at 2
 # spinning threads; two of these hogs cost about 4.6x.)
@@ -476,7 +555,7 @@ def bench_busy(seconds: float = 60.0, repeats: int = 3, loads=(0, 1, 2)) -> dict
 
 # name -> function returning a flat dict of figures; other modules add theirs here.
 BENCHES: dict[str, Callable[[], dict]] = {"quantizer": bench_quantizer, "tokenizer": bench_tokenizer,
-                                          "generate": bench_generate, "busy": bench_busy}
+                                          "generate": bench_generate, "busy": bench_busy, "stream": bench_stream}
 
 
 def format_figures(name: str, figures: dict) -> str:
@@ -519,6 +598,7 @@ def main_bench(names: list[str] | str, as_json: bool = False) -> int:
 # the figure each benchmark is judged by, and its target (set by the project; see the module docstring)
 HEADLINES = {"quantizer": ("search_over_matmul", "<= 2"), "tokenizer": ("time_over_flop_ratio", "<= 1.2"),
              "generate": ("realtime_factor", ">= 300"),
+             "stream": ("chunk_ms_p95", "<= 50 (latency_s <= 0.5)"),
              # one of two cores taken: the default's 2 threads cost at most 1.3x one thread on that machine
              "busy": ("load1.passive.threads2_over_threads1", "<= 1.3")}
 

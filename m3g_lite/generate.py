@@ -139,6 +139,7 @@ class Generation(NamedTuple):
     alpha_body: np.ndarray              # (T, d) body stream
     windows: int
     seconds: float                      # wall time of the predictor and decoder (features excluded)
+    stages: dict = {}                   # seconds: "windows" (predictor + seed decoding), "decode" (cross-fade + Motion)
 
 
 def _choose(logits: torch.Tensor, temperature: float, gen: torch.Generator | None) -> torch.Tensor:
@@ -248,9 +249,12 @@ def generate_motion(model: M3G, audio: np.ndarray, words: np.ndarray | None = No
     # 76 ms). Hence plain convolutions for the loop only, and at most 8 chains.
     with _plain_convolutions():
         tokens, alpha_f, alpha_b, window_tokens, decoded = _windows(model, run, first_seed, n_win, chains, O, G, T)
+    t1 = time.perf_counter()
     motion = _crossfade_decode(model, window_tokens, S, O, start_trans, decoded, decode_sigma).slice(0, T)
     crop = {p: [q[:n].numpy() for q, n in zip(qs, token_lengths(T, G))] for p, qs in tokens.items()}
-    return Generation(motion, crop, alpha_f.numpy(), alpha_b.numpy(), n_win, time.perf_counter() - t0)
+    t2 = time.perf_counter()
+    return Generation(motion, crop, alpha_f.numpy(), alpha_b.numpy(), n_win, t2 - t0,
+                      {"windows": t1 - t0, "decode": t2 - t1})
 
 
 @torch.inference_mode()

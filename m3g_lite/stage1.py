@@ -27,7 +27,7 @@ from .data import HOLDOUT, Beat2Folder, Clip, Split, Windows, split_folder
 from .errors import DataError
 from .motion import Motion
 from .tokenizer import LEGACY_FIELDS, PART_NAMES, PartTokenizers, TokenizerConfig, part_config, vqvae_part_config
-from .train import TrainConfig, TrainResult, load_checkpoint, load_or_train, train
+from .train import TrainConfig, TrainResult, fit_checkpoint, load_checkpoint, load_or_train, train
 
 __all__ = ["TOKENIZER_STEPS", "VARIANTS", "variant_config", "TokenizerData", "tokenizer_data", "train_tokenizers",
            "load_or_train_tokenizers", "tokenizers_from_checkpoint", "tokenizers_from_config"]
@@ -126,7 +126,7 @@ def tokenizers_from_checkpoint(path) -> PartTokenizers:
         raise DataError(path, "model_class", "a PartTokenizers checkpoint (python -m m3g_lite train-tokenizer)",
                         ck.model_class)
     tok = tokenizers_from_config(ck.model_config)
-    load_checkpoint(path, tok)  # checks the config again and loads weights and statistics
+    fit_checkpoint(ck, tok)  # checks the config again and loads weights and statistics (the file read once)
     return tok.eval()
 
 

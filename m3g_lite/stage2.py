@@ -31,7 +31,7 @@ from .predictor import M3G, PredictorConfig
 from .stage1 import tokenizers_from_checkpoint, tokenizers_from_config
 from .text import WordVectors
 from .tokenizer import PartTokenizers, token_sizes
-from .train import TrainConfig, TrainResult, collate, load_checkpoint, train
+from .train import Checkpoint, TrainConfig, TrainResult, collate, fit_checkpoint, load_checkpoint, train
 
 __all__ = ["PREDICTOR_STEPS", "ABLATIONS", "DEVIATIONS", "ablation_config", "PredictorData", "predictor_data", "TokenCache", "train_predictor",
            "load_or_train_m3g", "m3g_from_checkpoint", "token_accuracy", "majority_accuracy", "scored_tokens", "SPEECH"]
@@ -172,6 +172,10 @@ def train_predictor(data: PredictorData, tokenizers: PartTokenizers, config: Pre
 
 def m3g_from_checkpoint(path) -> M3G:
     """Rebuild the whole M3G bundle (tokenizers, predictor, statistics) from one checkpoint."""
+    return _m3g_and_checkpoint(path)[0]
+
+
+def _m3g_and_checkpoint(path) -> tuple[M3G, Checkpoint]:
     ck = load_checkpoint(path)
     if ck.model_class != "M3G" or not ck.model_config:
         raise DataError(path, "model_class", "an M3G checkpoint (python -m m3g_lite train-predictor)", ck.model_class)
@@ -183,8 +187,8 @@ def m3g_from_checkpoint(path) -> M3G:
     if extra:
         raise DataError(path, "model_config.predictor", "fields this m3g_lite knows", f"unknown {extra}")
     model = M3G(tokenizers_from_config(stored["tokenizers"]), PredictorConfig(**pc))
-    load_checkpoint(path, model)
-    return model.eval()
+    fit_checkpoint(ck, model)  # the file read once: 0.2 s of a fresh `generate` process
+    return model.eval(), ck
 
 
 def load_or_train_m3g(checkpoint, tokenizer_checkpoint, data: PredictorData | None = None,
@@ -194,7 +198,7 @@ def load_or_train_m3g(checkpoint, tokenizer_checkpoint, data: PredictorData | No
     path = Path(checkpoint)
     if path.exists():
         try:
-            model = m3g_from_checkpoint(path)
+            model, ck = _m3g_and_checkpoint(path)
         except DataError as e:
             if data is None:
                 raise
@@ -205,7 +209,7 @@ def load_or_train_m3g(checkpoint, tokenizer_checkpoint, data: PredictorData | No
             diff = [k for k in want if k not in ("parts", "granularities", "codebook_size", "latent_dim", "speakers",
                                                  "vocab_size", "word_dim") and want[k] != have[k]]
             if not diff:
-                print(f"loaded checkpoint {path.name} ({load_checkpoint(path).step} steps)")
+                print(f"loaded checkpoint {path.name} ({ck.step} steps)")
                 return model
             if data is None:
                 raise DataError(path, "config", "the requested PredictorConfig", f"differs in {diff}")

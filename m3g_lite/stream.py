@@ -6,18 +6,20 @@ after the speech it belongs to was heard. The paper has no streaming mode; this 
 from the same trained model, and every choice below is m3g_lite's.
 
 One **step** makes H = 8 new frames (one token of the coarsest series, 2^(G-1) frames). Step k runs the
-predictor on one short window of L frames starting at frame s = 8k::
+predictor on one short window of L = 32 frames starting at frame s = 8k::
 
-    frames   s ........ s+8 ........ s+16 ............... s+L
-    window   | seed (O) |   new (H)  |   context (L - 16)   |
+    frames   s ........ s+8 ........ s+16 ............................ s+32
+    window   | seed (O) |   new (H)  |          context (16)           |
     audio    |  heard   |   heard    | heard for A frames, then silence |
 
 - *seed*: the O = 8 frames already emitted: the predictor's seed frames of Eq. 9, as offline, so each
   step continues the motion the viewer has seen (step 0: ``seed_motion`` or the mean pose of training).
 - *new*: the frames this step emits, cross-faded with what the step before predicted for them in its
   context (ramp (j + 0.5) / H up for this step, down for the last: the offline cross-fade, over H frames).
-- *context*: frames the step predicts provisionally; the next step blends with them. Only the first A
-  of them have audio yet (A = ``lookahead``): the rest are zeros, as offline pads a recording's end.
+- *context*: frames the step predicts provisionally; the next step blends with its first 8. Only the
+  first A of them have audio yet (A = ``lookahead``): the rest are zeros, as offline pads a recording's
+  end. They also keep the new frames away from the window's end, where the motion came out jerky
+  (:class:`StreamConfig` has the measurements).
 
 **Algorithmic latency** (how much future audio a frame waits for): the first new frame of a step, s + 8,
 waits for audio up to frame s + 16 + A, plus the 32 ms the audio features' centred windows reach ahead:
@@ -53,7 +55,7 @@ from .audio import SAMPLE_RATE, frame_features, loudest_db, n_motion_frames
 from .bounds import DECODE_SIGMA as _SIGMA_RANGE
 from .bounds import LOOKAHEAD, SEED, TEMPERATURE
 from .errors import DataError
-from .generate import DEFAULT_TEMPERATURE, _choose_all, _choose_series, _plain_convolutions
+from .generate import DEFAULT_TEMPERATURE, _plain_convolutions
 from .motion import BODY_PARTS, FPS, PART_NAMES, Motion, features_from_parts, part_features
 from .predictor import M3G
 from .smoothing import DECODE_SIGMA, radius, smooth_time
@@ -69,7 +71,12 @@ _ALIGN = 1600  # samples in 3 motion frames = 10 fine frames: a buffer starting 
 @dataclasses.dataclass(frozen=True)
 class StreamConfig:
     lookahead: int = 4     # A: frames of audio past a step's new frames that it waits for (0 .. 16)
-    context: int = 8       # frames a step predicts past its new frames (>= H, >= lookahead; rounded up to H)
+    # Frames a step predicts past its new frames (>= H and >= lookahead; rounded up to whole H). m3g_lite's
+    # choice, measured on the test split at lookahead 4 (3 seeds; Jerk and Accel over the ground truth's):
+    # context 8 put the new frames next to the window's end, and the jerk piled up at every step boundary
+    # (Jerk 1.43, offline 1.31); context 16: Jerk 1.13, Accel 0.88, Sync gap 0.101; context 24: Jerk 1.03,
+    # Accel 0.81 (calmer still), Sync gap 0.081. Compute grows with the window (L = 16 + context).
+    context: int = 16
 
     def __post_init__(self):
         LOOKAHEAD.check("StreamConfig: lookahead (frames)", self.lookahead)
@@ -157,6 +164,7 @@ class Streamer:
         self.speaker = c.speakers[0] if speaker is None else int(speaker)
         model.speaker_index(torch.tensor([self.speaker]))  # an unknown id fails here
         self.gen = torch.Generator().manual_seed(seed) if self.temperature > 0 else None
+        self.noise: dict = {}  # (part, series) -> (first token, (n, K) uniform numbers of the tokens from there)
         self.parts = list(c.parts)
         self.body = [p for p in BODY_PARTS if p in c.parts]
         if seed_motion is not None:
@@ -191,6 +199,26 @@ class Streamer:
 
     # ---- one step ------------------------------------------------------------------------------------
 
+    def _choose(self, part: str, i: int, logits: torch.Tensor, s: int) -> torch.Tensor:
+        """(1, N_i, K) scores of series i for the window starting at frame s -> (1, N_i) tokens, by the policy of
+        :func:`m3g_lite.generate.generate_motion` (argmax at temperature 0 and in the finest series unless
+        ``sample_finest``; else a Gumbel-max sample of softmax(scores / temperature)).
+
+        The random numbers belong to the token's place in the recording, not to the step: a token that two
+        steps both predict (a step's context is the next one's new frames) is drawn with the same numbers
+        both times, so where the two steps' scores agree they pick the same token (m3g_lite's choice; measured
+        on the test split at lookahead 4, 5 seeds: Jerk 1.46 +- 0.05 with fresh numbers per step, 1.42 +- 0.03
+        with these; the step boundaries still carry most of the excess, notebook 06, section 5b)."""
+        if self.temperature <= 0 or (i == 0 and not self.sample_finest):
+            return logits.argmax(-1)
+        first, n = s // 2 ** i, logits.shape[1]  # the window's first token of series i, in the recording
+        base, u = self.noise.get((part, i), (first, logits.new_zeros(0, logits.shape[-1])))
+        u = u[first - base:]  # tokens before this window are never drawn again
+        if len(u) < n:  # draw the places seen for the first time, in order
+            u = torch.cat([u, torch.rand((n - len(u), logits.shape[-1]), generator=self.gen).clamp_(1e-10, 1.0 - 1e-7)])
+        self.noise[(part, i)] = (first, u)
+        return (logits / self.temperature - torch.log(-torch.log(u[:n]))).argmax(-1)  # (1, N_i)
+
     @torch.inference_mode()
     def _step(self, final: bool = False) -> Motion:
         m, c = self.model, self.model.config.predictor
@@ -202,12 +230,12 @@ class Streamer:
         body[0, :O] = self.seed
         batch = {"audio": torch.from_numpy(a)[None], "words": torch.zeros(1, L, dtype=torch.int64),
                  "speaker": torch.tensor([self.speaker]), "hints": m.hints(body, c.seed_frames)}
-        t, gen, fin = self.temperature, self.gen, self.sample_finest
         with _plain_convolutions():  # one short window: PyTorch's plain convolutions (see generate_motion)
             if c.coarse_input == "chosen":
-                toks = m(batch, latents=False, choose=lambda p, i, lg: _choose_series(lg, i, t, gen, fin)).tokens
+                toks = m(batch, latents=False, choose=lambda p, i, lg: self._choose(p, i, lg, s)).tokens
             else:
-                toks = _choose_all(m(batch, latents=False).logits, t, gen, fin)
+                toks = {p: [self._choose(p, i, lg, s) for i, lg in enumerate(lgs)]
+                        for p, lgs in m(batch, latents=False).logits.items()}
             y = {p: m.tokenizers[p].decode(toks[p])[0] for p in self.parts}  # (L, C) each, model side
         first = self.k == 0
         lo = 0 if first else O  # the first step also emits its seed frames (as offline's first window)
@@ -216,6 +244,7 @@ class Streamer:
         for p, yp in y.items():
             z = yp[lo:hi].clone()
             if self.pending is not None:  # cross-fade with the last step's provisional frames
+                # linear, offline's cross-fade (a sin^2 ramp, flat at both ends, measured no smoother: Jerk 1.45 vs 1.46)
                 ramp = (torch.arange(H, dtype=torch.float32) + 0.5) / H  # (H,) 0 -> 1
                 z[:H] = ramp[:, None] * z[:H] + (1 - ramp[:, None]) * self.pending[p][:H]
             new[p] = z

@@ -57,7 +57,7 @@ from .fileio import to_plain as _plain
 from .losses import LossOutput
 
 __all__ = ["TrainConfig", "LossOutput", "TrainResult", "Checkpoint", "train", "evaluate", "collate", "distributed",
-           "epoch_batches", "save_checkpoint", "load_checkpoint", "load_or_train", "FORMAT", "VERSION"]
+           "epoch_batches", "save_checkpoint", "load_checkpoint", "fit_checkpoint", "load_or_train", "FORMAT", "VERSION"]
 
 FORMAT = "m3g_lite.checkpoint"  # marks our files among other torch pickles
 VERSION = 1                     # bump when the payload's keys change meaning
@@ -448,13 +448,21 @@ def load_checkpoint(path: str | Path, model: nn.Module | None = None) -> Checkpo
                     optimizer_state=raw["optimizer_state"], rng_state=raw["rng_state"],
                     extra=raw["extra"], version=int(raw["version"]))
     if model is not None:
-        _check_fits(ck, model)
-        try:
-            model.load_state_dict(ck.model_state)
-        except RuntimeError as e:
-            raise DataError(path, "model_state", f"the parameters of {type(model).__name__}",
-                            str(e).splitlines()[-1].strip()[:300]) from e
+        fit_checkpoint(ck, model)
     return ck
+
+
+def fit_checkpoint(ck: Checkpoint, model: nn.Module) -> nn.Module:
+    """Check that a checkpoint already read fits ``model`` and load its weights into it (what
+    ``load_checkpoint(path, model)`` does after reading; a caller that needs the stored config first to
+    build the model reads the file once, not twice)."""
+    _check_fits(ck, model)
+    try:
+        model.load_state_dict(ck.model_state)
+    except RuntimeError as e:
+        raise DataError(ck.path, "model_state", f"the parameters of {type(model).__name__}",
+                        str(e).splitlines()[-1].strip()[:300]) from e
+    return model
 
 
 def _check_fits(ck: Checkpoint, model: nn.Module) -> None:

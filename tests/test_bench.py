@@ -71,3 +71,29 @@ def test_cold_cli_times_the_shell_command_against_a_bare_torch_import():
     assert f["cold_cli_s"] > 0 and f["torch_import_s"] > 0
     assert abs(f["cold_cli_over_torch_import"] - f["cold_cli_s"] / f["torch_import_s"]) < 0.02  # (of the unrounded)
     assert HEADLINES["generate"] == ("realtime_factor", ">= 300")
+
+
+def test_bench_stream_reports_latency_and_compute_per_chunk_idle_and_busy():
+    from m3g_lite.bench import bench_stream
+
+    f = bench_stream(seconds=3.0)
+    assert f["latency_s"] == round((8 + f["lookahead_frames"]) / 30 + 0.032, 3)
+    assert f["latency_s"] <= f["measured_latency_s"] <= f["latency_s"] + f["chunk_s"] + 1e-9
+    for load in (0, 1):
+        for threads in (1, 2):
+            key = f"load{load}.threads{threads}"
+            assert 0 < f[f"{key}.chunk_ms_median"] <= f[f"{key}.chunk_ms_p95"] <= f[f"{key}.chunk_ms_max"]
+            assert f[f"{key}.realtime_factor"] > 0
+    assert f["chunk_ms_p95"] == f["load0.threads1.chunk_ms_p95"]
+    assert f["busy_over_idle_p95"] == round(f["load1.threads1.chunk_ms_p95"] / f["chunk_ms_p95"], 2)
+    assert HEADLINES["stream"][0] == "chunk_ms_p95"
+
+
+def test_generate_worker_times_each_stage():
+    from m3g_lite.bench import generate_worker
+
+    f = generate_worker(2.0, 1, 1)
+    stages = [f[f"stage_{k}_s"] for k in ("features", "windows", "decode", "write")]
+    assert all(s > 0 for s in stages)
+    assert sum(stages) <= f["wall_s"] * 3  # the same work as one call, timed in its parts (a noisy machine)
+    assert f["windows"] == 1 and f["peak_rss_mb"] > 0

@@ -25,11 +25,13 @@
 # - measure the shipped model: token accuracy per part and granularity against a baseline that
 #   knows no audio;
 # - generate full-body motion for held-out speech, window by window, and check it: seams, energy,
-#   root drift over a minute.
+#   root drift over a minute;
+# - stream it: audio in 100 ms chunks, motion out 0.43 s behind the speech, and measure what that costs.
 #
 # **Modules explained:** `m3g_lite.predictor` (`TokenPredictor`, `M3G`), `m3g_lite.attention`
 # (`SAN`, `TCAT`), `m3g_lite.fusion`, `m3g_lite.stage2` (data, training, token accuracy),
-# `m3g_lite.generate` (windowed generation, `python -m m3g_lite generate`), `m3g_lite.predictor_map` (the map).
+# `m3g_lite.generate` (windowed generation, `python -m m3g_lite generate`), `m3g_lite.stream` and
+# `m3g_lite.stream_quality` (streaming, `generate --stream`), `m3g_lite.predictor_map` (the map).
 #
 # Stage 2 of M3G: the tokenizers of notebooks 03-04 are frozen; the predictor learns to produce
 # their tokens from speech.
@@ -382,6 +384,129 @@ show_animation([clip.motion.slice(0, 240), gen.motion.slice(0, 240)], labels=["g
 # ```
 #
 # `out.npz` has BEAT2's keys and shapes, so the SMPL-X Blender add-on opens it.
+
+# %% [markdown]
+# ## 5b. Streaming: motion while the speech is still arriving
+#
+# Everything above reads the whole recording before the first frame comes out. A talking avatar or a
+# video call cannot wait for the end of the sentence: each frame has to come out a bounded time after
+# the speech it belongs to was heard. The paper has no streaming mode. `m3g_lite.stream` is
+# m3g_lite's, built from the same trained model, and each choice in it is named where it is made.
+#
+# Audio arrives in chunks (here 100 ms). One **step** makes the next 8 frames (one token of the
+# coarsest series) from a short window of 32 frames:
+#
+# ```
+# frames   s ........ s+8 ........ s+16 ............................ s+32
+# window   | seed (8) |   new (8)  |          context (16)           |
+# audio    |  heard   |   heard    | heard for A frames, then silence |
+# ```
+#
+# - the **seed** is the 8 frames already shown: the predictor's seed frames of Eq. 9, as offline;
+# - the **new** frames come out, cross-faded with what the step before predicted for them;
+# - the **context** is predicted provisionally. Only its first A frames (the *lookahead*) have been
+#   heard yet; the rest is silence, as at the end of a recording offline.
+#
+# So the first new frame of a step waits for 8 + A frames of audio after its own start, plus the
+# 32 ms that the audio features' analysis windows reach ahead: with A = 4, **(8 + 4) / 30 s + 0.032 s
+# = 0.432 s**. That is the *algorithmic latency*, fixed by the design. The wait for a chunk to
+# arrive (up to 100 ms) and the compute come on top of it. The features arrive with the audio too.
+# The only difference from offline's is the onset's 80 dB floor, which is measured from the loudest
+# sound heard *so far* (`StreamFeatures`; tests/test_stream.py shows the features are bit for bit
+# offline's when the floor is known ahead). Here the held-out clip of section 5 goes through it,
+# 100 ms at a time, from audio alone: live speech comes without its words.
+
+# %%
+from m3g_lite.audio import SAMPLE_RATE, load_audio
+from m3g_lite.stream import CHUNK_S, Streamer
+
+samples = load_audio(paths.wav).samples
+streamer = Streamer(m3g, speaker=clip.speaker, seed=0)  # lookahead 4 frames (StreamConfig)
+chunk = int(CHUNK_S * SAMPLE_RATE)
+released = []
+for a in range(0, len(samples), chunk):
+    new = streamer.push(samples[a:a + chunk])  # the frames this chunk made final, or None
+    released.append(0 if new is None else len(new))
+streamer.finish()
+live = streamer.motion()
+print(f"{len(samples) / SAMPLE_RATE:.1f} s of speech in {len(released)} chunks of {CHUNK_S * 1000:.0f} ms -> "
+      f"{len(live)} frames in {streamer.k} steps")
+print(f"chunks that released frames: {sum(n > 0 for n in released)} of {len(released)}; "
+      f"frames released at a time: {sorted(set(n for n in released if n))}")
+lat = streamer.measured_latency_s()  # per frame: audio heard when it came out, minus the frame's own time
+print(f"algorithmic latency {streamer.latency_s:.3f} s; measured per frame, with the chunks' own wait: "
+      f"{lat[16:].min():.3f} to {lat[16:].max():.3f} s (the first 16 frames, once, up to {lat[:16].max():.3f} s)")
+offline = generate_motion(m3g, inputs.audio, None, speaker=clip.speaker, seed=0)  # the same clip, offline, audio only
+
+# %% [markdown]
+# And what it costs to compute, per chunk (a timing, so it changes from run to run). The course runs on 2
+# threads. `generate --stream` uses 1 thread, which runs one short window faster
+# (`python -m m3g_lite bench stream` measures both, idle and with one core taken):
+
+# %%
+# NBVAL_IGNORE_OUTPUT
+ms = np.array(streamer.compute_ms)
+print(f"compute per 100 ms chunk: median {np.median(ms):.1f} ms, 95th percentile {np.percentile(ms, 95):.1f} ms, "
+      f"max {ms.max():.1f} ms; per step {np.median(streamer.steps_ms):.1f} ms ({torch.get_num_threads()} threads)")
+
+# %%
+fig, (a0, a1) = plt.subplots(1, 2, figsize=(11, 3.2), gridspec_kw={"width_ratios": [1, 2]}, layout="constrained")
+tt = np.arange(len(lat)) / 30
+a0.plot(tt, lat, lw=0.8)
+a0.axhline(streamer.latency_s, color="k", ls="--", lw=0.8, label=f"algorithmic {streamer.latency_s:.3f} s")
+a0.set(xlabel="frame time (s)", ylabel="s", title="how long each frame waited for audio", xlim=(0, 6))
+a0.legend(fontsize=8)
+v_live, v_off, v_true = (joint_speed(m.joints())[:, wrist] for m in (live, offline.motion, clip.motion))
+a1.plot(tt[:len(v_true)], v_true, lw=0.8, label="ground truth")
+a1.plot(tt[:len(v_off)], v_off, lw=0.8, label="offline (audio only)")
+a1.plot(tt[:len(v_live)], v_live, lw=0.8, label="streamed, lookahead 4")
+a1.set(xlabel="time (s)", ylabel="m/s", title="right-wrist speed")
+a1.legend(loc="upper right", fontsize=8)
+plt.show()
+print(f"right-wrist speed: ground truth {v_true.mean():.2f}, offline {v_off.mean():.2f}, streamed {v_live.mean():.2f} m/s")
+
+# %% [markdown]
+# *Takeaway:* left, each frame's wait is a saw-tooth: a step releases 8 frames at once, so the first of them has
+# waited the longest, and the 100 ms chunks add their own steps. Its top sits at the algorithmic latency plus
+# part of a chunk, never above 0.5 s after the start-up. Right, the streamed wrist moves in bursts too, but
+# more slowly than the offline one (the printed means): streaming makes a calmer speaker, which the table
+# below measures on every clip. One clip and one seed cannot say whether it follows the speech as well;
+# the table can.
+#
+# **Streaming against offline, on every test clip and 5 seeds** (`python scripts/stream_quality.py` wrote
+# `results/stream_quality.jsonl`, in about 5 minutes). Every row generates from audio alone, seeded by the clip's
+# first frames. The columns that can see what streaming might break are the paired Sync gap (does each motion
+# follow *its own* speech more than the others'? notebook 07, section 5) and Accel and Jerk (the ground truth's
+# = 1: does stepping every 8 frames add jitter?). The floors: the ground truth, and offline generation driven by
+# *another* clip's speech, whose Sync gap is what motion unrelated to its speech gets.
+
+# %%
+from m3g_lite.fileio import read_jsonl
+from m3g_lite.stream_quality import RESULTS, format_stream_quality, paired_difference, summarize_stream_quality
+
+rows = read_jsonl(Path("..") / RESULTS)
+print(format_stream_quality(summarize_stream_quality(rows)))
+print()
+for m in ("stream A=0", "stream A=4", "stream A=8", "stream A=4, floor known"):
+    d, f = paired_difference(rows, m), paired_difference(rows, m, base="offline, other speech")
+    print(f"{m:>24}: Sync gap {d['mean']:+.3f} against offline ({d['above']}/{d['n']} clip x seed pairs above, "
+          f"p = {d['p']:.3f}); {f['mean']:+.3f} against the floor (p = {f['p']:.3f})")
+
+# %% [markdown]
+# *Takeaway:* with 4 frames of lookahead (0.43 s of latency) the streamed motion still follows its own
+# speech. Its Sync gap (0.108 ± 0.026 over seeds) is well above the floor, motion driven by other speech
+# (0.026; paired over the 20 clip x seed pairs, p = 0.002). It is not measurably below offline
+# generation's (0.128; 9 of 20 pairs above offline, p = 0.21). Five seeds of four clips cannot tell the
+# two apart, which is not the same as showing they are equal. Without lookahead (A = 0) the gap falls to
+# the floor (p = 0.35 against it): each step hears the frames it emits, but not what comes just after
+# them (question Q4). A = 8 gives 0.115, for 0.13 s more latency (0.565 s, over a 0.5 s budget).
+# The streamed motion is calmer than offline's: Diversity 2.1 against 2.9, and acceleration 0.88 and jerk
+# 1.13 of the ground truth's, against 1.06 and 1.31. Diversity and acceleration rise with the lookahead
+# (A = 0, 4, 8: 1.1, 2.1, 2.4 and 0.74, 0.88, 0.94), as one would expect if the silence at the end of
+# every window holds each step back. Knowing the loudness floor ahead changes nothing measurable (0.101
+# against 0.108): the one way the live features differ from offline's does not matter here. (A first
+# version predicted only 8 frames past the new ones. Its jerk piled up at every step boundary, 1.43 of
+# the ground truth's; `StreamConfig` has the measurements that set the 16.)
 #
 # ## 6. The ablation switches (the paper's Table 3)
 #
@@ -521,6 +646,9 @@ Image(filename=str(NOTEBOOKS / "figures" / "06_blender_still.png"), width=300)
 #   frequent token; the silence and mismatched-speech baselines say that the face's tokens follow
 #   this speech and the body's mostly follow *that* someone speaks. Whether the body moves at the
 #   right moments is for a paired metric: notebook 07, section 5.
+# - Streaming (m3g_lite's, not the paper's) runs one 32-frame window per 8 frames with 4 frames of
+#   lookahead: 0.43 s of algorithmic latency and a few tens of ms of compute per 100 ms chunk. What it
+#   costs against offline generation is in section 5b's table.
 # - Any motion leaves the course as BVH (`export`, `generate --bvh`), which Blender's own importer
 #   reads within 1 mm of the course's forward kinematics (section 8).
 #
@@ -557,6 +685,9 @@ Image(filename=str(NOTEBOOKS / "figures" / "06_blender_still.png"), width=300)
 # - **Q3.** After exercise 4: the temperature that matches the data's speed makes the wrists jerkier
 #   than the data's. Why do speed and jerkiness move together under temperature, and which knob of
 #   generation could separate them (notebook 07, section 5b)?
+# - **Q4.** Section 5b's table: at lookahead 0 the streamed motion follows its speech far less (its Sync
+#   gap falls towards the floor), although each step hears all the frames it emits. What does a gesture
+#   need from the speech *after* a frame, and why can the model not guess it?
 
 # %% [markdown]
 # <!-- instructor only: the student edition leaves this cell out -->
@@ -582,6 +713,14 @@ Image(filename=str(NOTEBOOKS / "figures" / "06_blender_still.png"), width=300)
 #    widens the acceleration falls faster than the speed (notebook 07, section 5b, measures both). The
 #    two knobs together trade speed against jitter; whether one pair of values matches the data on both
 #    is a measurement worth making in class (notebook 07's exercise 4 fits the filter alone).
+#
+# **Q4.** Without lookahead the step still hears its own 8 new frames, yet its motion follows the speech
+#    much less. An onset is a *rise*, and a gesture's stroke lands on it: to place the stroke the model needs
+#    the frames just after it, which at A = 0 are silence in the window. The coarse tokens span 8 frames, so
+#    one token's choice needs the speech to its end and a little past it (the decoder's reach). The
+#    lookahead buys that at 1/30 s of latency a frame; the table shows how much of the Sync gap comes back.
+#    A longer window helps only with what the model can hear, which is why the context past the lookahead
+#    is silence, not a guess.
 
 # %% [markdown]
 # ## Checked exercises
