@@ -369,13 +369,14 @@ def generate_worker(seconds: float, repeats: int, threads: int) -> dict:
         t0 = time.perf_counter()
         gen, _ = generate_file(wav, out, model=model)
         first = time.perf_counter() - t0
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # one call, as the command makes it
         times, model_s = [], []
         for _ in range(repeats):
+            del gen  # not two results alive at once
             t0 = time.perf_counter()
             gen, _ = generate_file(wav, out, model=model)
             times.append(time.perf_counter() - t0)
             model_s.append(gen.seconds)
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # before the stage runs below add theirs
         stages: dict[str, list[float]] = {"features": [], "windows": [], "decode": [], "write": []}
         for _ in range(repeats):  # generate_file's three steps, each timed (the same calls)
             t0 = time.perf_counter()

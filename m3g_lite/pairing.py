@@ -143,7 +143,13 @@ def shift_test(speed: np.ndarray, onset: np.ndarray, min_shift: int = int(MIN_SH
         raise ValueError(f"shift_test: a clip of {T} frames has no circular shift of at least {min_shift} "
                          f"frames each way (needs {2 * min_shift} frames)")
     r = _corr(speed, onset)
-    null = np.array([_corr(speed, np.roll(onset, s)) for s in shifts])
+    # every circular shift at once: sum_t a[t] b[t - s] is the circular cross-correlation of the centred
+    # signals, one FFT each (a shift changes neither mean nor spread); np.roll and _corr per shift gave the
+    # same numbers to 1e-16 and took 1.7 s for 10 minutes of motion
+    a, b = speed - speed.mean(), onset - onset.mean()
+    d = np.sqrt((a * a).sum() * (b * b).sum())
+    cross = np.fft.irfft(np.fft.rfft(a) * np.conj(np.fft.rfft(b)), n=T)  # (T,) cross[s] = sum_t a[t] b[t - s]
+    null = cross[shifts] / d if d > 0 else np.zeros(shifts.size)
     return ShiftTest(r, null, float((1 + (null >= r).sum()) / (1 + null.size)), float(np.percentile(null, 95)))
 
 

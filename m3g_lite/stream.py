@@ -176,7 +176,8 @@ class Streamer:
         self.seed = s  # (O, 319) the seed frames of the next step, model side
         self.start_trans = None if start_trans is None else torch.as_tensor(np.asarray(start_trans, np.float32))
         self.features = StreamFeatures(loudest_db)
-        self.audio = np.zeros((0, 5), np.float32)  # (T_heard, 5) final feature frames so far
+        self.audio = np.zeros((0, 5), np.float32)  # (n, 5) final feature frames from frame audio_start on
+        self.audio_start = 0
         self.k = 0            # steps run
         self.emitted = 0      # frames emitted
         self.pending = None   # {part: (ctx, C)} the last step's provisional context, model side
@@ -207,8 +208,9 @@ class Streamer:
         The random numbers belong to the token's place in the recording, not to the step: a token that two
         steps both predict (a step's context is the next one's new frames) is drawn with the same numbers
         both times, so where the two steps' scores agree they pick the same token (m3g_lite's choice; measured
-        on the test split at lookahead 4, 5 seeds: Jerk 1.46 +- 0.05 with fresh numbers per step, 1.42 +- 0.03
-        with these; the step boundaries still carry most of the excess, notebook 06, section 5b)."""
+        on the test split with 8 frames of context, lookahead 4, 5 seeds: Jerk 1.46 +- 0.05 with fresh numbers
+        per step, 1.42 +- 0.03 with these; the step boundaries still carried most of the excess, which the 16
+        frames of context then removed, see :class:`StreamConfig`)."""
         if self.temperature <= 0 or (i == 0 and not self.sample_finest):
             return logits.argmax(-1)
         first, n = s // 2 ** i, logits.shape[1]  # the window's first token of series i, in the recording
@@ -224,7 +226,8 @@ class Streamer:
         m, c = self.model, self.model.config.predictor
         s, O, H, L = self.k * self.H, self.O, self.H, self.L
         a = np.zeros((L, 5), np.float32)  # audio past the lookahead: zeros, as offline pads the end
-        heard = self.audio[s:s + O + H + self.A]  # exactly A frames past the new ones, however large the chunks
+        w0 = s - self.audio_start
+        heard = self.audio[w0:w0 + O + H + self.A]  # exactly A frames past the new ones, however large the chunks
         a[:len(heard)] = heard
         body = torch.zeros(1, L, self.seed.shape[-1])
         body[0, :O] = self.seed
@@ -244,7 +247,8 @@ class Streamer:
         for p, yp in y.items():
             z = yp[lo:hi].clone()
             if self.pending is not None:  # cross-fade with the last step's provisional frames
-                # linear, offline's cross-fade (a sin^2 ramp, flat at both ends, measured no smoother: Jerk 1.45 vs 1.46)
+                # linear, offline's cross-fade (a sin^2 ramp, flat at both ends, measured no smoother with 8 frames
+                # of context: Jerk 1.45 against 1.46, 5 seeds)
                 ramp = (torch.arange(H, dtype=torch.float32) + 0.5) / H  # (H,) 0 -> 1
                 z[:H] = ramp[:, None] * z[:H] + (1 - ramp[:, None]) * self.pending[p][:H]
             new[p] = z
@@ -252,6 +256,8 @@ class Streamer:
         if self.body:  # the next step's seed: the last O frames emitted, before the low-pass (as offline)
             self.seed = torch.cat([self.seed, torch.cat([new[p] for p in self.body], dim=-1)])[-O:]
         self.k += 1
+        keep = self.k * H - self.audio_start  # feature frames before the next window are never read again
+        self.audio, self.audio_start = self.audio[keep:], self.audio_start + keep
         return self._emit(new, {p: yp[hi:] for p, yp in y.items()})
 
     def _emit(self, new: dict, ahead: dict) -> Motion:
@@ -288,7 +294,7 @@ class Streamer:
 
     def _ready(self) -> bool:
         """Step k can run once the audio reaches frame 8k + O + H + A (its new frames and A more)."""
-        return len(self.audio) >= self.k * self.H + self.O + self.H + self.A
+        return self.audio_start + len(self.audio) >= self.k * self.H + self.O + self.H + self.A
 
     def push(self, samples: np.ndarray) -> Motion | None:
         """Audio (16 kHz, float in [-1, 1]) that just arrived -> the frames it made final (None if none)."""
@@ -306,7 +312,7 @@ class Streamer:
     def finish(self) -> Motion | None:
         """The end of the recording: the frames left (the recording's length in all, as offline)."""
         self.audio = np.concatenate([self.audio, self.features.finish()])
-        T = len(self.audio)
+        T = self.audio_start + len(self.audio)  # the recording's frames
         if T < self.H:
             raise DataError(None, "audio", f"at least {self.H} frames ({self.H / FPS:.2f} s) of speech", f"{T} frames")
         before, out = self.emitted, []

@@ -55,7 +55,7 @@ def _stream(args) -> int:
                if len(motion) > 16 else None, "chunks": len(ms), "chunk_compute_ms_median": round(float(np.median(ms)), 1),
                "chunk_compute_ms_p95": round(float(np.percentile(ms, 95)), 1), "chunk_compute_ms_max": round(float(ms.max()), 1),
                "total_seconds": round(time.perf_counter() - t0, 2), "drift_end_m": round(d["end_m"], 3),
-               **_synchrony(motion, st.audio)}
+               **_synchrony(motion, samples)}  # afterwards, over the whole recording (offline features)
     if args.json:
         print(json.dumps(figures))
         return 0
