@@ -46,3 +46,26 @@ def configure_environment() -> None:
         os.environ.setdefault(key, str(value))
     for key in ("NUMBA_CACHE_DIR", "MPLCONFIGDIR", "PYVISTA_USERDATA_PATH"):
         Path(os.environ[key]).mkdir(parents=True, exist_ok=True)
+
+
+def release_memory() -> None:
+    """Hand the memory Python and torch have freed back to the operating system, where glibc allows it
+    (``malloc_trim``; a no-op elsewhere). glibc keeps freed blocks of up to 32 MB for reuse, and how much
+    it keeps depends on which thread freed them last: 10 minutes through ``generate`` peaked at 505 MB in
+    some runs and 610-700 MB in others, the same command. Called between generation's phases, it keeps the
+    peak at the lower figure (``bench generate``); it costs a few milliseconds."""
+    global _LIBC
+    if _LIBC is None:
+        import ctypes
+        import ctypes.util
+
+        try:
+            _LIBC = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6") if sys.platform.startswith("linux") else False
+            _LIBC.malloc_trim  # glibc only (musl has none)
+        except (OSError, AttributeError):
+            _LIBC = False
+    if _LIBC:
+        _LIBC.malloc_trim(0)
+
+
+_LIBC = None  # the C library once loaded, False where malloc_trim is not available

@@ -47,6 +47,7 @@ import threadpoolctl
 import torch
 
 from .bounds import DECODE_SIGMA as _SIGMA_RANGE
+from ._env import release_memory
 from .bounds import SEED, TEMPERATURE
 from .errors import DataError
 from .motion import BODY_PARTS, FPS, Motion
@@ -249,6 +250,8 @@ def generate_motion(model: M3G, audio: np.ndarray, words: np.ndarray | None = No
     # 76 ms). Hence plain convolutions for the loop only, and at most 8 chains.
     with _plain_convolutions():
         tokens, alpha_f, alpha_b, window_tokens, decoded = _windows(model, run, first_seed, n_win, chains, O, G, T)
+    if n_win > DECODE_BATCH:  # a long recording: what the window loop freed goes back before decoding starts
+        release_memory()
     t1 = time.perf_counter()
     motion = _crossfade_decode(model, window_tokens, S, O, start_trans, decoded, decode_sigma).slice(0, T)
     crop = {p: [q[:n].numpy() for q, n in zip(qs, token_lengths(T, G))] for p, qs in tokens.items()}
@@ -354,15 +357,31 @@ def _windows(model: M3G, run, first_seed: torch.Tensor, n_win: int, chains: int 
     per = -(-n_win // n_chains)
     starts = list(range(0, n_win, per))  # first window of each chain
     results: list = [None] * n_win
+    buffers: dict = {}  # what every window keeps, in one block per kind: small tensors kept from each batch
+    # would pin the allocator's memory between the batch's freed temporaries (+90 MB for 10 minutes)
+
+    def keep(k: int, res: tuple) -> tuple:
+        """Window k's (tokens, seed, alpha_face, alpha_body, decoded parts), copied into the blocks."""
+        toks, nxt, af, ab, dec = res
+        if not buffers:
+            buffers.update({"seed": nxt.new_empty(n_win, *nxt.shape), "af": af.new_empty(n_win, *af.shape),
+                            "ab": ab.new_empty(n_win, *ab.shape)},
+                           **{f"dec/{p}": y.new_empty(n_win, *y.shape) for p, y in dec.items()})
+        for name, x in (("seed", nxt), ("af", af), ("ab", ab), *((f"dec/{p}", y) for p, y in dec.items())):
+            buffers[name][k] = x
+        return ({p: [q.clone() for q in qs] for p, qs in toks.items()}, buffers["seed"][k], buffers["af"][k],
+                buffers["ab"][k], {p: buffers[f"dec/{p}"][k] for p in dec})
+
     seeds = {k: first_seed for k in starts}
     for r in range(per):  # all chains advance one window per step
         ks = [k + r for k in starts if k + r < min(k + per, n_win)]
         for k, res in zip(ks, run(ks, torch.stack([seeds[k] for k in ks]))):
-            results[k], seeds[k + 1] = res, res[1]
+            results[k] = keep(k, res)
+            seeds[k + 1] = results[k][1]
     fix = starts[1:]
     if fix:  # chain starts again, now seeded by the end of the chain before
         for k, res in zip(fix, run(fix, torch.stack([results[k - 1][1] for k in fix]))):
-            results[k] = res
+            results[k] = keep(k, res)
 
     tokens = {p: [torch.cat([results[k][0][p][i][(0 if k == 0 else O) // 2 ** i:] for k in range(n_win)])
                   for i in range(G)] for p in c.parts}  # G x (Tp / 2^i,): the frames each window adds
@@ -387,7 +406,8 @@ def _crossfade_decode(model: M3G, window_tokens: list[dict], S: int, O: int, sta
     down by the same amount, so the weights sum to 1 everywhere. Blending happens on the
     decoders' model-side outputs (Rot6D, normalised channels, x/z velocity), before the
     translation is integrated over the whole clip. ``decoded``: per window {part: (L, C)} outputs
-    already computed (the window loop decodes the body parts for its seeds); the rest are decoded here.
+    already computed (the window loop decodes the body parts for its seeds), emptied part by part as they
+    are blended; the rest are decoded here.
     ``sigma``: the low-pass of :mod:`m3g_lite.smoothing`, over the whole clip after the cross-fade.
     """
     n_win = len(window_tokens)
@@ -410,6 +430,9 @@ def _crossfade_decode(model: M3G, window_tokens: list[dict], S: int, O: int, sta
                 full = y[0].new_zeros(O + n_win * S, y[0].shape[-1])
             for k, yk in enumerate(y, start=a):
                 full[k * S:k * S + L] += w[k, :, None] * yk
+        if decoded is not None:  # blended: the windows' copies go back (26 MB for 10 minutes)
+            for d in decoded:
+                d.pop(p, None)
         outputs[p] = full
     return model.tokenizers.motion_from_model(outputs, start_trans, sigma=sigma)
 

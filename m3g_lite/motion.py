@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._env import release_memory
 from .errors import DataError
 from .fileio import atomic_write
 from .rotations import axis_angle_to_rot6d, rot6d_to_axis_angle, matrix_to_quaternion, quaternion_to_axis_angle, axis_angle_to_matrix
@@ -200,8 +201,12 @@ class Motion:
         T, C = len(self), _CHUNK
         if T <= C:
             return forward_kinematics(self.poses.astype(np.float64), self.trans, rest_joints=rest_joints)
-        return np.concatenate([forward_kinematics(self.poses[a:a + C].astype(np.float64), self.trans[a:a + C],
-                                                  rest_joints=rest_joints) for a in range(0, T, C)])
+        out = np.empty((T, NUM_JOINTS, 3), np.float64)  # filled in place: no second copy of a long clip's joints
+        for a in range(0, T, C):
+            out[a:a + C] = forward_kinematics(self.poses[a:a + C].astype(np.float64), self.trans[a:a + C],
+                                              rest_joints=rest_joints)
+            release_memory()  # each chunk's intermediates go back before the next one's (see m3g_lite._env)
+        return out
 
     def foot_contacts(self, joints: np.ndarray | None = None) -> np.ndarray:
         """(T, 4) float32 in {0, 1}: L ankle, R ankle, L foot, R foot (as EMAGE's labels).

@@ -53,6 +53,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ._env import release_memory
 from .bounds import GRANULARITIES
 from .losses import LossOutput, geodesic_loss
 from .losses import weighted_l1 as _l1  # the name bench.profile_tokenizer times
@@ -596,6 +597,8 @@ class PartTokenizers(nn.Module):
             rest = part_features(_rest_features(b - a)) if need_rest else {}
             parts = {p: out[p] if p in out else np.asarray(fill[p][a:b] if p in fill else rest[p]) for p in PART_NAMES}
             pieces.append(Motion.from_features(features_from_parts(parts)))
+            if T > _CHUNK:  # a long clip: each chunk's intermediates go back before the next one's
+                release_memory()
         kw = {} if betas is None else {"betas": betas}
         return Motion(poses=np.concatenate([m.poses for m in pieces]), expressions=np.concatenate(
             [m.expressions for m in pieces]), trans=np.concatenate([m.trans for m in pieces]), **kw)

@@ -347,3 +347,11 @@ def test_motion_from_model_in_chunks_equals_one_pass(model, monkeypatch, sigma):
     whole = model.tokenizers.motion_from_model(outputs, start, sigma=sigma)
     for f in ("poses", "expressions", "trans"):
         assert np.array_equal(getattr(chunked, f), getattr(whole, f)), f
+
+
+def test_release_memory_is_safe_to_call_anywhere():
+    from m3g_lite import _env
+
+    _env.release_memory()
+    _env.release_memory()  # the C library is looked up once
+    assert _env._LIBC is not None  # decided: the library, or False where there is no malloc_trim
