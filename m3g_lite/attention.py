@@ -32,6 +32,7 @@ Shapes: B batch, T frames (or tokens), S memory length, H width, G granularities
 """
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 
@@ -39,7 +40,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-__all__ = ["Attention", "sinusoidal", "token_times", "MultiGranularPositions", "EncoderBlock", "DecoderBlock", "SAN", "TCAT"]
+__all__ = ["Attention", "sinusoidal", "token_times", "token_positions", "MultiGranularPositions", "EncoderBlock", "DecoderBlock", "SAN", "TCAT"]
 
 
 def sinusoidal(times: torch.Tensor, width: int) -> torch.Tensor:
@@ -55,6 +56,20 @@ def sinusoidal(times: torch.Tensor, width: int) -> torch.Tensor:
     if width % 2:
         out = torch.cat([out, out.new_zeros(len(times), 1)], dim=-1)
     return out
+
+
+@functools.lru_cache(maxsize=128)
+def _positions(n_tokens: int, size: int, width: int, device: str) -> torch.Tensor:
+    """``sinusoidal(token_times(n_tokens, size), width)``, computed once per shape: a forward pass asks for the
+    same few (generation: 125 calls a minute of speech, 3 % of its time). Made outside inference mode and
+    without grad, so the same tensor serves generation and training alike."""
+    with torch.inference_mode(False), torch.no_grad():
+        return sinusoidal(token_times(n_tokens, size, device), width)
+
+
+def token_positions(n_tokens: int, size: int, width: int, device=None) -> torch.Tensor:
+    """(N, H) the time encoding of a series of ``n_tokens`` tokens of ``size`` frames (read-only, cached)."""
+    return _positions(n_tokens, size, width, str(torch.device(device or "cpu")))
 
 
 def token_times(n_tokens: int, size: int, device=None) -> torch.Tensor:
@@ -78,7 +93,7 @@ class MultiGranularPositions(nn.Module):
     def forward(self, series: Sequence[torch.Tensor]) -> torch.Tensor:
         out = []
         for i, s in enumerate(series):  # s (B, N_i, H)
-            pos = sinusoidal(token_times(s.shape[1], 2 ** i, s.device), self.width)  # (N_i, H)
+            pos = token_positions(s.shape[1], 2 ** i, self.width, s.device)  # (N_i, H)
             out.append(s + pos[None] + self.level.weight[i])
         return torch.cat(out, dim=1)  # (B, sum N_i, H)
 

@@ -57,7 +57,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .attention import SAN, TCAT, MultiGranularPositions, sinusoidal
+from .attention import SAN, TCAT, MultiGranularPositions, token_positions
 from .audio import AUDIO_DIMS  # PredictorConfig.audio_dim: onset and amplitude, + the band energies
 from .errors import DataError
 from .fileio import to_plain
@@ -325,7 +325,7 @@ class TokenPredictor(nn.Module):
         lengths = token_lengths(T, c.granularities)  # N_i = ceil(T / 2^i)
         audio, words, hints = self._pad(audio, "edge"), self._pad(words, "zero"), self._pad(hints, "zero")
         Tp = audio.shape[1]
-        pos = sinusoidal(torch.arange(Tp, device=audio.device), c.width)[None]  # (1, T', h) p_t
+        pos = token_positions(Tp, 1, c.width, audio.device)[None]  # (1, T', h) p_t: frame t's encoding, cached
         p_f = self.speaker(speaker)[:, None].expand(-1, Tp, -1)  # (B, T', d) speaker embedding per frame
 
         face = self.fusion_face(audio, words)  # Eq. 8 -> f_face (B, T', d)

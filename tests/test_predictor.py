@@ -344,3 +344,16 @@ def test_generated_seeds_come_from_the_window_before_in_training_only():
     assert torch.equal(off.inputs(batch)["hints"], off.hints(off.body_features(batch["features"]), O))
     with pytest.raises(ValueError, match="generated_seeds"):
         PredictorConfig(generated_seeds=-0.1)
+
+
+def test_cached_positions_serve_generation_then_training():
+    """The time encodings are cached; one made during generation (inference mode) must still train."""
+    from m3g_lite.attention import _positions, sinusoidal, token_positions, token_times
+
+    _positions.cache_clear()
+    with torch.inference_mode():
+        first = token_positions(24, 2, 16)
+    assert torch.equal(first, sinusoidal(token_times(24, 2), 16))
+    x = torch.randn(1, 24, 16, requires_grad=True)
+    (x + token_positions(24, 2, 16)[None]).square().sum().backward()  # no "inference tensor" error
+    assert x.grad is not None and token_positions(24, 2, 16) is first
