@@ -433,6 +433,10 @@ def bench_generate(threads: int = 2, seconds: float = 60.0, long_seconds: float 
         if run.returncode:
             raise RuntimeError(f"bench generate ({length} s) failed:\n{run.stderr[-2000:]}")
         figures.update({prefix + k: v for k, v in json.loads(run.stdout.strip().splitlines()[-1]).items()})
+    # memory against length, both measured above: what 10 minutes add over 1, per extra minute
+    figures["long_peak_over_peak"] = round(figures["long_peak_rss_mb"] / figures["peak_rss_mb"], 2)
+    figures["peak_mb_per_extra_minute"] = round((figures["long_peak_rss_mb"] - figures["peak_rss_mb"])
+                                                / ((long_seconds - seconds) / 60), 1)
     figures.update(cold_cli(seconds))
     from .stage2 import predictor_data, step_profile, m3g_from_checkpoint
     from .train import collate
@@ -476,7 +480,8 @@ def bench_stream(seconds: float = 60.0, chunk_s: float = 0.1) -> dict:
     (:func:`m3g_lite.stream.stream_motion`), at 1 and 2 torch threads, on the idle machine and with one core
     taken by another process (:data:`_HOG`). Figures: the algorithmic latency (stated, and measured per
     frame with the chunks' own wait), the compute per chunk (median, p95, max; target p95 <= 50 ms for
-    100 ms chunks) and per step, and the stream's speed against real time."""
+    100 ms chunks) and per step, and the stream's speed against real time and against offline generation
+    of the same speech in the same run (a stream runs one window per 8 frames, offline batches them)."""
     import subprocess
     import tempfile
     from pathlib import Path
@@ -504,6 +509,20 @@ def bench_stream(seconds: float = 60.0, chunk_s: float = 0.1) -> dict:
             for h in hogs:
                 h.kill()
                 h.wait()
+    from .generate import generate_motion, speech_inputs
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)  # offline generation of the same speech at its default 2 threads, from audio alone
+    try:
+        inputs = speech_inputs((samples, 16000))
+        generate_motion(model, inputs.audio, None)  # warm-up
+        t0 = time.perf_counter()
+        generate_motion(model, inputs.audio, None)
+        figures["offline_realtime_factor"] = round(seconds / (time.perf_counter() - t0), 1)
+    finally:
+        torch.set_num_threads(before)
+    figures["stream_over_offline_speed"] = round(figures["load0.threads1.realtime_factor"]
+                                                 / figures["offline_realtime_factor"], 3)
     figures["chunk_ms_p95"] = figures["load0.threads1.chunk_ms_p95"]  # the default: 1 thread (generate --stream)
     figures["busy_over_idle_p95"] = round(figures["load1.threads1.chunk_ms_p95"] / figures["chunk_ms_p95"], 2)
     figures["threads2_over_threads1_p95"] = round(figures["load0.threads2.chunk_ms_p95"] / figures["chunk_ms_p95"], 2)

@@ -86,6 +86,8 @@ def test_bench_stream_reports_latency_and_compute_per_chunk_idle_and_busy():
             assert f[f"{key}.realtime_factor"] > 0
     assert f["chunk_ms_p95"] == f["load0.threads1.chunk_ms_p95"]
     assert f["busy_over_idle_p95"] == round(f["load1.threads1.chunk_ms_p95"] / f["chunk_ms_p95"], 2)
+    assert f["offline_realtime_factor"] > 0
+    assert abs(f["stream_over_offline_speed"] - f["load0.threads1.realtime_factor"] / f["offline_realtime_factor"]) < 0.05
     assert HEADLINES["stream"][0] == "chunk_ms_p95"
 
 
