@@ -203,12 +203,12 @@ def generate_for(model: M3G, clip: Clip, vocab, seed: int, driver: Clip | None =
                  temperature: float | None = None, decode_sigma: float = DECODE_SIGMA) -> Motion:
     """Motion for ``clip`` (its length, its first 8 frames as seed), driven by ``driver``'s speech
     (default: its own), tiled or cropped to the clip's length; ``decode_sigma`` as in
-    :func:`m3g_lite.generate.generate_motion`."""
+    :func:`m3g_lite.generate.generate_motion`. ``vocab`` None: from the audio alone (the "w/o text" input)."""
     driver = driver or clip
     T = len(clip)
     reps = -(-T // len(driver))
     audio = np.concatenate([driver.audio] * reps)[:T]
-    words = _words(driver, vocab)
+    words = None if vocab is None else _words(driver, vocab)
     words = None if words is None else np.concatenate([words] * reps)[:T]
     speaker = clip.speaker if clip.speaker in model.config.predictor.speakers else None
     kw = {} if temperature is None else {"temperature": temperature}

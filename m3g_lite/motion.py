@@ -114,6 +114,15 @@ class Motion:
                                    trans=self.trans[start:stop])
 
     @classmethod
+    def concat(cls, pieces: "list[Motion]", betas=None) -> "Motion":
+        """Clips one after the other as one clip (``betas``: default the first piece's)."""
+        if len(pieces) == 1 and betas is None:
+            return pieces[0]
+        return cls(poses=np.concatenate([m.poses for m in pieces]), expressions=np.concatenate(
+            [m.expressions for m in pieces]), trans=np.concatenate([m.trans for m in pieces]),
+            betas=pieces[0].betas if betas is None else betas)
+
+    @classmethod
     def rest(cls, n_frames: int) -> "Motion":
         """A clip standing still in the rest pose (handy for tests and exercises)."""
         return cls(np.zeros((n_frames, NUM_JOINTS, 3)), np.zeros((n_frames, N_EXPRESSIONS)), np.zeros((n_frames, 3)))

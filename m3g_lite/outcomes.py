@@ -489,11 +489,13 @@ def _generated(temperature: float | None, decode_sigma: float | None):
     return gens, reals, wavs
 
 
-def _number(value, what: str):
+def _number(value, what: str, lo: float, hi: float, unit: str = "a number"):
+    """(value as a float, None), or (None, the line saying what is wrong) when it is no number in [lo, hi]."""
     try:
-        return float(value), None
+        x = float(value)
     except (TypeError, ValueError):
         return None, f"  x  {what} must be a number, got {value!r}"
+    return (x, None) if lo <= x <= hi else (None, f"  x  {x:g}: expected {unit} from {lo:g} to {hi:g}")
 
 
 def lively_temperature(temperature, quiet: bool = False):
@@ -503,10 +505,9 @@ def lively_temperature(temperature, quiet: bool = False):
     from .pairing import WRIST_JOINTS, relative_smoothness
 
     name = "lively_temperature"
-    t, problem = _number(temperature, "temperature")
-    if problem or not 0 <= t <= 5:
-        return _verdict(name, False, "not a temperature", [problem or f"  x  {t:g}: expected a number from 0 to 5"],
-                        quiet=quiet)
+    t, problem = _number(temperature, "temperature", 0, 5)
+    if problem:
+        return _verdict(name, False, "not a temperature", [problem], quiet=quiet)
     gens, reals, _ = _generated(t, None)
     w = relative_smoothness(gens, reals, WRIST_JOINTS)
     lo, hi = SPEED_RANGE
@@ -529,10 +530,9 @@ def smooth_as_data(decode_sigma, quiet: bool = False):
     from .pairing import WRIST_JOINTS, lagged_correlation, onset_envelope, relative_smoothness, speed_envelope
 
     name = "smooth_as_data"
-    s, problem = _number(decode_sigma, "decode_sigma")
-    if problem or not 0 <= s <= 8:
-        return _verdict(name, False, "not a filter width", [problem or f"  x  {s:g}: expected frames from 0 to 8"],
-                        quiet=quiet)
+    s, problem = _number(decode_sigma, "decode_sigma", 0, 8, "frames")
+    if problem:
+        return _verdict(name, False, "not a filter width", [problem], quiet=quiet)
     gens, reals, wavs = _generated(None, s)
     w = relative_smoothness(gens, reals, WRIST_JOINTS)
     sync = np.mean([lagged_correlation(speed_envelope(g), onset_envelope(p, len(g)), [0])[0] for g, p in zip(gens, wavs)])

@@ -56,10 +56,9 @@ from .bounds import DECODE_SIGMA as _SIGMA_RANGE
 from .bounds import LOOKAHEAD, SEED, TEMPERATURE
 from .errors import DataError
 from .generate import DEFAULT_TEMPERATURE, _plain_convolutions
-from .motion import BODY_PARTS, FPS, PART_NAMES, Motion, features_from_parts, part_features
+from .motion import BODY_PARTS, FPS, Motion
 from .predictor import M3G
 from .smoothing import DECODE_SIGMA, radius, smooth_time
-from .tokenizer import _TRANS, _rest_features, _velocity_to_trans
 
 __all__ = ["StreamConfig", "StreamFeatures", "Streamer", "stream_motion", "CHUNK_S"]
 
@@ -182,7 +181,7 @@ class Streamer:
         self.emitted = 0      # frames emitted
         self.pending = None   # {part: (ctx, C)} the last step's provisional context, model side
         self.tail = None      # {part: (r, C)} the last r emitted frames, blended, before the low-pass
-        self.last_lower = None  # (1, C) the last emitted lower-body frame, model side, low-passed
+        self.last = None      # {part: (1, C)} the last emitted frame, model side, low-passed
         self.last_trans = None  # (3,) its translation
         self.pieces: list[Motion] = []
         self.compute_ms: list[float] = []  # per push: features + every step it ran
@@ -262,31 +261,26 @@ class Streamer:
 
     def _emit(self, new: dict, ahead: dict) -> Motion:
         """Blended model-side frames {part: (n, C)} -> Motion: low-passed with the last emitted frames before
-        them and this step's provisional ones after them, translation integrated from the last emitted frame."""
+        them and this step's provisional ones after them, then converted as offline converts a whole clip
+        (:meth:`m3g_lite.tokenizer.PartTokenizers.motion_from_model`), the translation continuing from the
+        last emitted frame: that frame goes first, already placed, and is dropped again."""
         r = radius(self.sigma)
-        out = {}
+        sm = {}
         for p, z in new.items():
             before = self.tail[p] if self.tail is not None else z[:0]
             x = torch.cat([before, z, ahead[p][:r]])  # (<= r + n + r, C); at the clip's edges smooth_time
-            sm = smooth_time(x, self.sigma)[len(before):len(before) + len(z)]  # repeats the edge frame (n, C)
-            if p == "lower":  # x/z velocity -> translation, continuing from the last emitted frame
-                m, sd = self.model.tokenizers.lower_mean[_TRANS], self.model.tokenizers.lower_std[_TRANS]
-                if self.last_lower is None:  # the clip's first frame is start_trans itself (offline: the same)
-                    trans = _velocity_to_trans((sm[:, _TRANS] * sd + m)[None], self.start_trans)[0]
-                else:  # frame 0 of the integration is the last emitted frame, already placed
-                    lx = torch.cat([self.last_lower, sm])[:, _TRANS] * sd + m
-                    trans = _velocity_to_trans(lx[None], self.last_trans)[0, 1:]
-                self.last_lower, self.last_trans = sm[-1:], trans[-1]
-            x = self.model.tokenizers.from_model(p, sm[None])[0]
-            if p == "lower":
-                x[:, _TRANS] = trans
-            out[p] = x.numpy()
+            sm[p] = smooth_time(x, self.sigma)[len(before):len(before) + len(z)]  # repeats the edge frame (n, C)
         self.tail = {p: torch.cat([(self.tail[p] if self.tail is not None else z[:0]), z])[-r:] if r else z[:0]
                      for p, z in new.items()}
-        n = len(next(iter(out.values())))
-        rest = part_features(_rest_features(n)) if any(p not in out for p in PART_NAMES) else {}
-        motion = Motion.from_features(features_from_parts({p: out.get(p, rest.get(p)) for p in PART_NAMES}))
-        self.emitted += n
+        if self.last is None:  # the clip's first frame is start_trans itself (offline: the same)
+            motion = self.model.tokenizers.motion_from_model(sm, self.start_trans)
+        else:
+            joined = {p: torch.cat([self.last[p], y]) for p, y in sm.items()}
+            motion = self.model.tokenizers.motion_from_model(joined, self.last_trans)
+            motion = motion.slice(1, len(motion))
+        self.last = {p: y[-1:] for p, y in sm.items()}  # (1, C) each, model side, low-passed
+        self.last_trans = motion.trans[-1]
+        self.emitted += len(motion)
         self.pieces.append(motion)
         return motion
 
@@ -307,7 +301,7 @@ class Streamer:
             self.steps_ms.append(1000 * (time.perf_counter() - t1))
         self.compute_ms.append(1000 * (time.perf_counter() - t0))
         self._heard(sum(len(m) for m in out))
-        return _join(out) if out else None
+        return Motion.concat(out) if out else None
 
     def finish(self) -> Motion | None:
         """The end of the recording: the frames left (the recording's length in all, as offline)."""
@@ -321,7 +315,7 @@ class Streamer:
             out.append(self._step(final=final))
         self._heard(self.emitted - before)
         if self.emitted > T:  # the last window ran past the end: crop to the recording, as offline
-            self.pieces, self.emitted = [_join(self.pieces).slice(0, T)], T
+            self.pieces, self.emitted = [Motion.concat(self.pieces).slice(0, T)], T
             self.heard_at = self.heard_at[:T]
         return self.motion().slice(before, T) if T > before else None
 
@@ -330,14 +324,7 @@ class Streamer:
 
     def motion(self) -> Motion:
         """Every frame emitted so far, one clip."""
-        return _join(self.pieces)
-
-
-def _join(pieces: list[Motion]) -> Motion:
-    if len(pieces) == 1:
-        return pieces[0]
-    return Motion(poses=np.concatenate([p.poses for p in pieces]), expressions=np.concatenate(
-        [p.expressions for p in pieces]), trans=np.concatenate([p.trans for p in pieces]))
+        return Motion.concat(self.pieces)
 
 
 def stream_motion(model: M3G, samples: np.ndarray, chunk_s: float = CHUNK_S, **kw) -> tuple[Motion, Streamer]:

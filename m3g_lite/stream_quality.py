@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .evaluate import CHECKPOINTS, score, test_clips
+from .evaluate import CHECKPOINTS, generate_for, score, test_clips
 from .fileio import append_jsonl, read_jsonl
 from .pairing import relative_smoothness
 
@@ -47,16 +47,13 @@ COLUMNS = ("Sync", "Sync gap", "BC excess", "Accel", "Jerk", "FGD", "BC", "Diver
 
 def _generate(kind: str, arg, model, clip, wav_samples, other, seed: int):
     from .audio import loudest_db
-    from .generate import generate_motion
     from .stream import StreamConfig, stream_motion
 
+    if kind in ("offline", "other"):  # vocab None: audio only
+        return generate_for(model, clip, None, seed, driver=clip if kind == "offline" else other), None
     speaker = clip.speaker if clip.speaker in model.config.predictor.speakers else None
     kw = dict(speaker=speaker, seed_motion=clip.motion, seed=seed, start_trans=clip.motion.trans[0])
     T = len(clip)
-    if kind in ("offline", "other"):
-        driver = clip if kind == "offline" else other
-        audio = np.concatenate([driver.audio] * -(-T // len(driver)))[:T]
-        return generate_motion(model, audio, None, **kw).motion, None
     lookahead, known = arg
     motion, st = stream_motion(model, wav_samples, config=StreamConfig(lookahead=lookahead),
                                loudest_db=loudest_db(wav_samples) if known else None, **kw)

@@ -599,9 +599,7 @@ class PartTokenizers(nn.Module):
             pieces.append(Motion.from_features(features_from_parts(parts)))
             if T > _CHUNK:  # a long clip: each chunk's intermediates go back before the next one's
                 release_memory()
-        kw = {} if betas is None else {"betas": betas}
-        return Motion(poses=np.concatenate([m.poses for m in pieces]), expressions=np.concatenate(
-            [m.expressions for m in pieces]), trans=np.concatenate([m.trans for m in pieces]), **kw)
+        return Motion.concat(pieces, betas=betas)
 
     def reconstruct(self, motion: Motion, only: int | None = None, sigma: float = 0.0) -> Motion:
         """decode_tokens(encode_motion(motion)): the clip through its tokens, same length.

@@ -25,6 +25,14 @@ def _synchrony(motion, audio_features) -> dict:
     return {"synchrony": round(t.r, 4), "synchrony_shifted_p95": round(t.percentile95, 4), "synchrony_p": round(t.p, 4)}
 
 
+def _print_synchrony(sync: dict) -> None:
+    """The line of :func:`_synchrony`'s figures (nothing for a clip too short to test)."""
+    if sync["synchrony"] is not None:
+        print(f"joint speed vs the speech's onsets: r = {sync['synchrony']:.3f} (circularly shifted speech: "
+              f"95th percentile {sync['synchrony_shifted_p95']:.3f}, p = {sync['synchrony_p']:.3f}; "
+              "m3g_lite.pairing)")
+
+
 def _stream(args) -> int:
     """``generate --stream``: the wav pushed in chunks as if it arrived live (m3g_lite.stream)."""
     import numpy as np
@@ -65,9 +73,7 @@ def _stream(args) -> int:
           f"32 ms); with the chunks' own wait, at most {figures['measured_latency_s']} s measured")
     print(f"compute per chunk: median {figures['chunk_compute_ms_median']} ms, p95 {figures['chunk_compute_ms_p95']} ms, "
           f"max {figures['chunk_compute_ms_max']} ms (real time needs < {args.chunk_ms:g} ms)")
-    if figures["synchrony"] is not None:
-        print(f"joint speed vs the speech's onsets: r = {figures['synchrony']:.3f} (circularly shifted speech: "
-              f"95th percentile {figures['synchrony_shifted_p95']:.3f}, p = {figures['synchrony_p']:.3f})")
+    _print_synchrony(figures)
     return 0
 
 
@@ -115,10 +121,7 @@ def _generate(args) -> int:
               f"{inputs.mode}, {gen.windows} windows in {gen.seconds:.2f} s; root drift {d['end_m']:.2f} m "
               f"(max {d['max_m']:.2f} m)" + (f"; video {args.video}" if args.video else "")
               + (f"; BVH {args.bvh}" if args.bvh else ""))
-        if sync["synchrony"] is not None:
-            print(f"joint speed vs the speech's onsets: r = {sync['synchrony']:.3f} (circularly shifted speech: "
-                  f"95th percentile {sync['synchrony_shifted_p95']:.3f}, p = {sync['synchrony_p']:.3f}; "
-                  "m3g_lite.pairing)")
+        _print_synchrony(sync)
     return 0
 
 
