@@ -2,9 +2,10 @@
 
 Each benchmark is a function returning a flat dict of figures, registered in
 :data:`BENCHES`; later parts of the course add their own. Timings are medians
-of several repeats after warm-up, at the course's 2 torch threads, and every
-benchmark that makes a claim compares against a baseline measured in the same
-run (so a slower or busier machine changes both numbers, not the ratio).
+of several repeats after warm-up, at the thread count of the verb they time (2 for
+training, 1 for generation), and every benchmark that makes a claim compares
+against a baseline measured in the same run (so a slower or busier machine
+changes both numbers, not the ratio).
 
 ``quantizer``: nearest-code search of Eq. 4 (M3G paper) for 1e5 vectors of
 width 128 against 512 codes, against the bare matrix product of the same
@@ -21,8 +22,8 @@ ratio), MGVQ over VQ, target <= 1.2.
 
 ``generate``: end-to-end generation with the shipped M3G checkpoint, wav ->
 npz (audio features, predictor, decoding and writing included), for 60 s of
-corpus speech and for 10 minutes; the first call is timed separately. Each length
-runs in a fresh process so its peak memory is its own. Target: at least 300x
+corpus speech and for 10 minutes, at 1 thread as the verb (and 60 s at 2 threads, for the
+ratio); the first call is timed separately. Each run is a fresh process so its peak memory is its own. Target: at least 300x
 faster than real time for 60 s (the reference implementation, EMAGE, does about
 24x on a GPU: Liu et al., CVPR 2024), 10 minutes within 600 MB. Also the command
 line from the shell (:func:`cold_cli`: a fresh ``python -m m3g_lite generate`` for
@@ -35,9 +36,9 @@ and with one core taken.
 
 ``busy``: the same generation (60 s of speech) on a machine that is busy with other work, 0, 1 or 2
 processes each holding a core, at 1 and 2 torch threads, with OpenMP's idle threads spinning (torch's
-default) or sleeping (m3g_lite's default, set in ``m3g_lite._env``). Target: with one core taken, the
-default setting (2 threads, sleeping) at most 1.3x the single-thread time on the same busy machine, so a
-busy laptop loses no more than the core it lost; the ratio to the idle machine is printed next to it.
+default) or sleeping (m3g_lite's default, set in ``m3g_lite._env``). Target: with one core taken,
+``generate``'s default (1 thread, sleeping) at most 1.3x its time on the idle machine; the second thread's
+cost or gain on the same machine (2 threads over 1) is printed next to it.
 """
 from __future__ import annotations
 
@@ -420,19 +421,26 @@ def cold_cli(seconds: float = 60.0, repeats: int = 3) -> dict:
             "cold_cli_over_torch_import": round(cold / floor, 2)}
 
 
-def bench_generate(threads: int = 2, seconds: float = 60.0, long_seconds: float = 600.0) -> dict:
-    """wav -> npz speed and memory for ``seconds`` and ``long_seconds`` of speech, and the
-    predictor's training step per component (batch 32 x 64 frames)."""
+def bench_generate(threads: int = 1, seconds: float = 60.0, long_seconds: float = 600.0) -> dict:
+    """wav -> npz speed and memory for ``seconds`` and ``long_seconds`` of speech at ``threads`` (the
+    ``generate`` verb's default, 1), the same ``seconds`` at 2 threads for comparison, and the predictor's
+    training step per component (batch 32 x 64 frames, at 2 threads as the training verbs)."""
     import subprocess
 
     figures = {}
-    for length, repeats, prefix in ((seconds, 5, ""), (long_seconds, 2, "long_")):
+    other = 2 if threads == 1 else 1
+    for length, repeats, n, prefix in ((seconds, 5, threads, ""), (long_seconds, 2, threads, "long_"),
+                                       (seconds, 3, other, f"threads{other}_")):
         code = (f"import json; from m3g_lite.bench import generate_worker; "
-                f"print(json.dumps(generate_worker({length}, {repeats}, {threads})))")
+                f"print(json.dumps(generate_worker({length}, {repeats}, {n})))")
         run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
         if run.returncode:
-            raise RuntimeError(f"bench generate ({length} s) failed:\n{run.stderr[-2000:]}")
-        figures.update({prefix + k: v for k, v in json.loads(run.stdout.strip().splitlines()[-1]).items()})
+            raise RuntimeError(f"bench generate ({length} s, {n} threads) failed:\n{run.stderr[-2000:]}")
+        got = json.loads(run.stdout.strip().splitlines()[-1])
+        if prefix.startswith("threads"):  # the comparison: its speed only
+            got = {k: got[k] for k in ("wall_s", "realtime_factor")}
+        figures.update({prefix + k: v for k, v in got.items()})
+    figures[f"threads{other}_over_threads{threads}"] = round(figures[f"threads{other}_wall_s"] / figures["wall_s"], 2)
     # memory against length, both measured above: what 10 minutes add over 1, per extra minute
     figures["long_peak_over_peak"] = round(figures["long_peak_rss_mb"] / figures["peak_rss_mb"], 2)
     figures["peak_mb_per_extra_minute"] = round((figures["long_peak_rss_mb"] - figures["peak_rss_mb"])
@@ -442,7 +450,7 @@ def bench_generate(threads: int = 2, seconds: float = 60.0, long_seconds: float 
     from .train import collate
 
     before = torch.get_num_threads()
-    torch.set_num_threads(threads)
+    torch.set_num_threads(2)
     try:
         model = m3g_from_checkpoint(CHECKPOINT)
         data = predictor_data(DATA_SAMPLES)
@@ -512,7 +520,7 @@ def bench_stream(seconds: float = 60.0, chunk_s: float = 0.1) -> dict:
     from .generate import generate_motion, speech_inputs
 
     before = torch.get_num_threads()
-    torch.set_num_threads(2)  # offline generation of the same speech at its default 2 threads, from audio alone
+    torch.set_num_threads(1)  # offline generation of the same speech at its default 1 thread, from audio alone
     try:
         inputs = speech_inputs((samples, 16000))
         generate_motion(model, inputs.audio, None)  # warm-up
@@ -619,8 +627,8 @@ def main_bench(names: list[str] | str, as_json: bool = False) -> int:
 HEADLINES = {"quantizer": ("search_over_matmul", "<= 2"), "tokenizer": ("time_over_flop_ratio", "<= 1.2"),
              "generate": ("realtime_factor", ">= 300"),
              "stream": ("chunk_ms_p95", "<= 50 (latency_s <= 0.5)"),
-             # one of two cores taken: the default's 2 threads cost at most 1.3x one thread on that machine
-             "busy": ("load1.passive.threads2_over_threads1", "<= 1.3")}
+             # one of two cores taken: generate's default (1 thread, sleeping) at most 1.3x its time on the idle machine
+             "busy": ("load1.passive.threads1_over_idle", "<= 1.3")}
 
 
 def format_summary(results: dict[str, dict]) -> str:

@@ -47,7 +47,7 @@ def test_bench_busy_reports_every_setting_and_its_ratio_to_idle():
             key = f"load{load}.{policy}"
             assert f[f"{key}.threads2_over_threads1"] == round(f[f"{key}.threads2_s"] / f[f"{key}.threads1_s"], 2)
     head, target = HEADLINES["busy"]
-    assert head == "load1.passive.threads2_over_threads1" and head in f and target == "<= 1.3"
+    assert head == "load1.passive.threads1_over_idle" and head in f and target == "<= 1.3"
 
 
 def test_openmp_threads_sleep_unless_the_user_says_otherwise(monkeypatch):

@@ -51,6 +51,31 @@ def test_generation_is_deterministic_for_a_seed(model):
     assert not all(np.array_equal(x, y) for x, y in zip(a.tokens["hands"], c.tokens["hands"]))
 
 
+def test_the_shipped_model_generates_the_same_motion_at_one_and_two_threads():
+    """`generate` defaults to one thread (faster here, see m3g_lite/cli/generate.py): that must not change what
+    is generated, or the CLI would disagree with the notebooks, which run at two. The tokens are the same, and so
+    is the body's decoding (plain convolutions); the face, decoded by oneDNN's convolutions after the window
+    loop, can differ in its last bits (measured on this clip: 7e-7 in the decoder's output, 4e-8 rad in the
+    jaw's rotation)."""
+    from m3g_lite.stage2 import m3g_from_checkpoint
+
+    shipped = m3g_from_checkpoint(DEFAULT_CHECKPOINT)
+    inputs = speech_inputs(WAV)
+    before = torch.get_num_threads()
+    runs = []
+    try:
+        for threads in (1, 2):
+            torch.set_num_threads(threads)
+            runs.append(generate_motion(shipped, inputs.audio[:600], inputs.words[:600], seed=5))  # 20 s: 11 windows
+    finally:
+        torch.set_num_threads(before)
+    one, two = runs
+    assert all(np.array_equal(x, y) for p in one.tokens for x, y in zip(one.tokens[p], two.tokens[p]))
+    assert np.array_equal(one.motion.trans, two.motion.trans)
+    for field in ("poses", "expressions"):
+        assert np.abs(getattr(one.motion, field) - getattr(two.motion, field)).max() < 1e-6, field
+
+
 def test_each_window_continues_from_the_previous_one(model):
     """Window 1's seed frames (its body hints, Eq. 9) are window 0's decoded motion at frames 56-63."""
     seen = []

@@ -92,7 +92,7 @@ def _extras(args, motion, samples) -> None:
 def _generate(args) -> int:
     import torch
 
-    torch.set_num_threads(args.threads if args.threads is not None else 1 if args.stream else 2)
+    torch.set_num_threads(args.threads)
     if args.stream:
         return _stream(args)
 
@@ -153,8 +153,12 @@ def register(sub) -> None:
                    help="--stream: frames of future audio each step waits for (default 4: 0.43 s of latency)")
     p.add_argument("--chunk-ms", type=V.bounded(bounds.CHUNK_MS), default=100,
                    help="--stream: milliseconds of audio per chunk (default 100)")
-    p.add_argument("--threads", type=V.bounded(bounds.THREADS), default=None,
-                   help="torch CPU threads (default 2, and 1 with --stream: one short window a step runs faster "
-                        "on one; results reproduce bit for bit at a fixed count)")
+    # One thread, not the training verbs' two: generation runs thousands of small operations, and a second
+    # thread's wake-up for each costs more than it shares (`bench busy`, this project's 2-core machine, 60 s
+    # of speech: 0.55 s at 1 thread, 0.88 s at 2, idle; 0.59 against 0.68 s with one core taken). The tokens
+    # are the same at either count, the motion within 1e-6 (the face's oneDNN decoding; tests/test_generate.py).
+    p.add_argument("--threads", type=V.bounded(bounds.THREADS), default=1,
+                   help="torch CPU threads (default 1: generation's small steps run faster on one; "
+                        "the tokens are the same at any count)")
     options.json_flag(p)
     p.set_defaults(func=_generate)
