@@ -60,7 +60,7 @@ __all__ = ["TrainConfig", "LossOutput", "TrainResult", "Checkpoint", "train", "e
            "epoch_batches", "save_checkpoint", "load_checkpoint", "fit_checkpoint", "load_or_train", "FORMAT", "VERSION"]
 
 FORMAT = "m3g_lite.checkpoint"  # marks our files among other torch pickles
-VERSION = 1                     # bump when the payload's keys change meaning
+VERSION = 2                     # bump when the payload's keys change meaning (2: model_state packed, see _pack)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -396,6 +396,40 @@ def _flatten(d, prefix: str = "") -> dict:
     return out
 
 
+def _pack(state: dict) -> dict:
+    """A state dict as one long tensor per dtype, with every entry's name, shape and dtype.
+
+    ``torch.load`` rebuilds each tensor of a file in Python, and the M3G bundle has 1106 of them: a
+    fresh ``generate`` process spent 0.37 s reading its checkpoint, 0.03-0.05 s packed (measured on this
+    project's 2-core machine). The values are the same bytes; :func:`_unpack` cuts them back out."""
+    names, shapes, dtypes, groups = [], [], [], {}
+    for name, t in state.items():
+        dtype = str(t.dtype).removeprefix("torch.")
+        names.append(name), shapes.append(list(t.shape)), dtypes.append(dtype)
+        groups.setdefault(dtype, []).append(t.detach().reshape(-1))
+    return {"packed": True, "names": names, "shapes": shapes, "dtypes": dtypes,
+            "data": {d: torch.cat(ts) for d, ts in groups.items()}}
+
+
+def _unpack(path: Path, stored) -> dict:
+    """:func:`_pack`'s dict -> {name: tensor} (views into the long tensors); a version-1 file's plain state
+    dict as it is. A packed dict that does not add up is an error naming the file."""
+    if not (isinstance(stored, dict) and stored.get("packed") is True):
+        return stored
+    state, offset = {}, dict.fromkeys(stored["data"], 0)
+    for name, shape, dtype in zip(stored["names"], stored["shapes"], stored["dtypes"]):
+        flat = stored["data"].get(dtype)
+        n = int(np.prod(shape, dtype=np.int64))
+        if flat is None or offset[dtype] + n > flat.numel():
+            raise DataError(path, "model_state", f"packed tensors holding {name} ({dtype}, shape {shape})",
+                            "fewer values" if flat is not None else f"no {dtype} data")
+        state[name] = flat[offset[dtype]:offset[dtype] + n].view(shape)
+        offset[dtype] += n
+    if any(offset[d] != t.numel() for d, t in stored["data"].items()):
+        raise DataError(path, "model_state", "packed tensors that add up to their entries", "values left over")
+    return state
+
+
 def save_checkpoint(path: str | Path, model: nn.Module, optimizer: torch.optim.Optimizer | None, step: int,
                     history: list[dict], extra: dict | None = None, *,
                     train_config: TrainConfig | None = None) -> Path:
@@ -411,7 +445,7 @@ def save_checkpoint(path: str | Path, model: nn.Module, optimizer: torch.optim.O
         "version": VERSION,
         "model_class": type(model).__name__,
         "model_config": _plain(getattr(model, "config", None)),
-        "model_state": model.state_dict(),
+        "model_state": _pack(model.state_dict()),
         "optimizer_state": optimizer.state_dict() if optimizer is not None else None,
         "step": int(step),
         "train_config": _plain(train_config),
@@ -444,7 +478,7 @@ def load_checkpoint(path: str | Path, model: nn.Module | None = None) -> Checkpo
         raise DataError(path, "version", f"<= {VERSION} (update m3g_lite to read it)", str(raw["version"]))
     ck = Checkpoint(path=path, step=int(raw["step"]), model_class=raw["model_class"],
                     model_config=raw["model_config"], train_config=raw["train_config"],
-                    history=raw["history"], model_state=raw["model_state"],
+                    history=raw["history"], model_state=_unpack(path, raw["model_state"]),
                     optimizer_state=raw["optimizer_state"], rng_state=raw["rng_state"],
                     extra=raw["extra"], version=int(raw["version"]))
     if model is not None:

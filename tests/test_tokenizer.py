@@ -414,11 +414,13 @@ def test_loss_logs_usage_and_perplexity_per_series():
 
 def test_checkpoints_from_before_the_new_fields_still_load(tmp_path):
     from m3g_lite.ablation import tokenizers_from_checkpoint
+    from m3g_lite.train import _unpack
 
     tok = PartTokenizers(lambda p: part_config(p, scaled_init="pytorch", **TINY), parts=("upper", "lower"))
     path = tmp_path / "old.pt"
     save_checkpoint(path, tok, None, 0, [])
     ck = torch.load(path, weights_only=False)
+    ck["model_state"], ck["version"] = _unpack(path, ck["model_state"]), 1  # version 1: a plain state dict
     for _, c in ck["model_config"]["parts"]:  # what a checkpoint written before these fields holds
         for field in ("scaled_init", "path_slices", "w_path"):
             c.pop(field)

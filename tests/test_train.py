@@ -116,6 +116,30 @@ def test_checkpoint_round_trip(tmp_path):
     assert not list(tmp_path.glob(".*tmp"))  # atomic writes leave no temporary files behind
 
 
+def test_checkpoint_weights_are_packed_and_version_1_files_still_load(tmp_path):
+    """A checkpoint keeps its weights as one long tensor per dtype (torch.load rebuilds each tensor in
+    Python: 1106 of them took 0.37 s of a fresh generate process); the unpacked views equal the model's."""
+    model = make(ema=True)
+    path = save_checkpoint(tmp_path / "toy.pt", model, None, 3, [])
+    raw = torch.load(path, weights_only=True)
+    state = model.state_dict()
+    assert raw["version"] == 2 and raw["model_state"]["packed"] is True
+    assert set(raw["model_state"]["data"]) == {str(t.dtype).removeprefix("torch.") for t in state.values()}
+    ck = load_checkpoint(path)
+    assert list(ck.model_state) == list(state)
+    assert all(torch.equal(ck.model_state[k], v) and ck.model_state[k].dtype == v.dtype for k, v in state.items())
+    raw["model_state"], raw["version"] = state, 1  # as version 1 wrote it: the plain state dict
+    torch.save(raw, tmp_path / "v1.pt")
+    fresh = make(seed=5, ema=True)
+    load_checkpoint(tmp_path / "v1.pt", fresh)
+    assert all(torch.equal(a, b) for a, b in zip(fresh.state_dict().values(), state.values()))
+    raw = torch.load(path, weights_only=True)
+    raw["model_state"]["shapes"][0] = [10_000]  # more values than the file holds
+    torch.save(raw, tmp_path / "short.pt")
+    with pytest.raises(DataError, match=r"short\.pt: field 'model_state'.*fewer values"):
+        load_checkpoint(tmp_path / "short.pt")
+
+
 def test_mismatched_config_missing_and_corrupt_files(tmp_path):
     path = save_checkpoint(tmp_path / "toy.pt", make(), None, 0, [])
     with pytest.raises(DataError, match=r"field 'config'.*quantizer\.codebook_size=8") as info:
