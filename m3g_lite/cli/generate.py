@@ -90,6 +90,21 @@ def _extras(args, motion, samples) -> None:
 
 
 def _generate(args) -> int:
+    import gc
+
+    # Python's cycle collector runs every 700 new objects and walks the older ones every 10th and 100th time:
+    # importing torch (hundreds of thousands of objects, none of them garbage) set it off 366 times, 0.2 s of a
+    # fresh `generate` on this project's 2-core machine. Generation ends, and makes little cyclic garbage: one
+    # run every 50,000 new objects is enough here (a training verb keeps the default).
+    before = gc.get_threshold()
+    gc.set_threshold(50_000, 10, 10)
+    try:
+        return _offline_or_stream(args)
+    finally:
+        gc.set_threshold(*before)  # a caller in the same process (the tests) gets its own back
+
+
+def _offline_or_stream(args) -> int:
     import torch
 
     torch.set_num_threads(args.threads)
