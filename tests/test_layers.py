@@ -26,7 +26,7 @@ LAYERS: dict[str, list[str]] = {
     "measuring": ["seedstats", "feature_net", "metrics", "pairing", "floors", "evaluate", "smoothing_fit",
                   "granularity", "ablation", "robustness", "generation_ablation", "stream_quality"],
     "pictures": ["viz", "render", "view3d", "slides", "predictor_map", "widgets", "explorer"],
-    "course": ["checks", "outcomes", "predict", "doctor", "edition", "guide", "site", "bench"],
+    "course": ["checks", "outcomes", "predict", "doctor", "edition", "guide", "site", "bench"],  # bench/: a package
     "cli": ["cli", "__main__", "corpus.__main__", ""],  # "": the package __init__ (re-exports, lazy submodules)
 }
 ORDER = [m for layer in LAYERS.values() for m in layer]
@@ -49,7 +49,7 @@ def rank(name: str) -> int:
     raise KeyError(name)
 
 
-PACKAGES = ("corpus", "cli")  # sub-packages whose modules may import each other
+PACKAGES = ("corpus", "cli", "bench")  # sub-packages whose modules may import each other
 
 
 def imports_of(source: str, name: str, is_package: bool = False) -> list[tuple[str, int]]:
