@@ -99,3 +99,8 @@ def test_generate_worker_times_each_stage():
     assert all(s > 0 for s in stages)
     assert sum(stages) <= f["wall_s"] * 3  # the same work as one call, timed in its parts (a noisy machine)
     assert f["windows"] == 1 and f["peak_rss_mb"] > 0
+    assert "model_gflop" not in f
+    counted = generate_worker(2.0, 1, 1, flops=True)
+    assert 0 < counted["model_gflop"] < 1  # one 64-frame window (a minute's 32 windows: about 7.5 GFLOP)
+    rate = counted["model_gflop"] / counted["predictor_and_decoder_s"]  # both rounded: within a few %
+    assert abs(counted["model_gflop_per_s"] - rate) <= 0.05 * rate + 0.1

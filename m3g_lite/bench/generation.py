@@ -29,8 +29,12 @@ from .common import CHECKPOINT, DATA_SAMPLES, HOG, speech_wav
 __all__ = ["generate_worker", "cold_cli", "bench_generate", "bench_busy"]
 
 
-def generate_worker(seconds: float, repeats: int, threads: int) -> dict:
-    """One length of ``bench generate``, meant for a fresh process (:func:`bench_generate` starts one per run)."""
+def generate_worker(seconds: float, repeats: int, threads: int, flops: bool = False) -> dict:
+    """One length of ``bench generate``, meant for a fresh process (:func:`bench_generate` starts one per run).
+
+    ``flops``: also count the floating-point operations of one generation (``FlopCounterMode``; convolutions
+    and matrix products, which are nearly all of them) and the rate the predictor and decoders ran at: how
+    far a speed target is from what these kernels can do on the machine."""
     import resource
     import tempfile
     from pathlib import Path
@@ -68,11 +72,20 @@ def generate_worker(seconds: float, repeats: int, threads: int) -> dict:
             stages["windows"].append(g.stages["windows"])
             stages["decode"].append(g.stages["decode"])
             stages["write"].append(time.perf_counter() - t2)
+        counted = {}
+        if flops:
+            from torch.utils.flop_counter import FlopCounterMode
+
+            with FlopCounterMode(display=False) as fc:
+                generate_motion(model, inputs.audio, inputs.words)
+            gflop = fc.get_total_flops() / 1e9
+            counted = {"model_gflop": round(gflop, 3),
+                       "model_gflop_per_s": round(gflop / statistics.median(model_s), 1)}
     best = statistics.median(times)
     return {"speech_s": seconds, "wall_s": round(best, 3), "realtime_factor": round(seconds / best, 1),
             "predictor_and_decoder_s": round(statistics.median(model_s), 3), "first_call_s": round(first, 2),
             "load_checkpoint_s": round(load_s, 2), "windows": gen.windows, "peak_rss_mb": round(peak, 1),
-            **{f"stage_{k}_s": round(statistics.median(v), 4) for k, v in stages.items()}}
+            **{f"stage_{k}_s": round(statistics.median(v), 4) for k, v in stages.items()}, **counted}
 
 
 def cold_cli(seconds: float = 60.0, repeats: int = 3) -> dict:
@@ -110,7 +123,7 @@ def bench_generate(threads: int = 1, seconds: float = 60.0, long_seconds: float 
     for length, repeats, n, prefix in ((seconds, 5, threads, ""), (long_seconds, 2, threads, "long_"),
                                        (seconds, 3, other, f"threads{other}_")):
         code = (f"import json; from m3g_lite.bench import generate_worker; "
-                f"print(json.dumps(generate_worker({length}, {repeats}, {n})))")
+                f"print(json.dumps(generate_worker({length}, {repeats}, {n}, flops={not prefix})))")
         run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
         if run.returncode:
             raise RuntimeError(f"bench generate ({length} s, {n} threads) failed:\n{run.stderr[-2000:]}")
