@@ -56,7 +56,7 @@ from torch import nn
 from ._env import release_memory
 from .bounds import GRANULARITIES
 from .losses import LossOutput, geodesic_loss
-from .losses import weighted_l1 as _l1  # the name bench.profile_tokenizer times
+from .losses import weighted_l1 as _l1  # the name bench.kernels' step profile times
 from .motion import _CHUNK, FEATURE_DIM, PART_DIMS, PART_NAMES, Motion, features_from_parts, part_features
 from .quantize import QuantizerConfig, VectorQuantizer, perplexity
 from .skeleton import PARTS

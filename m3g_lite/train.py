@@ -405,7 +405,9 @@ def _pack(state: dict) -> dict:
     names, shapes, dtypes, groups = [], [], [], {}
     for name, t in state.items():
         dtype = str(t.dtype).removeprefix("torch.")
-        names.append(name), shapes.append(list(t.shape)), dtypes.append(dtype)
+        names.append(name)
+        shapes.append(list(t.shape))
+        dtypes.append(dtype)
         groups.setdefault(dtype, []).append(t.detach().reshape(-1))
     return {"packed": True, "names": names, "shapes": shapes, "dtypes": dtypes,
             "data": {d: torch.cat(ts) for d, ts in groups.items()}}
@@ -416,6 +418,9 @@ def _unpack(path: Path, stored) -> dict:
     dict as it is. A packed dict that does not add up is an error naming the file."""
     if not (isinstance(stored, dict) and stored.get("packed") is True):
         return stored
+    missing = [k for k in ("names", "shapes", "dtypes", "data") if k not in stored]
+    if missing:
+        raise DataError(path, "model_state", "packed tensors with their names, shapes and dtypes", f"no {missing}")
     state, offset = {}, dict.fromkeys(stored["data"], 0)
     for name, shape, dtype in zip(stored["names"], stored["shapes"], stored["dtypes"]):
         flat = stored["data"].get(dtype)

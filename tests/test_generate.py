@@ -51,7 +51,7 @@ def test_generation_is_deterministic_for_a_seed(model):
     assert not all(np.array_equal(x, y) for x, y in zip(a.tokens["hands"], c.tokens["hands"]))
 
 
-def test_the_shipped_model_generates_the_same_motion_at_one_and_two_threads():
+def test_the_shipped_model_generates_the_same_tokens_at_one_and_two_threads():
     """`generate` defaults to one thread (faster here, see m3g_lite/cli/generate.py): that must not change what
     is generated, or the CLI would disagree with the notebooks, which run at two. The tokens are the same, and so
     is the body's decoding (plain convolutions); the face, decoded by oneDNN's convolutions after the window
@@ -66,7 +66,7 @@ def test_the_shipped_model_generates_the_same_motion_at_one_and_two_threads():
     try:
         for threads in (1, 2):
             torch.set_num_threads(threads)
-            runs.append(generate_motion(shipped, inputs.audio[:600], inputs.words[:600], seed=5))  # 20 s: 11 windows
+            runs.append(generate_motion(shipped, inputs.audio[:600], inputs.words[:600], seed=5))  # the clip's 17.5 s: 10 windows
     finally:
         torch.set_num_threads(before)
     one, two = runs

@@ -138,6 +138,10 @@ def test_checkpoint_weights_are_packed_and_version_1_files_still_load(tmp_path):
     torch.save(raw, tmp_path / "short.pt")
     with pytest.raises(DataError, match=r"short\.pt: field 'model_state'.*fewer values"):
         load_checkpoint(tmp_path / "short.pt")
+    del raw["model_state"]["names"]  # not a pack at all
+    torch.save(raw, tmp_path / "torn.pt")
+    with pytest.raises(DataError, match=r"torn\.pt: field 'model_state'.*no \['names'\]"):
+        load_checkpoint(tmp_path / "torn.pt")
 
 
 def test_mismatched_config_missing_and_corrupt_files(tmp_path):

@@ -91,7 +91,9 @@ def generate_worker(seconds: float, repeats: int, threads: int, flops: bool = Fa
 def cold_cli(seconds: float = 60.0, repeats: int = 3) -> dict:
     """The command a student types, timed from the shell: ``python -m m3g_lite generate`` on ``seconds`` of
     speech in a fresh process each time (median of ``repeats``, after one untimed run that fills the OS's
-    file cache), against the floor no fresh process can beat here: ``python -c "import torch"``."""
+    file cache), against a bare ``python -c "import torch"``. That floor also pays for Python's cycle collector
+    walking torch's objects at exit, which the command skips (``m3g_lite/__main__.py``: about 0.5 s here), so
+    the command's cost over torch's own import is a little more than the difference."""
     import subprocess
     import tempfile
     from pathlib import Path
