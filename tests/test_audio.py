@@ -184,26 +184,41 @@ def _signals():
     return out
 
 
-def test_the_numpy_spectra_are_librosas_bit_for_bit():
+# Two implementations of the same sums round differently in the last bits, and how depends on the kernels the
+# CPU gets (OpenBLAS, NumPy's dispatched loops), not on the code. scripts/kernel_tolerances.py measured the
+# largest difference, on every corpus clip under the native AVX-512, forced AVX2 and forced SSE4.2 kernels of
+# one machine: 1.5e-7 of the array's largest value (mel power 6e-8, onset 1.5e-7, RMS 0). The tests allow
+# 1e-5 of it: a bug moves these numbers by whole percents, a CPU by float32's last digit.
+RTOL = 1e-5
+
+
+def assert_close(ours: np.ndarray, ref: np.ndarray, what: str) -> None:
+    assert ours.shape == ref.shape and ours.dtype == ref.dtype, what
+    np.testing.assert_allclose(ours, ref, rtol=RTOL, atol=RTOL * float(np.max(np.abs(ref)) or 1.0), err_msg=what)
+
+
+def test_the_numpy_spectra_are_librosas_within_float32_rounding():
     import librosa
 
-    assert np.array_equal(audio._mel_basis(), librosa.filters.mel(sr=16000, n_fft=1024, n_mels=64))
+    assert_close(audio._mel_basis(), librosa.filters.mel(sr=16000, n_fft=1024, n_mels=64), "mel basis")
     for name, y in _signals():
         mel, onset, rms = _librosa_reference(y)
-        assert np.array_equal(audio._mel_power(y), mel), name
-        assert np.array_equal(audio._onset_strength(audio._mel_power(y)), onset), name
-        assert np.array_equal(audio._rms(y), rms), name
+        assert_close(audio._mel_power(y), mel, f"mel power of {name}")
+        assert_close(audio._onset_strength(audio._mel_power(y)), onset, f"onset strength of {name}")
+        assert_close(audio._rms(y), rms, f"RMS of {name}")
 
 
 @pytest.mark.parametrize("sr", [44100, 22050, 8000, 48000])
-def test_resampling_is_librosas_bit_for_bit(sr):
+def test_resampling_is_librosas(sr):
+    """Ours calls soxr as librosa does (measured difference 0 under every kernel setting); a tolerance all the same,
+    since soxr picks its own SIMD code per CPU."""
     import librosa
 
     r = np.random.default_rng(sr)
     x = (0.2 * np.sin(2 * np.pi * 300 * np.arange(sr * 2) / sr) + 0.01 * r.standard_normal(sr * 2)).astype(np.float32)
     ours = audio.load_audio(x, sr=sr).samples
     theirs = librosa.resample(x, orig_sr=sr, target_sr=16000, res_type="soxr_hq")
-    assert ours.dtype == theirs.dtype and np.array_equal(ours, theirs)
+    assert_close(ours, theirs, f"resampled from {sr} Hz")
 
 
 def test_generation_features_need_no_librosa():

@@ -35,18 +35,31 @@ def streamed_features(x: np.ndarray, chunk: int, loudest=None) -> np.ndarray:
     return np.concatenate(parts + [sf.finish()])
 
 
+# Streamed and offline features are two code paths over the same samples (blocks of other lengths through
+# OpenBLAS's matrix products), so they agree to float32 rounding, and how they round depends on the CPU's
+# kernels. Measured by scripts/kernel_tolerances.py under the native AVX-512, forced AVX2 and SSE4.2 kernels:
+# at most 3.8e-8 of the largest feature (3.8e-6 absolute). Allowed: 1e-5 of it.
+RTOL = 1e-5
+
+
+def close(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Elementwise: does a agree with b to float32 rounding (RTOL, relative to b's largest value)?"""
+    return np.abs(a - b) <= RTOL * (np.abs(b) + float(np.max(np.abs(b))))
+
+
 @pytest.mark.parametrize("chunk", [1600, 587, 16000])
-def test_streamed_features_are_offline_ones_bit_for_bit_when_the_floor_is_known(speech, chunk):
+def test_streamed_features_are_offline_ones_when_the_floor_is_known(speech, chunk):
     offline = frame_features(speech, sr=SAMPLE_RATE, bands=True)
-    assert np.array_equal(streamed_features(speech, chunk, loudest_db(speech)), offline)
+    streamed = streamed_features(speech, chunk, loudest_db(speech))
+    assert streamed.shape == offline.shape and close(streamed, offline).all()
 
 
 def test_live_features_differ_only_in_the_onset_floor_and_only_until_the_loudest_sound(speech):
     offline = frame_features(speech, sr=SAMPLE_RATE, bands=True)
     live = streamed_features(speech, 1600)
     assert live.shape == offline.shape
-    assert np.array_equal(live[:, 1:], offline[:, 1:])  # amplitude and band energies: no floor, no difference
-    differs = np.nonzero(np.abs(live[:, 0] - offline[:, 0]) > 0)[0]
+    assert close(live[:, 1:], offline[:, 1:]).all()  # amplitude and band energies: no floor, no difference
+    differs = np.nonzero(~close(live[:, 0], offline[:, 0]))[0]
     assert differs.size > 0  # this speech is quiet at first: a floor from the sound so far is lower than offline's
     # once the loudest bin of the recording has been heard, the floor is offline's and so is every frame after
     sf, reached = StreamFeatures(), None
