@@ -8,11 +8,11 @@ from ._env import configure_environment as _configure_environment
 
 _configure_environment()  # cache folders and headless settings, before librosa/pyvista load
 
-from .runtime import setup  # noqa: E402
+from .runtime import approx, setup  # noqa: E402
 from .errors import DataError  # noqa: E402
 
 __version__ = "0.1.0"
-__all__ = ["setup", "load_clip", "DataError", "__version__"]
+__all__ = ["setup", "approx", "load_clip", "DataError", "__version__"]
 
 
 def __getattr__(name):

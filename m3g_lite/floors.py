@@ -48,6 +48,7 @@ import torch
 from .metrics import PAPER_SCALE, TABLE_PARTS, jrmse
 from .motion import N_EXPRESSIONS, PART_NAMES, Motion
 from .quantize import QuantizerConfig, VectorQuantizer
+from .runtime import approx
 from .rotations import axis_angle_to_rot6d, rot6d_to_axis_angle
 from .skeleton import NUM_JOINTS, PARTS
 
@@ -285,12 +286,20 @@ def format_floor_rows(floors: Mapping[str, Mapping[str, float]], parts: Sequence
         lines += [head, "-" * len(head)]
     for name, cols in floors.items():
         cells = []
+        # The k-means floor is fitted by Lloyd's iterations, whose ties fall differently on another CPU's
+        # kernels (hands 0.148 here, 0.149 with AVX2): its numbers print behind "≈" (m3g_lite.runtime.approx).
+        # The other floors are closed-form means and print as they are.
+        fitted = name.startswith(KMEANS_NAME)
         for p in parts:
             v = cols.get(p)
             if v is None:
                 cells.append("-")
-            else:  # " (copied)" fills the std slot exactly
-                cells.append(f"{v / PAPER_SCALE[p]:.3f}" + (" (copied)" if v == 0 else " " * _STD_SLOT))
+            elif v == 0:  # " (copied)" fills the std slot exactly
+                cells.append(f"{0:.3f} (copied)")
+            elif fitted and p != "global":  # (global: held still, closed-form) "≈" takes one pad space
+                cells.append(approx(v / PAPER_SCALE[p], ".3f") + " " * (_STD_SLOT - 1))
+            else:
+                cells.append(f"{v / PAPER_SCALE[p]:.3f}" + " " * _STD_SLOT)
         lines.append(_row(name, cells))
     if flags is not None:
         lines.append(_row("floor check", [flags.get(p, "") for p in parts]))

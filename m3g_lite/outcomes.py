@@ -26,6 +26,7 @@ import torch
 
 from .checks import CheckResult
 from .paths import CHECKPOINTS, DATA_SAMPLES
+from .runtime import approx  # a number of the student's live-trained model: its last digits vary with the CPU
 
 __all__ = ["CASES", "OUTCOMES", "broken_clip", "clip_repaired", "own_speaker", "motion_codebook", "beats_the_floor",
            "coarse_series_alive", "LITERAL_RECIPE", "ALIVE_PERPLEXITY", "LateAudio", "late_audio", "audio_realigned",
@@ -209,10 +210,10 @@ def motion_codebook(vq, quiet: bool = False):
     Ra = R.rot6d_to_matrix(out.quantized.reshape(-1, 13, 6).double().numpy())
     Rb = R.rot6d_to_matrix(z.reshape(-1, 13, 6).double().numpy())
     err = float(np.degrees(R.geodesic_distance(Ra, Rb)).mean())
-    lines = [f"  {len(z)} validation frames: {live} of {CODEBOOK_K} codes win one (perplexity {perplexity:.1f}), "
-             f"mean joint-angle error {err:.2f} deg",
-             f"  {'ok' if live >= MIN_LIVE else 'x '} live codes {live} (goal >= {MIN_LIVE})",
-             f"  {'ok' if err <= MAX_ANGLE_DEG else 'x '} error {err:.2f} deg (goal <= {MAX_ANGLE_DEG:g})"]
+    lines = [f"  {len(z)} validation frames: {approx(live, 'd')} of {CODEBOOK_K} codes win one (perplexity "
+             f"{approx(perplexity, '.1f')}), mean joint-angle error {approx(err, '.2f')} deg",
+             f"  {'ok' if live >= MIN_LIVE else 'x '} live codes {approx(live, 'd')} (goal >= {MIN_LIVE})",
+             f"  {'ok' if err <= MAX_ANGLE_DEG else 'x '} error {approx(err, '.2f')} deg (goal <= {MAX_ANGLE_DEG:g})"]
     if live < MIN_LIVE:
         hint = (f"{CODEBOOK_K - live} codes win no frame: they are dead, and a code that never wins never gets a "
                 "gradient. Which of section 3's cures can move a code that wins nothing?")
@@ -261,8 +262,9 @@ def beats_the_floor(tok, quiet: bool = False):
     floor_score = float(np.average([jrmse(m, floor(m), "upper") for m in data.eval_motions], weights=w))
     score = evaluate_tokenizers(tok, data.eval_motions)["upper"]["jrmse"]
     goal = FLOOR_SHARE * floor_score
-    lines = [f"  upper-body JRMSE on {len(data.eval_motions)} held-out clips: yours {score:.5f}, the training-mean "
-             f"floor {floor_score:.5f} (x{score / floor_score:.2f} of it; goal <= x{FLOOR_SHARE:g}, {goal:.5f})"]
+    lines = [f"  upper-body JRMSE on {len(data.eval_motions)} held-out clips: yours {approx(score, '.5f')}, the "
+             f"training-mean floor {floor_score:.5f} (x{approx(score / floor_score, '.2f')} of it; goal <= "
+             f"x{FLOOR_SHARE:g}, {goal:.5f})"]
     if score > floor_score:
         hint = ("worse than holding the average pose still: the tokenizer has not yet learnt to follow the motion. "
                 "Look at the loss and the codebook use during training: where is the run when you stop it?")
@@ -271,7 +273,8 @@ def beats_the_floor(tok, quiet: bool = False):
         hint = ("it follows the motion (below the floor), but not yet by a factor of two. What limits a short run, "
                 "and what can you change within the same time?")
         return _verdict(name, False, "better than nothing, not yet good", lines, hint, quiet)
-    return _verdict(name, True, f"the tokenizer beats the floor by x{floor_score / score:.1f}", lines, quiet=quiet)
+    return _verdict(name, True, f"the tokenizer beats the floor by x{approx(floor_score / score, '.1f')}", lines,
+                    quiet=quiet)
 
 
 # ---- notebook 04: a coarse series that carries information ---------------------------------------------
@@ -381,24 +384,26 @@ def coarse_series_alive(make_config, steps: int = 300, seed: int = 0, quiet: boo
         coarse = st.series == cfg.granularities - 1
         mark = ("ok" if st.perplexity >= ALIVE_PERPLEXITY else "x ") if coarse else "  "
         label = f"{st.frames_per_token} frame{'s' if st.frames_per_token > 1 else ''}/token"
-        dtxt = f"{d:.3f}" if d >= 0.01 else f"{d:.1e}"  # nan fails both tests: printed as nan
-        lines.append(f"  {mark} {label:16s}{st.perplexity:>11.2f}{f'{st.distinct} of {K}':>14s}{dtxt:>18s}"
+        dtxt = approx(d, ".3f" if d >= 0.01 else ".1e")  # nan fails both tests: printed as ≈nan
+        lines.append(f"  {mark} {label:16s}{approx(st.perplexity, '.2f'):>11s}"
+                     f"{approx(st.distinct, 'd') + f' of {K}':>14s}{dtxt:>18s}"
                      + (f"   <- must reach {ALIVE_PERPLEXITY:g}" if coarse else ""))
     last, d8 = stats[-1], dep[-1]
     lines.append(f"  (input dependence: rms(f - mean f) / rms(mean f) of a series' latents f over the windows; "
                  f"{DEAD_LATENT:g} or less: the same latent for every clip)")
     if last.perplexity >= ALIVE_PERPLEXITY:
-        return verdict(True, f"the 8-frame series is alive (perplexity {last.perplexity:.2f} >= {ALIVE_PERPLEXITY:g})",
+        return verdict(True, f"the 8-frame series is alive (perplexity {approx(last.perplexity, '.2f')} >= "
+                             f"{ALIVE_PERPLEXITY:g})",
                        lines)
-    head = f"the 8-frame series has collapsed (perplexity {last.perplexity:.2f} < {ALIVE_PERPLEXITY:g})"
+    head = f"the 8-frame series has collapsed (perplexity {approx(last.perplexity, '.2f')} < {ALIVE_PERPLEXITY:g})"
     if not d8 > DEAD_LATENT:  # (also nan: an all-zero latent)
-        hint = (f"the 8-frame latents barely depend on the input (input dependence {d8:.1e}): every clip gets "
+        hint = (f"the 8-frame latents barely depend on the input (input dependence {approx(d8, '.1e')}): every clip gets "
                 "about the same latent, so no codebook can tell clips apart (a codebook cure cannot fix this on "
                 "its own). Compare the finer series' input dependence above, and ask what sets the size of a "
                 "coarse encoder's output when training starts (m3g_lite/tcn.py's docstring, on Eq. 6)")
     else:
-        hint = (f"the 8-frame latents do depend on the input (input dependence {d8:.3f}), yet they land on "
-                f"{last.distinct} code{'s' if last.distinct > 1 else ''}: the encoder is not the problem, the "
+        hint = (f"the 8-frame latents do depend on the input (input dependence {approx(d8, '.3f')}), yet they land "
+                f"on {approx(last.distinct, 'd')} code{'s' if last.distinct > 1 else ''}: the encoder is not the problem, the "
                 "codebook is. Notebook 02, section 3 ('Codebook collapse, and three cures') shows how codes die "
                 "and what brings them back; which of those does your config use?")
     return verdict(False, head, lines, hint)

@@ -1,8 +1,14 @@
-"""The one setup call at the top of every notebook: seeds, threads, headless settings.
+"""The one setup call at the top of every notebook: seeds, threads, headless settings; and ``approx``.
 
 CPU results in torch are bitwise reproducible only at a fixed thread count
 (measured: 1 vs 2 threads differ at about 1e-7), so the course always runs at the
 same count. ``setup`` returns what it set, so a notebook can print it.
+
+Bitwise reproducible holds on one CPU only. Another CPU's kernels (AVX2 instead of AVX-512, NEON on
+aarch64) round the same sums differently in the last bit, and a training run amplifies that: after 60
+steps the loss differs in the second digit. A notebook prints such a number with :func:`approx` ("≈0.557"):
+the student reads it, the test suite does not compare it (tests/nbval_sanitize.cfg masks "≈" numbers), and
+the cell asserts the verdict the number supports, which is the same on every CPU.
 """
 from __future__ import annotations
 
@@ -56,6 +62,18 @@ def setup(seed: int = 0, threads: int = 2, headless: bool | None = None) -> Runt
         pass
     return Runtime(seed=seed, threads=torch.get_num_threads(), torch_version=torch.__version__.split("+")[0],
                    jupyter_backend=backend)
+
+
+APPROX = "\u2248"  # ≈: the sign that the number after it varies with the CPU (tests/nbval_sanitize.cfg)
+
+
+def approx(x: float, spec: str = ".3g") -> str:
+    """``x`` formatted with ``spec`` behind the sign ≈: a number whose last digits depend on the CPU's kernels.
+
+    >>> approx(0.5573, ".3f")
+    '≈0.557'
+    """
+    return f"{APPROX}{x:{spec}}"
 
 
 def time_modules(groups):
