@@ -5,7 +5,8 @@
 time and figure count) and one page per notebook (nbconvert's HTML export, so
 figures, GIF animations and tables are embedded in the page, no other files
 needed), each with links to the front page and the lessons before and after.
-Everything is local: no page loads anything from the network. Formulas are typeset
+Everything is local: no page loads anything from the network (the front page's "Open in Colab"
+badges are plain links in the page's own style, not Colab's remote image). Formulas are typeset
 by MathJax 2.7, the version nbconvert's pages are written for, copied into
 ``DIR/mathjax/`` from the PyPI package ``jupyter-server-mathjax`` (which ships it
 for Jupyter), so a page opened from disk shows lesson 02's formulas typeset.
@@ -21,6 +22,7 @@ import json
 import re
 from pathlib import Path
 
+from .course.colab import colab_url
 from .guide import lesson_info  # noqa: F401 -- re-exported: the front page and the guide read lessons alike
 from .paths import NOTEBOOKS, STUDENT
 
@@ -33,7 +35,11 @@ h1{font-size:1.8em;margin-bottom:.2em} .lead{color:#555;margin-top:0}
 .lesson{border:1px solid #ddd;border-radius:8px;padding:.8em 1.1em;margin:1em 0}
 .lesson h2{margin:.1em 0 .3em;font-size:1.2em} .meta{color:#666;font-size:.9em}
 .lesson ul{margin:.4em 0 .2em 1.2em;padding:0} a{color:#0b5cad}
+a.colab{float:right;font-size:.8em;font-weight:600;color:#fff;background:#555;border-radius:4px;padding:.15em .5em;
+text-decoration:none} a.colab span{color:#f9ab00}
 """
+# The repository folder each edition's notebooks are in: what a lesson's "Open in Colab" badge opens.
+_COLAB_FOLDER = {"instructor": "notebooks", "student": "student"}
 _NAV = ('<nav style="font-family:system-ui,sans-serif;margin:.6em 0;padding:.5em .8em;background:#f3f5f8;'
         'border-radius:6px">{links}</nav>')
 
@@ -136,7 +142,9 @@ def build_site(out_dir, edition: str = "instructor", notebooks_dir=None) -> list
     cards = []
     for info in infos:
         goals = "".join(f"<li>{_md_inline(g)}</li>" for g in info["goals"])
-        cards.append(f'<div class="lesson"><h2><a href="{info["stem"]}.html">{html.escape(info["title"])}</a></h2>'
+        badge = (f'<a class="colab" href="{html.escape(colab_url(info["stem"], _COLAB_FOLDER[edition]))}">'
+                 f'<span>&#9654;</span> Open in Colab</a>')
+        cards.append(f'<div class="lesson">{badge}<h2><a href="{info["stem"]}.html">{html.escape(info["title"])}</a></h2>'
                      f'<div class="meta">run time on a 2-core CPU: {html.escape(info["run_time"] or "not measured")}'
                      f' &middot; {info["figures"]} figure{"" if info["figures"] == 1 else "s"} and animations</div><ul>{goals}</ul></div>')
     index = (f'<!doctype html><html><head><meta charset="utf-8"><title>m3g_lite course ({edition} edition)</title>'

@@ -24,9 +24,10 @@ LAYERS: dict[str, list[str]] = {
     "model": ["losses", "quantize", "tcn", "smoothing", "tokenizer", "fusion", "attention", "predictor"],
     "running": ["train", "stage1", "stage2", "generate", "stream"],
     "measuring": ["seedstats", "feature_net", "metrics", "pairing", "floors", "evaluate", "smoothing_fit",
-                  "granularity", "ablation", "robustness", "generation_ablation", "stream_quality"],
+                  "granularity", "ablation", "robustness", "generation_ablation", "stream_quality", "learning_curves"],
     "pictures": ["viz", "render", "view3d", "slides", "predictor_map", "widgets", "explorer"],
-    "course": ["checks", "outcomes", "predict", "doctor", "edition", "guide", "site", "bench"],  # bench/: a package
+    # bench/ and course/ (the Colab set-up, more course tooling to come): packages
+    "course": ["course", "checks", "outcomes", "predict", "doctor", "lab", "edition", "guide", "site", "bench"],
     "cli": ["cli", "__main__", "corpus.__main__", ""],  # "": the package __init__ (re-exports, lazy submodules)
 }
 ORDER = [m for layer in LAYERS.values() for m in layer]

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from m3g_lite.course.colab import colab_url
 from m3g_lite.site import build_site
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -41,6 +42,7 @@ def test_every_notebook_has_a_page_and_the_front_page_links_them(site):
     index = (out / "index.html").read_text()
     assert all(f'href="{s}.html"' in index for s in stems) and "Learning goals" not in index  # goals as lists
     assert index.count("<li>") >= 2 * len(stems)
+    assert all(f'class="colab" href="{colab_url(s)}"' in index for s in stems)  # an "Open in Colab" badge per lesson
     lesson = (out / "03_vqvae_tokenizer.html").read_text()
     assert 'href="02_vector_quantization.html"' in lesson and 'href="04_multi_granular_tokens.html"' in lesson
     assert not re.search(r'(src|href)="https?://', lesson)  # nothing loads from the network

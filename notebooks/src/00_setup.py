@@ -23,8 +23,20 @@
 #
 # **Modules used:** `m3g_lite.doctor` (the checks), `m3g_lite.runtime` (the setup call).
 #
-# If you got here with `make lab`, everything below should say `OK`. Each check that fails
-# prints the command that fixes it.
+# If you got here with `make lab` or `python -m m3g_lite lab`, the course's checks below all say `OK`.
+# Each check that fails prints the command that fixes it on your system (Linux, macOS or Windows).
+
+# %%
+# Colab only: fetch the course (code and data) and install what Colab lacks. Anywhere else this does nothing.
+import sys
+if "google.colab" in sys.modules:
+    import os, subprocess
+    course = os.environ.get("M3G_COLAB_DIR", "/content/m3g_lite")
+    if not os.path.isdir(course):
+        subprocess.run(["git", "clone", "--depth=1", "https://github.com/your_github_user/m3g_lite", course], check=True)
+    sys.path.insert(0, course)
+    import m3g_lite.course.colab
+    m3g_lite.course.colab.prepare(course)
 
 # %% [markdown]
 # ## The setup call
@@ -45,9 +57,21 @@ print(rt)
 # %% [markdown]
 # ## The checks
 #
-# `run_checks()` looks at the Python version, the pinned packages, librosa's JIT cache (the first
-# librosa call compiles code for ~30 s; `make lab` does it once and caches it under `.cache/`),
-# ffmpeg (for MP4 files with sound), the course corpus in `data_samples/`, and 3D rendering.
+# The doctor runs two kinds of check.
+#
+# - **The course's checks**: the Python version (3.11, 3.12 or 3.13), the pinned packages, and the
+#   course corpus in `data_samples/`. The set-up guarantees them: every course environment passes
+#   them, on any machine. The first cell prints only their verdicts, text that is the same
+#   everywhere; `python -m m3g_lite doctor` prints the versions themselves.
+# - **The machine's checks**: librosa's JIT cache (the first librosa call compiles code for ~30 s;
+#   `make lab` or `python -m m3g_lite doctor --warm` does it once and keeps it under `.cache/`),
+#   ffmpeg (for MP4 files with sound), the speech tools flite and espeak-ng (only to regenerate the
+#   corpus), the test tools pytest and nbval (only to run the tests), and 3D rendering. They depend
+#   on what this machine has installed, not on the course, and the course runs without each of
+#   them: slower the first time, GIFs instead of MP4s, the committed corpus, no tests, matplotlib
+#   instead of VTK. The second cell prints them. Its stored output is from whichever machine ran
+#   this notebook last, so the tests do not compare it (the cell's `NBVAL_IGNORE_OUTPUT` line says
+#   why); yours shows your machine.
 #
 # The rendering check runs VTK **in a separate process**: on a machine without OpenGL, VTK does
 # not raise an error, it crashes the process. A crash in a child process is a message; a crash in
@@ -57,21 +81,31 @@ print(rt)
 from m3g_lite.doctor import report, run_checks
 
 checks = run_checks()
-print(report(checks))
+# The course's checks only (part="course"): each passing one prints its verdict, never a version,
+# a path or the state of a cache, so this output is the same on every course environment.
+print(report(checks, part="course"))
+
+# %%
+# NBVAL_IGNORE_OUTPUT
+# (what this machine has installed, not the course: a cache, system tools, OpenGL)
+print(report(checks, part="machine"))
 
 # %% [markdown]
 # ## What to do when a check fails
 #
 # | check | fix |
 # |---|---|
-# | python 3.11 | install Python 3.11; `make lab` builds `.venv` with it |
-# | a package | `make lab` (installs `requirements.txt` with `constraints.txt` into `.venv`) |
-# | JIT cache | `make lab` warms it; otherwise the first librosa call is slow, nothing more |
-# | ffmpeg | `apt-get install ffmpeg`; GIF animations work without it |
+# | python | install Python 3.11, 3.12 or 3.13; `make lab` builds `.venv` with it (without make: the README's "Set-up without make") |
+# | a package | `make lab` (installs `requirements.txt` with `constraints.txt` into `.venv`); without make: `python -m pip install -e ".[course]" -c constraints.txt` |
 # | corpus | use a clone of the course repository; `python -m m3g_lite make-samples` regenerates it |
-# | 3D rendering | `apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri`; until then renders use matplotlib |
+# | JIT cache | `python -m m3g_lite doctor --warm` (or `make lab`) warms it; otherwise the first librosa call is slow, nothing more |
+# | ffmpeg | Debian/Ubuntu `apt-get install ffmpeg`, macOS `brew install ffmpeg`; on Windows imageio-ffmpeg's bundled binary is enough (or `winget install ffmpeg`); GIF animations work without it |
+# | speech tools | only to regenerate the corpus and for the tests that do: `apt-get install flite espeak-ng` / `brew install flite espeak-ng` |
+# | test tools | only to run the tests: `make test` installs them; without make: `python -m pip install -e ".[course,test]" -c constraints.txt` |
+# | 3D rendering | Linux: `apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri`; macOS and Windows: VTK uses the system's OpenGL; until it works, renders use matplotlib |
 #
-# The same checks run from a terminal: `python -m m3g_lite doctor`.
+# The same checks run from a terminal: `python -m m3g_lite doctor`. Its exit code is 1 only when a
+# course check fails.
 
 # %% [markdown]
 # ## A first picture

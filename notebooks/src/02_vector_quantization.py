@@ -35,7 +35,20 @@
 # this one operation, so we build it by hand first, on points we can draw.
 
 # %%
+# Colab only: fetch the course (code and data) and install what Colab lacks. Anywhere else this does nothing.
+import sys
+if "google.colab" in sys.modules:
+    import os, subprocess
+    course = os.environ.get("M3G_COLAB_DIR", "/content/m3g_lite")
+    if not os.path.isdir(course):
+        subprocess.run(["git", "clone", "--depth=1", "https://github.com/your_github_user/m3g_lite", course], check=True)
+    sys.path.insert(0, course)
+    import m3g_lite.course.colab
+    m3g_lite.course.colab.prepare(course)
+
+# %%
 import m3g_lite
+from m3g_lite import approx  # "≈0.045": a number whose last digits depend on the CPU (m3g_lite.runtime)
 
 m3g_lite.setup(seed=0, threads=2)
 
@@ -225,8 +238,6 @@ def toy_perplexity(indices, K):
 # of dicts of arrays; `TrainConfig` holds the recipe (steps, batch size, learning rate, seed).
 
 # %%
-# NBVAL_IGNORE_OUTPUT
-# (its last printed digit depends on the CPU's arithmetic: the same code prints it differently on another CPU)
 import dataclasses
 
 from m3g_lite.train import LossOutput, TrainConfig, train
@@ -266,7 +277,10 @@ print(f"{result.steps_done} steps; logged {len(hist)} times; terms: {[k for k in
 with torch.no_grad():
     out = ae.vq(ae.encoder(X))
     X_hat = ae.decoder(ae.vq.codebook[out.indices])  # (N, 2): what the decoder makes of each point's code
-print(f"reconstruction MSE: first log {hist[0]['rec']:.3g}, last {hist[-1]['rec']:.3g}")
+# approx: "≈" marks a number whose last digits depend on the CPU (m3g_lite.runtime); the verdict does not
+first, last = hist[0]["rec"], hist[-1]["rec"]
+print(f"reconstruction MSE: first log {approx(first)}, last {approx(last)}; fell more than 10-fold: {last < first / 10}")
+assert last < first / 10
 print(f"codes used on all points: {out.indices.unique().numel()} of {ae.config.codebook_size}; "
       f"distinct reconstructions: {len(torch.unique(X_hat, dim=0))}")
 print("codebook term == commitment term at every log:",
@@ -502,8 +516,6 @@ print(f"dead-code reset: all {K} codes live from step {revived}; "
 # Only the motion files are read (`Motion.load`), not the audio, to keep the cell fast.
 
 # %%
-# NBVAL_IGNORE_OUTPUT
-# (its last printed digit depends on the CPU's arithmetic: the same code prints it differently on another CPU)
 from m3g_lite import rotations as R
 from m3g_lite.data import Beat2Folder
 from m3g_lite.motion import Motion, part_features
@@ -551,10 +563,13 @@ for K_motion in (8, 32, 128):
                        "used": va.indices.unique().numel(), "perplexity": toy_perplexity(va.indices, K_motion).item(),
                        "top": torch.bincount(va.indices).max().item() / len(val_frames), "changes": changes}
 print("errors: mean joint angle (deg); usage, perplexity, top code share and token changes per second on val frames")
-print(f"{'K':>4s} {'train':>6s} {'val':>6s} {'gap':>5s} {'codes used':>11s} {'perplexity':>10s} {'top share':>9s} {'changes/s':>9s}")
+print("(≈: trained here, its last digit moves with the CPU's arithmetic; the assertion below does not)")
+print(f"{'K':>4s} {'train':>7s} {'val':>7s} {'gap':>6s} {'codes used':>11s} {'perplexity':>10s} {'top share':>10s} {'changes/s':>10s}")
 for k, r in table.items():
-    print(f"{k:4d} {r['train']:6.2f} {r['val']:6.2f} {r['val'] - r['train']:5.2f} {r['used']:>4d} of {k:<3d} "
-          f"{r['perplexity']:10.1f} {r['top']:9.3f} {r['changes']:9.2f}")
+    a = (lambda x, spec: approx(x, spec)) if k > 1 else (lambda x, spec: f"{x:{spec}}")  # K = 1: the mean, no training
+    print(f"{k:4d} {a(r['train'], '.2f'):>7s} {a(r['val'], '.2f'):>7s} {a(r['val'] - r['train'], '.2f'):>6s} "
+          f"{a(r['used'], 'd'):>4s} of {k:<3d} {a(r['perplexity'], '.1f'):>10s} {a(r['top'], '.3f'):>10s} "
+          f"{a(r['changes'], '.2f'):>10s}")
 val_err = [r["val"] for r in table.values()]
 assert all(a > b for a, b in zip(val_err, val_err[1:])), "more codes should mean a smaller validation error"
 
@@ -803,8 +818,6 @@ outcomes.motion_codebook(plain_motion)
 
 
 # %%
-# NBVAL_IGNORE_OUTPUT
-# (the numbers' last digit depends on the CPU's arithmetic, as section 4's table; tests/test_outcomes.py checks the check)
 from m3g_lite import outcomes
 # SOLUTION: return a 32-code quantizer for the (N, 78) upper-body frames, trained with fit_codebook for at most 500 steps, that stays alive
 def my_motion_codebook():

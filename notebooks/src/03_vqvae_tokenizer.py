@@ -34,7 +34,20 @@
 # **one token per frame**. Notebook 04 replaces it with the multi-granular MGVQ-VAE.
 
 # %%
+# Colab only: fetch the course (code and data) and install what Colab lacks. Anywhere else this does nothing.
+import sys
+if "google.colab" in sys.modules:
+    import os, subprocess
+    course = os.environ.get("M3G_COLAB_DIR", "/content/m3g_lite")
+    if not os.path.isdir(course):
+        subprocess.run(["git", "clone", "--depth=1", "https://github.com/your_github_user/m3g_lite", course], check=True)
+    sys.path.insert(0, course)
+    import m3g_lite.course.colab
+    m3g_lite.course.colab.prepare(course)
+
+# %%
 import m3g_lite
+from m3g_lite import approx  # "≈0.557": a number whose last digits depend on the CPU (m3g_lite.runtime)
 
 m3g_lite.setup(seed=0, threads=2)
 
@@ -126,7 +139,13 @@ from m3g_lite.train import TrainConfig
 
 live, result = train_tokenizers(data, "vqvae", 1, ("upper",), TrainConfig(steps=60, batch_size=16, log_every=20))
 for h in result.history:
-    print(f"step {h['step']:3d}  loss {h['loss']:.3f}  geodesic {h['upper/rec']:.3f} rad  usage {h['upper/usage']:.2f}")
+    print(f"step {h['step']:3d}  loss {approx(h['loss'], '.3f')}  geodesic {approx(h['upper/rec'], '.3f')} rad  "
+          f"usage {approx(h['upper/usage'], '.2f')}")
+# What holds on every CPU: the loss falls at every log, to well under half its first value.
+losses = [h["loss"] for h in result.history]
+print("the loss falls at every log:", all(a > b for a, b in zip(losses, losses[1:])),
+      "| last below half the first:", losses[-1] < losses[0] / 2)
+assert all(a > b for a, b in zip(losses, losses[1:])) and losses[-1] < losses[0] / 2
 
 # %% [markdown]
 # Read the columns separately. The geodesic term falls steadily: the reconstructed rotations get
@@ -183,8 +202,6 @@ for part, s in scores.items():
 # column cannot rank tokenizers.
 
 # %%
-# NBVAL_IGNORE_OUTPUT
-# (its last printed digit depends on the CPU's arithmetic: the same code prints it differently on another CPU)
 from m3g_lite.ablation import format_table, summarize_results
 from m3g_lite.floors import floor_table
 

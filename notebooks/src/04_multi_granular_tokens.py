@@ -33,7 +33,20 @@
 # `m3g_lite.ablation` (the tables), `m3g_lite.explorer` (timelines and the explorer widget).
 
 # %%
+# Colab only: fetch the course (code and data) and install what Colab lacks. Anywhere else this does nothing.
+import sys
+if "google.colab" in sys.modules:
+    import os, subprocess
+    course = os.environ.get("M3G_COLAB_DIR", "/content/m3g_lite")
+    if not os.path.isdir(course):
+        subprocess.run(["git", "clone", "--depth=1", "https://github.com/your_github_user/m3g_lite", course], check=True)
+    sys.path.insert(0, course)
+    import m3g_lite.course.colab
+    m3g_lite.course.colab.prepare(course)
+
+# %%
 import m3g_lite
+from m3g_lite import approx  # "≈0.04": a number whose last digits depend on the CPU (m3g_lite.runtime)
 
 m3g_lite.setup(seed=0, threads=2)
 
@@ -177,7 +190,8 @@ for step in range(201):
             wins.zero_()
     if step % 100 == 0:  # coarse on purpose: the exact counts move with the CPU's arithmetic, the verdict does not
         alive = all(len(torch.unique(t)) >= 20 for t in tokens)
-        print(f"step {step:3d}: loss {loss.item():.2f}, every series uses at least 20 codes in this batch: {alive}")
+        print(f"step {step:3d}: loss {approx(loss.item(), '.2f')}, every series uses at least 20 codes in this batch: "
+              f"{alive}")
 
 # %% [markdown]
 # Now the library's `MGVQVAE` with the same configuration (G = 2, the same widths, no coarse-to-fine
@@ -468,8 +482,6 @@ print(f"\nseeds whose every upper and hands series is alive (>= x{ALIVE}) on the
 # flags any column which cannot rank the variants (its best variant is within 20 % of a constant).
 
 # %%
-# NBVAL_IGNORE_OUTPUT
-# (its last printed digit depends on the CPU's arithmetic: the same code prints it differently on another CPU)
 from m3g_lite.ablation import format_table, summarize_results
 from m3g_lite.floors import floor_table
 
@@ -532,14 +544,13 @@ else:
 # `results/tokenizer_hands_capacity.jsonl`. Next to them, the k-means floor of the table above.
 
 # %%
-# NBVAL_IGNORE_OUTPUT
-# (its last printed digit depends on the CPU's arithmetic: the same code prints it differently on another CPU)
 from m3g_lite.floors import KMEANS_NAME
 
 cap_path = RESULTS / "tokenizer_hands_capacity.jsonl"
 cap = [json.loads(line) for line in cap_path.read_text().splitlines() if line.strip()] if cap_path.exists() else []
 kmeans_hands = next(v["hands"] for k, v in floors.items() if k.startswith(KMEANS_NAME))
-print(f"hands JRMSE (x1e-2), hands-only tokenizers, seed 0; {KMEANS_NAME}: {kmeans_hands / 1e-2:.3f}")
+print(f"hands JRMSE (x1e-2), hands-only tokenizers, seed 0; {KMEANS_NAME}: {approx(kmeans_hands / 1e-2, '.3f')} "
+      "(fitted here: ≈ marks digits that move with the CPU)")
 for setting in dict.fromkeys(r["setting"] for r in cap):
     got = {r["variant"]: r for r in cap if r["setting"] == setting}
     cells = "  ".join(f"{v} {got[v]['jrmse'] / 1e-2:.3f}" if v in got else f"{v} -" for v in ("vqvae", "mgvqvae"))
@@ -703,19 +714,22 @@ print(f"ground truth bandwidth: {gt_bw:.1f} Hz (95 % of the velocity's power bel
 #
 # The whole sweep is too long for a notebook; here is one cell of it, small: upper body only, 2
 # granularities against the VQ-VAE, 60 steps each, one seed. (Too short to decide anything: it
-# shows the machinery the sweep ran.) The error is printed to one decimal: in one fresh-clone test
-# run the third decimal of this 60-step, 2-thread run came out one unit off the stored value, which
-# no rerun reproduced, so the digits that can move are not printed.
+# shows the machinery the sweep ran.) After 60 steps even the first decimal moves with the CPU's
+# arithmetic (7.3 here, 7.8 with AVX2 kernels), so the numbers print behind "≈" and the cell checks
+# only what holds on any CPU: the two-granularity model is ahead at this point.
 
 # %%
 from m3g_lite.ablation import evaluate_tokenizers, train_tokenizers
 from m3g_lite.train import TrainConfig
 
 small = TrainConfig(steps=60, batch_size=16, log_every=30)
+short = {}
 for variant, g in (("vqvae", 1), ("mgvqvae", 2)):
     tok, res = train_tokenizers(data, variant, g, ("upper",), small)
-    score = evaluate_tokenizers(tok, data.eval_motions[:1])["upper"]["jrmse"]
-    print(f"{variant:8s} G={g}: upper JRMSE {score / 1e-2:.1f} x1e-2 (Rot6D MSE) after {res.steps_done} steps")
+    short[g] = evaluate_tokenizers(tok, data.eval_motions[:1])["upper"]["jrmse"]
+    print(f"{variant:8s} G={g}: upper JRMSE {approx(short[g] / 1e-2, '.1f')} x1e-2 (Rot6D MSE) after {res.steps_done} steps")
+print("G=2 ahead of G=1 after 60 steps:", short[2] < short[1])
+assert short[2] < short[1]
 
 # %% [markdown]
 # ## 8. Explore it yourself

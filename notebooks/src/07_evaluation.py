@@ -38,6 +38,18 @@
 # stopped) and reruns a small piece live.
 
 # %%
+# Colab only: fetch the course (code and data) and install what Colab lacks. Anywhere else this does nothing.
+import sys
+if "google.colab" in sys.modules:
+    import os, subprocess
+    course = os.environ.get("M3G_COLAB_DIR", "/content/m3g_lite")
+    if not os.path.isdir(course):
+        subprocess.run(["git", "clone", "--depth=1", "https://github.com/your_github_user/m3g_lite", course], check=True)
+    sys.path.insert(0, course)
+    import m3g_lite.course.colab
+    m3g_lite.course.colab.prepare(course)
+
+# %%
 import m3g_lite
 
 m3g_lite.setup(seed=0, threads=2)

@@ -1,0 +1,1 @@
+"""Course tooling: what the notebooks and the instructor use around the model."""
