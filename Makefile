@@ -9,7 +9,13 @@ SHELL := /bin/bash
 .SHELLFLAGS := -eu -o pipefail -c
 .DEFAULT_GOAL := help
 
-VENV := $(CURDIR)/.venv
+# The environment's folder and Python: `make test PYTHON=python3.13 VENV=$(CURDIR)/.venv313` keeps a
+# second one beside the first (scripts/setup_env.sh reads both).
+VENV ?= $(CURDIR)/.venv
+export VENV
+ifdef PYTHON
+export PYTHON
+endif
 PY := $(VENV)/bin/python
 CACHE := $(CURDIR)/.cache
 
@@ -32,7 +38,7 @@ PYTEST_ARGS ?=
 NBVAL_FLAGS := --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg \
                --nbval-cell-timeout 600 -p no:cacheprovider
 
-.PHONY: help setup lab test nbval notebooks refresh-notebooks clean-cache
+.PHONY: help setup lab test nbval kernels notebooks refresh-notebooks clean-cache
 
 help:
 	@echo "make lab          set up .venv (first time ~2-3 min), open JupyterLab on notebooks/"
@@ -41,6 +47,7 @@ help:
 	@echo "make notebooks    bring notebooks/*.ipynb in line with notebooks/src/*.py (jupytext) and run them"
 	@echo "make refresh-notebooks  re-run all notebooks in place in the test environment (NOTEBOOKS=... for some)"
 	@echo "make nbval NB=... nbval on some notebooks only"
+	@echo "make kernels KERNELS=avx2  the numerics tests and the live-training notebooks with another CPU's kernels forced"
 	@echo "make clean-cache  delete .cache/ (numba, matplotlib, pyvista caches)"
 
 setup:
@@ -75,13 +82,24 @@ test refresh-notebooks nbval: export TQDM_DISABLE := 1
 test: setup
 	@echo "== unit tests: pytest tests"
 	$(PY) -m pytest tests $(PYTEST_ARGS)
-	@echo "== notebooks: pytest --nbval $(NOTEBOOK_DIR)"
+	@echo "== notebooks: pytest --nbval $(NOTEBOOKS)"
 	@if [[ -n "$(NOTEBOOKS)" ]]; then \
-	    echo "MPLBACKEND=$(INLINE_MPL) $(PY) -m pytest --nbval $(NOTEBOOK_DIR) $(NBVAL_FLAGS) $(PYTEST_ARGS)"; \
-	    MPLBACKEND=$(INLINE_MPL) $(PY) -m pytest --nbval $(NOTEBOOK_DIR) $(NBVAL_FLAGS) $(PYTEST_ARGS); \
+	    echo "MPLBACKEND=$(INLINE_MPL) $(PY) -m pytest --nbval $(NOTEBOOKS) $(NBVAL_FLAGS) $(PYTEST_ARGS)"; \
+	    MPLBACKEND=$(INLINE_MPL) $(PY) -m pytest --nbval $(NOTEBOOKS) $(NBVAL_FLAGS) $(PYTEST_ARGS); \
 	else \
 	    echo "no notebooks in $(NOTEBOOK_DIR) yet: nbval step skipped"; \
 	fi
+
+# Another CPU's kernels on this machine (scripts/cpu_kernels.py): the tests that compare two implementations
+# and nbval of the notebooks that train live, e.g. make kernels KERNELS="avx2 sse42".
+KERNELS ?= avx2
+kernels: export MPLBACKEND := Agg
+kernels: export VTK_DEFAULT_OPENGL_WINDOW := vtkEGLRenderWindow
+kernels: export PYVISTA_OFF_SCREEN := true
+kernels: export PYVISTA_JUPYTER_BACKEND := static
+kernels: export TQDM_DISABLE := 1
+kernels: setup
+	@for k in $(KERNELS); do PY="$(PY)" bash scripts/test_kernels.sh "$$k" $(PYTEST_ARGS); done
 
 # nbval on some notebooks only: make nbval NB=notebooks/01_motion_as_data.ipynb
 NB ?= $(NOTEBOOK_DIR)

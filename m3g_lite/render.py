@@ -104,8 +104,9 @@ def can_render_offscreen(timeout: float = 60) -> tuple[bool, str]:
         _PROBE = (True, "VTK renders offscreen")
     elif r.returncode < 0:
         name = signal.Signals(-r.returncode).name if -r.returncode in signal.valid_signals() else str(-r.returncode)
-        _PROBE = (False, f"VTK crashed ({name}): no usable OpenGL; install libegl1 libegl-mesa0 libgl1-mesa-dri "
-                         f"or libosmesa6")
+        # The Debian packages are the fix on Linux only (macOS and Windows wheels use the system's OpenGL).
+        hint = "; install libegl1 libegl-mesa0 libgl1-mesa-dri or libosmesa6" if sys.platform.startswith("linux") else ""
+        _PROBE = (False, f"VTK crashed ({name}): no usable OpenGL{hint}")
     else:
         lines = (r.stderr.strip() or r.stdout.strip() or f"exit code {r.returncode}").splitlines()
         _PROBE = (False, f"VTK probe failed: {lines[-1][:200]}")

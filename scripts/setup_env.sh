@@ -4,8 +4,9 @@
 # second run takes about a second.
 #
 # Steps
-#   1. .venv with Python 3.11 (python3.11, or python3 if it is 3.11; override
-#      with PYTHON=/path/to/python3.11).
+#   1. .venv with Python 3.11, 3.12 or 3.13 ($PYTHON if set, else the first of
+#      python3.11, python3, python3.12, python3.13 in that range; e.g.
+#      PYTHON=python3.13 make test).
 #   2. pip install -r requirements.txt -c constraints.txt, then the package
 #      itself (editable, no deps). Redone only when requirements.txt,
 #      constraints.txt or pyproject.toml is newer than the stamp .venv/.installed.
@@ -22,7 +23,7 @@ set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
-VENV="$ROOT/.venv"
+VENV="${VENV:-$ROOT/.venv}"  # another folder for a second Python, e.g. VENV=.venv313 PYTHON=python3.13
 VPY="$VENV/bin/python"
 STAMP="$VENV/.installed"
 CACHE="$ROOT/.cache"
@@ -39,22 +40,31 @@ export PIP_DISABLE_PIP_VERSION_CHECK=1
 say() { printf '[setup] %s\n' "$*"; }
 die() { printf '[setup] ERROR: %s\n' "$*" >&2; exit 1; }
 
-is_py311() {  # is_py311 CMD: true if CMD runs and is CPython 3.11
-    "$1" -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else 1)' >/dev/null 2>&1
+# The Pythons the course supports (pyproject.toml's requires-python): 3.11 to 3.13.
+in_range() {  # in_range CMD: true if CMD runs and is CPython 3.11, 3.12 or 3.13
+    "$1" -c 'import sys; sys.exit(0 if (3, 11) <= sys.version_info[:2] <= (3, 13) else 1)' >/dev/null 2>&1
 }
 
 # --- 1. the virtual environment -------------------------------------------
 if [[ -x "$VPY" ]]; then
-    is_py311 "$VPY" || die ".venv exists but is not Python 3.11 ($("$VPY" -V 2>&1)). Remove it (rm -rf .venv) and rerun."
+    in_range "$VPY" || die ".venv exists but is not Python 3.11-3.13 ($("$VPY" -V 2>&1)). Remove it (rm -rf .venv) and rerun."
+    if [[ -n "${PYTHON:-}" ]] && command -v "$PYTHON" >/dev/null 2>&1 &&
+       [[ "$("$VPY" -c 'import sys; print(sys.version_info[:2])')" != "$("$PYTHON" -c 'import sys; print(sys.version_info[:2])' 2>/dev/null)" ]]; then
+        die ".venv is $("$VPY" -V 2>&1), but PYTHON=$PYTHON is $("$PYTHON" -V 2>&1). Remove .venv (rm -rf .venv) to rebuild it with $PYTHON."
+    fi
 else
-    PY311=""
-    for cand in "${PYTHON:-}" python3.11 python3; do
-        [[ -n "$cand" ]] || continue
-        if command -v "$cand" >/dev/null 2>&1 && is_py311 "$cand"; then PY311="$cand"; break; fi
-    done
-    [[ -n "$PY311" ]] || die "no Python 3.11 found (tried \$PYTHON, python3.11, python3). Install Python 3.11 (Debian 12: apt-get install python3 python3-venv) or set PYTHON=/path/to/python3.11."
-    say "creating .venv with $(command -v "$PY311") ($("$PY311" -V 2>&1))"
-    "$PY311" -m venv "$VENV"
+    CHOSEN=""
+    if [[ -n "${PYTHON:-}" ]]; then
+        in_range "$PYTHON" || die "PYTHON=$PYTHON is not a CPython 3.11-3.13 ($("$PYTHON" -V 2>&1 || echo 'not found'))."
+        CHOSEN="$PYTHON"
+    else
+        for cand in python3.11 python3 python3.12 python3.13; do
+            if command -v "$cand" >/dev/null 2>&1 && in_range "$cand"; then CHOSEN="$cand"; break; fi
+        done
+    fi
+    [[ -n "$CHOSEN" ]] || die "no Python 3.11-3.13 found (tried python3.11, python3, python3.12, python3.13). Install one (Debian 12: apt-get install python3 python3-venv) or set PYTHON=/path/to/python3.x."
+    say "creating .venv with $(command -v "$CHOSEN") ($("$CHOSEN" -V 2>&1))"
+    "$CHOSEN" -m venv "$VENV"
     rm -f "$STAMP"
 fi
 

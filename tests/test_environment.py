@@ -87,7 +87,7 @@ def test_key_pins(requirements):
 
 def test_environment_yml_matches_requirements(conda_env, requirements):
     deps = conda_env["dependencies"]
-    assert "python=3.11" in deps, "environment.yml must ask for python=3.11"
+    assert "python>=3.11,<3.14" in deps, "environment.yml must ask for Python 3.11-3.13, as pyproject.toml does"
     assert "pip" in deps
     pip_lines = _conda_pip_section(conda_env)
     assert _exact_pins(pip_lines, "environment.yml") == requirements
@@ -107,8 +107,11 @@ def test_constraints_agree_with_requirements(requirements, constraints):
 
 def test_pyproject_ranges_admit_pins(pyproject, requirements):
     project = pyproject["project"]
-    assert project["requires-python"] == ">=3.11,<3.12"
-    ranges = {canonicalize_name(Requirement(d).name): Requirement(d) for d in project["dependencies"]}
+    assert project["requires-python"] == ">=3.11,<3.14"
+    # The library's dependencies and the two extras (course: JupyterLab and notebook tools; test: the test tools).
+    groups = [project["dependencies"], *project["optional-dependencies"].values()]
+    assert set(project["optional-dependencies"]) == {"course", "test"}
+    ranges = {canonicalize_name(Requirement(d).name): Requirement(d) for group in groups for d in group}
     assert set(ranges) == set(requirements), (
         "pyproject.toml and requirements.txt name different direct dependencies: "
         f"only in pyproject {sorted(set(ranges) - set(requirements))}, "

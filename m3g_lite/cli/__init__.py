@@ -30,7 +30,7 @@ class Parser(argparse.ArgumentParser):
 GROUPS = {"info": "data", "render": "data", "slide": "data", "export": "data", "doctor": "data", "make-samples": "data",
           "train-tokenizer": "train", "train-predictor": "train", "train-feature-net": "train",
           "ablate-tokenizer": "measure", "sweep-health": "measure", "evaluate": "measure", "ablate-predictor": "measure",
-          "generate": "generate", "student-edition": "course", "site": "course", "bench": "course"}
+          "generate": "generate", "student-edition": "course", "site": "course", "bench": "course", "lab": "course"}
 _ORDER = ("data", "train", "measure", "generate", "course")  # the order of `--help`'s verb list
 
 
@@ -48,7 +48,15 @@ def build_parser(verb: str | None = None) -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(argv[0] if argv else None)
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    # A verb that hands its unknown flags to another program (`lab`: to JupyterLab) says so with
+    # set_defaults(passes_on=True) and gets them in args.passed_on, in their order; "--" may mark where they
+    # start. Any other verb refuses them, as parse_args would.
+    if extra and not getattr(args, "passes_on", False):
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    if "--" in extra:
+        extra.remove("--")
+    args.passed_on = extra
     if int(os.environ.get("RANK", "0")) > 0:  # under torchrun only rank 0 reports (every rank trains)
         sys.stdout = open(os.devnull, "w")
     try:

@@ -1,4 +1,4 @@
-"""Course tooling verbs: ``student-edition``, ``site``, ``bench``."""
+"""Course tooling verbs: ``student-edition``, ``site``, ``bench``, ``lab``."""
 from __future__ import annotations
 
 import json
@@ -44,6 +44,15 @@ def _bench(args) -> int:
     return main_bench(args.names, args.json)
 
 
+def _lab(args) -> int:
+    from ..lab import check_lab, open_lab
+
+    if args.check:
+        print(check_lab(args.passed_on, prefix=args.prefix))
+        return 0
+    return open_lab(args.passed_on, prefix=args.prefix)
+
+
 def register(sub) -> None:
     p = sub.add_parser("student-edition", help="write (or --check) the student edition of the notebooks",
                        description="Replace every exercise solution of the instructor notebooks by a stub that "
@@ -68,3 +77,19 @@ def register(sub) -> None:
     p.add_argument("names", nargs="*", metavar="NAME", help=f"any of: {', '.join(sorted(BENCHES))} (default: all)")
     options.json_flag(p)
     p.set_defaults(func=_bench)
+
+    # allow_abbrev=False: every flag this verb does not know goes to JupyterLab as written (no "--c" for --check)
+    p = sub.add_parser("lab", allow_abbrev=False, help="open JupyterLab on the notebooks with the course kernel (no make)",
+                       description="Register the Jupyter kernel 'm3g_lite' for this Python if it is missing or "
+                                   "stale (with the course's cache folders), then open JupyterLab on the clone's "
+                                   "notebooks/ with that kernel the default, as `make lab` does. Any other flag "
+                                   "goes to JupyterLab (e.g. --no-browser --port 8899; after -- if it is one of "
+                                   "this verb's). The set-up without make: python -m pip install -e \".[course]\" "
+                                   "-c constraints.txt, then this verb.")
+    p.add_argument("--check", action="store_true",
+                   help="do everything but start the server: start the course kernel once, import m3g_lite in it, "
+                        "print a one-line verdict (exit 2 when it fails)")
+    p.add_argument("--prefix", type=V.output_folder, default=None,
+                   help="register the kernel under this prefix (as `ipykernel install --prefix`) instead of "
+                        "sys.prefix, or the user's folder when sys.prefix is not writable")
+    p.set_defaults(func=_lab, passes_on=True)

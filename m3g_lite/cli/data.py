@@ -96,14 +96,18 @@ def _export(args) -> int:
 
 
 def _doctor(args) -> int:
-    from ..doctor import report, run_checks
+    from ..doctor import failed, report, run_checks, warm_jit_cache
 
+    if args.warm:  # before the checks, so the JIT cache's check sees the result (and --json stays one object)
+        said = warm_jit_cache()
+        if not args.json:
+            print(said)
     checks = run_checks(render=not args.no_render)
     if args.json:
         print(json.dumps({"checks": [dataclasses.asdict(c) for c in checks]}))
     else:
         print(report(checks))
-    return 0 if all(c.ok for c in checks) else 1
+    return 1 if failed(checks) else 0  # only the course's checks fail it: the machine's are optional
 
 
 def _make_samples(args) -> int:
@@ -156,9 +160,16 @@ def register(sub) -> None:
                    help="a .npy of your SMPL-X model's (55, 3) rest joints in metres (default: m3g_lite's skeleton)")
     p.set_defaults(func=_export)
 
+    from ..doctor import python_range  # stdlib only: cheap at parser time
+
     p = sub.add_parser("doctor", help="check the course environment and say how to fix it",
-                       description="Python and package versions, librosa's JIT cache, ffmpeg, the corpus, 3D rendering.")
+                       description=f"The course's checks (Python {python_range()}, the pinned packages, the corpus) and "
+                                   "the machine's (librosa's JIT cache, ffmpeg, the speech and test tools, 3D rendering), "
+                                   "each failing one with its fix for this platform. Exit code 1 when a course "
+                                   "check fails; the machine's are optional (the course runs without them).")
     p.add_argument("--no-render", action="store_true", help="skip the rendering probe")
+    p.add_argument("--warm", action="store_true",
+                   help="first fill librosa's JIT cache (~30 s once; the first librosa call is fast after it)")
     options.json_flag(p)
     p.set_defaults(func=_doctor)
 

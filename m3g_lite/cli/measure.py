@@ -6,7 +6,7 @@ import sys
 
 from ..evaluate import METHODS, PAIRED
 from ..generation_ablation import ROWS, SWEEP_DIR
-from ..paths import CHECKPOINTS
+from ..paths import CHECKPOINTS, portable
 from ..stage1 import TOKENIZER_STEPS, VARIANTS
 from ..stage2 import PREDICTOR_STEPS
 from . import options
@@ -67,7 +67,7 @@ def _evaluate(args) -> int:
     rows = evaluate_methods(clips, wavs, model, baseline, args.seeds, methods, log=_log(args),
                             train_motions=[c.motion for c in data.train.clips])
     summary = summarize(rows)
-    out = {"data": str(args.data), "held_out": how, "checkpoint": str(args.checkpoint), "seeds": args.seeds,
+    out = {"data": portable(args.data), "held_out": how, "checkpoint": portable(args.checkpoint), "seeds": args.seeds,
            "results": rows, "summary": summary}
     if args.json:
         print(json.dumps(out))
