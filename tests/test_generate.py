@@ -196,8 +196,8 @@ ESPEAK_TEXT = ("When I was a student, I walked to school every morning, and the 
 @pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng not installed (.ci/run installs it)")
 def test_generated_motion_follows_a_voice_the_corpus_never_had(tmp_path, capsys):
     """An unseen voice (espeak-ng's formant synthesis; the corpus is flite's voices), at 22.05 kHz, audio
-    only: the motion's joint speed follows its onsets above the 95th percentile of shifted audio. Not
-    human speech (none is available offline), the nearest stand-in here."""
+    only: the motion's joint speed follows its onsets above the 95th percentile of shifted audio. A second
+    synthetic voice; a real person's speech is tests/test_human_speech.py."""
     import subprocess
 
     from m3g_lite.cli import main

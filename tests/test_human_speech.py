@@ -1,0 +1,76 @@
+"""Generated motion follows a real person's speech (scripts/human_speech.py; issue 30, deliverable 5).
+
+The recordings (LJ Speech, public domain) live beside the checkout in ../shared/real_speech/ljspeech
+(or $M3G_REAL_SPEECH), never in the repository: the tests that read them skip, with the reason, where
+they are absent."""
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from m3g_lite.generate import DEFAULT_CHECKPOINT
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _load_script():
+    spec = importlib.util.spec_from_file_location("human_speech", ROOT / "scripts" / "human_speech.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    return script
+
+
+HS = _load_script()
+FOLDER = HS.speech_folder()
+needs_speech = pytest.mark.skipif(
+    not HS.utterances(FOLDER),
+    reason=f"no LJ Speech recordings in {FOLDER} (the real speech lives beside the checkout, in "
+           f"../shared/real_speech/ljspeech; set ${HS.ENV} to another folder)")
+needs_ckpt = pytest.mark.skipif(not DEFAULT_CHECKPOINT.exists(), reason="no shipped predictor checkpoint")
+
+
+def test_seed_shift_test_passes_motion_that_follows_its_audio_and_fails_motion_that_does_not():
+    """The per-recording test itself, on synthetic envelopes (needs no recording): speed that follows the
+    onsets passes over every seed; the same speed against other audio does not."""
+    rng = np.random.default_rng(0)
+    onset = rng.random(900)
+    follows = [onset + rng.normal(0, 2.0, 900) for _ in range(5)]
+    out = HS.seed_shift_test(follows, onset)
+    assert out["passes"] and out["p"] < 0.05 and len(out["per_seed"]) == 5, out
+    assert not HS.seed_shift_test(follows, rng.random(900))["passes"]
+
+
+@needs_speech
+def test_recordings_join_consecutive_utterances_to_at_least_20_s():
+    recs = HS.recordings(FOLDER)
+    stems = [w.stem for w in HS.utterances(FOLDER)]
+    assert len(recs) == HS.N_RECORDINGS
+    flat = [u for r in recs for u in r.utterances]
+    assert flat == stems[:len(flat)]  # consecutive, in file order, none skipped or repeated
+    for r in recs:
+        assert len(r.samples) >= HS.MIN_SECONDS * HS.SAMPLE_RATE
+        assert len(r.utterances) >= 2  # no single utterance of these is 20 s long
+
+
+@pytest.mark.slow
+@needs_ckpt
+@needs_speech
+def test_generated_motion_follows_real_speech_on_4_of_5_recordings():
+    """The must-show of issue 30: on >= 4 of 5 recordings of >= 20 s the shipped M3G's motion (mean synchrony
+    over 5 generation seeds) beats the 95th percentile of its circularly shifted audio. And the test can fail:
+    each recording's audio against another recording's motion does not hold it. About 30 s."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        out = HS.study(FOLDER, log=lambda *_: None)
+    finally:
+        torch.set_num_threads(before)
+    table = [(r["seconds"], r["synchrony"], r["shifted_p95"], r["p"]) for r in out["recordings"]]
+    assert all(r["seconds"] >= HS.MIN_SECONDS for r in out["recordings"])
+    assert out["must_show"]["passed"] >= HS.MUST_PASS, table
+    control = out["control_mismatched_motion"]
+    assert control["passed"] < HS.MUST_PASS, [(r["synchrony"], r["shifted_p95"]) for r in control["recordings"]]
