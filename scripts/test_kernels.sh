@@ -14,6 +14,9 @@ PY=${PY:-.venv/bin/python}
 export NUMBA_CACHE_DIR="${NUMBA_CACHE_DIR:-$PWD/.cache/numba}"
 export MPLCONFIGDIR="${MPLCONFIGDIR:-$PWD/.cache/matplotlib}"
 export PYVISTA_USERDATA_PATH="${PYVISTA_USERDATA_PATH:-$PWD/.cache/pyvista}"
+# The headless settings of `make test`, so the notebooks' stored outputs are the ones nbval expects.
+export CI="${CI:-true}" VTK_DEFAULT_OPENGL_WINDOW=vtkEGLRenderWindow PYVISTA_OFF_SCREEN=true \
+    PYVISTA_JUPYTER_BACKEND=static TQDM_DISABLE=1 OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-PASSIVE}"
 NOTEBOOKS=(notebooks/00_setup.ipynb notebooks/02_vector_quantization.ipynb notebooks/03_vqvae_tokenizer.ipynb
            notebooks/04_multi_granular_tokens.ipynb)
 

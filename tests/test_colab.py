@@ -179,13 +179,14 @@ def _first_code(cells):
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_every_notebook_opens_with_the_bootstrap(path):
-    """The first code cell of the notebook and of its jupytext source is exactly the bootstrap, unexecuted
-    (``python scripts/add_colab_cell.py`` puts it there)."""
+    """The first code cell of the notebook and of its jupytext source is exactly the bootstrap, with no output
+    (``python scripts/add_colab_cell.py`` puts it there; ``make refresh-notebooks`` may number it, which nbval
+    does not compare)."""
     import jupytext
 
     cell = _first_code(nbformat.read(path, as_version=4).cells)
     assert cell.source == colab.bootstrap_cell(), f"{path.name}: run python scripts/add_colab_cell.py"
-    assert cell.outputs == [] and cell.execution_count is None
+    assert cell.outputs == []
     src = jupytext.read(path.parent / "src" / f"{path.stem}.py", fmt="py:percent")
     assert _first_code(src.cells).source == colab.bootstrap_cell()
 

@@ -620,7 +620,7 @@ axes[-1].set_xlabel("time (s)")
 axes[0].set_title("tokens of one validation clip (colour = token id mod 20, white line = token change)")
 plt.tight_layout()
 plt.show()
-print("mean run of one token in this clip (frames):", {k: round(v, 1) for k, v in runs_per_k.items()})
+print("mean run of one token in this clip (frames):", ", ".join(f"K={k}: {approx(v, '.1f')}" for k, v in runs_per_k.items()))
 assert runs_per_k[8] > runs_per_k[32] > runs_per_k[128] > 2  # tokens last several frames, shorter as K grows
 
 # %% [markdown]
