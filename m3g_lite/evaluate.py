@@ -24,6 +24,11 @@ over generation seeds (the paper: 5 runs). The rows, all computed the same way:
   by the same tokenizer: the floor of a predictor that has learnt nothing;
 - ``mismatched audio``: M3G driven by another test clip's speech (and words),
   scored against this clip: whatever survives is not audio-driven;
+- ``ridge from audio``: the learned floor (:func:`m3g_lite.floors.ridge_from_audio`): a ridge
+  regression from the audio columns the predictor reads (its ``audio_dim``; onset and amplitude),
+  +-6 frames, to the pose and face, fitted on the training clips of the same split, translation
+  held at the first frame. The cheapest model that hears the speech: a column where M3G does not
+  beat it is flagged under the table (:func:`ridge_check`);
 - ``training mean pose``: the training clips' mean pose and face held still for
   the clip's length, at its first position (:func:`m3g_lite.floors.training_mean`),
   printed last: the floor of FGD, Diversity (0: a statue), BC (0: a still body has
@@ -39,7 +44,7 @@ tests a row's matched-minus-mismatched gap over clips x seeds.
 Generation is seeded by each clip's first 8 ground-truth frames, as in EMAGE's
 test protocol, and samples tokens with the default of :mod:`m3g_lite.generate`;
 seed k samples with torch seed k. Rows that do not depend on the seed (ground
-truth, reconstruction, argmax, training mean pose) are run once; the
+truth, reconstruction, argmax, ridge from audio, training mean pose) are run once; the
 single-granular row under the default policy is deterministic too (its only
 series is argmaxed), so its std is 0.
 Comparable with the paper: nothing numerically (another dataset, our FGD
@@ -52,6 +57,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import time
 from collections.abc import Callable
 
@@ -62,18 +68,20 @@ from . import metrics as M
 from . import pairing as P
 from .data import Clip
 from .errors import DataError
-from .floors import training_mean
-from .generate import generate_motion
+from .floors import RIDGE_NAME, ridge_from_audio, training_mean
+from .ridge import RIDGE_CONTEXT
+from .generate import FACE_READOUT, generate_motion
 from .smoothing import DECODE_SIGMA
 from .motion import Motion
 from .paths import CHECKPOINTS
-from .predictor import M3G
+from .predictor import M3G, PredictorConfig
 from .seedstats import seed_summary
 from .tokenizer import token_lengths
 
-__all__ = ["Metric", "Run", "METRIC_TABLE", "METHODS", "TRAINING_MEAN", "METRICS", "PAIRED", "HIGHER_IS_BETTER",
-           "format_metric", "score", "paired_gap_test", "generate_for", "random_tokens_motion",
-           "evaluate_methods", "summarize", "format_table", "test_clips", "held_out", "CHECKPOINTS"]
+__all__ = ["Metric", "Run", "METRIC_TABLE", "METHODS", "TRAINING_MEAN", "RIDGE", "FLOOR_ROWS", "GROUND_TRUTH",
+           "REFERENCE", "AGAINST_TRUTH", "NOT_BETTER", "METRICS", "PAIRED", "HIGHER_IS_BETTER", "format_metric",
+           "score", "paired_gap_test", "generate_for", "random_tokens_motion", "fit_floor_rows", "evaluate_methods",
+           "summarize", "beats", "ridge_check", "format_table", "test_clips", "held_out", "CHECKPOINTS"]
 
 @dataclasses.dataclass(frozen=True)
 class Metric:
@@ -155,9 +163,17 @@ METRICS = tuple(n for n, m in METRIC_TABLE.items() if not m.paired)  # the paper
 PAIRED = tuple(n for n, m in METRIC_TABLE.items() if m.paired)       # m3g_lite's paired columns
 HIGHER_IS_BETTER = {n: {"higher": True, "lower": False, "one": None}[m.better] for n, m in METRIC_TABLE.items()}
 TRAINING_MEAN = "training mean pose"  # the floor row: needs the training motions, printed last by format_table
-METHODS = ("ground truth", "reconstruction", "M3G", "M3G unfiltered", "M3G argmax", "single-granular",
-           "random tokens", "mismatched audio", TRAINING_MEAN)
-DETERMINISTIC = ("ground truth", "reconstruction", "M3G argmax", TRAINING_MEAN)  # run once, whatever ``seeds``
+RIDGE = RIDGE_NAME  # the learned floor row: needs the training clips (with audio), printed just above TRAINING_MEAN
+FLOOR_ROWS = (RIDGE, TRAINING_MEAN)  # format_table prints them at the bottom, in this order
+GROUND_TRUTH = "ground truth"
+METHODS = (GROUND_TRUTH, "reconstruction", "M3G", "M3G unfiltered", "M3G argmax", "single-granular",
+           "random tokens", "mismatched audio", RIDGE, TRAINING_MEAN)
+DETERMINISTIC = (GROUND_TRUTH, "reconstruction", "M3G argmax", RIDGE, TRAINING_MEAN)  # run once, whatever ``seeds``
+# The row format_table checks against the ridge, per table key: evaluate's M3G, the generation ablation's full model.
+REFERENCE = {"method": "M3G", "ablation": "full"}
+# Columns the ridge check compares by distance to the ground truth row's value, not by their arrow: BC rises
+# with jitter and Diversity with wandering, so "higher" would reward a model for overshooting the data.
+AGAINST_TRUTH = ("BC", "Diversity")
 
 
 def score(gt: list[Motion], gen: list[Motion], wavs: list, onsets: list[np.ndarray] | None = None) -> dict:
@@ -200,9 +216,10 @@ def _words(clip: Clip, vocab) -> np.ndarray:
 
 
 def generate_for(model: M3G, clip: Clip, vocab, seed: int, driver: Clip | None = None,
-                 temperature: float | None = None, decode_sigma: float = DECODE_SIGMA) -> Motion:
+                 temperature: float | None = None, decode_sigma: float = DECODE_SIGMA,
+                 face_readout: str = FACE_READOUT) -> Motion:
     """Motion for ``clip`` (its length, its first 8 frames as seed), driven by ``driver``'s speech
-    (default: its own), tiled or cropped to the clip's length; ``decode_sigma`` as in
+    (default: its own), tiled or cropped to the clip's length; ``decode_sigma`` and ``face_readout`` as in
     :func:`m3g_lite.generate.generate_motion`. ``vocab`` None: from the audio alone (the "w/o text" input)."""
     driver = driver or clip
     T = len(clip)
@@ -213,7 +230,8 @@ def generate_for(model: M3G, clip: Clip, vocab, seed: int, driver: Clip | None =
     speaker = clip.speaker if clip.speaker in model.config.predictor.speakers else None
     kw = {} if temperature is None else {"temperature": temperature}
     return generate_motion(model, audio, words, speaker=speaker, seed_motion=clip.motion, seed=seed,
-                           start_trans=clip.motion.trans[0], decode_sigma=decode_sigma, **kw).motion
+                           start_trans=clip.motion.trans[0], decode_sigma=decode_sigma, face_readout=face_readout,
+                           **kw).motion
 
 
 def random_tokens_motion(model: M3G, clip: Clip, seed: int, sigma: float = DECODE_SIGMA) -> Motion:
@@ -227,27 +245,53 @@ def random_tokens_motion(model: M3G, clip: Clip, seed: int, sigma: float = DECOD
     return model.tokenizers.decode_tokens(tokens, start_trans=clip.motion.trans[0], sigma=sigma)
 
 
+def fit_floor_rows(methods, train_motions=None, train_clips=None, audio_dim: int | None = None) -> dict:
+    """{row name: clip -> Motion} for the floor rows (:data:`FLOOR_ROWS`) among ``methods``, each fitted once.
+
+    ``train_clips``: the training clips of the same split (:class:`Clip`, with audio), which the ridge row
+    needs; ``train_motions``: the training motions of the training-mean row (default: ``train_clips``'
+    motions). ``audio_dim``: how many audio columns the ridge reads, the predictor's
+    (``model.config.predictor.audio_dim``; default: the default config's). A row asked for without its
+    training data is an error.
+    """
+    floors = {}
+    if TRAINING_MEAN in methods:
+        if train_motions is None and train_clips is not None:
+            train_motions = [c.motion for c in train_clips]
+        if train_motions is None:
+            raise ValueError(f"evaluate_methods: the {TRAINING_MEAN!r} row needs train_motions (the training "
+                             "clips' motions) or train_clips; pass them, or leave the row out of methods")
+        mean = training_mean(train_motions)
+        floors[TRAINING_MEAN] = lambda clip: mean(clip.motion)
+    if RIDGE in methods:
+        if train_clips is None:
+            raise ValueError(f"evaluate_methods: the {RIDGE!r} row needs train_clips (the training clips of the "
+                             "same split, with their audio); pass them, or leave the row out of methods")
+        audio_dim = PredictorConfig().audio_dim if audio_dim is None else audio_dim
+        floors[RIDGE] = ridge_from_audio(train_clips, audio_dim=audio_dim)  # the columns the predictor reads
+    return floors
+
+
 def evaluate_methods(clips: list[Clip], wavs: list, model: M3G, baseline: M3G | None = None, seeds: int = 3,
-                     methods=METHODS, vocab=None, log=lambda msg: None, train_motions=None) -> list[dict]:
+                     methods=METHODS, vocab=None, log=lambda msg: None, train_motions=None,
+                     train_clips=None) -> list[dict]:
     """[{"method", "seed", FGD, BC, Diversity, MSE, LVD, the PAIRED columns and their per-clip values,
     "seconds"}, ...] for the given methods.
 
-    ``train_motions``: the training clips' motions of the same data, needed by the
-    "training mean pose" row (an error if that row is asked for without them).
+    ``train_clips``: the training clips of the same split (with audio), needed by the "ridge from
+    audio" row; ``train_motions``: their motions, needed by the "training mean pose" row (taken from
+    ``train_clips`` if not given). Asking for a row without its training data is an error.
     """
     from .text import WordVectors
 
     from .pairing import onset_envelope
 
+    # Fitted once, before any row runs, so a missing argument fails at once (and not after the M3G rows).
+    floors = fit_floor_rows(methods, train_motions, train_clips,
+                            audio_dim=None if model is None else model.config.predictor.audio_dim)
     vocab = vocab or WordVectors.load()
     gt = [c.motion for c in clips]
     onsets = [onset_envelope(w, n_frames=len(m)) for w, m in zip(wavs, gt)]  # each clip's own audio
-    floor = None
-    if TRAINING_MEAN in methods:  # fitted once, before any row runs, so a missing argument fails at once
-        if train_motions is None:
-            raise ValueError(f"evaluate_methods: the {TRAINING_MEAN!r} row needs train_motions (the training "
-                             "clips' motions); pass them, or leave the row out of methods")
-        floor = training_mean(train_motions)
     rows = []
     for method in methods:
         if method == "mismatched audio" and len(clips) < 2:  # another clip's speech: there is none
@@ -256,7 +300,7 @@ def evaluate_methods(clips: list[Clip], wavs: list, model: M3G, baseline: M3G | 
         runs = [0] if method in DETERMINISTIC else range(seeds)
         for s in runs:
             t0 = time.perf_counter()
-            if method == "ground truth":
+            if method == GROUND_TRUTH:
                 gen = gt
             elif method == "reconstruction":
                 gen = [model.tokenizers.reconstruct(m, sigma=DECODE_SIGMA) for m in gt]
@@ -274,10 +318,10 @@ def evaluate_methods(clips: list[Clip], wavs: list, model: M3G, baseline: M3G | 
                 gen = [random_tokens_motion(model, c, s) for c in clips]
             elif method == "mismatched audio":
                 gen = [generate_for(model, c, vocab, s, driver=clips[(k + 1) % len(clips)]) for k, c in enumerate(clips)]
-            elif method == TRAINING_MEAN:
-                # A still body: motion_beats finds no beat, and beat_consistency scores a joint
-                # without beats 0 (metrics.py), so BC is 0.0 here, not NaN.
-                gen = [floor(m) for m in gt]
+            elif method in floors:
+                # The training mean is a still body: motion_beats finds no beat, and beat_consistency
+                # scores a joint without beats 0 (metrics.py), so its BC is 0.0, not NaN.
+                gen = [floors[method](c) for c in clips]
             else:
                 raise ValueError(f"unknown method {method!r}; choose from {METHODS}")
             rows.append({"method": method, "seed": s, **score(gt, gen, wavs, onsets), "seconds": time.perf_counter() - t0})
@@ -301,9 +345,53 @@ def summarize(rows: list[dict], reference: str = "M3G", key: str = "method") -> 
     return out
 
 
-def format_table(summary: list[dict], key: str = "method", metrics=METRICS) -> str:
+def beats(value: float, other: float, metric: str, truth: float | None = None) -> bool | None:
+    """Is ``value`` better than ``other`` on ``metric``? Strictly: a tie does not beat. None if either is NaN.
+
+    By the column's arrow (:class:`Metric`'s ``better``), except: a column of :data:`AGAINST_TRUTH`
+    with a ground-truth value ``truth`` is better the closer it is to it, and a "one" column (Accel,
+    a ratio) the closer its log is to 0.
+    """
+    if not (math.isfinite(value) and math.isfinite(other)):
+        return None
+    better = METRIC_TABLE[metric].better
+    if metric in AGAINST_TRUTH and truth is not None and math.isfinite(truth):
+        return abs(value - truth) < abs(other - truth)
+    if better == "one":
+        dist = (lambda v: abs(math.log(v))) if value > 0 and other > 0 else (lambda v: abs(v - 1))
+        return dist(value) < dist(other)
+    return value > other if better == "higher" else value < other
+
+
+def ridge_check(summary: list[dict], key: str = "method", reference: str | None = None,
+                metrics=METRICS) -> dict[str, bool | None]:
+    """{column: does the ``reference`` row beat the :data:`RIDGE` row} over ``summary``'s means (see
+    :func:`beats`; BC and Diversity against the :data:`GROUND_TRUTH` row where the summary has one).
+
+    ``reference`` defaults to :data:`REFERENCE` of the key (M3G; the ablation's full). {} when the
+    summary lacks either row: nothing to check.
+    """
+    reference = reference or REFERENCE.get(key)
+    by = {e[key]: e for e in summary}
+    if reference not in by or RIDGE not in by:
+        return {}
+    truth = by.get(GROUND_TRUTH)
+    return {m: beats(by[reference][m]["mean"], by[RIDGE][m]["mean"], m,
+                     truth[m]["mean"] if truth is not None and m in truth else None)
+            for m in metrics if m in by[reference] and m in by[RIDGE]}
+
+
+NOT_BETTER = "not better"  # the ridge check's mark: the reference row does not beat the ridge on that column
+
+
+def format_table(summary: list[dict], key: str = "method", metrics=METRICS, reference: str | None = None) -> str:
     """The paper's Table 1 layout: rows = methods, columns FGD, BC, Diversity, MSE, LVD, in its scaling;
-    ``metrics=PAIRED`` prints the paired columns instead."""
+    ``metrics=PAIRED`` prints the paired columns instead.
+
+    The floor rows (:data:`FLOOR_ROWS`) go at the bottom. With a :data:`RIDGE` row, a check line
+    under them marks "not better" in each column where the ``reference`` row (default: M3G; the
+    ablation's full) does not beat the ridge (:func:`ridge_check`), and is blank where it does.
+    """
     def scale(m):
         return METRIC_TABLE[m].table_scale
 
@@ -318,8 +406,9 @@ def format_table(summary: list[dict], key: str = "method", metrics=METRICS) -> s
     head = f"{key:<22}" + "".join(f"{title(m):>22}" for m in metrics)
     arrows = f"{'':<22}" + "".join(f"{arrow(m):>22}" for m in metrics)
     lines = [head, arrows]
-    # The floor row goes at the bottom, whatever order the rows were computed in.
-    summary = [e for e in summary if e[key] != TRAINING_MEAN] + [e for e in summary if e[key] == TRAINING_MEAN]
+    # The floor rows go at the bottom, whatever order the rows were computed in: the ridge, then the statue.
+    summary = ([e for e in summary if e[key] not in FLOOR_ROWS]
+               + [e for f in FLOOR_ROWS for e in summary if e[key] == f])
     for e in summary:
         cells = []
         for m in metrics:
@@ -327,9 +416,25 @@ def format_table(summary: list[dict], key: str = "method", metrics=METRICS) -> s
             p = next(iter(x for k, x in e[m].items() if k.startswith("p_vs_")), None)
             cells.append(f"{v:.3f} ± {s:.3f}" + ("*" if p is not None and p < 0.05 else " "))  # same width: aligned
         lines.append(f"{e[key]:<22}" + "".join(f"{c:>22}" for c in cells) + f"   (n={e['n']})")
+    reference = reference or REFERENCE.get(key)
+    check = ridge_check(summary, key, reference, metrics)
+    if check:
+        marks = [{False: NOT_BETTER, None: "?"}.get(check.get(m), "") for m in metrics]  # True: blank
+        lines.append((f"{reference + ' vs ridge':<22}" + "".join(f"{c:>21} " for c in marks)).rstrip())
     lines.append("± : std over seeds; * : p < 0.05 (Welch) against the reference row. Units: "
                  + "; ".join(f"{m} {METRIC_TABLE[m].unit}" for m in metrics))
-    if any(e[key] == TRAINING_MEAN for e in summary):
+    names = {e[key] for e in summary}
+    if check:
+        vs_truth = [m for m in metrics if m in AGAINST_TRUTH]
+        how = (f"; {' and '.join(vs_truth)}: closer to the {GROUND_TRUTH}'s value"
+               + ("" if GROUND_TRUTH in names else f" (no {GROUND_TRUTH} row here: higher)") if vs_truth else "")
+        how += "; Accel: closer to 1" if "Accel" in metrics else ""
+        lines.append(f"{reference} vs ridge: '{NOT_BETTER}' where the {reference} row does not beat the {RIDGE} "
+                     f"row (the arrow's way{how}; '?': not comparable, NaN)")
+    if RIDGE in names:
+        lines.append(f"{RIDGE}: the learned floor, a ridge regression from the audio the predictor reads "
+                     f"(+-{RIDGE_CONTEXT} frames) to the pose and face, fitted on the training clips (deterministic)")
+    if TRAINING_MEAN in names:
         lines.append(f"{TRAINING_MEAN}: the floor, the training clips' mean pose and face held still "
                      "(no network; a statue: Diversity 0, no motion beats)")
     return "\n".join(lines)

@@ -19,7 +19,9 @@ The floors of the reconstruction tables (:func:`floor_table`):
 and, for the generation table (:mod:`m3g_lite.evaluate`),
 :func:`mean_pose_motion`, the training-mean pose held still: it has no
 diversity, no beats and the average face, the floor of FGD, Diversity, BC,
-face MSE and LVD.
+face MSE and LVD; and :func:`ridge_from_audio` (in :mod:`m3g_lite.ridge`, here
+for one import), the learned floor: a ridge regression from the audio columns
+the predictor reads to the pose and face, the cheapest model that hears the speech.
 
 Choices the course makes (each commented where it is made):
 
@@ -51,10 +53,11 @@ from .quantize import QuantizerConfig, VectorQuantizer
 from .runtime import approx
 from .rotations import axis_angle_to_rot6d, rot6d_to_axis_angle
 from .skeleton import NUM_JOINTS, PARTS
+from .ridge import RIDGE_NAME, RidgeFloor, ridge_from_audio
 
 __all__ = ["Floor", "training_mean", "clip_mean", "no_translation", "kmeans_frames", "mean_pose_motion",
            "floor_table", "format_floor_rows", "flag_columns", "best_model_scores",
-           "ORACLE_MARK", "KMEANS_ITERS", "TABLE_PARTS"]
+           "ridge_from_audio", "RidgeFloor", "RIDGE_NAME", "ORACLE_MARK", "KMEANS_ITERS", "TABLE_PARTS"]
 
 POSE_PARTS = PART_NAMES  # the parts that have a tokenizer
 KMEANS_NAME = "k-means of frames"  # the floor that is a real (context-free) quantizer, see kmeans_frames

@@ -27,6 +27,12 @@ models. The paired gap test pools clips x generation seeds x training seeds.
 Runs go seed by seed (every row of training seed 0 first), so a run stopped early stays balanced;
 ``results`` is a JSON-lines file each finished (row, training seed) appends to, and a rerun skips
 what is there.
+
+Under the trained rows the table prints three deterministic ones, trained on nothing
+(:func:`baseline_rows`, seconds, not saved to ``results``): the ground truth (the target of BC and
+Diversity), :mod:`m3g_lite.evaluate`'s learned floor "ridge from audio" (a ridge regression from
+the full predictor's audio columns to the pose and face, fitted on the training clips) and the
+training-mean statue. A column where ``full`` does not beat the ridge is marked under the table.
 """
 from __future__ import annotations
 
@@ -34,11 +40,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .evaluate import CHECKPOINTS, METRICS, PAIRED, generate_for, paired_gap_test, score, summarize, test_clips
+from .evaluate import (CHECKPOINTS, GROUND_TRUTH, METRICS, PAIRED, RIDGE, TRAINING_MEAN, fit_floor_rows, generate_for,
+                       held_out, paired_gap_test, score, summarize, test_clips)
 from .fileio import append_jsonl, read_jsonl
 from .stage2 import ABLATIONS, DEVIATIONS, PREDICTOR_STEPS
 
-__all__ = ["ROWS", "TOKENIZER_ROWS", "SWEEP_DIR", "run_generation_ablation", "load_results", "summarize_ablation"]
+__all__ = ["ROWS", "TOKENIZER_ROWS", "BASELINE_ROWS", "SWEEP_DIR", "run_generation_ablation", "load_results",
+           "baseline_rows", "summarize_ablation"]
 
 SWEEP_DIR = Path(".cache/sweep")
 # row name -> the sweep checkpoint its predictor is trained on (m3g_lite.ablation.run_ablation's names)
@@ -54,6 +62,8 @@ TOKENIZER_ROWS = {
 # Every row, in the order a training seed runs them: Table 3's predictor switches, the named deviations
 # (m3g_lite.stage2.DEVIATIONS: does the body hear the speech better?), then the tokenizer rows.
 ROWS = (*ABLATIONS, *DEVIATIONS, *TOKENIZER_ROWS)
+# The deterministic rows printed under the trained ones (baseline_rows): no training, one run each.
+BASELINE_ROWS = (GROUND_TRUTH, RIDGE, TRAINING_MEAN)
 
 
 def load_results(path, steps: int | None = None, gen_seeds: int | None = None) -> list[dict]:
@@ -125,12 +135,38 @@ def run_generation_ablation(root, rows=None, steps: int = PREDICTOR_STEPS, seeds
     return [r for r in out if r["ablation"] in rows and r["seed"] < seeds]
 
 
-def summarize_ablation(rows: list[dict]) -> dict:
+def baseline_rows(root, rows=BASELINE_ROWS) -> list[dict]:
+    """The deterministic rows of the ablation's table on the folder's test split, one run each, in the
+    results' layout: {"ablation", "seed": 0, "gen_seed": 0, the METRICS and PAIRED columns, per-clip values}.
+
+    The ridge reads the full predictor's audio columns (``ablation_config("full").audio_dim``) and, like
+    the training mean, is fitted on the training clips of the same split. A few seconds: nothing trains.
+    """
+    from .stage2 import ablation_config
+
+    unknown = [r for r in rows if r not in BASELINE_ROWS]
+    if unknown:
+        raise ValueError(f"unknown baseline rows {unknown}; choose from {list(BASELINE_ROWS)}")
+    data, wavs = held_out(root)
+    gt = [c.motion for c in data.test]
+    floors = fit_floor_rows(rows, train_clips=data.train.clips, audio_dim=ablation_config("full").audio_dim)
+    out = []
+    for name in rows:
+        gen = gt if name == GROUND_TRUTH else [floors[name](c) for c in data.test]
+        out.append({"ablation": name, "seed": 0, "gen_seed": 0, **score(gt, gen, wavs)})
+    return out
+
+
+def summarize_ablation(rows: list[dict], baselines: list[dict] | None = None) -> dict:
     """{"summary": mean ± std over training seeds (generation seeds averaged first) with Welch's p against
     "full", per row; "gap_tests": :func:`m3g_lite.evaluate.paired_gap_test` per row over every clip x
-    generation seed x training seed}."""
+    generation seed x training seed}.
+
+    ``baselines`` (:func:`baseline_rows`): deterministic rows appended to the summary (n = 1, std 0,
+    no p), not to the gap tests, so the table prints them, and the ridge check, under the trained rows.
+    """
     per_model: dict[tuple, list[dict]] = {}
-    for r in rows:
+    for r in [*rows, *(baselines or [])]:
         per_model.setdefault((r["ablation"], r["seed"]), []).append(r)
     means = [{"ablation": a, "seed": s, **{m: float(np.mean([r[m] for r in rs])) for m in (*METRICS, *PAIRED)}}
              for (a, s), rs in per_model.items()]

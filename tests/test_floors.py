@@ -6,9 +6,10 @@ import pytest
 import torch
 
 from m3g_lite.ablation import tokenizer_data
-from m3g_lite.floors import (best_model_scores, clip_mean, flag_columns, floor_table, format_floor_rows,
-                             kmeans_frames, mean_pose_motion, no_translation, training_mean)
-from m3g_lite.metrics import diversity, jrmse
+from m3g_lite.data import Clip
+from m3g_lite.floors import (RIDGE_NAME, best_model_scores, clip_mean, flag_columns, floor_table, format_floor_rows,
+                             kmeans_frames, mean_pose_motion, no_translation, ridge_from_audio, training_mean)
+from m3g_lite.metrics import diversity, face_mse, jrmse
 from m3g_lite.motion import Motion
 from m3g_lite.rotations import rot6d_to_matrix
 
@@ -184,3 +185,98 @@ def test_floor_table_on_the_corpus(corpus):
     assert all(len(r) == len(rows[0]) for r in rows[2:-1]) and "(copied)" in rows[4]
     with pytest.raises(ValueError, match="floor_table: parts"):
         floor_table(corpus, parts=("arms",))
+
+
+# ---- ridge from audio (m3g_lite.ridge, exported by m3g_lite.floors) -------------------------------
+
+def audio_clip(T, seed, channel=None, columns=5):
+    """A rest-pose clip with random audio (T, columns) standing at (0.1, 0.9, -0.3); ``channel(audio)`` (T,)
+    becomes its expression 0."""
+    rng = np.random.default_rng(seed)
+    audio = rng.normal(0, 1, (T, columns)).astype(np.float32)
+    motion = Motion.rest(T)
+    motion.trans[:] = (0.1, 0.9, -0.3)
+    if channel is not None:
+        motion.expressions[:, 0] = channel(audio)
+    return Clip(f"2_synthetic_{seed}", motion, audio, None, None, 2)
+
+
+def shifted(x, k):
+    """(T,) x[t + k], the edge frame repeated past either end (as the ridge's lagged inputs)."""
+    return x[np.clip(np.arange(len(x)) + k, 0, len(x) - 1)]
+
+
+def linear_in_audio(a):
+    """(T, C) audio -> (T,): a channel that is an exact linear function of onset and amplitude within +-6 frames."""
+    return 0.05 + 0.3 * shifted(a[:, 0], -2) - 0.7 * shifted(a[:, 1], 3) + 0.2 * shifted(a[:, 0], 6)
+
+
+def test_ridge_recovers_a_channel_linear_in_the_audio():
+    train = [audio_clip(300, seed=s, channel=linear_in_audio) for s in range(3)]
+    ridge = ridge_from_audio(train, audio_dim=2, penalty=0.0)
+    assert ridge.name == RIDGE_NAME and not ridge.oracle and ridge.weights.shape == (2 * 13 + 1, 437)
+    new = audio_clip(150, seed=9, channel=linear_in_audio)
+    out = ridge(new)
+    assert len(out) == 150 and np.allclose(out.expressions[:, 0], new.motion.expressions[:, 0], atol=1e-4)
+    assert np.allclose(out.expressions[:, 1:], 0, atol=1e-5)  # a channel constant in training stays constant
+    assert np.allclose(out.poses, 0, atol=1e-4)  # the rest pose, through Gram-Schmidt
+    assert np.array_equal(out.trans, np.repeat(new.motion.trans[:1], 150, 0))  # held at the first position
+    # The default penalty is next to ordinary least squares on ~1000 frames.
+    near = ridge_from_audio(train, audio_dim=2)(new).expressions[:, 0]
+    assert np.abs(near - new.motion.expressions[:, 0]).max() < 1e-2
+    # Only the first audio_dim columns are read: the band energies (columns 2-4) change nothing.
+    noisy = Clip(new.id, new.motion, new.audio.copy(), None, None, 2)
+    noisy.audio[:, 2:] = 100.0
+    assert np.array_equal(ridge(noisy).expressions, out.expressions)
+
+
+def test_ridge_cannot_see_what_lies_outside_its_window():
+    far = lambda a: shifted(a[:, 0], 10)  # 10 frames ahead: outside +-6, unpredictable from random audio
+    train = [audio_clip(400, seed=s, channel=far) for s in range(3)]
+    pred = ridge_from_audio(train, context=6)(audio_clip(400, seed=7, channel=far)).expressions[:, 0]
+    assert np.std(pred) < 0.2  # about the mean (0), where the target's std is 1
+    wide = ridge_from_audio(train, context=10)(audio_clip(400, seed=7, channel=far)).expressions[:, 0]
+    assert np.std(wide) > 0.9
+
+
+@pytest.fixture(scope="module")
+def speech():
+    """The predictor's split of data_samples: training clips and held-out clips, with their audio."""
+    from m3g_lite.stage2 import predictor_data
+
+    torch.set_num_threads(1)
+    data = predictor_data(DATA)
+    return data.train.clips, data.test
+
+
+def test_ridge_beats_the_training_mean_on_the_corpus_face(speech):
+    """The corpus's mouth follows the amplitude (m3g_lite.corpus.face): a linear map of the audio recovers part of
+    it (issue 30: 3.795e-3 against the mean face's 4.584e-3 on data_samples' test split)."""
+    train, test = speech
+    ridge, floor = ridge_from_audio(train), training_mean([c.motion for c in train])
+    gt = [c.motion for c in test]
+    rec = [ridge(c) for c in test]
+    assert [len(r) for r in rec] == [len(m) for m in gt]
+    assert face_mse(gt, rec) < 0.9 * face_mse(gt, [floor(m) for m in gt])
+
+
+def test_ridge_bad_inputs_say_what_is_wrong():
+    good = audio_clip(20, seed=0)
+    with pytest.raises(ValueError, match="train_clips: expected at least one Clip with audio, got none"):
+        ridge_from_audio([])
+    silent = Clip("2_silent_0", Motion.rest(20), None, None, None, 2)
+    with pytest.raises(ValueError, match=r"train_clips\[1\]: clip '2_silent_0' has no audio"):
+        ridge_from_audio([good, silent])
+    with pytest.raises(ValueError, match=r"expected audio of shape \(20, >= 6\)"):
+        ridge_from_audio([good], audio_dim=6)  # the clip has 5 columns
+    short = Clip("2_short_0", Motion.rest(20), np.zeros((12, 2), np.float32), None, None, 2)
+    with pytest.raises(ValueError, match=r"expected audio of shape \(20, >= 2\).*got \(12, 2\)"):
+        ridge_from_audio([short])
+    with pytest.raises(ValueError, match="expected a Clip with a Motion"):
+        ridge_from_audio([Motion.rest(20)])
+    for kw, what in (({"audio_dim": 0}, "audio_dim"), ({"context": -1}, "context"),
+                     ({"penalty": float("nan")}, "penalty"), ({"penalty": -1.0}, "penalty")):
+        with pytest.raises(ValueError, match=what):
+            ridge_from_audio([good], **kw)
+    with pytest.raises(ValueError, match="has no audio"):
+        ridge_from_audio([good])(silent)  # and at prediction time

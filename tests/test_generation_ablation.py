@@ -79,3 +79,40 @@ def test_runs_resume_from_the_results_file(tmp_path, monkeypatch, tiny_m3g):
     results.write_text("\n".join(lines[:3]) + "\n")  # seed 1 lost its last generation seed (a kill)
     again = GA.run_generation_ablation(ROOT / "data_samples", **kw)
     assert calls == [0, 1, 1] and len(again) == 4
+
+
+def test_baseline_rows_join_the_summary_and_the_ridge_check():
+    """Deterministic rows (ground truth, ridge, statue) are summarised as n = 1, kept out of the gap tests, and
+    the table marks the columns where full does not beat the ridge."""
+    from m3g_lite.evaluate import GROUND_TRUTH, RIDGE, TRAINING_MEAN, format_table
+
+    rows = [_row("full", s, g, 2.0 + s) for s in range(2) for g in range(2)]
+    baselines = [_row(GROUND_TRUTH, 0, 0, 2.5, gaps=()), _row(RIDGE, 0, 0, 1.0, gaps=()),
+                 _row(TRAINING_MEAN, 0, 0, 9.0, gaps=())]
+    out = GA.summarize_ablation(rows, baselines)
+    by = {e["ablation"]: e for e in out["summary"]}
+    assert set(by) == {"full", GROUND_TRUTH, RIDGE, TRAINING_MEAN}
+    assert by[RIDGE]["n"] == 1 and by[RIDGE]["FGD"]["p_vs_full"] is None and by["full"]["n"] == 2
+    assert [t["method"] for t in out["gap_tests"]] == ["full"]
+    table = format_table(out["summary"], key="ablation")
+    check = next(ln for ln in table.splitlines() if ln.startswith("full vs ridge"))
+    # full (2.5) is worse than the ridge (1.0) on the lower-is-better columns; on BC and Diversity it equals the
+    # ground truth (2.5), which the ridge does not: better there
+    assert check.count("not better") == 3
+    assert GA.summarize_ablation(rows)["summary"] == [e for e in out["summary"] if e["ablation"] == "full"]
+
+
+def test_baseline_rows_on_the_corpus():
+    import torch
+
+    from m3g_lite.evaluate import GROUND_TRUTH, RIDGE, TRAINING_MEAN
+
+    torch.set_num_threads(1)
+    out = GA.baseline_rows(ROOT / "data_samples")
+    assert [(r["ablation"], r["seed"], r["gen_seed"]) for r in out] == [(GROUND_TRUTH, 0, 0), (RIDGE, 0, 0),
+                                                                        (TRAINING_MEAN, 0, 0)]
+    by = {r["ablation"]: r for r in out}
+    assert by[GROUND_TRUTH]["MSE"] == 0.0 and by[RIDGE]["MSE"] < 0.9 * by[TRAINING_MEAN]["MSE"]
+    assert all(isinstance(r[m], float) for r in out for m in (*METRICS, *PAIRED))
+    with pytest.raises(ValueError, match="unknown baseline rows"):
+        GA.baseline_rows(ROOT / "data_samples", rows=("M3G",))

@@ -23,7 +23,7 @@ LAYERS: dict[str, list[str]] = {
     "corpus": ["corpus"],  # the package and its modules, in any order among themselves
     "model": ["losses", "quantize", "tcn", "smoothing", "tokenizer", "fusion", "attention", "predictor"],
     "running": ["train", "stage1", "stage2", "generate", "stream"],
-    "measuring": ["seedstats", "feature_net", "metrics", "pairing", "floors", "evaluate", "smoothing_fit",
+    "measuring": ["seedstats", "feature_net", "metrics", "pairing", "ridge", "floors", "evaluate", "smoothing_fit",
                   "granularity", "ablation", "robustness", "generation_ablation", "stream_quality", "learning_curves"],
     "pictures": ["viz", "render", "view3d", "slides", "predictor_map", "widgets", "explorer"],
     # bench/ and course/ (the Colab set-up, more course tooling to come): packages

@@ -63,9 +63,10 @@ def _evaluate(args) -> int:
     model = m3g_from_checkpoint(args.checkpoint)
     baseline = m3g_from_checkpoint(args.baseline) if args.baseline and Path(args.baseline).exists() else None
     methods = [m for m in args.methods if m != "single-granular" or baseline is not None]
-    # the training clips of the same split (held-out tails: the first 80 % of each clip)
+    # the training clips of the same split (held-out tails: the first 80 % of each clip), with their audio:
+    # the training-mean floor takes their motions, the ridge from audio is fitted on them
     rows = evaluate_methods(clips, wavs, model, baseline, args.seeds, methods, log=_log(args),
-                            train_motions=[c.motion for c in data.train.clips])
+                            train_clips=data.train.clips)
     summary = summarize(rows)
     out = {"data": portable(args.data), "held_out": how, "checkpoint": portable(args.checkpoint), "seeds": args.seeds,
            "results": rows, "summary": summary}
@@ -80,13 +81,15 @@ def _evaluate(args) -> int:
 
 def _ablate_predictor(args) -> int:
     from ..evaluate import format_table, test_clips
-    from ..generation_ablation import run_generation_ablation, summarize_ablation
+    from ..generation_ablation import baseline_rows, run_generation_ablation, summarize_ablation
 
     rows = run_generation_ablation(args.data, args.ablations, args.steps, args.seeds, args.gen_seeds, args.batch_size,
                                    args.threads, args.tokenizer, args.sweep_dir, args.results, log=_log(args))
     _, _, how = test_clips(args.data)
+    baselines = baseline_rows(args.data)  # ground truth, ridge from audio, training mean: seconds, no training
     out = {"data": str(args.data), "held_out": how, "steps": args.steps, "seeds": args.seeds,
-           "gen_seeds": args.gen_seeds, "batch_size": args.batch_size, "results": rows, **summarize_ablation(rows)}
+           "gen_seeds": args.gen_seeds, "batch_size": args.batch_size, "results": rows, "baselines": baselines,
+           **summarize_ablation(rows, baselines)}
     if args.json:
         print(json.dumps(out))
     else:
