@@ -70,6 +70,15 @@ SILENCE_RMS = 1e-4  # peak frame amplitude below this: the file is silent
 # the finest: 1.01 / 2.00. That last one is the default; ``sample_finest=True`` samples all.
 # Sampling is seeded, so (seed, temperature) always gives the same motion.
 DEFAULT_TEMPERATURE = 0.8
+# How the face is read out of its predicted token distributions (the paper does not say). "tokens": decode
+# the tokens chosen as for the body (temperature, argmax of the finest). "expected": decode, per token, the
+# probability-weighted mean of the codebook (softmax at temperature 1). Most of the face's varying channels
+# (brows, blinks, the slow idle variation: m3g_lite.corpus.face) are not determined by the speech; a chosen
+# token gives them values uncorrelated with the truth, which costs up to twice their variance in face MSE,
+# while the expected code gives their conditional mean. Measured on the corpus's held-out windows, shipped
+# M3G: face MSE 4.46e-3 (tokens) vs 3.55e-3 (expected), floor 4.44e-3, ridge baseline 3.69e-3.
+FACE_READOUTS = ("expected", "tokens")
+FACE_READOUT = "expected"
 WINDOWS_PER_CHAIN, MAX_CHAINS = 4, 8  # generate_motion's default batching of windows (see its docstring)
 
 
@@ -165,7 +174,8 @@ def _auto_chains(n_win: int) -> int:
 def generate_motion(model: M3G, audio: np.ndarray, words: np.ndarray | None = None, speaker: int | None = None,
                     seed_motion: Motion | None = None, temperature: float = DEFAULT_TEMPERATURE, seed: int = 0,
                     start_trans=None, window: int = WINDOW, chains: int | None = None,
-                    sample_finest: bool = False, decode_sigma: float = DECODE_SIGMA) -> Generation:
+                    sample_finest: bool = False, decode_sigma: float = DECODE_SIGMA,
+                    face_readout: str = FACE_READOUT) -> Generation:
     """Motion for per-frame inputs ``audio`` (T, C) and ``words`` (T,) (None: audio only); see the module docstring.
 
     ``speaker``: an id the model was trained on (default: its first). ``temperature`` 0 takes
@@ -188,6 +198,7 @@ def generate_motion(model: M3G, audio: np.ndarray, words: np.ndarray | None = No
     are taken before it, so the same ``seed`` gives the same tokens at every ``decode_sigma``.
     """
     temperature = TEMPERATURE.check("generate_motion: temperature", temperature)  # as --temperature
+    _check_readout("generate_motion", face_readout)
     decode_sigma = _SIGMA_RANGE.check("generate_motion: decode_sigma", decode_sigma)
     seed = SEED.check("generate_motion: seed", seed)
     c = model.config.predictor
@@ -238,6 +249,8 @@ def generate_motion(model: M3G, audio: np.ndarray, words: np.ndarray | None = No
             out = model(batch, latents=False)
             toks = _choose_all(out.logits, temperature, gen, sample_finest)  # part -> G x (B, L / 2^i)
         body = {p: model.tokenizers[p].decode(toks[p]) for p in body_parts}  # (B, L, C) each, model side
+        if face_readout == "expected" and "face" in c.parts:  # decoded here; the cross-fade then keeps it
+            body["face"] = _expected_face(model, out.logits["face"])
         nxt = (torch.cat([body[p][:, S:S + O] for p in body_parts], dim=-1)
                if body_parts else seeds)  # (B, O, 319): each window's motion where the next one starts
         # the decoded body parts are kept: the cross-fade needs them and need not decode them again
@@ -264,7 +277,7 @@ def generate_motion(model: M3G, audio: np.ndarray, words: np.ndarray | None = No
 def generate_reference(model: M3G, audio: np.ndarray, words: np.ndarray | None = None, speaker: int | None = None,
                        seed_motion: Motion | None = None, temperature: float = DEFAULT_TEMPERATURE, seed: int = 0,
                        start_trans=None, window: int = WINDOW, sample_finest: bool = False,
-                       decode_sigma: float = DECODE_SIGMA) -> Motion:
+                       decode_sigma: float = DECODE_SIGMA, face_readout: str = FACE_READOUT) -> Motion:
     """The generation loop written plainly, one window after the other: read this one, run
     :func:`generate_motion` (which batches windows into chains, and equals this with ``chains=1``: tested).
 
@@ -275,6 +288,7 @@ def generate_reference(model: M3G, audio: np.ndarray, words: np.ndarray | None =
     """
     temperature = TEMPERATURE.check("generate_reference: temperature", temperature)
     decode_sigma = _SIGMA_RANGE.check("generate_reference: decode_sigma", decode_sigma)
+    _check_readout("generate_reference", face_readout)
     seed = SEED.check("generate_reference: seed", seed)
     c = model.config.predictor
     m = 2 ** (c.granularities - 1)
@@ -305,16 +319,30 @@ def generate_reference(model: M3G, audio: np.ndarray, words: np.ndarray | None =
                      "words": torch.from_numpy(w[k * S:k * S + window])[None],
                      "speaker": torch.tensor([speaker]), "hints": model.hints(body, c.seed_frames)}
             if c.coarse_input == "chosen":  # coarse to fine: each finer head sees the token chosen above it
-                toks = model(batch, latents=False, choose=lambda p, i, lg: _choose_series(lg, i, temperature, gen,
-                                                                                           sample_finest)).tokens
+                out = model(batch, latents=False, choose=lambda p, i, lg: _choose_series(lg, i, temperature, gen,
+                                                                                          sample_finest))
+                toks = out.tokens
             else:
-                toks = _choose_all(model(batch, latents=False).logits, temperature, gen, sample_finest)
+                out = model(batch, latents=False)
+                toks = _choose_all(out.logits, temperature, gen, sample_finest)
             decoded = {p: model.tokenizers[p].decode(toks[p]) for p in BODY_PARTS if p in c.parts}  # (1, L, C)
             if decoded:  # the next window's seed: this window's motion where the next one starts
                 seed_frames = torch.cat([decoded[p][0, S:S + O] for p in BODY_PARTS if p in decoded], dim=-1)
+            if face_readout == "expected" and "face" in c.parts:
+                decoded["face"] = _expected_face(model, out.logits["face"])
             all_tokens.append({p: [q[0] for q in toks[p]] for p in c.parts})
             all_body.append({p: y[0] for p, y in decoded.items()})
     return _crossfade_decode(model, all_tokens, S, O, start_trans, all_body, decode_sigma).slice(0, T)
+
+
+def _check_readout(who: str, face_readout: str) -> None:
+    if face_readout not in FACE_READOUTS:
+        raise ValueError(f"{who}: face_readout must be one of {FACE_READOUTS}, got {face_readout!r}")
+
+
+def _expected_face(model: M3G, logits: list[torch.Tensor]) -> torch.Tensor:
+    """The face decoded from its G token distributions (B, N_i, K), each token its expected code: (B, L, C)."""
+    return model.tokenizers["face"].decode_expected([lg.softmax(dim=-1) for lg in logits])
 
 
 def _choose_series(logits: torch.Tensor, i: int, temperature: float, gen, sample_finest: bool) -> torch.Tensor:

@@ -19,8 +19,10 @@ are m3g_lite's, defined here and taught in notebook 07.
 - :func:`synchrony_matrix` / :func:`retrieval` / :func:`matched_gap`: every motion
   against every clip's audio; is its own audio ranked first, and by how much
   does the matched correlation exceed the mean mismatched one?
-- :func:`bc_shift_curve`: BC against the clip's own audio shifted in time: for
-  motion that follows its speech it peaks at zero shift.
+- :func:`bc_shift_curve`: BC against the clip's own audio shifted in time. For
+  motion that follows its speech it is highest at zero shift, but so it can be
+  for jittery motion, whose curve is high and nearly flat. Read how far it
+  rises above the shifted values (:func:`bc_excess`), not where it peaks.
 - :func:`smoothness`: mean acceleration and jerk of the gesturing joints
   (:func:`relative_smoothness`: over a reference's, with speed), and
   :func:`bandwidth_hz`: the frequency below which 95 % of their velocity's
@@ -35,8 +37,9 @@ are m3g_lite's, defined here and taught in notebook 07.
   phase) still gave 0.84-0.87 with noise; also requiring each beat's speed minimum
   to have the prominence of the ground truth's typical one, 0.85-0.90; a beat
   F-score (the harmonic mean of BC and its reverse, the share of motion beats near
-  an onset) rose from 0.73-0.78 to 0.78-0.84, because onsets come 2-4 times a
-  second, and with BC's 0.3 s width nearly every instant is near one.
+  an onset) rose from 0.73-0.78 to 0.78-0.84, because onsets come about five
+  times a second (5.2/s on the test clip notebook 07 prints), and with BC's
+  0.3 s width nearly every instant is near one.
 
 Shapes: T frames (30 fps), J joints, N clips, L lags.
 """

@@ -55,7 +55,7 @@ from .audio import SAMPLE_RATE, frame_features, loudest_db, n_motion_frames
 from .bounds import DECODE_SIGMA as _SIGMA_RANGE
 from .bounds import LOOKAHEAD, SEED, TEMPERATURE
 from .errors import DataError
-from .generate import DEFAULT_TEMPERATURE, _plain_convolutions
+from .generate import DEFAULT_TEMPERATURE, FACE_READOUT, _check_readout, _expected_face, _plain_convolutions
 from .motion import BODY_PARTS, FPS, Motion
 from .predictor import M3G
 from .smoothing import DECODE_SIGMA, radius, smooth_time
@@ -149,8 +149,10 @@ class Streamer:
     def __init__(self, model: M3G, config: StreamConfig = StreamConfig(), speaker: int | None = None,
                  seed_motion: Motion | None = None, temperature: float = DEFAULT_TEMPERATURE, seed: int = 0,
                  start_trans=None, decode_sigma: float = DECODE_SIGMA, sample_finest: bool = False,
-                 loudest_db: float | None = None):
+                 loudest_db: float | None = None, face_readout: str = FACE_READOUT):
         self.temperature = TEMPERATURE.check("Streamer: temperature", temperature)
+        _check_readout("Streamer", face_readout)
+        self.face_readout = face_readout
         self.sigma = _SIGMA_RANGE.check("Streamer: decode_sigma", decode_sigma)
         seed = SEED.check("Streamer: seed", seed)
         c = model.config.predictor
@@ -234,11 +236,14 @@ class Streamer:
                  "speaker": torch.tensor([self.speaker]), "hints": m.hints(body, c.seed_frames)}
         with _plain_convolutions():  # one short window: PyTorch's plain convolutions (see generate_motion)
             if c.coarse_input == "chosen":
-                toks = m(batch, latents=False, choose=lambda p, i, lg: self._choose(p, i, lg, s)).tokens
+                out = m(batch, latents=False, choose=lambda p, i, lg: self._choose(p, i, lg, s))
+                toks = out.tokens
             else:
-                toks = {p: [self._choose(p, i, lg, s) for i, lg in enumerate(lgs)]
-                        for p, lgs in m(batch, latents=False).logits.items()}
+                out = m(batch, latents=False)
+                toks = {p: [self._choose(p, i, lg, s) for i, lg in enumerate(lgs)] for p, lgs in out.logits.items()}
             y = {p: m.tokenizers[p].decode(toks[p])[0] for p in self.parts}  # (L, C) each, model side
+            if self.face_readout == "expected" and "face" in y:  # as offline (m3g_lite.generate.FACE_READOUT)
+                y["face"] = _expected_face(m, out.logits["face"])[0]
         first = self.k == 0
         lo = 0 if first else O  # the first step also emits its seed frames (as offline's first window)
         hi = L if final else O + H  # the last step emits its context too: nothing will blend with it

@@ -297,6 +297,21 @@ class MGVQVAE(nn.Module):
         quantized = [self.quantizer.decode(ix) for ix in indices]  # G x (B, N_i, D): lookup of Eq. 4
         return torch.stack(self._decode_levels(quantized, T, only)).sum(0)
 
+    def decode_expected(self, probs: Sequence[torch.Tensor], only: int | None = None) -> torch.Tensor:
+        """G series of distributions over the codebook (B, N_i, K) -> motion (B, T, C), T = N_0.
+
+        Each token's code is the probability-weighted mean of the codebook (the expected code under the
+        predicted distribution) instead of one chosen code; the G series are then decoded as :meth:`decode`
+        decodes chosen ones (m3g_lite's deviation, used by generation for the face:
+        :data:`m3g_lite.generate.FACE_READOUT`).
+        """
+        G = self.config.granularities
+        if len(probs) != G:
+            raise ValueError(f"MGVQVAE.decode_expected: expected {G} series, got {len(probs)}")
+        codebook = self.quantizer.codebook.detach()  # (K, D)
+        quantized = [q.to(codebook.dtype) @ codebook for q in probs]  # G x (B, N_i, D)
+        return torch.stack(self._decode_levels(quantized, probs[0].shape[1], only)).sum(0)
+
     # ---- Eq. 7 ---------------------------------------------------------------------------------
 
     def loss(self, batch: Mapping[str, torch.Tensor]) -> LossOutput:

@@ -380,3 +380,30 @@ def test_release_memory_is_safe_to_call_anywhere():
     _env.release_memory()
     _env.release_memory()  # the C library is looked up once
     assert _env._LIBC is not None  # decided: the library, or False where there is no malloc_trim
+
+
+def test_the_face_readout_changes_the_face_only_and_tokens_keeps_the_old_one(model):
+    """face_readout='expected' (the default) decodes the face from its expected codes; the body, its tokens and
+    the translation are the same numbers as with 'tokens', which decodes the face's chosen tokens."""
+    from m3g_lite.skeleton import JOINT_NAMES
+
+    audio, words = features(150, seed=3)
+    a = generate_motion(model, audio, words, seed=2)
+    b = generate_motion(model, audio, words, seed=2, face_readout="tokens")
+    jaw = JOINT_NAMES.index("jaw")  # the face part's one joint
+    body = [j for j in range(a.motion.poses.shape[1]) if j != jaw]
+    assert np.array_equal(a.motion.poses[:, body], b.motion.poses[:, body])
+    assert np.array_equal(a.motion.trans, b.motion.trans)
+    assert all(np.array_equal(x, y) for p in a.tokens for x, y in zip(a.tokens[p], b.tokens[p]))
+    assert not np.allclose(a.motion.expressions, b.motion.expressions)
+    with pytest.raises(ValueError, match="face_readout"):
+        generate_motion(model, audio, words, face_readout="mean")
+
+
+def test_expected_codes_of_one_hot_distributions_are_the_chosen_codes(model):
+    tok = model.tokenizers["face"]
+    torch.manual_seed(0)
+    G, K = tok.config.granularities, tok.config.codebook_size
+    toks = [torch.randint(K, (2, 64 // 2 ** i)) for i in range(G)]
+    onehot = [torch.nn.functional.one_hot(t, K).float() for t in toks]
+    torch.testing.assert_close(tok.decode_expected(onehot), tok.decode(toks))

@@ -92,9 +92,14 @@ def test_a_frame_hears_exactly_its_lookahead(model, speech):
 
 
 def test_the_motion_does_not_depend_on_the_chunk_size(model, speech):
-    a, _ = stream_motion(model, speech, chunk_s=0.1, loudest_db=0.0)
-    b, _ = stream_motion(model, speech, chunk_s=0.37, loudest_db=0.0)
+    # the floor of the onsets' dB known (the recording's loudest bin): the features are then the same however the
+    # audio is cut (0.0 dB is below this speech's loudest bin, so the floor would rise as louder audio arrives
+    # and move the scores, which the face's expected codes show though the tokens do not)
+    top = loudest_db(speech)
+    a, _ = stream_motion(model, speech, chunk_s=0.1, loudest_db=top)
+    b, _ = stream_motion(model, speech, chunk_s=0.37, loudest_db=top)
     assert np.array_equal(a.poses, b.poses) and np.array_equal(a.trans, b.trans)
+    assert np.array_equal(a.expressions, b.expressions)
 
 
 def test_push_returns_the_frames_as_they_come_and_finish_the_rest(model, speech):

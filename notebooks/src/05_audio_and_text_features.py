@@ -267,10 +267,12 @@ plt.show()
 # *Takeaway:* the two printed "->" lines are the reading of this model on this clip, computed
 # above. The plots show how: the body's channels switch together at the edges of words (vertical
 # bands in the heat map), while a few keep one preference throughout (horizontal stripes). With the
-# shipped checkpoint both streams turn towards the audio in the pauses and towards the words while a
-# word is spoken, the face (orange) far more sharply than the body, whose mean alpha moves only a
-# little around 0.45. (An earlier checkpoint, trained on another tokenizer, had the body the other
-# way round: such readings belong to one trained model.) The model learned this on 27 synthetic
+# shipped checkpoint both streams weigh the audio more in the pauses than while a word is spoken,
+# the face (orange) far more sharply than the body. The face turns to the audio in the pauses (alpha
+# 0.678 there, 0.458 inside words). The body only comes to an even mix there (0.502, against 0.421
+# inside words), so on average it does not lean towards the audio even there: its mean alpha moves
+# only a little around 0.45. (An earlier checkpoint, trained on another tokenizer, had the body the
+# other way round: such readings belong to one trained model.) The model learned this on 27 synthetic
 # clips, so treat it as how to read alpha, not as a finding about human speech. Question Q1 asks
 # what a channel that stays near 1 means.
 

@@ -283,10 +283,11 @@ predict.reveal("face_acc", my_prediction, measured=round(100 * acc["own"]["face"
 # where one window's tokens gave way to the next, because two windows disagree. The docstring of
 # `m3g_lite/generate.py` has the measurements; the cross-fade removed the jump for the checkpoint
 # of that time. The minute below measures it for this one.)
-# How tokens are read from the scores is open in the paper. The most likely token everywhere gives
-# a speaker far calmer than the data; sampling every series makes the one-token-per-frame series
+# How tokens are read from the scores is open in the paper. On the val split, measured when the
+# policy was chosen (the comment at `DEFAULT_TEMPERATURE`), the most likely token everywhere gave a
+# speaker far calmer than the data, and sampling every series made the one-token-per-frame series
 # flicker. The default samples the 2-, 4- and 8-frame series at temperature 0.8 and takes the most
-# likely 1-frame token (the comment at `DEFAULT_TEMPERATURE` has the measurements). The decoded
+# likely 1-frame token. The decoded
 # motion is then blurred along time over about one frame (`decode_sigma`, m3g_lite's deviation,
 # not the paper's: `m3g_lite/smoothing.py`; notebook 07, section 5b, shows why and how its width is
 # fitted); `decode_sigma=0` decodes as the paper does. Here a held-out clip of speaker 2, with its
@@ -341,10 +342,13 @@ plt.tight_layout()
 plt.show()
 
 # %% [markdown]
-# *Takeaway:* with the default way of choosing tokens the generated wrist moves about as fast as the
-# ground truth's on average (the printed speeds); argmax everywhere is calmer, sampling every series
-# far too lively (compare the printed lines). Whether its bursts come at the right moments is a
-# question about the *pairing* of motion and speech, which a speed or a curve by eye cannot settle:
+# *Takeaway:* with the default way of choosing tokens the generated wrist moves as fast as the
+# ground truth's on average on this clip (0.39 m/s both). The other two policies barely change the
+# speed here: argmax everywhere gives 0.38 m/s, sampling every series 0.41 m/s. What sampling every
+# series does change is the acceleration: 10.4 m/s^2, against the default's 7.3 and the data's 4.6.
+# On this clip it is jittery rather than livelier. Whether the default's bursts come at the right
+# moments is a question about the *pairing* of motion and speech, which a speed or a curve by eye
+# cannot settle:
 # that needs a paired measure (synchrony of joint speed with the speech's onsets), notebook 07's
 # section 5. Jerkiness is read from the accelerations. Decoded as the paper does, the tokenizer's own
 # reconstruction of this clip already has about twice the ground truth's wrist acceleration, and
@@ -396,6 +400,73 @@ show_animation([clip.motion.slice(0, 240), gen.motion.slice(0, 240)], labels=["g
 # ```
 #
 # `out.npz` has BEAT2's keys and shapes, so the SMPL-X Blender add-on opens it.
+
+# %% [markdown]
+# ## 5a. The face: why it sat at the floor, and the read-out the paper leaves open
+#
+# The corpus drives the mouth from the speech (expression 0 is the amplitude times how open the
+# phone is; `m3g_lite/corpus/face.py`), so the face is the one stream the speech determines. Yet with
+# its tokens decoded like the body's, the generated face scored at the training-mean face (the
+# floor), while a ridge regression from the same two audio columns over +-6 frames
+# (`m3g_lite/ridge.py`, a closed-form learned floor) scored well below it. The diagnosis, hypothesis by
+# hypothesis:
+#
+# - *Does the face hear the audio?* Section 4 says yes: its tokens are right far more often with the
+#   clip's own speech than with silence or another clip's speech.
+# - *Where does the error go?* Below, per channel. The mouth opening (expression 0) is followed
+#   closely. The loss is in the channels the speech does **not** determine: the slow idle variation
+#   (expressions 8-11) and the brows. There, one chosen token puts a value unrelated to the truth, which
+#   costs up to twice the channel's variance; the floor and the ridge predict the mean and pay once.
+# - *The fix*: decode each face token as its **expected code**, the probability-weighted mean of the
+#   codebook under the predicted distribution (`MGVQVAE.decode_expected`). In a channel the speech
+#   determines, that is the predicted value; in one it does not, it is the conditional mean. The paper
+#   does not say how tokens become motion at inference; this is m3g_lite's choice for the face
+#   (`m3g_lite.generate.FACE_READOUT`), the body keeps its chosen tokens (a mean pose would be a statue).
+#   The price: the face loses its sampled variation (blinks, idle drift) in exchange for a lower error.
+
+# %%
+from m3g_lite.evaluate import generate_for
+from m3g_lite.floors import ridge_from_audio, training_mean
+from m3g_lite.metrics import face_mse
+from m3g_lite.text import WordVectors
+
+vocab = WordVectors.load()
+test = data.test
+ridge = ridge_from_audio(data.train.clips, audio_dim=m3g.config.predictor.audio_dim)
+mean_face = training_mean([c.motion for c in data.train.clips])
+faces = {"training-mean face (floor)": [mean_face(c.motion) for c in test],
+         "ridge from audio": [ridge(c) for c in test],
+         "M3G, the face's tokens decoded": [generate_for(m3g, c, vocab, 0, face_readout="tokens") for c in test],
+         "M3G, expected codes (default)": [generate_for(m3g, c, vocab, 0) for c in test]}
+gt_expr = np.concatenate([c.motion.expressions for c in test])  # (T, 100)
+
+
+def channel_err(motions, channels):
+    """Mean squared error of expressions ``channels`` over every test frame (x1e-3)."""
+    pred = np.concatenate([m.expressions for m in motions])
+    return float(((pred[:, channels] - gt_expr[:, channels]) ** 2).mean()) / 1e-3
+
+
+print(f"{len(test)} test clips, {len(gt_expr)} frames; face MSE and two groups of channels (x1e-3)")
+print(f"{'':32s} {'face MSE':>9s} {'mouth (e0)':>11s} {'idle (e8-e11)':>14s}")
+face_scores = {}
+for name, motions in faces.items():
+    face_scores[name] = np.average([face_mse(c.motion, m) for c, m in zip(test, motions)],
+                                   weights=[len(c) for c in test]) / 1e-3
+    print(f"{name:32s} {face_scores[name]:9.3f} {channel_err(motions, [0]):11.2f} {channel_err(motions, [8, 9, 10, 11]):14.2f}")
+floor_face = face_scores["training-mean face (floor)"]
+print(f"expected codes: x{face_scores['M3G, expected codes (default)'] / floor_face:.2f} of the floor, "
+      f"below the ridge: {face_scores['M3G, expected codes (default)'] < face_scores['ridge from audio']}")
+
+# %% [markdown]
+# *Takeaway:* read the columns separately. With its tokens decoded, M3G follows the mouth better than
+# the floor by a wide margin, and gives it all back in the idle channels, where a chosen token is a
+# guess: its face MSE lands at the floor. The expected codes keep the mouth and pay the floor's price in
+# the idle channels, so the face's error falls below the floor's and the ridge's. The ridge row is the
+# check that matters: a linear model of the same audio, 27 numbers per output channel, is the bar a
+# 1.6 M-parameter predictor must clear on the stream the speech determines. The expected codes clear
+# it on face MSE, by 3 % (3.686 against 3.795). On the mouth alone the ridge is still closer (7.28
+# against 9.39).
 
 # %% [markdown]
 # ## 5b. Streaming: motion while the speech is still arriving
@@ -566,6 +637,13 @@ for name in (*ABLATIONS, *DEVIATIONS):
 # `sampled`, is "chosen" with scheduled sampling (`--scheduled-sampling 0.25`: in training a quarter
 # of the coarse tokens the finer heads see are the model's own samples, drawn as generation draws
 # them, so training meets what generation feeds it; a constant rate, m3g_lite's untuned choice).
+#
+# The `chosen` and `sampled` runs (`results/coarse_input_chosen*.json`) were scored before the
+# face's read-out changed (section 5a). Their face MSE and LVD decode the face's chosen tokens,
+# while the shipped rows (`soft`) decode expected codes. So those two columns compare read-outs,
+# not the readings of the coarse series, and the takeaway below does not read them. FGD's features
+# include the jaw, a face channel, so the read-out moves FGD slightly too. The other body columns and
+# the token accuracies do not depend on it.
 
 # %%
 import json
@@ -591,17 +669,18 @@ for label, res in (("chosen", chosen), ("sampled", sampled)):
 
 # %% [markdown]
 # *Takeaway:* a null result, and a measured one: conditioning on the chosen token does not make the
-# motion smoother. Its Accel and its face LVD are *higher* (worse) than the shipped model's (the `*`s
-# say the differences are beyond seed-to-seed noise), the other columns are within noise, and the
-# token accuracies are about the same. So the incoherence of the soft reading is not what makes the
-# generated motion jerky here (both models' rows are decoded with the low-pass of section 5): the
+# motion smoother. Its Accel is *higher* (worse) than the shipped model's (1.373 against 1.242; the
+# `*` says the difference is beyond seed-to-seed noise). Its other body columns (FGD, BC, Diversity,
+# Sync, Sync gap, BC excess) are within noise, and the token accuracies are about the same. Its face
+# columns' `*`s are the old read-out against the new one (the note above), not a finding. So the
+# incoherence of the soft reading is not what makes the generated motion jerky here (both models' rows are decoded with the low-pass of section 5): the
 # tokenizer's own reconstruction, decoded as the paper does, is already about twice as jerky as the
 # data, and notebook 07 (section 5b) finds that flicker above the data's frequencies and removes
 # most of it after the decoder. Scheduled sampling (`sampled`) does not rescue the chosen reading
-# either: its Accel and LVD stay above the shipped model's, its FGD is worse and its synchrony lower
-# (the `*`s), its token accuracies equal the chosen model's. One training seed per reading, so these
-# are sizes, not tests between the readings. The shipped model keeps the soft reading;
-# `train-predictor --coarse-input chosen` trains the other.
+# either. Its Accel stays above the shipped model's (1.332), its FGD is worse (0.983 against 0.783)
+# and its synchrony lower (0.133 against 0.158), each with a `*`. Its token accuracies are about the
+# chosen model's. One training seed per reading, so these are sizes, not tests between the readings.
+# The shipped model keeps the soft reading; `train-predictor --coarse-input chosen` trains the other.
 
 # %% [markdown]
 # ## 8. Take it to Blender
@@ -648,6 +727,10 @@ Image(filename=str(NOTEBOOKS / "figures" / "06_blender_still.png"), width=300)
 # - It trains against the frozen tokenizer: cross-entropy on tokens, MSE on codes. What the finer
 #   head sees of the coarser series is open in the paper; giving it the chosen token instead of the
 #   soft scores did not make the motion smoother, with or without scheduled sampling (section 7).
+# - The face is read out as expected codes, not as chosen tokens (section 5a; m3g_lite's choice, the
+#   paper leaves it open). This takes its MSE from the floor's level (4.610 against the training-mean
+#   face's 4.584) to 0.80x the floor (3.686), below the ridge from audio (3.795). The price is the
+#   face's sampled variation.
 # - The decoded motion is low-passed over about one frame (m3g_lite's deviation; `decode_sigma=0`
 #   decodes as the paper does): generated wrists then accelerate about 1.3x the data's instead of
 #   about 2.4x (notebook 07, section 5b).
@@ -682,10 +765,11 @@ Image(filename=str(NOTEBOOKS / "figures" / "06_blender_still.png"), width=300)
 #    every frame from `known` on hidden, plus one channel that says which frames are known (Eq. 9's
 #    g_masked), as the predictor builds them.
 # 3. **Predict · How often is a face token right?** In section 4, before the accuracy table.
-# 4. **Investigate · A speaker as lively as the data.** Section 5 measured the default temperature's
-#    wrists slower than the ground truth's. Find the sampling temperature at which the shipped model's
-#    wrists move, on average over the test clips, within 5 % of the ground truth's speed; the check
-#    generates at your temperature and also prints what it costs in acceleration.
+# 4. **Investigate · A speaker as lively as the data.** On section 5's one clip the default
+#    temperature's wrists move as fast as the ground truth's (0.39 m/s both); over all four test clips
+#    they move about 0.84x as fast (notebook 07, section 5b). Find the sampling temperature at which
+#    the shipped model's wrists move, on average over the test clips, within 5 % of the ground truth's
+#    speed; the check generates at your temperature and also prints what it costs in acceleration.
 #
 # **Questions to discuss** (the instructor's guide has answers)
 #

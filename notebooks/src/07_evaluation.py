@@ -268,12 +268,15 @@ for k in ("training mean pose", "reconstruction", "M3G", "random tokens"):
 
 # %% [markdown]
 # *Takeaway:* read the face columns against the statue (the training-mean pose and face, which never
-# moves). The reconstruction is far below it: the face tokenizer follows the face. M3G is not below
-# it: the predictor's face is no better than the average face held still, and its LVD (how well the
-# frame-to-frame changes match) is worse than not moving at all; the face is the predictor's
-# weakest part. Diversity: the reconstruction moves about as much as the ground truth, M3G less (a
-# calmer speaker), and random tokens, decoded from uniformly random codes of a codebook that now
-# uses its codes, more than the data.
+# moves). The reconstruction is far below it (MSE 1.775, LVD 1.717 against the statue's 4.584 and
+# 2.179): the face tokenizer follows the face. M3G is below it too, on both columns: face MSE 3.686,
+# 0.80x the statue's, and LVD 1.971 (how well the frame-to-frame changes match), because generation
+# reads the face out as each token's expected code (notebook 06, section 5a). Its MSE is still about
+# twice the reconstruction's: that distance is the predictor's. Random tokens are above the statue on
+# both. Diversity: the reconstruction moves a little less than the ground truth (5.65 m against
+# 6.19 m), M3G clearly less (4.03 m, a calmer speaker), and random tokens, decoded from uniformly
+# random codes of a codebook that now uses its codes, about as much as the data, a little less
+# (5.87 m against 6.19 m), not more.
 
 # %% [markdown]
 # ## 4. The comparison table (the paper's Table 1, in miniature)
@@ -300,10 +303,21 @@ print(format_table(ev["summary"]))
 #   Diversity are 0 by construction (no motion, no beats).
 # - **random tokens** (the tokenizer's decoder fed uniformly random codes) is a second floor, for the
 #   predictor: jerky motion, hence its high BC.
-# - **mismatched audio** (M3G driven by another clip's speech) against M3G: none of these metrics looks
-#   at the *pairing* of motion and speech (FGD and Diversity compare distributions by definition;
+# - **ridge from audio** is the learned floor: a ridge regression from the two audio columns the
+#   predictor reads (onset and amplitude, +-6 frames) to the pose and face, fitted on the training
+#   clips, deterministic (`m3g_lite/ridge.py`). It is what a linear model of the same audio gets. The
+#   last line, **M3G vs ridge**, flags each column where M3G does not beat it. Here that is BC only
+#   (the ridge's 8.531 is nearer the ground truth's 6.824 than M3G's 8.679). M3G beats it on FGD
+#   (0.783 against 10.427: the ridge's motion is almost as far from the data's as the statue's),
+#   Diversity, and the face: MSE 3.686 against 3.795, LVD 1.971 against 2.147. Each of these face
+#   values is one number that does not change with the seed, so no test can be run on the 3 % margin
+#   in MSE.
+# - **mismatched audio** (M3G driven by another clip's speech) against M3G: none of the body's metrics
+#   looks at the *pairing* of motion and speech (FGD and Diversity compare distributions by definition;
 #   BC is dominated by jitter, section 2), so similar scores here do not show that the body ignores the
-#   speech. Deciding that needs a paired metric: section 5.
+#   speech. Deciding that needs a paired metric: section 5. The face columns do compare each frame with
+#   the clip's own face, and there the mismatched row is worse than the statue (MSE 4.844, LVD 2.582):
+#   the face follows the speech that drives it.
 # - **single-granular** (the same predictor on the one-token-per-frame VQ-VAE, EMAGE's design)
 #   against **M3G argmax** (the only fair partner: the single-granular model's one series is
 #   argmaxed by the default policy).
@@ -419,9 +433,13 @@ plt.show()
 # %% [markdown]
 # *Takeaway:* the diagonals of the first two matrices (each motion with its own audio) are the red
 # ones; the mismatched model's red cells sit next to the diagonal, on the audio that drove it. The
-# retrieval lines say how often the own audio ranks first. BC sees the ground truth's pairing (its
-# curve peaks at zero shift), but M3G's jerky motion has a beat near almost every onset whatever the
-# shift: its BC curve is high and nearly flat, so BC cannot tell how well M3G's motion is paired.
+# retrieval lines say how often the own audio ranks first. Both BC shift curves are highest at zero
+# shift (the printed lines), so the position of the peak tells the two apart no better than it tells
+# whether either follows its speech. What matters is how far the peak rises above the shifted values.
+# M3G's motion has a beat near almost every onset whatever the shift, so its curve is high (0.867 at
+# 0 s against the ground truth's 0.682) and nearly flat. Its rise over the audio shifted by 2-4 s is
+# its BC excess in the next table: 0.015, against the ground truth's 0.062. BC's peak alone cannot tell
+# how well M3G's motion is paired.
 #
 # Over all clips and the 5 generation seeds of the evaluation, the paired columns of
 # `results/evaluation.json` (same rows as the table of section 4), and the test of each row's gap
@@ -440,11 +458,23 @@ print(f"M3G's gap / the ground truth's: {m3g_gap / gt_gap:.2f}")
 
 # %% [markdown]
 # *Takeaway:* M3G's motion follows its own speech. Its matched-minus-mismatched gap is positive in
-# every (clip, seed) pair, with p far below 0.01, and it is at least as large as the ground
-# truth's (the printed ratio): the model's speed tracks the onsets more tightly than the corpus's
-# own motion, whose gestures vary more. The mismatched row's gap is about zero: that motion follows
-# the speech that drove it, not the clip it is scored against. The single-granular model follows its
-# speech too, with a smaller gap.
+# every (clip, seed) pair (20 of 20, p = 1.1e-07). On average it is larger than the ground truth's
+# (the printed ratio, 1.41), but this test cannot show that the model tracks the onsets more tightly
+# than the corpus's own motion. Its 20 pairs are 4 clips x 5 generation seeds, and against the ground
+# truth the unit is the clip. A paired t-test over the 4 clips (M3G's per-clip gap averaged over its
+# seeds, against the ground truth's, from the same results file) gives p = 0.33. The seed-0 gaps
+# printed above are larger on three clips and smaller on the second (0.065 against 0.106). What the
+# test shows is that each follows its speech (gap > 0), not which follows it more: that needs more
+# test clips. The mismatched row's gap is about zero (-0.008): that motion follows the speech that
+# drove it, not the clip it is scored against. The single-granular model follows its speech too,
+# with a smaller gap (0.087).
+#
+# The learned floor follows the speech at least as much. The `M3G vs ridge` line flags Sync, Sync gap
+# and BC excess: the ridge from audio scores 0.181, 0.140 and 0.136 against M3G's 0.158, 0.133 and
+# 0.015. The ridge's BC excess is twice the data's. A linear map of the onsets and amplitude moves with
+# them, but its motion is nothing like the data's (FGD 10.4 in section 4, next to the statue's 11.0).
+# The paired columns reward following the speech and do not ask for realistic motion, so read them
+# next to FGD. M3G beats the ridge on Accel (1.242 against 1.618, closer to the data's 1).
 #
 # BC excess (BC over its chance level against shifted audio, section 2) tells the finer story. The
 # ground truth's beats keep the largest excess, the reconstruction and M3G argmax most of it;
@@ -577,8 +607,12 @@ for k in ("speed", "accel"):
 # move about 0.84x as fast as the data's, down from about 1.03x, because a blur over about one frame
 # also takes a little of the data's own faster motion (the figure: the low-passed curve sits below
 # the data's from about 3 Hz up). In the tables of sections 4 and 5, compare `M3G` with
-# `M3G unfiltered`: the filter lowers LVD and raises BC excess, both with a `*`, and moves FGD,
-# Diversity and face MSE within their seed noise; the field's BC falls a little (fewer flicker beats).
+# `M3G unfiltered`. The filter raises BC excess (0.015 against 0.008) and brings Accel towards 1
+# (1.242 against 2.266), both with a `*`, and moves FGD and Diversity within their seed noise; the
+# field's BC falls a little (fewer flicker beats). On the face it lowers LVD a little (1.971 against
+# 1.982) and raises MSE by 0.009 (3.686 against 3.677). That MSE `*` is not a finding: the expected-code
+# face is the same at every generation seed (± 0.000), so Welch's test there has no seed noise to
+# measure.
 # The filter is off for the ablation of section 7, whose rows decode as the paper does.
 
 # %% [markdown]
@@ -618,17 +652,27 @@ print(format_table(summarize(rows)))
 #   `G=4`: compare `no-transtcn` and the other `G=` rows with `G=4` (one change each), and `G=4`
 #   with `full` (whose tokenizer is sweep seed 1) to see what the tokenizer's seed alone does.
 #
+# The trained rows were run before the face's read-out changed (notebook 06, section 5a). Their
+# face columns (MSE, LVD) decode the face's chosen tokens, the old read-out. So their face MSE sits
+# near the training-mean floor (4.27-4.75 against 4.584) and above the ridge (3.795), and their LVD
+# is above both (2.39-3.21 against 2.179 and 2.147). Those two columns say nothing about today's
+# read-out, and the readings below draw no conclusion from them. Their body columns are today's token
+# choice. FGD is the exception: its features include the jaw, a face channel (see the check after the
+# table).
+#
 # The unit of each test is the trained model: a row's generation seeds are averaged first, and `n`
 # counts training seeds. `*`: Welch's p < 0.05 against `full`. The whole table is about 8 hours of
 # one core; rows fill in over sessions, and the first line printed says which are still to run.
 
 # %%
 from m3g_lite.evaluate import PAIRED
-from m3g_lite.generation_ablation import ROWS, load_results, summarize_ablation
+from m3g_lite.generation_ablation import ROWS, baseline_rows, load_results, summarize_ablation
 
 ab_rows = load_results(RESULTS / "predictor_ablation.jsonl")
-ab = summarize_ablation(ab_rows)
-ab["summary"].sort(key=lambda e: ROWS.index(e["ablation"]))
+# The floors under the trained rows (deterministic, computed here in seconds): ground truth, the ridge from
+# audio and the training mean; the table's last line flags each column where `full` does not beat the ridge.
+ab = summarize_ablation(ab_rows, baselines=baseline_rows(DATA))
+ab["summary"].sort(key=lambda e: ROWS.index(e["ablation"]) if e["ablation"] in ROWS else len(ROWS))
 print(f"{len(ab_rows)} runs; steps {sorted({r['steps'] for r in ab_rows})}; generation seeds per model "
       f"{sorted({r['gen_seed'] for r in ab_rows})[-1] + 1}; rows not yet run: {[r for r in ROWS if r not in {e['ablation'] for e in ab['summary']}]}")
 print(format_table(ab["summary"], key="ablation"))
@@ -644,7 +688,8 @@ print("  " + ", ".join(f"{k} {np.mean(v):.3f}" for k, v in acc.items()))
 # Two checks on the table itself. `full` at training seed 0 is trained exactly like the shipped
 # checkpoint (same seed, steps, batch and thread count), and the ablation decodes as the paper does
 # (no low-pass: the rows ran before section 5b's filter existed, and it would move every row's Accel
-# alike), so its rows must equal section 4's `M3G unfiltered` row; and why 1000 steps: the same full model after 300 steps
+# alike), so its body columns must equal section 4's `M3G unfiltered` row, apart from the face's
+# read-out (the note above); and why 1000 steps: the same full model after 300 steps
 # (`results/predictor_ablation_300steps.jsonl`, one training seed).
 
 # %%
@@ -666,7 +711,12 @@ for name in dict.fromkeys(r["ablation"] for r in ab_rows):
     print(f"  {name:>14}: " + ", ".join(f"seed {k} {np.mean(v):+.3f}" for k, v in sorted(per.items())))
 
 # %% [markdown]
-# *Takeaway:* the ablation reproduces the shipped model bit for bit, and at 300 steps the model has
+# *Takeaway:* the check prints False. The ablation no longer reproduces the shipped model bit for bit,
+# because the shipped evaluation now reads the face out as expected codes and the ablation's runs
+# read the face's tokens. FGD's features include the jaw, so FGD differs in the third digit (0.764
+# against 0.761 in the two results files), and Sync and Accel differ in the eighth decimal. The paired columns
+# printed for `full` after 1000 steps equal section 5's `M3G unfiltered` row to every printed digit
+# (Sync 0.157, gap 0.133, BC excess 0.008, Accel 2.266). At 300 steps the model has
 # not yet learnt to follow the speech (its synchrony and gap are near zero, the statue's level):
 # a 300-step ablation would compare rows whose paired columns are all at their floor. The per-seed
 # lines show how much one row moves between two trained models: read every difference between rows
@@ -705,23 +755,32 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 # read from the tables above (the printed verdicts, not this prose, are the evidence):
 #
 # - **M3G vs the single-granular model**: the verdict lines of section 4 show the single-granular
-#   model ahead of M3G on every column they test (FGD, Diversity, face MSE and LVD), with either way
-#   of choosing M3G's tokens. On the paired columns of section 5 it is the other way round, each
-#   with a `*`: M3G's motion follows its own speech more (Sync, Sync gap, BC excess) and is less
-#   jerky (Accel) than the single-granular model's. So the paper's main claim splits on our corpus
-#   at our budget: the single-granular model matches the data's distribution better, the
-#   multi-granular one follows the speech better and more smoothly. Both predictors are trained 1000
-#   steps on healthy tokenizers whose codebooks use 60-96 % of their codes in training: many distinct
-#   tokens to predict, and M3G has four series per part.
-# - **The floors**: on the face, M3G is no better than the statue: about level with it on face MSE
-#   (within two of its seed-to-seed standard deviations) and worse on LVD; the reconstruction is far
-#   below it on both, so the gap is the predictor's, not the tokenizer's.
-# - **Audio dependence**: mismatched audio scores about like matched audio on the five metrics of
-#   section 4, which cannot see the pairing; the paired metrics of section 5 can, and they show M3G's
-#   motion following its own speech (the gap test's line for M3G) where the mismatched row's gap is
-#   about zero. BC excess adds a limit: sampled M3G's stops land on its own onsets more often than on
-#   another clip's, but far less than the data's do; it follows the speech's envelope more than its
-#   beats.
+#   model ahead of M3G on FGD (0.078 against 0.783, ten times lower), Diversity (4.92 m against
+#   4.08 m) and face LVD (1.864 against 1.971), with either way of choosing M3G's tokens. M3G is ahead
+#   on face MSE (3.686 against 3.831). On the paired columns of section 5 it is the other way round,
+#   each with a `*`: M3G's motion follows its own speech more (Sync, Sync gap, BC excess) and is less
+#   jerky (Accel) than the single-granular model's. Neither follows it as much as the ridge from audio
+#   does (the `M3G vs ridge` line: not better on Sync, Sync gap or BC excess). So the paper's main
+#   claim splits on our corpus at our budget: the single-granular model matches the data's
+#   distribution far better, and the multi-granular one follows the speech better and more smoothly.
+#   Both predictors are trained 1000 steps on healthy tokenizers whose codebooks use 60-96 % of their
+#   codes in training: many distinct tokens to predict, and M3G has four series per part.
+# - **The floors**: with the face read out as expected codes (notebook 06, section 5a), M3G's face is
+#   below both floors. Its MSE is 3.686 against the statue's 4.584 (0.80x) and the ridge's 3.795, and
+#   its LVD is 1.971 against 2.179 and 2.147. The margin over the ridge is small (3 % on MSE), and each
+#   value is a single number that the seed does not change, so it is "at or below the ridge", not a
+#   tested difference. The reconstruction is far below all of them (1.775, 1.717), so the rest of the
+#   gap is the predictor's, not the tokenizer's. On the body, the ridge has FGD 10.4, next to the
+#   statue's 11.0, and M3G is far below both.
+# - **Audio dependence**: mismatched audio scores about like matched audio on FGD, BC and Diversity,
+#   which cannot see the pairing. The face columns can, and there the mismatched face is worse than
+#   the statue (MSE 4.844, LVD 2.582). The paired metrics of section 5 can too: they show M3G's motion
+#   following its own speech (the gap test's line for M3G), where the mismatched row's gap is about
+#   zero. Whether M3G follows it more tightly than the data does, the 4 test clips cannot say (paired
+#   over clips, p = 0.33). BC excess adds a limit: sampled M3G's stops land on its own onsets more
+#   often than on another clip's, but far less than the data's do (0.015 against 0.062). It follows
+#   the speech's envelope more than its beats. A ridge regression from the same audio beats it on all
+#   three paired speech columns (the `M3G vs ridge` line), as well as on BC.
 # - **Smoothness**: decoded as the paper decodes, every row is about twice as jerky as the data, the
 #   tokenizer's reconstruction included. The excess is a flicker above the data's frequencies; a
 #   low-pass fitted to the training motion's bandwidth (section 5b, a named deviation) brings
@@ -729,16 +788,16 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #   error or changing Sync.
 # - **Ablations** (section 7; 1000 steps, the training seeds each row has so far, 5 generation
 #   seeds each): the significance lines are the evidence, and differences without a `*` are within
-#   seed-to-seed noise. They are 112 tests (14 rows x 8 columns) at p < 0.05, so about five are
-#   expected by chance alone: a single `*` is a lead to re-test, not a finding. Five readings, as of
-#   this execution (three training seeds for every row). (1) *Without
+#   seed-to-seed noise. The face's two columns are the old read-out (the note before the table) and
+#   are not read here. The other columns are 84 tests (14 rows x 6 columns) at p < 0.05, so about
+#   four are expected by chance alone: a single `*` is a lead to re-test, not a finding. Six readings,
+#   as of this execution (three training seeds for every row). (1) *Without
 #   TransTCN* the predictor's motion follows its speech far less: its mean gap is the smallest of all
 #   rows, a fifth of `G=4`'s (trained on a tokenizer of the same seed), each of its three seeds below
 #   `G=4`'s lowest, and its gap test the weakest (about two thirds of the pairs positive, where every
 #   other row has p < 1e-5), while its FGD is no worse: the paper's largest Table 3 effect shows up
 #   here on a paired metric, not on FGD. The table's `*` against `full` does not mark it, because
-#   `full`'s gap spreads widely over its seeds. Its significant LVD is shared by every tokenizer row
-#   (all on sweep seed 0, `full` on seed 1): the tokenizer's seed, not the switch. (2) *No listening
+#   `full`'s gap spreads widely over its seeds. (2) *No listening
 #   deviation helps the paired columns*: none has a `*` on Sync, Sync gap or BC excess, and their mean
 #   gaps sit within 0.004 of `full`'s. `frame-audio` lowers FGD and raises Diversity, both significantly, but makes the
 #   motion significantly jerkier (the largest Accel of the four); `generated-seeds` lowers FGD
@@ -756,13 +815,17 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #   trained models. (5) *Table 2's generation half* (the `G=` rows, three training seeds each):
 #   every count's motion follows its speech (every gap test p < 1e-10). The two kinds of column disagree
 #   about the number of granularities. On FGD one granularity (the single-granular tokenizer) is best,
-#   the only `G=` row significantly below `full`, with significantly more Diversity and better face MSE
-#   and LVD too, and `G=4` has the highest FGD of the `G=` rows. On the paired gap the order turns round:
+#   the only `G=` row significantly below `full`, with significantly more Diversity too, and `G=4` has
+#   the highest FGD of the `G=` rows. On the paired gap the order turns round:
 #   one and two granularities have the smallest gaps, three, four and five the largest, about level
 #   with each other. `G=2` is the jerkiest row of the table (Accel `*`), although it has the one significant
 #   BC excess; `G=3` is significantly jerkier than `full` too. The paper's peak at G = 4 is not shown:
 #   fewer granularities match the data's distribution better, more follow the speech better, at these
-#   counts of trained models.
+#   counts of trained models. (6) *The learned floor* (the `full vs ridge` line): `full` beats the
+#   ridge from audio on FGD and Diversity but not on any paired column. No trained row reaches the
+#   ridge's Sync (0.181; rows 0.057-0.129), Sync gap (0.140; the highest row, `G=5`, 0.112) or BC
+#   excess (0.136; rows at most 0.016), nor its Accel (1.618; rows 2.29-3.94, decoded without the
+#   low-pass). The line also flags BC, and it flags face MSE and LVD, which are the old read-out.
 # - **BC** ranks jerky motion high; it cannot be read as "better" on its own.
 #
 # Why our numbers can differ from the paper's: 8.6 minutes of synthetic speech and motion instead
@@ -773,9 +836,14 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 # ## Summary
 # - Five metrics, each with its unit and scaling printed: FGD (our network only), BC (rewards
 #   jitter), Diversity, face MSE and LVD (parameters, not vertices).
-# - Baselines turn numbers into meaning: the reconstruction is the ceiling, the training-mean pose
-#   (a statue) and random tokens the floors; mismatched audio means something only next to a paired
+# - Baselines turn numbers into meaning: the reconstruction is the ceiling; the training-mean pose
+#   (a statue), random tokens and the ridge from audio (a linear model of the audio the predictor
+#   reads, the learned floor) are the floors; mismatched audio means something only next to a paired
 #   metric.
+# - On the tables of sections 4 and 5, M3G's face, read out as expected codes, is below the statue and
+#   the ridge (MSE 3.686 against 4.584 and 3.795). Its FGD is still ten times the single-granular
+#   model's (0.783 against 0.078). It follows its speech more than the single-granular model, but
+#   the `M3G vs ridge` line marks it not better than the ridge on BC, Sync, Sync gap and BC excess.
 # - Paired metrics (synchrony of joint speed with the speech's onsets, its shift test, retrieval and
 #   the matched-minus-mismatched gap) see what the five cannot: whether a motion belongs to its audio.
 # - Jerkiness has a frequency: the decoded motion's excess acceleration is a flicker above the data's
@@ -836,9 +904,10 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #    one near most onsets: its score falls less than smooth motion's, and the narrow window does not
 #    cure BC's bias for jitter; only a measure against shifted audio (the excess) does.
 #
-# **Q3.** Onsets come 2-4 times a second (section 2), and BC's Gaussian is 0.3 s wide, so nearly every
-#    instant is near some onset: any filter or prominence rule that still leaves a few beats per second
-#    scores high, aligned or not, and a reverse score (beats near onsets) is high for the same reason.
+# **Q3.** Onsets come about five times a second (5.2 per s on the clip of section 2), and BC's
+#    Gaussian is 0.3 s wide, so nearly every instant is near some onset: any filter or prominence rule
+#    that still leaves a few beats per second scores high, aligned or not, and a reverse score (beats
+#    near onsets) is high for the same reason.
 #    `bc_excess` compares against the *same* audio shifted by 2-4 s, so it assumes the audio's onsets at
 #    2-4 s shifts are unrelated to those at 0. Speech with a steady rhythm (a chant, a metronome, a
 #    speaker who stresses every half second) breaks that: a motion that beats at the rhythm's period
