@@ -95,11 +95,20 @@ def test_the_motion_does_not_depend_on_the_chunk_size(model, speech):
     # the floor of the onsets' dB known (the recording's loudest bin): the features are then the same however the
     # audio is cut (0.0 dB is below this speech's loudest bin, so the floor would rise as louder audio arrives
     # and move the scores, which the face's expected codes show though the tokens do not)
+    from m3g_lite.skeleton import JOINT_NAMES
+
     top = loudest_db(speech)
     a, _ = stream_motion(model, speech, chunk_s=0.1, loudest_db=top)
     b, _ = stream_motion(model, speech, chunk_s=0.37, loudest_db=top)
-    assert np.array_equal(a.poses, b.poses) and np.array_equal(a.trans, b.trans)
-    assert np.array_equal(a.expressions, b.expressions)
+    jaw = JOINT_NAMES.index("jaw")
+    body = [j for j in range(a.poses.shape[1]) if j != jaw]
+    # The body is decoded from chosen tokens: the same tokens, the same numbers.
+    assert np.array_equal(a.poses[:, body], b.poses[:, body]) and np.array_equal(a.trans, b.trans)
+    # The face (its expressions and the jaw) is decoded from expected codes, a smooth function of the scores, and
+    # the features of two chunkings agree to float32 rounding (RTOL above): measured 1.2e-7 under AVX2 kernels,
+    # 0 under AVX-512. Allowed: 1e-5.
+    np.testing.assert_allclose(a.poses[:, jaw], b.poses[:, jaw], atol=1e-5)
+    np.testing.assert_allclose(a.expressions, b.expressions, atol=1e-5)
 
 
 def test_push_returns_the_frames_as_they_come_and_finish_the_rest(model, speech):
