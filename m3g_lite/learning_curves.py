@@ -48,6 +48,7 @@ from .errors import DataError
 from .evaluate import generate_for, score
 from .fileio import append_jsonl, read_jsonl
 from .floors import training_mean
+from .generate import FACE_READOUT
 from .smoothing import DECODE_SIGMA
 from .stage1 import tokenizers_from_checkpoint
 from .stage2 import (_build, _checked, ablation_config, majority_accuracy, predictor_data, token_accuracy,
@@ -236,6 +237,9 @@ def run_curve(cfg: CurveConfig, root: Path, log=print) -> list[dict]:
                 "threads": cfg.threads, "batch_size": cfg.batch_size, "lr": cfg.train_config(step).lr,
                 "lr_schedule": "constant", "split": "val", "val_clips": list(val.ids), "gen_seeds": list(cfg.gen_seeds),
                 "decode_sigma": DECODE_SIGMA, "checkpoint": _rel(snapshot, root) if snapshot else None,
+                # how the face was decoded (m3g_lite.generate.FACE_READOUT; lines without it: "tokens", the read-out
+                # before it became "expected"): face MSE is comparable only between lines of one read-out
+                "face_readout": FACE_READOUT,
                 **evaluate_point(model, val, refs, cfg.gen_seeds, cfg.batch_size)}
         if cfg.shipped and step == 1000:
             line["shipped"] = cfg.shipped
