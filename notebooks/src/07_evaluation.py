@@ -461,9 +461,8 @@ print(f"M3G's gap / the ground truth's: {m3g_gap / gt_gap:.2f}")
 # every (clip, seed) pair (20 of 20, p = 1.1e-07). On average it is larger than the ground truth's
 # (the printed ratio, 1.41), but this test cannot show that the model tracks the onsets more tightly
 # than the corpus's own motion. Its 20 pairs are 4 clips x 5 generation seeds, and against the ground
-# truth the unit is the clip. A paired t-test over the 4 clips (M3G's per-clip gap averaged over its
-# seeds, against the ground truth's, from the same results file) gives p = 0.33. The seed-0 gaps
-# printed above are larger on three clips and smaller on the second (0.065 against 0.106). What the
+# truth the unit is the clip: 4 of them, too few for a test of which gap is larger (the seed-0 gaps
+# printed above are larger on three clips and smaller on the second, 0.065 against 0.106). What the
 # test shows is that each follows its speech (gap > 0), not which follows it more: that needs more
 # test clips. The mismatched row's gap is about zero (-0.008): that motion follows the speech that
 # drove it, not the clip it is scored against. The single-granular model follows its speech too,
@@ -776,8 +775,8 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #   which cannot see the pairing. The face columns can, and there the mismatched face is worse than
 #   the statue (MSE 4.844, LVD 2.582). The paired metrics of section 5 can too: they show M3G's motion
 #   following its own speech (the gap test's line for M3G), where the mismatched row's gap is about
-#   zero. Whether M3G follows it more tightly than the data does, the 4 test clips cannot say (paired
-#   over clips, p = 0.33). BC excess adds a limit: sampled M3G's stops land on its own onsets more
+#   zero. Whether M3G follows it more tightly than the data does, the 4 test clips cannot say (one
+#   clip of four goes the other way). BC excess adds a limit: sampled M3G's stops land on its own onsets more
 #   often than on another clip's, but far less than the data's do (0.015 against 0.062). It follows
 #   the speech's envelope more than its beats. A ridge regression from the same audio beats it on all
 #   three paired speech columns (the `M3G vs ridge` line), as well as on BC.
