@@ -34,6 +34,11 @@ export OMP_WAIT_POLICY ?= PASSIVE
 LAB_ARGS ?=
 # Extra arguments for both pytest runs, e.g. make test PYTEST_ARGS="-x -q"
 PYTEST_ARGS ?=
+# Processes the tests and notebooks run in (pytest-xdist), one file or notebook per process at a time
+# (--dist loadfile: a notebook's cells stay in order in one kernel). 2 halves make test's wall-clock on a
+# 2-core machine; TEST_WORKERS=0 runs everything in one process, as before.
+TEST_WORKERS ?= 2
+XDIST := $(if $(filter 0,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadfile)
 
 NBVAL_FLAGS := --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg \
                --nbval-cell-timeout 600 -p no:cacheprovider
@@ -81,11 +86,11 @@ test refresh-notebooks nbval: export TQDM_DISABLE := 1
 
 test: setup
 	@echo "== unit tests: pytest tests"
-	$(PY) -m pytest tests $(PYTEST_ARGS)
+	$(PY) -m pytest tests $(XDIST) $(PYTEST_ARGS)
 	@echo "== notebooks: pytest --nbval $(NOTEBOOKS)"
 	@if [[ -n "$(NOTEBOOKS)" ]]; then \
-	    echo "MPLBACKEND=$(INLINE_MPL) $(PY) -m pytest --nbval $(NOTEBOOKS) $(NBVAL_FLAGS) $(PYTEST_ARGS)"; \
-	    MPLBACKEND=$(INLINE_MPL) $(PY) -m pytest --nbval $(NOTEBOOKS) $(NBVAL_FLAGS) $(PYTEST_ARGS); \
+	    echo "MPLBACKEND=$(INLINE_MPL) $(PY) -m pytest --nbval $(NOTEBOOKS) $(NBVAL_FLAGS) $(XDIST) $(PYTEST_ARGS)"; \
+	    MPLBACKEND=$(INLINE_MPL) $(PY) -m pytest --nbval $(NOTEBOOKS) $(NBVAL_FLAGS) $(XDIST) $(PYTEST_ARGS); \
 	else \
 	    echo "no notebooks in $(NOTEBOOK_DIR) yet: nbval step skipped"; \
 	fi
@@ -99,12 +104,12 @@ kernels: export PYVISTA_OFF_SCREEN := true
 kernels: export PYVISTA_JUPYTER_BACKEND := static
 kernels: export TQDM_DISABLE := 1
 kernels: setup
-	@for k in $(KERNELS); do PY="$(PY)" bash scripts/test_kernels.sh "$$k" $(PYTEST_ARGS); done
+	@for k in $(KERNELS); do PY="$(PY)" bash scripts/test_kernels.sh "$$k" $(XDIST) $(PYTEST_ARGS); done
 
 # nbval on some notebooks only: make nbval NB=notebooks/01_motion_as_data.ipynb
 NB ?= $(NOTEBOOK_DIR)
 nbval: setup
-	MPLBACKEND=$(INLINE_MPL) $(PY) -m pytest --nbval $(NB) $(NBVAL_FLAGS) $(PYTEST_ARGS)
+	MPLBACKEND=$(INLINE_MPL) $(PY) -m pytest --nbval $(NB) $(NBVAL_FLAGS) $(XDIST) $(PYTEST_ARGS)
 
 # Re-execute every notebook in place, in the same headless environment that
 # `make test` compares against, so the stored outputs are the ones nbval expects.

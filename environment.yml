@@ -41,6 +41,7 @@ dependencies:
       - ipywidgets==8.1.9
       - pytest==9.2.0
       - nbval==0.11.0
+      - pytest-xdist==3.8.0
       - bvh==0.3
       - playwright==1.66.0
       - nbconvert==7.18.0

@@ -34,6 +34,22 @@ def _live_backend() -> str:
     return "trame" if importlib.util.find_spec("trame") and importlib.util.find_spec("trame_vtk") else "static"
 
 
+def _offline_trame() -> None:
+    """Keep the live 3D view offline. Every trame server that pyvista starts also starts trame-vtklocal (a
+    dependency of trame-pyvista), which downloads VTK's WebAssembly build (tens of MB, from gitlab.kitware.com)
+    unless a folder is named in ``VTK_WASM_DIR_OVERRIDE``; offline, the failed download prints a traceback
+    into the cell. The course's views are rendered by the kernel (pyvista's trame backend), not by that
+    WebAssembly build, so an empty folder of the course's cache is named: nothing is downloaded, and trame-vtklocal
+    prints one line ("Using wasm_dir: ...") instead. A folder a person set is left alone."""
+    if os.environ.get("VTK_WASM_DIR_OVERRIDE"):
+        return
+    from ._env import cache_dir
+
+    folder = cache_dir() / "vtk-wasm-offline"
+    folder.mkdir(parents=True, exist_ok=True)
+    os.environ["VTK_WASM_DIR_OVERRIDE"] = str(folder)
+
+
 def setup(seed: int = 0, threads: int = 2, headless: bool | None = None) -> Runtime:
     """Seed python/numpy/torch, fix torch's thread count, configure plotting and 3D rendering.
 
@@ -53,6 +69,8 @@ def setup(seed: int = 0, threads: int = 2, headless: bool | None = None) -> Runt
         headless = bool(os.environ.get("CI")) or os.environ.get("PYVISTA_OFF_SCREEN", "").lower() == "true"
     backend = "static" if headless else os.environ.get("PYVISTA_JUPYTER_BACKEND") or _live_backend()
     os.environ["PYVISTA_JUPYTER_BACKEND"] = backend
+    if not headless:
+        _offline_trame()
     try:
         import matplotlib
 

@@ -269,6 +269,7 @@ def literal_recipe(part, **changes):  # Eq. 6 on PyTorch's weights, random codeb
                                 "codebook_init": "random", "drop_fine": 0.0, **changes})
 
 
+@pytest.mark.slow  # trains a tokenizer: 7-13 s
 def test_coarse_series_alive_fails_the_literal_recipe_and_blames_the_latents(capsys):
     # 150 steps, half the default and half the time: the 8-frame latents are already as dead as at 300 (~1e-4)
     state, threads = torch.get_rng_state(), torch.get_num_threads()
@@ -286,6 +287,7 @@ def test_coarse_series_alive_fails_the_literal_recipe_and_blames_the_latents(cap
     assert "the codebook is" not in text
 
 
+@pytest.mark.slow  # trains a tokenizer: 7-13 s
 def test_coarse_series_alive_blames_the_codebook_when_the_latents_are_alive(capsys):
     def compensated_only(part):  # the latents are revived, the codebook still collapses
         return literal_recipe(part, scaled_init="compensated")
@@ -297,6 +299,7 @@ def test_coarse_series_alive_blames_the_codebook_when_the_latents_are_alive(caps
     assert "Notebook 02, section 3" in text
 
 
+@pytest.mark.slow  # trains a tokenizer: 7-13 s
 def test_coarse_series_alive_passes_a_repaired_recipe(capsys):
     def repaired(part):  # Eq. 6 kept, but started as the unscaled convs; k-means codebook, dead-code reset
         return literal_recipe(part, scaled_init="compensated", reset_dead_codes=True, codebook_init="kmeans")

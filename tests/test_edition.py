@@ -91,6 +91,7 @@ STUDENT_NOTEBOOKS = sorted(p.name for p in STUDENT_DIR.glob("*.ipynb")
                            if solution_cells(json.loads((ROOT / "notebooks" / p.name).read_text())))
 
 
+@pytest.mark.slow  # executes notebooks: 7-85 s each
 @pytest.mark.parametrize("name", STUDENT_NOTEBOOKS)
 def test_student_edition_runs_up_to_its_first_stub(name):
     from nbclient import NotebookClient

@@ -28,6 +28,7 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 JUPYTER = ROOT / ".venv" / "bin" / "jupyter"
 TOKEN = "m3g-lite-test"
 pytestmark = [
+    pytest.mark.slow,  # a JupyterLab server and a browser: 40-120 s a test
     pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)"),
     pytest.mark.skipif(not JUPYTER.exists(), reason="the course's .venv (make setup) is not there"),
 ]

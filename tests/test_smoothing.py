@@ -79,6 +79,7 @@ def shipped():
     return tokenizers_from_checkpoint(TOKENIZER), tokenizer_data(ROOT / "data_samples")
 
 
+@pytest.mark.slow  # generates the corpus's held-out motion at every width: ~20 s
 def test_the_shipped_width_is_the_bandwidth_fit_of_the_shipped_generation(shipped):
     from m3g_lite.data import Beat2Folder
     from m3g_lite.stage2 import m3g_from_checkpoint
