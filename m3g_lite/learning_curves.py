@@ -51,7 +51,7 @@ from .floors import training_mean
 from .generate import FACE_READOUT
 from .smoothing import DECODE_SIGMA
 from .stage1 import tokenizers_from_checkpoint
-from .stage2 import (_build, _checked, ablation_config, majority_accuracy, predictor_data, token_accuracy,
+from .stage2 import (_build, checked_clip, ablation_config, majority_accuracy, predictor_data, token_accuracy,
                      TokenCache)
 from .tokenizer import token_sizes
 from .train import TrainConfig, evaluate, load_checkpoint, save_checkpoint, train
@@ -103,7 +103,7 @@ def validation_split(root, vocab) -> ValidationSplit:
     if not ids:
         raise DataError(root, "train_test_split.csv", "clips of type val (the learning curves never score the test split)",
                         "none")
-    clips = [_checked(folder.load(i)) for i in ids]
+    clips = [checked_clip(folder.load(i)) for i in ids]
     m = token_sizes(4)[-1]  # 8 frames: whole tokens of every G up to 4, so G=4 and G=1 see the same windows
     length = max(m, min([64] + [len(c) for c in clips]) // m * m)
     return ValidationSplit(ids, clips, Windows(clips, length, length, vocab=vocab), [c.wav_path for c in clips])

@@ -34,7 +34,7 @@ from .tokenizer import PartTokenizers, token_sizes
 from .train import Checkpoint, TrainConfig, TrainResult, collate, fit_checkpoint, load_checkpoint, train
 
 __all__ = ["PREDICTOR_STEPS", "ABLATIONS", "DEVIATIONS", "ablation_config", "PredictorData", "predictor_data", "TokenCache", "train_predictor",
-           "load_or_train_m3g", "m3g_from_checkpoint", "token_accuracy", "majority_accuracy", "scored_tokens", "SPEECH"]
+           "load_or_train_m3g", "m3g_from_checkpoint", "token_accuracy", "majority_accuracy", "scored_tokens", "SPEECH", "checked_clip"]
 
 PREDICTOR_STEPS = 1000  # the shipped predictors' recipe (scripts/train_predictor.sh); the CLI's default too
 
@@ -81,7 +81,9 @@ def _slice_clip(c: Clip, a: int, b: int) -> Clip:
                                words=None if c.words is None else c.words[a:b])
 
 
-def _checked(c: Clip) -> Clip:
+def checked_clip(c: Clip) -> Clip:
+    """The clip as the predictor reads it: its audio required (a DataError naming the clip otherwise), a clip
+    without a TextGrid silent in the text stream."""
     if c.audio is None:
         raise DataError(c.id, "wave16k/", f"a wav file for clip {c.id} (the predictor learns from speech)", "missing")
     if c.words is None:  # no TextGrid: the clip trains as audio-only (every frame silent in the text stream)
@@ -96,13 +98,13 @@ def predictor_data(root, length: int = 64, stride: int = 20, vocab: WordVectors 
     vocab = vocab or WordVectors.load()
     split = split_folder(folder, speakers)
     if not split.tails:
-        train_clips = [_checked(folder.load(i)) for i in split.train]
-        test = [_checked(folder.load(i)) for i in split.held_out]
+        train_clips = [checked_clip(folder.load(i)) for i in split.train]
+        test = [checked_clip(folder.load(i)) for i in split.held_out]
         how = f"{len(train_clips)} train clips, {len(test)} held-out clips"
     else:
         train_clips, test = [], []
         for i in split.held_out:
-            c = _checked(folder.load(i))
+            c = checked_clip(folder.load(i))
             cut = Split.cut(len(c))
             train_clips.append(_slice_clip(c, 0, cut))
             test.append(_slice_clip(c, cut, len(c)))

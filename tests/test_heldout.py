@@ -1,0 +1,96 @@
+"""The held-out set with power (m3g_lite.heldout): made on demand, every clip new; the evaluation over training
+seeds resumes, runs the seed-independent rows once, and says what difference each column can detect."""
+import shutil
+
+import numpy as np
+import pytest
+
+from m3g_lite import heldout as H
+from m3g_lite.errors import DataError
+from m3g_lite.evaluate import GROUND_TRUTH, METRIC_TABLE
+
+HAVE_FLITE = shutil.which("flite") is not None
+
+
+def test_the_detectable_difference_is_found_with_the_asked_power():
+    from scipy import stats
+
+    for (sa, na, sb, nb) in [(1.0, 3, 1.0, 3), (0.5, 3, 2.0, 5), (1.0, 1, 1.0, 3)]:
+        d = H.detectable_difference(sa, na, sb, nb)
+        va = sa ** 2 / na if na > 1 else 0.0
+        vb = sb ** 2 / nb
+        se = np.sqrt(va + vb)
+        df = (va + vb) ** 2 / ((va ** 2 / (na - 1) if va else 0.0) + vb ** 2 / (nb - 1))
+        crit = stats.t.ppf(0.975, df)
+        power = stats.nct.sf(crit, df, d / se) + stats.nct.cdf(-crit, df, d / se)  # Welch's test at that difference
+        assert 0.75 < power < 0.85, (sa, na, sb, nb, d, power)
+    assert H.detectable_difference(0.0, 3, 0.0, 3) is None  # no spread on either side: nothing to go on
+    assert H.detectable_difference(1.0, 3, 1.0, 3) > H.detectable_difference(1.0, 10, 1.0, 10)  # more seeds, finer
+
+
+def _rows(method, train_seed, values, gen_seeds=2):
+    return [{"method": method, "train_seed": train_seed, "seed": g,
+             **{c: float(values[c]) + 0.01 * g for c in METRIC_TABLE}} for g in range(gen_seeds)]
+
+
+def test_summary_averages_generation_seeds_then_tests_over_training_seeds():
+    base = {c: 1.0 for c in METRIC_TABLE}
+    rows = []
+    for s, shift in [(0, 0.0), (1, 0.2), (2, 0.4)]:
+        rows += _rows("M3G", s, {**base, "Sync gap": 0.1 + shift})
+        rows += _rows("single-granular", s, {**base, "FGD": 5.0 + shift})
+    rows += _rows(GROUND_TRUTH, None, {**base, "Sync gap": 0.2}, gen_seeds=1)
+    out = H.summarize_training_seeds(rows)
+    by = {e["method"]: e for e in out["summary"]}
+    assert by["M3G"]["n"] == 3 and by["single-granular"]["n"] == 3 and by[GROUND_TRUTH]["n"] == 1
+    # the mean over generation seeds (+0.00, +0.01) of each training seed, then over training seeds
+    assert by["M3G"]["Sync gap"]["mean"] == pytest.approx(0.1 + 0.2 + 0.005)
+    assert by["M3G"]["Sync gap"]["std"] == pytest.approx(0.2)
+    assert by["single-granular"]["FGD"]["p_vs_M3G"] < 0.01  # 5.x against 1.x, three seeds a side
+    assert by["single-granular"]["FGD"]["detectable"] == pytest.approx(H.detectable_difference(0.2, 3, 0.0, 3))
+    assert out["per_training_seed"]["M3G"]["1"]["Sync gap"] == pytest.approx(0.305)
+    assert out["sync_gap_vs_truth"]["2"] == pytest.approx(0.505 / 0.2)
+
+
+def test_the_evaluation_runs_each_training_seed_once_and_resumes(tmp_path, monkeypatch):
+    calls = []
+
+    def fake_evaluate(clips, wavs, model, baseline, seeds, methods, log=None, train_clips=None):
+        calls.append((model, tuple(methods)))
+        return [{"method": m, "seed": 0, **{c: 1.0 for c in METRIC_TABLE}} for m in methods]
+
+    import m3g_lite.stage2 as S
+
+    monkeypatch.setattr(H, "evaluate_methods", fake_evaluate)
+    monkeypatch.setattr(S, "m3g_from_checkpoint", lambda path: str(path))
+    held = H.HeldOut(tmp_path, 1, 1.0, [], [])
+    results = tmp_path / "rows.jsonl"
+    pairs = {0: ("a0", "b0"), 1: ("a1", "b1")}
+    rows = H.evaluate_training_seeds(pairs, held, [], 2, results=results)
+    assert [c[0] for c in calls] == ["a0", "a0", "a1"]  # seed 0's rows, the rows run once, seed 1's rows
+    assert calls[1][1] == H.ONCE and calls[0][1] == calls[2][1] == H.PER_TRAINING_SEED
+    assert {r["train_seed"] for r in rows} == {0, 1, None}
+    calls.clear()
+    again = H.evaluate_training_seeds({**pairs, 2: ("a2", "b2")}, held, [], 2, results=results)
+    assert calls == [("a2", H.PER_TRAINING_SEED)]  # only the new seed; the rows run once are not run again
+    assert len(again) == len(rows) + len(H.PER_TRAINING_SEED)
+
+
+def test_seed_0_is_refused_it_is_the_training_corpus(tmp_path):
+    with pytest.raises(DataError, match="seed"):
+        H.heldout_set(0, 0.5, folder=tmp_path / "h")
+
+
+@pytest.mark.skipif(not HAVE_FLITE, reason="flite (the corpus generator's voice) is not installed")
+def test_the_set_is_made_once_in_one_rename_and_every_clip_is_evaluated(tmp_path):
+    folder = tmp_path / "seed3"
+    h = H.heldout_set(3, 0.6, folder=folder)
+    assert folder.is_dir() and not (tmp_path / "seed3.partial").exists()
+    splits = (folder / "train_test_split.csv").read_text().splitlines()[1:]
+    assert len(h.clips) == len(splits) >= 4  # every clip, whatever its row in the folder's own split
+    assert {c.speaker for c in h.clips} == {1, 2, 3, 4}  # the training corpus's speakers
+    assert 25 < h.seconds < 60 and all(w.exists() for w in h.wavs)
+    assert H.describe(h)["clips"] == len(h.clips) and H.describe(h)["generator_seed"] == 3
+    stamp = (folder / "train_test_split.csv").stat().st_mtime_ns
+    assert len(H.heldout_set(3, 0.6, folder=folder).clips) == len(h.clips)  # cached: not made again
+    assert (folder / "train_test_split.csv").stat().st_mtime_ns == stamp
