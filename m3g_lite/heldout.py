@@ -32,7 +32,7 @@ from .fileio import append_jsonl, read_jsonl
 
 __all__ = ["HELDOUT_SEED", "HELDOUT_MINUTES", "HeldOut", "heldout_set", "heldout_folder", "describe",
            "PER_TRAINING_SEED", "ONCE", "evaluate_training_seeds", "summarize_training_seeds", "detectable_difference",
-           "fgd_small_sample"]
+           "fgd_small_sample", "tokenizer_ceiling"]
 
 HELDOUT_SEED = 1        # the training corpus is seed 0 (data_samples/)
 HELDOUT_MINUTES = 16.0  # at least 15 minutes of test speech (issue 30); 63 clips of 16-24 s
@@ -211,3 +211,22 @@ def fgd_small_sample(held: HeldOut, models: dict, vocab, k: int = 4, draws: int 
     return {"full": full, "k": k, "draws": draws,
             "first_lower": float(np.mean(np.array(values[a]) < np.array(values[b]))),
             "quantiles": {n: [float(q) for q in np.quantile(v, [0.05, 0.5, 0.95])] for n, v in values.items()}}
+
+
+def tokenizer_ceiling(held: HeldOut, tokenizers: dict) -> list[dict]:
+    """Each tokenizer's own reconstruction of every held-out clip, scored as generation is: the best any
+    predictor on that tokenizer could reach. ``tokenizers``: {name: PartTokenizers}; each is scored decoded with
+    the low-pass generation uses (``DECODE_SIGMA``) and without it (the paper's decoding). Rows as
+    :func:`m3g_lite.evaluate.score`'s, with "tokenizer" and "decode_sigma"."""
+    from .evaluate import score
+    from .smoothing import DECODE_SIGMA
+
+    gt = [c.motion for c in held.clips]
+    rows = []
+    for name, tok in tokenizers.items():
+        for sigma in (DECODE_SIGMA, 0.0):
+            gen = [tok.reconstruct(m, sigma=sigma) for m in gt]
+            r = score(gt, gen, held.wavs)
+            rows.append({"tokenizer": name, "decode_sigma": sigma,
+                         **{k: v for k, v in r.items() if k in METRIC_TABLE}})
+    return rows

@@ -11,7 +11,8 @@
 - summary: results/evaluation_heldout.json (written to a temporary name, then renamed): the table over
   training seeds with each column's smallest detectable difference from M3G, the per-seed means, and
   M3G's Sync gap over the ground truth's per training seed, and how often 4 random clips of the set rank the
-  shipped M3G and single-granular models on FGD as all of them do (m3g_lite.heldout.fgd_small_sample).
+  shipped M3G and single-granular models on FGD as all of them do (m3g_lite.heldout.fgd_small_sample), and each
+  tokenizer's own reconstruction with and without the low-pass (m3g_lite.heldout.tokenizer_ceiling).
 """
 from __future__ import annotations
 
@@ -28,7 +29,8 @@ sys.path.insert(0, str(ROOT))
 from m3g_lite.evaluate import PAIRED, format_table  # noqa: E402
 from m3g_lite.fileio import atomic_write  # noqa: E402
 from m3g_lite.heldout import (HELDOUT_MINUTES, HELDOUT_SEED, describe, evaluate_training_seeds,  # noqa: E402
-                              fgd_small_sample, heldout_set, summarize_training_seeds)
+                              fgd_small_sample, heldout_set, summarize_training_seeds,
+                              tokenizer_ceiling)
 from m3g_lite.stage2 import m3g_from_checkpoint  # noqa: E402
 from m3g_lite.text import WordVectors  # noqa: E402
 from m3g_lite.paths import CHECKPOINTS, portable  # noqa: E402
@@ -75,15 +77,22 @@ def main() -> int:
     small = fgd_small_sample(held, {"M3G": m3g_from_checkpoint(CHECKPOINTS / "predictor_m3g.pt"),
                                     "single-granular": m3g_from_checkpoint(CHECKPOINTS / "predictor_vqvae.pt")},
                              WordVectors.load(), k=4, draws=200, seed=0)
+    # The tokenizers' own reconstructions: the FGD (and every other column) a perfect predictor would reach.
+    ceiling = tokenizer_ceiling(held, {"MGVQ-VAE (G=4)": m3g_from_checkpoint(found[0][0]).tokenizers,
+                                       "VQ-VAE (G=1)": m3g_from_checkpoint(found[0][1]).tokenizers}) if 0 in found else []
     out = {"heldout": describe(held), "train_data": "data_samples", "training_seeds": seeds,
            "gen_seeds": args.gen_seeds, "checkpoints": {s: [portable(p) for p in found[s]] for s in found},
-           "rows": portable(args.results), "fgd_on_4_clips": small, **out}
+           "rows": portable(args.results), "fgd_on_4_clips": small,
+           "tokenizer_ceiling": ceiling, **out}
     with atomic_write(args.results.with_suffix(".json"), "w") as f:
         json.dump(out, f, indent=1)
     print(f"held-out set: {out['heldout']['clips']} clips, {out['heldout']['seconds']} s (generator seed "
           f"{held.seed}); training seeds {seeds} x {args.gen_seeds} generation seeds")
     print(format_table(out["summary"]))
     print(format_table(out["summary"], metrics=PAIRED))
+    for r in ceiling:
+        print(f"reconstruction by {r['tokenizer']}, decode sigma {r['decode_sigma']:g}: FGD {r['FGD'] * 1e3:.3f} x1e-3, "
+              f"MSE {r['MSE'] * 1e3:.3f} x1e-3, Accel {r['Accel']:.2f}")
     print(f"FGD on 4 of the {len(held.clips)} clips ({small['draws']} draws, shipped pair): M3G lower in "
           f"{small['first_lower']:.0%} of them")
     print("M3G Sync gap / ground truth's, per training seed:",

@@ -94,3 +94,21 @@ def test_the_set_is_made_once_in_one_rename_and_every_clip_is_evaluated(tmp_path
     stamp = (folder / "train_test_split.csv").stat().st_mtime_ns
     assert len(H.heldout_set(3, 0.6, folder=folder).clips) == len(h.clips)  # cached: not made again
     assert (folder / "train_test_split.csv").stat().st_mtime_ns == stamp
+
+
+def test_the_tokenizer_ceiling_scores_each_tokenizer_with_and_without_the_low_pass():
+    from m3g_lite.data import Beat2Folder
+    from m3g_lite.paths import CHECKPOINTS, DATA_SAMPLES
+    from m3g_lite.smoothing import DECODE_SIGMA
+    from m3g_lite.stage1 import tokenizers_from_checkpoint
+    from m3g_lite.stage2 import checked_clip
+
+    folder = Beat2Folder(DATA_SAMPLES)
+    clips = [checked_clip(folder.load(i)) for i in folder.ids("test")[:2]]
+    held = H.HeldOut(DATA_SAMPLES, 0, 0.0, clips, [c.wav_path for c in clips])
+    rows = H.tokenizer_ceiling(held, {"G=4": tokenizers_from_checkpoint(CHECKPOINTS / "tokenizer_mgvqvae.pt")})
+    assert [(r["tokenizer"], r["decode_sigma"]) for r in rows] == [("G=4", DECODE_SIGMA), ("G=4", 0.0)]
+    smooth, raw = rows
+    assert set(METRIC_TABLE) <= set(smooth)
+    assert raw["Accel"] > smooth["Accel"] > 0.5  # the low-pass takes the decoder's flicker out
+    assert 0 < smooth["MSE"] < 0.01

@@ -23,19 +23,22 @@
 #   cannot do;
 # - read a comparison table whose baselines (ground truth, the tokenizer's reconstruction, random
 #   tokens, mismatched audio, a single-granular model) say what each number means;
+# - tell whether a table can resolve a difference at all: a 4-clip FGD against 63 new clips, the
+#   spread over training seeds, and the smallest difference each column can detect;
 # - read the paper's Table 3 ablations in miniature, with p-values, and say plainly what reproduces
 #   on our data and what does not.
 #
 # **Modules explained:** `m3g_lite.metrics` (`fgd`, `beat_consistency`, `diversity`, `face_mse`,
 # `face_lvd`), `m3g_lite.feature_net` (FGD's network), `m3g_lite.pairing` (paired metrics),
 # `m3g_lite.smoothing` (the low-pass after the decoder) and `m3g_lite.smoothing_fit` (its width),
-# `m3g_lite.evaluate` (the tables),
+# `m3g_lite.evaluate` (the tables), `m3g_lite.heldout` (a held-out set with power, the table over training seeds),
 # `m3g_lite.generation_ablation` (Tables 3 and 2 for generation).
 #
 # The runs behind the tables take hours on a 2-core CPU (the ablation alone about 11 minutes of one
 # core per trained model), so the notebook loads their results (`results/evaluation.json` and
 # `results/predictor_ablation.jsonl`, written by `scripts/evaluate_all.sh`, which resumes where it
-# stopped) and reruns a small piece live.
+# stopped; `results/evaluation_heldout.json`, written by `scripts/heldout_evaluation.py`) and reruns a
+# small piece live.
 
 # %%
 # Colab only: fetch the course (code and data) and install what Colab lacks. Anywhere else this does nothing.
@@ -342,6 +345,105 @@ for m in ("FGD", "Diversity", "MSE", "LVD"):
             verdict = "better" if better(ours, "single-granular", m) else "worse"
             print(f"{m:>9}: {ours:<10} is {verdict} than single-granular "
                   f"({by[ours][m]['mean']:.4g} vs {by['single-granular'][m]['mean']:.4g})")
+
+# %% [markdown]
+# ### 4b. The same table with power: 63 new clips, three trained models per row
+#
+# The table above rests on 4 test clips (69 s) and one trained model per row. Two things can go
+# wrong with that, and both did. FGD is a distance between two Gaussians fitted to the clips' window
+# features, so on 4 clips it is estimated from few windows of few speakers. And the training seed
+# moves a trained model as much as many design switches do (section 7). So
+# `scripts/heldout_evaluation.py` scores every row again on a second corpus made by the same
+# generator at seed 1 (`m3g_lite.heldout`: 16 minutes, 63 clips, text, timing and motion that no
+# checkpoint has seen; it takes about 10 s to make and is cached, never committed). The predictors are
+# trained at seeds 0 (the shipped checkpoints), 1 and 2 (`scripts/train_seeds.sh`, the same recipe),
+# and each generates at 5 seeds. A row's ± and Welch's `*` are now over its **training** seeds (the
+# 5 generation seeds of each are averaged first); rows that do not depend on a trained predictor run
+# once (n=1). The script takes about 14 minutes of one core; the notebook loads what it wrote.
+
+# %%
+hv = json.loads((RESULTS / "evaluation_heldout.json").read_text())
+hs = hv["heldout"]
+print(f"held-out set: {hs['clips']} clips, {hs['seconds']:.0f} s, corpus generator seed {hs['generator_seed']}; "
+      f"training seeds {hv['training_seeds']} x {hv['gen_seeds']} generation seeds")
+print(format_table(hv["summary"]))
+
+# %% [markdown]
+# Each column's **smallest detectable difference** says what three training seeds can resolve: the
+# difference from M3G that Welch's test would find 80 % of the time at p < 0.05, from the two rows'
+# seed spreads (`m3g_lite.heldout.detectable_difference`). A difference smaller than that is not
+# evidence either way. The next cell prints it for the comparisons the paper's Table 1 makes, with the
+# verdicts computed from the loaded numbers.
+
+# %%
+hb = {e["method"]: e for e in hv["summary"]}
+scale = {"FGD": 1e3, "MSE": 1e3, "LVD": 1e3}
+for m in ("FGD", "Diversity", "MSE", "LVD", "Sync gap"):
+    a, b = hb["M3G"][m], hb["single-granular"][m]
+    k = scale.get(m, 1.0)
+    verdict = "lower" if a["mean"] < b["mean"] else "higher"
+    print(f"{m:>9}: M3G {a['mean'] * k:.3f} vs single-granular {b['mean'] * k:.3f} ({verdict}; "
+          f"p = {b['p_vs_M3G']:.2g}, detectable {b['detectable'] * k:.3f})" + ("  x1e-3" if m in scale else ""))
+per = hv["per_training_seed"]
+print("FGD per training seed (x1e-3), M3G | single-granular:",
+      [f"{per['M3G'][s]['FGD'] * 1e3:.3f} | {per['single-granular'][s]['FGD'] * 1e3:.3f}" for s in sorted(per["M3G"])])
+small = hv["fgd_on_4_clips"]
+q = {n: [f"{v * 1e3:.3f}" for v in qs] for n, qs in small["quantiles"].items()}
+print(f"FGD on {small['k']} random clips of the {hs['clips']} ({small['draws']} draws, the shipped pair): "
+      f"M3G lower in {small['first_lower']:.0%} of them; 5/50/95 % quantiles (x1e-3): {q}")
+
+# %% [markdown]
+# **The FGD gap of section 4 was the 4 clips.** On the 63 clips M3G's FGD is *lower* than the
+# single-granular model's at every training seed. The mean difference is below what three seeds
+# can detect, so the honest reading is "no worse", not "better". The last line shows why 4 clips
+# misled. Drawn at random from the 63, 4 clips rank the shipped pair the other way round about 3 times
+# in 10, and the single-granular model's FGD on 4 clips spans a 5-95 % range of about 50x. The 0.078 of
+# section 4 sits in its lucky tail, and M3G's 0.783 beyond its unlucky end. This is a property of
+# the metric, not of either model: FGD fits a mean and a covariance to the window features, and a
+# few windows of a few speakers pin neither down.
+#
+# The tokenizer sets a ceiling on FGD: the `reconstruction` row (the MGVQ-VAE's own round trip, the
+# best any predictor on it could do) scores about what M3G's argmax does. The next cell prints both
+# tokenizers' round trips, with and without the low-pass.
+
+# %%
+for r in hv["tokenizer_ceiling"]:
+    print(f"{r['tokenizer']:<15} reconstruction, low-pass sigma {r['decode_sigma']:g}: FGD {r['FGD'] * 1e3:.3f} x1e-3, "
+          f"face MSE {r['MSE'] * 1e3:.3f} x1e-3, Accel {r['Accel']:.2f}")
+
+# %% [markdown]
+# Both tokenizers' round trips have about the same FGD (0.130 and 0.111 x1e-3 with the low-pass), so
+# the single-granular model's far higher FGD is its predictor's, not its tokenizer's. M3G sits
+# less than twice above its ceiling; the single-granular model about five times above its own. The
+# low-pass costs the round trip a little FGD and takes out most of its excess acceleration (Accel,
+# section 5b). The face tells the other story: the VQ-VAE's round trip loses almost twice as much of
+# the face as the MGVQ-VAE's.
+#
+# The paired columns and the face, on the same set and seeds: is the face below its floors, and does
+# every trained M3G follow its speech at least as much as the data does (its Sync gap against the
+# ground truth's, per training seed)?
+
+# %%
+from m3g_lite.evaluate import PAIRED
+
+print(format_table(hv["summary"], metrics=PAIRED))
+floor, ridge = hb["training mean pose"]["MSE"]["mean"], hb["ridge from audio"]["MSE"]["mean"]
+for s in sorted(per["M3G"]):
+    mse = per["M3G"][s]["MSE"]
+    print(f"training seed {s}: face MSE {mse * 1e3:.3f} x1e-3 = {1 - mse / floor:.1%} below the statue's "
+          f"{floor * 1e3:.3f}, {'below' if mse < ridge else 'not below'} the ridge's {ridge * 1e3:.3f}; "
+          f"Sync gap {hv['sync_gap_vs_truth'][s]:.2f}x the ground truth's")
+
+# %% [markdown]
+# **Takeaway.** At every training seed the face is below the ridge from audio and about 20 % below
+# the statue: 19.7-20.2 % by seed, at a 20 % line rather than clearly past it. Every trained M3G
+# follows its speech more than the data does (Sync gap 1.47-1.60x the ground truth's), and
+# mismatched audio takes the gap to about zero (`*`). The ridge from audio still has the higher
+# Sync, Sync gap and BC excess, so the `M3G vs ridge` line flags them. Part of that is the column:
+# a linear function of the onset envelope moves exactly when the speech is loud, which the data
+# itself does not do (its Sync gap, 0.072, is half the ridge's 0.151). A Sync above the data's is
+# not more natural motion. BC excess is the one paired column where M3G also falls short of the data
+# (0.009 against 0.062): its stops land on its own onsets hardly more often than chance.
 
 # %% [markdown]
 # ## 5. Does the motion follow *its own* speech? Paired metrics
@@ -753,22 +855,24 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 # The paper reports M3G ahead of EMAGE on every metric, and each ablation hurting. On our corpus,
 # read from the tables above (the printed verdicts, not this prose, are the evidence):
 #
-# - **M3G vs the single-granular model**: the verdict lines of section 4 show the single-granular
-#   model ahead of M3G on FGD (0.078 against 0.783, ten times lower), Diversity (4.92 m against
-#   4.08 m) and face LVD (1.864 against 1.971), with either way of choosing M3G's tokens. M3G is ahead
-#   on face MSE (3.686 against 3.831). On the paired columns of section 5 it is the other way round,
-#   each with a `*`: M3G's motion follows its own speech more (Sync, Sync gap, BC excess) and is less
-#   jerky (Accel) than the single-granular model's. Neither follows it as much as the ridge from audio
-#   does (the `M3G vs ridge` line: not better on Sync, Sync gap or BC excess). So the paper's main
-#   claim splits on our corpus at our budget: the single-granular model matches the data's
-#   distribution far better, and the multi-granular one follows the speech better and more smoothly.
-#   Both predictors are trained 1000 steps on healthy tokenizers whose codebooks use 60-96 % of their
-#   codes in training: many distinct tokens to predict, and M3G has four series per part.
+# - **M3G vs the single-granular model**: on the 4 test clips (section 4) the single-granular
+#   model is ahead of M3G on FGD (0.078 against 0.783, ten times lower), Diversity (4.92 m against
+#   4.08 m) and face LVD (1.864 against 1.971), and M3G is ahead on face MSE and on the paired
+#   columns of section 5. On 63 new clips with three trained models per row (section 4b) the FGD
+#   verdict turns round: M3G is lower at every training seed (0.234 against 0.579 on average),
+#   though the difference is below what three seeds can detect, so M3G is "no worse", not "better".
+#   Random sets of 4 of those clips rank the shipped pair the other way about 3 times in 10. The
+#   4-clip FGD was the sample, not the model. Both tokenizers' round trips have about the same FGD, so
+#   the single-granular model's excess is its predictor's. Diversity and LVD stay slightly ahead for the
+#   single-granular model there (4.95 m against 4.78 m, not significant; LVD 1.874 against 1.984,
+#   `*`), and its face MSE is worse (`*`). On the 63 clips the two have the same Sync gap (0.111),
+#   against 0.072 for the data. So on our corpus, at our budget, the paper's Table 1 claim over the
+#   single-granular model is not contradicted on FGD and not shown either; it is shown on face MSE.
 # - **The floors**: with the face read out as expected codes (notebook 06, section 5a), M3G's face is
 #   below both floors. Its MSE is 3.686 against the statue's 4.584 (0.80x) and the ridge's 3.795, and
-#   its LVD is 1.971 against 2.179 and 2.147. The margin over the ridge is small (3 % on MSE), and each
-#   value is a single number that the seed does not change, so it is "at or below the ridge", not a
-#   tested difference. The reconstruction is far below all of them (1.775, 1.717), so the rest of the
+#   its LVD is 1.971 against 2.179 and 2.147. On the 4 clips each value is a single number that the
+#   generation seed does not change. On the 63 clips it holds at each of three training seeds (section
+#   4b: 19.7-20.2 % below the statue, below the ridge every time). The reconstruction is far below all of them (1.775, 1.717), so the rest of the
 #   gap is the predictor's, not the tokenizer's. On the body, the ridge has FGD 10.4, next to the
 #   statue's 11.0, and M3G is far below both.
 # - **Audio dependence**: mismatched audio scores about like matched audio on FGD, BC and Diversity,
@@ -840,9 +944,12 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #   reads, the learned floor) are the floors; mismatched audio means something only next to a paired
 #   metric.
 # - On the tables of sections 4 and 5, M3G's face, read out as expected codes, is below the statue and
-#   the ridge (MSE 3.686 against 4.584 and 3.795). Its FGD is still ten times the single-granular
-#   model's (0.783 against 0.078). It follows its speech more than the single-granular model, but
-#   the `M3G vs ridge` line marks it not better than the ridge on BC, Sync, Sync gap and BC excess.
+#   the ridge (MSE 3.686 against 4.584 and 3.795). On those 4 clips its FGD is ten times the
+#   single-granular model's (0.783 against 0.078), but that is the sample: on 63 new clips and three
+#   training seeds (section 4b) M3G's FGD is the lower at every seed, and 4 random clips rank the two
+#   the wrong way about 3 times in 10. An evaluation needs enough clips, and several trained models,
+#   before its differences mean anything; each column's smallest detectable difference says how much.
+#   The `M3G vs ridge` line marks M3G not better than the ridge on BC, Sync, Sync gap and BC excess.
 # - Paired metrics (synchrony of joint speed with the speech's onsets, its shift test, retrieval and
 #   the matched-minus-mismatched gap) see what the five cannot: whether a motion belongs to its audio.
 # - Jerkiness has a frequency: the decoded motion's excess acceleration is a flicker above the data's
