@@ -24,7 +24,8 @@ LAYERS: dict[str, list[str]] = {
     "model": ["losses", "quantize", "tcn", "smoothing", "tokenizer", "fusion", "attention", "predictor"],
     "running": ["train", "stage1", "stage2", "generate", "stream"],
     "measuring": ["seedstats", "feature_net", "metrics", "pairing", "ridge", "floors", "evaluate", "smoothing_fit",
-                  "granularity", "ablation", "robustness", "generation_ablation", "stream_quality", "learning_curves", "heldout"],
+                  "granularity", "ablation", "robustness", "generation_ablation", "stream_quality", "learning_curves", "heldout",
+                  "face_path"],
     "pictures": ["viz", "render", "view3d", "slides", "predictor_map", "widgets", "explorer"],
     # bench/ and course/ (the Colab set-up, more course tooling to come): packages
     "course": ["course", "checks", "outcomes", "predict", "doctor", "lab", "edition", "guide", "site", "bench"],

@@ -469,6 +469,37 @@ print(f"expected codes: x{face_scores['M3G, expected codes (default)'] / floor_f
 # against 9.39).
 
 # %% [markdown]
+# Three more hypotheses about the face's path, measured on the shipped model
+# (`m3g_lite.face_path.face_path`, 64 random training windows for the probe's fit and 64 validation
+# windows for everything else):
+#
+# - *Does Eq. 8 shut the audio out of the face?* Its fusion weight alpha is the share of the audio
+#   features in each fused channel (1 - alpha weighs the words).
+# - *Do the fused features carry the mouth?* A ridge probe from the face's fused features to
+#   expression 0, fitted on training windows and scored on validation windows (R^2), next to the same
+#   probe from the raw audio columns of the same frame.
+# - *Does one loss term drown the other?* The norm of the gradient that the face's classification
+#   term (w_cls x CE, Eq. 17) and its latent term (w_latent x MSE, Eq. 14) each send to the face's
+#   fusion module.
+
+# %%
+from m3g_lite.face_path import face_path
+
+fp = face_path(m3g, data.train, data.val)
+print(f"Eq. 8 audio weight alpha: face {fp.alpha_face:.2f}, body {fp.alpha_body:.2f}")
+print(f"probe R^2 of expression 0 on validation windows: from the face's fused features {fp.probe_r2:.2f}, "
+      f"from the raw audio columns {fp.probe_r2_audio:.2f}")
+print(f"gradient into the face's fusion: CE term {fp.grad_ce:.3f}, latent-MSE term {fp.grad_mse:.4f} "
+      f"(CE x{fp.grad_ce / fp.grad_mse:.0f})")
+
+# %% [markdown]
+# *Takeaway:* none of the three is the fault. The face stream leans slightly *towards* the audio
+# (alpha above one half, and above the body's). Its fused features predict the mouth better than the
+# raw audio does, so the speech reaches the face branch. The classification term sends it far more
+# gradient than the latent term, so the latent MSE does not drown it. What was left is the read-out
+# above: a chosen face token is a guess in the channels the speech does not determine.
+
+# %% [markdown]
 # ## 5b. Streaming: motion while the speech is still arriving
 #
 # Everything above reads the whole recording before the first frame comes out. A talking avatar or a
