@@ -56,7 +56,8 @@ from .stage2 import (_build, checked_clip, ablation_config, majority_accuracy, p
 from .tokenizer import token_sizes
 from .train import TrainConfig, evaluate, load_checkpoint, save_checkpoint, train
 
-__all__ = ["CurveConfig", "ValidationSplit", "validation_split", "references", "evaluate_point", "run_curve"]
+__all__ = ["CurveConfig", "ValidationSplit", "validation_split", "references", "evaluate_point", "run_curve",
+           "load_curves", "best_step", "plot_curves"]
 
 # The columns lifted out of evaluate.score to the top level of each line (the rest stay under "per_seed").
 HEADLINE = {"MSE": "face_mse", "FGD": "fgd", "Sync gap": "sync_gap"}
@@ -253,3 +254,44 @@ def run_curve(cfg: CurveConfig, root: Path, log=print) -> list[dict]:
             f"{_num(line['sync_gap'])} (ground truth {_num(line['sync_gap_ground_truth'])}); evaluated in "
             f"{line['eval_seconds']} s")
     return lines
+
+
+# ---- reading the curves back (notebook 06) -------------------------------------------------------------
+
+def load_curves(path) -> dict[int, list[dict]]:
+    """{G: its lines of a learning-curves file, sorted by step} (one training seed per G, as run_curve writes)."""
+    curves: dict[int, list[dict]] = {}
+    for r in read_jsonl(path):
+        curves.setdefault(int(r["G"]), []).append(r)
+    return {g: sorted(rs, key=lambda r: r["step"]) for g, rs in sorted(curves.items(), reverse=True)}
+
+
+def best_step(rows: list[dict], key: str = "val_loss") -> int:
+    """The step of the lowest ``key`` among ``rows`` (steps > 0: the untrained model is no candidate)."""
+    trained = [r for r in rows if r["step"] > 0 and r.get(key) is not None]
+    return min(trained, key=lambda r: r[key])["step"]
+
+
+def plot_curves(curves: dict[int, list[dict]], x: str = "step", axes=None):
+    """Validation loss, face MSE, FGD and Sync gap of each G against ``x`` ("step" or "train_seconds"), with each
+    line's references dashed (the floor's face MSE, the ground truth's Sync gap). Face MSE is drawn only for the
+    lines read out as expected codes (``face_readout``; earlier lines decoded the face's tokens). Returns the figure."""
+    import matplotlib.pyplot as plt
+
+    if axes is None:
+        fig, axes = plt.subplots(1, 4, figsize=(13, 2.8))
+    fig = axes[0].figure
+    panels = [("val_loss", "validation loss", None), ("face_mse", "face MSE", "face_mse_floor"),
+              ("fgd", "FGD", None), ("sync_gap", "Sync gap", "sync_gap_ground_truth")]
+    for g, rows in curves.items():
+        for ax, (key, title, ref) in zip(axes, panels):
+            use = [r for r in rows if key != "face_mse" or r.get("face_readout") == "expected"]
+            line, = ax.plot([r[x] for r in use], [r[key] for r in use], "o-", ms=3, label=f"G={g}")
+            if ref is not None and use:
+                ax.axhline(use[-1][ref], color=line.get_color(), ls="--", lw=0.8)
+            ax.set_title(title, fontsize=9)
+            ax.set_xlabel("optimizer step" if x == "step" else "training seconds (1 thread)", fontsize=8)
+    axes[2].set_yscale("log")
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    return fig
