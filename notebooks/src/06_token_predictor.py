@@ -59,7 +59,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-DATA, CHECKPOINTS = Path("../data_samples"), Path("../checkpoints")
+DATA, CHECKPOINTS, RESULTS = Path("../data_samples"), Path("../checkpoints"), Path("../results")
 
 # %% [markdown]
 # ## 1. Data: windows with speech, words, speaker and the tokenizer's tokens
@@ -274,6 +274,60 @@ predict.reveal("face_acc", my_prediction, measured=round(100 * acc["own"]["face"
 # similar code counts as wrong.
 
 # %% [markdown]
+# ### 4b. Is the predictor under-trained? Learning curves to 4x the steps
+#
+# 1000 steps take about 8 minutes on one thread, so "train longer" is the first fix anyone suggests.
+# `scripts/learning_curves.py` trains the shipped recipe (batch 32, seed 0, one thread, Adam at a
+# constant rate) to 4000 steps, for G=4 (the shipped M3G's tokenizer) and G=1 (the single-granular
+# baseline's), and at each marked step scores the model on the corpus's **validation** split (4 clips
+# that neither training nor the test tables use). Each line has the validation loss, token accuracy
+# per series next to the majority token's, and, from motion generated for the validation clips at 3
+# seeds, face MSE, FGD and Sync gap. The run takes about an hour of one core, so the notebook loads
+# `results/predictor_learning_curves.jsonl`. Two ways to line the models up: at equal steps (top) and
+# at equal training wall-clock (bottom; G=1 has one series to predict per part, so its steps are
+# cheaper). Face MSE is drawn only for the points decoded with the expected codes of section 5a.
+
+# %%
+from m3g_lite.learning_curves import best_step, load_curves, plot_curves
+
+curves = load_curves(RESULTS / "predictor_learning_curves.jsonl")
+for g, rows in curves.items():
+    print(f"G={g}: lowest validation loss at step {best_step(rows)}; lowest face MSE at step "
+          f"{best_step([r for r in rows if r.get('face_readout') == 'expected'], 'face_mse')}")
+    print(f"  {'step':>5} {'train s':>8} {'val loss':>9} {'face MSE':>9} {'FGD':>7} {'Sync gap':>9} "
+          f"{'upper acc - majority (mean over series)':>40}")
+    for r in rows:
+        lift = np.mean(np.array(r["token_accuracy"]["upper"]) - np.array(r["majority_accuracy"]["upper"]))
+        face = f"{r['face_mse'] * 1e3:9.3f}" if r.get("face_readout") == "expected" else f"{'(tokens)':>9}"
+        print(f"  {r['step']:5d} {r['train_seconds']:8.0f} {r['val_loss']:9.2f} {face} {r['fgd'] * 1e3:7.3f} "
+              f"{r['sync_gap']:9.3f} {lift:40.3f}")
+    print(f"  references: face MSE floor {rows[-1]['face_mse_floor'] * 1e3:.3f}, ground-truth Sync gap "
+          f"{rows[-1]['sync_gap_ground_truth']:.3f} (face MSE and FGD x1e-3)")
+fig, axes = plt.subplots(2, 4, figsize=(13, 5.4))
+plot_curves(curves, "step", axes[0])
+plot_curves(curves, "train_seconds", axes[1])
+plt.show()
+
+# %% [markdown]
+# *Takeaway:* the predictor is not under-trained; at 1000 steps it is already past its best on
+# validation. Both models' validation loss is lowest at step 500 and climbs after it: G=4's from
+# 12.03 to 20.45 at 4000 steps, G=1's from 19.43 to 35.82. (The two losses are not comparable with
+# each other: G=4 averages four series' cross-entropies.) The face MSE follows: G=4's is lowest at
+# 1000 steps (3.549) and back near the floor (4.067 against 4.313) at 4000. G=4's upper-body token
+# accuracy over the majority token peaks at 1000 steps (0.071) and falls after; G=1's stays within
+# 0.022-0.031 from step 500 on. With 27 training clips (about 6 minutes of motion), longer training
+# memorises them. The Sync gap rises to step 2000 for both and falls
+# after, and the FGD column (4 validation clips: as noisy as notebook 07 section 4b shows a 4-clip
+# FGD to be) has no trend that survives its noise. At equal wall-clock, G=1 takes about a third of
+# the time per step (737 s against 1873 s for 4000 steps in this session's runs) and reaches its lowest
+# validation loss in 89 s. A caveat for the bottom row: G=4's points up to step 1000 come from an
+# earlier run on a busier machine (250 steps in 496 s there), its later points from this session's
+# run (1500 steps in 822 s). That is why its curve steps back at 1500. So the fix the curves
+# suggest is more data or stronger regularisation, not more steps. The shipped 1000 steps stay: the
+# face MSE is lowest there for G=4, and moving to 500 would trade it for the validation loss.
+
+
+# %% [markdown]
 # ## 5. Generation from held-out speech
 #
 # `generate.generate_motion` cuts the audio into 64-frame windows that overlap by 8 frames; each
@@ -470,13 +524,13 @@ print(f"expected codes: x{face_scores['M3G, expected codes (default)'] / floor_f
 
 # %% [markdown]
 # Three more hypotheses about the face's path, measured on the shipped model
-# (`m3g_lite.face_path.face_path`, 64 random training windows for the probe's fit and 64 validation
-# windows for everything else):
+# (`m3g_lite.face_path.face_path`, 64 random training windows for the probe's fit and 64 windows of
+# the held-out test clips, `data.val`, for everything else):
 #
 # - *Does Eq. 8 shut the audio out of the face?* Its fusion weight alpha is the share of the audio
 #   features in each fused channel (1 - alpha weighs the words).
 # - *Do the fused features carry the mouth?* A ridge probe from the face's fused features to
-#   expression 0, fitted on training windows and scored on validation windows (R^2), next to the same
+#   expression 0, fitted on training windows and scored on held-out windows (R^2), next to the same
 #   probe from the raw audio columns of the same frame.
 # - *Does one loss term drown the other?* The norm of the gradient that the face's classification
 #   term (w_cls x CE, Eq. 17) and its latent term (w_latent x MSE, Eq. 14) each send to the face's
@@ -487,7 +541,7 @@ from m3g_lite.face_path import face_path
 
 fp = face_path(m3g, data.train, data.val)
 print(f"Eq. 8 audio weight alpha: face {fp.alpha_face:.2f}, body {fp.alpha_body:.2f}")
-print(f"probe R^2 of expression 0 on validation windows: from the face's fused features {fp.probe_r2:.2f}, "
+print(f"probe R^2 of expression 0 on held-out windows: from the face's fused features {fp.probe_r2:.2f}, "
       f"from the raw audio columns {fp.probe_r2_audio:.2f}")
 print(f"gradient into the face's fusion: CE term {fp.grad_ce:.3f}, latent-MSE term {fp.grad_mse:.4f} "
       f"(CE x{fp.grad_ce / fp.grad_mse:.0f})")
