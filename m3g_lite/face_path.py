@@ -47,7 +47,9 @@ def probe_r2(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, y_tes
     fitted on (x_train, y_train). x: (N, C), y: (N,)."""
     mu, sd = x_train.mean(0), x_train.std(0) + 1e-8
     a = np.c_[(x_train - mu) / sd, np.ones(len(x_train))]
-    w = np.linalg.solve(a.T @ a + ridge * len(a) * np.eye(a.shape[1]), a.T @ y_train)
+    pen = ridge * len(a) * np.eye(a.shape[1])
+    pen[-1, -1] = 0.0  # the intercept is not penalised (as m3g_lite.ridge): y need not be centred
+    w = np.linalg.solve(a.T @ a + pen, a.T @ y_train)
     pred = np.c_[(x_test - mu) / sd, np.ones(len(x_test))] @ w
     return float(1 - ((y_test - pred) ** 2).sum() / ((y_test - y_test.mean()) ** 2).sum())
 

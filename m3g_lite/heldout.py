@@ -123,7 +123,7 @@ def evaluate_training_seeds(pairs: dict[int, tuple], held: HeldOut, train_clips:
         model, baseline = m3g_from_checkpoint(m3g_path), m3g_from_checkpoint(sg_path)
         new = evaluate_methods(held.clips, held.wavs, model, baseline, gen_seeds, PER_TRAINING_SEED, log=log)
         new = [{**r, "train_seed": s} for r in new]
-        if None not in have and not any(r["train_seed"] is None for r in rows):
+        if None not in have:  # the rows run once: with the first training seed that runs
             once = evaluate_methods(held.clips, held.wavs, model, None, gen_seeds, ONCE, log=log,
                                     train_clips=train_clips)
             new += [{**r, "train_seed": None} for r in once]
