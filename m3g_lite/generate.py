@@ -76,7 +76,9 @@ DEFAULT_TEMPERATURE = 0.8
 # (brows, blinks, the slow idle variation: m3g_lite.corpus.face) are not determined by the speech; a chosen
 # token gives them values uncorrelated with the truth, which costs up to twice their variance in face MSE,
 # while the expected code gives their conditional mean. Measured on the corpus's held-out windows, shipped
-# M3G: face MSE 4.46e-3 (tokens) vs 3.55e-3 (expected), floor 4.44e-3, ridge baseline 3.69e-3.
+# M3G: face MSE 4.46e-3 (tokens) vs 3.55e-3 (expected), floor 4.44e-3, ridge baseline 3.69e-3. "expected" then
+# shrinks each channel towards the training face by a gain fitted on the training windows (M3G.read_face,
+# m3g_lite.face_readout): the channels the speech does not determine (brows, blinks) go to their mean.
 FACE_READOUTS = ("expected", "tokens")
 FACE_READOUT = "expected"
 WINDOWS_PER_CHAIN, MAX_CHAINS = 4, 8  # generate_motion's default batching of windows (see its docstring)
@@ -341,8 +343,9 @@ def _check_readout(who: str, face_readout: str) -> None:
 
 
 def _expected_face(model: M3G, logits: list[torch.Tensor]) -> torch.Tensor:
-    """The face decoded from its G token distributions (B, N_i, K), each token its expected code: (B, L, C)."""
-    return model.tokenizers["face"].decode_expected([lg.softmax(dim=-1) for lg in logits])
+    """The face decoded from its G token distributions (B, N_i, K), each token its expected code, then each
+    channel shrunk by the model's fitted gain (m3g_lite.face_readout): (B, L, C)."""
+    return model.read_face(model.tokenizers["face"].decode_expected([lg.softmax(dim=-1) for lg in logits]))
 
 
 def _choose_series(logits: torch.Tensor, i: int, temperature: float, gen, sample_finest: bool) -> torch.Tensor:

@@ -421,6 +421,23 @@ class M3G(nn.Module):
         ids = torch.full((max(c.speakers) + 1,), -1, dtype=torch.int64)
         ids[list(c.speakers)] = torch.arange(len(c.speakers))
         self.register_buffer("speaker_rows", ids, persistent=False)
+        # the face read-out's per-channel shrink towards the training face (m3g_lite.face_readout; the paper
+        # does not say how the face is read out): identity until fit_face_readout sets it
+        face = dict(tokenizers.config.parts).get("face")
+        n_face = face.in_dim if face is not None else 0
+        self.register_buffer("face_center", torch.zeros(n_face))
+        self.register_buffer("face_gain", torch.ones(n_face))
+
+    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
+        # A checkpoint from before the face read-out's gains loads with the identity (gain 1: the plain expected code).
+        state_dict.setdefault(prefix + "face_center", torch.zeros_like(self.face_center))
+        state_dict.setdefault(prefix + "face_gain", torch.ones_like(self.face_gain))
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+
+    def read_face(self, y: torch.Tensor) -> torch.Tensor:
+        """(..., T, C) the face's expected-code decoder output -> the same, each channel shrunk towards the
+        training face by its fitted gain (m3g_lite.face_readout)."""
+        return self.face_center + self.face_gain * (y - self.face_center)
 
     def train(self, mode: bool = True) -> "M3G":
         super().train(mode)

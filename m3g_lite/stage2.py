@@ -31,7 +31,8 @@ from .predictor import M3G, PredictorConfig
 from .stage1 import tokenizers_from_checkpoint, tokenizers_from_config
 from .text import WordVectors
 from .tokenizer import PartTokenizers, token_sizes
-from .train import Checkpoint, TrainConfig, TrainResult, collate, fit_checkpoint, load_checkpoint, train
+from .train import (Checkpoint, TrainConfig, TrainResult, collate, fit_checkpoint, load_checkpoint,
+                    rewrite_weights, train)
 
 __all__ = ["PREDICTOR_STEPS", "ABLATIONS", "DEVIATIONS", "ablation_config", "PredictorData", "predictor_data", "TokenCache", "train_predictor",
            "load_or_train_m3g", "m3g_from_checkpoint", "token_accuracy", "majority_accuracy", "scored_tokens", "SPEECH", "checked_clip"]
@@ -54,6 +55,11 @@ DEVIATIONS = {
     "seed-dropout": {"seed_dropout": 0.3},  # 0.3: m3g_lite's choice, untuned
     "generated-seeds": {"generated_seeds": 0.3},  # 0.3 as seed-dropout's: m3g_lite's choice, untuned
     "band-audio": {"audio_dim": 5},  # onset, amplitude + 3 band energies (m3g_lite.audio.BAND_NAMES)
+    # Eq. 16's up(q_{i+1}) read as the token chosen above (teacher-forced in training, sampled coarse to fine in
+    # generation) instead of the coarser scores, and the same with scheduled sampling (a quarter of the coarse
+    # tokens the finer heads see in training are the model's own samples: 0.25, m3g_lite's untuned choice)
+    "chosen-coarse": {"coarse_input": "chosen"},
+    "chosen-coarse+ss": {"coarse_input": "chosen", "scheduled_sampling": 0.25},
 }
 
 
@@ -165,10 +171,18 @@ def _build(tokenizers: PartTokenizers, config: PredictorConfig, data: PredictorD
 def train_predictor(data: PredictorData, tokenizers: PartTokenizers, config: PredictorConfig = PredictorConfig(),
                     cfg: TrainConfig = TrainConfig(steps=PREDICTOR_STEPS, batch_size=32), checkpoint=None,
                     progress=None) -> tuple[M3G, TrainResult]:
-    """Build the M3G bundle, fit its audio statistics, cache the tokens, train the predictor."""
+    """Build the M3G bundle, fit its audio statistics, cache the tokens, train the predictor, then fit the
+    face read-out's gains on the training clips (m3g_lite.face_readout) and save them with the weights."""
+    from .face_readout import fit_face_readout
+
     torch.manual_seed(cfg.seed)
     model = _build(tokenizers, config, data).fit_stats(data.train)
     result = train(model, TokenCache(data.train, model), None, cfg, checkpoint=checkpoint, progress=progress)
+    if "face" in model.tokenizers.parts and result.steps_done == cfg.steps:
+        fit_face_readout(model, data.train)
+        model.eval()
+        if checkpoint is not None:
+            rewrite_weights(checkpoint, model)
     return model, result
 
 

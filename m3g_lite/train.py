@@ -57,7 +57,7 @@ from .fileio import to_plain as _plain
 from .losses import LossOutput
 
 __all__ = ["TrainConfig", "LossOutput", "TrainResult", "Checkpoint", "train", "evaluate", "collate", "distributed",
-           "epoch_batches", "save_checkpoint", "load_checkpoint", "fit_checkpoint", "load_or_train", "FORMAT", "VERSION"]
+           "epoch_batches", "save_checkpoint", "load_checkpoint", "rewrite_weights", "fit_checkpoint", "load_or_train", "FORMAT", "VERSION"]
 
 FORMAT = "m3g_lite.checkpoint"  # marks our files among other torch pickles
 VERSION = 2                     # bump when the payload's keys change meaning (2: model_state packed, see _pack)
@@ -489,6 +489,19 @@ def load_checkpoint(path: str | Path, model: nn.Module | None = None) -> Checkpo
     if model is not None:
         fit_checkpoint(ck, model)
     return ck
+
+
+def rewrite_weights(path: str | Path, model: nn.Module) -> Path:
+    """Replace a checkpoint's weights and buffers with ``model``'s, keeping everything else it holds (step,
+    history, optimizer, configs) as it was; atomically, like :func:`save_checkpoint`. For a value fitted
+    after training (the face read-out's gains, m3g_lite.face_readout)."""
+    path = Path(path)
+    _check_fits(load_checkpoint(path), model)  # an m3g_lite checkpoint of this model, or a DataError naming it
+    raw = torch.load(path, map_location="cpu", weights_only=True)
+    raw["model_state"] = _pack(model.state_dict())
+    with atomic_write(path, "wb") as f:
+        torch.save(raw, f)
+    return path
 
 
 def fit_checkpoint(ck: Checkpoint, model: nn.Module) -> nn.Module:

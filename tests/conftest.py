@@ -23,6 +23,6 @@ def tiny_m3g():
     def make(**overrides):
         torch.manual_seed(0)
         tok = PartTokenizers(lambda p: part_config(p, hidden=8, latent_dim=8, codebook_size=16))
-        cfg = PredictorConfig(width=16, heads=2, ff=32, tcn_hidden=8, speakers=(1, 2), **overrides)
+        cfg = PredictorConfig(**{"width": 16, "heads": 2, "ff": 32, "tcn_hidden": 8, "speakers": (1, 2), **overrides})
         return M3G(tok, cfg, word_table=np.random.default_rng(0).normal(size=(6046, 50))).eval()
     return make

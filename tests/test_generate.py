@@ -313,7 +313,10 @@ def test_train_predictor_command_on_a_single_clip_folder(tmp_path, capsys):
     assert figures["steps"] == 3 and "last 20%" in figures["held_out"]
     assert set(figures["token_accuracy"]) == {"face", "upper", "hands", "lower"}
     assert all(0 <= a <= 1 for accs in figures["token_accuracy"].values() for a in accs)
-    assert m3g_from_checkpoint(out).config.predictor.speakers == (2,)
+    model = m3g_from_checkpoint(out)
+    assert model.config.predictor.speakers == (2,)
+    # the face read-out's gains were fitted after training and shipped with the weights (m3g_lite.face_readout)
+    assert bool((model.face_gain != 1).any()) and torch.all((model.face_gain >= 0) & (model.face_gain <= 1))
 
 
 def test_chosen_coarse_input_trains_teacher_forced_and_generates_coarse_to_fine(tiny_m3g):
