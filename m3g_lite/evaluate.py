@@ -81,7 +81,7 @@ from .tokenizer import token_lengths
 __all__ = ["Metric", "Run", "METRIC_TABLE", "METHODS", "TRAINING_MEAN", "RIDGE", "FLOOR_ROWS", "GROUND_TRUTH",
            "REFERENCE", "AGAINST_TRUTH", "NOT_BETTER", "METRICS", "PAIRED", "HIGHER_IS_BETTER", "format_metric",
            "score", "paired_gap_test", "generate_for", "random_tokens_motion", "fit_floor_rows", "evaluate_methods",
-           "summarize", "beats", "ridge_check", "format_table", "test_clips", "held_out", "CHECKPOINTS"]
+           "summarize", "with_detectable", "beats", "ridge_check", "format_table", "test_clips", "held_out", "CHECKPOINTS"]
 
 @dataclasses.dataclass(frozen=True)
 class Metric:
@@ -343,6 +343,22 @@ def summarize(rows: list[dict], reference: str = "M3G", key: str = "method") -> 
             entry[m] = {"mean": s.mean, "std": s.std, "p_vs_" + reference.replace(" ", "_"): s.p}
         out.append(entry)
     return out
+
+
+def with_detectable(summary: list[dict], reference: str, key: str = "method") -> list[dict]:
+    """``summary`` (:func:`summarize`'s) with ``detectable`` in every column of every row: the smallest
+    difference from the ``reference`` row that Welch's test at 5 % finds with 80 % power, given the two rows'
+    seed spreads and counts (:func:`m3g_lite.seedstats.detectable_difference`; None where neither row has a
+    spread). The reference row's own cells get it too: the difference two models like it could show."""
+    from .seedstats import detectable_difference
+
+    by = {e[key]: e for e in summary}
+    ref = by.get(reference)
+    for e in summary:
+        for c, cell in e.items():
+            if ref is not None and isinstance(cell, dict) and "std" in cell and isinstance(ref.get(c), dict):
+                cell["detectable"] = detectable_difference(cell["std"], e["n"], ref[c]["std"], ref["n"])
+    return summary
 
 
 def beats(value: float, other: float, metric: str, truth: float | None = None) -> bool | None:

@@ -108,5 +108,23 @@ def append_jsonl(path, rows) -> None:
     """Append ``rows`` to a results file in one write, so a kill loses at most these rows, never earlier ones."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    text = "".join(json.dumps(r) + "\n" for r in rows)
     with open(path, "a") as f:
-        f.write("".join(json.dumps(r) + "\n" for r in rows))
+        with _locked(f):  # two runs appending to one file (the ablation's two workers) never interleave lines
+            f.write(text)
+            f.flush()
+
+
+@contextlib.contextmanager
+def _locked(f) -> Iterator[None]:
+    """An exclusive lock on an open file where the platform has one (fcntl: Linux, macOS); elsewhere none."""
+    try:
+        import fcntl
+    except ImportError:  # Windows: one writer at a time is then the caller's affair
+        yield
+        return
+    fcntl.flock(f.fileno(), fcntl.LOCK_EX)
+    try:
+        yield
+    finally:
+        fcntl.flock(f.fileno(), fcntl.LOCK_UN)

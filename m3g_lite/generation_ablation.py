@@ -36,17 +36,18 @@ training-mean statue. A column where ``full`` does not beat the ridge is marked 
 """
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 
 from .evaluate import (CHECKPOINTS, GROUND_TRUTH, METRICS, PAIRED, RIDGE, TRAINING_MEAN, fit_floor_rows, generate_for,
-                       held_out, paired_gap_test, score, summarize, test_clips)
-from .fileio import append_jsonl, read_jsonl
+                       held_out, paired_gap_test, score, summarize, test_clips, with_detectable)
+from .fileio import append_jsonl, atomic_write, read_jsonl
 from .stage2 import ABLATIONS, DEVIATIONS, PREDICTOR_STEPS
 
 __all__ = ["ROWS", "TOKENIZER_ROWS", "BASELINE_ROWS", "SWEEP_DIR", "run_generation_ablation", "load_results",
-           "baseline_rows", "summarize_ablation"]
+           "baseline_rows", "summarize_ablation", "significant_differences"]
 
 SWEEP_DIR = Path(".cache/sweep")
 # row name -> the sweep checkpoint its predictor is trained on (m3g_lite.ablation.run_ablation's names)
@@ -80,17 +81,21 @@ def load_results(path, steps: int | None = None, gen_seeds: int | None = None) -
 
 def run_generation_ablation(root, rows=None, steps: int = PREDICTOR_STEPS, seeds: int = 3, gen_seeds: int = 5,
                             batch_size: int = 32, threads: int = 1, tokenizer=CHECKPOINTS / "tokenizer_mgvqvae.pt",
-                            sweep_dir=SWEEP_DIR, results: str | Path | None = None,
-                            log=lambda msg: None) -> list[dict]:
+                            sweep_dir=SWEEP_DIR, results: str | Path | None = None, heldout=None,
+                            save_dir: str | Path | None = None, log=lambda msg: None) -> list[dict]:
     """Train and score every (row, training seed); returns one dict per (row, training seed, generation
-    seed): {"ablation", "seed", "gen_seed", "tokenizer", "steps", "train_seconds", the METRICS and PAIRED
-    columns, per-clip values, "token_accuracy"}."""
+    seed): {"ablation", "seed", "gen_seed", "tokenizer", "steps", "train_seconds", "test_set", the METRICS and
+    PAIRED columns, per-clip values, "token_accuracy"}.
+
+    ``heldout`` (:func:`m3g_lite.heldout.heldout_set`): score on every clip of that corpus instead of the
+    folder's test split ("test_set" says which). ``save_dir``: keep each trained model there
+    (``<row>_seed<s>.pt``) and load it instead of training where it is already there, so a later change
+    to how generation reads the tokens re-scores the rows without training them again.
+    """
     import torch
 
-    from .stage1 import tokenizers_from_checkpoint
     from .errors import DataError
-    from .stage2 import ablation_config, predictor_data, token_accuracy, train_predictor
-    from .train import TrainConfig
+    from .stage2 import predictor_data, token_accuracy
 
     rows = list(rows or ROWS)
     unknown = [r for r in rows if r not in ROWS]
@@ -103,21 +108,28 @@ def run_generation_ablation(root, rows=None, steps: int = PREDICTOR_STEPS, seeds
         raise DataError(p, "file", f"the tokenizer of row {r!r} (bash scripts/tokenizer_sweep.sh writes it)",
                         "no such file")
     torch.set_num_threads(threads)
+    if heldout is None:
+        clips, wavs, how = test_clips(root)
+        test_set = f"{Path(root).name} test split: {how}"
+    else:
+        clips, wavs = heldout.clips, heldout.wavs
+        test_set = _heldout_name(heldout)
     path = Path(results) if results is not None else None
     out = load_results(path, steps, gen_seeds) if path is not None else []
+    allowed = {test_set} | ({None} if heldout is None else set())  # None: rows from before rows named their set
+    bad = [r for r in out if r.get("test_set") not in allowed]
+    if bad:  # one test set per results file: a mixed table would average different clips
+        raise DataError(path, "test_set", f"rows scored on {test_set!r}",
+                        bad[0].get("test_set") or "rows of the folder's test split")
     done = {(r["ablation"], r["seed"]) for r in out}
     data = predictor_data(root)
-    clips, wavs, _ = test_clips(root)
     vocab = data.train.vocab
     gt = [c.motion for c in clips]
     for s in range(seeds):
         for name in rows:
             if (name, s) in done:
                 continue
-            tok = tokenizers_from_checkpoint(tok_paths[name])
-            config = ablation_config("full" if name in TOKENIZER_ROWS else name)
-            cfg = TrainConfig(steps=steps, batch_size=batch_size, seed=s, threads=threads, log_every=steps)
-            model, res = train_predictor(data, tok, config, cfg, progress=False)
+            model, seconds = _trained(name, s, data, tok_paths[name], steps, batch_size, threads, save_dir)
             acc = token_accuracy(model, data.val)
             new = []
             for g in range(gen_seeds):
@@ -125,19 +137,57 @@ def run_generation_ablation(root, rows=None, steps: int = PREDICTOR_STEPS, seeds
                 # changes no token and moves every row's Accel alike; rows run before it existed stay comparable.
                 gen = [generate_for(model, c, vocab, g, decode_sigma=0.0) for c in clips]
                 new.append({"ablation": name, "seed": s, "gen_seed": g, "tokenizer": tok_paths[name].name,
-                            "steps": steps, "train_seconds": round(res.seconds, 1), "token_accuracy": acc,
+                            "steps": steps, "train_seconds": seconds, "test_set": test_set, "token_accuracy": acc,
                             **score(gt, gen, wavs)})
             out += new
             if path is not None:
                 append_jsonl(path, new)  # appended whole: a kill loses at most this (row, seed)
             log(f"{name} seed {s}: " + ", ".join(f"{k} {np.mean([r[k] for r in new]):.4g}" for k in (*METRICS, *PAIRED))
-                + f" ({res.seconds:.0f} s)")
+                + f" ({seconds} s)")
     return [r for r in out if r["ablation"] in rows and r["seed"] < seeds]
 
 
-def baseline_rows(root, rows=BASELINE_ROWS) -> list[dict]:
-    """The deterministic rows of the ablation's table on the folder's test split, one run each, in the
-    results' layout: {"ablation", "seed": 0, "gen_seed": 0, the METRICS and PAIRED columns, per-clip values}.
+def _heldout_name(h) -> str:
+    return f"held-out corpus: generator seed {h.seed}, {len(h.clips)} clips, {h.seconds:.0f} s"
+
+
+def _trained(name: str, seed: int, data, tokenizer: Path, steps: int, batch_size: int, threads: int,
+             save_dir) -> tuple:
+    """(model, training seconds) of one (row, training seed): loaded from ``save_dir`` where a finished run
+    is kept there, else trained (and kept there, written whole at the end, when ``save_dir`` is given)."""
+    from .face_readout import fit_face_readout
+    from .stage1 import tokenizers_from_checkpoint
+    from .stage2 import ablation_config, m3g_from_checkpoint, train_predictor
+    from .train import TrainConfig, load_checkpoint, rewrite_weights
+
+    ck = Path(save_dir) / f"{name}_seed{seed}.pt" if save_dir is not None else None
+    done = ck.with_suffix(".json") if ck is not None else None  # written after the checkpoint: the run finished
+    if done is not None and done.exists() and ck.exists() and load_checkpoint(ck).step == steps:
+        model = m3g_from_checkpoint(ck)
+        if "face" in model.tokenizers.parts and not bool((model.face_gain != 1).any()):
+            # kept before train_predictor fitted the face read-out's gains: fitted now (seconds), and kept
+            fit_face_readout(model, data.train)
+            rewrite_weights(ck, model)
+        return model, json.loads(done.read_text())["train_seconds"]
+    config = ablation_config("full" if name in TOKENIZER_ROWS else name)
+    cfg = TrainConfig(steps=steps, batch_size=batch_size, seed=seed, threads=threads, log_every=steps)
+    if ck is not None:
+        ck.parent.mkdir(parents=True, exist_ok=True)
+        ck.unlink(missing_ok=True)  # a run killed after its save but before its note: train it again, whole
+    model, res = train_predictor(data, tokenizers_from_checkpoint(tokenizer), config, cfg, checkpoint=ck,
+                                 progress=False)
+    seconds = round(res.seconds, 1)
+    if done is not None:
+        with atomic_write(done, "w") as f:
+            f.write(json.dumps({"row": name, "seed": seed, "steps": steps, "train_seconds": seconds,
+                                "tokenizer": Path(tokenizer).name}))
+    return model, seconds
+
+
+def baseline_rows(root, rows=BASELINE_ROWS, heldout=None) -> list[dict]:
+    """The deterministic rows of the ablation's table on the folder's test split (or every clip of
+    ``heldout``), one run each, in the results' layout: {"ablation", "seed": 0, "gen_seed": 0, the METRICS
+    and PAIRED columns, per-clip values}.
 
     The ridge reads the full predictor's audio columns (``ablation_config("full").audio_dim``) and, like
     the training mean, is fitted on the training clips of the same split. A few seconds: nothing trains.
@@ -148,18 +198,20 @@ def baseline_rows(root, rows=BASELINE_ROWS) -> list[dict]:
     if unknown:
         raise ValueError(f"unknown baseline rows {unknown}; choose from {list(BASELINE_ROWS)}")
     data, wavs = held_out(root)
-    gt = [c.motion for c in data.test]
+    clips = data.test if heldout is None else heldout.clips
+    wavs = wavs if heldout is None else heldout.wavs
+    gt = [c.motion for c in clips]
     floors = fit_floor_rows(rows, train_clips=data.train.clips, audio_dim=ablation_config("full").audio_dim)
     out = []
     for name in rows:
-        gen = gt if name == GROUND_TRUTH else [floors[name](c) for c in data.test]
+        gen = gt if name == GROUND_TRUTH else [floors[name](c) for c in clips]
         out.append({"ablation": name, "seed": 0, "gen_seed": 0, **score(gt, gen, wavs)})
     return out
 
 
 def summarize_ablation(rows: list[dict], baselines: list[dict] | None = None) -> dict:
     """{"summary": mean ± std over training seeds (generation seeds averaged first) with Welch's p against
-    "full", per row; "gap_tests": :func:`m3g_lite.evaluate.paired_gap_test` per row over every clip x
+    "full" and the smallest difference from "full" the seeds could detect (``detectable``), per row; "gap_tests": :func:`m3g_lite.evaluate.paired_gap_test` per row over every clip x
     generation seed x training seed}.
 
     ``baselines`` (:func:`baseline_rows`): deterministic rows appended to the summary (n = 1, std 0,
@@ -173,4 +225,30 @@ def summarize_ablation(rows: list[dict], baselines: list[dict] | None = None) ->
     names = list(dict.fromkeys(r["ablation"] for r in rows))
     gaps = [paired_gap_test(rows, n, key="ablation") for n in names
             if sum(len(r.get("gap_per_clip", [])) for r in rows if r["ablation"] == n) >= 2]
-    return {"summary": summarize(means, reference="full", key="ablation"), "gap_tests": gaps}
+    summary = with_detectable(summarize(means, reference="full", key="ablation"), "full", key="ablation")
+    return {"summary": summary, "gap_tests": gaps}
+
+
+def significant_differences(summary: list[dict], columns=("FGD", "Diversity", "MSE", "LVD", *PAIRED)) -> list[str]:
+    """One line per (row, column) of :func:`summarize_ablation`'s summary whose Welch p against "full" is below
+    0.05, saying which way it goes: better or worse by the column's arrow (Accel: closer to the data's 1).
+    BC is left out by default: jitter raises it (notebook 07, section 2), so higher is not better there."""
+    from .evaluate import HIGHER_IS_BETTER
+
+    full = next((e for e in summary if e["ablation"] == "full"), None)
+    out = []
+    for e in summary if full is not None else []:  # no full row yet: nothing to compare with
+        if e["ablation"] == "full":
+            continue
+        for m in columns:
+            p = e.get(m, {}).get("p_vs_full")
+            if p is None or p >= 0.05:
+                continue
+            if HIGHER_IS_BETTER[m] is None:
+                improves = abs(np.log(e[m]["mean"])) < abs(np.log(full[m]["mean"]))
+            else:
+                improves = (e[m]["mean"] > full[m]["mean"]) == HIGHER_IS_BETTER[m]
+            out.append(f"{e['ablation']}: {m} significantly {'better' if improves else 'worse'} than full "
+                       f"({e[m]['mean']:.4g} vs {full[m]['mean']:.4g}, p = {p:.2g})")
+    return out
+

@@ -27,12 +27,13 @@ import numpy as np
 
 from .data import Beat2Folder, Clip
 from .errors import DataError
-from .evaluate import GROUND_TRUTH, METRIC_TABLE, RIDGE, TRAINING_MEAN, evaluate_methods, summarize
+from .evaluate import GROUND_TRUTH, METRIC_TABLE, RIDGE, TRAINING_MEAN, evaluate_methods, summarize, with_detectable
 from .fileio import append_jsonl, read_jsonl
+from .seedstats import detectable_difference  # re-exported: notebook 07 names it here
 
 __all__ = ["HELDOUT_SEED", "HELDOUT_MINUTES", "HeldOut", "heldout_set", "heldout_folder", "describe",
            "PER_TRAINING_SEED", "ONCE", "evaluate_training_seeds", "summarize_training_seeds", "detectable_difference",
-           "fgd_small_sample", "tokenizer_ceiling"]
+           "fgd_small_sample", "tokenizer_ceiling", "swap_part", "fgd_by_part", "face_gain_effect"]
 
 HELDOUT_SEED = 1        # the training corpus is seed 0 (data_samples/)
 HELDOUT_MINUTES = 16.0  # at least 15 minutes of test speech (issue 30); 63 clips of 16-24 s
@@ -135,21 +136,6 @@ def evaluate_training_seeds(pairs: dict[int, tuple], held: HeldOut, train_clips:
     return rows
 
 
-def detectable_difference(std_a: float, n_a: int, std_b: float, n_b: int, alpha: float = 0.05,
-                          power: float = 0.8) -> float | None:
-    """The smallest true difference of means that Welch's two-sided test at ``alpha`` finds with probability
-    ``power``, for two rows with these seed stds and counts (the normal-theory formula with Student's t
-    quantiles at the Welch-Satterthwaite degrees of freedom). None where neither row has a spread to go on."""
-    from scipy import stats
-
-    va = std_a ** 2 / n_a if n_a > 1 else 0.0
-    vb = std_b ** 2 / n_b if n_b > 1 else 0.0
-    if va + vb == 0:
-        return None
-    df = (va + vb) ** 2 / ((va ** 2 / (n_a - 1) if va else 0.0) + (vb ** 2 / (n_b - 1) if vb else 0.0))
-    return float((stats.t.ppf(1 - alpha / 2, df) + stats.t.ppf(power, df)) * np.sqrt(va + vb))
-
-
 def summarize_training_seeds(rows: list[dict], reference: str = "M3G") -> dict:
     """The table over training seeds. Each (row, training seed) is first averaged over its generation seeds,
     so a row's n is its number of training seeds (1 for the rows run once, whose ± is then 0) and its
@@ -169,13 +155,7 @@ def summarize_training_seeds(rows: list[dict], reference: str = "M3G") -> dict:
         means = {c: float(np.mean([r[c] for r in rs])) for c in cols if all(c in r for r in rs)}
         collapsed.append({"method": method, "seed": s, **means})
         per_seed.setdefault(method, {})[str(s)] = means
-    summary = summarize(collapsed, reference=reference)
-    by = {e["method"]: e for e in summary}
-    for e in summary:
-        for c in cols:
-            if c in e and reference in by and c in by[reference]:
-                ref = by[reference][c]
-                e[c]["detectable"] = detectable_difference(e[c]["std"], e["n"], ref["std"], by[reference]["n"])
+    summary = with_detectable(summarize(collapsed, reference=reference), reference)
     truth = per_seed.get(GROUND_TRUTH, {}).get("None", {}).get("Sync gap")
     ratio = {s: (v["Sync gap"] / truth if truth else None) for s, v in per_seed.get(reference, {}).items()}
     return {"summary": summary, "per_training_seed": per_seed, "sync_gap_vs_truth": ratio}
@@ -230,3 +210,65 @@ def tokenizer_ceiling(held: HeldOut, tokenizers: dict) -> list[dict]:
             rows.append({"tokenizer": name, "decode_sigma": sigma,
                          **{k: v for k, v in r.items() if k in METRIC_TABLE}})
     return rows
+
+
+def swap_part(base, other, part: str):
+    """``base`` with one body part's joints taken from ``other`` (same length): the part's axis-angles (its
+    joints of :data:`m3g_lite.skeleton.PARTS`), and with them the translation for "lower" and the expression
+    coefficients for "face"; "none" swaps the joints no part owns (the eyes). A Motion."""
+    import dataclasses
+
+    from .skeleton import NUM_JOINTS, PARTS
+
+    joints = [j for j in range(NUM_JOINTS) if not any(j in js for js in PARTS.values())] if part == "none" \
+        else list(PARTS[part])
+    poses = base.poses.copy()
+    poses[:, joints] = other.poses[:, joints]
+    return dataclasses.replace(base, poses=poses, trans=other.trans if part == "lower" else base.trans,
+                               expressions=other.expressions if part == "face" else base.expressions)
+
+
+def fgd_by_part(held: HeldOut, tokenizer, sigma: float = 0.0) -> dict:
+    """What FGD's feature network reacts to in a tokenizer's reconstruction: FGD against the held-out clips of
+    the clips with *one* part replaced by its reconstruction (:func:`swap_part`, for each part and for the
+    joints of no part), of the whole reconstruction, and of the clips low-passed as generation decodes
+    (``DECODE_SIGMA``: what smoothing alone costs). ``tokenizer``: a PartTokenizers, decoded at ``sigma``.
+    Returns {row: FGD}; the rows' parts do not add up exactly (FGD is not additive), but the largest one
+    says where the distance lives."""
+    import torch
+
+    from .feature_net import shipped_feature_net
+    from .metrics import frechet_distance
+    from .motion import PART_NAMES, Motion
+    from .smoothing import DECODE_SIGMA, smooth_time
+
+    net = shipped_feature_net()
+    gt = [c.motion for c in held.clips]
+    rec = [tokenizer.reconstruct(m, sigma=sigma) for m in gt]
+    real = np.concatenate([net.features(m) for m in gt])
+
+    def fgd(motions) -> float:
+        return float(frechet_distance(real, np.concatenate([net.features(m) for m in motions])))
+
+    def low_passed(m):
+        f = smooth_time(torch.from_numpy(m.to_features()), DECODE_SIGMA).numpy()
+        return Motion.from_features(f, betas=m.betas)
+
+    out = {f"{p} only": fgd([swap_part(g, r, p) for g, r in zip(gt, rec)]) for p in (*PART_NAMES, "none")}
+    out["every part"] = fgd(rec)
+    out["ground truth low-passed"] = fgd([low_passed(m) for m in gt])
+    return out
+
+
+def face_gain_effect(held: HeldOut, model, vocab) -> dict:
+    """The face MSE over every held-out clip of ``model`` read out with its channel gains (as generation does)
+    and without them (the plain expected code, :func:`m3g_lite.face_readout.without_gains`): {"gains",
+    "plain"}. Generation seed 0: the face does not depend on it."""
+    from .evaluate import generate_for
+    from .face_readout import without_gains
+    from .metrics import face_mse
+
+    gt = [c.motion for c in held.clips]
+    return {name: face_mse(gt, [generate_for(m, c, vocab, 0) for c in held.clips])
+            for name, m in (("gains", model), ("plain", without_gains(model)))}
+

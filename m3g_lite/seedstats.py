@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["SeedSummary", "seed_summary", "welch_p", "paired_p", "hedges_g"]
+__all__ = ["SeedSummary", "seed_summary", "welch_p", "paired_p", "hedges_g", "detectable_difference"]
 
 
 class SeedSummary(NamedTuple):
@@ -62,3 +62,18 @@ def seed_summary(xs: Sequence[float], ref: Sequence[float] | None = None) -> See
         p = welch_p(xs, ref)
         g = hedges_g(xs, ref)
     return SeedSummary(len(xs), float(np.mean(xs)), float(np.std(xs, ddof=1)) if len(xs) > 1 else 0.0, p, g)
+
+
+def detectable_difference(std_a: float, n_a: int, std_b: float, n_b: int, alpha: float = 0.05,
+                          power: float = 0.8) -> float | None:
+    """The smallest true difference of means that Welch's two-sided test at ``alpha`` finds with probability
+    ``power``, for two rows with these seed stds and counts (the normal-theory formula with Student's t
+    quantiles at the Welch-Satterthwaite degrees of freedom). None where neither row has a spread to go on."""
+    from scipy import stats
+
+    va = std_a ** 2 / n_a if n_a > 1 else 0.0
+    vb = std_b ** 2 / n_b if n_b > 1 else 0.0
+    if va + vb == 0:
+        return None
+    df = (va + vb) ** 2 / ((va ** 2 / (n_a - 1) if va else 0.0) + (vb ** 2 / (n_b - 1) if vb else 0.0))
+    return float((stats.t.ppf(1 - alpha / 2, df) + stats.t.ppf(power, df)) * np.sqrt(va + vb))

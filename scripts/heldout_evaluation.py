@@ -12,7 +12,9 @@
   training seeds with each column's smallest detectable difference from M3G, the per-seed means, and
   M3G's Sync gap over the ground truth's per training seed, and how often 4 random clips of the set rank the
   shipped M3G and single-granular models on FGD as all of them do (m3g_lite.heldout.fgd_small_sample), and each
-  tokenizer's own reconstruction with and without the low-pass (m3g_lite.heldout.tokenizer_ceiling).
+  tokenizer's own reconstruction with and without the low-pass (m3g_lite.heldout.tokenizer_ceiling), and what
+  FGD reacts to in each reconstruction, one part at a time (m3g_lite.heldout.fgd_by_part), and each M3G's face
+  with and without the read-out's channel gains (m3g_lite.heldout.face_gain_effect).
 """
 from __future__ import annotations
 
@@ -29,8 +31,8 @@ sys.path.insert(0, str(ROOT))
 from m3g_lite.evaluate import PAIRED, format_table  # noqa: E402
 from m3g_lite.fileio import atomic_write  # noqa: E402
 from m3g_lite.heldout import (HELDOUT_MINUTES, HELDOUT_SEED, describe, evaluate_training_seeds,  # noqa: E402
-                              fgd_small_sample, heldout_set, summarize_training_seeds,
-                              tokenizer_ceiling)
+                              face_gain_effect, fgd_by_part, fgd_small_sample, heldout_set,
+                              summarize_training_seeds, tokenizer_ceiling)
 from m3g_lite.stage2 import m3g_from_checkpoint  # noqa: E402
 from m3g_lite.text import WordVectors  # noqa: E402
 from m3g_lite.paths import CHECKPOINTS, portable  # noqa: E402
@@ -80,10 +82,15 @@ def main() -> int:
     # The tokenizers' own reconstructions: the FGD (and every other column) a perfect predictor would reach.
     ceiling = tokenizer_ceiling(held, {"MGVQ-VAE (G=4)": m3g_from_checkpoint(found[0][0]).tokenizers,
                                        "VQ-VAE (G=1)": m3g_from_checkpoint(found[0][1]).tokenizers}) if 0 in found else []
+    # What FGD's feature network reacts to in each reconstruction: one part at a time (paper decoding, sigma 0).
+    by_part = {name: fgd_by_part(held, m3g_from_checkpoint(found[0][i]).tokenizers)
+               for i, name in enumerate(("MGVQ-VAE (G=4)", "VQ-VAE (G=1)"))} if 0 in found else {}
+    # The face read-out's channel gains (m3g_lite.face_readout): each trained M3G's face with and without them.
+    gains = {s: face_gain_effect(held, m3g_from_checkpoint(found[s][0]), WordVectors.load()) for s in sorted(found)}
     out = {"heldout": describe(held), "train_data": "data_samples", "training_seeds": seeds,
            "gen_seeds": args.gen_seeds, "checkpoints": {s: [portable(p) for p in found[s]] for s in found},
            "rows": portable(args.results), "fgd_on_4_clips": small,
-           "tokenizer_ceiling": ceiling, **out}
+           "tokenizer_ceiling": ceiling, "fgd_by_part": by_part, "face_gain_effect": gains, **out}
     with atomic_write(args.results.with_suffix(".json"), "w") as f:
         json.dump(out, f, indent=1)
     print(f"held-out set: {out['heldout']['clips']} clips, {out['heldout']['seconds']} s (generator seed "
@@ -93,8 +100,13 @@ def main() -> int:
     for r in ceiling:
         print(f"reconstruction by {r['tokenizer']}, decode sigma {r['decode_sigma']:g}: FGD {r['FGD'] * 1e3:.3f} x1e-3, "
               f"MSE {r['MSE'] * 1e3:.3f} x1e-3, Accel {r['Accel']:.2f}")
+    for name, rows_ in by_part.items():
+        print(f"FGD of {name}'s reconstruction, one part at a time (x1e-3): "
+              + ", ".join(f"{k} {v * 1e3:.3f}" for k, v in rows_.items()))
     print(f"FGD on 4 of the {len(held.clips)} clips ({small['draws']} draws, shipped pair): M3G lower in "
           f"{small['first_lower']:.0%} of them")
+    print("M3G face MSE (x1e-3) with the read-out's channel gains | without, per training seed:",
+          {s: f"{v['gains'] * 1e3:.3f} | {v['plain'] * 1e3:.3f}" for s, v in gains.items()})
     print("M3G Sync gap / ground truth's, per training seed:",
           {s: None if v is None else round(v, 2) for s, v in out["sync_gap_vs_truth"].items()})
     return 0

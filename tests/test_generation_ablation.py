@@ -1,4 +1,5 @@
 """The generation ablation (Table 3, Table 2's generation half): rows, resume, summary over training seeds."""
+import json
 from pathlib import Path
 
 import numpy as np
@@ -116,3 +117,63 @@ def test_baseline_rows_on_the_corpus():
     assert all(isinstance(r[m], float) for r in out for m in (*METRICS, *PAIRED))
     with pytest.raises(ValueError, match="unknown baseline rows"):
         GA.baseline_rows(ROOT / "data_samples", rows=("M3G",))
+
+
+def test_kept_models_are_scored_again_without_training_and_one_file_holds_one_test_set(tmp_path, monkeypatch,
+                                                                                        tiny_m3g):
+    """save_dir keeps each trained model and a rerun loads it (re-scoring: no training); rows name their test
+    set (the held-out corpus here), and a results file of another set is refused, naming the file."""
+    import m3g_lite.stage2 as stage2
+    from m3g_lite.heldout import HeldOut
+    from m3g_lite.train import TrainResult, save_checkpoint
+
+    calls = []
+
+    def fake_train(data, tok, config, cfg, checkpoint=None, progress=None):
+        calls.append(cfg.seed)
+        model = tiny_m3g(speakers=data.speakers)
+        save_checkpoint(checkpoint, model, None, cfg.steps, [])  # gains left at 1: the loader fits them
+        return model, TrainResult(history=[], steps_done=cfg.steps, seconds=1.5, checkpoint=checkpoint)
+
+    monkeypatch.setattr(stage2, "train_predictor", fake_train)
+    monkeypatch.setattr(stage2, "token_accuracy", lambda model, windows: {"upper": [0.5]})
+    monkeypatch.setattr(GA, "score", lambda gt, gen, wavs: {m: 1.0 for m in (*METRICS, *PAIRED)})
+    monkeypatch.setattr(GA, "generate_for", lambda model, clip, vocab, seed, decode_sigma: clip.motion)
+    clips, wavs, _ = GA.test_clips(ROOT / "data_samples")
+    held = HeldOut(tmp_path / "heldout", 7, 1.0, clips[:2], wavs[:2])
+    kw = dict(rows=["full"], steps=2, seeds=1, gen_seeds=1, tokenizer=ROOT / "checkpoints" / "tokenizer_mgvqvae.pt",
+              heldout=held, save_dir=tmp_path / "kept")
+    first = GA.run_generation_ablation(ROOT / "data_samples", **kw)
+    again = GA.run_generation_ablation(ROOT / "data_samples", **kw)  # no results file: scored again, not trained
+    assert calls == [0] and (tmp_path / "kept" / "full_seed0.pt").exists()
+    assert first[0]["test_set"] == again[0]["test_set"] == "held-out corpus: generator seed 7, 2 clips, " \
+        f"{sum(len(c) for c in clips[:2]) / 30:.0f} s"
+    assert first[0]["train_seconds"] == again[0]["train_seconds"] == 1.5
+    results = tmp_path / "rows.jsonl"
+    results.write_text(json.dumps({**first[0], "test_set": "another set"}) + "\n")
+    with pytest.raises(DataError) as e:
+        GA.run_generation_ablation(ROOT / "data_samples", **kw, results=results)
+    assert "rows.jsonl" in str(e.value) and "another set" in str(e.value)
+
+
+def test_every_cell_says_the_smallest_difference_its_seeds_could_detect():
+    from m3g_lite.seedstats import detectable_difference
+
+    rows = [_row("full", s, 0, v) for s, v in enumerate((1.0, 2.0, 3.0))] + \
+        [_row("no-text", s, 0, v) for s, v in enumerate((2.0, 2.5, 3.0))]
+    by = {e["ablation"]: e for e in GA.summarize_ablation(rows)["summary"]}
+    assert by["no-text"]["FGD"]["detectable"] == pytest.approx(detectable_difference(0.5, 3, 1.0, 3))
+    assert by["full"]["FGD"]["detectable"] == pytest.approx(detectable_difference(1.0, 3, 1.0, 3))
+
+
+def test_significant_differences_say_which_way_by_each_columns_arrow():
+    rows = [_row("full", s, 0, v) for s, v in enumerate((1.0, 1.1, 0.9))] + \
+        [_row("no-text", s, 0, v) for s, v in enumerate((3.0, 3.1, 2.9))]
+    lines = GA.significant_differences(GA.summarize_ablation(rows)["summary"])
+    by = {ln.split(":")[1].split()[0]: ln for ln in lines}
+    assert "worse" in by["FGD"]  # lower is better: 3 is worse than 1
+    assert "better" in by["Sync"]  # higher is better
+    assert "worse" in by["Accel"]  # 1 is best: 3 is further from it than 1
+    assert not any(ln.startswith("no-text: BC significantly") for ln in lines)  # left out: jitter raises it
+    same = [_row(n, s, 0, 1.0 + 0.1 * s) for n in ("full", "no-text") for s in range(3)]
+    assert GA.significant_differences(GA.summarize_ablation(same)["summary"]) == []

@@ -112,3 +112,40 @@ def test_the_tokenizer_ceiling_scores_each_tokenizer_with_and_without_the_low_pa
     assert set(METRIC_TABLE) <= set(smooth)
     assert raw["Accel"] > smooth["Accel"] > 0.5  # the low-pass takes the decoder's flicker out
     assert 0 < smooth["MSE"] < 0.01
+
+
+def test_swap_part_takes_one_parts_joints_and_what_goes_with_them():
+    from m3g_lite.motion import Motion
+    from m3g_lite.skeleton import PARTS
+
+    rng = np.random.default_rng(0)
+    a, b = (Motion(rng.normal(0, 0.2, (5, 55, 3)), rng.normal(size=(5, 100)), rng.normal(size=(5, 3)))
+            for _ in range(2))
+    hands = H.swap_part(a, b, "hands")
+    assert np.array_equal(hands.poses[:, list(PARTS["hands"])], b.poses[:, list(PARTS["hands"])])
+    assert np.array_equal(hands.poses[:, list(PARTS["upper"])], a.poses[:, list(PARTS["upper"])])
+    assert np.array_equal(hands.trans, a.trans) and np.array_equal(hands.expressions, a.expressions)
+    assert np.array_equal(H.swap_part(a, b, "lower").trans, b.trans)
+    assert np.array_equal(H.swap_part(a, b, "face").expressions, b.expressions)
+    eyes = H.swap_part(a, b, "none")  # the joints of no part: the eyes
+    moved = np.flatnonzero((eyes.poses != a.poses).any(axis=(0, 2)))
+    assert len(moved) > 0 and not any(j in js for js in PARTS.values() for j in moved)
+
+
+def test_fgd_by_part_is_zero_for_a_perfect_tokenizer_except_where_it_smooths():
+    from m3g_lite.data import Beat2Folder
+    from m3g_lite.paths import DATA_SAMPLES
+    from m3g_lite.stage2 import checked_clip
+
+    class Perfect:  # reconstructs every clip exactly
+        def reconstruct(self, motion, sigma=0.0):
+            return motion
+
+    folder = Beat2Folder(DATA_SAMPLES)
+    clips = [checked_clip(folder.load(i)) for i in folder.ids("test")[:2]]
+    held = H.HeldOut(DATA_SAMPLES, 0, 0.0, clips, [c.wav_path for c in clips])
+    out = H.fgd_by_part(held, Perfect())
+    assert set(out) == {"face only", "upper only", "hands only", "lower only", "none only", "every part",
+                        "ground truth low-passed"}
+    assert all(abs(v) < 1e-9 for k, v in out.items() if k != "ground truth low-passed")
+    assert out["ground truth low-passed"] > 0

@@ -22,9 +22,9 @@ LAYERS: dict[str, list[str]] = {
     "data": ["rotations", "skeleton", "motion", "bvh", "audio", "text", "align", "data"],
     "corpus": ["corpus"],  # the package and its modules, in any order among themselves
     "model": ["losses", "quantize", "tcn", "smoothing", "tokenizer", "fusion", "attention", "predictor"],
-    "running": ["train", "stage1", "stage2", "generate", "stream"],
+    "running": ["train", "face_readout", "stage1", "stage2", "generate", "stream"],
     "measuring": ["seedstats", "feature_net", "metrics", "pairing", "ridge", "floors", "evaluate", "smoothing_fit",
-                  "granularity", "ablation", "robustness", "generation_ablation", "stream_quality", "learning_curves", "heldout",
+                  "granularity", "spectrum", "ablation", "robustness", "generation_ablation", "stream_quality", "learning_curves", "heldout",
                   "face_path"],
     "pictures": ["viz", "render", "view3d", "slides", "predictor_map", "widgets", "explorer"],
     # bench/ and course/ (the Colab set-up, more course tooling to come): packages

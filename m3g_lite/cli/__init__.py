@@ -29,7 +29,8 @@ class Parser(argparse.ArgumentParser):
 # the course tooling just to build their parsers). tests/test_cli.py checks this table against the parsers.
 GROUPS = {"info": "data", "render": "data", "slide": "data", "export": "data", "doctor": "data", "make-samples": "data",
           "train-tokenizer": "train", "train-predictor": "train", "train-feature-net": "train",
-          "ablate-tokenizer": "measure", "sweep-health": "measure", "evaluate": "measure", "ablate-predictor": "measure",
+          "ablate-tokenizer": "measure", "sweep-health": "measure", "series-spectrum": "measure", "evaluate": "measure",
+          "ablate-predictor": "measure",
           "generate": "generate", "student-edition": "course", "site": "course", "bench": "course", "lab": "course"}
 _ORDER = ("data", "train", "measure", "generate", "course")  # the order of `--help`'s verb list
 

@@ -1,4 +1,5 @@
-"""Measuring verbs: ``ablate-tokenizer`` and ``sweep-health`` (stage 1), ``evaluate`` and ``ablate-predictor`` (stage 2)."""
+"""Measuring verbs: ``ablate-tokenizer``, ``sweep-health`` and ``series-spectrum`` (stage 1), ``evaluate`` and
+``ablate-predictor`` (stage 2)."""
 from __future__ import annotations
 
 import json
@@ -49,6 +50,29 @@ def _sweep_health(args) -> int:
     return 0
 
 
+def _series_spectrum(args) -> int:
+    import torch
+
+    from ..spectrum import format_series_spectrum, series_spectrum
+    from ..stage1 import tokenizer_data, tokenizers_from_checkpoint
+
+    torch.set_num_threads(args.threads)
+    tok = tokenizers_from_checkpoint(args.tokenizer)
+    data = tokenizer_data(args.data)
+    parts = [p for p in args.parts if p in tok.parts]
+    spectra = [series_spectrum(tok, data.eval_motions, p) for p in parts]
+    if args.json:
+        print(json.dumps({"data": portable(args.data), "held_out": data.how, "tokenizer": portable(args.tokenizer),
+                          "parts": {s.part: {"frames_per_token": list(s.frames_per_token), "centroid_hz": s.centroids,
+                                             "median_hz": s.medians, "data_centroid_hz": s.data_centroid,
+                                             "data_median_hz": s.data_median, "frames": s.frames} for s in spectra}}))
+    else:
+        print(f"data: {args.data} ({data.how}); tokenizer {args.tokenizer}")
+        for s in spectra:
+            print(format_series_spectrum(s))
+    return 0
+
+
 def _evaluate(args) -> int:
     from pathlib import Path
 
@@ -83,10 +107,18 @@ def _ablate_predictor(args) -> int:
     from ..evaluate import format_table, test_clips
     from ..generation_ablation import baseline_rows, run_generation_ablation, summarize_ablation
 
+    held = None
+    if args.heldout_seed is not None:
+        from ..heldout import HELDOUT_MINUTES, heldout_set
+
+        held = heldout_set(args.heldout_seed, HELDOUT_MINUTES)  # made first (about 10 s) where it is not cached
     rows = run_generation_ablation(args.data, args.ablations, args.steps, args.seeds, args.gen_seeds, args.batch_size,
-                                   args.threads, args.tokenizer, args.sweep_dir, args.results, log=_log(args))
+                                   args.threads, args.tokenizer, args.sweep_dir, args.results, heldout=held,
+                                   save_dir=args.save_dir, log=_log(args))
     _, _, how = test_clips(args.data)
-    baselines = baseline_rows(args.data)  # ground truth, ridge from audio, training mean: seconds, no training
+    if held is not None:
+        how = f"every clip of the held-out corpus (generator seed {held.seed}, {len(held.clips)} clips, {held.seconds:.0f} s)"
+    baselines = baseline_rows(args.data, heldout=held)  # ground truth, ridge from audio, training mean: no training
     out = {"data": str(args.data), "held_out": how, "steps": args.steps, "seeds": args.seeds,
            "gen_seeds": args.gen_seeds, "batch_size": args.batch_size, "results": rows, "baselines": baselines,
            **summarize_ablation(rows, baselines)}
@@ -132,6 +164,18 @@ def register(sub) -> None:
     options.threads(p, default=1)
     p.set_defaults(func=_sweep_health)
 
+    p = sub.add_parser("series-spectrum", help="what each token series contributes in frequency (no annotations needed)",
+                       description="For each part and token series: the spectrum of what freezing that series changes "
+                                   "in the decoded motion of the folder's held-out clips, its centroid and median "
+                                   "frequency, next to the data's own (m3g_lite.spectrum; notebook 04).")
+    options.data(p)
+    p.add_argument("--tokenizer", default=str(CHECKPOINTS / "tokenizer_mgvqvae.pt"), type=V.input_file,
+                   help="tokenizer checkpoint (default: the shipped MGVQ-VAE)")
+    options.parts(p, default=("upper", "hands", "lower"))
+    options.threads(p, default=1)
+    options.json_flag(p)
+    p.set_defaults(func=_series_spectrum)
+
     p = sub.add_parser("evaluate", help="score a predictor checkpoint on a folder's test split (FGD, BC, ...)",
                        description="The paper's Table 1 in miniature: FGD, BC, Diversity, face MSE and LVD, "
                                    "mean ± std over seeds, next to baselines computed the same way.")
@@ -165,5 +209,10 @@ def register(sub) -> None:
     options.batch_size(p)
     options.threads(p, default=1)
     p.add_argument("--results", default=None, help="JSON-lines file to append finished runs to (resumable)")
+    p.add_argument("--heldout-seed", type=int, default=None, metavar="SEED",
+                   help="score on every clip of the corpus generator's held-out set at this seed (m3g_lite.heldout; "
+                        "1 is the course's) instead of the folder's test split")
+    p.add_argument("--save-dir", default=None,
+                   help="keep every trained model here and reuse it on a rerun (re-scoring without training)")
     options.json_flag(p)
     p.set_defaults(func=_ablate_predictor)

@@ -76,7 +76,9 @@ def _train_predictor(args) -> int:
     cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed, threads=args.threads,
                       device=args.device, save_every=args.save_every)
     t0 = time.perf_counter()
-    config = dataclasses.replace(ablation_config(args.ablation), coarse_input=args.coarse_input)
+    config = ablation_config(args.ablation)
+    if args.coarse_input is not None:  # given: it overrides the row's reading (the chosen-coarse rows read "chosen")
+        config = dataclasses.replace(config, coarse_input=args.coarse_input)
     model, res = train_predictor(data, tok, config, cfg, checkpoint=args.output,
                                  progress=None if not args.json else False)
     if args.ship:
@@ -149,8 +151,9 @@ def register(sub) -> None:
     options.output(p, "where to save the M3G checkpoint (.pt); an existing one is resumed")
     p.add_argument("--ablation", default="full", choices=[*ABLATIONS, *DEVIATIONS],
                    help="a Table 3 ablation or a named deviation (default: full)")
-    p.add_argument("--coarse-input", default="soft", choices=["soft", "chosen"],
-                   help="what each finer head sees of the coarser series (Eq. 16): its soft scores (default) or "
+    p.add_argument("--coarse-input", default=None, choices=["soft", "chosen"],
+                   help="what each finer head sees of the coarser series (Eq. 16): its soft scores (the default of "
+                        "every row but chosen-coarse*) or "
                         "the token chosen there (teacher-forced in training, sampled coarse to fine in generation)")
     options.ship(p)
     p.set_defaults(func=_train_predictor)
