@@ -29,7 +29,7 @@ from .paths import CHECKPOINTS, DATA_SAMPLES
 from .runtime import approx  # a number of the student's live-trained model: its last digits vary with the CPU
 
 __all__ = ["CASES", "OUTCOMES", "broken_clip", "clip_repaired", "own_speaker", "motion_codebook", "beats_the_floor",
-           "coarse_series_alive", "LITERAL_RECIPE", "ALIVE_PERPLEXITY", "LateAudio", "late_audio", "audio_realigned",
+           "coarse_series_alive", "LITERAL_RECIPE", "ALIVE_PERPLEXITY", "CHECK_STEPS", "LateAudio", "late_audio", "audio_realigned",
            "lively_temperature", "smooth_as_data"]
 
 _CORPUS = DATA_SAMPLES
@@ -284,39 +284,45 @@ def beats_the_floor(tok, quiet: bool = False):
 # trained only as a sum (Eq. 5). Every one of these differs from the shipped TokenizerConfig defaults.
 LITERAL_RECIPE = {"scaled": True, "scaled_init": "pytorch", "reset_dead_codes": False, "codebook_init": "random",
                   "drop_fine": 0.0}
-# The 8-frame series must carry at least one bit per token. Measured at 300 steps, seeds 0-4: the literal
-# recipe 1.08-1.17; compensated start + k-means + reset 2.10-7.62; the shipped defaults 2.31-5.50.
-ALIVE_PERPLEXITY = 2.0
+# Every series must be alive by both of the course's tests (notebook 04, section 3): it uses codes (perplexity at
+# least ALIVE_PERPLEXITY, 2 bits per token) and it carries information (freezing it raises the upper body's error
+# by at least 5 %: m3g_lite.robustness.ALIVE). Measured (scripts/exercise4_configs.py,
+# results/exercise4_configs.jsonl): at 300 steps no recipe has a coarse series that carries anything (freeze
+# x1.00-1.01 for the 4- and 8-frame series of every config and seed, the shipped one's included, while
+# perplexities reach 2-12, so a perplexity-only check passed dead series); at the shipped tokenizers' 1500 steps
+# they do. So the check trains as long as the shipped tokenizer does (about a minute at one thread).
+ALIVE_PERPLEXITY = 4.0
+CHECK_STEPS = 1500
 DEAD_LATENT = 0.01       # input dependence at or below this: the latent is the same for every clip
 
 
-def coarse_series_alive(make_config, steps: int = 300, seed: int = 0, quiet: bool = False):
-    """``make_config(part)`` -> a ``TokenizerConfig``: does the upper body's 8-frame series (G = 4) stay alive?
+def coarse_series_alive(make_config, steps: int = CHECK_STEPS, seed: int = 0, quiet: bool = False):
+    """``make_config(part)`` -> a ``TokenizerConfig``: does every series of the upper body (G = 4) stay alive?
 
-    Trains an upper-body :class:`~m3g_lite.tokenizer.PartTokenizers` built from
-    ``make_config("upper")`` for ``steps`` (at most 300) optimizer steps on the
-    course corpus (batch 32, 1 CPU thread, ``seed``: the same config gives the
-    same report on one machine), then encodes the held-out clips. Prints, per
-    token series, its perplexity, the codes it used and the input dependence of
-    its latents (:func:`m3g_lite.granularity.input_dependence`, over 64-frame
-    windows of those clips). Passes when the 8-frame series' perplexity is at
-    least ``ALIVE_PERPLEXITY`` (2: one bit per token; a collapsed series has
-    about 1.1). The hint on failure depends on what failed: latents that do not
-    depend on the input, or latents that do but land on a few codes. Takes
-    20-50 s (300 steps at 1 thread). Leaves the caller's torch RNG and thread
-    count as they were; ``make_config`` raising ``NotImplementedError`` (the
-    student edition's stub) propagates.
+    Trains an upper-body :class:`~m3g_lite.tokenizer.PartTokenizers` built from ``make_config("upper")`` for
+    ``steps`` (at most ``CHECK_STEPS``, the shipped tokenizers' 1500) optimizer steps on the course corpus
+    (batch 32, 1 CPU thread, ``seed``: the same config gives the same report on one machine), then measures
+    every token series on the held-out clips: its perplexity, the codes it used, the input dependence of its
+    latents (:func:`m3g_lite.granularity.input_dependence`, over 64-frame windows) and its freeze ratio (the
+    upper body's error with the series frozen to its most frequent token over the error with every token
+    real, :func:`m3g_lite.granularity.freeze_effect`). Passes when every series has perplexity at least
+    ``ALIVE_PERPLEXITY`` and freeze ratio at least :data:`m3g_lite.robustness.ALIVE`. The hint on failure
+    names what failed in the dead series: latents that do not depend on the input (the encoder), latents
+    that do but land on few codes (the codebook), or codes that are used but carry nothing (no reason for
+    the series to carry anything of its own). Takes about a minute at 1500 steps. Leaves the caller's torch
+    RNG and thread count as they were; ``make_config`` raising ``NotImplementedError`` (the student
+    edition's stub) propagates.
     """
-    import dataclasses
-
-    from .stage1 import tokenizer_data
-    from .granularity import part_input_dependence, series_usage
+    from .granularity import freeze_effect, part_input_dependence, series_usage
     from .motion import PART_DIMS
+    from .robustness import ALIVE
+    from .stage1 import tokenizer_data
     from .tokenizer import PartTokenizers, TokenizerConfig, part_config
     from .train import TrainConfig, train
 
-    if not 1 <= steps <= 300:
-        raise ValueError(f"outcomes.coarse_series_alive: steps must be 1..300 (the check trains on a CPU), got {steps}")
+    if not 1 <= steps <= CHECK_STEPS:
+        raise ValueError(f"outcomes.coarse_series_alive: steps must be 1..{CHECK_STEPS} (the check trains on a CPU), "
+                         f"got {steps}")
     name = "coarse_series_alive"
 
     def verdict(ok: bool, head: str, lines: list[str], hint: str = ""):
@@ -342,7 +348,7 @@ def coarse_series_alive(make_config, steps: int = 300, seed: int = 0, quiet: boo
                    + f": make_config('upper') must return the upper body's config ({PART_DIMS['upper']} channels); "
                    "build it from the `part` argument")
     elif cfg.granularities != 4:
-        problem = f"granularities={cfg.granularities}: the exercise is about the 8-frame series of G=4"
+        problem = f"granularities={cfg.granularities}: the exercise is about the four series of G=4"
     if problem is not None:
         return verdict(False, "not the upper body's G=4 config", [f"  x  {problem}"])
     literal = part_config("upper", **LITERAL_RECIPE)
@@ -367,6 +373,8 @@ def coarse_series_alive(make_config, steps: int = 300, seed: int = 0, quiet: boo
         L = min(64, min(len(f) for f in feats))
         wins = torch.stack([f[s:s + L] for f in feats for s in range(0, len(f) - L + 1, L)])  # (B, L, 437)
         dep = part_input_dependence(tok, "upper", wins)  # G values
+        report = freeze_effect(tok, data.eval_motions, ("upper",))
+        freeze = [report.row("upper", i).ratio for i in range(cfg.granularities)]
     except NotImplementedError:
         raise
     except Exception as e:  # noqa: BLE001 -- e.g. a config value the quantizer rejects
@@ -379,33 +387,48 @@ def coarse_series_alive(make_config, steps: int = 300, seed: int = 0, quiet: boo
     frames = sum(len(m) for m in data.eval_motions)
     lines.append(f"  trained {steps} steps (batch 32, seed {seed}); tokens of {len(data.eval_motions)} held-out clips "
                  f"({frames} frames), input dependence over {len(wins)} windows of {L} frames")
-    lines.append(f"     {'series':16s}{'perplexity':>11s}{'codes used':>14s}{'input dependence':>18s}")
-    for st, d in zip(stats, dep):
-        coarse = st.series == cfg.granularities - 1
-        mark = ("ok" if st.perplexity >= ALIVE_PERPLEXITY else "x ") if coarse else "  "
+    lines.append(f"     {'series':16s}{'perplexity':>11s}{'codes used':>14s}{'input dependence':>18s}{'freeze':>9s}")
+    dead = []
+    for st, d, f in zip(stats, dep, freeze):
+        ok = st.perplexity >= ALIVE_PERPLEXITY and f >= ALIVE
+        if not ok:
+            dead.append((st, d, f))
         label = f"{st.frames_per_token} frame{'s' if st.frames_per_token > 1 else ''}/token"
         dtxt = approx(d, ".3f" if d >= 0.01 else ".1e")  # nan fails both tests: printed as ≈nan
-        lines.append(f"  {mark} {label:16s}{approx(st.perplexity, '.2f'):>11s}"
-                     f"{approx(st.distinct, 'd') + f' of {K}':>14s}{dtxt:>18s}"
-                     + (f"   <- must reach {ALIVE_PERPLEXITY:g}" if coarse else ""))
-    last, d8 = stats[-1], dep[-1]
-    lines.append(f"  (input dependence: rms(f - mean f) / rms(mean f) of a series' latents f over the windows; "
-                 f"{DEAD_LATENT:g} or less: the same latent for every clip)")
-    if last.perplexity >= ALIVE_PERPLEXITY:
-        return verdict(True, f"the 8-frame series is alive (perplexity {approx(last.perplexity, '.2f')} >= "
-                             f"{ALIVE_PERPLEXITY:g})",
+        lines.append(f"  {'ok' if ok else 'x '} {label:16s}{approx(st.perplexity, '.2f'):>11s}"
+                     f"{approx(st.distinct, 'd') + f' of {K}':>14s}{dtxt:>18s}{'x' + approx(f, '.2f'):>9s}")
+    lines.append(f"  (alive: perplexity >= {ALIVE_PERPLEXITY:g} and freeze >= x{ALIVE:.2f}; input dependence: "
+                 f"rms(f - mean f) / rms(mean f) of a series' latents f over the windows, {DEAD_LATENT:g} or less: "
+                 "the same latent for every clip)")
+    if not dead:
+        return verdict(True, f"every series is alive (perplexity >= {ALIVE_PERPLEXITY:g}, freeze >= x{ALIVE:.2f})",
                        lines)
-    head = f"the 8-frame series has collapsed (perplexity {approx(last.perplexity, '.2f')} < {ALIVE_PERPLEXITY:g})"
-    if not d8 > DEAD_LATENT:  # (also nan: an all-zero latent)
-        hint = (f"the 8-frame latents barely depend on the input (input dependence {approx(d8, '.1e')}): every clip gets "
-                "about the same latent, so no codebook can tell clips apart (a codebook cure cannot fix this on "
-                "its own). Compare the finer series' input dependence above, and ask what sets the size of a "
-                "coarse encoder's output when training starts (m3g_lite/tcn.py's docstring, on Eq. 6)")
+    names = ", ".join(f"{st.frames_per_token}-frame" for st, _, _ in dead)
+    head = f"dead series: {names}"
+    flat = [st for st, d, _ in dead if not d > DEAD_LATENT]  # (also nan: an all-zero latent)
+    few = [st for st, d, _ in dead if d > DEAD_LATENT and st.perplexity < ALIVE_PERPLEXITY]
+    if flat:
+        n = flat[-1].frames_per_token
+        hint = (f"the {n}-frame latents barely depend on the input (input dependence "
+                f"{approx(dep[flat[-1].series], '.1e')}): every clip gets about the same latent, so no codebook can "
+                "tell clips apart (a codebook cure cannot fix this on its own). Compare the finer series' input "
+                "dependence above, and ask what sets the size of a coarse encoder's output when training starts "
+                "(m3g_lite/tcn.py's docstring, on Eq. 6)")
+    elif few:
+        st = few[-1]
+        hint = (f"the {st.frames_per_token}-frame latents do depend on the input (input dependence "
+                f"{approx(dep[st.series], '.3f')}), yet they land on {approx(st.distinct, 'd')} "
+                f"code{'s' if st.distinct > 1 else ''} (perplexity {approx(st.perplexity, '.2f')}): the encoder is not "
+                "the problem, the codebook is. Notebook 02, section 3 ('Codebook collapse, and three cures') shows "
+                "how codes die and what brings them back; which of those does your config use?")
     else:
-        hint = (f"the 8-frame latents do depend on the input (input dependence {approx(d8, '.3f')}), yet they land "
-                f"on {approx(last.distinct, 'd')} code{'s' if last.distinct > 1 else ''}: the encoder is not the problem, the "
-                "codebook is. Notebook 02, section 3 ('Codebook collapse, and three cures') shows how codes die "
-                "and what brings them back; which of those does your config use?")
+        st, _, f = dead[-1]
+        hint = (f"the {st.frames_per_token}-frame series uses its codes (perplexity {approx(st.perplexity, '.2f')}), "
+                f"yet freezing it changes the error by x{approx(f, '.2f')}: it carries no information of its own. "
+                "Eq. 5 only ever trains the sum of the decoders, and the finest series alone can reconstruct "
+                "everything. What would give a coarse series a reason to carry something (section 3, the repair's "
+                "third point)? And if your config keeps Eq. 6, the health table of section 5 says how its "
+                "compensated start fares over 1500 steps")
     return verdict(False, head, lines, hint)
 
 

@@ -107,8 +107,10 @@ class PredictorConfig:
     layers: int = 1                 # blocks per SAN / TCAT
     tcn_hidden: int = 32            # width inside the Eq. 12 TCNs (the tokenizer's is 40)
     n_res: int = 2                  # residual blocks per TCN, as the tokenizer's encoders
-    # Eq. 6 in the Eq. 12 TCNs, as in the tokenizer: "compensated" starts each scaled conv as its unscaled twin;
-    # "pytorch" is the literal reading, under which the coarse views start ~1e-3 input-dependent (m3g_lite.tcn).
+    # Eq. 6 in the Eq. 12 TCNs. Unlike the shipped tokenizer, which leaves Eq. 6 out (scaled=False, the paper's
+    # "Unscaled" row, notebook 04), the predictor keeps the paper's division, started "compensated" (each scaled
+    # conv starts as its unscaled twin); "pytorch" is the literal reading, under which the coarse views start
+    # ~1e-3 input-dependent (m3g_lite.tcn). Eq. 6 against the unscaled conv is not measured for the predictor.
     tcn_init: str = "compensated"
     dropout: float = 0.0            # off: on this CPU dropout (bernoulli) cost a quarter of a training step
     # Eq. 16's up(q_{i+1}): the paper leaves open what of the coarser prediction the finer head sees.

@@ -17,6 +17,12 @@ series also shifts the mean pose, a 0 Hz offset that is not motion); the Rot6D c
 (rotations, one unit; the lower body's translation and contacts are left out); the data's own
 spectrum (each clip's Rot6D) printed beside as the reference.
 
+The hypothesis tested with power (issue 31), fixed before its runs (``scripts/spectrum_seeds.py``): per part
+and seed, the slope of log(centroid) on log2(frames per token) over the G series (least squares); H0: the
+mean slope over seeds is 0; the test: Student's one-sample t-test of the seeds' slopes, two-sided, at 5 %
+(:func:`centroid_slope_test`). A negative mean slope that the test finds means coarser series carry
+slower motion; anything else, that the data do not show it.
+
 Shapes: T frames, C channels, F frequencies, G series.
 """
 from __future__ import annotations
@@ -29,7 +35,8 @@ import torch
 from .granularity import freeze_series
 from .tokenizer import PartTokenizers
 
-__all__ = ["SEGMENT", "SeriesSpectrum", "series_spectrum", "median_frequency", "centroid", "format_series_spectrum"]
+__all__ = ["SEGMENT", "SeriesSpectrum", "series_spectrum", "median_frequency", "centroid", "format_series_spectrum",
+           "centroid_slope", "SlopeTest", "centroid_slope_test"]
 
 SEGMENT = 256  # Welch segment, frames (m3g_lite's choice: 8.5 s at 30 fps, 0.12 Hz resolution)
 
@@ -131,3 +138,37 @@ def format_series_spectrum(s: SeriesSpectrum) -> str:
         label = f"{n} frame{'s' if n > 1 else ''}/token"
         lines.append(f"  {label:>14}  {c:6.2f} Hz  {med:5.2f} Hz  {p.sum() / total:6.1%}")
     return "\n".join(lines)
+
+
+def centroid_slope(centroids, frames_per_token) -> float:
+    """The least-squares slope of log(centroid) on log2(frames per token): how the centroid changes per
+    doubling of the token's length, as a log ratio (negative: coarser series, slower motion)."""
+    x = np.log2(np.asarray(frames_per_token, np.float64))
+    y = np.log(np.asarray(centroids, np.float64))
+    if len(x) < 2 or not np.all(np.isfinite(y)):
+        return float("nan")
+    return float(np.polyfit(x, y, 1)[0])
+
+
+class SlopeTest(NamedTuple):
+    part: str
+    slopes: list[float]   # one per seed
+    mean: float
+    std: float            # sample std (ddof 1)
+    p: float | None       # two-sided one-sample t-test of the slopes against 0; None with fewer than 2 seeds
+    falls_per_seed: int   # seeds whose slope is negative
+
+
+def centroid_slope_test(rows, part: str) -> SlopeTest:
+    """The prespecified test (module docstring) on rows with "part", "centroid_hz" and "frames_per_token"
+    (``results/spectrum_seeds.jsonl``), one row per seed."""
+    from scipy import stats
+
+    slopes = [centroid_slope(r["centroid_hz"], r["frames_per_token"]) for r in rows if r["part"] == part]
+    if not slopes:
+        raise ValueError(f"centroid_slope_test: no rows of part {part!r}")
+    a = np.asarray(slopes)
+    p = float(stats.ttest_1samp(a, 0.0).pvalue) if len(a) >= 2 and a.std() > 0 else None
+    return SlopeTest(part, slopes, float(a.mean()), float(a.std(ddof=1)) if len(a) > 1 else 0.0, p,
+                     int((a < 0).sum()))
+

@@ -271,7 +271,7 @@ def literal_recipe(part, **changes):  # Eq. 6 on PyTorch's weights, random codeb
 
 @pytest.mark.slow  # trains a tokenizer: 7-13 s
 def test_coarse_series_alive_fails_the_literal_recipe_and_blames_the_latents(capsys):
-    # 150 steps, half the default and half the time: the 8-frame latents are already as dead as at 300 (~1e-4)
+    # 150 steps, a tenth of the default: the 8-frame latents are already as dead as at 1500 (~1e-4)
     state, threads = torch.get_rng_state(), torch.get_num_threads()
     torch.set_num_threads(2)
     try:
@@ -281,7 +281,8 @@ def test_coarse_series_alive_fails_the_literal_recipe_and_blames_the_latents(cap
         torch.set_num_threads(threads)
     assert torch.equal(state, torch.get_rng_state()), "the check must leave the caller's torch RNG alone"
     text = capsys.readouterr().out
-    assert not result and text.startswith("FAILED outcomes.coarse_series_alive: the 8-frame series has collapsed")
+    assert not result and text.startswith("FAILED outcomes.coarse_series_alive: dead series:")
+    assert "8-frame" in text.splitlines()[0]
     assert "changed from the literal recipe: nothing" in text
     assert "x  8 frames/token" in text and "hint: the 8-frame latents barely depend on the input" in text
     assert "the codebook is" not in text
@@ -295,26 +296,40 @@ def test_coarse_series_alive_blames_the_codebook_when_the_latents_are_alive(caps
     assert not outcomes.coarse_series_alive(compensated_only, steps=150)
     text = capsys.readouterr().out
     assert "changed from the literal recipe: scaled_init='compensated'" in text
-    assert "hint: the 8-frame latents do depend on the input" in text and "the codebook is" in text
+    assert "latents do depend on the input" in text and "the codebook is" in text
     assert "Notebook 02, section 3" in text
 
 
-@pytest.mark.slow  # trains a tokenizer: 7-13 s
-def test_coarse_series_alive_passes_a_repaired_recipe(capsys):
-    def repaired(part):  # Eq. 6 kept, but started as the unscaled convs; k-means codebook, dead-code reset
-        return literal_recipe(part, scaled_init="compensated", reset_dead_codes=True, codebook_init="kmeans")
+@pytest.mark.slow  # trains a tokenizer: 13-20 s
+def test_coarse_series_alive_fails_series_that_use_codes_but_carry_nothing(capsys):
+    """The half-way answer a perplexity-only check passed: Eq. 6 dropped and the codebook cured, at 300 steps
+    the 4- and 8-frame series use 5-17 codes' worth yet freezing them changes nothing (x1.00-1.04)."""
+    def cured(part):
+        return literal_recipe(part, scaled=False, reset_dead_codes=True, codebook_init="kmeans")
 
-    result = outcomes.coarse_series_alive(repaired)  # the check's own 300 steps: at 150 it is barely alive (2.4)
+    assert not outcomes.coarse_series_alive(cured, steps=300)
     text = capsys.readouterr().out
-    assert result and text.startswith("PASSED outcomes.coarse_series_alive: the 8-frame series is alive")
-    assert "ok 8 frames/token" in text and "hint:" not in text
-    assert result.lines[1].endswith("scaled_init='compensated', reset_dead_codes=True, codebook_init='kmeans'")
+    head = text.splitlines()[0]
+    assert head.startswith("FAILED outcomes.coarse_series_alive: dead series:") and "8-frame" in head
+    assert "carries no information of its own" in text and "the codebook is" not in text
+
+
+@pytest.mark.slow  # trains a tokenizer for the check's 1500 steps: about a minute
+def test_coarse_series_alive_passes_a_repaired_recipe(capsys):
+    def repaired(part):  # Eq. 6 dropped, k-means codebook, dead-code reset: alive in 5 of 5 seeds at 1500 steps
+        return literal_recipe(part, scaled=False, reset_dead_codes=True, codebook_init="kmeans")
+
+    result = outcomes.coarse_series_alive(repaired)
+    text = capsys.readouterr().out
+    assert result and text.startswith("PASSED outcomes.coarse_series_alive: every series is alive")
+    assert text.count("  ok ") == 4 and "hint:" not in text
+    assert result.lines[1].endswith("scaled=False, reset_dead_codes=True, codebook_init='kmeans'")
 
 
 @pytest.mark.parametrize("make,why", [
     (lambda part: part_config("hands"), "in_dim=180 is the hands part's width"),
     (lambda part: part_config(part, granularities=2),
-     "granularities=2: the exercise is about the 8-frame series of G=4"),
+     "granularities=2: the exercise is about the four series of G=4"),
     (lambda part: None, "returned None"),
     (lambda part: {"granularities": 4}, "returned a dict, expected a TokenizerConfig"),
     (lambda part: TokenizerConfig(granularities=4, codebook_size=1 / 0), "raised ZeroDivisionError"),
@@ -332,5 +347,5 @@ def test_coarse_series_alive_does_not_swallow_a_stub():
 
     with pytest.raises(NotImplementedError):
         outcomes.coarse_series_alive(make_config)
-    with pytest.raises(ValueError, match="steps must be 1..300"):
-        outcomes.coarse_series_alive(literal_recipe, steps=1000)
+    with pytest.raises(ValueError, match="steps must be 1..1500"):
+        outcomes.coarse_series_alive(literal_recipe, steps=2000)

@@ -54,3 +54,20 @@ def test_the_command_works_on_a_folder_without_annotations_or_split(capsys):
     out = json.loads(capsys.readouterr().out)
     row = out["parts"]["upper"]
     assert row["frames_per_token"] == [1, 2, 4, 8] and len(row["centroid_hz"]) == 4 and row["frames"] > 0
+
+
+def test_the_centroid_slope_and_its_test():
+    from m3g_lite.spectrum import centroid_slope, centroid_slope_test
+
+    sizes = [1, 2, 4, 8]
+    assert centroid_slope([8.0, 4.0, 2.0, 1.0], sizes) == pytest.approx(-np.log(2))  # halves per doubling
+    assert centroid_slope([1.0, 1.0, 1.0, 1.0], sizes) == pytest.approx(0.0)
+    rows = [{"part": "upper", "frames_per_token": sizes, "centroid_hz": [1.0 * f, 0.8 * f, 0.6 * f, (0.4 + d) * f]}
+            for f, d in ((1.0, 0.0), (1.1, 0.05), (0.9, 0.1), (1.2, 0.02), (1.05, 0.07))]  # a fall in every seed
+    t = centroid_slope_test(rows, "upper")
+    assert t.falls_per_seed == 5 and t.mean < 0 and len(t.slopes) == 5 and t.p < 0.05
+    noisy = [{"part": "upper", "frames_per_token": sizes, "centroid_hz": c}
+             for c in ([1, 0.9, 0.8, 0.7], [0.7, 0.8, 0.9, 1.0], [1, 1.1, 0.9, 1.0])]
+    assert centroid_slope_test(noisy, "upper").p > 0.05  # falls in one seed, rises in another: not shown
+    with pytest.raises(ValueError, match="no rows"):
+        centroid_slope_test(rows, "hands")

@@ -310,6 +310,14 @@ for name, dep in fresh.items():
 # straight-through gradient that reaches it has been divided by the decoder's kernel sizes on its
 # way back. Commitment (weight 1) then holds it there.
 #
+# That explains how the literal recipe's coarse series *starts*; it is not the whole story of why it
+# ends dead. The health table of section 5 ("Is it the recipe or the seed?") shows the literal start
+# trained *with* the codebook cures and the dropout (`eq6-literal`) keeping nearly all its series
+# alive, and the compensated start, which begins exactly as the unscaled network, losing the upper
+# body's 4- and 8-frame series in every seed. So the start alone neither kills a series nor saves it;
+# the codebook cures and the dropout below matter at least as much, and what kills the compensated
+# start's coarse series is a question section 6's rows leave open.
+#
 # **The repair.** (1) *Eq. 6's start.* The compensated initialisation multiplies each scaled conv's
 # starting weights by its kernel size (`TokenizerConfig(scaled=True, scaled_init="compensated")`,
 # the variant `eq6-compensated` in the tables; `scaled_init="pytorch"` keeps the literal reading, the
@@ -326,8 +334,12 @@ for name, dep in fresh.items():
 # 1-frame series alone has enough capacity to reconstruct everything: left to itself, training lets
 # the coarse series carry almost nothing. The shipped recipe decodes half of the training windows
 # from the coarse series only, down to a random cut-off (`drop_fine=0.5`, m3g_lite's addition, like
-# quantizer dropout in residual VQ; the variant `plain-sum` turns it off). Exercise 4 asks you to
-# find out which of these the coarse series needs.
+# quantizer dropout in residual VQ; the variant `plain-sum` turns it off). Which part needs which is
+# measured, not assumed: without the dropout the hands' coarse series carry nothing in every seed of
+# the sweep (section 5's health table), while an upper body trained alone keeps all four alive
+# without it. Exercise 4 asks you to find out which of these changes the upper body's coarse series
+# need; its check trains 1500 steps, like the shipped tokenizer, and asks every series to pass both
+# tests.
 
 # %% [markdown]
 # ## 4. Token timelines under the gestures
@@ -413,6 +425,50 @@ for p, (short, long_) in (("upper", ("beat", "phrase")), ("hands", ("word", "phr
 # so nothing asks a coarse series to own a long gesture; the shipped recipe's coarse-to-fine dropout
 # asks the coarse series to reconstruct alone in half of the training windows, and the sweep's
 # `plain-sum` rows (section 6) measure what that changes.
+
+# %% [markdown]
+# ### The same question in frequency, without annotations
+#
+# The gesture levels answer only where a corpus has labels (BEAT2 has none), and a frame inside two
+# gestures counts for both. The decoder can answer on any clip: freeze series i, and the difference
+# between the motion decoded from the real tokens and from the frozen ones is what series i
+# contributes. Its power spectrum over time (`m3g_lite.spectrum.series_spectrum`: Welch's method over
+# 8.5 s segments, the part's Rot6D channels, each segment's mean removed, since freezing also shifts
+# the mean pose) says at which frequencies that contribution lives, and its **spectral centroid**
+# (the power-weighted mean frequency) is one number per series. If coarse series carry slow motion,
+# the centroid falls as the token covers more frames. The data's own spectrum is the reference.
+
+# %%
+from m3g_lite.spectrum import format_series_spectrum, series_spectrum
+
+spectra = {p: series_spectrum(mg_tok, data.eval_motions, p) for p in ("upper", "hands", "lower")}
+for p, sp in spectra.items():
+    print(format_series_spectrum(sp))
+fig, axes = plt.subplots(1, 3, figsize=(10, 2.8), sharey=True)
+for ax, (p, sp) in zip(axes, spectra.items()):
+    keep = (sp.freqs > 0) & (sp.freqs <= 6)
+    for n, pw in zip(sp.frames_per_token, sp.power):
+        ax.semilogy(sp.freqs[keep], pw[keep] / pw.sum(), label=f"{n}-frame series")
+    ax.semilogy(sp.freqs[keep], sp.data_power[keep] / sp.data_power.sum(), "k--", lw=1, label="the data")
+    ax.set(title=p, xlabel="Hz")
+axes[0].set_ylabel("share of power per bin")
+axes[0].legend(fontsize=7)
+fig.tight_layout()
+plt.show()
+for p, sp in spectra.items():
+    c = sp.centroids
+    falls = all(a > b for a, b in zip(c, c[1:]))
+    print(f"{p:5s} centroid by token size 1, 2, 4, 8: " + ", ".join(f"{v:.2f}" for v in c)
+          + f" Hz; falls at every step: {falls}; finest above coarsest: {c[0] > c[-1]}")
+
+# %% [markdown]
+# *Takeaway:* in frequency the paper's picture shows up more clearly than in the gesture levels, but
+# not as a clean ladder. In every part the 1-frame series' contribution has the flattest spectrum,
+# close to the data's own, with the most power above 2 Hz, and the coarse series' spectra fall off
+# faster. The lower body's centroids fall at every step of the token size; the upper body's 4- and
+# 8-frame series and the hands' 1- and 2-frame series swap places (the printed lines). This is one
+# tokenizer, one seed and four test clips; whether the fall with token size holds beyond this seed
+# is a test over seeds, not a reading of one figure.
 
 # %% [markdown]
 # ### Is it the recipe or the seed?
@@ -553,7 +609,8 @@ print(f"hands JRMSE (x1e-2), hands-only tokenizers, seed 0; {KMEANS_NAME}: {appr
       "(fitted here: ≈ marks digits that move with the CPU)")
 for setting in dict.fromkeys(r["setting"] for r in cap):
     got = {r["variant"]: r for r in cap if r["setting"] == setting}
-    cells = "  ".join(f"{v} {got[v]['jrmse'] / 1e-2:.3f}" if v in got else f"{v} -" for v in ("vqvae", "mgvqvae"))
+    cells = "  ".join(f"{v} {got[v]['jrmse'] / 1e-2:.3f} ({got[v]['seconds']:.0f} s)" if v in got else f"{v} -"
+                      for v in ("vqvae", "mgvqvae"))  # seconds: the run's wall-clock, one core, as the file stored it
     first = next(iter(got.values()))
     print(f"  {setting:9s} (width {first['hidden']}, {first['steps']} steps): {cells}")
 
@@ -589,8 +646,11 @@ else:
 # in every seed, significant by both tests, with a large effect. At the sweep's 1500 steps the two do
 # not separate on the hands (the table above). So the hands column of Table 4 in miniature measures a
 # budget that is too small for the hands, the part with the most channels (180 of them), and not an
-# absence of benefit from the granularities. We did not rerun the whole sweep at 3000 steps: that
-# would cost twice its hours.
+# absence of benefit from the granularities at equal steps. At equal compute it is another matter:
+# each run's seconds (in brackets above, one seed) put an MGVQ-VAE run at about twice a VQ-VAE run,
+# and the VQ-VAE given twice the steps, about the MGVQ-VAE's time at the shipped steps, reconstructs
+# the hands better than that MGVQ-VAE. We did not rerun the whole sweep at 3000 steps: that would
+# cost twice its hours.
 
 # %% [markdown]
 # ### How smooth is a reconstruction?
@@ -677,7 +737,11 @@ print(f"ground truth bandwidth: {gt_bw:.1f} Hz (95 % of the velocity's power bel
 #   learning. Hands-only runs at twice the steps lower both (and bring both below the k-means floor).
 #   Over 5 paired seeds, the MGVQ-VAE is then lower in every seed, significant by Welch's and by the
 #   paired test. Twice the width helps both a little without separating them (one seed only). So the
-#   claim holds for the hands too, given the budget they need.
+#   claim holds for the hands at equal *steps*, once both have enough of them. Not at equal compute:
+#   an MGVQ-VAE run costs about twice a VQ-VAE run here (G encoders and decoders; the run times
+#   printed with the hands' rows), and the VQ-VAE at twice the steps is below the MGVQ-VAE at the
+#   shipped steps (0.145 against 0.153, one seed). The twice-the-steps budget was also chosen
+#   after one-seed runs, so the p-value it earned is not a prespecified test.
 # - **Eq. 6** (both readings, 3 seeds each, against the shipped recipe, which is the paper's
 #   "Unscaled" row): the paper finds the division helps; here it hurts. With either start the error
 #   is higher on every column: significantly on face, upper body and hands with the compensated
@@ -706,8 +770,9 @@ print(f"ground truth bandwidth: {gt_bw:.1f} Hz (95 % of the velocity's power bel
 #   the dropout nothing to drop, so its numbers equal the VQ-VAE's seed for seed.
 # - **Floors:** both tokenizers are far below the trivial floors in every column, so every column
 #   can rank them; a k-means codebook of single frames is still lower than both on the face, hands
-#   and lower body, and only the MGVQ-VAE's upper body beats it (the floor-check row flags the hands
-#   and the lower body, where no variant at all gets below it).
+#   and lower body. Only on the upper body do the tokenizers beat it, both of them: the VQ-VAE by a
+#   little (0.127 against 0.131), the MGVQ-VAE clearly (0.109). The floor-check row flags the hands
+#   and the lower body, where no variant at all gets below it.
 
 # %% [markdown]
 # ## 7. One small configuration, live
@@ -794,9 +859,10 @@ explorer
 #    the last frame): the predictor's "mean view" (Eq. 11).
 # 3. **Predict · How many codes does a dead series use?** In section 3, before the literal reading's
 #    measurements.
-# 4. **Investigate · Repair the collapse.** Start from the literal recipe and bring the upper body's
-#    8-frame series' perplexity to 2 or more within 300 steps. Which of the changes of section 3 does
-#    the coarse series need, and why (look at the input dependence the check prints)?
+# 4. **Investigate · Repair the collapse.** Start from the literal recipe and bring every series of
+#    the upper body back to life within the shipped 1500 steps: perplexity 4 or more and a freeze
+#    ratio of x1.05 or more. Which of the changes of section 3 does the coarse series need, and why
+#    (look at the input dependence and the freeze ratio the check prints)?
 #
 # **Questions to discuss** (the instructor's guide has answers)
 #
@@ -881,14 +947,16 @@ checks.mean_pool(pool)
 # **Exercise 4 · Investigate · Repair the collapse.** Section 3 showed the literal
 # recipe's 8-frame series dead. Write `make_config(part)`: start from the literal recipe (its five
 # settings, in the docstring, each differ from the shipped defaults) and change only what you think
-# brings the upper body's 8-frame series back. The check trains the upper body with your config for
-# 300 steps on the corpus (20-60 s on a laptop CPU), then prints, for each series of the held-out
-# clips, its perplexity, the codes it used and the input dependence of its latents (section 3: 0.01
-# or less is a position code). It passes when the 8-frame series' perplexity reaches 2, one bit per
-# token (a dead series has about 1.1). Run it once on the literal recipe unchanged and read the last
-# column before changing anything: does the encoder fail, or the codebook? Then change one thing at
-# a time. (`outcomes.coarse_series_alive(make_config, seed=1)` retrains from another start: a change
-# that revives the series only sometimes is not a repair.)
+# brings the upper body's series back. The check trains the upper body with your config for 1500
+# steps on the corpus, as long as the shipped tokenizer trains (about a minute on a laptop CPU), then
+# prints, for each series of the held-out clips, its perplexity, the codes it used, the input
+# dependence of its latents (section 3: 0.01 or less is a position code) and its freeze ratio. It
+# passes when **every** series is alive by both of section 3's tests: perplexity 4 or more, and
+# freezing it raises the error by at least 5 % (x1.05). A series can use many codes and still carry
+# nothing: that is what the freeze ratio sees. Run it once on the literal recipe unchanged and read
+# the columns before changing anything: does the encoder fail, the codebook, or neither? Then change
+# one thing at a time. (`outcomes.coarse_series_alive(make_config, seed=1)` retrains from another
+# start: a change that revives the series only sometimes is not a repair.)
 
 # %%
 from m3g_lite import outcomes
@@ -901,12 +969,15 @@ def make_config(part):
     The literal recipe: part_config(part, scaled=True, scaled_init="pytorch", reset_dead_codes=False,
     codebook_init="random", drop_fine=0.0).
     """
-    # Measured at 300 steps: the literal recipe's 8-frame latent barely depends on the input (~1e-4; Eq. 6
-    # on PyTorch's weights starts encoder 3's output about 4^3 times too small), and a random codebook
-    # without reset leaves even live latents on 1-3 codes. The compensated start alone, or the codebook
-    # cures alone, fail the check; together they pass. Eq. 6 and the plain sum (Eq. 5) stay.
-    return part_config(part, scaled=True, scaled_init="compensated", reset_dead_codes=True,
-                       codebook_init="kmeans", drop_fine=0.0)
+    # Measured over seeds 0-4 at the check's 1500 steps (scripts/exercise4_configs.py,
+    # results/exercise4_configs.jsonl): the literal recipe's 8-frame latent barely depends on the input
+    # (~1e-4: Eq. 6 on PyTorch's weights starts encoder 3's output about 4^3 times too small); with the
+    # codebook cures alone its 8-frame series stays on about one code in 5 of 5 seeds; with Eq. 6's
+    # compensated start and the cures every series is alive in 3 of 5; with the shipped defaults'
+    # coarse-to-fine dropout added to that, upper-body-only training, 3 of 5. Dropping Eq. 6 (the
+    # paper's "Unscaled" row) and curing the codebook keeps every series alive in 5 of 5 seeds (the
+    # 8-frame freeze ratio x1.08-x1.44); the plain sum (Eq. 5) stays.
+    return part_config(part, scaled=False, reset_dead_codes=True, codebook_init="kmeans", drop_fine=0.0)
 # END SOLUTION
 
 outcomes.coarse_series_alive(make_config)
