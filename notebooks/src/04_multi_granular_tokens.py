@@ -471,6 +471,45 @@ for p, sp in spectra.items():
 # is a test over seeds, not a reading of one figure.
 
 # %% [markdown]
+# **The test over seeds, stated before its runs.** One prespecified statistic decides it
+# (`m3g_lite.spectrum`'s docstring): per part and seed, the slope of log(centroid) on log2(frames
+# per token) over the four series; the hypothesis "coarser series carry slower motion" predicts a
+# negative slope; the test is Student's one-sample t-test of the seeds' slopes against 0, two-sided,
+# at 5 %. `scripts/spectrum_seeds.py` trains the shipped recipe part by part (upper body, hands) at
+# seeds 0-4 and writes each run's centroids to `results/spectrum_seeds.jsonl`; the cell prints the
+# verdict the numbers give.
+
+# %%
+from m3g_lite.spectrum import centroid_slope_test
+
+spec_path = RESULTS / "spectrum_seeds.jsonl"
+spec_rows = [json.loads(line) for line in spec_path.read_text().splitlines() if line.strip()] if spec_path.exists() else []
+for p in ("upper", "hands"):
+    rows_p = sorted((r for r in spec_rows if r["part"] == p), key=lambda r: r["seed"])
+    if len(rows_p) < 2:
+        print(f"{p:5s}: {len(rows_p)} seed(s) run; the test needs at least 2 (python scripts/spectrum_seeds.py)")
+        continue
+    t = centroid_slope_test(rows_p, p)
+    for r, sl in zip(rows_p, t.slopes):
+        print(f"{p:5s} seed {r['seed']}: centroids " + ", ".join(f"{c:.2f}" for c in r["centroid_hz"])
+              + f" Hz, slope {sl:+.3f}")
+    shown = t.p is not None and t.p < 0.05 and t.mean < 0
+    print(f"{p:5s}: mean slope {t.mean:+.3f} ± {t.std:.3f} over {len(t.slopes)} seeds, negative in "
+          f"{t.falls_per_seed}; t-test p = {t.p:.2g} -> "
+          + ("coarser series carry slower motion (shown)" if shown else "not shown at 5 %"))
+
+# %% [markdown]
+# *Takeaway:* over five seeds the test decides what one figure could not: for both parts the slope
+# is negative in every seed and its mean differs from 0 at 5 % (the printed lines). The centroid of
+# what a series contributes falls by roughly a fifth each time its tokens double in length (a slope
+# of -0.2 is a factor exp(-0.2), about 0.82, per doubling). So on this corpus the paper's picture
+# holds in frequency, as a gradient: coarse series carry slower motion than fine ones. It does not
+# show up as a division of the annotated gesture levels (the carry table above): the levels overlap,
+# and a phrase gesture has fast parts too. These tokenizers were trained one part at a time, with
+# the shipped recipe; the shipped bundle trains the four parts together, and its own figure above
+# reads the same way.
+
+# %% [markdown]
 # ### Is it the recipe or the seed?
 #
 # Everything above measures **one** trained tokenizer, and one training run is one seed. A series
@@ -973,10 +1012,10 @@ def make_config(part):
     # results/exercise4_configs.jsonl): the literal recipe's 8-frame latent barely depends on the input
     # (~1e-4: Eq. 6 on PyTorch's weights starts encoder 3's output about 4^3 times too small); with the
     # codebook cures alone its 8-frame series stays on about one code in 5 of 5 seeds; with Eq. 6's
-    # compensated start and the cures every series is alive in 3 of 5; with the shipped defaults'
-    # coarse-to-fine dropout added to that, upper-body-only training, 3 of 5. Dropping Eq. 6 (the
-    # paper's "Unscaled" row) and curing the codebook keeps every series alive in 5 of 5 seeds (the
-    # 8-frame freeze ratio x1.08-x1.44); the plain sum (Eq. 5) stays.
+    # compensated start and the cures every series is alive in 3 of 5, and with coarse-to-fine dropout
+    # added to those in 0 of 5; the shipped defaults (Eq. 6 dropped, cures, dropout), trained upper body
+    # alone, 3 of 5. Dropping Eq. 6 (the paper's "Unscaled" row) and curing the codebook keeps every
+    # series alive in 5 of 5 seeds (the 8-frame freeze ratio x1.08-x1.44); the plain sum (Eq. 5) stays.
     return part_config(part, scaled=False, reset_dead_codes=True, codebook_init="kmeans", drop_fine=0.0)
 # END SOLUTION
 
