@@ -285,7 +285,8 @@ predict.reveal("face_acc", my_prediction, measured=round(100 * acc["own"]["face"
 # seeds, face MSE, FGD and Sync gap. The run takes about an hour of one core, so the notebook loads
 # `results/predictor_learning_curves.jsonl`. Two ways to line the models up: at equal steps (top) and
 # at equal training wall-clock (bottom; G=1 has one series to predict per part, so its steps are
-# cheaper). Face MSE is drawn only for the points decoded with the expected codes of section 5a.
+# cheaper). Face MSE is drawn only for the points decoded with the expected codes of section 5a,
+# without its channel gains (fitted once a training has ended, they are not part of a curve).
 
 # %%
 from m3g_lite.learning_curves import best_step, load_curves, plot_curves
@@ -477,9 +478,17 @@ show_animation([clip.motion.slice(0, 240), gen.motion.slice(0, 240)], labels=["g
 #   does not say how tokens become motion at inference; this is m3g_lite's choice for the face
 #   (`m3g_lite.generate.FACE_READOUT`), the body keeps its chosen tokens (a mean pose would be a statue).
 #   The price: the face loses its sampled variation (blinks, idle drift) in exchange for a lower error.
+# - *And per channel gains* (`m3g_lite.face_readout`, also m3g_lite's choice): one face token codes
+#   the mouth and the brows together, so the expected code that gets the mouth right still carries
+#   some brow and blink from the training windows that shared it. Each channel of the read-out is
+#   shrunk towards the training face by a gain in [0, 1], the least-squares slope of the truth on the
+#   prediction over the training windows (`fit_face_readout`, run by `train_predictor` after training
+#   and stored in the checkpoint). A channel the prediction follows keeps gain 1; one it does not
+#   follow goes to its mean. It changes no token and no body column.
 
 # %%
 from m3g_lite.evaluate import generate_for
+from m3g_lite.face_readout import channel_errors, without_gains
 from m3g_lite.floors import ridge_from_audio, training_mean
 from m3g_lite.metrics import face_mse
 from m3g_lite.text import WordVectors
@@ -491,7 +500,8 @@ mean_face = training_mean([c.motion for c in data.train.clips])
 faces = {"training-mean face (floor)": [mean_face(c.motion) for c in test],
          "ridge from audio": [ridge(c) for c in test],
          "M3G, the face's tokens decoded": [generate_for(m3g, c, vocab, 0, face_readout="tokens") for c in test],
-         "M3G, expected codes (default)": [generate_for(m3g, c, vocab, 0) for c in test]}
+         "M3G, expected codes": [generate_for(without_gains(m3g), c, vocab, 0) for c in test],
+         "M3G, + channel gains (default)": [generate_for(m3g, c, vocab, 0) for c in test]}
 gt_expr = np.concatenate([c.motion.expressions for c in test])  # (T, 100)
 
 
@@ -509,8 +519,9 @@ for name, motions in faces.items():
                                    weights=[len(c) for c in test]) / 1e-3
     print(f"{name:32s} {face_scores[name]:9.3f} {channel_err(motions, [0]):11.2f} {channel_err(motions, [8, 9, 10, 11]):14.2f}")
 floor_face = face_scores["training-mean face (floor)"]
-print(f"expected codes: x{face_scores['M3G, expected codes (default)'] / floor_face:.2f} of the floor, "
-      f"below the ridge: {face_scores['M3G, expected codes (default)'] < face_scores['ridge from audio']}")
+for name in ("M3G, expected codes", "M3G, + channel gains (default)"):
+    print(f"{name}: x{face_scores[name] / floor_face:.2f} of the floor, "
+          f"below the ridge: {face_scores[name] < face_scores['ridge from audio']}")
 
 # %% [markdown]
 # *Takeaway:* read the columns separately. With its tokens decoded, M3G follows the mouth better than
@@ -519,8 +530,41 @@ print(f"expected codes: x{face_scores['M3G, expected codes (default)'] / floor_f
 # the idle channels, so the face's error falls below the floor's and the ridge's. The ridge row is the
 # check that matters: a linear model of the same audio, 27 numbers per output channel, is the bar a
 # 1.6 M-parameter predictor must clear on the stream the speech determines. The expected codes clear
-# it on face MSE, by 3 % (3.686 against 3.795). On the mouth alone the ridge is still closer (7.28
-# against 9.39).
+# it on face MSE. On the mouth alone the ridge is still closer. The channel gains lower the face MSE
+# once more; the table below says where.
+#
+# The corpus gives the first twelve expression coefficients roles (`m3g_lite/corpus/face.py`): 0-2
+# and 5 follow the phones and the loudness, 3-4 the brows, 6 the blinks, 7 the smile, 8-11 a slow
+# idle drift. Per channel, over the same test frames (x1e-3; `channel_errors`):
+
+# %%
+rows = {"floor": faces["training-mean face (floor)"], "ridge": faces["ridge from audio"],
+        "expected": faces["M3G, expected codes"], "+ gains": faces["M3G, + channel gains (default)"]}
+ce = channel_errors([c.motion for c in test], rows)
+roles = ["mouth open", "lip round", "lip spread", "brows up", "brows frown", "lips press", "blink", "smile",
+         "idle", "idle", "idle", "idle"]
+print(f"{'channel':>22s} " + " ".join(f"{r:>9s}" for r in rows) + "   gain")
+gains = m3g.face_gain[6:18].tolist()  # the model-side face: jaw Rot6D (6), then the 100 expressions
+for i, role in enumerate(roles):
+    j = 3 + i  # metric side: jaw axis-angle (3), then the expressions
+    print(f"{f'expr {i} ({role})':>22s} " + " ".join(f"{ce.errors[r][j] / 1e-3:9.2f}" for r in rows)
+          + f"   {gains[i]:.2f}")
+worse = [i for i in range(12) if ce.errors["expected"][3 + i] > ce.errors["floor"][3 + i]]
+print("channels where the plain expected code is worse than the floor:", worse)
+print("of those, where the gains bring it to the floor or below:",
+      [i for i in worse if ce.errors["+ gains"][3 + i] <= ce.errors["floor"][3 + i] * 1.001])
+
+# %% [markdown]
+# *Takeaway:* the speech-driven channels are where M3G earns its score: the mouth opening and the lip
+# spread fall far below the floor, and so does the smile, which the speaker embedding carries (each
+# speaker has a resting smile), where the ridge, which knows no speaker, stays at the floor. The
+# plain expected code is worse than the floor in six channels (the list above). The gains bring
+# three of them back to the floor: the brows, the blinks, and the pressed lips (driven by the phones
+# M, B and P, which the model does not pick up). In the other three, idle channels, the gain is near 1:
+# on the training windows the model *does* follow them, because it has learnt those clips' idle
+# drift, which does not carry over to new clips. That is the price of fitting the gains on windows the
+# model has seen (m3g_lite's choice: no data is set aside for it), and it errs on the side of
+# changing less. Notebook 07 (section 4b) measures the gains over three training seeds on 63 new clips.
 
 # %% [markdown]
 # Three more hypotheses about the face's path, measured on the shipped model
@@ -715,57 +759,50 @@ for name in (*ABLATIONS, *DEVIATIONS):
 # but generation then *samples* the coarse tokens, so the fine head never sees what was chosen above
 # it: training and generation condition on different things. The alternative, `"chosen"`, gives
 # the finer head the code row of the token chosen above it: the true token in training (teacher
-# forcing), the sampled one in generation, coarse to fine. `scripts/compare_coarse_input.py`
-# trained it exactly like the shipped model (1000 steps, seed 0) and scored it like notebook 07's
-# M3G rows (5 generation seeds, decoded with the same low-pass as the shipped model's) and like the
-# accuracy table above; the shipped model's rows come from `results/evaluation.json`. A third run,
-# `sampled`, is "chosen" with scheduled sampling (`--scheduled-sampling 0.25`: in training a quarter
-# of the coarse tokens the finer heads see are the model's own samples, drawn as generation draws
-# them, so training meets what generation feeds it; a constant rate, m3g_lite's untuned choice).
+# forcing), the sampled one in generation, coarse to fine. Teacher forcing has its own gap, exposure
+# bias: in training the finer head only ever sees correct coarse tokens, in generation it sees the
+# model's own, mistakes included. Scheduled sampling narrows it (`chosen-coarse+ss`: in training a
+# quarter of the coarse tokens the finer heads see are the model's own samples, drawn as generation
+# draws them; a constant rate, m3g_lite's untuned choice).
 #
-# The `chosen` and `sampled` runs (`results/coarse_input_chosen*.json`) were scored before the
-# face's read-out changed (section 5a). Their face MSE and LVD decode the face's chosen tokens,
-# while the shipped rows (`soft`) decode expected codes. So those two columns compare read-outs,
-# not the readings of the coarse series, and the takeaway below does not read them. FGD's features
-# include the jaw, a face channel, so the read-out moves FGD slightly too. The other body columns and
-# the token accuracies do not depend on it.
+# Both are rows of the generation ablation (`m3g_lite.stage2.DEVIATIONS`: `chosen-coarse`,
+# `chosen-coarse+ss`), trained like the shipped model at several training seeds and scored on the
+# 63 clips of notebook 07's held-out corpus (section 7b there), next to `full` trained the same way.
+# The cell reads what the run has finished; `n` is the number of training seeds, and `*` Welch's
+# p < 0.05 against `full` over them. The token accuracies are on this notebook's held-out windows.
 
 # %%
-import json
-
-from m3g_lite.evaluate import METRICS, PAIRED, format_table, summarize
+from m3g_lite.evaluate import METRICS, PAIRED, format_table
+from m3g_lite.generation_ablation import load_results, summarize_ablation
 
 RESULTS = Path("../results")
-chosen = json.loads((RESULTS / "coarse_input_chosen.json").read_text())
-sampled = json.loads((RESULTS / "coarse_input_chosen_ss0.25.json").read_text())  # + scheduled sampling
-shipped = json.loads((RESULTS / "evaluation.json").read_text())
-runs = [r for r in shipped["results"] if r["method"] == "ground truth"] + \
-    [{**r, "method": f"{r['method']} ({name})"}
-     for name, ev in (("soft", shipped), ("chosen", chosen), ("sampled", sampled))
-     for r in ev["results"] if r["method"] in ("M3G", "M3G argmax")]
-both = summarize(runs, reference="M3G (soft)")  # Welch's test against the shipped model's M3G row
-print(format_table(both, metrics=METRICS))
-print(format_table(both, metrics=PAIRED))
-for label, res in (("chosen", chosen), ("sampled", sampled)):
-    print(f"held-out token accuracy, {label}, mean over series (seeded tokens left out):")
-    for p in m3g.config.predictor.parts:
-        print(f"  {p:>5}: " + ", ".join(f"{k} {np.mean(res['token_accuracy'][k][p]):.3f} (shipped "
-                                        f"{np.mean(acc[k][p]):.3f})" for k in ("own", "silence", "mismatched")))
+readings = ("full", "chosen-coarse", "chosen-coarse+ss")
+held_rows = RESULTS / "predictor_ablation_heldout.jsonl"
+cr = [r for r in (load_results(held_rows) if held_rows.exists() else []) if r["ablation"] in readings]
+print("training seeds finished:", {n: sorted({r["seed"] for r in cr if r["ablation"] == n}) for n in readings})
+if {r["ablation"] for r in cr} == set(readings):
+    both = summarize_ablation(cr)["summary"]
+    both.sort(key=lambda e: readings.index(e["ablation"]))
+    print(format_table(both, key="ablation", metrics=METRICS))
+    print(format_table(both, key="ablation", metrics=PAIRED))
+    print("held-out token accuracy, mean over parts and series (seeded tokens left out), per training seed:")
+    for n in readings:
+        accs = {r["seed"]: np.mean([np.mean(v) for v in r["token_accuracy"].values()]) for r in cr if r["ablation"] == n}
+        print(f"  {n:>17}: " + ", ".join(f"seed {k} {v:.3f}" for k, v in sorted(accs.items())))
+else:
+    print("the three readings are not all in the results yet: bash scripts/evaluate_all.sh runs them")
 
 # %% [markdown]
-# *Takeaway:* a null result, and a measured one: conditioning on the chosen token does not make the
-# motion smoother. Its Accel is *higher* (worse) than the shipped model's (1.373 against 1.242; the
-# `*` says the difference is beyond seed-to-seed noise). Its other body columns (FGD, BC, Diversity,
-# Sync, Sync gap, BC excess) are within noise, and the token accuracies are about the same. Its face
-# columns' `*`s are the old read-out against the new one (the note above), not a finding. So the
-# incoherence of the soft reading is not what makes the generated motion jerky here (both models' rows are decoded with the low-pass of section 5): the
-# tokenizer's own reconstruction, decoded as the paper does, is already about twice as jerky as the
-# data, and notebook 07 (section 5b) finds that flicker above the data's frequencies and removes
-# most of it after the decoder. Scheduled sampling (`sampled`) does not rescue the chosen reading
-# either. Its Accel stays above the shipped model's (1.332), its FGD is worse (0.983 against 0.783)
-# and its synchrony lower (0.133 against 0.158), each with a `*`. Its token accuracies are about the
-# chosen model's. One training seed per reading, so these are sizes, not tests between the readings.
-# The shipped model keeps the soft reading; `train-predictor --coarse-input chosen` trains the other.
+# *Takeaway:* a null result, measured over two or three training seeds per reading on 63 new clips:
+# neither chosen reading differs from the soft one beyond seed noise on any column (no `*`). As
+# sizes, the chosen readings have a little lower FGD and a little higher synchrony, and jerkier
+# motion (Accel, decoded as the paper does, without the low-pass of section 5); their token
+# accuracies are the soft model's. Exposure bias would show as the teacher-forced reading
+# (`chosen-coarse`) falling behind the one trained on its own samples (`chosen-coarse+ss`) once they
+# generate; the two are within noise of each other on every column. So the incoherence of the soft
+# reading is not what holds the motion back here, and the shipped model keeps it;
+# `train-predictor --ablation chosen-coarse` trains the other. The third seed of `full` and
+# `chosen-coarse+ss` comes with the rest of the ablation.
 
 # %% [markdown]
 # ## 8. Take it to Blender
@@ -811,11 +848,14 @@ Image(filename=str(NOTEBOOKS / "figures" / "06_blender_still.png"), width=300)
 #   it is made (`m3g_lite/predictor.py`).
 # - It trains against the frozen tokenizer: cross-entropy on tokens, MSE on codes. What the finer
 #   head sees of the coarser series is open in the paper; giving it the chosen token instead of the
-#   soft scores did not make the motion smoother, with or without scheduled sampling (section 7).
-# - The face is read out as expected codes, not as chosen tokens (section 5a; m3g_lite's choice, the
-#   paper leaves it open). This takes its MSE from the floor's level (4.610 against the training-mean
-#   face's 4.584) to 0.80x the floor (3.686), below the ridge from audio (3.795). The price is the
-#   face's sampled variation.
+#   soft scores changed no column beyond seed noise, with or without scheduled sampling (section 7,
+#   two or three training seeds per reading on 63 new clips).
+# - The face is read out as expected codes, not as chosen tokens, and each channel is then shrunk
+#   towards the training face by a gain fitted on the training windows (section 5a; m3g_lite's
+#   choices, the paper leaves the read-out open). This takes its MSE from the floor's level (4.610
+#   against the training-mean face's 4.584) to 0.80x the floor with expected codes (3.686) and 0.79x
+#   with the gains (3.639), below the ridge from audio (3.795). The price is the face's sampled
+#   variation.
 # - The decoded motion is low-passed over about one frame (m3g_lite's deviation; `decode_sigma=0`
 #   decodes as the paper does): generated wrists then accelerate about 1.3x the data's instead of
 #   about 2.4x (notebook 07, section 5b).

@@ -272,9 +272,10 @@ for k in ("training mean pose", "reconstruction", "M3G", "random tokens"):
 # %% [markdown]
 # *Takeaway:* read the face columns against the statue (the training-mean pose and face, which never
 # moves). The reconstruction is far below it (MSE 1.775, LVD 1.717 against the statue's 4.584 and
-# 2.179): the face tokenizer follows the face. M3G is below it too, on both columns: face MSE 3.686,
-# 0.80x the statue's, and LVD 1.971 (how well the frame-to-frame changes match), because generation
-# reads the face out as each token's expected code (notebook 06, section 5a). Its MSE is still about
+# 2.179): the face tokenizer follows the face. M3G is below it too, on both columns: face MSE 3.639,
+# 0.79x the statue's, and LVD 1.960 (how well the frame-to-frame changes match), because generation
+# reads the face out as each token's expected code, shrunk channel by channel towards the training
+# face where the prediction does not follow it (notebook 06, section 5a). Its MSE is still about
 # twice the reconstruction's: that distance is the predictor's. Random tokens are above the statue on
 # both. Diversity: the reconstruction moves a little less than the ground truth (5.65 m against
 # 6.19 m), M3G clearly less (4.03 m, a calmer speaker), and random tokens, decoded from uniformly
@@ -311,15 +312,15 @@ print(format_table(ev["summary"]))
 #   clips, deterministic (`m3g_lite/ridge.py`). It is what a linear model of the same audio gets. The
 #   last line, **M3G vs ridge**, flags each column where M3G does not beat it. Here that is BC only
 #   (the ridge's 8.531 is nearer the ground truth's 6.824 than M3G's 8.679). M3G beats it on FGD
-#   (0.783 against 10.427: the ridge's motion is almost as far from the data's as the statue's),
-#   Diversity, and the face: MSE 3.686 against 3.795, LVD 1.971 against 2.147. Each of these face
-#   values is one number that does not change with the seed, so no test can be run on the 3 % margin
-#   in MSE.
+#   (0.782 against 10.427: the ridge's motion is almost as far from the data's as the statue's),
+#   Diversity, and the face: MSE 3.639 against 3.795, LVD 1.960 against 2.147. Each of these face
+#   values is one number that does not change with the seed, so no test can be run on the 4 % margin
+#   in MSE (section 4b tests it over training seeds).
 # - **mismatched audio** (M3G driven by another clip's speech) against M3G: none of the body's metrics
 #   looks at the *pairing* of motion and speech (FGD and Diversity compare distributions by definition;
 #   BC is dominated by jitter, section 2), so similar scores here do not show that the body ignores the
 #   speech. Deciding that needs a paired metric: section 5. The face columns do compare each frame with
-#   the clip's own face, and there the mismatched row is worse than the statue (MSE 4.844, LVD 2.582):
+#   the clip's own face, and there the mismatched row is worse than the statue (MSE 4.786, LVD 2.564):
 #   the face follows the speech that drives it.
 # - **single-granular** (the same predictor on the one-token-per-frame VQ-VAE, EMAGE's design)
 #   against **M3G argmax** (the only fair partner: the single-granular model's one series is
@@ -398,7 +399,7 @@ print(f"FGD on {small['k']} random clips of the {hs['clips']} ({small['draws']} 
 # can detect, so the honest reading is "no worse", not "better". The last line shows why 4 clips
 # misled. Drawn at random from the 63, 4 clips rank the shipped pair the other way round about 3 times
 # in 10, and the single-granular model's FGD on 4 clips spans a 5-95 % range of about 50x. The 0.078 of
-# section 4 sits in its lucky tail, and M3G's 0.783 beyond its unlucky end. This is a property of
+# section 4 sits in its lucky tail, and M3G's 0.782 beyond its unlucky end. This is a property of
 # the metric, not of either model: FGD fits a mean and a covariance to the window features, and a
 # few windows of a few speakers pin neither down.
 #
@@ -412,12 +413,34 @@ for r in hv["tokenizer_ceiling"]:
           f"face MSE {r['MSE'] * 1e3:.3f} x1e-3, Accel {r['Accel']:.2f}")
 
 # %% [markdown]
-# Both tokenizers' round trips have about the same FGD (0.130 and 0.111 x1e-3 with the low-pass), so
-# the single-granular model's far higher FGD is its predictor's, not its tokenizer's. M3G sits
-# less than twice above its ceiling; the single-granular model about five times above its own. The
-# low-pass costs the round trip a little FGD and takes out most of its excess acceleration (Accel,
-# section 5b). The face tells the other story: the VQ-VAE's round trip loses almost twice as much of
-# the face as the MGVQ-VAE's.
+# Both tokenizers' round trips have about the same FGD, so the single-granular model's far higher
+# FGD is its predictor's, not its tokenizer's. The low-pass costs the round trip a little FGD and
+# takes out most of its excess acceleration (Accel, section 5b). The face tells the other story: the
+# VQ-VAE's round trip loses almost twice as much of the face as the MGVQ-VAE's.
+#
+# What in a round trip does FGD's feature network react to? It reads the Rot6D of all 55 joints
+# (`m3g_lite.feature_net`), so each part can be tested alone: the held-out clips with *one* part
+# replaced by its reconstruction and everything else left true (`m3g_lite.heldout.fgd_by_part`,
+# decoded as the paper does), next to the whole round trip and to the true clips low-passed as
+# generation decodes (what smoothing alone costs).
+
+# %%
+for name, parts in hv["fgd_by_part"].items():
+    print(f"{name:<15} FGD x1e-3: " + ", ".join(f"{k} {v * 1e3:.3f}" for k, v in parts.items()))
+for name, parts in hv["fgd_by_part"].items():
+    single = {k: v for k, v in parts.items() if k.endswith(" only")}
+    top = max(single, key=single.get)
+    print(f"{name}: the largest single part is '{top}', {single[top] / parts['every part']:.0%} of the whole "
+          f"round trip's FGD; low-passing the truth alone costs {parts['ground truth low-passed'] / parts['every part']:.1%}")
+
+# %% [markdown]
+# *Takeaway:* the distance lives in the hands. Their 30 joints are 180 of the feature network's 330
+# input channels, and the hands' round trip alone accounts for most of either tokenizer's FGD; the
+# upper body, the legs and the jaw add little, and the low-pass almost nothing. The parts do not add
+# up to the whole (FGD is a distance between Gaussians, not a sum), but the ranking is clear. It is
+# also where the two tokenizers differ: the MGVQ-VAE's hands cost more FGD than the VQ-VAE's, the
+# same hands whose capacity notebook 04 studies. So a better FGD for M3G starts at the hands'
+# tokenizer, not at the predictor.
 #
 # The paired columns and the face, on the same set and seeds: is the face below its floors, and does
 # every trained M3G follow its speech at least as much as the data does (its Sync gap against the
@@ -433,10 +456,15 @@ for s in sorted(per["M3G"]):
     print(f"training seed {s}: face MSE {mse * 1e3:.3f} x1e-3 = {1 - mse / floor:.1%} below the statue's "
           f"{floor * 1e3:.3f}, {'below' if mse < ridge else 'not below'} the ridge's {ridge * 1e3:.3f}; "
           f"Sync gap {hv['sync_gap_vs_truth'][s]:.2f}x the ground truth's")
+for s, v in hv["face_gain_effect"].items():  # the face read-out's channel gains (notebook 06, section 5a)
+    print(f"training seed {s}, generation seed 0: face MSE {v['gains'] * 1e3:.3f} with the channel gains, "
+          f"{v['plain'] * 1e3:.3f} without ({1 - v['plain'] / floor:.1%} below the statue)")
 
 # %% [markdown]
-# **Takeaway.** At every training seed the face is below the ridge from audio and about 20 % below
-# the statue: 19.7-20.2 % by seed, at a 20 % line rather than clearly past it. Every trained M3G
+# **Takeaway.** At every training seed the face is below the ridge from audio and more than 20 %
+# below the statue (the lines above), with the channel gains of notebook 06 (section 5a) fitted on
+# each model's training windows. Without them (the plain expected code, last lines) it sits at about
+# 20 %, on the line rather than past it. Every trained M3G
 # follows its speech more than the data does (Sync gap 1.47-1.60x the ground truth's), and
 # mismatched audio takes the gap to about zero (`*`). The ridge from audio still has the higher
 # Sync, Sync gap and BC excess, so the `M3G vs ridge` line flags them. Part of that is the column:
@@ -710,8 +738,8 @@ for k in ("speed", "accel"):
 # the data's from about 3 Hz up). In the tables of sections 4 and 5, compare `M3G` with
 # `M3G unfiltered`. The filter raises BC excess (0.015 against 0.008) and brings Accel towards 1
 # (1.242 against 2.266), both with a `*`, and moves FGD and Diversity within their seed noise; the
-# field's BC falls a little (fewer flicker beats). On the face it lowers LVD a little (1.971 against
-# 1.982) and raises MSE by 0.009 (3.686 against 3.677). That MSE `*` is not a finding: the expected-code
+# field's BC falls a little (fewer flicker beats). On the face it raises both columns a little: LVD
+# 1.960 against 1.931 and MSE 3.639 against 3.629. Those face `*`s are not findings: the expected-code
 # face is the same at every generation seed (± 0.000), so Welch's test there has no seed noise to
 # measure.
 # The filter is off for the ablation of section 7, whose rows decode as the paper does.
@@ -813,9 +841,9 @@ for name in dict.fromkeys(r["ablation"] for r in ab_rows):
 
 # %% [markdown]
 # *Takeaway:* the check prints False. The ablation no longer reproduces the shipped model bit for bit,
-# because the shipped evaluation now reads the face out as expected codes and the ablation's runs
-# read the face's tokens. FGD's features include the jaw, so FGD differs in the third digit (0.764
-# against 0.761 in the two results files), and Sync and Accel differ in the eighth decimal. The paired columns
+# because the shipped evaluation now reads the face out as expected codes with channel gains and the
+# ablation's runs read the face's tokens. FGD's features include the jaw, so FGD differs in the third
+# digit (0.764 against 0.760 in the two results files), and Sync and Accel differ in the eighth decimal. The paired columns
 # printed for `full` after 1000 steps equal section 5's `M3G unfiltered` row to every printed digit
 # (Sync 0.157, gap 0.133, BC excess 0.008, Accel 2.266). At 300 steps the model has
 # not yet learnt to follow the speech (its synchrony and gap are near zero, the statue's level):
@@ -829,25 +857,71 @@ for name in dict.fromkeys(r["ablation"] for r in ab_rows):
 # of the lines: it rewards jitter (section 2), so "higher" is not "better" there.
 
 # %%
-full = next(x for x in ab["summary"] if x["ablation"] == "full")
-sig = []
-for e in ab["summary"]:
-    if e["ablation"] == "full":
-        continue
-    for m in ("FGD", "Diversity", "MSE", "LVD", *PAIRED):  # BC left out: jitter raises it (section 2)
-        p = e[m]["p_vs_full"]
-        if p is not None and p < 0.05:
-            if HIGHER_IS_BETTER[m] is None:
-                improves = abs(np.log(e[m]["mean"])) < abs(np.log(full[m]["mean"]))
-            else:
-                improves = (e[m]["mean"] > full[m]["mean"]) == HIGHER_IS_BETTER[m]
-            sig.append(f"{e['ablation']}: {m} significantly {'better' if improves else 'worse'} than full "
-                       f"({e[m]['mean']:.4g} vs {full[m]['mean']:.4g}, p = {p:.2g})")
+from m3g_lite.generation_ablation import significant_differences
+
+sig = significant_differences(ab["summary"])  # BC left out: jitter raises it (section 2)
 print("\n".join(sig) if sig else "no row differs significantly from the full model on any column")
+afull = next(e for e in ab["summary"] if e["ablation"] == "full")
+print(f"smallest difference from full that a row with full's spread could show ({afull['n']} training seeds each, "
+      "80 % power; FGD x1e-3):", {m: float(f"{afull[m]['detectable'] * scale.get(m, 1.0):.2g}")
+                                  for m in ("FGD", "Diversity", "Sync gap", "Accel")})
 print()
 for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
     print(f"{t['method']:>20}: matched - mismatched {t['mean']:+.3f}, {t['positive']}/{t['n']} positive, "
           f"p = {t['p']:.2g}")
+
+# %% [markdown]
+# ### 7b. The ablation again, on the 63 held-out clips and with today's read-out
+#
+# The table above has the two weaknesses section 4b found in section 4's: 4 test clips, and a face
+# read-out that is no longer the one generation uses. So every row is trained again with the same
+# recipe and scored on all 63 clips of section 4b's held-out corpus, with today's read-out (the
+# face's expected codes and channel gains); each trained model is kept (`.cache/ablation_heldout/`),
+# so a later change to the read-out re-scores the table in minutes instead of retraining it. Two rows
+# are new: `chosen-coarse` and `chosen-coarse+ss` are notebook 06's section 7 question (does the
+# finer head do better seeing the token chosen above it, teacher-forced, with or without scheduled
+# sampling?), now over training seeds instead of one. The run is the last command of
+# `scripts/evaluate_all.sh`, about 15 minutes of one core per model, and resumes where it stopped;
+# the cell prints how far it has got. The floors (ground truth, ridge, statue) are section 4b's rows,
+# computed on the same clips. The last line says the smallest difference from `full` that a row with
+# `full`'s seed spread could show (80 % power at 5 %; none while `full` has a single seed).
+
+# %%
+hab_path = RESULTS / "predictor_ablation_heldout.jsonl"
+hab_rows = load_results(hab_path) if hab_path.exists() else []
+once = [r for r in (json.loads(line) for line in (RESULTS / "evaluation_heldout.jsonl").read_text().splitlines())
+        if r["train_seed"] is None and r["method"] in ("ground truth", "ridge from audio", "training mean pose")
+        and r.get("seed", 0) == 0]
+hab = summarize_ablation(hab_rows, baselines=[{**r, "ablation": r["method"], "seed": 0, "gen_seed": 0} for r in once])
+hab["summary"].sort(key=lambda e: ROWS.index(e["ablation"]) if e["ablation"] in ROWS else len(ROWS))
+seeds_done = {}
+for r in hab_rows:
+    seeds_done.setdefault(r["ablation"], set()).add(r["seed"])
+print(f"{len(hab_rows)} runs on {sorted({r['test_set'] for r in hab_rows}) or 'nothing yet'}")
+print("training seeds per row:", {k: sorted(v) for k, v in seeds_done.items()})
+print("rows not yet run:", [r for r in ROWS if r not in seeds_done])
+print(format_table(hab["summary"], key="ablation"))
+print(format_table(hab["summary"], key="ablation", metrics=PAIRED))
+sig = significant_differences(hab["summary"])
+print("\n".join(sig) if sig else "no row differs significantly from the full model on any column")
+hfull = next((e for e in hab["summary"] if e["ablation"] == "full"), None)
+if hfull is not None:
+    print(f"smallest difference from full that another row with full's spread could show ({hfull['n']} training "
+          "seeds each; FGD and MSE x1e-3):",
+          {m: None if hfull[m].get("detectable") is None else float(f"{hfull[m]['detectable'] * scale.get(m, 1.0):.2g}")
+           for m in ("FGD", "MSE", "Sync gap")})
+
+# %% [markdown]
+# *Takeaway:* so far this is a table of sizes, not of tests: `full` has two training seeds, most rows
+# one, and the tokenizer rows none yet (the first lines say which), so a Welch test has almost no
+# power here (the last line). Two things it already shows. With today's read-out the face no longer
+# tells the rows apart: every row's face MSE sits within a few hundredths of `full`'s, far below the
+# statue, where the 4-clip table's old read-out put them all near the statue. And `frame-audio`
+# repeats what the 4-clip table found for it: the lowest FGD of the trained rows, the jerkiest motion
+# (its Accel is the one `*`, against `full`), and the smallest Sync gap, near the data's own. The
+# question of notebook 06's section 7 (the coarse series read as chosen tokens, with or without
+# scheduled sampling) is answered there from the same rows. The remaining rows and seeds are the
+# next runs of `scripts/evaluate_all.sh`'s last command.
 
 # %% [markdown]
 # ## 8. What reproduces, what does not, and why
@@ -856,28 +930,29 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 # read from the tables above (the printed verdicts, not this prose, are the evidence):
 #
 # - **M3G vs the single-granular model**: on the 4 test clips (section 4) the single-granular
-#   model is ahead of M3G on FGD (0.078 against 0.783, ten times lower), Diversity (4.92 m against
-#   4.08 m) and face LVD (1.864 against 1.971), and M3G is ahead on face MSE and on the paired
+#   model is ahead of M3G on FGD (0.078 against 0.782, ten times lower), Diversity (4.92 m against
+#   4.08 m) and face LVD (1.860 against 1.960), and M3G is ahead on face MSE and on the paired
 #   columns of section 5. On 63 new clips with three trained models per row (section 4b) the FGD
-#   verdict turns round: M3G is lower at every training seed (0.234 against 0.579 on average),
+#   verdict turns round: M3G is lower at every training seed (0.233 against 0.579 on average),
 #   though the difference is below what three seeds can detect, so M3G is "no worse", not "better".
 #   Random sets of 4 of those clips rank the shipped pair the other way about 3 times in 10. The
 #   4-clip FGD was the sample, not the model. Both tokenizers' round trips have about the same FGD, so
 #   the single-granular model's excess is its predictor's. Diversity and LVD stay slightly ahead for the
-#   single-granular model there (4.95 m against 4.78 m, not significant; LVD 1.874 against 1.984,
+#   single-granular model there (4.95 m against 4.78 m, not significant; LVD 1.871 against 1.974,
 #   `*`), and its face MSE is worse (`*`). On the 63 clips the two have the same Sync gap (0.111),
 #   against 0.072 for the data. So on our corpus, at our budget, the paper's Table 1 claim over the
 #   single-granular model is not contradicted on FGD and not shown either; it is shown on face MSE.
-# - **The floors**: with the face read out as expected codes (notebook 06, section 5a), M3G's face is
-#   below both floors. Its MSE is 3.686 against the statue's 4.584 (0.80x) and the ridge's 3.795, and
-#   its LVD is 1.971 against 2.179 and 2.147. On the 4 clips each value is a single number that the
-#   generation seed does not change. On the 63 clips it holds at each of three training seeds (section
-#   4b: 19.7-20.2 % below the statue, below the ridge every time). The reconstruction is far below all of them (1.775, 1.717), so the rest of the
+# - **The floors**: with the face read out as expected codes and its channel gains (notebook 06,
+#   section 5a), M3G's face is below both floors. Its MSE is 3.639 against the statue's 4.584 (0.79x)
+#   and the ridge's 3.795, and its LVD is 1.960 against 2.179 and 2.147. On the 4 clips each value is a
+#   single number that the generation seed does not change. On the 63 clips it holds at each of three
+#   training seeds (section 4b: 20.6-21.0 % below the statue, below the ridge every time; without the
+#   gains 19.7-20.2 %). The reconstruction is far below all of them (1.775, 1.717), so the rest of the
 #   gap is the predictor's, not the tokenizer's. On the body, the ridge has FGD 10.4, next to the
 #   statue's 11.0, and M3G is far below both.
 # - **Audio dependence**: mismatched audio scores about like matched audio on FGD, BC and Diversity,
 #   which cannot see the pairing. The face columns can, and there the mismatched face is worse than
-#   the statue (MSE 4.844, LVD 2.582). The paired metrics of section 5 can too: they show M3G's motion
+#   the statue (MSE 4.786, LVD 2.564). The paired metrics of section 5 can too: they show M3G's motion
 #   following its own speech (the gap test's line for M3G), where the mismatched row's gap is about
 #   zero. Whether M3G follows it more tightly than the data does, the 4 test clips cannot say (one
 #   clip of four goes the other way). BC excess adds a limit: sampled M3G's stops land on its own onsets more
@@ -944,8 +1019,8 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 #   reads, the learned floor) are the floors; mismatched audio means something only next to a paired
 #   metric.
 # - On the tables of sections 4 and 5, M3G's face, read out as expected codes, is below the statue and
-#   the ridge (MSE 3.686 against 4.584 and 3.795). On those 4 clips its FGD is ten times the
-#   single-granular model's (0.783 against 0.078), but that is the sample: on 63 new clips and three
+#   the ridge (MSE 3.639 against 4.584 and 3.795). On those 4 clips its FGD is ten times the
+#   single-granular model's (0.782 against 0.078), but that is the sample: on 63 new clips and three
 #   training seeds (section 4b) M3G's FGD is the lower at every seed, and 4 random clips rank the two
 #   the wrong way about 3 times in 10. An evaluation needs enough clips, and several trained models,
 #   before its differences mean anything; each column's smallest detectable difference says how much.
