@@ -3,7 +3,7 @@
 Generation reads the face out of its predicted token distributions as expected codes
 (:data:`m3g_lite.generate.FACE_READOUT`). One face token codes all 106 model-side channels at once: the
 mouth, which the speech determines, and the brows, blinks and slow idle variation, which it does not
-(:mod:`m3g_lite.corpus.face`). :func:`channel_errors` measures the face MSE channel by channel (notebook
+(:mod:`m3g_lite.corpus.face`). :func:`m3g_lite.metrics.channel_errors` measures the face MSE channel by channel (notebook
 06, section 5a): the expected code cuts the mouth's error to a sixth of the statue's, but on the channels
 the speech does not determine it is slightly *worse* than the statue, because the code that carries the
 mouth also carries some brow and blink that belong to other training windows.
@@ -22,42 +22,9 @@ Shapes: T frames, C the face tokenizer's model-side channels.
 """
 from __future__ import annotations
 
-from typing import NamedTuple
-
-import numpy as np
 import torch
 
-__all__ = ["FACE_CHANNELS", "ChannelErrors", "channel_errors", "fit_face_readout", "without_gains"]
-
-# The face channels the metrics read (m3g_lite.metrics.face_mse): the jaw's axis-angle, then the 100
-# expression coefficients; the corpus drives the first 12 (m3g_lite.corpus.face.N_USED).
-FACE_CHANNELS = ("jaw x", "jaw y", "jaw z", *(f"expr {i}" for i in range(100)))
-
-
-class ChannelErrors(NamedTuple):
-    names: tuple[str, ...]        # FACE_CHANNELS
-    errors: dict[str, np.ndarray]  # row -> (103,) mean squared error per channel over every frame
-    variance: np.ndarray           # (103,) the truth's variance per channel
-
-    def total(self, row: str) -> float:
-        """The row's face MSE (:func:`m3g_lite.metrics.face_mse`: the mean over the 103 channels)."""
-        return float(self.errors[row].mean())
-
-
-def _face(m) -> np.ndarray:
-    return np.concatenate([m.poses[:, 22], m.expressions], axis=1).astype(np.float64)  # (T, 103)
-
-
-def channel_errors(truth: list, rows: dict[str, list]) -> ChannelErrors:
-    """Face MSE per channel of each row ({name: motions, one per clip of ``truth``}) against ``truth``."""
-    gt = np.concatenate([_face(m) for m in truth])  # (sum T, 103)
-    errors = {}
-    for name, motions in rows.items():
-        if len(motions) != len(truth):
-            raise ValueError(f"channel_errors: row {name!r} has {len(motions)} motions for {len(truth)} clips")
-        errors[name] = ((np.concatenate([_face(m) for m in motions]) - gt) ** 2).mean(0)
-    return ChannelErrors(FACE_CHANNELS, errors, gt.var(0))
-
+__all__ = ["fit_face_readout", "without_gains"]
 
 @torch.no_grad()
 def fit_face_readout(model, windows, batch_size: int = 64) -> dict:

@@ -155,20 +155,14 @@ def _trained(name: str, seed: int, data, tokenizer: Path, steps: int, batch_size
              save_dir) -> tuple:
     """(model, training seconds) of one (row, training seed): loaded from ``save_dir`` where a finished run
     is kept there, else trained (and kept there, written whole at the end, when ``save_dir`` is given)."""
-    from .face_readout import fit_face_readout
     from .stage1 import tokenizers_from_checkpoint
     from .stage2 import ablation_config, m3g_from_checkpoint, train_predictor
-    from .train import TrainConfig, load_checkpoint, rewrite_weights
+    from .train import TrainConfig, load_checkpoint
 
     ck = Path(save_dir) / f"{name}_seed{seed}.pt" if save_dir is not None else None
     done = ck.with_suffix(".json") if ck is not None else None  # written after the checkpoint: the run finished
     if done is not None and done.exists() and ck.exists() and load_checkpoint(ck).step == steps:
-        model = m3g_from_checkpoint(ck)
-        if "face" in model.tokenizers.parts and not bool((model.face_gain != 1).any()):
-            # kept before train_predictor fitted the face read-out's gains: fitted now (seconds), and kept
-            fit_face_readout(model, data.train)
-            rewrite_weights(ck, model)
-        return model, json.loads(done.read_text())["train_seconds"]
+        return m3g_from_checkpoint(ck), json.loads(done.read_text())["train_seconds"]
     config = ablation_config("full" if name in TOKENIZER_ROWS else name)
     cfg = TrainConfig(steps=steps, batch_size=batch_size, seed=seed, threads=threads, log_every=steps)
     if ck is not None:
@@ -211,8 +205,9 @@ def baseline_rows(root, rows=BASELINE_ROWS, heldout=None) -> list[dict]:
 
 def summarize_ablation(rows: list[dict], baselines: list[dict] | None = None) -> dict:
     """{"summary": mean ± std over training seeds (generation seeds averaged first) with Welch's p against
-    "full" and the smallest difference from "full" the seeds could detect (``detectable``), per row; "gap_tests": :func:`m3g_lite.evaluate.paired_gap_test` per row over every clip x
-    generation seed x training seed}.
+    "full" and the smallest difference from "full" the seeds could detect (``detectable``), per row;
+    "gap_tests": :func:`m3g_lite.evaluate.paired_gap_test` per row over every clip x generation seed x
+    training seed}.
 
     ``baselines`` (:func:`baseline_rows`): deterministic rows appended to the summary (n = 1, std 0,
     no p), not to the gap tests, so the table prints them, and the ridge check, under the trained rows.

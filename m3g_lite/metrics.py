@@ -50,6 +50,7 @@ geodesic angle between true and reconstructed joint rotations.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -59,7 +60,7 @@ from .skeleton import PARTS
 
 __all__ = ["TABLE_PARTS", "jrmse", "jrmse_all", "mean_angle_deg", "PAPER_SCALE", "JRMSE_UNITS", "format_jrmse",
            "frechet_distance", "fgd", "beat_consistency", "motion_beats", "audio_onsets", "beat_score", "diversity", "face_mse", "face_lvd",
-           "BC_SIGMA_S", "BC_SKIP_S"]
+           "BC_SIGMA_S", "BC_SKIP_S", "FACE_CHANNELS", "ChannelErrors", "channel_errors"]
 
 PAPER_SCALE = {"face": 1e-3, "upper": 1e-2, "hands": 1e-2, "lower": 1e-2, "global": 1e-2}
 JRMSE_UNITS = {"face": "Rot6D+expr MSE", "upper": "Rot6D MSE", "hands": "Rot6D MSE", "lower": "Rot6D MSE",
@@ -223,6 +224,31 @@ def face_mse(gt, pred) -> float:
     pairs = list(zip(_motions(gt), _motions(pred)))
     err = [((_face(a) - _face(b)) ** 2).sum() for a, b in pairs if _pair(a, b)]
     return float(sum(err) / sum(len(a) * 103 for a, _ in pairs))
+
+
+# The face channels face_mse reads: the jaw's axis-angle, then the 100 expression coefficients (the corpus
+# drives the first 12: m3g_lite.corpus.face.N_USED).
+FACE_CHANNELS = ("jaw x", "jaw y", "jaw z", *(f"expr {i}" for i in range(100)))
+
+
+class ChannelErrors(NamedTuple):
+    names: tuple[str, ...]         # FACE_CHANNELS
+    errors: dict[str, np.ndarray]  # row -> (103,) mean squared error per channel over every frame
+
+    def total(self, row: str) -> float:
+        """The row's face MSE (:func:`face_mse`: the mean over the 103 channels)."""
+        return float(self.errors[row].mean())
+
+
+def channel_errors(truth: list, rows: dict[str, list]) -> ChannelErrors:
+    """Face MSE per channel (notebook 06, section 5a) of each row ({name: motions, one per clip of ``truth``})."""
+    gt = np.concatenate([_face(m) for m in truth])  # (sum T, 103)
+    errors = {}
+    for name, motions in rows.items():
+        if len(motions) != len(truth):
+            raise ValueError(f"channel_errors: row {name!r} has {len(motions)} motions for {len(truth)} clips")
+        errors[name] = ((np.concatenate([_face(m) for m in motions]) - gt) ** 2).mean(0)
+    return ChannelErrors(FACE_CHANNELS, errors)
 
 
 def face_lvd(gt, pred) -> float:

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from m3g_lite.face_readout import FACE_CHANNELS, channel_errors, fit_face_readout
+from m3g_lite.face_readout import fit_face_readout
+from m3g_lite.metrics import FACE_CHANNELS, channel_errors
 from m3g_lite.motion import FEATURE_DIM, Motion
 from m3g_lite.train import collate
 

@@ -132,7 +132,7 @@ def test_kept_models_are_scored_again_without_training_and_one_file_holds_one_te
     def fake_train(data, tok, config, cfg, checkpoint=None, progress=None):
         calls.append(cfg.seed)
         model = tiny_m3g(speakers=data.speakers)
-        save_checkpoint(checkpoint, model, None, cfg.steps, [])  # gains left at 1: the loader fits them
+        save_checkpoint(checkpoint, model, None, cfg.steps, [])
         return model, TrainResult(history=[], steps_done=cfg.steps, seconds=1.5, checkpoint=checkpoint)
 
     monkeypatch.setattr(stage2, "train_predictor", fake_train)

@@ -488,9 +488,9 @@ show_animation([clip.motion.slice(0, 240), gen.motion.slice(0, 240)], labels=["g
 
 # %%
 from m3g_lite.evaluate import generate_for
-from m3g_lite.face_readout import channel_errors, without_gains
+from m3g_lite.face_readout import without_gains
 from m3g_lite.floors import ridge_from_audio, training_mean
-from m3g_lite.metrics import face_mse
+from m3g_lite.metrics import channel_errors, face_mse
 from m3g_lite.text import WordVectors
 
 vocab = WordVectors.load()
