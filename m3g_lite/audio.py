@@ -27,7 +27,7 @@ import numpy as np
 import soundfile as sf
 
 from .errors import DataError
-from .fileio import atomic_write
+from .fileio import atomic_write, machine_errors
 
 __all__ = ["SAMPLE_RATE", "FPS", "FEATURE_NAMES", "BAND_NAMES", "BAND_EDGES", "AUDIO_DIMS", "Audio", "load_audio", "n_motion_frames",
            "frame_features", "loudest_db", "onset_times", "mel_spectrogram", "write_wav", "warm_up"]
@@ -91,8 +91,10 @@ def _check_samples(x: np.ndarray, path) -> None:
 
 
 def _check_wav_length(path: Path) -> None:
-    """A WAV whose header promises more sample data than the file holds was cut short (a copy stopped
-    early): libsndfile reads what is there without a word, so the header is read here."""
+    """A WAV whose header and sample data disagree: libsndfile reads what the header says without a word, so
+    the header is read here. More data promised than the file holds: the file was cut short (a copy stopped
+    early). Fewer than it holds, and what follows is no WAV chunk: the header was never updated (a recorder
+    stopped without closing the file), and the rest of the speech would be silently dropped."""
     with open(path, "rb") as f:
         head = f.read(12)
         if head[:4] != b"RIFF" or head[8:12] != b"WAVE":
@@ -105,18 +107,41 @@ def _check_wav_length(path: Path) -> None:
             n = int.from_bytes(chunk[4:8], "little")
             if chunk[:4] == b"data":
                 have = size - f.tell()
-                if n != 0xFFFFFFFF and n > have:  # 0xFFFFFFFF: a streamed file that does not know its length
+                if n == 0xFFFFFFFF:  # a streamed file that does not know its length
+                    return
+                if n > have:
                     raise DataError(path, "data", f"{n} bytes of samples, as its header says",
                                     f"{have} bytes: the file is cut short ({have / max(n, 1):.0%} of it)")
+                f.seek(n + (n & 1), 1)  # chunks are padded to an even length
+                extra = _bytes_after_chunks(f, size)
+                if extra:
+                    raise DataError(path, "data", f"{n} bytes of samples, as its header says",
+                                    f"{n + extra} bytes after it: the header was not updated (a recording not "
+                                    "closed?), and the rest would be dropped; re-save the whole file, e.g. "
+                                    "ffmpeg -ignore_length 1 -i IN.wav OUT.wav")
                 return
-            f.seek(n + (n & 1), 1)  # chunks are padded to an even length
+            f.seek(n + (n & 1), 1)
+
+
+def _bytes_after_chunks(f, size: int) -> int:
+    """How many bytes from the current position on are not well-formed RIFF chunks (an id of four ASCII
+    characters and a length within the file: a LIST or id3 chunk after the samples is fine); 0 if all are."""
+    start = f.tell()
+    while size - f.tell() >= 8:
+        chunk = f.read(8)
+        n = int.from_bytes(chunk[4:8], "little")
+        if not (chunk[:4].isascii() and chunk[:4].decode("ascii").isprintable()) or f.tell() + n > size:
+            return size - start
+        f.seek(n + (n & 1), 1)
+    return 0  # fewer than 8 bytes left: padding, no samples
 
 
 def _read_file(path: Path) -> tuple[np.ndarray, int]:
     """(N,) mono samples and rate. soundfile first; librosa (audioread) after."""
     if not path.is_file():
         raise DataError(path, "file", "an audio file", got="a folder" if path.is_dir() else "no such file")
-    _check_wav_length(path)
+    with machine_errors(path):  # a file this user may not read: one line naming it
+        _check_wav_length(path)
     try:
         x, sr = sf.read(str(path), dtype="float32", always_2d=True)  # (N, C)
         return _mono(x, path, channel_axis=1), int(sr)
@@ -129,7 +154,13 @@ def _read_file(path: Path) -> tuple[np.ndarray, int]:
             return _mono(np.asarray(x, dtype=np.float32), path, channel_axis=0), int(sr)
         except Exception as lr_err:
             raise DataError(path, "file", "an audio file soundfile or librosa can read (wav, flac, ogg)",
-                            got=f"{type(sf_err).__name__}: {sf_err}; librosa: {lr_err}") from lr_err
+                            got=f"{_said(sf_err)}; librosa: {_said(lr_err)}") from lr_err
+
+
+def _said(e: BaseException) -> str:
+    """An exception as its name and first line (an exception without a message is not an empty reason)."""
+    first = str(e).splitlines()[0] if str(e).strip() else ""
+    return f"{type(e).__name__}: {first}" if first else type(e).__name__
 
 
 def load_audio(path_or_array, sr: int | None = None) -> Audio:

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import DataError
-from .fileio import atomic_write
+from .fileio import atomic_write, load_numpy
 from .skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS, REST_JOINTS
 
 __all__ = ["EULER_ORDER", "write_bvh", "bvh_text", "rest_joints_of", "euler_from_axis_angle"]
@@ -95,11 +95,13 @@ def rest_joints_of(rest_joints=None) -> np.ndarray:
     source = None
     if isinstance(rest_joints, (str, Path)):
         source = rest_joints
-        try:
-            rest_joints = np.load(rest_joints, allow_pickle=False)
-        except (OSError, ValueError) as e:
-            raise DataError(source, "file", f"a .npy of ({NUM_JOINTS}, 3) joint positions in metres",
-                            str(e).splitlines()[0][:200]) from None
+        expected = f"a .npy of ({NUM_JOINTS}, 3) joint positions in metres (np.save)"
+        rest_joints = load_numpy(source, expected)  # a pickle, a text file: refused in the project's words
+        if isinstance(rest_joints, np.lib.npyio.NpzFile):  # an archive of named arrays, not one array
+            names = rest_joints.files
+            rest_joints.close()
+            raise DataError(source, "file", expected, f"an .npz archive of {len(names)} arrays {names[:5]}; save "
+                                                      "the one array with np.save")
     rest = np.asarray(rest_joints)
     if rest.shape != (NUM_JOINTS, 3) or not np.issubdtype(rest.dtype, np.floating) or not np.isfinite(rest).all():
         raise DataError(source, "array", f"({NUM_JOINTS}, 3) finite joint positions in metres (float)",

@@ -9,7 +9,10 @@ Each check runs the student's function on several *cases* (new random inputs
 each run, plus the edge cases that catch common slips), compares with the
 reference implementation, and prints one line per case: what was expected
 (shape, dtype, value) and what came back, where the largest difference is, and
-a hint for the slip that usually causes it. It returns a :class:`CheckResult`
+a hint. When the answer behaves as one of the plausible wrong answers the check
+knows (:mod:`m3g_lite.slips`: a missing crop, no root removal, an MSE velocity
+loss, ...), the hint answers that slip; otherwise it is the check's general hint.
+It returns a :class:`CheckResult`
 (``bool(result)`` is ``passed``). A stub that still raises ``NotImplementedError``
 is not caught: the student edition stops there, which is how CI knows the stub
 is in place.
@@ -31,6 +34,7 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
+from .slips import recognise
 
 __all__ = ["CheckResult", "rot6d_to_matrix", "foot_contacts", "granularity_of", "gesture_share",
            "nearest_code", "ema_step", "geodesic_loss", "velocity_loss", "scaled_conv", "mean_pool", "pool_max", "fusion_step",
@@ -41,6 +45,7 @@ class CheckResult(NamedTuple):
     passed: bool
     name: str
     lines: list[str]  # one per case
+    slip: str = ""    # the recognised slip's name (m3g_lite.slips), "" when none was
 
     def __bool__(self) -> bool:
         return self.passed
@@ -91,8 +96,9 @@ def _compare(got, want, atol: float, rtol: float = 1e-5) -> str | None:
 
 
 def _run(name: str, cases: list[tuple[str, Callable[[], object], Callable[[], object], float]],
-         hint: str = "", quiet: bool = False) -> CheckResult:
-    """cases: (label, call the student's fn, call the reference, atol)."""
+         hint: str = "", quiet: bool = False, answer=None) -> CheckResult:
+    """cases: (label, call the student's fn, call the reference, atol); ``answer``: the student's function,
+    run on the slips' probe inputs when a case fails, to choose the hint."""
     lines, ok = [], True
     for label, mine, ref, atol in cases:
         try:
@@ -107,9 +113,11 @@ def _run(name: str, cases: list[tuple[str, Callable[[], object], Callable[[], ob
         ok &= problem is None
         lines.append(f"  {'ok' if problem is None else 'x '} {label}" + ("" if problem is None else f": {problem}"))
     head = f"{'PASSED' if ok else 'FAILED'} checks.{name}: {sum(l.startswith('  ok') for l in lines)} of {len(cases)} cases"
+    slip = recognise(name, answer) if not ok and answer is not None else None
+    hint = slip.hint if slip else hint
     if not ok and hint:
         lines.append(f"  hint: {hint}")
-    result = CheckResult(ok, name, [head] + lines)
+    result = CheckResult(ok, name, [head] + lines, slip.name if slip else "")
     if not quiet:
         print(result)
     return result
@@ -135,7 +143,7 @@ def rot6d_to_matrix(fn, seed: int | None = None, quiet: bool = False) -> CheckRe
              ("arbitrary 6-vectors, shape (4, 7, 6)", lambda: fn(raw.copy()), lambda: ref(raw), 1e-5)]
     return _run("rot6d_to_matrix", cases, "the six numbers are the first two ROWS of the matrix, not its columns, and a network's "
                "six numbers are not orthonormal: your rows must come out unit length and perpendicular "
-               "whatever the input, and the first two fix the third", quiet)
+               "whatever the input, and the first two fix the third", quiet, fn)
 
 
 def foot_contacts(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
@@ -154,7 +162,7 @@ def foot_contacts(fn, seed: int | None = None, quiet: bool = False) -> CheckResu
              for th in (0.005, 0.01, 0.02)]
     return _run("foot_contacts", cases, "which joints are the ankles and the feet (skeleton.JOINT_NAMES)? A foot is planted when "
                "it barely moves from one frame to the NEXT; the output needs one row for every frame, "
-               "the last one included", quiet)
+               "the last one included", quiet, fn)
 
 
 # ---- notebook 01b ----------------------------------------------------------------------------------
@@ -171,7 +179,7 @@ def granularity_of(fn, quiet: bool = False, seed: int | None = None) -> CheckRes
     cases = [(f"{d} frames" if k < 7 else "a random duration", lambda d=d: np.int64(fn(d, sizes)),
               lambda d=d: np.int64(ref(d, sizes)), 0) for k, d in enumerate(ds)]
     return _run("granularity_of", cases, "compare durations as ratios (on a log-2 axis), not as differences: there, 12 frames is "
-               "nearer 16 than 8; on an exact tie the smaller size wins", quiet)
+               "nearer 16 than 8; on an exact tie the smaller size wins", quiet, fn)
 
 
 def gesture_share(fn, quiet: bool = False, seed: int | None = None) -> CheckResult:
@@ -189,7 +197,7 @@ def gesture_share(fn, quiet: bool = False, seed: int | None = None) -> CheckResu
     cases = [(f"level {lv!r}, overlapping gestures", lambda lv=lv: np.float64(fn(notes, lv, 600)),
               lambda lv=lv: np.float64(ref(notes, lv, 600)), 1e-9) for lv in ("beat", "word", "phrase")]
     return _run("gesture_share", cases, "two gestures of one level can overlap, and a frame covered twice is still one frame; a "
-               "gesture's end frame is not part of it", quiet)
+               "gesture's end frame is not part of it", quiet, fn)
 
 
 # ---- notebook 02 ------------------------------------------------------------------------------------
@@ -208,7 +216,7 @@ def nearest_code(fn, seed: int | None = None, quiet: bool = False) -> CheckResul
              ("a code equal to an input", lambda: fn(C[:5].clone(), C), lambda: torch.arange(5), 0)]
     return _run("nearest_code", cases, "the tokens must be the library's exactly: the same distance, the same tie-break (the "
                "first code), every chunk including a last, shorter one; a term that is the same for "
-               "every code cannot change which one is nearest", quiet)
+               "every code cannot change which one is nearest", quiet, fn)
 
 
 def _ema_reference(codebook, embed_sum, count, z, indices, decay, eps):
@@ -243,7 +251,7 @@ def ema_step(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
     return _run("ema_step", cases, "compare your three outputs one by one in the failing case. Both running averages keep "
                "decay of their old value and take (1 - decay) of this batch's (what each code won, and "
                "the sum of the vectors it won); the smoothed counts must add up to the same total as the "
-               "counts", quiet)
+               "counts", quiet, fn)
 
 
 # ---- notebook 03 ------------------------------------------------------------------------------------
@@ -264,7 +272,7 @@ def geodesic_loss(fn, seed: int | None = None, quiet: bool = False) -> CheckResu
               lambda: ref(torch.tensor([[1.0, 0, 0, 0, 1, 0]]), torch.tensor([[-1.0, 0, 0, 0, -1, 0]])), 1e-2)]
     return _run("geodesic_loss", cases, "the angle between two rotations comes from the trace of one times the other's transpose; "
                "acos has an infinite slope at +-1, so the gradient at identical rotations is nan unless "
-               "its argument stays strictly inside; the last axis holds 6 numbers per joint", quiet)
+               "its argument stays strictly inside; the last axis holds 6 numbers per joint", quiet, fn)
 
 
 def velocity_loss(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
@@ -280,7 +288,7 @@ def velocity_loss(fn, seed: int | None = None, quiet: bool = False) -> CheckResu
     cases = [("random", lambda: fn(a, b), lambda: ref(a, b), 1e-6),
              ("a constant offset costs nothing", lambda: fn(a, a + 3.0), lambda: torch.tensor(0.0), 1e-5)]
     return _run("velocity_loss", cases, "compare how each sequence changes from one frame to the next along TIME (dim 1, not the "
-               "channels), and average the absolute differences (L1, not squared)", quiet)
+               "channels), and average the absolute differences (L1, not squared)", quiet, fn)
 
 
 # ---- notebook 04 ------------------------------------------------------------------------------------
@@ -311,7 +319,7 @@ def scaled_conv(cls, seed: int | None = None, quiet: bool = False) -> CheckResul
 
         cases.append((f"kernel {k}, stride {s}, padding {p}", run, lambda ref=ref, x=x: ref(x).detach(), 1e-6))
     return _run("scaled_conv", cases, "Eq. 6 divides the convolution's whole output by its kernel size, the bias included, for "
-               "every kernel size; your layer must load an nn.Conv1d's weights and give that result", quiet)
+               "every kernel size; your layer must load an nn.Conv1d's weights and give that result", quiet, cls)
 
 
 def mean_pool(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
@@ -332,7 +340,7 @@ def mean_pool(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
     cases.append(("T=37 (padding), i=2", lambda: fn(odd, 2), lambda: ref(odd, 2), 1e-6))
     return _run("mean_pool", cases, "each output row is the mean of 2^i consecutive frames; when T is not a multiple of 2^i "
                "the last block is completed with copies of the last frame (zeros would pull its mean "
-               "down)", quiet)
+               "down)", quiet, fn)
 
 
 # ---- notebook 05 ------------------------------------------------------------------------------------
@@ -350,7 +358,7 @@ def pool_max(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
         cases.append((f"K={K} fine frames into T={T}", lambda f=fine, fo=frame_of, T=T: fn(f.copy(), fo.copy(), T),
                       lambda w=want: w, 1e-12))
     return _run("pool_max", cases, "each motion frame takes the LARGEST of the fine values assigned to it by frame_of (not "
-               "their mean, not the first), and every motion frame 0..T-1 gets one value", quiet)
+               "their mean, not the first), and every motion frame 0..T-1 gets one value", quiet, fn)
 
 
 def fusion_step(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
@@ -372,7 +380,7 @@ def fusion_step(fn, seed: int | None = None, quiet: bool = False) -> CheckResult
 
     cases = [("alpha", part(1), lambda: ref()[1], 1e-6), ("f", part(0), lambda: ref()[0], 1e-6)]
     return _run("fusion_step", cases, "a channel's two logits compete with each other (a softmax over the pair, the last axis), "
-               "and alpha is the weight on r, the rhythm", quiet)
+               "and alpha is the weight on r, the rhythm", quiet, fn)
 
 
 # ---- notebook 06 ------------------------------------------------------------------------------------
@@ -389,7 +397,7 @@ def coarse_upsample(fn, seed: int | None = None, quiet: bool = False) -> CheckRe
 
     cases = [(f"n_fine={n}", lambda n=n: fn(p, W, n), lambda n=n: ref(n), 1e-6) for n in (10, 9)]
     return _run("coarse_upsample", cases, "each coarse token covers two fine ones, so each coarse row must appear twice IN A ROW "
-               "(not the whole sequence twice), and the output has exactly n_fine rows", quiet)
+               "(not the whole sequence twice), and the output has exactly n_fine rows", quiet, fn)
 
 
 def hint_mask(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
@@ -404,7 +412,7 @@ def hint_mask(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
 
     cases = [(f"known={k}", lambda k=k: fn(body.clone(), k), lambda k=k: ref(k), 0) for k in (8, 0, 16)]
     return _run("hint_mask", cases, "the time axis keeps all T frames: hidden frames are zeros, not removed; the extra "
-               "channel says, frame by frame, which frames are known", quiet)
+               "channel says, frame by frame, which frames are known", quiet, fn)
 
 
 # ---- notebook 07 ------------------------------------------------------------------------------------
@@ -420,7 +428,7 @@ def diversity(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
              ("random poses, moving root", lambda: np.float64(fn(moving)), lambda: np.float64(ref(moving)), 1e-6)]
     return _run("diversity", cases, "diversity measures how far the body moves from its own mean pose, so the root's travel "
                "must not count (joints relative to the root first); L1 means absolute values, summed "
-               "over joints and axes", quiet)
+               "over joints and axes", quiet, fn)
 
 
 def beat_score(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
@@ -435,7 +443,7 @@ def beat_score(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
     cases = [(f"sigma {s}", lambda s=s: np.float64(fn(on.copy(), bt.copy(), s)), lambda s=s: np.float64(ref(s)), 1e-9)
              for s in (0.3, 0.1)]
     return _run("beat_score", cases, "the score averages over the ONSETS (each onset's nearest motion beat), not over the "
-               "beats; and look at the Gaussian's width: two sigma squared in the denominator", quiet)
+               "beats; and look at the Gaussian's width: two sigma squared in the denominator", quiet, fn)
 
 
 # notebook -> the checks its exercises end with (the student-edition tests use this)

@@ -26,7 +26,7 @@ from typing import Iterator
 import numpy as np
 
 from .errors import DataError
-from .fileio import atomic_write
+from .fileio import atomic_write, load_numpy, npz_entry
 from .motion import FPS, Motion
 
 __all__ = ["Clip", "ClipPaths", "Beat2Folder", "load_clip", "FeatureStats", "Windows", "speaker_of",
@@ -251,8 +251,11 @@ class FeatureStats:
 
     @classmethod
     def load(cls, path) -> "FeatureStats":
-        with np.load(path, allow_pickle=False) as z:
-            return cls(z["mean"], z["std"])
+        z = load_numpy(path, "feature statistics (an .npz of mean and std)")
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise DataError(path, "file", "feature statistics (an .npz of mean and std)", "one array (a .npy)")
+        with z:
+            return cls(npz_entry(z, "mean", path), npz_entry(z, "std", path))
 
 
 class Windows:

@@ -19,6 +19,9 @@ else in the block goes; the cell's outputs are cleared. Markdown cells that open
 block stays, so a student who runs the cell sees the hint until the function is
 written, and then the check's verdict.
 
+A notebook in ``student/`` that differs from what the tool last wrote there (a student's work: the
+hashes are kept in ``student/.student-edition.json``) is never overwritten without ``--force``.
+
 ``--check`` (what CI runs, through ``tests/test_edition.py``) regenerates the
 edition in memory and reports: student notebooks that are missing, stale or
 extra; and any cell that differs other than by a stub where a solution was.
@@ -34,7 +37,7 @@ from pathlib import Path
 from . import paths
 
 __all__ = ["SOLUTION", "END", "INSTRUCTOR_ONLY", "instructor_only", "stub_source", "student_notebook", "build_student_edition", "check_student_edition",
-           "solution_cells", "INSTRUCTOR_DIR", "STUDENT_DIR"]
+           "solution_cells", "INSTRUCTOR_DIR", "STUDENT_DIR", "MANIFEST"]
 
 ROOT = paths.ROOT
 INSTRUCTOR_DIR, STUDENT_DIR = paths.NOTEBOOKS, paths.STUDENT
@@ -152,20 +155,71 @@ def _editions(src_dir: Path) -> dict[str, str]:
     return out
 
 
-def build_student_edition(src_dir=INSTRUCTOR_DIR, out_dir=STUDENT_DIR) -> list[Path]:
-    """Write the student edition of every notebook in ``src_dir`` into ``out_dir`` (atomically, per file)."""
+MANIFEST = ".student-edition.json"  # in the output folder: the hash of every notebook this tool wrote there
+
+
+def _sha256(text: str) -> str:
+    import hashlib
+
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _manifest(out_dir: Path) -> dict[str, str]:
+    """{notebook name: sha256 of the text written} of the last build into ``out_dir`` ({} before the first)."""
+    path = out_dir / MANIFEST
+    try:
+        written = json.loads(path.read_text()).get("written", {})
+    except (FileNotFoundError, ValueError, AttributeError):
+        return {}  # none (a folder never built into) or unreadable: no notebook counts as this tool's own
+    return {k: v for k, v in written.items() if isinstance(k, str) and isinstance(v, str)}
+
+
+def _changed(out_dir: Path, names, record: dict[str, str], new: dict[str, str]) -> list[str]:
+    """The notebooks of ``names`` in ``out_dir`` that differ from what this tool last wrote there (a student's
+    edits): neither what it would write now nor what its manifest records."""
+    changed = []
+    for name in sorted(names):
+        p = out_dir / name
+        if not p.is_file():
+            continue
+        text = p.read_text(errors="replace")
+        if text != new.get(name) and _sha256(text) != record.get(name):
+            changed.append(name)
+    return changed
+
+
+def build_student_edition(src_dir=INSTRUCTOR_DIR, out_dir=STUDENT_DIR, force: bool = False) -> list[Path]:
+    """Write the student edition of every notebook in ``src_dir`` into ``out_dir`` (atomically, per file).
+
+    Nothing a student made is lost: a notebook in ``out_dir`` that differs from what this tool last wrote
+    there (the hashes in ``out_dir/.student-edition.json``) is neither overwritten nor removed, and nothing
+    is written: a DataError names it (``force``: overwrite it). A notebook this tool never wrote (a
+    student's own) is never removed."""
+    from .errors import DataError
     from .fileio import atomic_write
 
     out_dir = Path(out_dir)
+    editions = _editions(Path(src_dir))
+    record = _manifest(out_dir)
+    stale = sorted(n for n in (set(p.name for p in out_dir.glob("*.ipynb")) - set(editions)) if n in record)
+    changed = _changed(out_dir, [*editions, *stale], record, editions)
+    if changed and not force:
+        more = f" (and {len(changed) - 1} more: {', '.join(changed[1:])})" if len(changed) > 1 else ""
+        raise DataError(out_dir / changed[0], "file", "a student notebook as student-edition last wrote it (it "
+                        "would be overwritten)", f"a notebook changed since{more}; move it away, or use --force "
+                        "to overwrite")
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
-    editions = _editions(Path(src_dir))
     for name, text in editions.items():
         with atomic_write(out_dir / name, "w") as f:
             f.write(text)
         written.append(out_dir / name)
-    for stale in sorted(set(p.name for p in out_dir.glob("*.ipynb")) - set(editions)):
-        (out_dir / stale).unlink()  # an instructor notebook was removed or renamed
+        record[name] = _sha256(text)
+    for name in stale:
+        (out_dir / name).unlink()  # an instructor notebook was removed or renamed: its edition goes too
+        record.pop(name, None)
+    with atomic_write(out_dir / MANIFEST, "w") as f:
+        f.write(json.dumps({"written": dict(sorted(record.items()))}, indent=1) + "\n")
     return written
 
 

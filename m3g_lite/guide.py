@@ -9,8 +9,9 @@ Everything in it is read from the notebooks and the checks, so it cannot drift f
   10 minutes per checked exercise (the assumptions are printed with the numbers);
 * the figures worth a slide: every figure followed by a takeaway, with its section and the takeaway;
 * the mistakes each check catches: for every ``checks.X(...)`` the notebook calls, what the
-  student's function must do (the check's docstring) and the hint it prints when the answer is wrong
-  (read from :mod:`m3g_lite.checks` itself);
+  student's function must do (the check's docstring), the wrong answers a class will write and the hint
+  the check prints for each (:data:`m3g_lite.slips.SLIPS`, which the check recognises by what the answer
+  returns), and the general hint for any other wrong answer (read from :mod:`m3g_lite.checks` itself);
 * the exercises, numbered as the notebook numbers them, with their kind and the check that checks each;
 * the answers to the conceptual questions: the notebook's instructor-only cells
   (:data:`m3g_lite.edition.INSTRUCTOR_ONLY`), which the student edition leaves out.
@@ -33,6 +34,7 @@ from typing import NamedTuple
 from .edition import instructor_only
 from .outcomes import CASES, OUTCOMES
 from .paths import NOTEBOOKS, ROOT
+from .slips import SLIPS
 
 __all__ = ["GUIDE", "KINDS", "Exercise", "exercises", "exercise_problems", "lesson_info", "check_hints", "lesson_plan",
            "guide_markdown", "write_guide", "check_guide"]
@@ -269,10 +271,19 @@ def guide_markdown(notebooks_dir=NOTEBOOKS) -> str:
                        " (inside the lesson, `m3g_lite.predict`)") for e in plan["exercises"]]
             out.append("")
         if plan["checks"]:
-            out += ["**What the checks catch** (the check, what the function must do, the hint it prints "
-                    "when the answer is wrong)", ""]
-            out += [f"- `{_home(n)}.{n}`: {doc}" + (f" Hint on a wrong answer: *{hint}*" if hint else "")
-                    for n, doc, hint in plan["checks"]]
+            out += ["**What the checks catch** (the check, what the function must do, and the hint it prints "
+                    "when the answer is wrong: for a build exercise, the wrong answers a class will write, each "
+                    "with the hint the check prints when it recognises that one, then the hint for any other)", ""]
+            number = {c.split(".", 1)[1]: e.number for e in plan["exercises"] for c in e.calls if "." in c}
+            for n, doc, hint in plan["checks"]:
+                head = f"- `{_home(n)}.{n}`" + (f" (exercise {number[n]})" if n in number else "") + f": {doc}"
+                known = SLIPS.get(n, ()) if _home(n) == "checks" else ()
+                if known:  # a build check: the slips it recognises, then its general hint
+                    out.append(f"{head} Wrong answers and the hint each gets:")
+                    out += [f"  - {s.what}: *{s.hint}*" for s in known]
+                    out += [f"  - any other wrong answer: *{hint}*"] if hint else []
+                else:
+                    out.append(head + (f" Hint on a wrong answer: *{hint}*" if hint else ""))
             out.append("")
         if plan["answers"]:
             body = "\n\n".join(a.replace("**Answers to the conceptual questions** (instructor edition)", "").strip()

@@ -22,7 +22,7 @@ import numpy as np
 
 from ._env import release_memory
 from .errors import DataError
-from .fileio import atomic_write
+from .fileio import atomic_write, machine_errors
 from .rotations import axis_angle_to_rot6d, rot6d_to_axis_angle, matrix_to_quaternion, quaternion_to_axis_angle, axis_angle_to_matrix
 from .skeleton import FOOT_JOINTS, NUM_JOINTS, PARTS, forward_kinematics
 
@@ -137,8 +137,9 @@ class Motion:
         """
         path = Path(path)
         if not path.is_file():
-            raise DataError(path, "file", "a BEAT2 motion .npz", "a folder" if path.is_dir() else "no such file")
-        with open(path, "rb") as f:
+            raise DataError(path, "file", "a BEAT2 motion .npz", "a folder" if path.is_dir() else
+                            "not a regular file (a pipe or a device)" if path.exists() else "no such file")
+        with machine_errors(path), open(path, "rb") as f:  # a file this user may not read: named
             magic = f.read(6)
         if magic[:4] != b"PK\x03\x04" and magic != b"\x93NUMPY":  # neither a zip (npz) nor an npy
             raise DataError(path, "file", "a BEAT2 .npz archive (numpy savez)", f"a file starting {magic!r}, not numpy's")

@@ -40,7 +40,7 @@ from .skeleton import FOOT_JOINTS, REST_JOINTS
 from .viz import FLOOR_COLORS, HEAD_RADIUS, JOINT_PART, PART_COLORS, _BONES, _load_audio_any, head_center, plot_pose
 
 __all__ = ["Camera", "can_render_offscreen", "render_frames", "still_image", "save_animation", "show_animation",
-           "render_side_by_side"]
+           "render_side_by_side", "check_extent"]
 
 DEFAULT_SIZE = (480, 368)  # (width, height) pixels; multiples of 16 (H.264 macroblocks)
 SMALL_SIZE = (320, 240)    # notebook animations: ~10 s stays well under 500 KB
@@ -268,13 +268,40 @@ class _MplScene:
         self.fig.clear()
 
 
-def _render_iter(joints: np.ndarray, frame_ids, size, cam: Camera, backend: str):
+# What a render can draw: a person on a floor. The floor lies under the lowest foot of the whole clip and the
+# camera looks at a point 1 m above it, so a body far above its floor is out of every frame (a blank image);
+# the checkerboard covers the pelvis path, so a path of kilometres is millions of tiles.
+MAX_HEIGHT_M = 10.0    # lowest foot to highest joint over the clip: a jump or a stage is a few metres
+MAX_TRAVEL_M = 1000.0  # the pelvis path's horizontal extent
+
+
+def check_extent(joints: np.ndarray, source=None) -> None:
+    """Refuse a clip a render cannot draw (nothing finite, a body tens of metres above its floor, a path of
+    kilometres), naming the file, the extent and the likely cause, instead of drawing a blank image."""
+    if not np.isfinite(joints).all():
+        raise DataError(source, "trans", "finite joint positions to draw", "NaN or inf")
+    height = float(joints[..., 1].max() - _floor_height(joints))
+    if height > MAX_HEIGHT_M:
+        low = int(joints[:, 0, 1].argmin())
+        high = int(joints[:, 0, 1].argmax())
+        raise DataError(source, "trans", f"a body within {MAX_HEIGHT_M:g} m of its floor (the lowest foot of the "
+                        "clip), which the camera frames", f"{height:.1f} m from the lowest foot to the highest joint "
+                        f"(pelvis at {joints[low, 0, 1]:.1f} m in frame {low}, {joints[high, 0, 1]:.1f} m in frame "
+                        f"{high}): a translation in other units, or a jump in the data?")
+    travel = float(np.ptp(joints[:, 0, [0, 2]], axis=0).max())
+    if travel > MAX_TRAVEL_M:
+        raise DataError(source, "trans", f"a pelvis path within {MAX_TRAVEL_M:g} m (the floor's checkerboard "
+                        "covers it)", f"{travel:.0f} m: a translation in other units?")
+
+
+def _render_iter(joints: np.ndarray, frame_ids, size, cam: Camera, backend: str, source=None):
     """(T, J, 3) joints -> the (H, W, 3) uint8 frames of the given indices, one at a time (one scene for
     all of them): a video streams them to its encoder instead of holding the whole clip in memory.
     The size and the clip are checked here, at the call (a generator would check only at its first frame)."""
     w, h = _check_size(size)
     if len(joints) == 0:
-        raise DataError(None, "motion", "at least one frame to render", "0 frames")
+        raise DataError(source, "motion", "at least one frame to render", "0 frames")
+    check_extent(joints, source)
     return _frames(joints, frame_ids, (w, h), cam or Camera(), backend)
 
 
@@ -298,9 +325,9 @@ def _frames(joints: np.ndarray, frame_ids, size: tuple[int, int], cam: Camera, b
         scene.close()
 
 
-def _render(joints: np.ndarray, frame_ids, size, cam: Camera, backend: str) -> np.ndarray:
+def _render(joints: np.ndarray, frame_ids, size, cam: Camera, backend: str, source=None) -> np.ndarray:
     """(T, J, 3) joints -> (N, H, W, 3) uint8 for the given frame indices."""
-    frames = _render_iter(joints, frame_ids, size, cam, backend)
+    frames = _render_iter(joints, frame_ids, size, cam, backend, source)
     w, h = _check_size(size)
     out = np.empty((len(frame_ids), h, w, 3), np.uint8)
     for n, frame in enumerate(frames):
@@ -317,7 +344,8 @@ def render_frames(motion, size=DEFAULT_SIZE, every: int = 1, camera: Camera | No
     kernel) or ``"matplotlib"``. Same input, same pixels, run to run.
     """
     Whole(1).check("render_frames: every", every)
-    return _render(motion.joints(), list(range(0, len(motion), every)), size, camera or Camera(), backend)
+    return _render(motion.joints(), list(range(0, len(motion), every)), size, camera or Camera(), backend,
+                   getattr(motion, "source", None))
 
 
 def still_image(motion, frame: int = 0, size=DEFAULT_SIZE, camera: Camera | None = None,
@@ -325,7 +353,7 @@ def still_image(motion, frame: int = 0, size=DEFAULT_SIZE, camera: Camera | None
     """One rendered frame (H, W, 3) uint8 (floor from the whole clip), for figures and ``plt.imsave``."""
     if not 0 <= frame < len(motion):
         raise ValueError(f"frame {frame} outside the clip's {len(motion)} frames")
-    return _render(motion.joints(), [int(frame)], size, camera or Camera(), backend)[0]
+    return _render(motion.joints(), [int(frame)], size, camera or Camera(), backend, getattr(motion, "source", None))[0]
 
 
 # ------------------------------------------------------------ encoders
@@ -457,7 +485,8 @@ def save_animation(motion, out_path, audio=None, fps: float | None = None, size=
         fps = float(fps or motion.fps / every)
         w, h = _check_size(size)
         ids = list(range(0, len(motion), every))
-        frames = _Frames(_render_iter(motion.joints(), ids, size, camera or Camera(), backend), len(ids), h, w)
+        frames = _Frames(_render_iter(motion.joints(), ids, size, camera or Camera(), backend, motion.source),
+                         len(ids), h, w)
     else:  # a GIF's palette is drawn from frames spread over the whole clip: it needs them all
         fps = float(fps or motion.fps / every)
         frames = render_frames(motion, size=size, every=every, camera=camera, backend=backend)

@@ -25,6 +25,7 @@ import numpy as np
 import torch
 
 from .errors import DataError
+from .fileio import load_numpy, npz_entry
 from .rotations import axis_angle_to_matrix
 
 __all__ = ["JOINT_NAMES", "PARENTS", "PARTS", "REST_JOINTS", "NUM_JOINTS",
@@ -154,13 +155,16 @@ def rest_joints_from_smplx(model_path: str | Path, betas=None) -> np.ndarray:
     model_path = Path(model_path)
     if not model_path.exists():
         raise DataError(model_path, "file", "an SMPL-X model .npz (download it from smpl-x.is.tue.mpg.de)", "no such file")
-    with np.load(model_path, allow_pickle=False) as m:
+    model = load_numpy(model_path, "an SMPL-X model .npz")  # a pickle (.pkl model) refused in the project's words
+    if not isinstance(model, np.lib.npyio.NpzFile):
+        raise DataError(model_path, "file", "an SMPL-X model .npz", f"one array of shape {np.shape(model)} (a .npy)")
+    with model as m:
         for key in ("v_template", "shapedirs", "J_regressor"):
             if key not in m.files:
                 raise DataError(model_path, key, "an SMPL-X model array", "missing")
-        v = np.asarray(m["v_template"], dtype=np.float64)
-        shapedirs = np.asarray(m["shapedirs"], dtype=np.float64)  # (V, 3, S)
-        jreg = np.asarray(m["J_regressor"], dtype=np.float64)
+        v = np.asarray(npz_entry(m, "v_template", model_path), dtype=np.float64)
+        shapedirs = np.asarray(npz_entry(m, "shapedirs", model_path), dtype=np.float64)  # (V, 3, S)
+        jreg = np.asarray(npz_entry(m, "J_regressor", model_path), dtype=np.float64)
     if betas is not None:
         b = np.asarray(betas, dtype=np.float64).ravel()
         n = min(len(b), shapedirs.shape[-1])

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .fileio import atomic_path
-from .render import Camera, _check_size, _floor_height, render_side_by_side
+from .render import Camera, _check_size, _floor_height, check_extent, render_side_by_side
 from .viz import HEAD_RADIUS
 
 __all__ = ["SLIDE_SIZE", "FILL", "fit_camera", "slide_frames", "save_slide", "save_slide_animation"]
@@ -55,6 +55,8 @@ def fit_camera(motions, size=SLIDE_SIZE, fill: float = FILL, elevation: float = 
     joints = [m.joints() for m in motions]  # each (T, J, 3)
     if any(len(j) == 0 for j in joints):
         raise ValueError("fit_camera: every clip needs at least one frame")
+    for m, j in zip(motions, joints):  # a body 300 m above its floor would be a dot in a blank slide
+        check_extent(j, getattr(m, "source", None))
     floor = min(_floor_height(j) for j in joints)
     top = max(float(j[:, :, 1].max()) for j in joints) + HEAD_RADIUS + _MARGIN_M
     travels = any(np.ptp(j[:, 0, [0, 2]], axis=0).max() > 1.0 for j in joints)  # render's "auto" rule

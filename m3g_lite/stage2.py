@@ -186,6 +186,28 @@ def train_predictor(data: PredictorData, tokenizers: PartTokenizers, config: Pre
     return model, result
 
 
+def require_same_tokenizers(checkpoint, tokenizers: PartTokenizers, source) -> None:
+    """A resume keeps the tokenizers its checkpoint was trained with: resuming an M3G ``checkpoint`` with the
+    tokenizers of another file (``source``) would silently train on against the old ones, so it is refused,
+    naming the first weight that differs. Nothing to check when there is no checkpoint yet; a checkpoint of
+    another architecture is left to the config check of :func:`m3g_lite.train.train` (it names the leaf)."""
+    path = Path(checkpoint)
+    if not path.is_file():
+        return
+    ck = load_checkpoint(path)
+    if ck.model_class != "M3G":
+        return
+    mine = tokenizers.state_dict()
+    stored = {k.removeprefix("tokenizers."): v for k, v in ck.model_state.items() if k.startswith("tokenizers.")}
+    if mine.keys() != stored.keys() or any(mine[k].shape != stored[k].shape for k in mine):
+        return
+    for k in mine:
+        if not torch.equal(mine[k].cpu(), stored[k].cpu()):
+            raise DataError(path, f"tokenizers.{k}", f"the weights of the tokenizer {source}", "other weights "
+                            "(this checkpoint was trained with another tokenizer, which a resume would keep); "
+                            "write to a new -o, or remove the checkpoint to start over")
+
+
 def m3g_from_checkpoint(path) -> M3G:
     """Rebuild the whole M3G bundle (tokenizers, predictor, statistics) from one checkpoint."""
     return _m3g_and_checkpoint(path)[0]

@@ -29,7 +29,7 @@ from typing import Iterable, NamedTuple, Sequence
 import numpy as np
 
 from .errors import DataError
-from .fileio import atomic_write
+from .fileio import atomic_write, load_numpy, npz_entry
 from .paths import ASSETS
 
 __all__ = ["Interval", "Tiers", "TextGrid", "read_textgrid", "write_textgrid", "word_tier", "check_duration",
@@ -370,11 +370,14 @@ class WordVectors:
         if not path.is_file():
             raise DataError(path, "file", "the word-vector table (build it with scripts/build_word_vectors.py)",
                             got="no such file")
-        with np.load(path, allow_pickle=False) as z:
+        z = load_numpy(path, "the word-vector table (an .npz of words and vectors)")
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise DataError(path, "file", "the word-vector table (an .npz of words and vectors)", "one array (a .npy)")
+        with z:
             for key in ("words", "vectors"):
                 if key not in z:
                     raise DataError(path, key, "an array in the npz", got=f"keys {sorted(z.files)}")
-            return cls(z["words"].tolist(), z["vectors"], source=str(path))
+            return cls(npz_entry(z, "words", path).tolist(), npz_entry(z, "vectors", path), source=str(path))
 
     def index(self, word: str) -> int:
         """Vocabulary index of one word: 0 for "" (silence), 1 if unknown."""

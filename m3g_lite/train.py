@@ -38,6 +38,7 @@ logs (the training terms of its own shard) and writes the checkpoint.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import sys
@@ -52,7 +53,7 @@ from torch import nn
 
 from .bounds import SEED, THREADS, Number, Whole
 from .errors import DataError
-from .fileio import atomic_write
+from .fileio import atomic_write, machine_errors, refused_pickle, writer_lock
 from .fileio import to_plain as _plain
 from .losses import LossOutput
 
@@ -273,11 +274,24 @@ def train(model: nn.Module, train_data, val_data=None, cfg: TrainConfig = TrainC
     else:
         model.to(_resolve_device(cfg.device))
     params = [p for p in model.parameters() if p.requires_grad]
+    # A parameter may carry lr_scale (m3g_lite.tcn's "compensated-step" convs): its own group, lr x lr_scale.
+    scales = sorted({getattr(p, "lr_scale", 1.0) for p in params})
+    groups = [{"params": [p for p in params if getattr(p, "lr_scale", 1.0) == s], "lr": cfg.lr * s} for s in scales]
     # fused: one kernel for all parameters instead of a few per tensor (the MGVQ-VAE has ~500 small ones):
     # measured 20 -> 2.6 ms per step on the CPU, same update to ~1e-8.
-    opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay, fused=True)
-    step, history = 0, []
+    opt = torch.optim.AdamW(groups, lr=cfg.lr, weight_decay=cfg.weight_decay, fused=True)
     checkpoint = Path(checkpoint) if checkpoint is not None else None
+    rank0 = dd is None or dd.rank == 0
+    # One writer per checkpoint: a second training into the same file is refused (naming the one that holds
+    # it), not run alongside, where each would overwrite the other's saves. Temporary files of a killed save
+    # are removed while the lock is held.
+    with writer_lock(checkpoint) if checkpoint is not None and rank0 else contextlib.nullcontext():
+        return _train(model, train_data, val_data, cfg, checkpoint, resume, progress, dd, opt, params, rank0)
+
+
+def _train(model, train_data, val_data, cfg, checkpoint, resume, progress, dd, opt, params, rank0) -> TrainResult:
+    """:func:`train` after the optimizer is built and the checkpoint is held."""
+    step, history = 0, []
     if checkpoint is not None and resume and checkpoint.exists():
         ck = load_checkpoint(checkpoint, model)  # checks the config, loads the weights
         if ck.optimizer_state is not None:
@@ -292,11 +306,13 @@ def train(model: nn.Module, train_data, val_data=None, cfg: TrainConfig = TrainC
     else:
         torch.manual_seed(cfg.seed)
 
-    rank0 = dd is None or dd.rank == 0
-
     def save() -> None:
         if checkpoint is not None and rank0:
-            save_checkpoint(checkpoint, model, opt, step, history, train_config=cfg)
+            try:
+                save_checkpoint(checkpoint, model, opt, step, history, train_config=cfg)
+            except DataError as e:  # a full disk: say what is lost, and that the file holds its last save
+                raise DataError(e.path, e.field, e.expected, f"{e.got}; step {step} was not saved (the file, if "
+                                "any, holds the last save: free room and run again to resume from it)") from None
 
     from tqdm.auto import tqdm  # imported here: tqdm.auto loads ipywidgets in a notebook
 
@@ -374,7 +390,7 @@ def _warn_recipe_change(ck: Checkpoint, cfg: TrainConfig) -> None:
                and stored[k] != now[k]]
     if changed:
         warnings.warn(f"resuming {_shown(ck.path)} with a changed TrainConfig: "
-                      + ", ".join(f"{k} {stored[k]} -> {now[k]}" for k in changed), stacklevel=3)
+                      + ", ".join(f"{k} {stored[k]} -> {now[k]}" for k in changed), stacklevel=4)  # train's caller
 
 
 # ---- checkpoints ----------------------------------------------------------------------------
@@ -463,6 +479,34 @@ def save_checkpoint(path: str | Path, model: nn.Module, optimizer: torch.optim.O
     return path
 
 
+CHECKPOINT_FILE = "a torch checkpoint of tensors and plain values (m3g_lite.train.save_checkpoint)"
+
+
+def _read(path: Path) -> dict:
+    """``torch.load(weights_only=True)``, its failures in the project's words: a file that holds Python objects
+    is refused whole (never torch's advice to load it with ``weights_only=False``, which would run its code)."""
+    import pickle
+
+    with machine_errors(path):
+        with open(path, "rb") as f:
+            magic = f.read(4)
+        if magic != b"PK\x03\x04" and magic[:1] != b"\x80":  # neither torch's zip nor an older torch pickle
+            raise DataError(path, "file", CHECKPOINT_FILE, f"a file starting {magic!r}, not a torch file")
+        try:
+            with warnings.catch_warnings():  # its notes on pickle protocols: the error below says what matters
+                warnings.simplefilter("ignore", UserWarning)
+                return torch.load(path, map_location="cpu", weights_only=True)
+        except pickle.UnpicklingError:  # what weights_only raises for anything but tensors and plain values
+            raise refused_pickle(path, "file", CHECKPOINT_FILE) from None
+        except OSError:
+            raise
+        except Exception as e:  # a truncated zip, not a torch file at all, ...
+            first = str(e).splitlines()[0] if str(e) else ""
+            if "weights_only" in first or "unsafe" in first.lower():  # never print that advice
+                raise refused_pickle(path, "file", CHECKPOINT_FILE) from None
+            raise DataError(path, "file", CHECKPOINT_FILE, f"{type(e).__name__}: {first.split('. ')[0][:200]}") from None
+
+
 def load_checkpoint(path: str | Path, model: nn.Module | None = None) -> Checkpoint:
     """Read a checkpoint; with ``model``, check it fits and load its weights into it.
 
@@ -472,11 +516,7 @@ def load_checkpoint(path: str | Path, model: nn.Module | None = None) -> Checkpo
     path = Path(path)
     if not path.is_file():
         raise DataError(path, "file", "a checkpoint written by m3g_lite.train.save_checkpoint", "no such file")
-    try:
-        raw = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # truncated zip, not a torch file, unpickling refused, ...
-        raise DataError(path, "file", "a torch checkpoint readable with weights_only=True",
-                        f"{type(e).__name__}: {str(e).splitlines()[0][:200] if str(e) else ''}") from e
+    raw = _read(path)
     if not isinstance(raw, dict) or raw.get("format") != FORMAT:
         raise DataError(path, "format", repr(FORMAT), repr(raw.get("format") if isinstance(raw, dict) else type(raw)))
     if int(raw.get("version", 0)) > VERSION:
@@ -497,7 +537,7 @@ def rewrite_weights(path: str | Path, model: nn.Module) -> Path:
     after training (the face read-out's gains, m3g_lite.face_readout)."""
     path = Path(path)
     _check_fits(load_checkpoint(path), model)  # an m3g_lite checkpoint of this model, or a DataError naming it
-    raw = torch.load(path, map_location="cpu", weights_only=True)
+    raw = _read(path)
     raw["model_state"] = _pack(model.state_dict())
     with atomic_write(path, "wb") as f:
         torch.save(raw, f)

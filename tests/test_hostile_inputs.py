@@ -3,7 +3,14 @@
 A bad value ends as one line on stderr naming the flag or the file, what was expected and what was given,
 with exit code 2, before any work starts; nothing on disk is touched. Adding a verb means adding rows.
 ``{tmp}`` in a row is a fresh folder, ``{file}`` an existing file in it, ``{wav}`` / ``{npz}`` corpus files,
-``{empty}`` a valid npz of 0 frames, ``{nodata}`` an empty folder, ``{fifo}`` a named pipe.
+``{empty}`` a valid npz of 0 frames, ``{nodata}`` an empty folder, ``{fifo}`` a named pipe, ``{mdfolder}`` /
+``{jdir}`` folders named like a file (``dir.md``, ``dir.jsonl``), ``{binary}`` / ``{lists}`` a .jsonl of bytes
+and one of JSON lists, ``{evil}`` a .pt and ``{pickle}`` a pickle whose loading would run code (it would
+create a file in ``{tmp}``, which the rows check is not there), ``{headerwav}`` a wav whose header says 1 s
+of its 17.5 s, ``{onewav}`` a wav of one sample, ``{far}`` a clip that rises 300 m above its floor.
+
+The machine's own failures (a full disk, a folder this user cannot write to, a second writer, a killed
+save) have their own tables and tests further down (MACHINE_ROWS).
 """
 from __future__ import annotations
 
@@ -77,6 +84,45 @@ ROWS = [
     ("make-samples {tmp}/corpus --speakers 42", 2, "--speakers: invalid choice: 42 (choose from 1, 2, 3, 4)"),
     ("train-tokenizer --data {nodata} --steps 1 -o {tmp}/t.pt", 2, "expected a folder of motion .npz files"),
     ("train-predictor --data {nodata} --steps 1 -o {tmp}/m.pt", 2, "expected a folder of motion .npz files"),
+    # issue 32: every output flag is checked where it is parsed (before the notebooks, the training)
+    ("student-edition -o {file}", 2, "--output: {file} is a file: expected a folder to write into"),
+    ("student-edition -o {tmp}/student --guide {mdfolder}", 2, "--guide: {mdfolder} is a folder: expected a file"),
+    ("student-edition -o {tmp}/student --guide {npz}", 2, "--guide: expected a .md path"),
+    ("ablate-tokenizer --data {data} --results {binary}", 2, "binary.jsonl: field 'file': expected a results file of "
+     "JSON lines, one object per line (.jsonl), got bytes that are not text (UTF-8)"),
+    ("ablate-tokenizer --data {data} --results {jdir}", 2, "--results: {jdir} is a folder: expected a file name"),
+    ("ablate-tokenizer --data {data} --results {lists}", 2, "lists.jsonl: field 'line 1': expected a results file "
+     "of JSON lines, one object per line (.jsonl), got a JSON list"),
+    ("ablate-tokenizer --data {data} --results {file}", 2, "--results: expected a .jsonl path"),
+    ("ablate-tokenizer --data {data} --save-dir {file}", 2, "--save-dir: {file} is a file: expected a folder"),
+    ("ablate-predictor --data {data} --results {lists}", 2, "got a JSON list"),
+    ("ablate-predictor --data {data} --save-dir {file}", 2, "--save-dir: {file} is a file: expected a folder"),
+    ("sweep-health --save-dir {nodata} --data {data} --results {binary}", 2, "bytes that are not text"),
+    ("make-samples {file}", 2, "OUT_DIR: {file} is a file: expected a folder to write into"),
+    ("make-samples {file}/corpus", 2, "{file} is a file, expected a folder on the way"),
+    ("generate {wav} -o {file}/g.npz", 2, "{file} is a file, expected a folder on the way"),
+    ("generate {wav} -o {tmp}/g.npz --bvh {file}/x.bvh", 2, "--bvh: {file}/x.bvh: {file} is a file, expected a folder"),
+    # no silent wrong result
+    ("evaluate --data {data} --baseline {tmp}/typo.pt", 2, "--baseline: {tmp}/typo.pt: no such file"),
+    ("generate {headerwav} -o {tmp}/g.npz", 2, "header.wav: field 'data': expected 32000 bytes of samples, as its "
+     "header says, got 560000 bytes after it: the header was not updated"),
+    ("slide {far} -o {tmp}/s.png", 2, "2_far_0_1_1.npz: field 'trans': expected a body within 10 m of its floor"),
+    ("render {far} -o {tmp}/r.gif", 2, "2_far_0_1_1.npz: field 'trans': expected a body within 10 m of its floor"),
+    ("generate {wav} -o {tmp}/g.npz --stream --transcript hello", 2, f"{WAV}: field '--stream'"),
+    ("generate {wav} -o {tmp}/g.npz --speaker 99", 2, "predictor_m3g.pt: field 'speaker': expected one of the "
+     "speakers this model was trained on"),  # the file named, not "<in memory>"
+    ("generate {onewav} -o {tmp}/g.npz --stream", 2, "one.wav: field 'audio': expected at least 8 frames"),
+    # a file that holds Python objects: the project's own message, whole, never "weights_only=False"
+    ("generate {wav} -o {tmp}/g.npz --checkpoint {evil}", 2, "evil.pt: field 'file': expected a torch checkpoint "
+     "of tensors and plain values (m3g_lite.train.save_checkpoint), got a file that holds Python objects; refused"),
+    ("train-predictor --data {data} --tokenizer {evil} -o {tmp}/m.pt", 2, "holds Python objects; refused"),
+    ("evaluate --data {data} --checkpoint {evil}", 2, "holds Python objects; refused"),
+    ("evaluate --data {data} --baseline {evil}", 2, "holds Python objects; refused"),
+    ("export {npz} -o {tmp}/x.bvh --rest-joints {pickle}", 2, "evil.pkl: field 'file': expected a .npy of (55, 3) "
+     "joint positions in metres (np.save), got a file that holds Python objects; refused"),
+    ("export {npz} -o {tmp}/x.bvh --rest-joints {file}", 2, "existing.txt: field 'file': expected a .npy of (55, 3) "
+     "joint positions in metres (np.save), got a file starting b'keep m', neither a .npy nor an .npz (text?)"),
+    ("export {npz} -o {tmp}/x.bvh --rest-joints {npz}", 2, "got an .npz archive of 7 arrays"),
 ]
 
 
@@ -111,7 +157,7 @@ def test_bad_input_is_one_clear_line(row, tmp_path, capsys):
     os.mkfifo(tmp_path / "speech.wav")
     fill = {"tmp": str(tmp_path), "file": str(file), "wav": str(WAV), "npz": str(NPZ), "data": str(DATA),
             "empty": str(Motion.rest(0).save(tmp_path / "2_empty_0_1_1.npz")), "nodata": str(tmp_path / "nodata"),
-            "fifo": str(tmp_path / "speech.wav")}
+            "fifo": str(tmp_path / "speech.wav"), **_more_inputs(tmp_path)}
     argv = args.format(**fill).split()
     before = sorted(p.name for p in tmp_path.iterdir())
     try:
@@ -122,7 +168,47 @@ def test_bad_input_is_one_clear_line(row, tmp_path, capsys):
     assert got == code, err
     assert fragment.format(**fill) in err, err
     assert err.count("\n") == 1 and err.startswith("error: "), f"not one line: {err!r}"
+    assert "weights_only" not in err and "unsafe" not in err and "allow_pickle" not in err  # never that advice
     assert sorted(p.name for p in tmp_path.iterdir()) == before and file.read_text() == "keep me\n"  # nothing written
+
+
+class _RunsCode:
+    """Unpickled, it would create ``marker`` (what a malicious file would do: run code when loaded)."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def _more_inputs(tmp: Path) -> dict:
+    """The files of issue 32's rows (see the module docstring)."""
+    import pickle
+    import struct
+
+    import soundfile as sf
+    import torch
+
+    from m3g_lite.motion import Motion
+
+    (tmp / "dir.md").mkdir()
+    (tmp / "dir.jsonl").mkdir()
+    (tmp / "binary.jsonl").write_bytes(bytes(range(256)))
+    (tmp / "lists.jsonl").write_text("[1, 2]\n")
+    torch.save({"format": "m3g_lite.checkpoint", "step": _RunsCode(tmp / "RAN")}, tmp / "evil.pt")
+    (tmp / "evil.pkl").write_bytes(pickle.dumps(_RunsCode(tmp / "RAN")))
+    wav = bytearray(WAV.read_bytes())
+    assert wav[36:40] == b"data"
+    wav[40:44] = struct.pack("<I", 32000)  # the header says 1 s (16 kHz, 16 bit); 17.5 s follow
+    (tmp / "header.wav").write_bytes(bytes(wav))
+    sf.write(tmp / "one.wav", np.zeros(1), 16000)  # one sample
+    clip = Motion.load(NPZ).slice(0, 30)
+    clip.trans[:, 1] += np.linspace(0, 300, len(clip))  # rises 300 m: no camera on its floor frames it
+    clip.save(tmp / "2_far_0_1_1.npz")
+    return {"mdfolder": str(tmp / "dir.md"), "jdir": str(tmp / "dir.jsonl"), "binary": str(tmp / "binary.jsonl"),
+            "lists": str(tmp / "lists.jsonl"), "evil": str(tmp / "evil.pt"), "pickle": str(tmp / "evil.pkl"),
+            "headerwav": str(tmp / "header.wav"), "far": str(tmp / "2_far_0_1_1.npz"), "onewav": str(tmp / "one.wav")}
 
 
 def test_textgrid_without_a_words_tier_is_named_not_guessed(tmp_path, capsys):
@@ -319,3 +405,365 @@ def test_one_bad_file_does_not_hide_the_others(tmp_path, capsys):
     assert "bad_obj.npz: field 'poses': expected an array of numbers or text, got pickled Python objects" in out
     assert "bad_txt.npz: field 'file': expected a BEAT2 .npz archive" in out
     assert "allow_pickle" not in out and "unsafe" not in out
+
+
+# ---- issue 32: the machine's own failures -------------------------------------------------------------------
+#
+# Each case: exit code 2, one line naming the user's file and the problem, the earlier files as they were,
+# no temporary file left. A full disk is a small tmpfs filled to the brim where this test runs as root and
+# may mount one, elsewhere a folder whose renames raise ENOSPC (every save of m3g_lite ends in os.replace); a
+# read-only folder is one the test makes unwritable, and for root (whom the kernel lets write anywhere) one
+# that os.access and open refuse as the kernel would refuse anyone else.
+
+def _mount_tmpfs(folder: Path, size: str) -> bool:
+    import os
+    import subprocess
+
+    if os.geteuid() != 0:
+        return False
+    try:
+        done = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(folder)],
+                              capture_output=True, timeout=20)
+    except (OSError, subprocess.SubprocessError):
+        return False
+    return done.returncode == 0
+
+
+def _fill(folder: Path) -> None:
+    """Write a filler file until the device refuses: no room left for anything that follows."""
+    f = open(folder / "filler", "wb")
+    try:
+        while True:
+            f.write(b"\0" * 4096)
+            f.flush()
+    except OSError:
+        pass
+    try:
+        f.close()
+    except OSError:
+        pass
+
+
+@pytest.fixture(params=["tmpfs", "patched"])
+def full_disk(request, tmp_path, monkeypatch):
+    """(folder, how): a folder on a full device, holding keep.txt and an earlier old.npz."""
+    import errno
+    import os
+    import subprocess
+
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if request.param == "tmpfs":
+        if not _mount_tmpfs(disk, "1m"):
+            pytest.skip("a tmpfs needs root and a mount this machine allows (the 'patched' case runs instead)")
+        request.addfinalizer(lambda: subprocess.run(["umount", "-l", str(disk)], capture_output=True))
+    (disk / "keep.txt").write_text("keep me\n")
+    (disk / "old.npz").write_bytes(b"PK\x03\x04 an earlier file")
+    if request.param == "tmpfs":
+        _fill(disk)
+    else:
+        real = os.replace
+
+        def replace(src, dst, *a, **k):
+            if disk.resolve() in Path(dst).resolve().parents:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            return real(src, dst, *a, **k)
+        monkeypatch.setattr(os, "replace", replace)
+    return disk
+
+
+SLICE = DATA / "slice"
+FULL_DISK_ROWS = [
+    # (arguments, the file the one line names); {disk} is the full folder, {tmp} one with room
+    ("generate {wav} -o {disk}/g.npz", "{disk}/g.npz"),
+    ("generate {wav} -o {disk}/old.npz", "{disk}/old.npz"),  # overwriting: the old file stays as it was
+    ("generate {wav} -o {disk}/g.npz --stream", "{disk}/g.npz"),
+    ("export {npz} -o {disk}/x.bvh", "{disk}/x.bvh"),
+    ("train-tokenizer --data {slice} --parts upper --steps 1 --threads 1 -o {disk}/t.pt", "{disk}/t.pt"),
+    ("make-samples {disk}/corpus --minutes 0.2 --speakers 1 --quiet", "{disk}/corpus/"),
+]
+
+
+@pytest.mark.parametrize("args, named", FULL_DISK_ROWS, ids=[r[0].split()[0] + " " + r[1] for r in FULL_DISK_ROWS])
+def test_a_full_disk_ends_in_one_line(args, named, full_disk, tmp_path, capsys):
+    disk = full_disk
+    if args.startswith("make-samples"):
+        from m3g_lite.corpus.build import require_flite
+
+        try:
+            require_flite()
+        except Exception:
+            pytest.skip("make-samples needs flite")
+    fill = {"disk": str(disk), "tmp": str(tmp_path), "wav": str(WAV), "npz": str(NPZ), "slice": str(SLICE)}
+    before = sorted(p.name for p in disk.iterdir() if p.name != "corpus")
+    old = (disk / "old.npz").read_bytes()
+    code = main(args.format(**fill).split())
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.count("\n") == 1 and err.startswith(f"error: {named.format(**fill)}"), err
+    assert "expected room on the device to write it" in err and "ENOSPC" in err, err
+    assert (disk / "keep.txt").read_text() == "keep me\n" and (disk / "old.npz").read_bytes() == old
+    assert sorted(p.name for p in disk.iterdir() if p.name != "corpus") == before  # no temporary file left
+    assert not list(disk.rglob(".*.tmp*")) and not list(disk.rglob(".*lock"))
+
+
+def test_a_full_disk_under_the_second_file_says_which_was_written(full_disk, tmp_path, capsys):
+    """generate -o (room) --bvh (no room): the npz is written and the one line says so."""
+    code = main(["generate", str(WAV), "-o", str(tmp_path / "g.npz"), "--bvh", str(full_disk / "g.bvh")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1, err
+    assert err.startswith(f"error: {full_disk / 'g.bvh'}: field 'file': expected room on the device"), err
+    assert err.rstrip().endswith(f"written before it: {tmp_path / 'g.npz'}"), err
+    assert (tmp_path / "g.npz").is_file() and not (full_disk / "g.bvh").exists()
+    assert not list(full_disk.glob(".*"))
+
+
+def test_appending_results_to_a_full_disk_is_named(full_disk):
+    """The results file of a sweep (append_jsonl): the rows already in it stay."""
+    import os
+
+    from m3g_lite.errors import DataError
+    from m3g_lite.fileio import append_jsonl
+
+    results = full_disk / "keep.txt"  # any file of that device: its earlier line stays
+    if not os.path.ismount(full_disk):  # the patched device refuses renames only: an append needs the real one
+        pytest.skip("an append to a full device needs the tmpfs")
+    with pytest.raises(DataError, match=r"keep\.txt: field 'file': expected room on the device to write it"):
+        append_jsonl(results, [{"x": "y" * 100_000}])
+    assert results.read_text().startswith("keep me\n")
+
+
+@pytest.fixture
+def read_only(tmp_path, monkeypatch):
+    """A folder this user cannot write in (holding keep.txt) and a file this user cannot read (noread.wav).
+    For root the kernel allows both, so os.access and open are made to answer as it would for anyone else."""
+    import builtins
+    import errno
+    import os
+
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    (folder / "keep.txt").write_text("keep me\n")
+    noread = tmp_path / "noread.wav"
+    noread.write_bytes(WAV.read_bytes())
+    noread.chmod(0)
+    folder.chmod(0o555)
+    if os.geteuid() == 0:
+        def denied(p, write: bool) -> bool:
+            p = Path(p).resolve()
+            return (write and (p == folder or folder in p.parents)) or p == noread.resolve()
+        real_access, real_open = os.access, builtins.open
+
+        def access(p, mode, *a, **k):
+            if denied(p, bool(mode & os.W_OK)) and mode & (os.W_OK | os.R_OK):
+                return False
+            return real_access(p, mode, *a, **k)
+
+        def opener(p, mode="r", *a, **k):
+            if isinstance(p, (str, os.PathLike)) and denied(p, any(c in mode for c in "wax+")):
+                raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(p))
+            return real_open(p, mode, *a, **k)
+        monkeypatch.setattr(os, "access", access)
+        monkeypatch.setattr(builtins, "open", opener)
+    yield folder, noread
+    folder.chmod(0o755)
+    noread.chmod(0o644)
+
+
+READ_ONLY_ROWS = [
+    # (arguments, fragment of the one line); {ro} a folder this user cannot write in, {noread} an unreadable wav
+    ("generate {noread} -o {tmp}/g.npz", "argument wav: {noread}: cannot read it (permission denied)"),
+    ("student-edition -o {ro}/student --guide {tmp}/guide.md", "--output: {ro}/student: cannot write in {ro} "
+     "(not a writable folder: permission denied)"),
+    ("student-edition -o {tmp}/student --guide {ro}/guide.md", "--guide: {ro}/guide.md: cannot write in {ro}"),
+    ("make-samples {ro}/corpus", "OUT_DIR: {ro}/corpus: cannot write in {ro}"),
+    ("make-samples {ro}", "OUT_DIR: {ro}: cannot write in it"),
+    ("ablate-tokenizer --data {data} --results {ro}/r.jsonl", "--results: {ro}/r.jsonl: cannot write in {ro}"),
+    ("ablate-tokenizer --data {data} --save-dir {ro}/sweep", "--save-dir: {ro}/sweep: cannot write in {ro}"),
+    ("train-tokenizer --data {data} -o {ro}/t.pt", "--output: {ro}/t.pt: cannot write in {ro}"),
+    ("generate {wav} -o {tmp}/g.npz --bvh {ro}/g.bvh", "--bvh: {ro}/g.bvh: cannot write in {ro}"),
+]
+
+
+@pytest.mark.parametrize("args, fragment", READ_ONLY_ROWS, ids=[r[0] for r in READ_ONLY_ROWS])
+def test_no_permission_is_one_clear_line_before_any_work(args, fragment, read_only, tmp_path, capsys):
+    folder, noread = read_only
+    fill = {"ro": str(folder), "noread": str(noread), "tmp": str(tmp_path), "wav": str(WAV), "data": str(DATA)}
+    before = sorted(p.name for p in tmp_path.iterdir())
+    with pytest.raises(SystemExit) as e:  # the parser's refusal: before any work
+        main(args.format(**fill).split())
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and err.count("\n") == 1 and fragment.format(**fill) in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before and (folder / "keep.txt").read_text() == "keep me\n"
+    assert sorted(p.name for p in folder.iterdir()) == ["keep.txt"]
+
+
+def test_an_unreadable_wav_is_named_by_the_library_too(read_only):
+    """Past the command line (a notebook's load_audio): the one error, not a PermissionError traceback."""
+    from m3g_lite.audio import load_audio
+    from m3g_lite.errors import DataError
+
+    _, noread = read_only
+    with pytest.raises(DataError, match=r"noread\.wav: field 'file': expected a place this user can read and "
+                                        r"write, got permission denied \(EACCES\)"):
+        load_audio(noread)
+
+
+def test_the_machines_failure_past_every_helper_is_one_line(tmp_path, capsys, monkeypatch):
+    """An OSError no helper turned into a DataError (here: raised inside a verb) still ends as one line naming
+    the user's file, for a temporary name the file it stands for, and exit code 2; any other error keeps
+    its traceback."""
+    import errno
+
+    from m3g_lite.cli import data as verbs
+
+    def full(args):
+        raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / ".r.tmp.ab12cd34.gif"))  # atomic_path's
+    monkeypatch.setattr(verbs, "_render", full)
+    assert main(["render", str(NPZ), "-o", str(tmp_path / "r.gif")]) == 2
+    err = capsys.readouterr().err
+    assert err == f"error: {tmp_path / 'r.gif'}: field 'file': expected room on the device to write it, got no " \
+                  "space left on the device (ENOSPC: the disk is full)\n"
+    monkeypatch.setattr(verbs, "_render", lambda args: 1 / 0)
+    with pytest.raises(ZeroDivisionError):
+        main(["render", str(NPZ), "-o", str(tmp_path / "r.gif")])
+
+
+def test_a_second_training_into_one_checkpoint_is_refused(tmp_path, capsys):
+    """Two train-tokenizer runs into the same -o at once: the second gets one line naming the file and the
+    process that writes it, before it loads anything; nothing of the first's is touched."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "t.pt"
+    hold = ("import sys, time\nfrom m3g_lite.fileio import writer_lock\nwith writer_lock(sys.argv[1]):\n"
+            "    print('held', flush=True)\n    time.sleep(120)\n")
+    holder = subprocess.Popen([sys.executable, "-c", hold, str(out)], stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        code = main(["train-tokenizer", "--data", str(SLICE), "--parts", "upper", "--steps", "1", "--threads", "1",
+                     "-o", str(out)])
+        err = capsys.readouterr().err
+    finally:
+        holder.kill()
+        holder.wait()
+    assert code == 2 and err.count("\n") == 1, err
+    assert err.startswith(f"error: {out}: field 'file': expected no other process writing it (one writer at a "
+                          f"time), got process {holder.pid} writes it now"), err
+    assert not out.exists()
+
+
+def test_a_killed_save_leaves_nothing_behind_at_the_next(tmp_path, capsys):
+    """SIGKILL during a save leaves its temporary file (no except ran): the next run into the same
+    checkpoint removes it. A file of another name that looks alike is left alone."""
+    import os
+    import tempfile
+
+    out = tmp_path / "t.pt"
+    fd, stale = tempfile.mkstemp(dir=tmp_path, prefix=".t.pt.", suffix=".pt.tmp")  # atomic_write's very name
+    os.write(fd, b"half a checkpoint")
+    os.close(fd)
+    other = tmp_path / ".u.pt.abcdefgh.pt.tmp"
+    other.write_text("another file's")
+    assert main(["train-tokenizer", "--data", str(SLICE), "--parts", "upper", "--steps", "1", "--threads", "1",
+                 "--json", "-o", str(out)]) == 0
+    capsys.readouterr()
+    assert out.is_file() and not Path(stale).exists() and other.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".u.pt.abcdefgh.pt.tmp", "t.pt"]  # no lock file left
+
+
+def test_a_resume_with_another_tokenizer_is_refused(tmp_path, capsys):
+    """train-predictor --tokenizer OTHER -o existing.pt: the flag would be silently ignored (a resume keeps
+    the checkpoint's tokenizer); refused, naming the first weight that differs, the checkpoint untouched."""
+    import torch
+
+    from m3g_lite.paths import CHECKPOINTS
+
+    shipped = CHECKPOINTS / "tokenizer_mgvqvae.pt"
+    raw = torch.load(shipped, weights_only=True)
+    raw["model_state"]["data"]["float32"][0] += 1.0  # the same architecture, other weights
+    other = tmp_path / "other.pt"
+    torch.save(raw, other)
+    out = tmp_path / "m.pt"
+    base = ["train-predictor", "--data", str(SLICE), "--steps", "1", "--threads", "1", "--json", "-o", str(out)]
+    assert main(base + ["--tokenizer", str(shipped)]) == 0
+    capsys.readouterr()
+    before = out.read_bytes()
+    code = main(base[:-3] + ["--steps", "2", "--json", "-o", str(out), "--tokenizer", str(other)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1, err
+    assert f"{out}: field 'tokenizers." in err and f"expected the weights of the tokenizer {other}" in err, err
+    assert out.read_bytes() == before
+
+
+def _notebook(text: str) -> dict:
+    cells = [{"cell_type": "markdown", "metadata": {}, "source": ["# Lesson\n", "\n", f"Goals: add ({text}).\n"]},
+             {"cell_type": "code", "execution_count": 1, "metadata": {}, "outputs": [],
+              "source": ["# SOLUTION: add a and b\n", "def add(a, b):\n", "    return a + b\n", "# END SOLUTION\n"]}]
+    return {"cells": cells, "metadata": {}, "nbformat": 4, "nbformat_minor": 5}
+
+
+def test_student_edition_never_overwrites_a_students_notebook(tmp_path, capsys):
+    """Edit a notebook of the student edition, run student-edition again: refused, naming the notebook, nothing
+    written (the guide neither); --force overwrites it. A notebook the tool never wrote is never removed."""
+    import json
+
+    src, out, guide = tmp_path / "notebooks", tmp_path / "student", tmp_path / "guide.md"
+    src.mkdir()
+    (src / "lesson.ipynb").write_text(json.dumps(_notebook("v1")))
+    args = ["student-edition", "--source", str(src), "-o", str(out), "--guide", str(guide)]
+    assert main(args) == 0
+    capsys.readouterr()
+    mine = out / "lesson.ipynb"
+    assert mine.is_file() and (out / ".student-edition.json").is_file()
+    (out / "notes.ipynb").write_text("a student's own notebook")
+    (src / "lesson.ipynb").write_text(json.dumps(_notebook("v2")))  # the instructor changes it: no edit yet
+    assert main(args) == 0 and "v2" in mine.read_text()  # what the tool wrote is rewritten
+    capsys.readouterr()
+    work = mine.read_text().replace("raise NotImplementedError", "return a + b  #")  # the student's answer
+    mine.write_text(work)
+    guide_before = guide.read_text()
+    (src / "lesson.ipynb").write_text(json.dumps(_notebook("v3")))
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"error: {mine}: field 'file': expected a student notebook as "
+                                                   "student-edition last wrote it"), err
+    assert "--force" in err and mine.read_text() == work and guide.read_text() == guide_before
+    assert main(args + ["--force"]) == 0 and "v3" in mine.read_text()
+    assert (out / "notes.ipynb").read_text() == "a student's own notebook"
+    (src / "lesson.ipynb").unlink()
+    (src / "other.ipynb").write_text(json.dumps(_notebook("v4")))
+    assert main(args) == 0  # lesson's edition goes (the tool wrote it, unchanged); the student's own stays
+    assert not mine.exists() and (out / "notes.ipynb").exists()
+
+
+def test_json_output_is_strict_json(capsys):
+    """evaluate --json with one seed: the std over seeds is undefined, and says so as null, not NaN."""
+    import json
+
+    def refuse(name):
+        raise ValueError(f"not JSON: {name}")
+    assert main(["evaluate", "--data", str(DATA), "--seeds", "1", "--methods", "ground truth", "--speakers", "1",
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out, parse_constant=refuse)  # NaN or Infinity would be refused
+    means = [v["mean"] for row in out["summary"] for v in row.values() if isinstance(v, dict) and "mean" in v]
+    assert None in means  # the sync gap of the ground truth against itself: undefined, said as null
+
+
+def test_strict_json_writes_null_for_undefined():
+    from m3g_lite.fileio import strict_json
+
+    assert strict_json({"a": float("nan"), "b": [float("inf"), 1.5], "c": np.float32("nan"),
+                        "d": np.arange(2)}) == '{"a": null, "b": [null, 1.5], "c": null, "d": [0, 1]}'
+
+
+def test_a_results_file_cut_by_a_kill_resumes_and_appends_on_a_new_line(tmp_path):
+    """The last row cut short by a kill is skipped (its run is done again), and the next append starts on a
+    line of its own instead of gluing onto it."""
+    from m3g_lite.fileio import append_jsonl, read_jsonl
+
+    path = tmp_path / "r.jsonl"
+    path.write_text('{"run": 1}\n{"run": 2, "jrm')
+    assert read_jsonl(path) == [{"run": 1}]
+    append_jsonl(path, [{"run": 2}])
+    assert read_jsonl(path) == [{"run": 1}, {"run": 2}]

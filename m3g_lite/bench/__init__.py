@@ -16,10 +16,10 @@ changes both numbers, not the ratio).
 """
 from __future__ import annotations
 
-import json
 import sys
 from typing import Callable
 
+from ..fileio import strict_json
 from .common import CHECKPOINT, DATA_SAMPLES, timeit_ms
 from .generation import bench_busy, bench_generate, cold_cli, generate_worker
 from .kernels import TOKENIZER_PARTS, bench_quantizer, bench_tokenizer, format_tokenizer_table
@@ -64,7 +64,7 @@ def main_bench(names: list[str] | str, as_json: bool = False) -> int:
     for name in names:
         results[name] = BENCHES[name]()
         if as_json:
-            print(json.dumps({"bench": name, "figures": results[name]}), flush=True)
+            print(strict_json({"bench": name, "figures": results[name]}), flush=True)  # no NaN: JSON
         elif len(names) == 1:
             print(format_figures(name, results[name]))
     if not as_json and len(names) > 1:

@@ -4,7 +4,8 @@ One parser; the verbs live in one module per group (``data``, ``train``, ``measu
 ``course``), each a small function that parses nothing itself and calls the library; options that
 several verbs share are written once (:mod:`m3g_lite.cli.options`). Verbs that measure or evaluate
 take ``--json`` and then print exactly one JSON object. Bad input ends with a one-line error (exit
-code 2), not a traceback. The library modules know no command line.
+code 2), not a traceback, and so does a failure of the machine (a full disk, no permission: one line
+naming the file; m3g_lite.fileio.machine_error). The library modules know no command line.
 """
 from __future__ import annotations
 
@@ -46,6 +47,17 @@ def build_parser(verb: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def _machine(e: BaseException) -> str | None:
+    """A full disk, a permission, a folder or a file in the way behind ``e``, as the one line of a DataError
+    naming the user's file (not a temporary one); None for any other failure (a bug keeps its traceback)."""
+    from ..fileio import as_data_error, machine_error, user_path
+
+    found = machine_error(e)
+    if found is None:
+        return None
+    return str(as_data_error(user_path(found.filename) if found.filename else "(no file named)", found))
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(argv[0] if argv else None)
@@ -64,6 +76,12 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except DataError as e:
         print(f"error: {e}", file=sys.stderr)
+        return 2
+    except Exception as e:  # the machine's failures (a full disk, a permission) that no helper named: one line too
+        said = _machine(e)
+        if said is None:
+            raise
+        print(f"error: {said}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # training has saved its checkpoint by now (m3g_lite.train.train)
         print(f"interrupted: {args.verb} stopped; a training verb resumes from its saved checkpoint when run again",

@@ -22,7 +22,7 @@ def _student_edition(args) -> int:
         print(f"student edition and guide {'up to date' if not problems else f'have {len(problems)} problem(s)'}: "
               f"{args.output}, {args.guide}")
         return 1 if problems else 0
-    written = build_student_edition(args.source, args.output)
+    written = build_student_edition(args.source, args.output, force=args.force)
     n = sum(len(solution_cells(json.loads((Path(args.source) / p.name).read_text()))) for p in written)
     print(f"wrote {len(written)} student notebooks with {n} stubs to {args.output}")
     print(f"wrote the instructor's guide to {write_guide(args.guide, args.source)}")
@@ -57,11 +57,18 @@ def register(sub) -> None:
     p = sub.add_parser("student-edition", help="write (or --check) the student edition of the notebooks",
                        description="Replace every exercise solution of the instructor notebooks by a stub that "
                                    "raises NotImplementedError with a hint, clear those cells' outputs, leave out "
-                                   "the instructor-only answers, and write the instructor's guide.")
+                                   "the instructor-only answers, and write the instructor's guide. A student "
+                                   "notebook that differs from what this verb last wrote (its hashes are in "
+                                   "OUTPUT/.student-edition.json) is refused unless --force.")
     p.add_argument("--source", default=str(NOTEBOOKS), type=V.input_folder, help="instructor notebooks (default notebooks/)")
-    p.add_argument("-o", "--output", default=str(STUDENT), help="where the student edition goes (default student/)")
-    p.add_argument("--guide", default=str(GUIDE), help="where the instructor's guide goes (default docs/instructor_guide.md)")
+    p.add_argument("-o", "--output", default=str(STUDENT), type=V.output_folder,
+                   help="the folder the student edition goes into (default student/)")
+    p.add_argument("--guide", default=str(GUIDE), type=V.output_file(".md"),
+                   help="where the instructor's guide goes, a .md file (default docs/instructor_guide.md)")
     p.add_argument("--check", action="store_true", help="only check that the written edition and guide are up to date")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite student notebooks that differ from what student-edition last wrote (a "
+                        "student's work; without it they are refused, and nothing is written)")
     p.set_defaults(func=_student_edition)
 
     p = sub.add_parser("site", help="build the course as a static web site from the executed notebooks",

@@ -3,10 +3,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 
 from .. import bounds
 from ..errors import DataError
+from ..fileio import strict_json
 from ..corpus.styles import SPEAKERS
 from . import options
 from . import values as V
@@ -18,7 +18,7 @@ def _info(args) -> int:
     summary = summarize(args.path)
     ok = 0 if summary.get("frames") else 1  # the same rule as text and as JSON: nothing readable is a failure
     if args.json:
-        print(json.dumps(summary, allow_nan=False))
+        print(strict_json(summary))
         return ok
     print(f"{summary['path']} ({summary['kind']})")
     for key in ("frames", "seconds", "fps", "speaker", "speakers", "clips", "foot_contact", "trans_range_m", "words", "audio"):
@@ -104,7 +104,7 @@ def _doctor(args) -> int:
             print(said)
     checks = run_checks(render=not args.no_render)
     if args.json:
-        print(json.dumps({"checks": [dataclasses.asdict(c) for c in checks]}))
+        print(strict_json({"checks": [dataclasses.asdict(c) for c in checks]}))
     else:
         print(report(checks))
     return 1 if failed(checks) else 0  # only the course's checks fail it: the machine's are optional
@@ -115,7 +115,7 @@ def _make_samples(args) -> int:
 
     summary = make_samples(args.out_dir, seed=args.seed, minutes=args.minutes, overwrite=args.overwrite,
                            speakers=args.speakers, progress=None if args.quiet else print)
-    print(json.dumps(summary, indent=1))
+    print(strict_json(summary, indent=1))
     return 0
 
 
@@ -177,7 +177,8 @@ def register(sub) -> None:
         "make-samples", help="generate the synthetic speech-gesture corpus (BEAT2 layout)",
         description="Synthesize speech with flite and procedural gestures with known primitives, "
                     "and write a BEAT2-layout folder (see data_samples/README.md).")
-    p.add_argument("out_dir", metavar="OUT_DIR", help="folder to write (new or empty, or use --overwrite)")
+    p.add_argument("out_dir", metavar="OUT_DIR", type=V.output_folder,
+                   help="folder to write (new or empty, or use --overwrite)")
     options.seed(p, "random seed (default 0: the committed corpus)")
     p.add_argument("--minutes", type=V.bounded(bounds.MINUTES), default=8.5,
                    help="total duration in minutes (default 8.5; at most 600)")

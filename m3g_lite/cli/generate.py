@@ -1,13 +1,13 @@
 """The verb ``generate``: speech in, full-body motion out."""
 from __future__ import annotations
 
-import json
 import time
 
 from .. import bounds
 from ..audio import SAMPLE_RATE
 from ..generate import DEFAULT_CHECKPOINT, DEFAULT_TEMPERATURE
 from ..smoothing import DECODE_SIGMA
+from ..fileio import strict_json
 from . import options
 from . import values as V
 
@@ -45,7 +45,7 @@ def _stream(args) -> int:
     from ..stream import StreamConfig, stream_motion
 
     if args.transcript is not None or args.textgrid is not None:
-        raise DataError(None, "--stream", "audio only (live speech comes without its words)",
+        raise DataError(args.wav, "--stream", "audio only (live speech comes without its words)",
                         "--transcript" if args.transcript is not None else "--textgrid")
     t0 = time.perf_counter()
     model = m3g_from_checkpoint(args.checkpoint)
@@ -65,7 +65,7 @@ def _stream(args) -> int:
                "total_seconds": round(time.perf_counter() - t0, 2), "drift_end_m": round(d["end_m"], 3),
                **_synchrony(motion, samples)}  # afterwards, over the whole recording (offline features)
     if args.json:
-        print(json.dumps(figures))
+        print(strict_json(figures))
         return 0
     print(f"wrote {args.output}: {len(motion)} frames ({figures['seconds_of_speech']} s) streamed in "
           f"{len(ms)} chunks of {args.chunk_ms:g} ms, audio only")
@@ -78,15 +78,26 @@ def _stream(args) -> int:
 
 
 def _extras(args, motion, samples) -> None:
-    """--video and --bvh."""
-    if args.video is not None:
-        from ..render import save_animation
+    """--video and --bvh, after the motion (-o) is written: a failure of one of them (a full disk) says which
+    files were written before it, so no one takes a half-done run for a whole one."""
+    from ..errors import DataError
+    from ..fileio import machine_errors
 
-        save_animation(motion, args.video, audio=(samples, SAMPLE_RATE))
-    if args.bvh is not None:
-        from ..bvh import write_bvh
+    written = [str(args.output)]
+    try:
+        if args.video is not None:
+            from ..render import save_animation
 
-        write_bvh(motion, args.bvh)
+            with machine_errors(args.video):  # an encoder's own failure to write, named as ours are
+                save_animation(motion, args.video, audio=(samples, SAMPLE_RATE))
+            written.append(str(args.video))
+        if args.bvh is not None:
+            from ..bvh import write_bvh
+
+            write_bvh(motion, args.bvh)
+    except DataError as e:
+        said = f"{e.got}; " if e.got is not None else ""
+        raise DataError(e.path, e.field, e.expected, f"{said}written before it: {', '.join(written)}") from None
 
 
 def _generate(args) -> int:
@@ -96,10 +107,18 @@ def _generate(args) -> int:
     # importing torch (hundreds of thousands of objects, none of them garbage) set it off 366 times, 0.2 s of a
     # fresh `generate` on this project's 2-core machine. Generation ends, and makes little cyclic garbage: one
     # run every 50,000 new objects is enough here (a training verb keeps the default).
+    from ..errors import DataError
+
     before = gc.get_threshold()
     gc.set_threshold(50_000, 10, 10)
     try:
         return _offline_or_stream(args)
+    except DataError as e:
+        if e.path != "<in memory>":
+            raise
+        # the library checked an array it was handed: name the file it came from (a speaker the checkpoint
+        # does not know, a recording too short for one window)
+        raise DataError(args.checkpoint if e.field == "speaker" else args.wav, e.field, e.expected, e.got) from None
     finally:
         gc.set_threshold(*before)  # a caller in the same process (the tests) gets its own back
 
@@ -128,7 +147,7 @@ def _offline_or_stream(args) -> int:
                "total_seconds": round(time.perf_counter() - t0, 2), "drift_end_m": round(d["end_m"], 3),
                "drift_max_m": round(d["max_m"], 3), **sync}
     if args.json:
-        print(json.dumps(figures))
+        print(strict_json(figures))
     else:
         for n in inputs.notes:
             print(f"note: {n}")

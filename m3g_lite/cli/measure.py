@@ -2,7 +2,6 @@
 ``ablate-predictor`` (stage 2)."""
 from __future__ import annotations
 
-import json
 import sys
 
 from ..evaluate import METHODS, PAIRED
@@ -10,6 +9,7 @@ from ..generation_ablation import ROWS, SWEEP_DIR
 from ..paths import CHECKPOINTS, portable
 from ..stage1 import TOKENIZER_STEPS, VARIANTS
 from ..stage2 import PREDICTOR_STEPS
+from ..fileio import strict_json
 from . import options
 from . import values as V
 
@@ -29,7 +29,7 @@ def _ablate_tokenizer(args) -> int:
     out["summary"] = summarize_results(out["results"], reference=ref)
     out["reference"] = list(ref)
     if args.json:
-        print(json.dumps(out))
+        print(strict_json(out))
     else:
         print(f"data: {args.data} ({out['held_out']}); {args.steps} steps, {args.seeds} seeds")
         print(format_table(out["summary"], out.get("floors")))
@@ -62,7 +62,7 @@ def _series_spectrum(args) -> int:
     parts = [p for p in args.parts if p in tok.parts]
     spectra = [series_spectrum(tok, data.eval_motions, p) for p in parts]
     if args.json:
-        print(json.dumps({"data": portable(args.data), "held_out": data.how, "tokenizer": portable(args.tokenizer),
+        print(strict_json({"data": portable(args.data), "held_out": data.how, "tokenizer": portable(args.tokenizer),
                           "parts": {s.part: {"frames_per_token": list(s.frames_per_token), "centroid_hz": s.centroids,
                                              "median_hz": s.medians, "data_centroid_hz": s.data_centroid,
                                              "data_median_hz": s.data_median, "frames": s.frames} for s in spectra}}))
@@ -74,8 +74,6 @@ def _series_spectrum(args) -> int:
 
 
 def _evaluate(args) -> int:
-    from pathlib import Path
-
     import torch
 
     from ..evaluate import evaluate_methods, format_table, held_out, summarize
@@ -85,7 +83,10 @@ def _evaluate(args) -> int:
     data, wavs = held_out(args.data, args.speakers)
     clips, how = data.test, data.how
     model = m3g_from_checkpoint(args.checkpoint)
-    baseline = m3g_from_checkpoint(args.baseline) if args.baseline and Path(args.baseline).exists() else None
+    # the shipped baseline may be absent (its row is then skipped); a path given on the command line exists
+    shipped = CHECKPOINTS / "predictor_vqvae.pt"
+    path = args.baseline if args.baseline is not None else (shipped if shipped.exists() else None)
+    baseline = m3g_from_checkpoint(path) if path is not None else None
     methods = [m for m in args.methods if m != "single-granular" or baseline is not None]
     # the training clips of the same split (held-out tails: the first 80 % of each clip), with their audio:
     # the training-mean floor takes their motions, the ridge from audio is fitted on them
@@ -95,7 +96,7 @@ def _evaluate(args) -> int:
     out = {"data": portable(args.data), "held_out": how, "checkpoint": portable(args.checkpoint), "seeds": args.seeds,
            "results": rows, "summary": summary}
     if args.json:
-        print(json.dumps(out))
+        print(strict_json(out))
     else:
         print(f"data: {args.data} ({how}); {args.seeds} seeds; checkpoint {args.checkpoint}")
         print(format_table(summary))
@@ -123,7 +124,7 @@ def _ablate_predictor(args) -> int:
            "gen_seeds": args.gen_seeds, "batch_size": args.batch_size, "results": rows, "baselines": baselines,
            **summarize_ablation(rows, baselines)}
     if args.json:
-        print(json.dumps(out))
+        print(strict_json(out))
     else:
         print(f"data: {args.data} ({how}); {args.steps} steps, {args.seeds} training x {args.gen_seeds} generation seeds")
         print(format_table(out["summary"], key="ablation"))
@@ -147,9 +148,10 @@ def register(sub) -> None:
     p.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS)
     options.granularities(p, many=True)
     options.seeds(p, 3, "seeds per configuration")
-    p.add_argument("--results", default=None, help="a .jsonl file each finished run appends to; runs already "
-                   "in it are skipped (stop and resume a long sweep)")
-    p.add_argument("--save-dir", default=None, help="keep every run's tokenizers there as <variant>_G<g>_seed<s>.pt")
+    p.add_argument("--results", default=None, type=V.results_file, help="a .jsonl file each finished run appends "
+                   "to; runs already in it are skipped (stop and resume a long sweep)")
+    p.add_argument("--save-dir", default=None, type=V.output_folder,
+                   help="keep every run's tokenizers there as <variant>_G<g>_seed<s>.pt")
     p.set_defaults(func=_ablate_tokenizer)
 
     p = sub.add_parser("sweep-health", help="per seed of a tokenizer sweep: does every token series carry information?",
@@ -158,7 +160,7 @@ def register(sub) -> None:
                                    "rows appended to a JSON-lines file (resumable), then summarised over seeds.")
     p.add_argument("--save-dir", required=True, type=V.input_folder, help="the sweep's --save-dir")
     options.data(p, "the BEAT2-layout folder the sweep trained on")
-    p.add_argument("--results", required=True, help="a .jsonl file the rows are appended to")
+    p.add_argument("--results", required=True, type=V.results_file, help="a .jsonl file the rows are appended to")
     p.add_argument("--splits", nargs="+", default=["test", "val"], choices=["test", "val"])
     options.parts(p, default=("upper", "hands"))
     options.threads(p, default=1)
@@ -182,8 +184,9 @@ def register(sub) -> None:
     options.data(p)
     p.add_argument("--checkpoint", default=str(CHECKPOINTS / "predictor_m3g.pt"), type=V.input_file,
                    help="M3G checkpoint")
-    p.add_argument("--baseline", default=str(CHECKPOINTS / "predictor_vqvae.pt"),
-                   help="single-granular predictor checkpoint (its row is skipped if the file is absent)")
+    p.add_argument("--baseline", default=None, type=V.input_file,
+                   help="single-granular predictor checkpoint (default: checkpoints/predictor_vqvae.pt, its row "
+                        "skipped if that file is absent; a path given must exist)")
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS), metavar="METHOD",
                    help="rows to compute (default: all)")
     options.seeds(p, 3, "generation seeds (paper: 5 runs)")
@@ -208,11 +211,12 @@ def register(sub) -> None:
     options.seeds(p, 5, "generation seeds per trained model (paper: 5)", flag="--gen-seeds")
     options.batch_size(p)
     options.threads(p, default=1)
-    p.add_argument("--results", default=None, help="JSON-lines file to append finished runs to (resumable)")
+    p.add_argument("--results", default=None, type=V.results_file,
+                   help="JSON-lines file (.jsonl) to append finished runs to (resumable)")
     p.add_argument("--heldout-seed", type=int, default=None, metavar="SEED",
                    help="score on every clip of the corpus generator's held-out set at this seed (m3g_lite.heldout; "
                         "1 is the course's) instead of the folder's test split")
-    p.add_argument("--save-dir", default=None,
+    p.add_argument("--save-dir", default=None, type=V.output_folder,
                    help="keep every trained model here and reuse it on a rerun (re-scoring without training)")
     options.json_flag(p)
     p.set_defaults(func=_ablate_predictor)

@@ -2,12 +2,13 @@
 from __future__ import annotations
 
 import dataclasses
-import json
+import os
 import time
 
 from ..paths import CHECKPOINTS
 from ..stage1 import TOKENIZER_STEPS, VARIANTS
 from ..stage2 import ABLATIONS, DEVIATIONS, PREDICTOR_STEPS
+from ..fileio import strict_json, writer_lock
 from . import options
 from . import values as V
 
@@ -26,6 +27,21 @@ def _ship(path, model, cfg) -> None:
     save_checkpoint(path, model, None, ck.step, ck.history, train_config=cfg)
 
 
+def _one_writer(verb):
+    """The verb holds its checkpoint (``-o``) from start to end (m3g_lite.fileio.writer_lock): a second
+    training into the same file is refused before it loads anything, and none can slip in between the
+    training and a rewrite after it (``--ship``, the face read-out's gains)."""
+    def locked(args) -> int:
+        if int(os.environ.get("RANK", "0")) > 0:  # under torchrun only rank 0 writes (and holds the file)
+            return verb(args)
+        with writer_lock(args.output):
+            return verb(args)
+    locked.__name__ = locked.__qualname__ = verb.__name__
+    locked.__doc__ = verb.__doc__
+    return locked
+
+
+@_one_writer
 def _train_tokenizer(args) -> int:
     import torch
 
@@ -49,7 +65,7 @@ def _train_tokenizer(args) -> int:
                "jrmse": {p: s["jrmse"] for p, s in scores.items()},
                "angle_deg": {p: s["angle_deg"] for p, s in scores.items() if p != "global"}}
     if args.json:
-        print(json.dumps(figures))
+        print(strict_json(figures))
     else:
         from ..metrics import format_jrmse
 
@@ -61,17 +77,19 @@ def _train_tokenizer(args) -> int:
     return 0
 
 
+@_one_writer
 def _train_predictor(args) -> int:
     import torch
 
     from ..predictor import require_body_parts
     from ..stage1 import tokenizers_from_checkpoint
-    from ..stage2 import ablation_config, predictor_data, token_accuracy, train_predictor
+    from ..stage2 import ablation_config, predictor_data, require_same_tokenizers, token_accuracy, train_predictor
     from ..train import TrainConfig
 
     torch.set_num_threads(args.threads)
     tok = tokenizers_from_checkpoint(args.tokenizer)
     require_body_parts(tok, args.tokenizer)  # before loading any data
+    require_same_tokenizers(args.output, tok, args.tokenizer)  # a resume with another --tokenizer: refused
     data = predictor_data(args.data, speakers=args.speakers)
     cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed, threads=args.threads,
                       device=args.device, save_every=args.save_every)
@@ -90,7 +108,7 @@ def _train_predictor(args) -> int:
                "checkpoint": str(args.output), "token_accuracy": acc,
                "final_loss": res.history[-1]["loss"] if res.history else None}
     if args.json:
-        print(json.dumps(figures))
+        print(strict_json(figures))
     else:
         print(f"trained the predictor ({args.ablation}) to step {res.steps_done} ({_ran(res)}) in {res.seconds:.0f} s; "
               f"held out: {data.how}; checkpoint {args.output}")
@@ -99,6 +117,7 @@ def _train_predictor(args) -> int:
     return 0
 
 
+@_one_writer
 def _train_feature_net(args) -> int:
     import numpy as np
     import torch
@@ -124,7 +143,7 @@ def _train_feature_net(args) -> int:
     figures = {"steps": res.steps_done, "steps_run": res.steps_run, "train_seconds": round(res.seconds, 1),
                "final_loss": res.history[-1]["loss"],
                "held_out_l1": float(np.mean(errs)), "held_out_features": list(held.shape), "checkpoint": str(args.output)}
-    print(json.dumps(figures) if args.json else
+    print(strict_json(figures) if args.json else
           f"trained the FGD feature network to step {res.steps_done} ({_ran(res)}) in {res.seconds:.0f} s; held-out L1 "
           f"{figures['held_out_l1']:.4f} (Rot6D units); {held.shape[0]} held-out feature vectors; {args.output}")
     return 0

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ..bounds import MAX_SEED, SEED, BadValue, Number, Whole
 
-__all__ = ["whole", "number", "seed", "device", "output_file", "output_folder", "input_file", "input_folder", "bounded", "MAX_SEED"]
+__all__ = ["whole", "number", "seed", "device", "output_file", "output_folder", "results_file", "input_file", "input_folder", "bounded", "MAX_SEED"]
 
 
 def _argparse_type(bound, name: str):
@@ -61,6 +61,18 @@ def device(text: str) -> str:
     return text
 
 
+def _writable_place(text: str, p: Path) -> None:
+    """The nearest existing folder above ``p`` is a folder this user can write in (a file on the way, a
+    read-only folder: refused now, not after the work)."""
+    parent = p.parent if str(p.parent) else Path(".")
+    existing = next((q for q in (parent, *parent.parents) if q.exists()), Path("."))
+    if not existing.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: {existing} is a file, expected a folder on the way")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise argparse.ArgumentTypeError(f"{text}: cannot write in {existing} (not a writable folder: "
+                                         "permission denied)")
+
+
 def output_file(*suffixes: str):
     """A file to write: not a folder, its folder existing (or creatable) and writable; ``suffixes`` if given."""
     def parse(text: str) -> Path:
@@ -69,24 +81,43 @@ def output_file(*suffixes: str):
             raise argparse.ArgumentTypeError(f"expected a {' or '.join(suffixes)} path, got {text!r}")
         if p.is_dir():
             raise argparse.ArgumentTypeError(f"{text} is a folder: expected a file name to write")
-        parent = p.parent if str(p.parent) else Path(".")
-        existing = next((q for q in (parent, *parent.parents) if q.exists()), Path("."))
-        if not existing.is_dir() or not os.access(existing, os.W_OK):
-            raise argparse.ArgumentTypeError(f"{text}: cannot write in {existing} (not a writable folder)")
+        if p.exists() and not p.is_file():
+            raise argparse.ArgumentTypeError(f"{text}: not a regular file (a pipe or a device), expected a file "
+                                             "name to write")
+        _writable_place(text, p)
         return p
     parse.__name__ = "output file"
     return parse
 
 
 def output_folder(text: str) -> Path:
-    """A folder to write into: a new one or an existing folder, not a file."""
+    """A folder to write into: a new one or an existing folder, not a file; this user may write there."""
     p = Path(text)
     if p.exists() and not p.is_dir():
         raise argparse.ArgumentTypeError(f"{text} is a file: expected a folder to write into")
-    existing = next((q for q in (p, *p.parents) if q.exists()), Path("."))
-    if not os.access(existing, os.W_OK):
-        raise argparse.ArgumentTypeError(f"{text}: cannot write in {existing}")
+    if p.is_dir():
+        if not os.access(p, os.W_OK | os.X_OK):
+            raise argparse.ArgumentTypeError(f"{text}: cannot write in it (not a writable folder: permission denied)")
+    else:
+        _writable_place(text, p / "x")
     return p
+
+
+def results_file(text: str) -> Path:
+    """A results file (JSON lines) to append to and resume from: a .jsonl path, new, or one whose every line
+    is a JSON object (not a text file, a binary one or a folder, which would be appended to or misread)."""
+    from ..errors import DataError
+    from ..fileio import read_jsonl
+
+    p = output_file(".jsonl")(text)
+    try:
+        read_jsonl(p)
+    except DataError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    return p
+
+
+results_file.__name__ = "results file"
 
 
 def input_file(text: str) -> Path:
@@ -95,6 +126,8 @@ def input_file(text: str) -> Path:
         why = ("a folder, expected a file" if p.is_dir() else
                "not a regular file (a pipe or a device), expected a file" if p.exists() else "no such file")
         raise argparse.ArgumentTypeError(f"{text}: {why}")
+    if not os.access(p, os.R_OK):
+        raise argparse.ArgumentTypeError(f"{text}: cannot read it (permission denied)")
     return p
 
 
@@ -102,4 +135,6 @@ def input_folder(text: str) -> Path:
     p = Path(text)
     if not p.is_dir():
         raise argparse.ArgumentTypeError(f"{text}: " + ("a file, expected a folder" if p.exists() else "no such folder"))
+    if not os.access(p, os.R_OK | os.X_OK):
+        raise argparse.ArgumentTypeError(f"{text}: cannot read it (permission denied)")
     return p
