@@ -26,7 +26,8 @@ Both error reports are broken down by the gesture levels the corpus annotates
 for that part (beat 4-8 frames, word 12-30, phrase 27-64, posture 60-168,
 :mod:`m3g_lite.corpus.grammar`) plus "none" (frames with no gesture of the
 part): if coarse tokens carry postures, freezing the 8-frame series should hurt
-posture frames most. A frame inside gestures of two levels counts for both.
+posture frames most. Each frame gets one level, that of the shortest gesture
+of the part covering it (:func:`level_masks`), so the columns split the frames.
 Clips without annotations (a BEAT2 download) get the overall figures only.
 
 Errors are the course's JRMSE (:func:`m3g_lite.metrics.jrmse`) taken per frame:
@@ -150,16 +151,35 @@ def freeze_series(tokens_for_part: Sequence[torch.Tensor], i: int, token: int | 
 
 # ---- gesture levels per frame ------------------------------------------------------------------------
 
-def level_masks(primitives: Sequence[Mapping], part: str, n_frames: int) -> dict[str, np.ndarray]:
-    """{level or "none": (T,) bool}: the frames inside a gesture of ``part`` at that level.
+def level_masks(primitives: Sequence[Mapping], part: str, n_frames: int,
+                exclusive: bool = True) -> dict[str, np.ndarray]:
+    """{level or "none": (T,) bool}: the frames of each gesture level of ``part``.
 
+    ``exclusive`` (the default): each frame gets one level, that of the
+    *shortest* gesture of ``part`` covering it (equal lengths: the finer
+    level), so the masks split the frames and a beat inside a phrase counts as a
+    beat, not as both. ``exclusive=False``: a frame counts for every level of a
+    gesture covering it (a phrase's frames are nearly all of a speaking clip's).
     "none" marks the frames inside no gesture of ``part``. ``end`` is exclusive;
     gestures reaching past the clip are cut at its end.
     """
+    rank = {c: k for k, c in enumerate(LEVELS)}
+    mine = [g for g in primitives if g["part"] == part]
+    # m3g_lite's choice (the paper annotates nothing): the shortest covering gesture names the frame. A frame's
+    # motion is also the sum of the longer gestures under it; "the gesture that moves the part most there" would
+    # need each gesture's motion on its own, which a real corpus's annotations cannot give.
+    # "length": a gesture's whole duration where the clip was cut inside it (_held_out keeps it)
+    mine.sort(key=lambda g: (g.get("length", g["end"] - g["start"]), rank[g["level"]]), reverse=True)  # longest first
+    label = np.full(n_frames, -1)
     masks = {c: np.zeros(n_frames, bool) for c in LEVELS}
-    for g in primitives:
-        if g["part"] == part:
-            masks[g["level"]][max(g["start"], 0):min(g["end"], n_frames)] = True
+    for g in mine:
+        sl = slice(max(g["start"], 0), min(g["end"], n_frames))
+        if exclusive:
+            label[sl] = rank[g["level"]]  # a shorter (later) gesture overwrites a longer one
+        else:
+            masks[g["level"]][sl] = True
+    if exclusive:
+        masks = {c: label == rank[c] for c in LEVELS}
     masks["none"] = ~np.any([masks[c] for c in LEVELS], axis=0)
     return masks
 
@@ -554,8 +574,8 @@ def _held_out(root, annotations):
             continue
         # A folder without a test/val split holds out the END of each clip: shift its gestures to that part.
         offset = len(Motion.load(folder.paths(cid).npz)) - len(m)
-        found[cid] = [{**g, "start": max(g["start"] - offset, 0), "end": g["end"] - offset}
-                      for g in prims if g["end"] - offset > 0]
+        found[cid] = [{**g, "start": max(g["start"] - offset, 0), "end": g["end"] - offset,
+                       "length": g["end"] - g["start"]} for g in prims if g["end"] - offset > 0]
     return motions, found
 
 

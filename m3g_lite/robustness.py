@@ -23,6 +23,7 @@ import re
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -33,7 +34,7 @@ from .fileio import atomic_write
 from .motion import Motion
 
 __all__ = ["ALIVE", "held_out_clips", "run_health", "sweep_health", "summarize_health", "format_health",
-           "healthy_seeds"]
+           "healthy_seeds", "RecipeRow", "recipe_summary", "format_recipes", "LevelPreference", "level_preference"]
 
 # A series "carries information" when freezing it raises its part's JRMSE by at least 5 %
 # (m3g_lite's threshold, the one notebook 04 checks the shipped tokenizer against).
@@ -153,3 +154,85 @@ def healthy_seeds(rows: Sequence[Mapping], variant: str = "mgvqvae", granulariti
         if r["variant"] == variant and r["granularities"] == granularities and r["split"] == split:
             by_seed.setdefault(r["seed"], {})[r["part"]] = r
     return sorted(s for s, got in by_seed.items() if all(p in got and min(got[p]["freeze"]) >= ALIVE for p in parts))
+
+
+# ---- recipes over seeds (scripts/recipe_seeds.py, scripts/level_seeds.py) -------------------------------------
+
+class RecipeRow(NamedTuple):
+    part: str
+    recipe: str
+    steps: int
+    n: int                   # seeds
+    jrmse: float             # mean over seeds
+    jrmse_std: float         # sample std
+    p: float | None          # paired t-test against the reference recipe over the seeds both have (same seed:
+                             # same data order); None for the reference itself or fewer than 2 shared seeds
+    alive: int | None        # seeds whose every series is alive (freeze >= ALIVE); None: single-granular
+    worst: float | None      # the lowest freeze ratio of any series in any seed; None: single-granular
+
+
+def recipe_summary(rows: Sequence[Mapping], split: str = "test", reference: str = "shipped") -> list[RecipeRow]:
+    """Per (part, recipe) on ``split``: JRMSE mean ± std over seeds, its paired test against ``reference``,
+    and in how many seeds every series carries information."""
+    from .seedstats import paired_p
+
+    groups: dict[tuple[str, str], dict[int, Mapping]] = {}
+    for r in rows:
+        if r["split"] == split:
+            groups.setdefault((r["part"], r["recipe"]), {})[r["seed"]] = r
+    out = []
+    for (part, recipe), by_seed in groups.items():
+        seeds = sorted(by_seed)
+        vals = np.array([by_seed[s]["jrmse"] for s in seeds])
+        ref = groups.get((part, reference), {})
+        shared = [s for s in seeds if s in ref]
+        p = None if recipe == reference else paired_p([by_seed[s]["jrmse"] for s in shared],
+                                                      [ref[s]["jrmse"] for s in shared])
+        multi = len(by_seed[seeds[0]]["freeze"]) > 1
+        out.append(RecipeRow(part, recipe, int(by_seed[seeds[0]]["steps"]), len(seeds), float(vals.mean()),
+                             float(vals.std(ddof=1)) if len(vals) > 1 else 0.0, p,
+                             sum(min(by_seed[s]["freeze"]) >= ALIVE for s in seeds) if multi else None,
+                             min(min(by_seed[s]["freeze"]) for s in seeds) if multi else None))
+    return out
+
+
+def format_recipes(summary: Sequence[RecipeRow], reference: str = "shipped") -> str:
+    lines = [f"Recipes over seeds (held-out JRMSE x1e-2, mean ± std; p: paired t-test against {reference}; "
+             f"alive: seeds with every series >= x{ALIVE:.2f}, and the weakest series of any seed)"]
+    for r in summary:
+        alive = "  (single-granular)" if r.alive is None else f"  alive {r.alive}/{r.n}, weakest x{r.worst:.3f}"
+        p = "" if r.p is None else f"  p = {r.p:.2g}"
+        lines.append(f"  {r.part:5s} {r.recipe:17s} {r.steps:5d} steps  {r.jrmse / 1e-2:.3f} ± "
+                     f"{r.jrmse_std / 1e-2:.3f} (n = {r.n}){p}{alive}")
+    return "\n".join(lines)
+
+
+class LevelPreference(NamedTuple):
+    part: str
+    levels: tuple[str, str]     # (short, long): the preference is ratio[long] / ratio[short]
+    frames: Mapping[str, int]   # frames per level (the same clips in every seed)
+    prefs: list[list[float]]    # per seed, per series
+    slopes: list[float]         # per seed: slope of log(preference) on log2(frames per token)
+    mean: float
+    std: float
+    p: float | None             # one-sample t-test of the slopes against 0 (exploratory, not prespecified)
+    rises: int                  # seeds whose slope is positive (coarser series: longer gestures, the paper's idea)
+
+
+def level_preference(rows: Sequence[Mapping], part: str, levels: tuple[str, str] = ("beat", "phrase"),
+                     recipe: str = "shipped") -> LevelPreference:
+    """Per seed (``results/level_seeds.jsonl``): how much more freezing series i hurts ``levels[1]``'s frames
+    than ``levels[0]``'s, and whether that grows with the token's size."""
+    from scipy import stats
+
+    from .spectrum import centroid_slope
+
+    mine = sorted((r for r in rows if r["part"] == part and r["recipe"] == recipe), key=lambda r: r["seed"])
+    if not mine:
+        raise ValueError(f"level_preference: no rows of part {part!r}, recipe {recipe!r}")
+    short, long_ = levels
+    prefs = [[b[long_] / b[short] for b in r["freeze_by_level"]] for r in mine]
+    slopes = np.array([centroid_slope(p, r["frames_per_token"]) for p, r in zip(prefs, mine)])
+    p = float(stats.ttest_1samp(slopes, 0.0).pvalue) if len(slopes) >= 2 and slopes.std() > 0 else None
+    return LevelPreference(part, levels, dict(mine[0]["frames"]), prefs, slopes.tolist(), float(slopes.mean()),
+                           float(slopes.std(ddof=1)) if len(slopes) > 1 else 0.0, p, int((slopes > 0).sum()))

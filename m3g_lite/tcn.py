@@ -5,9 +5,10 @@ transposed TCN with "the same scale of reception field" (Eq. 5); Eq. 6 divides e
 by its kernel size, ``r = Conv(f, ks, s, p) / ks``. Channels-last at the boundary (B, T, D) like the rest
 of m3g_lite, (B, D, T) inside for ``conv1d``.
 
-- :class:`ScaledConv1d`, :class:`ScaledConvTranspose1d`: Eq. 6, switchable (``scaled``), with two
-  initialisations (:data:`INITS`: "pytorch", the literal reading; "compensated", which starts each scaled
-  conv as its unscaled twin). Notebook 04 measures what each does to the coarse series.
+- :class:`ScaledConv1d`, :class:`ScaledConvTranspose1d`: Eq. 6, switchable (``scaled``), with three
+  starts (:data:`INITS`: "pytorch", the literal reading; "compensated", which starts each scaled conv as
+  its unscaled twin; "compensated-step", which also scales its Adam step by ks). Notebook 04 measures what
+  each does to the coarse series.
 - :class:`ResBlock`, :class:`TCNEncoder` (B, T, C) -> (B, T / 2^i, D).
 - :data:`DECODERS`: :class:`TransTCNDecoder` (Eq. 5, the mirror of the encoder) and :class:`TCNDecoder`
   (upsample + convs, the "w/o TransTCN" ablation of Table 3). A new decoder is a class and an entry here.
@@ -15,7 +16,15 @@ of m3g_lite, (B, D, T) inside for ``conv1d``.
 
 The paper gives no layer counts, widths or kernel sizes; m3g_lite's choices are commented where they are
 made (stride-2 halvings, no normalisation layers: a norm would undo Eq. 6). The shipped tokenizers use
-``scaled=False`` (the paper's "Unscaled" row): notebook 04 shows why, with its numbers.
+``scaled=False`` (the paper's "Unscaled" row). What the paper claims and what this course measures:
+
+- the paper's reconstruction table (Table 4) has Eq. 6 winning in every part, e.g. upper body JRMSE
+  2.972 against the unscaled 3.181 (x1e-2, p < 0.0001);
+- here it loses (``scripts/recipe_seeds.py``, upper body alone, seeds 0-4, 1500 steps, no dropout): the
+  compensated start's held-out JRMSE is about 40 % above the unscaled network's, and some of its coarse
+  series carry nothing. The cause is Adam's step, not the function Eq. 6 computes: "compensated-step",
+  which keeps Eq. 6's forward pass and start but scales each conv's step by ks, matches the unscaled
+  network within seed noise (notebook 04, "Recipes over five seeds", prints the numbers).
 
 Shapes: B batch, T frames, C input channels, H hidden channels, D latent channels, N tokens;
 i = log2 of the granularity.
@@ -25,7 +34,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-INITS = ("pytorch", "compensated")  # how a scaled conv's weights start (see _DividedByKernel)
+INITS = ("pytorch", "compensated", "compensated-step")  # how a scaled conv starts and steps (_DividedByKernel)
 
 __all__ = ["INITS", "ScaledConv1d", "ScaledConvTranspose1d", "ResBlock", "TCNEncoder", "TransTCNDecoder",
            "TCNDecoder", "DECODERS", "receptive_field"]
@@ -36,9 +45,16 @@ class _DividedByKernel:
 
     ``init`` (only read when ``scaled``): "pytorch" keeps PyTorch's default
     weights (the literal reading), "compensated" multiplies them by ks once, at
-    construction, so the scaled conv starts as the unscaled one. Both draw the
+    construction, so the scaled conv starts as the unscaled one. All draw the
     same random numbers: a scaled, compensated model and its unscaled twin start
-    from the same function.
+    from the same function. "compensated-step" also marks the weights with
+    ``lr_scale = ks``, which :func:`m3g_lite.train.train` reads: their Adam step
+    is ks times larger, so the effective weight ``w / ks`` moves as the unscaled
+    conv's would. Under Adam that makes Eq. 6 a pure re-parametrisation (the
+    forward pass still divides by ks), exactly so without gradient clipping; the
+    training loop's global-norm clip sees gradients ks times smaller, so there
+    the two differ a little. Notebook 04 uses it to test why the compensated
+    start trains worse.
     """
 
     def __init__(self, in_channels: int, out_channels: int, kernel_size: int, stride: int = 1,
@@ -47,13 +63,18 @@ class _DividedByKernel:
         if init not in INITS:
             raise ValueError(f"{type(self).__name__}: init must be one of {INITS}, got {init!r}")
         self.scaled, self.init = scaled, init
-        if scaled and init == "compensated":
+        if scaled and init in ("compensated", "compensated-step"):
             # The paper leaves the initialisation open. "compensated": start the weights ks times
             # PyTorch's, so Conv/ks starts as the unscaled conv; Eq. 6 then changes only the step.
             with torch.no_grad():
                 self.weight.mul_(kernel_size)
                 if self.bias is not None:
                     self.bias.mul_(kernel_size)
+        if scaled and init == "compensated-step":
+            # Adam's step is about lr whatever the gradient's size, so a weight ks times larger moves ks times
+            # less relative to itself: lr x ks undoes that (m3g_lite's test of the mechanism, not the paper's).
+            for p in self.parameters(recurse=False):
+                p.lr_scale = float(kernel_size)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         y = super().forward(x)
@@ -61,7 +82,7 @@ class _DividedByKernel:
         return y / self.kernel_size[0] if self.scaled else y
 
     def extra_repr(self) -> str:
-        return super().extra_repr() + f", scaled={self.scaled}" + (", init=compensated" if self.scaled and self.init == "compensated" else "")
+        return super().extra_repr() + f", scaled={self.scaled}" + (f", init={self.init}" if self.scaled and self.init != "pytorch" else "")
 
 
 class ScaledConv1d(_DividedByKernel, nn.Conv1d):

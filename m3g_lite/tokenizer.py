@@ -97,7 +97,8 @@ class TokenizerConfig:
     # How Eq. 6's convs start when scaled (the paper is silent): "pytorch" = PyTorch's default weights, then
     # divided (the literal reading: coarse latents start input-independent); "compensated" = weights x ks, so
     # each conv starts as its unscaled twin and Eq. 6 only changes the step size (m3g_lite.tcn).
-    scaled_init: Literal["pytorch", "compensated"] = "compensated"
+    # "compensated-step" = compensated, and Adam's step on those weights x ks (the mechanism test, m3g_lite.tcn).
+    scaled_init: Literal["pytorch", "compensated", "compensated-step"] = "compensated"
     decoder: str = "transtcn"  # m3g_lite.tcn.DECODERS: Eq. 5's TransTCN; "tcn" = the "w/o TransTCN" ablation
     commitment: float = 1.0           # weight of ||F - sg[F^]||^2; Eq. 7 sets it to 1
     ema: bool = False                 # EMA codebook updates (T2M-GPT); off: the paper's plain codebook loss

@@ -364,3 +364,14 @@ def test_every_corpus_word_has_a_shipped_vector():
     table = WordVectors.load()
     missing = [w for w in vocab if w not in table]
     assert vocab and not missing, f"words without a vector: {missing[:10]} (rerun scripts/build_word_vectors.py)"
+
+
+def test_every_beat_has_its_finger_flick_on_the_hands():
+    """The hands' beat level (grammar.py): one hand_flick per beat, same frames, same side."""
+    from m3g_lite.corpus import load_annotations
+
+    notes = load_annotations("data_samples/annotations/2_awb_0_1_1.json")
+    beats = sorted((a["start"], a["end"], a["side"]) for a in notes if a["label"] == "beat")
+    flicks = [a for a in notes if a["label"] == "hand_flick"]
+    assert beats and sorted((a["start"], a["end"], a["side"]) for a in flicks) == beats
+    assert {(a["part"], a["level"]) for a in flicks} == {("hands", "beat")}

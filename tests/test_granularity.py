@@ -173,12 +173,49 @@ PRIMS = [
 ]
 
 
-def test_level_masks_count_overlaps_for_both_levels():
+def test_level_masks_give_each_frame_the_level_of_its_shortest_gesture():
     masks = level_masks(PRIMS, "upper", 20)
+    assert {c: int(m.sum()) for c, m in masks.items()} == {"beat": 6, "word": 0, "phrase": 6, "posture": 3, "none": 5}
+    assert masks["beat"][4] and not masks["phrase"][4]  # the beat (4 frames) inside the sweep (8) names frame 4
+    assert np.flatnonzero(masks["phrase"]).tolist() == list(range(6, 12))
+    assert np.flatnonzero(masks["none"]).tolist() == [0, 1, 12, 13, 17]
+    assert sum(masks.values()).tolist() == [1] * 20  # one level (or none) per frame
+    assert int(level_masks(PRIMS, "hands", 20)["word"].sum()) == 20
+
+
+def test_level_masks_rank_by_whole_length_and_tie_to_the_finer_level():
+    prims = [{"part": "upper", "level": "phrase", "start": 0, "end": 6},
+             {"part": "upper", "level": "word", "start": 3, "end": 9},  # as long: the finer level wins 3..5
+             # a long gesture cut by the clip's start: 2 frames here, 40 in the clip it came from
+             {"part": "upper", "level": "posture", "start": 0, "end": 2, "length": 40}]
+    masks = level_masks(prims, "upper", 10)
+    assert np.flatnonzero(masks["word"]).tolist() == list(range(3, 9))
+    assert np.flatnonzero(masks["phrase"]).tolist() == [0, 1, 2] and not masks["posture"].any()
+
+
+def test_level_masks_can_count_overlaps_for_both_levels():
+    masks = level_masks(PRIMS, "upper", 20, exclusive=False)
     assert {c: int(m.sum()) for c, m in masks.items()} == {"beat": 6, "word": 0, "phrase": 8, "posture": 3, "none": 5}
     assert masks["beat"][4] and masks["phrase"][4] and not masks["none"][4]
-    assert np.flatnonzero(masks["none"]).tolist() == [0, 1, 12, 13, 17]
-    assert int(level_masks(PRIMS, "hands", 20)["word"].sum()) == 20
+
+
+def test_corpus_levels_split_each_part_and_the_hands_have_three():
+    """Issue 31's bar on the shipped corpus's test clips: no level holds more than half a part's frames."""
+    from m3g_lite.corpus import load_annotations
+    from m3g_lite.data import Beat2Folder
+
+    folder = Beat2Folder("data_samples")
+    counts = {p: dict.fromkeys(COLUMNS[1:], 0) for p in ("upper", "hands")}
+    for cid in folder.ids("test"):
+        prims = load_annotations(f"data_samples/annotations/{cid}.json")
+        T = len(Motion.load(folder.paths(cid).npz))
+        for p in counts:
+            for c, m in level_masks(prims, p, T).items():
+                counts[p][c] += int(m.sum())
+    for p, c in counts.items():
+        total = sum(c.values())
+        assert max(c[lv] for lv in ("beat", "word", "phrase", "posture")) <= total / 2, (p, c)
+    assert sum(counts["hands"][lv] > 0 for lv in ("beat", "word", "phrase", "posture")) >= 3, counts["hands"]
 
 
 def test_breakdown_by_level_on_hand_made_annotations():
@@ -186,7 +223,7 @@ def test_breakdown_by_level_on_hand_made_annotations():
     tok = bundle(("upper",), motions=list(motions.values()))
     report = freeze_effect(tok, motions, annotations={"a": PRIMS})  # clip "b" is not annotated
     assert report.annotated_clips == 1 and report.clips == 2
-    assert report.frames["upper"] == {"all": 36, "beat": 6, "word": 0, "phrase": 8, "posture": 3, "none": 5}
+    assert report.frames["upper"] == {"all": 36, "beat": 6, "word": 0, "phrase": 6, "posture": 3, "none": 5}
     row = report.row("upper", 0)
     assert set(row.by_level) == set(COLUMNS[1:]) and math.isnan(row.by_level["word"])
     m = motions["a"]  # the ratio on beat frames, from per-frame errors computed here
@@ -201,7 +238,7 @@ def test_breakdown_by_level_on_hand_made_annotations():
     assert by_index.row("upper", 0).by_level["beat"] == pytest.approx(row.by_level["beat"])
     text = format_freeze_effect(report)
     assert "phrase" in text and "1 annotated" in text and text.splitlines()[-1].split() == \
-        ["frames", "36", "6", "0", "8", "3", "5"]
+        ["frames", "36", "6", "0", "6", "3", "5"]
 
 
 def test_no_annotations_gives_the_overall_figures_only(tmp_path):

@@ -76,3 +76,49 @@ def test_missing_split_and_missing_folder_are_named(tmp_path):
         held_out_clips("data_samples/slice", "val")
     with pytest.raises(DataError, match="no such folder"):
         sweep_health(tmp_path / "nowhere", "data_samples", tmp_path / "h.jsonl")
+
+
+# ---- recipes and gesture levels over seeds ------------------------------------------------------------------
+
+def _recipe_row(part, recipe, seed, jrmse, freeze, split="test"):
+    return {"part": part, "recipe": recipe, "seed": seed, "steps": 1500, "split": split, "jrmse": jrmse,
+            "freeze": freeze}
+
+
+def test_recipe_summary_counts_alive_seeds_and_pairs_by_seed():
+    from m3g_lite.robustness import format_recipes, recipe_summary
+
+    rows = [_recipe_row("upper", "shipped", s, 1.0 + 0.1 * s, [2.0, 1.2, 1.0 if s == 1 else 1.1]) for s in range(3)]
+    rows += [_recipe_row("upper", "other", s, 0.9 + 0.1 * s + 0.01 * s * s, [2.0, 1.3, 1.2]) for s in range(3)]
+    rows += [_recipe_row("upper", "vq", s, 1.5, [9.0]) for s in range(2)]
+    rows += [_recipe_row("upper", "other", 0, 99.0, [1.0, 1.0, 1.0], split="val")]  # another split: ignored
+    got = {r.recipe: r for r in recipe_summary(rows, "test")}
+    assert got["shipped"].alive == 2 and got["shipped"].worst == 1.0 and got["shipped"].p is None
+    assert got["other"].alive == 3 and got["other"].n == 3
+    assert got["other"].jrmse == pytest.approx((0.9 + 1.01 + 1.14) / 3)
+    # paired over the seeds both have: differences -0.1, -0.09, -0.06, a consistent shift
+    from scipy import stats
+    want = stats.ttest_rel([0.9, 1.01, 1.14], [1.0, 1.1, 1.2]).pvalue
+    assert got["other"].p == pytest.approx(want)
+    assert got["vq"].alive is None and got["vq"].worst is None  # one series: nothing to freeze against
+    text = format_recipes(list(got.values()))
+    assert "alive 2/3, weakest x1.000" in text and "(single-granular)" in text
+
+
+def test_level_preference_slope_rises_when_coarse_series_favour_long_gestures():
+    from m3g_lite.robustness import level_preference
+
+    def row(seed, prefs):
+        return {"recipe": "shipped", "part": "hands", "seed": seed, "frames_per_token": [1, 2, 4, 8],
+                "frames": {"all": 10, "beat": 3, "phrase": 7},
+                "freeze_by_level": [{"beat": 2.0, "phrase": 2.0 * p} for p in prefs]}
+
+    rising = [row(s, [1.0, 1.1 + 0.01 * s, 1.21, 1.33]) for s in range(4)]
+    t = level_preference(rising, "hands", ("beat", "phrase"))
+    assert t.rises == 4 and t.mean > 0 and t.p is not None and t.p < 0.01
+    assert t.prefs[0] == pytest.approx([1.0, 1.1, 1.21, 1.33])
+    assert t.frames == {"all": 10, "beat": 3, "phrase": 7}
+    flat = level_preference([row(s, [1.0, 1.0, 1.0, 1.0]) for s in range(3)], "hands")
+    assert flat.mean == 0 and flat.p is None and flat.rises == 0
+    with pytest.raises(ValueError, match="no rows of part 'upper'"):
+        level_preference(rising, "upper")

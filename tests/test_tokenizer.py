@@ -359,6 +359,45 @@ def test_compensated_scaled_conv_starts_as_its_unscaled_twin():
         tcn.ScaledConv1d(4, 4, 3, init="kaiming")
 
 
+def test_compensated_step_keeps_eq6_forward_and_trains_as_the_unscaled_twin():
+    """Under Adam a weight ks times larger given ks times the step moves its effective weight w / ks exactly
+    as the unscaled conv's moves: the two stay one function up to Adam's eps (and float rounding)."""
+    from m3g_lite.train import train
+
+    x = torch.randn(2, 16, 20)
+    torch.manual_seed(0)
+    comp = tcn.ScaledConv1d(16, 8, 4, stride=2, padding=1, scaled=True, init="compensated")
+    torch.manual_seed(0)
+    step = tcn.ScaledConv1d(16, 8, 4, stride=2, padding=1, scaled=True, init="compensated-step")
+    assert torch.equal(step(x), comp(x)) and torch.equal(step.weight, comp.weight)  # same forward, same start
+    assert step.weight.lr_scale == step.bias.lr_scale == 4.0 and not hasattr(comp.weight, "lr_scale")
+
+    class Fit(torch.nn.Module):  # one conv fitted to a fixed target: train()'s smallest model
+        def __init__(self, conv):
+            super().__init__()
+            self.conv = conv
+
+        def loss(self, batch):
+            from m3g_lite.train import LossOutput
+            err = ((self.conv(batch["x"]) - batch["y"]) ** 2).mean()
+            return LossOutput(err, {})
+
+    g = torch.Generator().manual_seed(1)
+    data = [{"x": torch.randn(16, 20, generator=g).numpy(), "y": torch.randn(8, 10, generator=g).numpy()}
+            for _ in range(8)]
+    out = {}
+    for name, init, scaled in (("unscaled", "pytorch", False), ("compensated", "compensated", True),
+                               ("compensated-step", "compensated-step", True)):
+        torch.manual_seed(0)
+        model = Fit(tcn.ScaledConv1d(16, 8, 4, stride=2, padding=1, scaled=scaled, init=init))
+        # no clipping: the global-norm clip (train()'s default) sees gradients ks times smaller and breaks the tie
+        train(model, data, None, TrainConfig(steps=60, batch_size=4, lr=1e-2, log_every=60, grad_clip=None),
+              progress=False)
+        out[name] = model.conv(x).detach()
+    assert torch.allclose(out["compensated-step"], out["unscaled"], atol=1e-4)
+    assert (out["compensated"] - out["unscaled"]).abs().max() > 100 * (out["compensated-step"] - out["unscaled"]).abs().max()
+
+
 def test_literal_eq6_shrinks_the_coarse_series_and_compensation_undoes_it():
     from m3g_lite.granularity import input_dependence
 

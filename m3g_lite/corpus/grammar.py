@@ -37,7 +37,10 @@ breath         upper  posture  90-150     back to back, the whole clip
 =============  =====  =======  =========  ===========================================
 
 Every arm gesture also gets a ``hands`` annotation, ``hand_<shape>`` (point,
-fist, open, pinch, relaxed), over the same frames: the finger pose it uses.
+fist, open, pinch, relaxed), over the same frames: the finger pose it uses; and
+every beat a ``hand_flick`` (level beat) on its side, because the fingers open a
+little on the hit (``gestures.arm_channels``). The hands so have three levels:
+beat, word, phrase.
 
 Frames are at 30 fps; ``end`` is exclusive (the primitive covers frames
 ``start .. end-1``, so ``end - start`` is its duration).
@@ -390,6 +393,10 @@ def schedule(words, sentences, style: SpeakerStyle, rng: np.random.Generator, n_
         else:
             continue
         ev.append(Event(f"hand_{shape}", "hands", e.level, e.side, e.start, e.end, e.apex, word=e.word))
+    # the beats' finger flick (the fingers open a little on the hit): the hands' beat level. An annotation of
+    # motion arm_channels already makes, so adding it changed no frame of the corpus.
+    for e in [e for e in ev if e.label == "beat"]:
+        ev.append(Event("hand_flick", "hands", "beat", e.side, e.start, e.end, e.apex, word=e.word))
     ev.sort(key=lambda e: (e.start, e.label, e.side))
     return ev
 

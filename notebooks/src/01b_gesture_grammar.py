@@ -126,7 +126,7 @@ predict.ask("beat", "the median duration, in frames at 30 fps, of the corpus's b
 my_prediction = None  # your number, before you run the next cell
 
 # %%
-# hand_* records are the finger-shape companions of arm gestures (same span): count each gesture once
+# hand_* records are the finger companions of arm gestures and beats (same span): count each gesture once
 events = [a for clip_id in folder.ids() for a in load_annotations(DATA / "annotations" / f"{clip_id}.json")
           if not a["label"].startswith("hand_")]
 durations = {lvl: np.array([e["end"] - e["start"] for e in events if e["level"] == lvl]) for lvl in by_level}

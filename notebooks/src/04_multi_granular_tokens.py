@@ -315,8 +315,8 @@ for name, dep in fresh.items():
 # trained *with* the codebook cures and the dropout (`eq6-literal`) keeping nearly all its series
 # alive, and the compensated start, which begins exactly as the unscaled network, losing the upper
 # body's 4- and 8-frame series in every seed. So the start alone neither kills a series nor saves it;
-# the codebook cures and the dropout below matter at least as much, and what kills the compensated
-# start's coarse series is a question section 6's rows leave open.
+# the codebook cures and the dropout below matter at least as much. What holds the compensated start
+# back is its step size, not its start: section 5's "Recipes over five seeds" tests that.
 #
 # **The repair.** (1) *Eq. 6's start.* The compensated initialisation multiplies each scaled conv's
 # starting weights by its kernel size (`TokenizerConfig(scaled=True, scaled_init="compensated")`,
@@ -325,9 +325,9 @@ for name, dep in fresh.items():
 # above), and under Adam, whose steps do not depend on the gradient's scale, Eq. 6 changes one thing
 # only: each conv moves by lr / ks per step. That keeps the paper's intent (every granularity's
 # latents on one scale, for one codebook), but PyTorch's fan-in initialisation already gives that
-# without any division, and the smaller steps cost reconstruction at our budget (section 6 measures
-# it). So the shipped tokenizer leaves Eq. 6 out (`scaled=False`, the paper's "Unscaled" row): a
-# measured deviation, kept switchable. (2) *The codebook.* Notebook 02's cures, both named deviations
+# without any division, and the smaller steps cost reconstruction at our budget (section 5's recipe
+# runs measure it, and that giving the steps back removes the cost). So the shipped tokenizer leaves
+# Eq. 6 out (`scaled=False`, the paper's "Unscaled" row): a measured deviation, kept switchable. (2) *The codebook.* Notebook 02's cures, both named deviations
 # from the paper: the codebook starts on k-means of the first batch's latents, and codes whose running count of
 # wins drops below one per batch are re-seeded (`codebook_init="kmeans"`, `reset_dead_codes=True`).
 # (3) *A reason to use the coarse series.* Eq. 5 only ever trains the sum of the G decoders, and the
@@ -376,9 +376,20 @@ print("max possible (a new token every token):", [round(30 / s, 2) for s in c.si
 # gestures 27-64, **posture** shifts 60-168. If the paper's idea holds (coarse tokens for long
 # gestures, fine tokens for short ones), freezing a coarse series should hurt phrase and posture
 # frames most, freezing a fine one the beats. `carry_table` freezes each series in turn and reports
-# the error ratio on the frames of each level (a frame inside two gestures counts for both; "none"
-# is frames without a gesture of that part), then gives the real tokens back from the coarsest
+# the error ratio on the frames of each level, then gives the real tokens back from the coarsest
 # series on. On a BEAT2 folder, which has no annotations, it reports the overall column only.
+#
+# **One level per frame.** Gestures nest: a beat falls inside a phrase gesture, and the upper body
+# breathes (a posture-level primitive) through the whole clip. Counting a frame for every gesture
+# covering it makes the long levels nearly the whole clip (the phrase level alone would hold most of
+# a speaking clip's frames), so their columns would only repeat the overall one. Here each frame gets
+# the level of the **shortest** gesture of the part covering it (`granularity.level_masks`; equal
+# lengths go to the finer level). That is m3g_lite's choice, and not the only one: a frame's motion
+# is also the sum of the longer gestures under it, and "the gesture that moves the part most there"
+# would need each gesture's motion on its own, which annotations of a real corpus cannot give. The
+# hands are annotated at three levels: the hand shape of each word and phrase gesture, and the finger
+# flick of each beat (the fingers open a little on the hit; the corpus always made that motion, and
+# now names it). The first lines printed below count the frames of each level.
 
 # %%
 from m3g_lite.granularity import carry_table
@@ -386,6 +397,11 @@ from m3g_lite.granularity import carry_table
 table = carry_table(mg_tok, DATA, parts=("upper", "hands"))
 from m3g_lite.granularity import format_cumulative, format_freeze_effect
 
+for p in ("upper", "hands"):
+    fr = table.freeze.frames[p]
+    shares = {c: fr[c] / fr["all"] for c in ("beat", "word", "phrase", "posture", "none")}
+    print(f"{p:5s} frames per level: " + ", ".join(f"{c} {fr[c]} ({v:.0%})" for c, v in shares.items())
+          + f"; largest level {max(v for c, v in shares.items() if c != 'none'):.0%} of the part's frames")
 print(format_freeze_effect(table.freeze))
 print(format_cumulative(table.cumulative))
 
@@ -403,34 +419,75 @@ for p in ("upper", "hands"):
             print(f"{p:5s} {level:8s} frames: freezing the {top}-frame series hurts most (x{ratios[top]:.2f})")
 # The hypothesis in one line per part: if coarse series serve long gestures, the ratio (freeze effect on
 # long-gesture frames) / (freeze effect on short-gesture frames) should grow with the token size.
-for p, (short, long_) in (("upper", ("beat", "phrase")), ("hands", ("word", "phrase"))):
-    prefs = [r.by_level[long_] / r.by_level[short] for r in table.freeze.rows if r.part == p]
-    print(f"{p:5s} freeze effect on {long_} / on {short} frames, series of 1, 2, 4, 8 frames:",
+for p in ("upper", "hands"):
+    prefs = [r.by_level["phrase"] / r.by_level["beat"] for r in table.freeze.rows if r.part == p]
+    print(f"{p:5s} freeze effect on phrase / on beat frames, series of 1, 2, 4, 8 frames:",
           ", ".join(f"{v:.2f}" for v in prefs))
 
 # %% [markdown]
 # *Takeaway:* every series of both parts carries information: each freeze ratio is above x1.05, the
-# 8-frame one included. But the series do not split the gesture levels between them the way the
-# paper's picture suggests. For the upper body the 1-frame series matters most on **every** level,
-# and freezing any series, fine or coarse, hurts phrase and posture frames more than beat frames:
-# the last printed line has no trend with the token size, so long gestures are simply harder
-# everywhere. For the hands (annotated with word and phrase gestures only) there is a trend in the
-# paper's direction: the 1- and 2-frame series matter relatively more on word frames, the 4- and
-# 8-frame series on phrase frames (the last line's ratios are below 1 for the two fine series and
-# above 1 for the two coarse ones). The coarse-to-fine rows
-# read the same from the other side: the 8-frame tokens alone take back about a fifth of the
-# frozen error, the finest series the last large step. So notebook 01b's hypothesis (beats in the
-# fine series, phrases in the coarse ones) is **not** borne out for the upper body and only weakly,
-# as a preference, for the hands. One reason is built into Eq. 5: the decoders are trained as a sum,
-# so nothing asks a coarse series to own a long gesture; the shipped recipe's coarse-to-fine dropout
-# asks the coarse series to reconstruct alone in half of the training windows, and the sweep's
-# `plain-sum` rows (section 6) measure what that changes.
+# 8-frame one included. With one level per frame the columns no longer repeat the overall one (the
+# first two lines: the largest level, phrase, holds under half of each part's frames). Still, the
+# series do not split the gesture levels between them the way the paper's picture suggests. For
+# the upper body the 1-frame series matters most on **every** level, and freezing any series hurts
+# phrase frames more than beat frames, most of all for the 1-frame series (the phrase/beat line
+# falls, then rises again at 8 frames): long gestures are harder everywhere. For the hands the
+# phrase/beat line rises with the token size (0.65 for the 1-frame series up to 0.96 for the
+# 8-frame one): the fine series matter relatively more on the beats' finger flicks, the coarse ones
+# relatively more on phrase frames, a preference in the paper's direction. The coarse-to-fine rows
+# read the same from the other side: the 8-frame tokens alone take back a quarter of the upper
+# body's frozen error, the finest series the last large step. One tokenizer on four clips is one
+# sample; the next cell asks the same of five seeds on the large held-out set.
+
+# %% [markdown]
+# **Over five seeds and the large held-out set.** One tokenizer and four test clips cannot say
+# whether a preference is the recipe's or the seed's. `scripts/level_seeds.py` scores the five
+# seeds of the shipped recipe trained part by part (the runs of the frequency test below) on the
+# 63-clip held-out corpus (`m3g_lite.heldout`, 956 s) and writes `results/level_seeds.jsonl`. For
+# each pair of levels (short, long) and each seed, the *preference* of series i is its freeze ratio
+# on the long level's frames over that on the short level's; the paper's picture predicts that it
+# grows with the token size, so the statistic is the slope of log(preference) on log2(frames per
+# token), tested against 0 over the seeds. These tests were chosen after the single-tokenizer table
+# above was seen, three pairs for two parts: six tests, so a p-value counts as evidence here only
+# below 0.05 / 6 (Bonferroni), and the frequency test below remains the prespecified one.
+
+# %%
+from m3g_lite.robustness import level_preference
+
+lv_rows = [json.loads(line) for line in (RESULTS / "level_seeds.jsonl").read_text().splitlines() if line.strip()]
+print(lv_rows[0]["test_set"], f"| seeds {sorted({r['seed'] for r in lv_rows})}, shipped recipe, part by part")
+for p in ("upper", "hands"):
+    fr = next(r for r in lv_rows if r["part"] == p)["frames"]
+    print(f"\n{p:5s} frames per level: " + ", ".join(f"{c} {fr[c] / fr['all']:.0%}" for c in
+                                                   ("beat", "word", "phrase", "posture", "none")))
+    for pair in (("beat", "phrase"), ("beat", "word"), ("word", "phrase")):
+        if not all(fr[c] for c in pair):
+            continue
+        t = level_preference(lv_rows, p, pair)
+        mean_pref = np.mean(t.prefs, axis=0)
+        verdict = ("coarser series favour the longer level" if t.mean > 0 else "coarser series favour the shorter level") \
+            if t.p is not None and t.p < 0.05 / 6 else "no trend beyond the six-test threshold"
+        print(f"  {pair[1]:6s}/{pair[0]:6s} preference by series (mean over seeds): "
+              + ", ".join(f"{v:.2f}" for v in mean_pref)
+              + f"; slope {t.mean:+.3f} ± {t.std:.3f}, > 0 in {t.rises}/{len(t.slopes)} seeds, p = {t.p:.2g}: {verdict}")
+
+# %% [markdown]
+# *Takeaway:* with one level per frame no level holds half of a part's frames (phrase frames are
+# the largest share, about two fifths), and the hands have three levels. Over five seeds and 63
+# clips the two parts answer differently. For the **hands** the paper's picture holds as a
+# gradient: the coarser the series, the more its freezing hurts phrase frames relative to beat and
+# word frames (both slopes positive in 5 of 5 seeds, below the six-test threshold). For the **upper
+# body** it does not: freezing any series hurts phrase frames more than beat frames, but the excess
+# is largest for the 1-frame series and *shrinks* with the token size (slope negative in every seed;
+# the phrase/beat slope just misses the six-test threshold, the word/beat one passes it). So on this
+# corpus the upper body's coarse series are not the phrase gestures' series; what they carry shows
+# up in frequency (next), not as a share of the annotated gestures.
 
 # %% [markdown]
 # ### The same question in frequency, without annotations
 #
-# The gesture levels answer only where a corpus has labels (BEAT2 has none), and a frame inside two
-# gestures counts for both. The decoder can answer on any clip: freeze series i, and the difference
+# The gesture levels answer only where a corpus has labels (BEAT2 has none), and they rest on a
+# choice of which gesture names a frame. The decoder can answer on any clip: freeze series i, and the difference
 # between the motion decoded from the real tokens and from the frozen ones is what series i
 # contributes. Its power spectrum over time (`m3g_lite.spectrum.series_spectrum`: Welch's method over
 # 8.5 s segments, the part's Rot6D channels, each segment's mean removed, since freezing also shifts
@@ -503,9 +560,9 @@ for p in ("upper", "hands"):
 # is negative in every seed and its mean differs from 0 at 5 % (the printed lines). The centroid of
 # what a series contributes falls by roughly a fifth each time its tokens double in length (a slope
 # of -0.2 is a factor exp(-0.2), about 0.82, per doubling). So on this corpus the paper's picture
-# holds in frequency, as a gradient: coarse series carry slower motion than fine ones. It does not
-# show up as a division of the annotated gesture levels (the carry table above): the levels overlap,
-# and a phrase gesture has fast parts too. These tokenizers were trained one part at a time, with
+# holds in frequency, as a gradient: coarse series carry slower motion than fine ones. In the
+# annotated gesture levels it shows up for the hands only (the five-seed level lines above): a
+# phrase gesture of the upper body has fast parts too. These tokenizers were trained one part at a time, with
 # the shipped recipe; the shipped bundle trains the four parts together, and its own figure above
 # reads the same way.
 
@@ -550,13 +607,111 @@ print(f"\nseeds whose every upper and hands series is alive (>= x{ALIVE}) on the
 # With Eq. 6's compensated start the upper body's 4- and 8-frame series end 1500 steps carrying
 # almost nothing (about x1.0 in every seed), while the literal reading, with the same codebook cures
 # and dropout, keeps nearly all its series alive (the exception, printed in brackets, is one seed's
-# upper 8-frame series): the start is not the whole story, and why the compensated one loses its
-# coarse series is still open. And without coarse-to-fine dropout (`plain-sum`) the hands' 2-, 4- and
+# upper 8-frame series): the start is not the whole story; the recipe runs below find what is. And without coarse-to-fine dropout (`plain-sum`) the hands' 2-, 4- and
 # 8-frame series carry nothing in every seed: the 1-frame series does all the work, which is what
 # the dropout is for. The granularity rows (three seeds each) add a third: with five series the
 # hands' 4-frame series is dead in all three seeds and its 2-frame series in two, while every upper-body
 # series stays alive.
 # More series than the hands need share the work unevenly, and some are left with none of it.
+
+# %% [markdown]
+# ### Recipes over five seeds: Eq. 6's mechanism, the dropout, and equal compute
+#
+# The sweep trains all four parts at once and three seeds per variant. Three questions need more:
+# does any recipe keep every upper and hands series alive in **every** seed; *why* does Eq. 6's
+# compensated start lose; and does the MGVQ-VAE still win when the VQ-VAE gets the same compute?
+# `scripts/recipe_seeds.py` trains one part at a time, seeds 0-4, 1500 steps, and writes
+# `results/recipe_seeds.jsonl` (JRMSE and each series' freeze ratio on the test and the validation
+# clips). Its recipes:
+#
+# - `shipped` (unscaled convs, codebook cures, coarse-to-fine dropout 0.5), `no-dropout`
+#   (drop_fine 0) and `dropout-0.75`;
+# - Eq. 6's mechanism. The candidate: Adam's step is about lr whatever the gradient's size, so a
+#   weight ks times larger (the compensated start) moves ks times less relative to itself, and the
+#   network learns as if its learning rate were lr / ks. `compensated` is Eq. 6 with that start;
+#   `compensated-step` keeps Eq. 6's forward pass and start but gives those weights ks times the
+#   step (`tcn.INITS`), which under Adam makes it the unscaled network written another way. If the
+#   candidate is right, `compensated-step` trains like `no-dropout` and unlike `compensated`, and
+#   `compensated-x3` (three times the steps) closes part of the gap;
+# - equal compute: `vqvae` at equal steps, `vqvae-time` given the steps the MGVQ-VAE's training time
+#   buys (per-step times measured in turns in the same process), `vqvae-flops` the same in FLOPs
+#   (`torch.utils.flop_counter`, forward and backward).
+
+# %%
+from m3g_lite.robustness import format_recipes, recipe_summary
+
+rec_rows = [json.loads(line) for line in (RESULTS / "recipe_seeds.jsonl").read_text().splitlines() if line.strip()]
+rec = {(r.part, r.recipe): r for r in recipe_summary(rec_rows, "test")}
+print(format_recipes(sorted(rec.values(), key=lambda r: (r.part, r.recipe))))
+val = {(r.part, r.recipe): r for r in recipe_summary(rec_rows, "val")}
+for p in ("upper", "hands"):
+    print(f"  {p:5s} on the validation clips, alive: " + ", ".join(
+        f"{k[1]} {v.alive}/{v.n}" for k, v in sorted(val.items()) if k[0] == p and v.alive is not None))
+budget = {r["part"]: r for r in rec_rows if r["recipe"] == "vqvae-flops" and r["split"] == "test"}
+for p, r in sorted(budget.items()):
+    f, t = r["flops_per_step"], r["seconds_per_step"]
+    print(f"{p:5s} one training step: MGVQ-VAE {f['mgvqvae'] / 1e9:.2f} GFLOP vs VQ-VAE {f['vqvae'] / 1e9:.2f} "
+          f"(x{f['mgvqvae'] / f['vqvae']:.2f}); time x{t['mgvqvae'] / t['vqvae']:.1f} on this machine")
+
+# %%
+from m3g_lite.seedstats import paired_p
+
+
+def by_seed(part, recipe, split="test"):
+    return {r["seed"]: r["jrmse"] for r in rec_rows if r["part"] == part and r["recipe"] == recipe and r["split"] == split}
+
+
+def compare(part, a, b):
+    """Paired over the seeds both recipes ran: mean JRMSE difference a - b (x1e-2) and its p."""
+    x, y = by_seed(part, a), by_seed(part, b)
+    seeds = sorted(set(x) & set(y))
+    d = np.array([x[s] - y[s] for s in seeds]) / 1e-2
+    p = paired_p([x[s] for s in seeds], [y[s] for s in seeds])
+    return f"{a} - {b}: {d.mean():+.4f} x1e-2 over {len(seeds)} seeds" + ("" if p is None else f", p = {p:.2g}")
+
+
+for p in ("upper", "hands"):
+    print(f"{p}:")
+    for a, b in (("compensated", "no-dropout"), ("compensated-step", "no-dropout"), ("compensated-step", "compensated"),
+                 ("compensated-x3", "compensated"), ("shipped", "vqvae"), ("shipped", "vqvae-time"),
+                 ("shipped", "vqvae-flops"), ("no-dropout", "vqvae-time")):
+        if (p, a) in rec and (p, b) in rec:
+            print("  " + compare(p, a, b))
+
+# %% [markdown]
+# *Takeaway:* three answers, each over five seeds.
+#
+# **Eq. 6's mechanism is Adam's step.** On the upper body the compensated start ends 1500 steps
+# about 40 % above the unscaled network without dropout (0.121 against 0.087 x1e-2, paired
+# p = 0.002), with a dead coarse series in two seeds. `compensated-step` computes exactly Eq. 6's
+# forward pass from the same start and differs only in its step; it lands on the unscaled network
+# (0.085, p = 0.42 against it) with every series alive, and three times the steps take the
+# compensated start past it (0.075 at 4500 steps). The hands read the same. So what Eq. 6 costs here
+# is an effective learning rate of lr / ks: the division itself costs nothing, and, trained so that
+# it changes nothing, it gains nothing either. The paper's Table 4 has Eq. 6 winning in every part;
+# this course measures it losing at equal steps and tying once its step is compensated. The shipped
+# recipe keeps `scaled=False`, the simpler of the two that tie (`m3g_lite/tcn.py` says so too).
+#
+# **No dropout setting keeps both parts alive; the TCN decoders do.** Trained one part at a time,
+# the shipped recipe keeps every series alive in 3 of 5 seeds on the upper body and in none on the
+# hands (the bundles of the sweep did better on the hands, 3 of 5: the seed decides at this margin).
+# Without the dropout the upper body's series live in 5 of 5 (4 of 5 on the validation clips, one
+# 8-frame series at x1.046) and its error falls by a fifth, but the hands' coarse series die in every
+# seed; with more dropout (0.75) the hands' live in 5 of 5 on both splits while the upper body's die
+# in one or two. The shipped recipe with the "w/o TransTCN" decoders (upsample, then convs: Table 3's
+# ablation) keeps every upper and hands series alive in 5 of 5 seeds on both splits, with the widest
+# margins (weakest x1.64 upper, x1.09 hands), a lower upper-body error than the shipped recipe and
+# the same hands error. That is the candidate for issue 31's "every series in every seed"; shipping
+# it means training the tokenizer again (seed 0, no selection rule) and everything built on it (the
+# predictors, notebooks 05-07), which has not been done yet: the checkpoint these sections measure
+# is still the old recipe's seed 1.
+#
+# **Equal compute.** An MGVQ-VAE training step costs 2.4-2.6 VQ-VAE steps in FLOPs and 2.2 in time
+# here. Given that budget the VQ-VAE improves (upper 0.138 -> 0.122, hands 0.156 -> 0.145), and:
+# on the upper body the MGVQ-VAE is still ahead in every seed (shipped recipe, p = 0.013 at equal
+# time, 0.026 at equal FLOPs; without dropout further ahead); on the hands the VQ-VAE is ahead in
+# every seed (p = 0.002 at equal time). The granularities pay for their compute on the upper body,
+# not on the hands.
 
 # %% [markdown]
 # ## 6. The paper's tables in miniature, with their floors
@@ -777,10 +932,11 @@ print(f"ground truth bandwidth: {gt_bw:.1f} Hz (95 % of the velocity's power bel
 #   Over 5 paired seeds, the MGVQ-VAE is then lower in every seed, significant by Welch's and by the
 #   paired test. Twice the width helps both a little without separating them (one seed only). So the
 #   claim holds for the hands at equal *steps*, once both have enough of them. Not at equal compute:
-#   an MGVQ-VAE run costs about twice a VQ-VAE run here (G encoders and decoders; the run times
-#   printed with the hands' rows), and the VQ-VAE at twice the steps is below the MGVQ-VAE at the
-#   shipped steps (0.145 against 0.153, one seed). The twice-the-steps budget was also chosen
-#   after one-seed runs, so the p-value it earned is not a prespecified test.
+#   an MGVQ-VAE training step costs about 2.4 times a VQ-VAE step here, in time and in FLOPs (G
+#   encoders and decoders; section 5's recipe runs measure both), and given that budget the VQ-VAE
+#   is below the MGVQ-VAE on the hands in every one of five seeds (the paired lines there). The
+#   twice-the-steps budget was also chosen after one-seed runs, so the p-value it earned is not a
+#   prespecified test. On the upper body the MGVQ-VAE stays ahead at equal time and at equal FLOPs.
 # - **Eq. 6** (both readings, 3 seeds each, against the shipped recipe, which is the paper's
 #   "Unscaled" row): the paper finds the division helps; here it hurts. With either start the error
 #   is higher on every column: significantly on face, upper body and hands with the compensated
@@ -859,20 +1015,26 @@ explorer
 # - A series can be present and carry nothing. Input dependence, perplexity and the freeze test find
 #   it; under the literal reading of Eq. 6 (PyTorch's default weights, divided by the kernel size) the
 #   8-frame series is such a position code. The compensated initialisation repairs the start, but
-#   Eq. 6's smaller steps still cost at our budget, so the shipped recipe leaves Eq. 6 out and relies
+#   Eq. 6 still loses, and the five-seed recipe runs find why: under Adam a conv ks times larger
+#   moves ks times less. Giving those convs ks times the step (Eq. 6's forward pass kept) removes the
+#   loss, and three times the steps make up for it. So the shipped recipe leaves Eq. 6 out and relies
 #   on notebook 02's codebook cures and coarse-to-fine dropout.
-# - What each series carries, measured by freezing it on the annotated held-out clips: in the shipped
-#   tokenizer every series of upper body and hands carries information; the granularities share the
-#   work of all gesture levels rather than splitting them (a weak preference in the paper's direction
-#   for the hands only).
-# - One run is one seed: over the 5 seeds of the recipe, every upper-body series is alive in every
-#   seed, and one hands series died in two seeds (the diagnosis: its input dependence fell below 0.1).
-#   The shipped seed was picked by a rule on the validation clips.
+# - What each series carries, measured by freezing it, with one gesture level per frame (the
+#   shortest gesture covering it; no level holds half the frames, the hands have three): in the
+#   shipped tokenizer every series of upper body and hands carries information. Over five seeds and
+#   63 held-out clips the hands' coarser series favour phrase frames (the paper's picture, as a
+#   gradient), the upper body's do not; in frequency both parts' coarser series carry slower motion.
+# - One run is one seed: the shipped recipe keeps every upper-body series alive in 3 of 5 seeds and
+#   every hands series in none when a part is trained alone, and the sweep's bundles lose a hands
+#   series in two of five. With the "w/o TransTCN" decoders every series lives in 5 of 5 seeds of
+#   both parts; the shipped seed is still the one a rule on the validation clips picked, and
+#   re-shipping on that recipe is the next step.
 # - Tables 2-4 in miniature, with floors, Welch's test and Hedges' g: over 5 seeds the MGVQ-VAE beats
-#   the VQ-VAE significantly on face, upper body, lower body and translation. On the hands it does not
-#   at 1500 steps, but it does at twice the steps: lower in each of 5 paired seeds, significant by
-#   Welch's and the paired test. The hands need the larger budget. More granularities help up to
-#   four (three seeds per count), and a fifth adds nothing measurable.
+#   the VQ-VAE significantly on face, upper body, lower body and translation, and on the upper body
+#   it stays ahead when the VQ-VAE gets the same training time or FLOPs. On the hands it does not at
+#   1500 steps; it does at twice the steps (lower in each of 5 paired seeds), but an MGVQ-VAE step
+#   costs 2.4 VQ-VAE steps, and at equal compute the VQ-VAE is ahead on the hands in every seed. More
+#   granularities help up to four (three seeds per count), and a fifth adds nothing measurable.
 # - Every tokenizer's reconstruction is about twice as jerky as the data. For the VQ-VAE that is
 #   quantisation (its decoder fed continuous latents is nearly as smooth as the data); the MGVQ-VAE
 #   is significantly smoother than the VQ-VAE; the recipe buys smoothness only with error (Eq. 7's
