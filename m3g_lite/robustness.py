@@ -19,6 +19,7 @@ Verb: ``python -m m3g_lite sweep-health --save-dir .cache/sweep --data data_samp
 from __future__ import annotations
 
 import json
+import math
 import re
 import time
 from collections.abc import Mapping, Sequence
@@ -34,7 +35,7 @@ from .fileio import atomic_write
 from .motion import Motion
 
 __all__ = ["ALIVE", "held_out_clips", "run_health", "sweep_health", "summarize_health", "format_health",
-           "healthy_seeds", "RecipeRow", "recipe_summary", "format_recipes", "LevelPreference", "level_preference"]
+           "healthy_seeds", "RecipeRow", "recipe_summary", "RecipeDifference", "recipe_difference", "format_recipes", "LevelPreference", "level_preference"]
 
 # A series "carries information" when freezing it raises its part's JRMSE by at least 5 %
 # (m3g_lite's threshold, the one notebook 04 checks the shipped tokenizer against).
@@ -171,11 +172,29 @@ class RecipeRow(NamedTuple):
     worst: float | None      # the lowest freeze ratio of any series in any seed; None: single-granular
 
 
+class RecipeDifference(NamedTuple):
+    n: int               # seeds both recipes ran
+    mean: float          # mean over them of JRMSE(a) - JRMSE(b), same seed paired
+    p: float | None      # paired t-test; None with fewer than 2 seeds or no spread
+
+
+def recipe_difference(rows: Sequence[Mapping], part: str, a: str, b: str, split: str = "test") -> RecipeDifference:
+    """Recipe ``a`` against ``b`` on ``part``, paired by seed (same seed: same data order)."""
+    from .seedstats import paired_p
+
+    def jrmse(recipe):
+        return {r["seed"]: r["jrmse"] for r in rows if r["part"] == part and r["recipe"] == recipe and r["split"] == split}
+
+    x, y = jrmse(a), jrmse(b)
+    seeds = sorted(set(x) & set(y))
+    d = [x[s] - y[s] for s in seeds]
+    return RecipeDifference(len(seeds), float(np.mean(d)) if d else math.nan,
+                            paired_p([x[s] for s in seeds], [y[s] for s in seeds]))
+
+
 def recipe_summary(rows: Sequence[Mapping], split: str = "test", reference: str = "shipped") -> list[RecipeRow]:
     """Per (part, recipe) on ``split``: JRMSE mean ± std over seeds, its paired test against ``reference``,
     and in how many seeds every series carries information."""
-    from .seedstats import paired_p
-
     groups: dict[tuple[str, str], dict[int, Mapping]] = {}
     for r in rows:
         if r["split"] == split:
@@ -184,10 +203,7 @@ def recipe_summary(rows: Sequence[Mapping], split: str = "test", reference: str 
     for (part, recipe), by_seed in groups.items():
         seeds = sorted(by_seed)
         vals = np.array([by_seed[s]["jrmse"] for s in seeds])
-        ref = groups.get((part, reference), {})
-        shared = [s for s in seeds if s in ref]
-        p = None if recipe == reference else paired_p([by_seed[s]["jrmse"] for s in shared],
-                                                      [ref[s]["jrmse"] for s in shared])
+        p = None if recipe == reference else recipe_difference(rows, part, recipe, reference, split).p
         multi = len(by_seed[seeds[0]]["freeze"]) > 1
         out.append(RecipeRow(part, recipe, int(by_seed[seeds[0]]["steps"]), len(seeds), float(vals.mean()),
                              float(vals.std(ddof=1)) if len(vals) > 1 else 0.0, p,

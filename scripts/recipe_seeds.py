@@ -42,9 +42,9 @@ from torch.utils.flop_counter import FlopCounterMode  # noqa: E402
 
 from m3g_lite.fileio import append_jsonl, read_jsonl  # noqa: E402
 from m3g_lite.robustness import held_out_clips, run_health  # noqa: E402
-from m3g_lite.stage1 import tokenizer_data  # noqa: E402
-from m3g_lite.tokenizer import PartTokenizers, part_config, vqvae_part_config  # noqa: E402
-from m3g_lite.train import TrainConfig, collate, load_checkpoint, save_checkpoint, train  # noqa: E402
+from m3g_lite.stage1 import tokenizer_data, train_tokenizers, variant_config  # noqa: E402
+from m3g_lite.tokenizer import PartTokenizers  # noqa: E402
+from m3g_lite.train import TrainConfig, collate, load_checkpoint, save_checkpoint  # noqa: E402
 
 OUT = ROOT / "results" / "recipe_seeds.jsonl"
 KEEP = ROOT / ".cache" / "recipe_seeds"
@@ -66,8 +66,8 @@ RECIPES = {  # name: (variant, overrides, steps or a rule)
 
 
 def make(variant: str, part: str, over: dict, data) -> PartTokenizers:
-    cfg = (part_config if variant == "mgvqvae" else vqvae_part_config)(part, **over)
-    tok = PartTokenizers(lambda p: cfg, parts=(part,))
+    """An untrained ``part`` tokenizer of the recipe, normalised on the training clips (as stage1 builds one)."""
+    tok = PartTokenizers(lambda p: variant_config(variant, p, 4, **over), parts=(part,))
     tok.fit_stats([c.motion.to_features() for c in data.train.clips])
     return tok
 
@@ -119,14 +119,13 @@ def kept_or_trained(name: str, part: str, seed: int, data, steps: int | None = N
     here (``steps``: the recipe's own unless given) and kept. Returns it and whether it was trained here."""
     variant, over, own = RECIPES[name]
     steps = steps if steps is not None else own
-    torch.manual_seed(seed)
-    tok = make(variant, part, over, data)
     path = KEEP / name / f"{part}_seed{seed}.pt"
     if path.exists():
+        tok = make(variant, part, over, data)
         load_checkpoint(path, tok)
         return tok, False
-    train(tok, data.train, None, TrainConfig(steps=steps, batch_size=32, seed=seed, threads=1, device="cpu",
-                                             log_every=steps), progress=False)
+    cfg = TrainConfig(steps=steps, batch_size=32, seed=seed, threads=1, device="cpu", log_every=steps)
+    tok, _ = train_tokenizers(data, variant, 4, (part,), cfg, progress=False, overrides=over)
     path.parent.mkdir(parents=True, exist_ok=True)
     save_checkpoint(path, tok, None, steps, [])
     return tok, True

@@ -100,6 +100,10 @@ def test_recipe_summary_counts_alive_seeds_and_pairs_by_seed():
     from scipy import stats
     want = stats.ttest_rel([0.9, 1.01, 1.14], [1.0, 1.1, 1.2]).pvalue
     assert got["other"].p == pytest.approx(want)
+    from m3g_lite.robustness import recipe_difference
+    d = recipe_difference(rows, "upper", "other", "shipped")
+    assert d.n == 3 and d.mean == pytest.approx(-0.25 / 3) and d.p == pytest.approx(want)
+    assert recipe_difference(rows, "upper", "other", "vq").n == 2
     assert got["vq"].alive is None and got["vq"].worst is None  # one series: nothing to freeze against
     text = format_recipes(list(got.values()))
     assert "alive 2/3, weakest x1.000" in text and "(single-granular)" in text

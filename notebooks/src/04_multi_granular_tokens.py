@@ -654,21 +654,7 @@ for p, r in sorted(budget.items()):
           f"(x{f['mgvqvae'] / f['vqvae']:.2f}); time x{t['mgvqvae'] / t['vqvae']:.1f} on this machine")
 
 # %%
-from m3g_lite.seedstats import paired_p
-
-
-def by_seed(part, recipe, split="test"):
-    return {r["seed"]: r["jrmse"] for r in rec_rows if r["part"] == part and r["recipe"] == recipe and r["split"] == split}
-
-
-def compare(part, a, b):
-    """Paired over the seeds both recipes ran: mean JRMSE difference a - b (x1e-2) and its p."""
-    x, y = by_seed(part, a), by_seed(part, b)
-    seeds = sorted(set(x) & set(y))
-    d = np.array([x[s] - y[s] for s in seeds]) / 1e-2
-    p = paired_p([x[s] for s in seeds], [y[s] for s in seeds])
-    return f"{a} - {b}: {d.mean():+.4f} x1e-2 over {len(seeds)} seeds" + ("" if p is None else f", p = {p:.2g}")
-
+from m3g_lite.robustness import recipe_difference
 
 for p in ("upper", "hands"):
     print(f"{p}:")
@@ -676,7 +662,8 @@ for p in ("upper", "hands"):
                  ("compensated-x3", "compensated"), ("shipped", "vqvae"), ("shipped", "vqvae-time"),
                  ("shipped", "vqvae-flops"), ("no-dropout", "vqvae-time")):
         if (p, a) in rec and (p, b) in rec:
-            print("  " + compare(p, a, b))
+            d = recipe_difference(rec_rows, p, a, b)  # paired by seed, over the seeds both ran
+            print(f"  {a} - {b}: {d.mean / 1e-2:+.4f} x1e-2 over {d.n} seeds" + ("" if d.p is None else f", p = {d.p:.2g}"))
 
 # %% [markdown]
 # *Takeaway:* three answers, each over five seeds.
