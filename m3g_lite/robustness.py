@@ -148,8 +148,9 @@ def format_health(summary: Sequence[Mapping]) -> str:
 def healthy_seeds(rows: Sequence[Mapping], variant: str = "mgvqvae", granularities: int = 4,
                   parts: Sequence[str] = ("upper", "hands"), split: str = "val") -> list[int]:
     """Seeds of (variant, G) whose every series of every part in ``parts`` is alive on ``split``, in seed
-    order. The course ships the first one (restarts in seed order until a run is healthy): a selection rule
-    that never looks at the test split, and does not pick the luckiest error either."""
+    order. A recipe the course ships must have all of them (issue 31: every series alive in 5 of 5 seeds,
+    the shipped checkpoint seed 0, no selection rule); notebook 04 prints it for the paper's recipe and
+    the shipped one."""
     by_seed: dict[int, dict[str, Mapping]] = {}
     for r in rows:
         if r["variant"] == variant and r["granularities"] == granularities and r["split"] == split:
@@ -241,14 +242,14 @@ def level_preference(rows: Sequence[Mapping], part: str, levels: tuple[str, str]
     than ``levels[0]``'s, and whether that grows with the token's size."""
     from scipy import stats
 
-    from .spectrum import centroid_slope
+    from .seedstats import log2_slope
 
     mine = sorted((r for r in rows if r["part"] == part and r["recipe"] == recipe), key=lambda r: r["seed"])
     if not mine:
         raise ValueError(f"level_preference: no rows of part {part!r}, recipe {recipe!r}")
     short, long_ = levels
     prefs = [[b[long_] / b[short] for b in r["freeze_by_level"]] for r in mine]
-    slopes = np.array([centroid_slope(p, r["frames_per_token"]) for p, r in zip(prefs, mine)])
+    slopes = np.array([log2_slope(p, r["frames_per_token"]) for p, r in zip(prefs, mine)])
     p = float(stats.ttest_1samp(slopes, 0.0).pvalue) if len(slopes) >= 2 and slopes.std() > 0 else None
     return LevelPreference(part, levels, dict(mine[0]["frames"]), prefs, slopes.tolist(), float(slopes.mean()),
                            float(slopes.std(ddof=1)) if len(slopes) > 1 else 0.0, p, int((slopes > 0).sum()))

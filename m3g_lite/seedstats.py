@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["SeedSummary", "seed_summary", "welch_p", "paired_p", "hedges_g", "detectable_difference"]
+__all__ = ["SeedSummary", "seed_summary", "welch_p", "paired_p", "hedges_g", "detectable_difference", "log2_slope"]
 
 
 class SeedSummary(NamedTuple):
@@ -77,3 +77,15 @@ def detectable_difference(std_a: float, n_a: int, std_b: float, n_b: int, alpha:
         return None
     df = (va + vb) ** 2 / ((va ** 2 / (n_a - 1) if va else 0.0) + (vb ** 2 / (n_b - 1) if vb else 0.0))
     return float((stats.t.ppf(1 - alpha / 2, df) + stats.t.ppf(power, df)) * np.sqrt(va + vb))
+
+
+def log2_slope(values: Sequence[float], frames_per_token: Sequence[float]) -> float:
+    """The least-squares slope of log(value) on log2(frames per token): how a per-series quantity changes
+    per doubling of the token's length, as a log ratio (NaN for fewer than two series or a value <= 0).
+    One statistic per seed for the tests over seeds of notebook 04 (spectral centroids, level preferences)."""
+    x = np.log2(np.asarray(frames_per_token, np.float64))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        y = np.log(np.asarray(values, np.float64))
+    if len(x) < 2 or not np.all(np.isfinite(y)):
+        return float("nan")
+    return float(np.polyfit(x, y, 1)[0])

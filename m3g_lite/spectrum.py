@@ -143,11 +143,9 @@ def format_series_spectrum(s: SeriesSpectrum) -> str:
 def centroid_slope(centroids, frames_per_token) -> float:
     """The least-squares slope of log(centroid) on log2(frames per token): how the centroid changes per
     doubling of the token's length, as a log ratio (negative: coarser series, slower motion)."""
-    x = np.log2(np.asarray(frames_per_token, np.float64))
-    y = np.log(np.asarray(centroids, np.float64))
-    if len(x) < 2 or not np.all(np.isfinite(y)):
-        return float("nan")
-    return float(np.polyfit(x, y, 1)[0])
+    from .seedstats import log2_slope
+
+    return log2_slope(centroids, frames_per_token)
 
 
 class SlopeTest(NamedTuple):

@@ -3,12 +3,13 @@
 A *variant* names one tokenizer row of the paper's tables (:data:`VARIANTS`):
 
     vqvae            the single-granular baseline (EMAGE-style VQ-VAE; Table 4 "VQ-VAE")
-    mgvqvae          the shipped MGVQ-VAE (Eq. 2-5, 7) with G granularities (Table 2 sweeps G = 1..5);
-                     Eq. 6 off (the paper's "Unscaled" row), coarse-to-fine dropout on
+    mgvqvae          the shipped MGVQ-VAE (Eq. 2-5, 7: TransTCN decoders) with G granularities (Table 2 sweeps
+                     G = 1..5); Eq. 6 off (the paper's "Unscaled" row), coarse-to-fine dropout on
     eq6-compensated  + Eq. 6's division, weights started x ks (Table 4 "MGVQ-VAE", repaired start)
     eq6-literal      + Eq. 6's division on PyTorch's default weights (Table 4 "MGVQ-VAE", read literally)
     plain-sum        without coarse-to-fine dropout: the G decoders trained only as a sum (Eq. 5 as written)
-    tcn-decoder      a plain TCN decoder instead of TransTCN (Table 3 "w/o TransTCN")
+    tcn-decoder      a plain TCN decoder instead of TransTCN (Table 3 "w/o TransTCN"); the one recipe whose
+                     every upper and hands series lives in 5 of 5 seeds, not shipped yet (:data:`SHIPPED_VARIANT`)
 
 The codebook cures (k-means start, dead-code reset), the constant-channel mask and the translation
 path term are in every variant, the VQ-VAE's included (m3g_lite.tokenizer.TokenizerConfig).
@@ -29,14 +30,21 @@ from .motion import Motion
 from .tokenizer import LEGACY_FIELDS, PART_NAMES, PartTokenizers, TokenizerConfig, part_config, vqvae_part_config
 from .train import TrainConfig, TrainResult, fit_checkpoint, load_checkpoint, load_or_train, train
 
-__all__ = ["TOKENIZER_STEPS", "VARIANTS", "variant_config", "TokenizerData", "tokenizer_data", "train_tokenizers",
-           "load_or_train_tokenizers", "tokenizers_from_checkpoint", "tokenizers_from_config"]
+__all__ = ["TOKENIZER_STEPS", "VARIANTS", "SHIPPED_VARIANT", "variant_config", "TokenizerData", "tokenizer_data",
+           "train_tokenizers", "load_or_train_tokenizers", "tokenizers_from_checkpoint", "tokenizers_from_config"]
 
 TOKENIZER_STEPS = 1500  # the shipped tokenizers' recipe (scripts/train_checkpoints.sh); the CLI's default too
 VARIANTS = ("vqvae", "mgvqvae", "eq6-compensated", "eq6-literal", "plain-sum", "tcn-decoder")
 _VARIANT_FIELDS = {"mgvqvae": {}, "eq6-compensated": dict(scaled=True, scaled_init="compensated"),
                    "eq6-literal": dict(scaled=True, scaled_init="pytorch"), "plain-sum": dict(drop_fine=0.0),
                    "tcn-decoder": dict(decoder="tcn")}
+# The variant checkpoints/tokenizer_mgvqvae.pt is (scripts/train_checkpoints.sh; the notebooks load it with it).
+# Still the paper's TransTCN decoders. "tcn-decoder" keeps every upper and hands series alive in 5 of 5 seeds
+# where this one loses a hands series in two (scripts/recipe_seeds.py, the sweep's health rows), but the
+# shipped predictor trained on it stops following the speech (held-out Sync gap about 0 against the ground
+# truth's 0.072) unless its body stream also hears each frame's audio (scripts/reship_diagnosis.py,
+# notebook 04 section 5): shipping it means changing the predictor too, and re-measuring notebooks 05-07.
+SHIPPED_VARIANT = "mgvqvae"
 
 
 def variant_config(variant: str, part: str, granularities: int = 4, **overrides) -> TokenizerConfig:
@@ -86,7 +94,7 @@ def tokenizer_data(root, length: int = 64, stride: int = 20, max_train_clips: in
     return TokenizerData(Windows(clips, length=length, stride=stride), evals, list(split.held_out), how)
 
 
-def train_tokenizers(data: TokenizerData, variant: str = "mgvqvae", granularities: int = 4,
+def train_tokenizers(data: TokenizerData, variant: str = SHIPPED_VARIANT, granularities: int = 4,
                      parts=PART_NAMES, cfg: TrainConfig = TrainConfig(steps=TOKENIZER_STEPS, batch_size=32),
                      checkpoint=None, progress=None, overrides=None) -> tuple[PartTokenizers, TrainResult]:
     """Build one variant's part tokenizers, fit their normalisation on the training windows, train.
@@ -99,7 +107,7 @@ def train_tokenizers(data: TokenizerData, variant: str = "mgvqvae", granularitie
     return tok, result
 
 
-def load_or_train_tokenizers(checkpoint, data: TokenizerData | None = None, variant: str = "mgvqvae",
+def load_or_train_tokenizers(checkpoint, data: TokenizerData | None = None, variant: str = SHIPPED_VARIANT,
                              granularities: int = 4, parts=PART_NAMES,
                              cfg: TrainConfig = TrainConfig(steps=TOKENIZER_STEPS, batch_size=32)) -> PartTokenizers:
     """The notebooks' one call: the shipped tokenizer checkpoint if it fits, else train it (and save it).

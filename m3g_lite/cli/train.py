@@ -6,7 +6,7 @@ import os
 import time
 
 from ..paths import CHECKPOINTS
-from ..stage1 import TOKENIZER_STEPS, VARIANTS
+from ..stage1 import SHIPPED_VARIANT, TOKENIZER_STEPS, VARIANTS
 from ..stage2 import ABLATIONS, DEVIATIONS, PREDICTOR_STEPS
 from ..fileio import strict_json, writer_lock
 from . import options
@@ -155,7 +155,8 @@ def register(sub) -> None:
                                    "prints the held-out JRMSE per part.")
     options.training(p, steps_default=TOKENIZER_STEPS)
     options.parts(p)
-    p.add_argument("--variant", default="mgvqvae", choices=VARIANTS, help="which tokenizer (default mgvqvae)")
+    p.add_argument("--variant", default=SHIPPED_VARIANT, choices=VARIANTS,
+                   help=f"which tokenizer (default {SHIPPED_VARIANT}, the shipped recipe)")
     options.granularities(p)
     options.output(p, "checkpoint path (.pt); an existing one is resumed")
     options.ship(p)

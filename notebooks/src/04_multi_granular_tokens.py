@@ -58,11 +58,12 @@ import numpy as np
 import torch
 
 from m3g_lite.ablation import load_or_train_tokenizers, tokenizer_data, tokenizers_from_checkpoint
+from m3g_lite.stage1 import SHIPPED_VARIANT  # "mgvqvae": the variant the shipped checkpoint was trained as
 from m3g_lite.corpus import load_annotations
 
 DATA, CHECKPOINTS, RESULTS = Path("../data_samples"), Path("../checkpoints"), Path("../results")
 data = tokenizer_data(DATA)
-mg_tok = load_or_train_tokenizers(CHECKPOINTS / "tokenizer_mgvqvae.pt", data, variant="mgvqvae", granularities=4)
+mg_tok = load_or_train_tokenizers(CHECKPOINTS / "tokenizer_mgvqvae.pt", data, variant=SHIPPED_VARIANT, granularities=4)
 vq_tok = load_or_train_tokenizers(CHECKPOINTS / "tokenizer_vqvae.pt", data, variant="vqvae")
 # The same model trained with the paper's recipe read literally (section 3): shipped for comparison.
 literal_tok = tokenizers_from_checkpoint(CHECKPOINTS / "tokenizer_mgvqvae_literal.pt")
@@ -448,40 +449,46 @@ for p in ("upper", "hands"):
 # on the long level's frames over that on the short level's; the paper's picture predicts that it
 # grows with the token size, so the statistic is the slope of log(preference) on log2(frames per
 # token), tested against 0 over the seeds. These tests were chosen after the single-tokenizer table
-# above was seen, three pairs for two parts: six tests, so a p-value counts as evidence here only
-# below 0.05 / 6 (Bonferroni), and the frequency test below remains the prespecified one.
+# above was seen, three pairs for two parts and two recipes (the shipped one, on which they were
+# first run, and the `tcn-decoder` recipe of the runs below): twelve tests, so a p-value counts as evidence
+# here only below 0.05 / 12 (Bonferroni), and the frequency test below remains the prespecified one.
 
 # %%
 from m3g_lite.robustness import level_preference
 
 lv_rows = [json.loads(line) for line in (RESULTS / "level_seeds.jsonl").read_text().splitlines() if line.strip()]
-print(lv_rows[0]["test_set"], f"| seeds {sorted({r['seed'] for r in lv_rows})}, shipped recipe, part by part")
+print(lv_rows[0]["test_set"], "| part by part")
 for p in ("upper", "hands"):
     fr = next(r for r in lv_rows if r["part"] == p)["frames"]
     print(f"\n{p:5s} frames per level: " + ", ".join(f"{c} {fr[c] / fr['all']:.0%}" for c in
                                                    ("beat", "word", "phrase", "posture", "none")))
-    for pair in (("beat", "phrase"), ("beat", "word"), ("word", "phrase")):
-        if not all(fr[c] for c in pair):
+    for recipe, pair in ((r, pair) for r in ("shipped", "tcn-decoder")
+                         for pair in (("beat", "phrase"), ("beat", "word"), ("word", "phrase"))):
+        if not all(fr[c] for c in pair) or not any(r["recipe"] == recipe and r["part"] == p for r in lv_rows):
             continue
-        t = level_preference(lv_rows, p, pair)
+        t = level_preference(lv_rows, p, pair, recipe=recipe)
         mean_pref = np.mean(t.prefs, axis=0)
         verdict = ("coarser series favour the longer level" if t.mean > 0 else "coarser series favour the shorter level") \
-            if t.p is not None and t.p < 0.05 / 6 else "no trend beyond the six-test threshold"
-        print(f"  {pair[1]:6s}/{pair[0]:6s} preference by series (mean over seeds): "
+            if t.p is not None and t.p < 0.05 / 12 else "no trend beyond the twelve-test threshold"
+        print(f"  {recipe:11s} {pair[1]:6s}/{pair[0]:6s} preference by series (mean over seeds): "
               + ", ".join(f"{v:.2f}" for v in mean_pref)
               + f"; slope {t.mean:+.3f} ± {t.std:.3f}, > 0 in {t.rises}/{len(t.slopes)} seeds, p = {t.p:.2g}: {verdict}")
 
 # %% [markdown]
 # *Takeaway:* with one level per frame no level holds half of a part's frames (phrase frames are
 # the largest share, about two fifths), and the hands have three levels. Over five seeds and 63
-# clips the two parts answer differently. For the **hands** the paper's picture holds as a
-# gradient: the coarser the series, the more its freezing hurts phrase frames relative to beat and
-# word frames (both slopes positive in 5 of 5 seeds, below the six-test threshold). For the **upper
-# body** it does not: freezing any series hurts phrase frames more than beat frames, but the excess
-# is largest for the 1-frame series and *shrinks* with the token size (slope negative in every seed;
-# the phrase/beat slope just misses the six-test threshold, the word/beat one passes it). So on this
-# corpus the upper body's coarse series are not the phrase gestures' series; what they carry shows
-# up in frequency (next), not as a share of the annotated gestures.
+# clips the answer depends on the part and on the pair of levels. For the **hands** the paper's
+# picture holds as a gradient in both recipes: the coarser the series, the more its freezing hurts
+# phrase frames relative to word frames (slope positive in 5 of 5 seeds, below the twelve-test
+# threshold in both recipes), and relative to beat frames (5 of 5 in both; below the threshold with
+# the TCN decoders, just above it, p = 0.0047, with the shipped ones). For the **upper body** of the
+# shipped recipe it does not: freezing any series hurts phrase frames more than beat frames, but the
+# excess is largest for the 1-frame series and *shrinks* with the token size (slope negative in every
+# seed; word/beat passes the threshold, phrase/beat misses it). With the TCN decoders the upper body
+# comes closer to the picture: its coarse series favour phrase over word frames in every seed (below
+# the threshold), while beat frames still pull the other way against word frames. So on this corpus the
+# levels are not cleanly split between the series; what the upper body's coarse series carry shows up
+# more clearly in frequency (next) than as a share of the annotated gestures.
 
 # %% [markdown]
 # ### The same question in frequency, without annotations
@@ -541,11 +548,13 @@ from m3g_lite.spectrum import centroid_slope_test
 
 spec_path = RESULTS / "spectrum_seeds.jsonl"
 spec_rows = [json.loads(line) for line in spec_path.read_text().splitlines() if line.strip()] if spec_path.exists() else []
-for p in ("upper", "hands"):
-    rows_p = sorted((r for r in spec_rows if r["part"] == p), key=lambda r: r["seed"])
+for recipe, p in ((r, p) for r in ("shipped", "tcn-decoder") for p in ("upper", "hands")):
+    rows_p = sorted((r for r in spec_rows if r["part"] == p and r["recipe"] == recipe), key=lambda r: r["seed"])
     if len(rows_p) < 2:
-        print(f"{p:5s}: {len(rows_p)} seed(s) run; the test needs at least 2 (python scripts/spectrum_seeds.py)")
+        print(f"{recipe} {p:5s}: {len(rows_p)} seed(s) run; the test needs at least 2 (python scripts/spectrum_seeds.py)")
         continue
+    print(f"-- {recipe}" + (" (the shipped recipe: the test as prespecified)" if recipe == "shipped"
+                            else " (run afterwards: issue 31's candidate recipe)"))
     t = centroid_slope_test(rows_p, p)
     for r, sl in zip(rows_p, t.slopes):
         print(f"{p:5s} seed {r['seed']}: centroids " + ", ".join(f"{c:.2f}" for c in r["centroid_hz"])
@@ -557,14 +566,15 @@ for p in ("upper", "hands"):
 
 # %% [markdown]
 # *Takeaway:* over five seeds the test decides what one figure could not: for both parts the slope
-# is negative in every seed and its mean differs from 0 at 5 % (the printed lines). The centroid of
-# what a series contributes falls by roughly a fifth each time its tokens double in length (a slope
-# of -0.2 is a factor exp(-0.2), about 0.82, per doubling). So on this corpus the paper's picture
-# holds in frequency, as a gradient: coarse series carry slower motion than fine ones. In the
-# annotated gesture levels it shows up for the hands only (the five-seed level lines above): a
-# phrase gesture of the upper body has fast parts too. These tokenizers were trained one part at a time, with
-# the shipped recipe; the shipped bundle trains the four parts together, and its own figure above
-# reads the same way.
+# is negative in every seed and its mean differs from 0 at 5 % (the printed lines), with the shipped
+# recipe, on which the test was prespecified, and with the `tcn-decoder` recipe run afterwards (there
+# the upper body's slopes barely vary from seed to seed). The centroid of what a series contributes
+# falls by roughly a fifth each time its tokens double in length (a slope of -0.2 is a factor
+# exp(-0.2), about 0.82, per doubling). So on this corpus the paper's picture holds in frequency, as
+# a gradient: coarse series carry slower motion than fine ones. In the annotated gesture levels it
+# shows up less cleanly (the five-seed level lines above): a phrase gesture of the upper body has fast
+# parts too. These tokenizers were trained one part at a time; the shipped bundle trains the four
+# parts together, and its own figure above reads the same way.
 
 # %% [markdown]
 # ### Is it the recipe or the seed?
@@ -576,7 +586,10 @@ for p in ("upper", "hands"):
 # keeps each checkpoint). `m3g_lite.robustness.sweep_health` does that once per kept run, on the
 # test clips and on the validation clips, and appends a row per run to
 # `results/tokenizer_sweep_health.jsonl`; here are the sweep's rows, summarised over
-# seeds, then the hands' 8-frame series seed by seed with the two diagnostics of section 3.
+# seeds, then the hands' series seed by seed with the two diagnostics of section 3. The sweep ran
+# `tcn-decoder` at seeds 0-2; its seeds 3 and 4 were trained for this section with
+# `python -m m3g_lite train-tokenizer --variant tcn-decoder --seed S` (the sweep's run: its seed 0
+# gives the sweep's seed-0 row to the last digit) and measured by `sweep-health` the same way.
 
 # %%
 from m3g_lite.robustness import ALIVE, format_health, healthy_seeds, summarize_health
@@ -584,32 +597,40 @@ from m3g_lite.train import load_checkpoint
 
 health = [json.loads(line) for line in (RESULTS / "tokenizer_sweep_health.jsonl").read_text().splitlines() if line.strip()]
 print(format_health(summarize_health(health, "test")))  # every multi-granular variant the sweep has run
-print("\nshipped recipe (mgvqvae), hands, per seed (test clips): freeze ratio / input dependence per series")
-for r in sorted((r for r in health if r["variant"] == "mgvqvae" and r["granularities"] == 4 and r["part"] == "hands"
-                 and r["split"] == "test"), key=lambda r: r["seed"]):
-    cells = [f"x{f:.2f} / {d:.3f}" + ("*" if f < ALIVE else " ") for f, d in zip(r["freeze"], r["input_dependence"])]
-    print(f"  seed {r['seed']}: " + "   ".join(cells))
+for variant in ("mgvqvae", "tcn-decoder"):
+    print(f"\n{variant} (G=4), hands, per seed (test clips): freeze ratio / input dependence per series")
+    for r in sorted((r for r in health if r["variant"] == variant and r["granularities"] == 4 and r["part"] == "hands"
+                     and r["split"] == "test"), key=lambda r: r["seed"]):
+        cells = [f"x{f:.2f} / {d:.3f}" + ("*" if f < ALIVE else " ") for f, d in zip(r["freeze"], r["input_dependence"])]
+        print(f"  seed {r['seed']}: " + "   ".join(cells))
 print(f"  (* = dead: freezing it raises the error by less than {ALIVE - 1:.0%})")
 shipped_seed = load_checkpoint(CHECKPOINTS / "tokenizer_mgvqvae.pt").train_config["seed"]
-print(f"\nseeds whose every upper and hands series is alive (>= x{ALIVE}) on the VALIDATION clips:",
-      healthy_seeds(health, split="val"), "| shipped: seed", shipped_seed)
+for variant in ("mgvqvae", "tcn-decoder"):
+    for split in ("test", "val"):
+        ran = sorted({r["seed"] for r in health if r["variant"] == variant and r["granularities"] == 4 and r["split"] == split})
+        print(f"{variant:11s} seeds whose every upper and hands series is alive (>= x{ALIVE}) on the {split} clips: "
+              f"{healthy_seeds(health, variant, 4, split=split)} of {ran}")
+print("shipped:", SHIPPED_VARIANT, "seed", shipped_seed)
 
 # %% [markdown]
-# *Takeaway:* the upper body's four series are alive in every seed of the shipped recipe. The
-# hands' are not always: one series died in two of the five seeds (seed 0 its 8-frame series, seed 4
-# its 2-frame one), and both times the dead series' input dependence had fallen below 0.1 while every
-# live series sits at 0.2 or more: the position code of section 3, in a recipe that usually avoids
-# it. So a dead series is a seed's failure here, not a law of the recipe, but one the recipe does not
-# rule out (the project after the exercises asks for a cure). The shipped tokenizer is the first seed whose every upper
-# and hands series is alive on the *validation* clips, a rule fixed before its test figures were read
-# (`scripts/train_checkpoints.sh`); sections 3-5 were measured on it, and these rows say how typical
-# it is. The other variants' rows (three seeds each, `[k/n]` says) add two measured facts.
+# *Takeaway:* two recipes, five seeds each. With the shipped recipe (`mgvqvae`, the paper's TransTCN
+# decoders) the upper body's four series are alive in every seed, the hands' are not: one series died
+# in two of the five seeds (seed 0 its 8-frame series, seed 4 its 2-frame one), and both times the
+# dead series' input dependence had fallen below 0.1 while every live series sits at 0.2 or more: the
+# position code of section 3, in a recipe that usually avoids it. So the shipped tokenizer is the first
+# seed whose every upper and hands series is alive on the *validation* clips, a rule fixed before its
+# test figures were read (`scripts/train_checkpoints.sh`); sections 3-5 were measured on it. With the
+# "w/o TransTCN" decoders (`tcn-decoder`: upsample, then convs) every upper and hands series is alive
+# in all five seeds, on the test clips and on the validation clips (its weakest hands series, in any
+# seed and split, at x1.09): the recipe issue 31 asks for. Why it does not ship yet is the last part of the
+# recipe runs below.
+# The other variants' rows (three seeds each, `[k/n]` says) add two measured facts.
 # With Eq. 6's compensated start the upper body's 4- and 8-frame series end 1500 steps carrying
 # almost nothing (about x1.0 in every seed), while the literal reading, with the same codebook cures
 # and dropout, keeps nearly all its series alive (the exception, printed in brackets, is one seed's
 # upper 8-frame series): the start is not the whole story; the recipe runs below find what is. And without coarse-to-fine dropout (`plain-sum`) the hands' 2-, 4- and
 # 8-frame series carry nothing in every seed: the 1-frame series does all the work, which is what
-# the dropout is for. The granularity rows (three seeds each) add a third: with five series the
+# the dropout is for. The granularity rows (three seeds each, TransTCN decoders) add a third: with five series the
 # hands' 4-frame series is dead in all three seeds and its 2-frame series in two, while every upper-body
 # series stays alive.
 # More series than the hands need share the work unevenly, and some are left with none of it.
@@ -659,8 +680,9 @@ from m3g_lite.robustness import recipe_difference
 for p in ("upper", "hands"):
     print(f"{p}:")
     for a, b in (("compensated", "no-dropout"), ("compensated-step", "no-dropout"), ("compensated-step", "compensated"),
-                 ("compensated-x3", "compensated"), ("shipped", "vqvae"), ("shipped", "vqvae-time"),
-                 ("shipped", "vqvae-flops"), ("no-dropout", "vqvae-time")):
+                 ("compensated-x3", "compensated"), ("tcn-decoder", "shipped"), ("shipped", "vqvae"), ("shipped", "vqvae-time"),
+                 ("shipped", "vqvae-flops"), ("tcn-decoder", "vqvae-time"), ("tcn-decoder", "vqvae-flops"),
+                 ("no-dropout", "vqvae-time")):
         if (p, a) in rec and (p, b) in rec:
             d = recipe_difference(rec_rows, p, a, b)  # paired by seed, over the seeds both ran
             print(f"  {a} - {b}: {d.mean / 1e-2:+.4f} x1e-2 over {d.n} seeds" + ("" if d.p is None else f", p = {d.p:.2g}"))
@@ -685,20 +707,63 @@ for p in ("upper", "hands"):
 # Without the dropout the upper body's series live in 5 of 5 (4 of 5 on the validation clips, one
 # 8-frame series at x1.046) and its error falls by a fifth, but the hands' coarse series die in every
 # seed; with more dropout (0.75) the hands' live in 5 of 5 on both splits while the upper body's die
-# in one or two. The shipped recipe with the "w/o TransTCN" decoders (upsample, then convs: Table 3's
-# ablation) keeps every upper and hands series alive in 5 of 5 seeds on both splits, with the widest
-# margins (weakest x1.64 upper, x1.09 hands), a lower upper-body error than the shipped recipe and
-# the same hands error. That is the candidate for issue 31's "every series in every seed"; shipping
-# it means training the tokenizer again (seed 0, no selection rule) and everything built on it (the
-# predictors, notebooks 05-07), which has not been done yet: the checkpoint these sections measure
-# is still the old recipe's seed 1.
+# in one or two. The shipped recipe with the "w/o TransTCN" decoders (`tcn-decoder`: upsample, then
+# convs, Table 3's ablation) keeps every upper and hands series alive in 5 of 5 seeds on both splits,
+# with the widest margins (weakest x1.64 upper, x1.09 hands), a lower upper-body error than the
+# shipped recipe (0.094 against 0.110, paired p = 0.024) and the same hands error; its bundles
+# (all four parts, the health table above) are alive in 5 of 5 too. The paper's Table 3 has TransTCN
+# ahead; on this corpus's reconstruction the constrained decoder (two frames of a token share three
+# taps, `m3g_lite.tcn`) is the better one on both counts.
 #
 # **Equal compute.** An MGVQ-VAE training step costs 2.4-2.6 VQ-VAE steps in FLOPs and 2.2 in time
-# here. Given that budget the VQ-VAE improves (upper 0.138 -> 0.122, hands 0.156 -> 0.145), and:
-# on the upper body the MGVQ-VAE is still ahead in every seed (shipped recipe, p = 0.013 at equal
-# time, 0.026 at equal FLOPs; without dropout further ahead); on the hands the VQ-VAE is ahead in
-# every seed (p = 0.002 at equal time). The granularities pay for their compute on the upper body,
-# not on the hands.
+# here (measured on the shipped network; the TCN decoders cost a few percent more FLOPs). Given that
+# budget the VQ-VAE improves (upper 0.138 -> 0.122, hands 0.156 -> 0.145), and: on the upper body
+# the MGVQ-VAE is still ahead in every seed (shipped recipe, p = 0.013 at equal time, 0.026 at equal
+# FLOPs; with the TCN decoders 0.094, p = 0.001 at both); on the hands the VQ-VAE is ahead in every
+# seed (p = 0.002 at equal time against the shipped recipe, 0.016 against `tcn-decoder`). The
+# granularities pay for their compute on the upper body, not on the hands.
+
+# %% [markdown]
+# **Why `tcn-decoder` is not shipped yet: the predictor on it.** A tokenizer is shipped for the
+# predictor built on it, and issue 30's must-shows hold that predictor to following the speech in
+# every training seed. So before replacing the shipped file, `scripts/reship_diagnosis.py` trained
+# the shipped predictor recipe on a `tcn-decoder` bundle (seed 0, the command of
+# `scripts/train_checkpoints.sh` with that variant) at training seeds 0-2 and scored it on the
+# 63-clip held-out corpus (`results/reship_diagnosis.jsonl`), next to two candidate cures: the body
+# stream also hearing each frame's fused audio (`frame-audio`, a deviation of notebook 06), and the
+# Eq. 12 views of the audio trained with Eq. 6's step compensated (`step-views`, this section's
+# finding applied to the predictor). Sync gap: how much more the gesturing joints move on the speech's
+# onsets than off them (notebook 07), against the same motion shifted in time.
+
+# %%
+diag_path = RESULTS / "reship_diagnosis.jsonl"
+diag = [json.loads(line) for line in diag_path.read_text().splitlines() if line.strip()] if diag_path.exists() else []
+truth = next((r for r in diag if r["row"] == "ground truth"), None)
+if truth is None:
+    print("not run yet (python scripts/reship_diagnosis.py)")
+else:
+    print(diag[0]["test_set"], f"| ground truth's Sync gap {truth['Sync gap']:.3f}")
+    for name in dict.fromkeys(r["row"] for r in diag if r["row"] != "ground truth"):
+        rs = sorted((r for r in diag if r["row"] == name), key=lambda r: r["train_seed"])
+        print(f"  {name:28s} on {rs[0]['tokenizer']:30s} Sync gap per training seed "
+              + ", ".join(f"{r['train_seed']}: {r['Sync gap']:+.3f} ({r['Sync gap'] / truth['Sync gap']:+.2f}x)" for r in rs)
+              + f" | FGD x1e-3 {np.mean([r['FGD'] for r in rs]) / 1e-3:.2f}, face MSE x1e-3 "
+              f"{np.mean([r['MSE'] for r in rs]) / 1e-3:.2f} ({rs[0]['gen_seeds']} generation seeds each)")
+
+# %% [markdown]
+# *Takeaway:* on the TCN-decoder tokenizer the shipped predictor recipe does not follow the speech:
+# its Sync gap at training seeds 0-2 is between -0.3 and 0.6 times the ground truth's, where the same
+# recipe on the shipped tokenizer reaches about 1.5 times it in every seed (notebook 07's held-out
+# table). Compensating Eq. 6's step in the predictor's
+# views changes nothing (about 0 at seed 0), so a slowly learning coarse view is not the cause.
+# Letting the body stream hear each frame's audio brings some of it back, unevenly: about 1.0, 0.8
+# and 0.4 times the ground truth over the three seeds, short of issue 30's bar (0.9 times in every
+# seed), while the single-granular baseline with the same change follows the speech in every seed.
+# So the recipe that keeps every tokenizer series alive costs the predictor the one thing the speech
+# determines, and the course does not ship it yet: the shipped tokenizer keeps TransTCN (and a hands
+# series that dies in two seeds of five) until a predictor that hears the speech's timing on the TCN
+# tokens is found. Reconstruction and generation disagree about the decoder, the paper's Table 3
+# question read on a paired metric.
 
 # %% [markdown]
 # ## 6. The paper's tables in miniature, with their floors
@@ -737,7 +802,12 @@ print("seeds per row:", {f"{s['variant']} G={s['granularities']}": s["n"] for s 
 # seeds, and Hedges' g (the difference in pooled standard deviations; |g| > 0.8 is a large effect).
 
 # %%
+from m3g_lite.seedstats import seed_summary
+
 cell = {(s["variant"], s["granularities"], s["part"]): s for s in summary}
+errors = {}  # (variant, G, part) -> JRMSE per seed, for Welch's test of any pair of rows
+for r in rows:
+    errors.setdefault((r["variant"], r["granularities"], r["part"]), []).append(r["jrmse"])
 parts = ["face", "upper", "hands", "lower", "global"]
 
 def claim(a, b, label):
@@ -748,8 +818,8 @@ def claim(a, b, label):
         x, y = cell.get((*a, p)), cell.get((*b, p))
         if x is None or y is None:
             continue
-        other = y if a == ("mgvqvae", 4) else x
-        pv, g = other["p_vs_reference"], other["g_vs_reference"]
+        t = seed_summary(errors[(*a, p)], errors[(*b, p)])  # Welch's test and Hedges' g, a against b
+        pv, g = t.p, t.g
         verdict = "lower" if x["mean"] < y["mean"] else "higher"
         if pv is None:
             print(f"{label:30s} {p:6s}: {x['mean']:.3e} vs {y['mean']:.3e} -> {verdict} (one seed: no test)")
@@ -758,7 +828,8 @@ def claim(a, b, label):
         print(f"{label:30s} {p:6s}: {x['mean']:.3e} vs {y['mean']:.3e} -> {verdict} ({sig}, p={pv:.2g}, "
               f"g={abs(g):.1f}, n={x['n']}+{y['n']})")
 
-claim(("mgvqvae", 4), ("vqvae", 1), "MGVQ-VAE vs VQ-VAE")
+claim((SHIPPED_VARIANT, 4), ("vqvae", 1), "shipped MGVQ-VAE vs VQ-VAE")
+claim(("tcn-decoder", 4), ("vqvae", 1), "TCN-decoder MGVQ-VAE vs VQ-VAE")
 claim(("eq6-compensated", 4), ("mgvqvae", 4), "Eq. 6 (compensated) vs no Eq. 6")
 claim(("eq6-literal", 4), ("mgvqvae", 4), "Eq. 6 (literal) vs no Eq. 6")
 claim(("mgvqvae", 4), ("plain-sum", 4), "coarse-to-fine dropout vs plain")
@@ -937,8 +1008,10 @@ print(f"ground truth bandwidth: {gt_bw:.1f} Hz (95 % of the velocity's power bel
 #   the course's recipe makes in favour of the granularities.
 # - **TransTCN** (Table 3's "w/o TransTCN" is `tcn-decoder`; 3 seeds): the plain TCN decoder
 #   reconstructs face and upper body significantly better here, hands, lower body and translation
-#   within noise: the paper's largest Table 3 effect is not reproduced on this corpus's
-#   reconstruction (notebook 07 finds it in generation, on a paired metric).
+#   within noise, and (section 5, five seeds) keeps every series alive where TransTCN loses one: the
+#   paper's largest Table 3 effect is not reproduced on this corpus's reconstruction. It is in
+#   generation: the predictor trained on a TCN-decoder tokenizer stops following the speech (section
+#   5's last table; notebook 07's ablation saw it first, on a paired metric).
 # - **Table 2, the number of granularities** (G = 4 has the MGVQ-VAE's 5 seeds, every other count
 #   three): the face error falls with every granularity added up to four (G = 1, 2 and 3 each
 #   significantly above G = 4, p < 0.01), and so does the lower body's (G = 2 and G = 3 significantly
@@ -1010,12 +1083,14 @@ explorer
 #   shortest gesture covering it; no level holds half the frames, the hands have three): in the
 #   shipped tokenizer every series of upper body and hands carries information. Over five seeds and
 #   63 held-out clips the hands' coarser series favour phrase frames (the paper's picture, as a
-#   gradient), the upper body's do not; in frequency both parts' coarser series carry slower motion.
+#   gradient), the upper body's do not (with the TCN decoders they favour phrase over word frames,
+#   not over beats); in frequency both parts' coarser series carry slower motion, in both recipes.
 # - One run is one seed: the shipped recipe keeps every upper-body series alive in 3 of 5 seeds and
 #   every hands series in none when a part is trained alone, and the sweep's bundles lose a hands
 #   series in two of five. With the "w/o TransTCN" decoders every series lives in 5 of 5 seeds of
-#   both parts; the shipped seed is still the one a rule on the validation clips picked, and
-#   re-shipping on that recipe is the next step.
+#   both parts, bundles included; the shipped seed is still the one a rule on the validation clips
+#   picked, because the shipped predictor trained on the TCN-decoder tokenizer stops following the
+#   speech (section 5's last table): a tokenizer is judged by the predictor built on it too.
 # - Tables 2-4 in miniature, with floors, Welch's test and Hedges' g: over 5 seeds the MGVQ-VAE beats
 #   the VQ-VAE significantly on face, upper body, lower body and translation, and on the upper body
 #   it stays ahead when the VQ-VAE gets the same training time or FLOPs. On the hands it does not at

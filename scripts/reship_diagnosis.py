@@ -1,0 +1,119 @@
+"""Why the predictor stops following the speech on the TCN-decoder tokenizer (issues 30 and 31; notebook 04).
+
+Issue 31's recipe search found one tokenizer recipe whose every upper and hands series carries information
+in 5 of 5 seeds: the "w/o TransTCN" decoders (stage1 variant ``tcn-decoder``). Before it replaces the shipped
+tokenizer, the predictor built on it has to pass issue 30's must-shows. Trained with the shipped predictor
+recipe (1000 steps, batch 32, one thread) on that tokenizer (seed 0, the recipe of scripts/train_checkpoints.sh
+with ``--variant tcn-decoder --seed 0``), it does not: its motion stops following the speech. This script
+measures that and the candidate cures, one row per (predictor row, training seed), on the 16-minute held-out
+corpus (m3g_lite.heldout, generator seed 1, every clip), each trained model generating at --gen-seeds
+generation seeds with evaluate's default decoding (the low-pass on, as the "M3G" row of the evaluation):
+
+    full         the shipped predictor recipe, unchanged
+    frame-audio  + each frame's fused audio added to the body stream (m3g_lite.stage2.DEVIATIONS; Eq. 9 alone
+                 lets the body hear the speech through one cross-attention whose queries carry only position)
+    step-views   the Eq. 12 TCN views with each scaled conv's Adam step x ks (tcn.INITS "compensated-step": the
+                 cure of notebook 04's Eq. 6 finding; does a slowly learning coarse view starve the coarse heads?)
+    single-granular frame-audio
+                 frame-audio on the shipped VQ-VAE (checkpoints/tokenizer_vqvae.pt): the baseline a re-shipped
+                 M3G would be compared with, if frame-audio became the predictor's default
+
+Rows go to results/reship_diagnosis.jsonl (a rerun skips the rows there; the ground truth's own row is written
+once). Models are kept in .cache/reship_diagnosis/ (the tokenizer too), trained here where missing.
+
+    .venv/bin/python scripts/reship_diagnosis.py [--rows full frame-audio] [--seeds 0 1 2] [--gen-seeds 3]
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from m3g_lite.evaluate import METRICS, PAIRED, generate_for, score  # noqa: E402
+from m3g_lite.fileio import append_jsonl, read_jsonl  # noqa: E402
+from m3g_lite.heldout import heldout_set  # noqa: E402
+from m3g_lite.stage1 import TOKENIZER_STEPS, tokenizer_data, tokenizers_from_checkpoint, train_tokenizers  # noqa: E402
+from m3g_lite.stage2 import (PREDICTOR_STEPS, ablation_config, m3g_from_checkpoint, predictor_data,  # noqa: E402
+                             train_predictor)
+from m3g_lite.train import TrainConfig, load_checkpoint  # noqa: E402
+
+OUT = ROOT / "results" / "reship_diagnosis.jsonl"
+KEEP = ROOT / ".cache" / "reship_diagnosis"
+FRAME = {"body_audio": "attention+frame"}
+ROWS = {"full": ("tcn-decoder", {}), "frame-audio": ("tcn-decoder", FRAME),  # row: (tokenizer, predictor overrides)
+        "step-views": ("tcn-decoder", {"tcn_init": "compensated-step"}),
+        "single-granular frame-audio": ("vqvae", FRAME)}
+TOKENIZER = KEEP / "tokenizer_tcn-decoder_seed0.pt"
+TOKENIZERS = {"tcn-decoder": "tcn-decoder seed 0", "vqvae": "checkpoints/tokenizer_vqvae.pt"}
+
+
+def tokenizer_path(name: str) -> Path:
+    """The VQ-VAE: the shipped file. The TCN-decoder tokenizer at seed 0: trained here as
+    scripts/train_checkpoints.sh trains the shipped MGVQ-VAE, with ``--variant tcn-decoder --seed 0``."""
+    if name == "vqvae":
+        return ROOT / "checkpoints" / "tokenizer_vqvae.pt"
+    if not TOKENIZER.exists():
+        TOKENIZER.parent.mkdir(parents=True, exist_ok=True)
+        cfg = TrainConfig(steps=TOKENIZER_STEPS, batch_size=32, seed=0, threads=1)
+        train_tokenizers(tokenizer_data(ROOT / "data_samples"), "tcn-decoder", 4, cfg=cfg, checkpoint=TOKENIZER,
+                         progress=False)
+    return TOKENIZER
+
+
+def trained(row: str, seed: int, data) -> tuple:
+    path = KEEP / f"{row.replace(' ', '_')}_seed{seed}.pt"
+    if path.exists() and load_checkpoint(path).step == PREDICTOR_STEPS:
+        return m3g_from_checkpoint(path), None
+    tokenizer, overrides = ROWS[row]
+    config = dataclasses.replace(ablation_config("full"), **overrides)
+    cfg = TrainConfig(steps=PREDICTOR_STEPS, batch_size=32, seed=seed, threads=1, save_every=100)
+    model, res = train_predictor(data, tokenizers_from_checkpoint(tokenizer_path(tokenizer)), config, cfg,
+                                 checkpoint=path, progress=False)
+    return model, round(res.seconds, 1)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rows", nargs="+", default=list(ROWS), choices=list(ROWS))
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--gen-seeds", type=int, default=3)
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    done = {(r["row"], r["train_seed"]) for r in read_jsonl(OUT)} if OUT.exists() else set()
+    held = heldout_set()
+    test_set = f"held-out corpus: generator seed {held.seed}, {len(held.clips)} clips, {held.seconds:.0f} s"
+    gt = [c.motion for c in held.clips]
+    if ("ground truth", None) not in done:
+        s = score(gt, gt, held.wavs)
+        append_jsonl(OUT, [{"row": "ground truth", "train_seed": None, "test_set": test_set,
+                            **{k: s[k] for k in (*METRICS, *PAIRED)}}])
+    data = predictor_data(ROOT / "data_samples")
+    for seed in args.seeds:
+        for row in args.rows:
+            if (row, seed) in done:
+                continue
+            t0 = time.perf_counter()
+            model, train_seconds = trained(row, seed, data)
+            per = [score(gt, [generate_for(model, c, data.train.vocab, g) for c in held.clips], held.wavs)
+                   for g in range(args.gen_seeds)]
+            line = {"row": row, "train_seed": seed, "tokenizer": TOKENIZERS[ROWS[row][0]], "overrides": ROWS[row][1],
+                    "steps": PREDICTOR_STEPS, "gen_seeds": args.gen_seeds, "test_set": test_set,
+                    "train_seconds": train_seconds, "seconds": round(time.perf_counter() - t0, 1),
+                    **{k: float(np.mean([p[k] for p in per])) for k in (*METRICS, *PAIRED)},
+                    "sync_gap_per_gen_seed": [p["Sync gap"] for p in per]}
+            append_jsonl(OUT, [line])
+            print(json.dumps(line), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
