@@ -4,6 +4,9 @@
 ``docs/instructor_guide.md``; the instructor edition of the course site publishes it as ``guide.html``.
 Everything in it is read from the notebooks and the checks, so it cannot drift from them:
 
+* session plans (:func:`session_plans`): notebooks 00-07 as 90-minute sessions, each ``##`` section a part
+  with its reading time, the measured run time of its cells (the executed notebook's cell timestamps), the
+  cells too slow to run live, the exercises done in class and as homework, and a cut list per session;
 * the learning goals (each notebook's first cell) and the run time kept in its metadata;
 * a time budget for the lesson: reading the prose at 150 words a minute, running the cells, and
   10 minutes per checked exercise (the assumptions are printed with the numbers);
@@ -37,11 +40,17 @@ from .paths import NOTEBOOKS, ROOT
 from .slips import SLIPS
 
 __all__ = ["GUIDE", "KINDS", "Exercise", "exercises", "exercise_problems", "lesson_info", "check_hints", "lesson_plan",
-           "guide_markdown", "write_guide", "check_guide"]
+           "Part", "lesson_parts", "Session", "session_plans", "guide_markdown", "write_guide", "check_guide"]
 
 GUIDE = ROOT / "docs" / "instructor_guide.md"
 WORDS_PER_MIN = 150        # reading speed assumed for the prose
 MIN_PER_EXERCISE = 10      # class time assumed per checked coding exercise
+# Session plans (session_plans): m3g_lite's assumptions, printed with the plans.
+SESSION_MIN = 90           # one teaching session
+OPENING_MIN = 5            # opening and wrap-up of each session, not given to any part
+LIVE_MAX_S = 60            # a cell that ran longer than this is shown stored (run before class), not run live
+PREDICT_MIN = 3            # class time per predict question: write a number, run the cell, compare
+CUT_MIN = 10               # each session's cut list frees at least this much (when its parts allow it)
 _CHECK_CALL = re.compile(r"\b(?:checks|outcomes)\.([a-z_0-9]+)\(")
 _ASK_CALL = re.compile(r"\bpredict\.ask\(\s*\"([a-z_0-9]+)\"")
 KINDS = ("Build", "Predict", "Investigate")  # the three kinds of exercise every notebook 01-07 has
@@ -239,6 +248,143 @@ def _run_min(run_time: str) -> int:
     return max(1, round(v if m.group(2) == "min" else v / 60))
 
 
+class Part(NamedTuple):
+    """One ``## `` section of a notebook, as a session plan counts it."""
+    stem: str
+    section: str
+    reading_min: float
+    live_s: float             # measured run time of the cells run live (each <= LIVE_MAX_S)
+    stored: tuple             # (code cell number, seconds) of the cells shown stored (> LIVE_MAX_S)
+    in_class: tuple           # Exercise: build and predict exercises, done in class
+    homework: tuple           # Exercise: investigate exercises
+    class_min: float          # reading + live running + the in-class exercises
+
+
+def _cell_seconds(cell) -> float:
+    """A code cell's measured run time (its execution timestamps, kept in the executed notebook)."""
+    from datetime import datetime
+
+    t = cell.get("metadata", {}).get("execution", {})
+    a, b = t.get("iopub.execute_input"), t.get("shell.execute_reply")
+    if not a or not b:
+        return 0.0
+    return max(0.0, (datetime.fromisoformat(b.replace("Z", "+00:00"))
+                     - datetime.fromisoformat(a.replace("Z", "+00:00"))).total_seconds())
+
+
+def lesson_parts(nb: dict, stem: str) -> list[Part]:
+    """An executed notebook cut at its ``## `` headings (what comes before the first is "introduction")."""
+    posed = {e.cells[0] - 1 if e.cells else -1: e for e in exercises(nb)[1]}  # the markdown cell posing each
+    parts, section, k0 = [], "introduction", 0
+    cells = nb["cells"]
+
+    def close(k1):
+        chunk = range(k0, k1)
+        words = sum(_words(_text(cells[k])) for k in chunk if cells[k]["cell_type"] == "markdown"
+                    and not instructor_only(cells[k]))
+        code = [(k, _cell_seconds(cells[k])) for k in chunk if cells[k]["cell_type"] == "code"]
+        number = {k: n for n, k in enumerate((k for k, c in enumerate(cells) if c["cell_type"] == "code"), 1)}
+        live = sum(t for _, t in code if t <= LIVE_MAX_S)
+        stored = tuple((number[k], round(t)) for k, t in code if t > LIVE_MAX_S)
+        found = [posed[k] for k in chunk if k in posed]
+        in_class = tuple(e for e in found if e.kind != "Investigate")
+        homework = tuple(e for e in found if e.kind == "Investigate")
+        minutes = words / WORDS_PER_MIN + live / 60 + sum(PREDICT_MIN if e.kind == "Predict" else MIN_PER_EXERCISE
+                                                          for e in in_class)
+        if code or words:
+            parts.append(Part(stem, section, round(words / WORDS_PER_MIN, 1), round(live), stored, in_class, homework,
+                              round(minutes, 1)))
+
+    for k, c in enumerate(cells):
+        heads = [line[3:].strip() for line in _text(c).splitlines() if line.startswith("## ")] \
+            if c["cell_type"] == "markdown" else []
+        if heads:
+            close(k)
+            section, k0 = heads[-1], k
+    close(len(cells))
+    return parts
+
+
+class Session(NamedTuple):
+    number: int
+    parts: tuple              # Part, in course order
+    minutes: float            # the parts' class minutes plus OPENING_MIN
+    cut: tuple                # Part: what to leave out when time runs short (no in-class exercise in it)
+    goals: tuple              # (stem, goal) of the notebooks the session starts
+
+
+def session_plans(notebooks_dir=NOTEBOOKS) -> list[Session]:
+    """The course (notebooks 00-07; 08 needs a GPU and is left to the reader) as SESSION_MIN-minute sessions:
+    parts in course order, each session filled until the next part would not fit. The cut list takes the
+    session's parts without an in-class exercise, largest first (never a notebook's introduction), until
+    they free CUT_MIN minutes."""
+    parts, goals = [], {}
+    for p in sorted(Path(notebooks_dir).glob("0[0-7]*.ipynb")):
+        nb = json.loads(p.read_text())
+        parts += lesson_parts(nb, p.stem)
+        goals[p.stem] = lesson_info(nb, p.stem)["goals"]
+    sessions, current = [], []
+
+    def close():
+        if not current:
+            return
+        cuttable = sorted((q for q in current if not q.in_class and q.section != "introduction"),
+                          key=lambda q: -q.class_min)
+        cut, freed = [], 0.0
+        for q in cuttable:
+            if freed >= CUT_MIN:
+                break
+            cut.append(q)
+            freed += q.class_min
+        started = [q.stem for q in current if q.section == "introduction"]
+        minutes = round(OPENING_MIN + sum(q.class_min for q in current), 1)
+        sessions.append(Session(len(sessions) + 1, tuple(current), minutes, tuple(cut),
+                                tuple((st, g) for st in started for g in goals[st])))
+        current.clear()
+
+    for q in parts:
+        if current and OPENING_MIN + sum(x.class_min for x in current) + q.class_min > SESSION_MIN:
+            close()
+        current.append(q)
+    close()
+    return sessions
+
+
+def _sessions_markdown(notebooks_dir) -> list[str]:
+    plans = session_plans(notebooks_dir)
+    out = ["## Session plans", "",
+           f"Notebooks 00-07 as {len(plans)} sessions of {SESSION_MIN} minutes (notebook 08 needs a GPU and is "
+           "left to reading). Each part is a `##` section of a notebook, in course order; its minutes are "
+           f"reading at {WORDS_PER_MIN} words a minute, the cells run live (their run time measured when the "
+           f"stored notebook was executed, on a 2-core CPU), {MIN_PER_EXERCISE} minutes per build exercise and "
+           f"{PREDICT_MIN} per predict question; {OPENING_MIN} minutes of each session open and close it. A "
+           f"cell that ran longer than {LIVE_MAX_S} s is shown from its stored output (run it before class). "
+           "Investigate exercises are homework. The cut list is what to leave out when time runs short: the "
+           f"session's parts without an in-class exercise, largest first, until about {CUT_MIN} minutes are freed. "
+           "Generated by `m3g_lite.guide.session_plans`: these are measured times and a packing rule, not "
+           "classroom experience; discussion comes on top.", ""]
+    for ses in plans:
+        stems = list(dict.fromkeys(q.stem for q in ses.parts))
+        out += [f"### Session {ses.number}: about {ses.minutes:.0f} min ({', '.join(stems)})", ""]
+        if ses.goals:
+            out += ["Goals (of the notebooks this session starts):", ""]
+            out += [f"- {st.split('_')[0]}: {g}" for st, g in ses.goals] + [""]
+        out += ["| notebook | part | reading | run live | shown stored | in class | min |",
+                "|---|---|---|---|---|---|---|"]
+        for q in ses.parts:
+            stored = ", ".join(f"cell {n} ({t} s)" for n, t in q.stored) or "-"
+            ex = ", ".join(f"{e.kind.lower()} ex. {e.number}" for e in q.in_class) or "-"
+            out.append(f"| {q.stem.split('_')[0]} | {q.section} | {q.reading_min:.0f} min | {q.live_s:.0f} s | "
+                       f"{stored} | {ex} | {q.class_min:.0f} |")
+        homework = [f"{q.stem.split('_')[0]} exercise {e.number} ({e.title})" for q in ses.parts for e in q.homework]
+        freed = sum(q.class_min for q in ses.cut)
+        out += ["", "Cut list: " + ("; ".join(f"{q.stem.split('_')[0]} '{q.section}' ({q.class_min:.0f} min)"
+                                              for q in ses.cut) + f": {freed:.0f} min" if ses.cut
+                                    else "nothing without an in-class exercise"), "",
+                "Homework: " + ("; ".join(homework) if homework else "the parts cut, if any"), ""]
+    return out
+
+
 def guide_markdown(notebooks_dir=NOTEBOOKS) -> str:
     """The whole guide as Markdown."""
     hints = check_hints()
@@ -251,6 +397,7 @@ def guide_markdown(notebooks_dir=NOTEBOOKS) -> str:
            f"Time budgets assume reading at {WORDS_PER_MIN} words a minute and {MIN_PER_EXERCISE} minutes "
            "per checked coding exercise, plus the notebook's run time measured on a 2-core CPU; "
            "discussion and the open exercises come on top.", ""]
+    out += _sessions_markdown(notebooks_dir)
     for p in paths:
         plan = lesson_plan(json.loads(p.read_text()), p.stem, hints)
         n_ex = sum(e.kind != "Predict" for e in plan["exercises"]) or len(plan["checks"])

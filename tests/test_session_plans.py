@@ -1,0 +1,45 @@
+"""The instructor guide's session plans (m3g_lite.guide.session_plans) on the committed notebooks."""
+import json
+
+from m3g_lite import guide as G
+from m3g_lite.paths import NOTEBOOKS
+
+
+def test_every_part_of_notebooks_00_07_is_planned_once_in_course_order():
+    want = [(p.stem, q.section) for p in sorted(NOTEBOOKS.glob("0[0-7]*.ipynb"))
+            for q in G.lesson_parts(json.loads(p.read_text()), p.stem)]
+    plans = G.session_plans()
+    got = [(q.stem, q.section) for s in plans for q in s.parts]
+    assert got == want and len(set(got)) == len(got)
+    assert not any(q.stem.startswith("08") for s in plans for q in s.parts)
+
+
+def test_sessions_fit_and_their_cut_lists_free_what_they_promise():
+    for s in G.session_plans():
+        assert s.minutes <= G.SESSION_MIN or len(s.parts) == 1
+        assert s.minutes == round(G.OPENING_MIN + sum(q.class_min for q in s.parts), 1)
+        assert all(not q.in_class and q.section != "introduction" and q in s.parts for q in s.cut)
+        cuttable = sum(q.class_min for q in s.parts if not q.in_class and q.section != "introduction")
+        assert sum(q.class_min for q in s.cut) >= min(G.CUT_MIN, cuttable)
+
+
+def test_a_part_counts_reading_live_cells_stored_cells_and_its_exercises():
+    def md(text):
+        return {"cell_type": "markdown", "metadata": {}, "source": text}
+
+    def code(seconds):
+        t = {"iopub.execute_input": "2026-01-01T00:00:00.000000Z",
+             "shell.execute_reply": f"2026-01-01T00:{int(seconds) // 60:02d}:{int(seconds) % 60:02d}.000000Z"}
+        return {"cell_type": "code", "metadata": {"execution": t}, "source": "x = 1", "outputs": []}
+
+    words = " ".join(["word"] * G.WORDS_PER_MIN)  # one minute of reading
+    nb = {"cells": [md("# 09 · A lesson\n" + words), code(30),
+                    md("## 1. A part\n" + words), code(30), code(90),
+                    md("**Exercise 1 · Build · A function.**"), code(6),
+                    md("**Exercise 2 · Investigate · A study.**"), code(120)], "metadata": {}}
+    intro, part = G.lesson_parts(nb, "09_lesson")
+    assert intro.section == "introduction" and intro.live_s == 30 and intro.stored == ()
+    assert part.section == "1. A part" and part.stored == ((3, 90), (5, 120))  # code cells 3 and 5 run > LIVE_MAX_S
+    assert part.live_s == 36 and [e.number for e in part.in_class] == [1] and [e.number for e in part.homework] == [2]
+    assert part.class_min == round(part.reading_min + 36 / 60 + G.MIN_PER_EXERCISE, 1)
+    assert G._cell_seconds({"metadata": {}}) == 0.0  # never executed: no time
