@@ -17,9 +17,11 @@ generation seeds with evaluate's default decoding (the low-pass on, as the "M3G"
     single-granular frame-audio
                  frame-audio on the shipped VQ-VAE (checkpoints/tokenizer_vqvae.pt): the baseline a re-shipped
                  M3G would be compared with, if frame-audio became the predictor's default
+    tcn-hands    the shipped predictor recipe on a bundle whose hands decode with TCNs (the part whose series die
+                 under TransTCN) and whose other parts keep the shipped TransTCN decoders, seed 0
 
-Rows go to results/reship_diagnosis.jsonl (a rerun skips the rows there; the ground truth's own row is written
-once). Models are kept in .cache/reship_diagnosis/ (the tokenizer too), trained here where missing.
+Rows go to results/reship_diagnosis.jsonl (a rerun skips the rows there; the ground truth's own row and each
+tokenizer's health row, its series' freeze ratios on the corpus's test and val clips, are written once). Models are kept in .cache/reship_diagnosis/ (the tokenizer too), trained here where missing.
 
     .venv/bin/python scripts/reship_diagnosis.py [--rows full frame-audio] [--seeds 0 1 2] [--gen-seeds 3]
 """
@@ -41,19 +43,24 @@ sys.path.insert(0, str(ROOT))
 from m3g_lite.evaluate import METRICS, PAIRED, generate_for, score  # noqa: E402
 from m3g_lite.fileio import append_jsonl, read_jsonl  # noqa: E402
 from m3g_lite.heldout import heldout_set  # noqa: E402
-from m3g_lite.stage1 import TOKENIZER_STEPS, tokenizer_data, tokenizers_from_checkpoint, train_tokenizers  # noqa: E402
+from m3g_lite.robustness import held_out_clips, run_health  # noqa: E402
+from m3g_lite.stage1 import (TOKENIZER_STEPS, tokenizer_data, tokenizers_from_checkpoint,  # noqa: E402
+                             train_tokenizers, variant_config)
+from m3g_lite.tokenizer import PartTokenizers  # noqa: E402
 from m3g_lite.stage2 import (PREDICTOR_STEPS, ablation_config, m3g_from_checkpoint, predictor_data,  # noqa: E402
                              train_predictor)
-from m3g_lite.train import TrainConfig, load_checkpoint  # noqa: E402
+from m3g_lite.train import TrainConfig, load_checkpoint, train  # noqa: E402
 
 OUT = ROOT / "results" / "reship_diagnosis.jsonl"
 KEEP = ROOT / ".cache" / "reship_diagnosis"
 FRAME = {"body_audio": "attention+frame"}
 ROWS = {"full": ("tcn-decoder", {}), "frame-audio": ("tcn-decoder", FRAME),  # row: (tokenizer, predictor overrides)
         "step-views": ("tcn-decoder", {"tcn_init": "compensated-step"}),
-        "single-granular frame-audio": ("vqvae", FRAME)}
+        "single-granular frame-audio": ("vqvae", FRAME), "tcn-hands": ("tcn-hands", {})}
 TOKENIZER = KEEP / "tokenizer_tcn-decoder_seed0.pt"
-TOKENIZERS = {"tcn-decoder": "tcn-decoder seed 0", "vqvae": "checkpoints/tokenizer_vqvae.pt"}
+TOKENIZERS = {"tcn-decoder": "tcn-decoder seed 0", "vqvae": "checkpoints/tokenizer_vqvae.pt",
+              "tcn-hands": "TCN hands, TransTCN elsewhere, seed 0"}
+HANDS_ONLY = KEEP / "tokenizer_tcn-hands_seed0.pt"
 
 
 def tokenizer_path(name: str) -> Path:
@@ -61,6 +68,16 @@ def tokenizer_path(name: str) -> Path:
     scripts/train_checkpoints.sh trains the shipped MGVQ-VAE, with ``--variant tcn-decoder --seed 0``."""
     if name == "vqvae":
         return ROOT / "checkpoints" / "tokenizer_vqvae.pt"
+    if name == "tcn-hands":  # per part: the hands' decoders as tcn-decoder's, every other part as mgvqvae's
+        if not HANDS_ONLY.exists():
+            HANDS_ONLY.parent.mkdir(parents=True, exist_ok=True)
+            data = tokenizer_data(ROOT / "data_samples")
+            cfg = TrainConfig(steps=TOKENIZER_STEPS, batch_size=32, seed=0, threads=1)
+            torch.manual_seed(cfg.seed)  # as stage1.train_tokenizers builds a bundle
+            tok = PartTokenizers(lambda p: variant_config("tcn-decoder" if p == "hands" else "mgvqvae", p, 4))
+            tok.fit_stats([c.motion.to_features() for c in data.train.clips])
+            train(tok, data.train, None, cfg, checkpoint=HANDS_ONLY, progress=False)
+        return HANDS_ONLY
     if not TOKENIZER.exists():
         TOKENIZER.parent.mkdir(parents=True, exist_ok=True)
         cfg = TrainConfig(steps=TOKENIZER_STEPS, batch_size=32, seed=0, threads=1)
@@ -97,6 +114,15 @@ def main() -> int:
         append_jsonl(OUT, [{"row": "ground truth", "train_seed": None, "test_set": test_set,
                             **{k: s[k] for k in (*METRICS, *PAIRED)}}])
     data = predictor_data(ROOT / "data_samples")
+    # Each tokenizer's own health, once: does every upper and hands series carry information (m3g_lite.robustness)?
+    for key in dict.fromkeys(ROWS[r][0] for r in args.rows):
+        if key == "vqvae" or (f"tokenizer {key}", None) in done:
+            continue
+        tok = tokenizers_from_checkpoint(tokenizer_path(key))
+        health = {split: run_health(tok, held_out_clips(ROOT / "data_samples", split)) for split in ("test", "val")}
+        append_jsonl(OUT, [{"row": f"tokenizer {key}", "train_seed": None, "tokenizer": TOKENIZERS[key],
+                            "freeze": {sp: {p: h["freeze"] for p, h in hs.items()} for sp, hs in health.items()},
+                            "jrmse": {sp: {p: h["jrmse"] for p, h in hs.items()} for sp, hs in health.items()}}])
     for seed in args.seeds:
         for row in args.rows:
             if (row, seed) in done:

@@ -732,7 +732,9 @@ for p in ("upper", "hands"):
 # 63-clip held-out corpus (`results/reship_diagnosis.jsonl`), next to two candidate cures: the body
 # stream also hearing each frame's fused audio (`frame-audio`, a deviation of notebook 06), and the
 # Eq. 12 views of the audio trained with Eq. 6's step compensated (`step-views`, this section's
-# finding applied to the predictor). Sync gap: how much more the gesturing joints move on the speech's
+# finding applied to the predictor). Then a question of where: a bundle with TCN decoders for the
+# hands only, the part whose series die under TransTCN, and the shipped TransTCN decoders everywhere
+# else (`tcn-hands`, seed 0; its own series health is printed first). Sync gap: how much more the gesturing joints move on the speech's
 # onsets than off them (notebook 07), against the same motion shifted in time.
 
 # %%
@@ -743,7 +745,17 @@ if truth is None:
     print("not run yet (python scripts/reship_diagnosis.py)")
 else:
     print(diag[0]["test_set"], f"| ground truth's Sync gap {truth['Sync gap']:.3f}")
-    for name in dict.fromkeys(r["row"] for r in diag if r["row"] != "ground truth"):
+    for r in (r for r in diag if r["row"].startswith("tokenizer ")):  # a tokenizer's own health, once
+        print(f"  {r['tokenizer']}: every upper and hands series alive (>= x{ALIVE}): "
+              + ", ".join(f"{sp} {all(min(f) >= ALIVE for f in fr.values())} (weakest x{min(min(f) for f in fr.values()):.4f})"
+                          for sp, fr in r["freeze"].items())
+              + "; test JRMSE x1e-2 " + ", ".join(f"{p} {v / 1e-2:.3f}" for p, v in r["jrmse"]["test"].items()))
+    from m3g_lite.robustness import held_out_clips, run_health  # the measurement the script's health row made
+
+    shipped_health = run_health(mg_tok, held_out_clips(DATA, "test"))
+    print("  the shipped bundle's test JRMSE x1e-2: " + ", ".join(f"{p} {h['jrmse'] / 1e-2:.3f}"
+                                                             for p, h in shipped_health.items()))
+    for name in dict.fromkeys(r["row"] for r in diag if r["row"] != "ground truth" and not r["row"].startswith("tokenizer ")):
         rs = sorted((r for r in diag if r["row"] == name), key=lambda r: r["train_seed"])
         print(f"  {name:28s} on {rs[0]['tokenizer']:30s} Sync gap per training seed "
               + ", ".join(f"{r['train_seed']}: {r['Sync gap']:+.3f} ({r['Sync gap'] / truth['Sync gap']:+.2f}x)" for r in rs)
@@ -759,11 +771,15 @@ else:
 # Letting the body stream hear each frame's audio brings some of it back, unevenly: about 1.0, 0.8
 # and 0.4 times the ground truth over the three seeds, short of issue 30's bar (0.9 times in every
 # seed), while the single-granular baseline with the same change follows the speech in every seed.
-# So the recipe that keeps every tokenizer series alive costs the predictor the one thing the speech
-# determines, and the course does not ship it yet: the shipped tokenizer keeps TransTCN (and a hands
-# series that dies in two seeds of five) until a predictor that hears the speech's timing on the TCN
-# tokens is found. Reconstruction and generation disagree about the decoder, the paper's Table 3
-# question read on a paired metric.
+# Where the timing is lost: with TCN decoders for the hands alone the unchanged predictor follows the
+# speech in all three seeds (1.1-1.6 times the ground truth's gap), so it is the other parts' TCN
+# decoders that cost it. That bundle is no finished recipe either: at its one seed the upper body's
+# 8-frame series falls just short of the threshold on both splits (the printed weakest ratios),
+# its upper-body error is higher than the shipped bundle's, and the face MSE of its predictors
+# (3.63-3.67 x1e-3) is above the shipped M3G's on the same corpus (notebook 07's held-out table). So the course does not ship a new
+# tokenizer yet: the shipped one keeps TransTCN (and a hands series that dies in two seeds of five).
+# Reconstruction and generation disagree about the decoder, the paper's Table 3 question read on a
+# paired metric; a recipe for the next attempt is TCN hands with more seeds of the bundle.
 
 # %% [markdown]
 # ## 6. The paper's tables in miniature, with their floors
