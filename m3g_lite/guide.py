@@ -40,7 +40,7 @@ from .paths import NOTEBOOKS, ROOT
 from .slips import SLIPS
 
 __all__ = ["GUIDE", "KINDS", "Exercise", "exercises", "exercise_problems", "lesson_info", "check_hints", "lesson_plan",
-           "Part", "lesson_parts", "Session", "session_plans", "guide_markdown", "write_guide", "check_guide"]
+           "cell_seconds", "Part", "lesson_parts", "Session", "session_plans", "guide_markdown", "write_guide", "check_guide"]
 
 GUIDE = ROOT / "docs" / "instructor_guide.md"
 WORDS_PER_MIN = 150        # reading speed assumed for the prose
@@ -260,14 +260,15 @@ class Part(NamedTuple):
     class_min: float          # reading + live running + the in-class exercises
 
 
-def _cell_seconds(cell) -> float:
-    """A code cell's measured run time (its execution timestamps, kept in the executed notebook)."""
+def cell_seconds(cell, missing: float = 0.0) -> float:
+    """A code cell's measured run time (its execution timestamps, kept in the executed notebook);
+    ``missing`` where the cell holds none (never executed, or executed without timing)."""
     from datetime import datetime
 
     t = cell.get("metadata", {}).get("execution", {})
     a, b = t.get("iopub.execute_input"), t.get("shell.execute_reply")
     if not a or not b:
-        return 0.0
+        return missing
     return max(0.0, (datetime.fromisoformat(b.replace("Z", "+00:00"))
                      - datetime.fromisoformat(a.replace("Z", "+00:00"))).total_seconds())
 
@@ -277,13 +278,13 @@ def lesson_parts(nb: dict, stem: str) -> list[Part]:
     posed = {e.cells[0] - 1 if e.cells else -1: e for e in exercises(nb)[1]}  # the markdown cell posing each
     parts, section, k0 = [], "introduction", 0
     cells = nb["cells"]
+    number = {k: n for n, k in enumerate((k for k, c in enumerate(cells) if c["cell_type"] == "code"), 1)}
 
     def close(k1):
         chunk = range(k0, k1)
         words = sum(_words(_text(cells[k])) for k in chunk if cells[k]["cell_type"] == "markdown"
                     and not instructor_only(cells[k]))
-        code = [(k, _cell_seconds(cells[k])) for k in chunk if cells[k]["cell_type"] == "code"]
-        number = {k: n for n, k in enumerate((k for k, c in enumerate(cells) if c["cell_type"] == "code"), 1)}
+        code = [(k, cell_seconds(cells[k])) for k in chunk if cells[k]["cell_type"] == "code"]
         live = sum(t for _, t in code if t <= LIVE_MAX_S)
         stored = tuple((number[k], round(t)) for k, t in code if t > LIVE_MAX_S)
         found = [posed[k] for k in chunk if k in posed]

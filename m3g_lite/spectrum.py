@@ -33,6 +33,7 @@ import numpy as np
 import torch
 
 from .granularity import freeze_series
+from .seedstats import log2_slope
 from .tokenizer import PartTokenizers
 
 __all__ = ["SEGMENT", "SeriesSpectrum", "series_spectrum", "median_frequency", "centroid", "format_series_spectrum",
@@ -143,8 +144,6 @@ def format_series_spectrum(s: SeriesSpectrum) -> str:
 def centroid_slope(centroids, frames_per_token) -> float:
     """The least-squares slope of log(centroid) on log2(frames per token): how the centroid changes per
     doubling of the token's length, as a log ratio (negative: coarser series, slower motion)."""
-    from .seedstats import log2_slope
-
     return log2_slope(centroids, frames_per_token)
 
 

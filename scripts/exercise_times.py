@@ -15,7 +15,6 @@ from __future__ import annotations
 import os
 import sys
 import time
-from datetime import datetime
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,20 +23,11 @@ sys.path.insert(0, str(ROOT))
 import nbformat  # noqa: E402
 from nbclient import NotebookClient  # noqa: E402
 
-from m3g_lite.guide import exercises  # noqa: E402
+from m3g_lite.guide import cell_seconds, exercises  # noqa: E402
 
 LIMIT_S = 120.0
 HEADLESS = {"MPLBACKEND": "Agg", "VTK_DEFAULT_OPENGL_WINDOW": "vtkEGLRenderWindow", "PYVISTA_OFF_SCREEN": "true",
             "PYVISTA_JUPYTER_BACKEND": "static", "TQDM_DISABLE": "1"}
-
-
-def _seconds(cell) -> float:
-    t = cell.get("metadata", {}).get("execution", {})
-    a, b = t.get("iopub.execute_input"), t.get("shell.execute_reply")
-    if not (a and b):
-        return float("nan")
-    parse = lambda s: datetime.fromisoformat(s.replace("Z", "+00:00"))  # noqa: E731
-    return (parse(b) - parse(a)).total_seconds()
 
 
 def main(paths: list[str]) -> int:
@@ -51,7 +41,7 @@ def main(paths: list[str]) -> int:
                        resources={"metadata": {"path": str(path.parent)}}).execute()
         total = time.perf_counter() - t0
         for e in sorted(exercises(nb)[1], key=lambda e: e.number):
-            rows.append((path.stem, e.number, e.kind, e.title, sum(_seconds(nb.cells[k]) for k in e.cells)))
+            rows.append((path.stem, e.number, e.kind, e.title, sum(cell_seconds(nb.cells[k], missing=float("nan")) for k in e.cells)))
         print(f"{path.stem}: the whole notebook {total:.0f} s", flush=True)
     print(f"\n{'notebook':28s}{'#':>3s}  {'kind':12s}{'seconds':>8s}  title")
     for stem, n, kind, title, s in rows:

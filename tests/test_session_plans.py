@@ -42,4 +42,4 @@ def test_a_part_counts_reading_live_cells_stored_cells_and_its_exercises():
     assert part.section == "1. A part" and part.stored == ((3, 90), (5, 120))  # code cells 3 and 5 run > LIVE_MAX_S
     assert part.live_s == 36 and [e.number for e in part.in_class] == [1] and [e.number for e in part.homework] == [2]
     assert part.class_min == round(part.reading_min + 36 / 60 + G.MIN_PER_EXERCISE, 1)
-    assert G._cell_seconds({"metadata": {}}) == 0.0  # never executed: no time
+    assert G.cell_seconds({"metadata": {}}) == 0.0  # never executed: no time
