@@ -41,6 +41,32 @@ def pose_plotter(motion, frame: int = 0, size=DEFAULT_SIZE, camera: Camera | Non
     return scene.plotter
 
 
+def _secret_for_trame_server() -> None:
+    """Give pyvista's Jupyter trame server a random key before it starts. The server's websocket asks every
+    client for a key (wslink's ``authKey``), and the default is public ("wslink-secret"), so any page open
+    in the person's browser, or any user of a shared machine, could connect to the kernel's scene. A key made
+    per kernel (``secrets``) closes that; the iframe's URL carries it (:func:`_with_secret`). A server that
+    is already running keeps the key it started with."""
+    import secrets
+
+    import pyvista as pv
+    from trame_pyvista.widgets import get_server
+
+    server = get_server(pv.global_theme.trame.jupyter_server_name)
+    if not server.running and getattr(server, "_running_stage", 0) == 0:
+        server.cli.set_defaults(authKey=secrets.token_urlsafe(24))
+
+
+def _with_secret(viewer, src, **kwargs):
+    """pyvista's widget for the live view, its iframe URL carrying the server's key (``secret=``: the trame
+    client reads it from the URL, connects with it, and removes it from the address it shows)."""
+    from trame_pyvista.jupyter import Widget
+    from trame_server.protocol import CoreServer
+
+    kwargs.pop("host", None), kwargs.pop("protocol", None)
+    return Widget(viewer, f"{src}&secret={CoreServer.authentication_token}", **kwargs)
+
+
 def show_pose(motion, frame: int = 0, size=DEFAULT_SIZE, camera: Camera | None = None,
               backend: str | None = None):
     """Show pose ``frame`` of ``motion`` in the notebook: live (drag to turn it) with an interactive pyvista
@@ -54,6 +80,9 @@ def show_pose(motion, frame: int = 0, size=DEFAULT_SIZE, camera: Camera | None =
         display(Image.fromarray(still_image(motion, frame, size, camera, backend="matplotlib")))
         return None
     plotter = pose_plotter(motion, frame, size, camera)
+    if backend == "trame":
+        _secret_for_trame_server()
+        return plotter.show(jupyter_backend=backend, return_viewer=True, jupyter_kwargs={"handler": _with_secret})
     if backend in INTERACTIVE_BACKENDS:
         return plotter.show(jupyter_backend=backend, return_viewer=True)
     image = np.asarray(plotter.screenshot(return_img=True))[..., :3].copy()  # (H, W, 3)

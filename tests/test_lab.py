@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import netns  # tests/netns.py
+
 ROOT = Path(__file__).resolve().parent.parent
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 JUPYTER = ROOT / ".venv" / "bin" / "jupyter"
@@ -36,6 +38,9 @@ pytestmark = [
 FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--no-first-run", "--disable-extensions",
          "--disable-background-networking", "--disable-component-update", "--disable-sync", "--mute-audio"]
 SHOTS = ROOT / ".cache" / "lab"
+# set by test_notebook_01_runs_in_jupyterlab_with_the_network_unreachable for the run it starts in a
+# namespace without network (tests/netns.py): that run checks first that the network is unreachable
+OFFLINE = os.environ.get("M3G_LAB_OFFLINE") == "1"
 
 
 def _free_port() -> int:
@@ -153,10 +158,28 @@ def _kernel_alive(base: str):
 
 def _shot(page, name: str):
     SHOTS.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(SHOTS / name))
+    page.screenshot(path=str(SHOTS / (f"offline_{name}" if OFFLINE else name)))
+
+
+@pytest.mark.skipif(OFFLINE, reason="this is the run it starts")
+@pytest.mark.skipif(not netns.can_go_offline(), reason="a network namespace needs root, unshare and ip")
+def test_notebook_01_runs_in_jupyterlab_with_the_network_unreachable():
+    """Notebook 01 as a student runs it offline: JupyterLab, the kernel, the live 3D view's trame server
+    and the browser in a network namespace that holds only loopback. The test above runs there whole (every
+    cell without an error, the scrubber moves, the live view draws and turns when dragged), so nothing on
+    that path needs the network (trame-vtklocal's download is switched off: runtime._offline_trame)."""
+    import sys
+
+    test = f"{Path(__file__).resolve()}::test_notebook_01_frame_scrubber_moves_in_jupyterlab"
+    done = subprocess.run([*netns.OFFLINE, sys.executable, "-m", "pytest", test, "-q", "-p", "no:cacheprovider"],
+                          capture_output=True, text=True, timeout=1200, cwd=ROOT,
+                          env={**os.environ, "M3G_LAB_OFFLINE": "1"})
+    assert done.returncode == 0 and "1 passed" in done.stdout, done.stdout[-3000:] + done.stderr[-2000:]
 
 
 def test_notebook_01_frame_scrubber_moves_in_jupyterlab(lab, browser):
+    if OFFLINE:
+        assert not netns.online(), "asked to run offline, but the network answers"
     page = _run_all(browser, lab, "01_motion_as_data.ipynb")
     scrubber = page.locator(".widget-vbox").filter(has=page.locator(".widget-slider")).first
     scrubber.scroll_into_view_if_needed()

@@ -7,6 +7,8 @@ import pytest
 from m3g_lite import render, runtime, view3d
 from m3g_lite.motion import Motion
 
+import netns  # tests/netns.py
+
 SIZE = (160, 128)
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -174,7 +176,8 @@ def test_slide_command(tmp_path, capsys):
 
 # In a kernel whose machine has no network (its own network namespace, only loopback): the live view's
 # server starts, serves its page on localhost, and nothing is downloaded (trame-vtklocal would fetch VTK's
-# WebAssembly build at each server launch; runtime._offline_trame names an empty folder instead).
+# WebAssembly build at each server launch; runtime._offline_trame names an empty folder instead), and the
+# server's websocket key is the random one the iframe's URL carries, not wslink's public default.
 _OFFLINE_CELL = """\
 import asyncio, json, os, socket, urllib.request
 from m3g_lite import runtime, view3d
@@ -189,25 +192,19 @@ widget = view3d.show_pose(Motion.rest(2), frame=1, size=(160, 128))
 # the server runs on the kernel's event loop: fetched from a thread, so that the loop serves it meanwhile
 page = await asyncio.to_thread(urllib.request.urlopen, widget.src.split("?")[0], timeout=30)
 wasm = os.environ["VTK_WASM_DIR_OVERRIDE"]
+from urllib.parse import parse_qs, urlsplit
+from trame_server.protocol import CoreServer
+key = parse_qs(urlsplit(widget.src).query)["secret"][0]
 print(json.dumps({"backend": rt.jupyter_backend, "online": online, "status": page.status,
-                  "wasm_files": os.listdir(wasm)}))
+                  "wasm_files": os.listdir(wasm), "key_is_servers": key == CoreServer.authentication_token,
+                  "key_is_default": key == "wslink-secret", "key_chars": len(key)}))
 """
-
-
-def _offline_namespace() -> bool:
-    import os
-    import shutil
-    import subprocess
-
-    if os.geteuid() != 0 or not shutil.which("unshare") or not shutil.which("ip"):
-        return False
-    return subprocess.run(["unshare", "-n", "true"], capture_output=True).returncode == 0
 
 
 @pytest.mark.slow  # a kernel and a trame server: about 7 s
 @needs_vtk
 @pytest.mark.skipif(runtime._live_backend() != "trame", reason="trame is not installed")
-@pytest.mark.skipif(not _offline_namespace(), reason="a network namespace needs root, unshare and ip")
+@pytest.mark.skipif(not netns.can_go_offline(), reason="a network namespace needs root, unshare and ip")
 def test_the_live_view_works_with_the_network_unreachable(tmp_path):
     import json
     import subprocess
@@ -224,12 +221,13 @@ def test_the_live_view_works_with_the_network_unreachable(tmp_path):
            "nbformat.write(nb, sys.argv[1])\n")
     env = {k: v for k, v in __import__("os").environ.items() if k not in ("CI", "PYVISTA_OFF_SCREEN",
                                                                            "PYVISTA_JUPYTER_BACKEND")}
-    done = subprocess.run(["unshare", "-n", "sh", "-c", 'ip link set lo up && exec "$@"', "sh", sys.executable, "-c",
-                           run, str(tmp_path / "offline.ipynb"), str(ROOT)], capture_output=True, text=True,
-                          timeout=600, env=env)
+    done = subprocess.run([*netns.OFFLINE, sys.executable, "-c", run, str(tmp_path / "offline.ipynb"), str(ROOT)],
+                          capture_output=True, text=True, timeout=600, env=env)
     assert done.returncode == 0, done.stderr[-2000:]
     outputs = nbformat.read(tmp_path / "offline.ipynb", as_version=4).cells[0].outputs
     assert not [o for o in outputs if o.output_type == "error"]
     text = "".join(o.get("text", "") for o in outputs if o.output_type == "stream")
     said = json.loads(next(line for line in text.splitlines() if line.startswith("{")))
-    assert said == {"backend": "trame", "online": False, "status": 200, "wasm_files": []}, text
+    assert said["key_chars"] >= 32, text  # the server's websocket key: random per kernel, in the iframe's URL
+    assert said == {"backend": "trame", "online": False, "status": 200, "wasm_files": [], "key_is_servers": True,
+                    "key_is_default": False, "key_chars": said["key_chars"]}, text
