@@ -310,6 +310,10 @@ def summarize(path: str | Path) -> dict:
     path = Path(path)
     if path.is_file() or path.suffix == ".npz":
         return _summarize_file(path)
+    if path.exists() and not path.is_dir():  # a named pipe or a device: neither a clip nor a folder
+        return {"path": str(path), "kind": "other", "problems": [
+            f"{path}: field 'path': expected a clip (.npz) or a BEAT2-layout folder, got not a regular file "
+            "(a pipe or a device)"]}
     problems: list[str] = []
     try:
         folder = Beat2Folder(path)

@@ -57,7 +57,7 @@ from .smoothing import DECODE_SIGMA
 from .tokenizer import token_lengths
 
 __all__ = ["DEFAULT_TEMPERATURE", "SpeechInputs", "speech_inputs", "Generation", "generate_motion", "generate_reference", "generate_file", "drift",
-           "DEFAULT_CHECKPOINT", "WINDOW"]
+           "silence_note", "DEFAULT_CHECKPOINT", "WINDOW"]
 
 DEFAULT_CHECKPOINT = CHECKPOINTS / "predictor_m3g.pt"
 WINDOW = 64  # frames per predictor window: the training length (m3g_lite.data.Windows)
@@ -94,6 +94,17 @@ class SpeechInputs(NamedTuple):
     source: Path | None
 
 
+def silence_note(samples: np.ndarray, feats: np.ndarray | None = None) -> list[str]:
+    """The note a silent recording (16 kHz samples) gets: its loudest frame below SILENCE_RMS; 0 or 1 notes.
+    ``feats``: the recording's frame features where they are already computed (else computed here)."""
+    if feats is None:
+        from .audio import SAMPLE_RATE, frame_features
+
+        with threadpoolctl.threadpool_limits(limits=1, user_api="blas"):
+            feats = frame_features(samples, sr=SAMPLE_RATE)  # (T, 2)
+    return ["the audio is silent: the speaker will stand nearly still"] if float(feats[:, 1].max()) < SILENCE_RMS else []
+
+
 @functools.cache
 def _shipped_vocab():
     from .text import WordVectors
@@ -120,9 +131,7 @@ def speech_inputs(wav, transcript: str | None = None, textgrid=None, vocab=None,
     if T < min_frames:
         raise DataError(path, "duration", f"at least {min_frames} motion frames ({min_frames / FPS:.2f} s) of audio, "
                         "the largest token granularity", f"{len(samples) / sr:.3f} s ({T} frames)")
-    notes: list[str] = []
-    if float(feats[:, 1].max()) < SILENCE_RMS:
-        notes.append("the audio is silent: the speaker will stand nearly still")
+    notes = silence_note(samples, feats)
     intervals, mode = [], "audio only"
     if textgrid is not None:
         tiers = read_textgrid(textgrid)

@@ -767,3 +767,25 @@ def test_a_results_file_cut_by_a_kill_resumes_and_appends_on_a_new_line(tmp_path
     assert read_jsonl(path) == [{"run": 1}]
     append_jsonl(path, [{"run": 2}])
     assert read_jsonl(path) == [{"run": 1}, {"run": 2}]
+
+
+def test_info_on_a_pipe_says_what_it_is(tmp_path, capsys):
+    """``info`` of a named pipe: neither a clip nor a folder, said as such (it used to say "no such folder")."""
+    import os
+
+    os.mkfifo(tmp_path / "p.wav")
+    assert main(["info", str(tmp_path / "p.wav")]) == 1
+    out = capsys.readouterr().out
+    assert (f"{tmp_path / 'p.wav'}: field 'path': expected a clip (.npz) or a BEAT2-layout folder, got not a "
+            "regular file (a pipe or a device)") in out, out
+
+
+@pytest.mark.parametrize("stream", [False, True])
+def test_a_silent_recording_gets_its_note_streamed_or_not(stream, tmp_path, capsys):
+    import soundfile as sf
+
+    sf.write(tmp_path / "quiet.wav", np.zeros(16000), 16000)  # 1 s of silence
+    assert main(["generate", str(tmp_path / "quiet.wav"), "-o", str(tmp_path / "g.npz")]
+                + (["--stream"] if stream else [])) == 0
+    out = capsys.readouterr().out
+    assert "note: the audio is silent: the speaker will stand nearly still" in out, out

@@ -39,7 +39,7 @@ def _stream(args) -> int:
 
     from ..audio import load_audio
     from ..errors import DataError
-    from ..generate import drift
+    from ..generate import drift, silence_note
     from ..motion import FPS
     from ..stage2 import m3g_from_checkpoint
     from ..stream import StreamConfig, stream_motion
@@ -53,6 +53,7 @@ def _stream(args) -> int:
     motion, st = stream_motion(model, samples, chunk_s=args.chunk_ms / 1000, config=StreamConfig(lookahead=args.lookahead),
                                speaker=args.speaker, temperature=args.temperature, seed=args.seed,
                                decode_sigma=args.decode_sigma)
+    notes = silence_note(samples)  # after the stream: too short a recording is its error, not a note
     motion.save(args.output, compressed=False)
     _extras(args, motion, samples)
     ms = np.asarray(st.compute_ms)
@@ -63,10 +64,12 @@ def _stream(args) -> int:
                if len(motion) > 16 else None, "chunks": len(ms), "chunk_compute_ms_median": round(float(np.median(ms)), 1),
                "chunk_compute_ms_p95": round(float(np.percentile(ms, 95)), 1), "chunk_compute_ms_max": round(float(ms.max()), 1),
                "total_seconds": round(time.perf_counter() - t0, 2), "drift_end_m": round(d["end_m"], 3),
-               **_synchrony(motion, samples)}  # afterwards, over the whole recording (offline features)
+               "notes": notes, **_synchrony(motion, samples)}  # afterwards, over the whole recording (offline features)
     if args.json:
         print(strict_json(figures))
         return 0
+    for n in notes:
+        print(f"note: {n}")
     print(f"wrote {args.output}: {len(motion)} frames ({figures['seconds_of_speech']} s) streamed in "
           f"{len(ms)} chunks of {args.chunk_ms:g} ms, audio only")
     print(f"latency: {st.latency_s:.3f} s of future audio per frame (lookahead {args.lookahead} frames + the features' "
