@@ -23,6 +23,7 @@ import re
 from pathlib import Path
 
 from .course.colab import colab_url
+from .decks import md_inline
 from .guide import lesson_info  # noqa: F401 -- re-exported: the front page and the guide read lessons alike
 from .paths import NOTEBOOKS, STUDENT
 
@@ -42,13 +43,6 @@ text-decoration:none} a.colab span{color:#f9ab00}
 _COLAB_FOLDER = {"instructor": "notebooks", "student": "student"}
 _NAV = ('<nav style="font-family:system-ui,sans-serif;margin:.6em 0;padding:.5em .8em;background:#f3f5f8;'
         'border-radius:6px">{links}</nav>')
-
-
-def _md_inline(s: str) -> str:
-    """Markdown's backticks and bold in a goal line -> HTML (the rest escaped)."""
-    s = html.escape(s)
-    s = re.sub(r"`([^`]+)`", r"<code>\1</code>", s)
-    return re.sub(r"\*\*([^*]+)\*\*", r"<b>\1</b>", s)
 
 
 # MathJax's entry point relative to a page, with the configuration the package ships (TeX and MathML in,
@@ -108,6 +102,26 @@ def _guide_page(out: Path, notebooks_dir: Path, nav: str) -> Path:
     return out / "guide.html"
 
 
+def _decks(out: Path, src: Path, infos: list[dict]) -> list[Path]:
+    """``decks/session_N.html`` (m3g_lite.decks) for every session of the guide's plans, and ``figures/``: the
+    guide page's pictures. Returns the decks, in session order."""
+    from .decks import deck_html, write_thumbnails
+    from .fileio import atomic_write
+    from .guide import FIGURES, guide_figures, session_plans
+
+    figures = guide_figures(src)
+    write_thumbnails(out / FIGURES, figures)
+    plans, lessons = session_plans(src), {i["stem"]: i for i in infos}
+    (out / "decks").mkdir(exist_ok=True)
+    decks = []
+    for ses in plans:
+        path = out / "decks" / f"session_{ses.number}.html"
+        with atomic_write(path, "w") as f:
+            f.write(deck_html(ses, len(plans), lessons, figures, mathjax_url="../" + MATHJAX_URL))
+        decks.append(path)
+    return decks
+
+
 def build_site(out_dir, edition: str = "instructor", notebooks_dir=None) -> list[Path]:
     """Write the site; returns the pages written (index first)."""
     from .fileio import atomic_write
@@ -137,11 +151,15 @@ def build_site(out_dir, edition: str = "instructor", notebooks_dir=None) -> list
         with atomic_write(out / f"{p.stem}.html", "w") as f:
             f.write(page)
         pages.append(out / f"{p.stem}.html")
-    if edition == "instructor":  # the instructor's guide (m3g_lite.guide), as one more page
-        pages.append(_guide_page(out, src, _NAV.format(links='<a href="index.html">course front page</a>')))
+    decks = []
+    if edition == "instructor":  # the instructor's guide (m3g_lite.guide) and one slide deck per session
+        decks = _decks(out, src, infos)
+        links = ['<a href="index.html">course front page</a>'] + [
+            f'<a href="decks/{d.name}">slides of session {k}</a>' for k, d in enumerate(decks, 1)]
+        pages.append(_guide_page(out, src, _NAV.format(links=" &nbsp;|&nbsp; ".join(links))))
     cards = []
     for info in infos:
-        goals = "".join(f"<li>{_md_inline(g)}</li>" for g in info["goals"])
+        goals = "".join(f"<li>{md_inline(g)}</li>" for g in info["goals"])
         badge = (f'<a class="colab" href="{html.escape(colab_url(info["stem"], _COLAB_FOLDER[edition]))}">'
                  f'<span>&#9654;</span> Open in Colab</a>')
         cards.append(f'<div class="lesson">{badge}<h2><a href="{info["stem"]}.html">{html.escape(info["title"])}</a></h2>'
@@ -156,7 +174,11 @@ def build_site(out_dir, edition: str = "instructor", notebooks_dir=None) -> list
                 'figures for slides, the mistakes each check catches, the answers to the conceptual questions).'
                 if edition == "instructor" else
                 " (exercises to solve; each ends with a check).")
-             + "</p>" + "".join(cards) + "</body></html>\n")
+             + "</p>" + (f'<p class="meta">Slide decks, one per 90-minute session (the guide\'s session plans; '
+                         "arrow keys or a click to move, print for a handout): "
+                         + " &middot; ".join(f'<a href="decks/{d.name}">session {k}</a>' for k, d in enumerate(decks, 1))
+                         + "</p>" if decks else "")
+             + "".join(cards) + "</body></html>\n")
     with atomic_write(out / "index.html", "w") as f:
         f.write(index)
     return [out / "index.html"] + pages

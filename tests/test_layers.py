@@ -28,7 +28,7 @@ LAYERS: dict[str, list[str]] = {
                   "face_path"],
     "pictures": ["viz", "render", "view3d", "slides", "predictor_map", "widgets", "explorer"],
     # bench/ and course/ (the Colab set-up, more course tooling to come): packages
-    "course": ["course", "slips", "checks", "outcomes", "predict", "doctor", "lab", "edition", "guide", "site", "bench"],
+    "course": ["course", "slips", "checks", "outcomes", "predict", "doctor", "lab", "edition", "decks", "guide", "site", "bench"],
     "cli": ["cli", "__main__", "corpus.__main__", ""],  # "": the package __init__ (re-exports, lazy submodules)
 }
 ORDER = [m for layer in LAYERS.values() for m in layer]
