@@ -40,6 +40,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from .tokenizer import token_size
+
 __all__ = ["Attention", "sinusoidal", "token_times", "token_positions", "MultiGranularPositions", "EncoderBlock", "DecoderBlock", "SAN", "TCAT"]
 
 
@@ -93,7 +95,7 @@ class MultiGranularPositions(nn.Module):
     def forward(self, series: Sequence[torch.Tensor]) -> torch.Tensor:
         out = []
         for i, s in enumerate(series):  # s (B, N_i, H)
-            pos = token_positions(s.shape[1], 2 ** i, self.width, s.device)  # (N_i, H)
+            pos = token_positions(s.shape[1], token_size(i), self.width, s.device)  # (N_i, H)
             out.append(s + pos[None] + self.level.weight[i])
         return torch.cat(out, dim=1)  # (B, sum N_i, H)
 

@@ -327,8 +327,10 @@ def mean_pool(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
     repeating the last frame (Eq. 11's mean view)."""
     from .predictor import mean_views
 
+    from .tokenizer import token_size
+
     def ref(h, i):
-        m = 2 ** i
+        m = token_size(i)
         extra = (-h.shape[1]) % m
         hp = torch.cat([h, h[:, -1:].expand(-1, extra, -1)], 1) if extra else h
         return mean_views(hp, i + 1)[i]

@@ -36,11 +36,12 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from .motion import Motion
+from .motion import FEATURE_SLICES, Motion
 from .paths import CHECKPOINTS
 from .losses import LossOutput
 
-__all__ = ["FeatureNetConfig", "MotionAutoencoder", "CROP", "DEFAULT_PATH", "shipped_feature_net", "bc_joints"]
+__all__ = ["FeatureNetConfig", "MotionAutoencoder", "CROP", "DEFAULT_PATH", "shipped_feature_net", "bc_joints",
+           "train_feature_net", "held_out_l1"]
 
 CROP = 32  # sequences are cropped to a multiple of 32 frames before encoding (as EMAGE's evaluator)
 DEFAULT_PATH = CHECKPOINTS / "feature_net.pt"
@@ -91,7 +92,7 @@ class MotionAutoencoder(nn.Module):
         return self.decoder(self.encode(x).transpose(1, 2)).transpose(1, 2)
 
     def loss(self, batch) -> LossOutput:
-        x = batch["features"][..., :330]  # (B, T, 330) Rot6D of the 55 joints
+        x = batch["features"][..., FEATURE_SLICES["rot6d"]]  # (B, T, 330) Rot6D of the 55 joints
         y = self(x)
         rec = F.l1_loss(y, x)
         vel = F.l1_loss(y[:, 1:] - y[:, :-1], x[:, 1:] - x[:, :-1])
@@ -114,10 +115,36 @@ class MotionAutoencoder(nn.Module):
             T = len(m) // CROP * CROP
             if T == 0:
                 raise ValueError(f"FGD features: a clip of {len(m)} frames is shorter than {CROP}")
-            x = torch.from_numpy(m.to_features()[:T, :330]).float()[None]
-            out.append(self.encode(x)[0].double().numpy())
+            out.append(self.encode(_rot6d(m, T))[0].double().numpy())
         self.train(was)
         return np.concatenate(out)
+
+
+def _rot6d(m: Motion, T: int) -> torch.Tensor:
+    """(1, T, 330) float32: the Rot6D features of the clip's first T frames, what the network reads."""
+    return torch.from_numpy(m.to_features()[:T, FEATURE_SLICES["rot6d"]]).float()[None]
+
+
+def train_feature_net(data, cfg, checkpoint=None):
+    """FGD's feature network trained on the training windows of ``data`` (:func:`m3g_lite.stage1.tokenizer_data`):
+    the recipe of ``python -m m3g_lite train-feature-net``. ``cfg``: a :class:`m3g_lite.train.TrainConfig`.
+    Returns (the network, the :class:`m3g_lite.train.TrainResult`)."""
+    from .train import train
+
+    torch.manual_seed(cfg.seed)
+    net = MotionAutoencoder().fit_stats([c.motion for c in data.train.clips])
+    return net, train(net, data.train, None, cfg, checkpoint=checkpoint, progress=False)
+
+
+@torch.no_grad()
+def held_out_l1(net: MotionAutoencoder, motions: list[Motion]) -> float:
+    """Mean over clips of the network's L1 reconstruction error of each clip's Rot6D (Rot6D units), every clip
+    cropped to a multiple of CROP frames."""
+    errs = []
+    for m in motions:
+        x = _rot6d(m, len(m) // CROP * CROP)
+        errs.append(float(F.l1_loss(net(x), x)))
+    return float(np.mean(errs))
 
 
 @functools.cache

@@ -54,7 +54,7 @@ from .motion import BODY_PARTS, FPS, Motion
 from .paths import CHECKPOINTS
 from .predictor import M3G
 from .smoothing import DECODE_SIGMA
-from .tokenizer import token_lengths
+from .tokenizer import token_lengths, token_size
 
 __all__ = ["DEFAULT_TEMPERATURE", "SpeechInputs", "speech_inputs", "Generation", "generate_motion", "generate_reference", "generate_file", "drift",
            "silence_note", "DEFAULT_CHECKPOINT", "WINDOW"]
@@ -214,7 +214,7 @@ def generate_motion(model: M3G, audio: np.ndarray, words: np.ndarray | None = No
     seed = SEED.check("generate_motion: seed", seed)
     c = model.config.predictor
     G, O = c.granularities, c.seed_frames
-    m = 2 ** (G - 1)
+    m = token_size(G - 1)
     O = -(-O // m) * m  # overlap: the seed frames rounded up to whole coarsest tokens
     S = window - O
     if S <= 0 or window % m:
@@ -423,7 +423,7 @@ def _windows(model: M3G, run, first_seed: torch.Tensor, n_win: int, chains: int 
         for k, res in zip(fix, run(fix, torch.stack([results[k - 1][1] for k in fix]))):
             results[k] = keep(k, res)
 
-    tokens = {p: [torch.cat([results[k][0][p][i][(0 if k == 0 else O) // 2 ** i:] for k in range(n_win)])
+    tokens = {p: [torch.cat([results[k][0][p][i][(0 if k == 0 else O) // token_size(i):] for k in range(n_win)])
                   for i in range(G)] for p in c.parts}  # G x (Tp / 2^i,): the frames each window adds
     alpha_f = torch.cat([results[k][2][0 if k == 0 else O:] for k in range(n_win)])[:T]
     alpha_b = torch.cat([results[k][3][0 if k == 0 else O:] for k in range(n_win)])[:T]

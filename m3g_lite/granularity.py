@@ -55,7 +55,7 @@ from .metrics import JRMSE_UNITS, PAPER_SCALE, format_jrmse
 from .motion import FEATURE_DIM, Motion, part_features
 from .quantize import perplexity
 from .skeleton import PARTS
-from .tokenizer import MGVQVAE, PartTokenizers, _evaluating
+from .tokenizer import MGVQVAE, PartTokenizers, _evaluating, token_size
 
 __all__ = ["LEVELS", "COLUMNS", "SeriesStats", "FreezeRow", "FreezeReport", "StepRow", "CumulativeReport",
            "CarryTable", "input_dependence", "part_input_dependence", "series_usage", "freeze_series",
@@ -529,7 +529,7 @@ def format_input_dependence(ratios: Mapping[str, Sequence[float]], windows: int 
              "  " + f"{'tokens of':10s}" + "".join(f"{p:>9s}" for p in parts)]
     for i in range(G):
         cells = "".join(f"{_dep(ratios[p][i]):>9s}" if i < len(ratios[p]) else f"{'-':>9s}" for p in parts)
-        lines.append("  " + f"{_size(2 ** i):10s}" + cells)
+        lines.append("  " + f"{_size(token_size(i)):10s}" + cells)
     return "\n".join(lines)
 
 

@@ -64,7 +64,7 @@ from .fileio import to_plain
 from .fusion import AudioTextFusion
 from .motion import BODY_PARTS, PART_DIMS, PART_NAMES
 from .tcn import TCNEncoder
-from .tokenizer import PartTokenizers, token_lengths
+from .tokenizer import PartTokenizers, token_lengths, token_sizes
 from .losses import LossOutput
 
 __all__ = ["PredictorConfig", "PredictorOutput", "mean_views", "MultiGranularTCN", "CoarseToFineHeads",
@@ -191,7 +191,7 @@ def mean_views(h: torch.Tensor, granularities: int) -> list[torch.Tensor]:
     """Eq. 11: h (B, T', h) with T' a multiple of 2^(G-1) -> G series, series i (B, T'/2^i, h),
     each token the average of its 2^i frames."""
     B, T, H = h.shape
-    return [h.reshape(B, T // 2 ** i, 2 ** i, H).mean(dim=2) for i in range(granularities)]
+    return [h.reshape(B, T // m, m, H).mean(dim=2) for m in token_sizes(granularities)]
 
 
 class MultiGranularTCN(nn.Module):

@@ -33,6 +33,7 @@ from .data import Beat2Folder
 from .errors import DataError
 from .fileio import atomic_write
 from .motion import Motion
+from .tokenizer import token_size
 
 __all__ = ["ALIVE", "held_out_clips", "run_health", "sweep_health", "summarize_health", "format_health",
            "healthy_seeds", "RecipeRow", "recipe_summary", "RecipeDifference", "recipe_difference", "format_recipes", "LevelPreference", "level_preference"]
@@ -124,7 +125,7 @@ def summarize_health(rows: Sequence[Mapping], split: str = "test") -> list[dict]
     for (variant, g, part, i), got in sorted(groups.items()):
         vals = np.array([v for _, v in got])
         worst = min(got, key=lambda sv: sv[1])
-        out.append({"variant": variant, "granularities": g, "part": part, "series": i, "frames_per_token": 2 ** i,
+        out.append({"variant": variant, "granularities": g, "part": part, "series": i, "frames_per_token": token_size(i),
                     "n": len(vals), "mean": float(vals.mean()), "std": float(vals.std(ddof=1)) if len(vals) > 1 else 0.0,
                     "alive": int((vals >= ALIVE).sum()), "worst": float(worst[1]), "worst_seed": int(worst[0])})
     return out

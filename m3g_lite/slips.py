@@ -30,6 +30,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from .tokenizer import token_size
+
 __all__ = ["Slip", "Probe", "SLIPS", "PROBES", "recognise", "slip"]
 
 
@@ -387,18 +389,18 @@ def _blocks(h, m, pad="last"):
 
 
 def _pool_zeros(h, i):
-    h = _blocks(h, 2 ** i, "zeros")
-    return h.reshape(h.shape[0], -1, 2 ** i, h.shape[2]).mean(2)
+    h = _blocks(h, token_size(i), "zeros")
+    return h.reshape(h.shape[0], -1, token_size(i), h.shape[2]).mean(2)
 
 
 def _pool_drop_tail(h, i):
-    h = _blocks(h, 2 ** i, "drop")
-    return h.reshape(h.shape[0], -1, 2 ** i, h.shape[2]).mean(2)
+    h = _blocks(h, token_size(i), "drop")
+    return h.reshape(h.shape[0], -1, token_size(i), h.shape[2]).mean(2)
 
 
 def _pool_strided(h, i):
-    h = _blocks(h, 2 ** i)
-    return h.reshape(h.shape[0], 2 ** i, -1, h.shape[2]).mean(1)
+    h = _blocks(h, token_size(i))
+    return h.reshape(h.shape[0], token_size(i), -1, h.shape[2]).mean(1)
 
 
 def _pool_xor(h, i):
@@ -740,7 +742,7 @@ SLIPS: dict[str, tuple[Slip, ...]] = {
              "t + T/2^i, ...; the block's index must come before the position within the block"),
         Slip("xor", "writes 2 ^ i for the block size", _pool_xor,
              "your block sizes are wrong for most i: in Python 2 ^ i is a bitwise XOR (2 ^ 3 is 1); a power "
-             "is 2 ** i"),
+             "is written with ** (2**i)"),
     ),
     "pool_max": (
         Slip("mean", "averages each frame's fine values", _pool_max_mean,

@@ -30,7 +30,7 @@ from .errors import DataError
 from .predictor import M3G, PredictorConfig
 from .stage1 import tokenizers_from_checkpoint, tokenizers_from_config
 from .text import WordVectors
-from .tokenizer import PartTokenizers, token_sizes
+from .tokenizer import PartTokenizers, token_size, token_sizes
 from .train import (Checkpoint, TrainConfig, TrainResult, collate, fit_checkpoint, load_checkpoint,
                     rewrite_weights, train)
 
@@ -278,7 +278,7 @@ def _other_clip_windows(windows) -> list[int]:
 def scored_tokens(n_tokens: int, i: int, seed_frames: int) -> np.ndarray:
     """(N_i,) bool: the tokens of series i (2^i frames each) that are not wholly inside the seeded frames,
     whose motion the predictor is given (Eq. 9): accuracies count only these."""
-    return (np.arange(n_tokens) + 1) * 2 ** i > seed_frames
+    return (np.arange(n_tokens) + 1) * token_size(i) > seed_frames
 
 
 def token_accuracy(model: M3G, windows, batch_size: int = 64, skip_seed: bool = True,

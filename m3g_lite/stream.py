@@ -59,6 +59,7 @@ from .generate import DEFAULT_TEMPERATURE, FACE_READOUT, _check_readout, _expect
 from .motion import BODY_PARTS, FPS, Motion
 from .predictor import M3G
 from .smoothing import DECODE_SIGMA, radius, smooth_time
+from .tokenizer import token_size
 
 __all__ = ["StreamConfig", "StreamFeatures", "Streamer", "stream_motion", "CHUNK_S"]
 
@@ -214,7 +215,7 @@ class Streamer:
         frames of context then removed, see :class:`StreamConfig`)."""
         if self.temperature <= 0 or (i == 0 and not self.sample_finest):
             return logits.argmax(-1)
-        first, n = s // 2 ** i, logits.shape[1]  # the window's first token of series i, in the recording
+        first, n = s // token_size(i), logits.shape[1]  # the window's first token of series i, in the recording
         base, u = self.noise.get((part, i), (first, logits.new_zeros(0, logits.shape[-1])))
         u = u[first - base:]  # tokens before this window are never drawn again
         if len(u) < n:  # draw the places seen for the first time, in order

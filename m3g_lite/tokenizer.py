@@ -57,7 +57,7 @@ from ._env import release_memory
 from .bounds import GRANULARITIES
 from .losses import LossOutput, geodesic_loss
 from .losses import weighted_l1 as _l1  # the name bench.kernels' step profile times
-from .motion import _CHUNK, FEATURE_DIM, PART_DIMS, PART_NAMES, Motion, features_from_parts, part_features
+from .motion import _CHUNK, FEATURE_DIM, FEATURE_SLICES, PART_DIMS, PART_NAMES, Motion, features_from_parts, part_features
 from .quantize import QuantizerConfig, VectorQuantizer, perplexity
 from .skeleton import PARTS
 from .tcn import DECODERS, TCNEncoder
@@ -66,14 +66,19 @@ __all__ = ["TokenizerConfig", "TokenizerOutput", "MGVQVAE", "VQVAE", "part_confi
            "PartTokenizersConfig", "PartTokenizers", "PART_NAMES", "geodesic_loss", "token_sizes", "token_lengths"]
 
 
+def token_size(i: int) -> int:
+    """Frames per token of series i (i = 0 the finest): 2^i. The one place the course writes it down."""
+    return 2 ** i
+
+
 def token_sizes(granularities: int) -> tuple[int, ...]:
     """Frames per token of each series, 2^i for i = 0 .. G-1: (1, 2, 4, 8) at G = 4."""
-    return tuple(2 ** i for i in range(granularities))
+    return tuple(token_size(i) for i in range(granularities))
 
 
 def token_lengths(T: int, granularities: int) -> list[int]:
     """N_i = ceil(T / 2^i), i = 0 .. G-1: the tokens of each series that cover at least one of T frames."""
-    return [-(-T // 2 ** i) for i in range(granularities)]
+    return [-(-T // m) for m in token_sizes(granularities)]
 
 
 
@@ -632,7 +637,7 @@ class PartTokenizers(nn.Module):
 def _rest_features(T: int) -> np.ndarray:
     """(T, 437) features of the rest pose: identity Rot6D everywhere, zeros elsewhere."""
     f = np.zeros((T, FEATURE_DIM), np.float32)
-    f[:, :330] = np.tile(np.array([1, 0, 0, 0, 1, 0], np.float32), 55)
+    f[:, FEATURE_SLICES["rot6d"]] = np.tile(np.array([1, 0, 0, 0, 1, 0], np.float32), 55)
     return f
 
 

@@ -14,7 +14,7 @@ from torch import nn
 
 from m3g_lite import checks, outcomes, slips
 from m3g_lite.guide import check_hints as _check_hints
-from m3g_lite.tokenizer import TokenizerConfig, part_config
+from m3g_lite.tokenizer import TokenizerConfig, part_config, token_size
 
 torch.set_num_threads(1)
 
@@ -123,7 +123,7 @@ class ConvWeightsOnly(nn.Conv1d):  # divides the weights, not the bias
 
 
 def pool_ok(h, i):
-    m = 2 ** i
+    m = token_size(i)
     extra = (-h.shape[1]) % m
     if extra:
         h = torch.cat([h, h[:, -1:].expand(-1, extra, -1)], 1)
@@ -131,7 +131,7 @@ def pool_ok(h, i):
 
 
 def pool_zero_pad(h, i):
-    m = 2 ** i
+    m = token_size(i)
     extra = (-h.shape[1]) % m
     h = F.pad(h, (0, 0, 0, extra))
     return h.reshape(h.shape[0], -1, m, h.shape[2]).mean(2)
@@ -274,7 +274,7 @@ def gran_index(d, sizes):
 
 
 def gran_power_of_two(d, sizes):
-    return 2 ** int(np.round(np.log2(d)))
+    return 1 << int(np.round(np.log2(d)))  # the nearest power of two
 
 
 def gran_ratio(d, sizes):
@@ -368,13 +368,13 @@ class ConvFanIn(nn.Conv1d):
 
 
 def pool_truncated(h, i):
-    m = 2 ** i
+    m = token_size(i)
     T = h.shape[1] // m * m
     return h[:, :T].unflatten(1, (-1, m)).mean(2)
 
 
 def pool_strided(h, i):
-    m = 2 ** i
+    m = token_size(i)
     extra = (-h.shape[1]) % m
     if extra:
         h = torch.cat([h, h[:, -1:].repeat(1, extra, 1)], 1)

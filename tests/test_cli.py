@@ -1,5 +1,6 @@
 """The command line: every verb has --help, render writes files, bad input is one clear line."""
 import subprocess
+from pathlib import Path
 import sys
 
 import imageio.v3 as iio
@@ -64,3 +65,28 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.startswith("error: ") and "bad.npz" in proc.stderr and "Traceback" not in proc.stderr
     assert not (tmp_path / "x.gif").exists()
+
+
+def test_train_feature_net_trains_ships_and_reports_its_held_out_error(tmp_path, capsys):
+    """The verb runs m3g_lite.feature_net.train_feature_net and held_out_l1 (the library's, not its own)."""
+    import json
+
+    import torch
+
+    from m3g_lite.feature_net import MotionAutoencoder, held_out_l1
+    from m3g_lite.stage1 import tokenizer_data
+    from m3g_lite.train import load_checkpoint
+
+    data = Path(__file__).resolve().parents[1] / "data_samples"
+    out = tmp_path / "fnet.pt"
+    assert main(["train-feature-net", "--data", str(data), "--steps", "2", "--batch-size", "4", "-o", str(out),
+                 "--json"]) == 0
+    said = json.loads(capsys.readouterr().out)
+    assert said["steps"] == 2 and said["checkpoint"] == str(out) and said["held_out_features"][1] == 64
+    net = MotionAutoencoder()
+    load_checkpoint(out, net)
+    motions = tokenizer_data(data).eval_motions
+    assert abs(held_out_l1(net.eval(), motions) - said["held_out_l1"]) < 1e-4  # the shipped weights give it again
+    x = torch.from_numpy(motions[0].to_features()[:len(motions[0]) // 32 * 32, :330])[None]  # written out: L1 of Rot6D
+    with torch.no_grad():
+        assert abs(held_out_l1(net, motions[:1]) - float(torch.nn.functional.l1_loss(net(x), x))) < 1e-6

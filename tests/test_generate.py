@@ -14,6 +14,7 @@ from m3g_lite.errors import DataError
 from m3g_lite.generate import DEFAULT_CHECKPOINT, drift, generate_motion, speech_inputs
 from m3g_lite.motion import Motion
 from m3g_lite.predictor import M3G
+from m3g_lite.tokenizer import token_lengths, token_size
 
 torch.set_num_threads(1)
 ROOT = Path(__file__).resolve().parent.parent
@@ -36,7 +37,7 @@ def test_windowed_generation_keeps_the_frame_count_exactly(model, T):
     audio, words = features(T)
     gen = generate_motion(model, audio, words)
     assert len(gen.motion) == T
-    assert [len(q) for q in gen.tokens["upper"]] == [-(-T // 2 ** i) for i in range(4)]
+    assert [len(q) for q in gen.tokens["upper"]] == token_lengths(T, 4)
     assert gen.alpha_body.shape[0] == T
     assert gen.windows == max(1, -(-(T - 8) // 56))
 
@@ -273,7 +274,7 @@ def test_crossfade_keeps_single_windows_and_blends_only_the_overlaps(model):
     from m3g_lite.generate import _crossfade_decode
 
     g = torch.Generator().manual_seed(0)
-    win = [{p: [torch.randint(0, 16, (64 // 2 ** i,), generator=g) for i in range(4)] for p in model.tokenizers.parts}
+    win = [{p: [torch.randint(0, 16, (64 // token_size(i),), generator=g) for i in range(4)] for p in model.tokenizers.parts}
            for _ in range(3)]
     one = _crossfade_decode(model, win[:1], 56, 8, None)
     ref = model.tokenizers.decode_tokens(win[0])
@@ -407,6 +408,6 @@ def test_expected_codes_of_one_hot_distributions_are_the_chosen_codes(model):
     tok = model.tokenizers["face"]
     torch.manual_seed(0)
     G, K = tok.config.granularities, tok.config.codebook_size
-    toks = [torch.randint(K, (2, 64 // 2 ** i)) for i in range(G)]
+    toks = [torch.randint(K, (2, 64 // token_size(i))) for i in range(G)]
     onehot = [torch.nn.functional.one_hot(t, K).float() for t in toks]
     torch.testing.assert_close(tok.decode_expected(onehot), tok.decode(toks))

@@ -34,7 +34,7 @@ pytestmark = [
     pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)"),
     pytest.mark.skipif(not JUPYTER.exists(), reason="the course's .venv (make setup) is not there"),
 ]
-# Offline and headless, as root in a container (the flags TOOLING-tested for this machine's Chromium).
+# Offline and headless, as root in a container: the flags Debian's Chromium needs to start there.
 FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--no-first-run", "--disable-extensions",
          "--disable-background-networking", "--disable-component-update", "--disable-sync", "--mute-audio"]
 SHOTS = ROOT / ".cache" / "lab"

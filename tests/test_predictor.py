@@ -12,7 +12,7 @@ from m3g_lite.errors import DataError
 from m3g_lite.fusion import AudioTextFusion
 from m3g_lite.predictor import (M3G, CoarseToFineHeads, MultiGranularTCN, PredictorConfig, TokenPredictor, hint_dim,
                                 mean_views)
-from m3g_lite.tokenizer import PartTokenizers, part_config
+from m3g_lite.tokenizer import PartTokenizers, part_config, token_lengths
 from m3g_lite.train import TrainConfig, train
 
 torch.set_num_threads(1)
@@ -131,7 +131,7 @@ def test_predictor_shapes_for_several_lengths(T):
     torch.manual_seed(0)
     model = TokenPredictor(SMALL).eval()
     out = model(**inputs(2, T))
-    N = [-(-T // 2 ** i) for i in range(3)]
+    N = token_lengths(T, 3)
     for p in SMALL.parts:
         assert [tuple(x.shape) for x in out.logits[p]] == [(2, n, 16) for n in N]
         assert [tuple(x.shape) for x in out.latents[p]] == [(2, n, 8) for n in N]

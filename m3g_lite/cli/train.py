@@ -119,30 +119,22 @@ def _train_predictor(args) -> int:
 
 @_one_writer
 def _train_feature_net(args) -> int:
-    import numpy as np
     import torch
-    import torch.nn.functional as F
 
-    from ..feature_net import CROP, MotionAutoencoder
+    from ..feature_net import held_out_l1, train_feature_net
     from ..stage1 import tokenizer_data
-    from ..train import TrainConfig, train
+    from ..train import TrainConfig
 
     torch.set_num_threads(args.threads)
     data = tokenizer_data(args.data, speakers=args.speakers)
-    torch.manual_seed(args.seed)
-    net = MotionAutoencoder().fit_stats([c.motion for c in data.train.clips])
     cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed, threads=args.threads,
                       device=args.device, save_every=args.save_every)
-    res = train(net, data.train, None, cfg, checkpoint=args.output, progress=False)
+    net, res = train_feature_net(data, cfg, checkpoint=args.output)
     _ship(args.output, net, cfg)  # always: FGD's network is never resumed
     held = net.features(data.eval_motions)
-    with torch.no_grad():
-        errs = [float(F.l1_loss(net(torch.from_numpy(m.to_features()[:len(m) // CROP * CROP, :330])[None]),
-                                torch.from_numpy(m.to_features()[:len(m) // CROP * CROP, :330])[None]))
-                for m in data.eval_motions]
     figures = {"steps": res.steps_done, "steps_run": res.steps_run, "train_seconds": round(res.seconds, 1),
-               "final_loss": res.history[-1]["loss"],
-               "held_out_l1": float(np.mean(errs)), "held_out_features": list(held.shape), "checkpoint": str(args.output)}
+               "final_loss": res.history[-1]["loss"], "held_out_l1": held_out_l1(net, data.eval_motions),
+               "held_out_features": list(held.shape), "checkpoint": str(args.output)}
     print(strict_json(figures) if args.json else
           f"trained the FGD feature network to step {res.steps_done} ({_ran(res)}) in {res.seconds:.0f} s; held-out L1 "
           f"{figures['held_out_l1']:.4f} (Rot6D units); {held.shape[0]} held-out feature vectors; {args.output}")

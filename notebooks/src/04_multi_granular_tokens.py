@@ -122,6 +122,7 @@ print("decode(only=i) == i-th summand:",
 import torch.nn.functional as F
 from torch import nn
 from m3g_lite.tcn import TCNEncoder, TransTCNDecoder  # notebook 03's building blocks
+from m3g_lite.tokenizer import token_size  # 2^i: frames per token of series i
 
 
 class TinyMGVQVAE(nn.Module):
@@ -138,7 +139,7 @@ class TinyMGVQVAE(nn.Module):
     def forward(self, x):                                   # x (B, T, C)
         T, m = x.shape[1], 2 ** (self.G - 1)
         x = torch.cat([x, x[:, -1:].expand(-1, -T % m, -1)], dim=1)  # pad to a multiple of 2^(G-1): repeat the last frame
-        f = [enc(x)[:, : -(-T // 2 ** i)] for i, enc in enumerate(self.encoders)]  # G x (B, N_i, D), N_i = ceil(T / 2^i)
+        f = [enc(x)[:, : -(-T // token_size(i))] for i, enc in enumerate(self.encoders)]  # G x (B, N_i, D), N_i = ceil(T / 2^i)
         flat = torch.cat(f, dim=1)                          # (B, sum N_i, D): all series against one codebook
         if self.training and not self.started:              # start the codes on the data (notebook 02's cure for
             with torch.no_grad():                           # collapse; random codes all lose to one or two)
@@ -1213,7 +1214,7 @@ from m3g_lite import checks
 # SOLUTION: return (B, ceil(T / 2^i), D), the mean of every block of 2^i consecutive frames (the last block completed with the last frame)
 def pool(h, i):
     """(B, T, D) -> (B, ceil(T / 2^i), D): means of consecutive blocks of 2^i frames."""
-    m = 2 ** i
+    m = token_size(i)  # 2^i frames a block
     extra = (-h.shape[1]) % m
     if extra:
         h = torch.cat([h, h[:, -1:].expand(-1, extra, -1)], dim=1)

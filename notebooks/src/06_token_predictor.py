@@ -247,12 +247,13 @@ my_prediction = None  # your number, before you run the next cell
 
 # %%
 from m3g_lite.stage2 import load_or_train_m3g, majority_accuracy, token_accuracy
+from m3g_lite.tokenizer import token_sizes
 
 m3g = load_or_train_m3g(CHECKPOINTS / "predictor_m3g.pt", CHECKPOINTS / "tokenizer_mgvqvae.pt", data)
 acc = {speech: token_accuracy(m3g, data.val, speech=speech) for speech in ("own", "silence", "mismatched")}
 acc["majority"] = majority_accuracy(m3g, data.train, data.val)
 print("held-out token accuracy (seeded tokens left out):", "own speech / silence / mismatched speech / majority")
-print(f"{'part':>6} | " + " | ".join(f"{2 ** i:>11}-frame tokens" for i in range(4)))
+print(f"{'part':>6} | " + " | ".join(f"{m:>11}-frame tokens" for m in token_sizes(4)))
 for p in m3g.config.predictor.parts:
     cells = [" / ".join(f"{acc[k][p][i]:.2f}" for k in acc) for i in range(4)]
     print(f"{p:>6} | " + " | ".join(f"{c:>23}" for c in cells))
