@@ -42,7 +42,7 @@ from .paths import NOTEBOOKS, ROOT
 from .slips import SLIPS
 
 __all__ = ["GUIDE", "KINDS", "Exercise", "exercises", "exercise_problems", "lesson_info", "check_hints", "lesson_plan",
-           "cell_seconds", "Part", "lesson_parts", "Session", "session_plans", "guide_markdown", "guide_figures", "write_guide",
+           "cell_seconds", "EXERCISE_TIMES", "exercise_times", "Part", "lesson_parts", "Session", "session_plans", "guide_markdown", "guide_figures", "write_guide",
            "check_guide"]
 
 GUIDE = ROOT / "docs" / "instructor_guide.md"
@@ -55,6 +55,8 @@ OPENING_MIN = 5            # opening and wrap-up of each session, not given to a
 LIVE_MAX_S = 60            # a cell that ran longer than this is shown stored (run before class), not run live
 PREDICT_MIN = 3            # class time per predict question: write a number, run the cell, compare
 CUT_MIN = 10               # each session's cut list frees at least this much (when its parts allow it)
+# each exercise's measured run time, with the solution and with one wrong attempt first (scripts/exercise_times.py)
+EXERCISE_TIMES = ROOT / "results" / "exercise_times.jsonl"
 _CHECK_CALL = re.compile(r"\b(?:checks|outcomes)\.([a-z_0-9]+)\(")
 _ASK_CALL = re.compile(r"\bpredict\.ask\(\s*\"([a-z_0-9]+)\"")
 KINDS = ("Build", "Predict", "Investigate")  # the three kinds of exercise every notebook 01-07 has
@@ -246,6 +248,20 @@ def _run_min(run_time: str) -> int:
     return max(1, round(v if m.group(2) == "min" else v / 60))
 
 
+def exercise_times(path=EXERCISE_TIMES, label: str = "idle") -> dict:
+    """(notebook stem, exercise number) -> the last row measured with ``label`` (``solution_s``, the run time
+    of the exercise's cells with the solution; ``wrong_attempt_s``, one wrong attempt run first, and what it
+    was). {} where the file is missing: the budgets then count no wrong attempt."""
+    from .fileio import read_jsonl
+
+    return {(r["notebook"], r["exercise"]): r for r in read_jsonl(path) if r.get("label") == label} \
+        if Path(path).is_file() else {}
+
+
+def _wrong_min(times: dict, stem: str, e) -> float:
+    return times.get((stem, e.number), {}).get("wrong_attempt_s", 0.0) / 60
+
+
 class Part(NamedTuple):
     """One ``## `` section of a notebook, as a session plan counts it."""
     stem: str
@@ -271,8 +287,11 @@ def cell_seconds(cell, missing: float = 0.0) -> float:
                      - datetime.fromisoformat(a.replace("Z", "+00:00"))).total_seconds())
 
 
-def lesson_parts(nb: dict, stem: str) -> list[Part]:
-    """An executed notebook cut at its ``## `` headings (what comes before the first is "introduction")."""
+def lesson_parts(nb: dict, stem: str, times: dict | None = None) -> list[Part]:
+    """An executed notebook cut at its ``## `` headings (what comes before the first is "introduction").
+    An in-class build exercise counts MIN_PER_EXERCISE plus one wrong attempt's measured run (``times``:
+    :func:`exercise_times`, read here when not given); its solution's run is in the part's live cells."""
+    times = exercise_times() if times is None else times
     posed = {e.cells[0] - 1 if e.cells else -1: e for e in exercises(nb)[1]}  # the markdown cell posing each
     parts, section, k0 = [], "introduction", 0
     cells = nb["cells"]
@@ -288,8 +307,8 @@ def lesson_parts(nb: dict, stem: str) -> list[Part]:
         found = [posed[k] for k in chunk if k in posed]
         in_class = tuple(e for e in found if e.kind != "Investigate")
         homework = tuple(e for e in found if e.kind == "Investigate")
-        minutes = words / WORDS_PER_MIN + live / 60 + sum(PREDICT_MIN if e.kind == "Predict" else MIN_PER_EXERCISE
-                                                          for e in in_class)
+        minutes = words / WORDS_PER_MIN + live / 60 + sum(
+            PREDICT_MIN if e.kind == "Predict" else MIN_PER_EXERCISE + _wrong_min(times, stem, e) for e in in_class)
         if code or words:
             parts.append(Part(stem, section, round(words / WORDS_PER_MIN, 1), round(live), stored, in_class, homework,
                               round(minutes, 1)))
@@ -317,10 +336,10 @@ def session_plans(notebooks_dir=NOTEBOOKS) -> list[Session]:
     parts in course order, each session filled until the next part would not fit. The cut list takes the
     session's parts without an in-class exercise, largest first (never a notebook's introduction), until
     they free CUT_MIN minutes."""
-    parts, goals = [], {}
+    parts, goals, times = [], {}, exercise_times()
     for p in sorted(Path(notebooks_dir).glob("0[0-7]*.ipynb")):
         nb = json.loads(p.read_text())
-        parts += lesson_parts(nb, p.stem)
+        parts += lesson_parts(nb, p.stem, times)
         goals[p.stem] = lesson_info(nb, p.stem)["goals"]
     sessions, current = [], []
 
@@ -349,14 +368,25 @@ def session_plans(notebooks_dir=NOTEBOOKS) -> list[Session]:
     return sessions
 
 
+def _measured(times: dict, stem: str, e) -> str:
+    """An exercise's measured runs, in words ("" where not measured)."""
+    r = times.get((stem, e.number))
+    if r is None or e.kind == "Predict":
+        return ""
+    return (f"its cells run {r['solution_s']:.0f} s with the solution; one wrong attempt first "
+            f"({r['wrong_attempt']}) adds {r['wrong_attempt_s']:.0f} s")
+
+
 def _sessions_markdown(notebooks_dir) -> list[str]:
-    plans = session_plans(notebooks_dir)
+    plans, times = session_plans(notebooks_dir), exercise_times()
     out = ["## Session plans", "",
            f"Notebooks 00-07 as {len(plans)} sessions of {SESSION_MIN} minutes (notebook 08 needs a GPU and is "
            "left to reading). Each part is a `##` section of a notebook, in course order; its minutes are "
            f"reading at {WORDS_PER_MIN} words a minute, the cells run live (their run time measured when the "
-           f"stored notebook was executed, on a 2-core CPU), {MIN_PER_EXERCISE} minutes per build exercise and "
-           f"{PREDICT_MIN} per predict question; {OPENING_MIN} minutes of each session open and close it. A "
+           f"stored notebook was executed, on a 2-core CPU), {MIN_PER_EXERCISE} minutes per build exercise plus "
+           "the measured run of one wrong attempt before the solution (`scripts/exercise_times.py`, "
+           f"`results/exercise_times.jsonl`), and {PREDICT_MIN} per predict question; {OPENING_MIN} minutes of "
+           "each session open and close it. A "
            f"cell that ran longer than {LIVE_MAX_S} s is shown from its stored output (run it before class). "
            "Investigate exercises are homework. The cut list is what to leave out when time runs short: the "
            f"session's parts without an in-class exercise, largest first, until about {CUT_MIN} minutes are freed. "
@@ -379,7 +409,8 @@ def _sessions_markdown(notebooks_dir) -> list[str]:
             ex = ", ".join(f"{e.kind.lower()} ex. {e.number}" for e in q.in_class) or "-"
             out.append(f"| {q.stem.split('_')[0]} | {q.section} | {q.reading_min:.0f} min | {q.live_s:.0f} s | "
                        f"{stored} | {ex} | {q.class_min:.0f} |")
-        homework = [f"{q.stem.split('_')[0]} exercise {e.number} ({e.title})" for q in ses.parts for e in q.homework]
+        homework = [f"{q.stem.split('_')[0]} exercise {e.number} ({e.title}" + (f"; {m}" if (m := _measured(
+            times, q.stem, e)) else "") + ")" for q in ses.parts for e in q.homework]
         freed = sum(q.class_min for q in ses.cut)
         out += ["", "Cut list: " + ("; ".join(f"{q.stem.split('_')[0]} '{q.section}' ({q.class_min:.0f} min)"
                                               for q in ses.cut) + f": {freed:.0f} min" if ses.cut
@@ -401,15 +432,19 @@ def guide_markdown(notebooks_dir=NOTEBOOKS) -> str:
            "per checked coding exercise, plus the notebook's run time measured on a 2-core CPU; "
            "discussion and the open exercises come on top.", ""]
     out += _sessions_markdown(notebooks_dir)
+    times = exercise_times()
     for p in paths:
         plan = lesson_plan(json.loads(p.read_text()), p.stem, hints)
         n_ex = sum(e.kind != "Predict" for e in plan["exercises"]) or len(plan["checks"])
-        total = plan["reading_min"] + _run_min(plan["run_time"]) + MIN_PER_EXERCISE * n_ex
+        wrong = sum(_wrong_min(times, p.stem, e) for e in plan["exercises"] if e.kind != "Predict")
+        total = round(plan["reading_min"] + _run_min(plan["run_time"]) + MIN_PER_EXERCISE * n_ex + wrong)
         out += [f"## {plan['title']} (`notebooks/{p.name}`)", "", "**Learning goals**", ""]
         out += [f"- {g}" for g in plan["goals"]] or ["- (none listed)"]
         out += ["", f"**Time:** about {total} min in class: reading {plan['reading_min']} min "
                 f"({plan['prose_words']} words), running {plan['run_time'] or 'not measured'}, "
-                f"{n_ex} checked exercise{'s' if n_ex != 1 else ''} x {MIN_PER_EXERCISE} min.", ""]
+                f"{n_ex} checked exercise{'s' if n_ex != 1 else ''} x {MIN_PER_EXERCISE} min"
+                + (f", one wrong attempt's run before each solution {wrong * 60:.0f} s (measured)" if times else "")
+                + ".", ""]
         if plan["slides"]:
             out += ["**Figures worth a slide** (section: the takeaway under the figure; the figure as the executed "
                     "notebook stores it, smaller; on the instructor site each session's deck shows them full size)", ""]
@@ -420,7 +455,8 @@ def guide_markdown(notebooks_dir=NOTEBOOKS) -> str:
             out += ["**Exercises** (numbered as in the notebook and the student edition)", ""]
             out += [f"{e.number}. *{e.kind}*: {e.title}"
                     + (f" (`{', '.join(c for c in e.calls if not c.startswith('predict:'))}`)" if e.kind != "Predict" else
-                       " (inside the lesson, `m3g_lite.predict`)") for e in plan["exercises"]]
+                       " (inside the lesson, `m3g_lite.predict`)")
+                    + (f": {m}" if (m := _measured(times, p.stem, e)) else "") for e in plan["exercises"]]
             out.append("")
         if plan["checks"]:
             out += ["**What the checks catch** (the check, what the function must do, and the hint it prints "

@@ -37,9 +37,26 @@ def test_a_part_counts_reading_live_cells_stored_cells_and_its_exercises():
                     md("## 1. A part\n" + words), code(30), code(90),
                     md("**Exercise 1 · Build · A function.**"), code(6),
                     md("**Exercise 2 · Investigate · A study.**"), code(120)], "metadata": {}}
-    intro, part = G.lesson_parts(nb, "09_lesson")
+    intro, part = G.lesson_parts(nb, "09_lesson", times={})
     assert intro.section == "introduction" and intro.live_s == 30 and intro.stored == ()
     assert part.section == "1. A part" and part.stored == ((3, 90), (5, 120))  # code cells 3 and 5 run > LIVE_MAX_S
     assert part.live_s == 36 and [e.number for e in part.in_class] == [1] and [e.number for e in part.homework] == [2]
     assert part.class_min == round(part.reading_min + 36 / 60 + G.MIN_PER_EXERCISE, 1)
     assert G.cell_seconds({"metadata": {}}) == 0.0  # never executed: no time
+    # a measured wrong attempt of the build exercise (scripts/exercise_times.py) adds its run to the part
+    row = {"solution_s": 6.0, "wrong_attempt_s": 48.0, "wrong_attempt": "slip 'x' (a slip)"}
+    _, timed = G.lesson_parts(nb, "09_lesson", times={("09_lesson", 1): row, ("09_lesson", 2): row})
+    assert timed.class_min == round(part.reading_min + 36 / 60 + G.MIN_PER_EXERCISE + 48 / 60, 1)
+
+
+def test_exercise_times_reads_the_last_row_of_a_label(tmp_path):
+    from m3g_lite.fileio import append_jsonl
+
+    path = tmp_path / "t.jsonl"
+    assert G.exercise_times(path) == {}  # not measured: no wrong attempts counted
+    base = {"notebook": "09_lesson", "exercise": 1, "solution_s": 1.0, "wrong_attempt": "w"}
+    append_jsonl(path, [{**base, "label": "idle", "wrong_attempt_s": 2.0}, {**base, "label": "busy", "wrong_attempt_s": 5.0},
+                        {**base, "label": "idle", "wrong_attempt_s": 3.0}])
+    assert G.exercise_times(path)[("09_lesson", 1)]["wrong_attempt_s"] == 3.0
+    assert G.exercise_times(path, label="busy")[("09_lesson", 1)]["wrong_attempt_s"] == 5.0
+
