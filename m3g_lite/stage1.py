@@ -8,8 +8,13 @@ A *variant* names one tokenizer row of the paper's tables (:data:`VARIANTS`):
     eq6-compensated  + Eq. 6's division, weights started x ks (Table 4 "MGVQ-VAE", repaired start)
     eq6-literal      + Eq. 6's division on PyTorch's default weights (Table 4 "MGVQ-VAE", read literally)
     plain-sum        without coarse-to-fine dropout: the G decoders trained only as a sum (Eq. 5 as written)
-    tcn-decoder      a plain TCN decoder instead of TransTCN (Table 3 "w/o TransTCN"); the one recipe whose
-                     every upper and hands series lives in 5 of 5 seeds, not shipped yet (:data:`SHIPPED_VARIANT`)
+    tcn-decoder      a plain TCN decoder instead of TransTCN (Table 3 "w/o TransTCN"); every upper and hands
+                     series lives in 5 of 5 seeds, but the predictor on it stops following the speech
+    part-tuned       TransTCN everywhere, each body part with the recipe under which its series lived in 5 of 5
+                     seeds when trained part by part (scripts/recipe_seeds.py): the upper body with Eq. 6, the
+                     compensated start and Adam's step x ks ("compensated-step", no dropout), the hands with
+                     heavier coarse-to-fine dropout (0.75); lower body and face as mgvqvae. A candidate, not
+                     shipped (:data:`SHIPPED_VARIANT`)
 
 The codebook cures (k-means start, dead-code reset), the constant-channel mask and the translation
 path term are in every variant, the VQ-VAE's included (m3g_lite.tokenizer.TokenizerConfig).
@@ -34,10 +39,16 @@ __all__ = ["TOKENIZER_STEPS", "VARIANTS", "SHIPPED_VARIANT", "variant_config", "
            "train_tokenizers", "load_or_train_tokenizers", "tokenizers_from_checkpoint", "tokenizers_from_config"]
 
 TOKENIZER_STEPS = 1500  # the shipped tokenizers' recipe (scripts/train_checkpoints.sh); the CLI's default too
-VARIANTS = ("vqvae", "mgvqvae", "eq6-compensated", "eq6-literal", "plain-sum", "tcn-decoder")
+VARIANTS = ("vqvae", "mgvqvae", "eq6-compensated", "eq6-literal", "plain-sum", "tcn-decoder", "part-tuned")
 _VARIANT_FIELDS = {"mgvqvae": {}, "eq6-compensated": dict(scaled=True, scaled_init="compensated"),
                    "eq6-literal": dict(scaled=True, scaled_init="pytorch"), "plain-sum": dict(drop_fine=0.0),
-                   "tcn-decoder": dict(decoder="tcn")}
+                   "tcn-decoder": dict(decoder="tcn"), "part-tuned": {}}
+# variants whose parts differ: part -> its fields, on top of the variant's (the part-by-part recipe rows of
+# results/recipe_seeds.jsonl that kept every series alive in 5 of 5 seeds: "compensated-step" upper JRMSE
+# 0.085 +- 0.008 against the shipped recipe's 0.110 +- 0.007 x1e-2, "dropout-0.75" hands 0.160 +- 0.005 against
+# 0.156 +- 0.004)
+_PART_FIELDS = {"part-tuned": {"upper": dict(scaled=True, scaled_init="compensated-step", drop_fine=0.0),
+                               "hands": dict(drop_fine=0.75)}}
 # The variant checkpoints/tokenizer_mgvqvae.pt is (scripts/train_checkpoints.sh; the notebooks load it with it).
 # Still the paper's TransTCN decoders. "tcn-decoder" keeps every upper and hands series alive in 5 of 5 seeds
 # where this one loses a hands series in two (scripts/recipe_seeds.py, the sweep's health rows), but the
@@ -53,7 +64,8 @@ def variant_config(variant: str, part: str, granularities: int = 4, **overrides)
         return vqvae_part_config(part, **overrides)  # G = 1 by definition: one token per frame
     if variant not in _VARIANT_FIELDS:
         raise ValueError(f"unknown tokenizer variant {variant!r}; known: {', '.join(VARIANTS)}")
-    return part_config(part, granularities=granularities, **{**_VARIANT_FIELDS[variant], **overrides})
+    fields = {**_VARIANT_FIELDS[variant], **_PART_FIELDS.get(variant, {}).get(part, {})}
+    return part_config(part, granularities=granularities, **{**fields, **overrides})
 
 
 @dataclasses.dataclass

@@ -9,7 +9,8 @@ from m3g_lite.ablation import (format_table, run_ablation, summarize_results, to
                                tokenizers_from_checkpoint, variant_config)
 from m3g_lite.cli import main
 
-SLICE = Path(__file__).resolve().parents[1] / "data_samples" / "slice"
+ROOT = Path(__file__).resolve().parents[1]
+SLICE = ROOT / "data_samples" / "slice"
 
 
 def test_variants_change_only_what_they_name():
@@ -79,3 +80,21 @@ def test_sweep_appends_runs_and_resumes_without_redoing_them(tmp_path):
     third = run_ablation(SLICE, seeds=2, **kw)
     assert len(third["results"]) == 4
     assert "floors" in third and "training mean" in third["floors"]
+
+
+def test_the_part_tuned_variant_is_the_part_by_part_recipes_that_lived():
+    """stage1's "part-tuned" gives each part the recipe of scripts/recipe_seeds.py that kept every series of
+    that part alive in 5 of 5 seeds (upper: compensated-step; hands: dropout-0.75), the others mgvqvae's."""
+    import importlib.util
+
+    from m3g_lite.stage1 import variant_config
+
+    spec = importlib.util.spec_from_file_location("recipe_seeds", ROOT / "scripts" / "recipe_seeds.py")
+    recipes = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(recipes)
+    for part, recipe in (("upper", "compensated-step"), ("hands", "dropout-0.75")):
+        variant, overrides, steps = recipes.RECIPES[recipe]
+        assert variant_config("part-tuned", part) == variant_config(variant, part, **overrides)
+        assert variant_config("part-tuned", part) != variant_config("mgvqvae", part)
+    for part in ("lower", "face"):
+        assert variant_config("part-tuned", part) == variant_config("mgvqvae", part)
