@@ -23,3 +23,15 @@ def test_portable_paths_are_relative_to_the_checkout(tmp_path, monkeypatch):
     assert portable(tmp_path / "x.pt") == str(tmp_path / "x.pt")  # outside the checkout: kept as given
     monkeypatch.chdir(ROOT / "notebooks")
     assert portable("../data_samples") == "data_samples"  # a relative path, as the notebooks pass it
+
+
+def test_every_results_file_has_its_row_in_the_index():
+    """results/README.md: each file with the command that makes it, who reads it, its cost (issue 34)."""
+    index = (RESULTS / "README.md").read_text()
+    rows = [line for line in index.splitlines() if line.startswith("| `")]
+    named = {name for line in rows for name in re.findall(r"`([^`/ ]+\.jsonl?)`", line.split("|")[1])}
+    on_disk = {p.name for p in RESULTS.iterdir() if p.suffix in {".json", ".jsonl"}}
+    assert on_disk - named == set(), f"results files without a row in results/README.md: {sorted(on_disk - named)}"
+    for line in rows:
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        assert len(cells) == 5 and all(cells), f"a row needs file, made by, read by, cost and contents: {line}"
