@@ -1,4 +1,5 @@
-"""The committed results read the same on every machine: no absolute path of the machine that made them."""
+"""The committed results read the same on every machine (no absolute path of the machine that made them), and
+results/ and scripts/ are indexed (results/README.md, scripts/README.md)."""
 from __future__ import annotations
 
 import re
@@ -35,3 +36,13 @@ def test_every_results_file_has_its_row_in_the_index():
     for line in rows:
         cells = [c.strip() for c in line.strip("|").split("|")]
         assert len(cells) == 5 and all(cells), f"a row needs file, made by, read by, cost and contents: {line}"
+
+
+def test_every_script_has_its_row_in_the_index():
+    """scripts/README.md: each script with its kind (recipe, experiment, tool) and what it makes or does."""
+    index = (ROOT / "scripts" / "README.md").read_text()
+    rows = {line.split("|")[1].strip().strip("`"): [c.strip() for c in line.strip("|").split("|")]
+            for line in index.splitlines() if line.startswith("| `")}
+    on_disk = {p.name for p in (ROOT / "scripts").iterdir() if p.is_file() and p.name != "README.md"}
+    assert on_disk == set(rows), f"not indexed: {sorted(on_disk - set(rows))}; indexed but gone: {sorted(set(rows) - on_disk)}"
+    assert all(cells[1] in ("recipe", "experiment", "tool") and cells[2] for cells in rows.values())
