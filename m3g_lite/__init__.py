@@ -27,6 +27,13 @@ def __getattr__(name):
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
 
 
+def __dir__():
+    """The package's names and its submodules (``m3g_lite.<TAB>`` lists ``tokenizer``, ``predictor``, ...)."""
+    import pkgutil
+
+    return sorted(set(globals()) | {m.name for m in pkgutil.iter_modules(__path__) if not m.name.startswith("_")})
+
+
 def load_clip(npz_path, wav_path=None, textgrid_path=None):
     """One clip aligned frame by frame: see :func:`m3g_lite.data.load_clip`."""
     from .data import load_clip as _load_clip

@@ -10,7 +10,7 @@ split is left alone) and appends one JSON line to :attr:`CurveConfig.results`:
   no model building, no token cache, no evaluation). Measured on whatever else the machine runs:
   a busy machine stretches it;
 - ``val_loss`` and its terms (``val_terms``: each part's CE and latent MSE,
-  :func:`m3g_lite.train.evaluate` on the validation windows);
+  :func:`m3g_lite.train.validation_loss` on the validation windows);
 - ``token_accuracy`` per part and series (:func:`m3g_lite.stage2.token_accuracy`) next to
   ``majority_accuracy``, the most frequent training token of that series
   (:func:`m3g_lite.stage2.majority_accuracy`), the floor a predictor that hears nothing reaches;
@@ -54,7 +54,7 @@ from .stage1 import tokenizers_from_checkpoint
 from .stage2 import (_build, checked_clip, ablation_config, majority_accuracy, predictor_data, token_accuracy,
                      TokenCache)
 from .tokenizer import token_sizes
-from .train import TrainConfig, evaluate, load_checkpoint, save_checkpoint, train
+from .train import TrainConfig, load_checkpoint, save_checkpoint, train, validation_loss
 
 __all__ = ["CurveConfig", "ValidationSplit", "validation_split", "references", "evaluate_point", "run_curve",
            "load_curves", "best_step", "plot_curves"]
@@ -136,7 +136,7 @@ def references(model, train_windows: Windows, val: ValidationSplit) -> dict:
 
 def evaluate_point(model, val: ValidationSplit, refs: dict, gen_seeds, batch_size: int = 32) -> dict:
     """One evaluation of ``model`` on the validation split (see the module docstring for the fields)."""
-    losses = evaluate(model, val.windows, batch_size)
+    losses = validation_loss(model, val.windows, batch_size)
     gt = [c.motion for c in val.clips]
     per_seed = []
     for g in gen_seeds:

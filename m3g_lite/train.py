@@ -57,7 +57,7 @@ from .fileio import atomic_write, machine_errors, refused_pickle, writer_lock
 from .fileio import to_plain as _plain
 from .losses import LossOutput
 
-__all__ = ["TrainConfig", "LossOutput", "TrainResult", "Checkpoint", "train", "evaluate", "collate", "distributed",
+__all__ = ["TrainConfig", "LossOutput", "TrainResult", "Checkpoint", "train", "validation_loss", "collate", "distributed",
            "epoch_batches", "save_checkpoint", "load_checkpoint", "rewrite_weights", "fit_checkpoint", "load_or_train", "FORMAT", "VERSION"]
 
 FORMAT = "m3g_lite.checkpoint"  # marks our files among other torch pickles
@@ -230,7 +230,7 @@ def _check_model(model: nn.Module) -> None:
 
 
 @torch.no_grad()
-def evaluate(model: nn.Module, data, batch_size: int = 64) -> dict[str, float]:
+def validation_loss(model: nn.Module, data, batch_size: int = 64) -> dict[str, float]:
     """Mean of ``loss`` and every term over ``data`` (in order, eval mode), weighted by batch size.
 
     torch's RNG state is put back afterwards, so validating does not change the
@@ -351,7 +351,7 @@ def _train(model, train_data, val_data, cfg, checkpoint, resume, progress, dd, o
             if step % cfg.log_every == 0 or validate or step == cfg.steps:
                 entry = {"step": step, **{k: v / n_sums for k, v in sums.items()}}
                 if validate:
-                    entry.update({f"val_{k}": v for k, v in evaluate(model, val_data, cfg.batch_size).items()})
+                    entry.update({f"val_{k}": v for k, v in validation_loss(model, val_data, cfg.batch_size).items()})
                 history.append(entry)
                 sums, n_sums = {}, 0
                 bar.set_postfix({k: f"{entry[k]:.4g}" for k in ("loss", "val_loss") if k in entry})

@@ -140,3 +140,18 @@ def test_every_import_in_the_notebooks_and_readme_resolves():
         missing += [f"{where}: from {module} import {n}" for n in names if not hasattr(mod, n)
                     and not (hasattr(mod, "__path__") and importlib.util.find_spec(f"{module}.{n}"))]
     assert not missing, missing
+
+
+def test_the_package_lists_its_submodules_for_tab_completion():
+    """dir(m3g_lite) names every public submodule (they load on first use), without importing any of them."""
+    import subprocess
+    import sys
+
+    code = "import sys, m3g_lite; d = dir(m3g_lite); print('torch' in sys.modules, d.count('tokenizer'), d.count('setup'))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT).stdout.split()
+    assert out == ["False", "1", "1"], out  # listed once each, and listing them imported nothing heavy
+    import m3g_lite
+
+    public = {p.stem for p in PACKAGE.glob("*.py") if not p.name.startswith("_")} | {
+        p.name for p in PACKAGE.iterdir() if p.is_dir() and (p / "__init__.py").exists() and not p.name.startswith("_")}
+    assert public <= set(dir(m3g_lite))
