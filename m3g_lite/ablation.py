@@ -26,7 +26,7 @@ from .train import TrainConfig
 
 __all__ = ["VARIANTS", "variant_config", "TokenizerData", "tokenizer_data", "train_tokenizers",
            "load_or_train_tokenizers", "tokenizers_from_checkpoint", "tokenizers_from_config",
-           "evaluate_tokenizers", "run_ablation", "summarize_results", "format_table"]
+           "evaluate_tokenizers", "run_ablation", "summarize_results", "format_tokenizer_table"]
 
 def evaluate_tokenizers(tok: PartTokenizers, motions: list[Motion]) -> dict[str, dict[str, float]]:
     """{part: {"jrmse": ..., "angle_deg": ...}} over all frames of ``motions`` (frame-weighted means)."""
@@ -129,7 +129,7 @@ def summarize_results(results: list[dict], reference=("mgvqvae", 4)) -> list[dic
     return out
 
 
-def format_table(summary: list[dict], floors: dict | None = None) -> str:
+def format_tokenizer_table(summary: list[dict], floors: dict | None = None) -> str:
     """Rows = variant (and G), columns = parts, cells = mean ± std in the paper's table scaling.
 
     ``floors`` ({floor name: {part: JRMSE}}, :func:`m3g_lite.floors.floor_table`) adds the floor rows

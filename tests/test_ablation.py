@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from m3g_lite.ablation import (format_table, run_ablation, summarize_results, tokenizer_data,
+from m3g_lite.ablation import (format_tokenizer_table, run_ablation, summarize_results, tokenizer_data,
                                tokenizers_from_checkpoint, variant_config)
 from m3g_lite.cli import main
 
@@ -46,7 +46,7 @@ def test_ablation_rows_summary_and_table():
     summary = summarize_results(rows, reference=("mgvqvae", 2))
     vq = next(s for s in summary if s["variant"] == "vqvae")
     assert vq["n"] == 2 and vq["p_vs_reference"] is not None and 0 <= vq["p_vs_reference"] <= 1
-    table = format_table(summary)
+    table = format_tokenizer_table(summary)
     assert "vqvae G=1" in table and "upper x1e-2" in table
 
 

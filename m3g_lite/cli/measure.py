@@ -20,7 +20,7 @@ def _log(args):
 
 
 def _ablate_tokenizer(args) -> int:
-    from ..ablation import format_table, run_ablation, summarize_results
+    from ..ablation import format_tokenizer_table, run_ablation, summarize_results
 
     out = run_ablation(args.data, tuple(args.parts), tuple(args.granularities), tuple(args.variants), args.steps,
                        args.seeds, args.batch_size, args.threads, log=_log(args), results=args.results,
@@ -32,7 +32,7 @@ def _ablate_tokenizer(args) -> int:
         print(strict_json(out))
     else:
         print(f"data: {args.data} ({out['held_out']}); {args.steps} steps, {args.seeds} seeds")
-        print(format_table(out["summary"], out.get("floors")))
+        print(format_tokenizer_table(out["summary"], out.get("floors")))
     return 0
 
 

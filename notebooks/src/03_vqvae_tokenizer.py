@@ -202,12 +202,12 @@ for part, s in scores.items():
 # column cannot rank tokenizers.
 
 # %%
-from m3g_lite.ablation import format_table, summarize_results
+from m3g_lite.ablation import format_tokenizer_table, summarize_results
 from m3g_lite.floors import floor_table
 
 floors = floor_table(data)
 rows = [{"variant": "vqvae", "granularities": 1, "part": p, "seed": 0, "jrmse": s["jrmse"]} for p, s in scores.items()]
-print(format_table(summarize_results(rows), floors))
+print(format_tokenizer_table(summarize_results(rows), floors))
 
 # %% [markdown]
 # *Takeaway:* read every column against the rows under it. Every column of the VQ-VAE is well below

@@ -801,7 +801,7 @@ else:
 # flags any column which cannot rank the variants (its best variant is within 20 % of a constant).
 
 # %%
-from m3g_lite.ablation import format_table, summarize_results
+from m3g_lite.ablation import format_tokenizer_table, summarize_results
 from m3g_lite.floors import floor_table
 
 rows = []
@@ -811,7 +811,7 @@ for name in ("tokenizer_sweep_variants.jsonl", "tokenizer_sweep_granularity.json
         rows += [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 summary = summarize_results(rows, reference=("mgvqvae", 4))
 floors = floor_table(data)
-print(format_table(summary, floors))
+print(format_tokenizer_table(summary, floors))
 print("seeds per row:", {f"{s['variant']} G={s['granularities']}": s["n"] for s in summary if s["part"] == "upper"})
 
 # %% [markdown]
