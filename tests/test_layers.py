@@ -51,7 +51,20 @@ def rank(name: str) -> int:
     raise KeyError(name)
 
 
-PACKAGES = ("corpus", "cli", "bench")  # sub-packages whose modules may import each other
+PACKAGES = ("corpus", "cli", "bench", "course")  # sub-packages: their modules import each other in this order
+INNER: dict[str, list[str]] = {  # within a sub-package, top down: a module imports only siblings listed before it
+    "cli": ["values", "options", "course", "data", "generate", "measure", "train", ""],
+    "corpus": ["curves", "styles", "transcripts", "stats", "hands", "grammar", "arms", "lower", "speech", "face",
+               "gestures", "animate", "build", "", "__main__"],
+    "bench": ["common", "generation", "kernels", "streaming", ""],
+    "course": ["colab", ""],
+}
+
+
+def inner_rank(name: str) -> int:
+    """Position of a sub-package's module among its siblings ("" the package's own __init__)."""
+    head, _, child = name.partition(".")
+    return INNER[head].index(child)
 
 
 def imports_of(source: str, name: str, is_package: bool = False) -> list[tuple[str, int]]:
@@ -84,8 +97,12 @@ def violations(name: str, imports: list[tuple[str, int]]) -> list[str]:
         if target in ("", "m3g_lite") and name != "":
             bad.append(f"line {line}: the package itself")
             continue
-        sibling = name.split(".")[0] == target.split(".")[0] in PACKAGES and name != "corpus.__main__"
-        if target != name and not sibling and rank(target) >= rank(name):
+        if target == name:
+            continue
+        if name.split(".")[0] == target.split(".")[0] in PACKAGES:  # two modules of one sub-package
+            if inner_rank(target) >= inner_rank(name):
+                bad.append(f"line {line}: {target} (later in {name.split('.')[0]}/)")
+        elif rank(target) >= rank(name):
             bad.append(f"line {line}: {target}")
     return bad
 
@@ -96,10 +113,13 @@ MODULES = sorted(p for p in PACKAGE.rglob("*.py") if "__pycache__" not in p.part
 def test_every_module_has_a_layer():
     missing = []
     for p in MODULES:
+        name = module_name(p)
         try:
-            rank(module_name(p))
-        except KeyError:
-            missing.append(module_name(p))
+            rank(name)
+            if name.split(".")[0] in PACKAGES:
+                inner_rank(name if "." in name else name + ".")
+        except (KeyError, ValueError):
+            missing.append(name)
     assert not missing, f"add these modules to a layer in tests/test_layers.py (and the README's map): {missing}"
 
 
@@ -117,6 +137,10 @@ def test_the_rule_catches_an_upward_import():
     bad = src + "\n\ndef _fit():\n    from .train import train\n"
     assert violations("tokenizer", imports_of(bad, "tokenizer")) == [f"line {len(bad.splitlines())}: train"]
     assert violations("metrics", [("feature_net", 1)]) == [] and violations("feature_net", [("metrics", 3)])
+    # inside a sub-package too: the verbs may use the option helpers, never the other way round
+    assert violations("cli.train", [("cli.options", 1)]) == []
+    assert violations("cli.options", [("cli.train", 2)]) == ["line 2: cli.train (later in cli/)"]
+    assert violations("corpus.animate", [("corpus.build", 5)]) == ["line 5: corpus.build (later in corpus/)"]
 
 
 def _documented_imports() -> list[tuple[str, str, list[str]]]:
