@@ -55,7 +55,8 @@ from .skeleton import JOINT_NAMES, PARTS
 
 __all__ = ["SYNC_JOINTS", "WRIST_JOINTS", "MIN_SHIFT_S", "speed_envelope", "onset_envelope", "lagged_correlation",
            "ShiftTest", "shift_test", "synchrony_matrix", "Retrieval", "retrieval", "matched_gap", "bc_shift_curve",
-           "EXCESS_SHIFTS_S", "bc_excess", "Smoothness", "smoothness", "relative_smoothness", "bandwidth_hz"]
+           "EXCESS_SHIFTS_S", "bc_excess", "Smoothness", "smoothness", "relative_smoothness", "bandwidth_hz",
+           "synchrony_figures"]
 
 # The joints that gesture: arms and head of the upper body, and every finger joint.
 SYNC_JOINTS: tuple[int, ...] = tuple(JOINT_NAMES.index(n) for n in (
@@ -272,3 +273,16 @@ def bandwidth_hz(motion: Motion, share: float = 0.95, joints: Sequence[int] = SY
     freqs = np.fft.rfftfreq(len(v), 1 / motion.fps)
     cum = np.cumsum(power) / max(power.sum(), 1e-30)
     return float(freqs[min(int(np.searchsorted(cum, share)), len(freqs) - 1)])
+
+
+def synchrony_figures(motion, audio) -> dict:
+    """Does ``motion`` follow this speech? The shift test (:func:`shift_test`) of its joint speed against the
+    speech's onsets as ``generate`` reports it: ``synchrony`` (r), ``synchrony_shifted_p95`` (the 95th percentile
+    of the circularly shifted speech) and ``synchrony_p``, rounded to 4 places; None each for a clip too short to
+    shift by MIN_SHIFT_S each way. ``audio``: 16 kHz samples or their frame features (as :func:`onset_envelope`)."""
+    speed, onset = speed_envelope(motion), onset_envelope(audio, n_frames=len(motion))
+    try:
+        t = shift_test(speed, onset)
+    except ValueError:
+        return {"synchrony": None, "synchrony_shifted_p95": None, "synchrony_p": None}
+    return {"synchrony": round(t.r, 4), "synchrony_shifted_p95": round(t.percentile95, 4), "synchrony_p": round(t.p, 4)}

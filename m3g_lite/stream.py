@@ -61,7 +61,7 @@ from .predictor import M3G
 from .smoothing import DECODE_SIGMA, radius, smooth_time
 from .tokenizer import token_size
 
-__all__ = ["StreamConfig", "StreamFeatures", "Streamer", "stream_motion", "CHUNK_S"]
+__all__ = ["StreamConfig", "StreamFeatures", "Streamer", "stream_motion", "stream_figures", "CHUNK_S"]
 
 CHUNK_S = 0.1  # seconds of audio per push in generate --stream, the bench and the notebook (the issue's 100 ms)
 _FEATURE_REACH = 512  # samples a frame's analysis windows read past its end (n_fft / 2 of frame_features)
@@ -343,3 +343,16 @@ def stream_motion(model: M3G, samples: np.ndarray, chunk_s: float = CHUNK_S, **k
         st.push(x[a:a + n])
     st.finish()
     return st.motion(), st
+
+
+def stream_figures(motion: Motion, st: Streamer) -> dict:
+    """What ``generate --stream`` reports of a finished stream: frames and seconds, the latency (the lookahead's
+    and the measured one, which adds each chunk's wait, once 16 frames are in), the compute per chunk (median,
+    95th percentile, max, in ms; real time needs less than a chunk's length)."""
+    from .motion import FPS
+
+    ms = np.asarray(st.compute_ms)
+    return {"frames": len(motion), "seconds_of_speech": round(len(motion) / FPS, 2), "latency_s": round(st.latency_s, 3),
+            "measured_latency_s": round(float(st.measured_latency_s()[16:].max()), 3) if len(motion) > 16 else None,
+            "chunks": len(ms), "chunk_compute_ms_median": round(float(np.median(ms)), 1),
+            "chunk_compute_ms_p95": round(float(np.percentile(ms, 95)), 1), "chunk_compute_ms_max": round(float(ms.max()), 1)}

@@ -133,3 +133,19 @@ def test_bc_excess_needs_a_clip_long_enough_for_a_shift(clip):
     samples = load_audio(wav).samples[: 16000 * 3]
     with pytest.raises(ValueError, match="bc_excess.*3.0 s clip"):
         P.bc_excess(motion.slice(0, 90), samples)
+
+
+def test_synchrony_figures_are_the_shift_test_rounded_or_none_when_too_short():
+    from m3g_lite.motion import Motion
+    from m3g_lite.pairing import onset_envelope, shift_test, speed_envelope, synchrony_figures
+
+    rng = np.random.default_rng(0)
+    short = Motion.rest(30)
+    assert synchrony_figures(short, rng.normal(size=16000).astype(np.float32)) == {
+        "synchrony": None, "synchrony_shifted_p95": None, "synchrony_p": None}  # 1 s: no 2-s shift either way
+    m = Motion.rest(300)
+    m.poses[:, 16:22] = rng.normal(scale=0.3, size=(300, 6, 3))  # arms that move
+    audio = rng.normal(size=160000).astype(np.float32)
+    t = shift_test(speed_envelope(m), onset_envelope(audio, n_frames=300))
+    assert synchrony_figures(m, audio) == {"synchrony": round(t.r, 4), "synchrony_shifted_p95": round(t.percentile95, 4),
+                                           "synchrony_p": round(t.p, 4)}

@@ -12,21 +12,8 @@ from . import options
 from . import values as V
 
 
-def _synchrony(motion, audio_features) -> dict:
-    """Does the generated motion follow this speech? The shift test of :mod:`m3g_lite.pairing` (None for a
-    clip too short to shift by 2 s each way)."""
-    from .. import pairing as P
-
-    speed, onset = P.speed_envelope(motion), P.onset_envelope(audio_features, n_frames=len(motion))
-    try:
-        t = P.shift_test(speed, onset)
-    except ValueError:
-        return {"synchrony": None, "synchrony_shifted_p95": None, "synchrony_p": None}
-    return {"synchrony": round(t.r, 4), "synchrony_shifted_p95": round(t.percentile95, 4), "synchrony_p": round(t.p, 4)}
-
-
 def _print_synchrony(sync: dict) -> None:
-    """The line of :func:`_synchrony`'s figures (nothing for a clip too short to test)."""
+    """The line of :func:`m3g_lite.pairing.synchrony_figures` (nothing for a clip too short to test)."""
     if sync["synchrony"] is not None:
         print(f"joint speed vs the speech's onsets: r = {sync['synchrony']:.3f} (circularly shifted speech: "
               f"95th percentile {sync['synchrony_shifted_p95']:.3f}, p = {sync['synchrony_p']:.3f}; "
@@ -35,14 +22,12 @@ def _print_synchrony(sync: dict) -> None:
 
 def _stream(args) -> int:
     """``generate --stream``: the wav pushed in chunks as if it arrived live (m3g_lite.stream)."""
-    import numpy as np
-
     from ..audio import load_audio
     from ..errors import DataError
     from ..generate import drift, silence_note
-    from ..motion import FPS
+    from ..pairing import synchrony_figures
     from ..stage2 import m3g_from_checkpoint
-    from ..stream import StreamConfig, stream_motion
+    from ..stream import StreamConfig, stream_figures, stream_motion
 
     if args.transcript is not None or args.textgrid is not None:
         raise DataError(args.wav, "--stream", "audio only (live speech comes without its words)",
@@ -56,22 +41,17 @@ def _stream(args) -> int:
     notes = silence_note(samples)  # after the stream: too short a recording is its error, not a note
     motion.save(args.output, compressed=False)
     _extras(args, motion, samples)
-    ms = np.asarray(st.compute_ms)
-    d = drift(motion)
-    figures = {"output": str(args.output), "frames": len(motion), "seconds_of_speech": round(len(motion) / FPS, 2),
-               "mode": "stream (audio only)", "lookahead_frames": args.lookahead, "chunk_ms": args.chunk_ms,
-               "latency_s": round(st.latency_s, 3), "measured_latency_s": round(float(st.measured_latency_s()[16:].max()), 3)
-               if len(motion) > 16 else None, "chunks": len(ms), "chunk_compute_ms_median": round(float(np.median(ms)), 1),
-               "chunk_compute_ms_p95": round(float(np.percentile(ms, 95)), 1), "chunk_compute_ms_max": round(float(ms.max()), 1),
-               "total_seconds": round(time.perf_counter() - t0, 2), "drift_end_m": round(d["end_m"], 3),
-               "notes": notes, **_synchrony(motion, samples)}  # afterwards, over the whole recording (offline features)
+    figures = {"output": str(args.output), "mode": "stream (audio only)", "lookahead_frames": args.lookahead,
+               "chunk_ms": args.chunk_ms, **stream_figures(motion, st), "total_seconds": round(time.perf_counter() - t0, 2),
+               "drift_end_m": round(drift(motion)["end_m"], 3), "notes": notes,
+               **synchrony_figures(motion, samples)}  # afterwards, over the whole recording (offline features)
     if args.json:
         print(strict_json(figures))
         return 0
     for n in notes:
         print(f"note: {n}")
     print(f"wrote {args.output}: {len(motion)} frames ({figures['seconds_of_speech']} s) streamed in "
-          f"{len(ms)} chunks of {args.chunk_ms:g} ms, audio only")
+          f"{figures['chunks']} chunks of {args.chunk_ms:g} ms, audio only")
     print(f"latency: {st.latency_s:.3f} s of future audio per frame (lookahead {args.lookahead} frames + the features' "
           f"32 ms); with the chunks' own wait, at most {figures['measured_latency_s']} s measured")
     print(f"compute per chunk: median {figures['chunk_compute_ms_median']} ms, p95 {figures['chunk_compute_ms_p95']} ms, "
@@ -134,6 +114,7 @@ def _offline_or_stream(args) -> int:
         return _stream(args)
 
     from ..generate import drift, generate_file
+    from ..pairing import synchrony_figures
     from ..motion import FPS
 
     t0 = time.perf_counter()
@@ -142,7 +123,7 @@ def _offline_or_stream(args) -> int:
                                 decode_sigma=args.decode_sigma)
     _extras(args, gen.motion, inputs.samples)
     d = drift(gen.motion)
-    sync = _synchrony(gen.motion, inputs.audio)
+    sync = synchrony_figures(gen.motion, inputs.audio)
     figures = {"output": str(args.output), "video": args.video,
                "bvh": None if args.bvh is None else str(args.bvh), "frames": len(gen.motion),
                "seconds_of_speech": round(len(gen.motion) / FPS, 2), "mode": inputs.mode, "notes": inputs.notes,
