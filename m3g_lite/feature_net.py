@@ -149,7 +149,7 @@ def held_out_l1(net: MotionAutoencoder, motions: list[Motion]) -> float:
 
 @functools.cache
 def _load(path: str) -> MotionAutoencoder:
-    from .train import load_checkpoint
+    from .checkpoint import load_checkpoint
 
     net = MotionAutoencoder()
     load_checkpoint(path, net)

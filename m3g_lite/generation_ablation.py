@@ -157,7 +157,8 @@ def _trained(name: str, seed: int, data, tokenizer: Path, steps: int, batch_size
     is kept there, else trained (and kept there, written whole at the end, when ``save_dir`` is given)."""
     from .stage1 import tokenizers_from_checkpoint
     from .stage2 import ablation_config, m3g_from_checkpoint, train_predictor
-    from .train import TrainConfig, load_checkpoint
+    from .checkpoint import load_checkpoint
+    from .train import TrainConfig
 
     ck = Path(save_dir) / f"{name}_seed{seed}.pt" if save_dir is not None else None
     done = ck.with_suffix(".json") if ck is not None else None  # written after the checkpoint: the run finished

@@ -54,7 +54,8 @@ from .stage1 import tokenizers_from_checkpoint
 from .stage2 import (_build, checked_clip, ablation_config, majority_accuracy, predictor_data, token_accuracy,
                      TokenCache)
 from .tokenizer import token_sizes
-from .train import TrainConfig, load_checkpoint, save_checkpoint, train, validation_loss
+from .checkpoint import load_checkpoint, save_checkpoint
+from .train import TrainConfig, train, validation_loss
 
 __all__ = ["CurveConfig", "ValidationSplit", "validation_split", "references", "evaluate_point", "run_curve",
            "load_curves", "best_step", "plot_curves"]

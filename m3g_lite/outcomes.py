@@ -239,7 +239,7 @@ def beats_the_floor(tok, quiet: bool = False):
     from .metrics import jrmse
     from .stage1 import tokenizer_data
     from .tokenizer import PartTokenizers
-    from .train import load_checkpoint
+    from .checkpoint import load_checkpoint
 
     name = "beats_the_floor"
     if not isinstance(tok, PartTokenizers) or "upper" not in tok.parts:

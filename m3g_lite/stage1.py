@@ -33,7 +33,8 @@ from .data import HOLDOUT, Beat2Folder, Clip, Split, Windows, split_folder
 from .errors import DataError
 from .motion import Motion
 from .tokenizer import LEGACY_FIELDS, PART_NAMES, PartTokenizers, TokenizerConfig, part_config, vqvae_part_config
-from .train import TrainConfig, TrainResult, fit_checkpoint, load_checkpoint, load_or_train, train
+from .checkpoint import fit_checkpoint, load_checkpoint
+from .train import TrainConfig, TrainResult, load_or_train, train
 
 __all__ = ["TOKENIZER_STEPS", "VARIANTS", "SHIPPED_VARIANT", "variant_config", "TokenizerData", "tokenizer_data",
            "train_tokenizers", "load_or_train_tokenizers", "tokenizers_from_checkpoint", "tokenizers_from_config"]

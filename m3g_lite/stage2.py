@@ -31,8 +31,8 @@ from .predictor import M3G, PredictorConfig
 from .stage1 import tokenizers_from_checkpoint, tokenizers_from_config
 from .text import WordVectors
 from .tokenizer import PartTokenizers, token_size, token_sizes
-from .train import (Checkpoint, TrainConfig, TrainResult, collate, fit_checkpoint, load_checkpoint,
-                    rewrite_weights, train)
+from .checkpoint import Checkpoint, fit_checkpoint, load_checkpoint, rewrite_weights
+from .train import TrainConfig, TrainResult, collate, train
 
 __all__ = ["PREDICTOR_STEPS", "ABLATIONS", "DEVIATIONS", "ablation_config", "PredictorData", "predictor_data", "TokenCache", "train_predictor",
            "load_or_train_m3g", "m3g_from_checkpoint", "token_accuracy", "majority_accuracy", "scored_tokens", "SPEECH", "checked_clip"]

@@ -20,7 +20,7 @@ from m3g_lite.evaluate import generate_for  # noqa: E402
 from m3g_lite.face_readout import fit_face_readout  # noqa: E402
 from m3g_lite.metrics import face_mse  # noqa: E402
 from m3g_lite.stage2 import m3g_from_checkpoint, predictor_data  # noqa: E402
-from m3g_lite.train import rewrite_weights  # noqa: E402
+from m3g_lite.checkpoint import rewrite_weights  # noqa: E402
 
 
 def main() -> int:

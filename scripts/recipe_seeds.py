@@ -44,7 +44,8 @@ from m3g_lite.fileio import append_jsonl, read_jsonl  # noqa: E402
 from m3g_lite.robustness import held_out_clips, run_health  # noqa: E402
 from m3g_lite.stage1 import tokenizer_data, train_tokenizers, variant_config  # noqa: E402
 from m3g_lite.tokenizer import PartTokenizers  # noqa: E402
-from m3g_lite.train import TrainConfig, collate, load_checkpoint, save_checkpoint  # noqa: E402
+from m3g_lite.checkpoint import load_checkpoint, save_checkpoint
+from m3g_lite.train import TrainConfig, collate  # noqa: E402
 
 OUT = ROOT / "results" / "recipe_seeds.jsonl"
 KEEP = ROOT / ".cache" / "recipe_seeds"

@@ -49,7 +49,8 @@ from m3g_lite.stage1 import (TOKENIZER_STEPS, tokenizer_data, tokenizers_from_ch
 from m3g_lite.tokenizer import PartTokenizers  # noqa: E402
 from m3g_lite.stage2 import (PREDICTOR_STEPS, ablation_config, m3g_from_checkpoint, predictor_data,  # noqa: E402
                              train_predictor)
-from m3g_lite.train import TrainConfig, load_checkpoint, train  # noqa: E402
+from m3g_lite.checkpoint import load_checkpoint
+from m3g_lite.train import TrainConfig, train  # noqa: E402
 
 OUT = ROOT / "results" / "reship_diagnosis.jsonl"
 KEEP = ROOT / ".cache" / "reship_diagnosis"

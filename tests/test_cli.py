@@ -75,7 +75,7 @@ def test_train_feature_net_trains_ships_and_reports_its_held_out_error(tmp_path,
 
     from m3g_lite.feature_net import MotionAutoencoder, held_out_l1
     from m3g_lite.stage1 import tokenizer_data
-    from m3g_lite.train import load_checkpoint
+    from m3g_lite.checkpoint import load_checkpoint
 
     data = Path(__file__).resolve().parents[1] / "data_samples"
     out = tmp_path / "fnet.pt"

@@ -80,7 +80,7 @@ def test_a_state_dict_from_before_the_gains_loads_with_the_identity(tiny_m3g):
 
 
 def test_rewrite_weights_keeps_everything_but_the_weights(tmp_path, tiny_m3g):
-    from m3g_lite.train import load_checkpoint, rewrite_weights, save_checkpoint
+    from m3g_lite.checkpoint import load_checkpoint, rewrite_weights, save_checkpoint
 
     model = tiny_m3g()
     path = save_checkpoint(tmp_path / "m.pt", model, None, 7, [{"step": 7, "loss": 1.5}], {"note": "kept"})

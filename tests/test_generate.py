@@ -228,7 +228,7 @@ def test_generate_command_bad_input(tmp_path, capsys):
 @needs_ckpt
 def test_checkpoint_of_another_configuration_is_a_clear_error(tmp_path):
     from m3g_lite.stage2 import m3g_from_checkpoint
-    from m3g_lite.train import load_checkpoint
+    from m3g_lite.checkpoint import load_checkpoint
 
     good = m3g_from_checkpoint(DEFAULT_CHECKPOINT)
     other = M3G(good.tokenizers, dataclasses.replace(good.config.predictor, width=32))

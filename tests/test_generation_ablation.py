@@ -125,7 +125,8 @@ def test_kept_models_are_scored_again_without_training_and_one_file_holds_one_te
     set (the held-out corpus here), and a results file of another set is refused, naming the file."""
     import m3g_lite.stage2 as stage2
     from m3g_lite.heldout import HeldOut
-    from m3g_lite.train import TrainResult, save_checkpoint
+    from m3g_lite.checkpoint import save_checkpoint
+    from m3g_lite.train import TrainResult
 
     calls = []
 

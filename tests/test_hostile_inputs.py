@@ -114,7 +114,7 @@ ROWS = [
     ("generate {onewav} -o {tmp}/g.npz --stream", 2, "one.wav: field 'audio': expected at least 8 frames"),
     # a file that holds Python objects: the project's own message, whole, never "weights_only=False"
     ("generate {wav} -o {tmp}/g.npz --checkpoint {evil}", 2, "evil.pt: field 'file': expected a torch checkpoint "
-     "of tensors and plain values (m3g_lite.train.save_checkpoint), got a file that holds Python objects; refused"),
+     "of tensors and plain values (m3g_lite.checkpoint.save_checkpoint), got a file that holds Python objects; refused"),
     ("train-predictor --data {data} --tokenizer {evil} -o {tmp}/m.pt", 2, "holds Python objects; refused"),
     ("evaluate --data {data} --checkpoint {evil}", 2, "holds Python objects; refused"),
     ("evaluate --data {data} --baseline {evil}", 2, "holds Python objects; refused"),

@@ -12,7 +12,8 @@ from m3g_lite.motion import FEATURE_DIM, Motion, PART_DIMS
 from m3g_lite.rotations import axis_angle_to_rot6d
 from m3g_lite.tokenizer import (MGVQVAE, PART_NAMES, VQVAE, PartTokenizers, TokenizerConfig, geodesic_loss,
                                 part_config, vqvae_part_config)
-from m3g_lite.train import TrainConfig, load_checkpoint, save_checkpoint, train
+from m3g_lite.checkpoint import load_checkpoint, save_checkpoint
+from m3g_lite.train import TrainConfig, train
 
 # A tiny tokenizer: every test runs in well under a second on 2 CPU cores.
 TINY = dict(hidden=16, latent_dim=8, codebook_size=32, n_res=1)
@@ -453,7 +454,7 @@ def test_loss_logs_usage_and_perplexity_per_series():
 
 def test_checkpoints_from_before_the_new_fields_still_load(tmp_path):
     from m3g_lite.ablation import tokenizers_from_checkpoint
-    from m3g_lite.train import _unpack
+    from m3g_lite.checkpoint import _unpack
 
     tok = PartTokenizers(lambda p: part_config(p, scaled_init="pytorch", **TINY), parts=("upper", "lower"))
     path = tmp_path / "old.pt"

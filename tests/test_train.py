@@ -9,8 +9,8 @@ from torch import nn
 
 from m3g_lite import DataError
 from m3g_lite.quantize import QuantizerConfig, VectorQuantizer
-from m3g_lite.train import (LossOutput, TrainConfig, collate, epoch_batches, load_checkpoint, load_or_train,
-                            save_checkpoint, show_progress, train)
+from m3g_lite.checkpoint import load_checkpoint, save_checkpoint
+from m3g_lite.train import LossOutput, TrainConfig, collate, epoch_batches, load_or_train, show_progress, train
 
 
 @dataclasses.dataclass(frozen=True)

@@ -21,7 +21,7 @@ def _ran(res) -> str:
 def _ship(path, model, cfg) -> None:
     """Rewrite a finished checkpoint with weights, statistics and configs only (no optimizer state): about a
     third of the size, and it cannot be resumed."""
-    from ..train import load_checkpoint, save_checkpoint
+    from ..checkpoint import load_checkpoint, save_checkpoint
 
     ck = load_checkpoint(path)
     save_checkpoint(path, model, None, ck.step, ck.history, train_config=cfg)

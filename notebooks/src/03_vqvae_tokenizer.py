@@ -166,7 +166,7 @@ from m3g_lite.ablation import load_or_train_tokenizers
 
 vq_tok = load_or_train_tokenizers(CHECKPOINTS / "tokenizer_vqvae.pt", data, variant="vqvae")
 print("parts:", vq_tok.parts)
-from m3g_lite.train import load_checkpoint
+from m3g_lite.checkpoint import load_checkpoint
 
 last = load_checkpoint(CHECKPOINTS / "tokenizer_vqvae.pt").history[-1]
 print("codebook use in the last training batches:",

@@ -594,7 +594,7 @@ for recipe, p in ((r, p) for r in ("shipped", "tcn-decoder") for p in ("upper", 
 
 # %%
 from m3g_lite.robustness import ALIVE, format_health, healthy_seeds, summarize_health
-from m3g_lite.train import load_checkpoint
+from m3g_lite.checkpoint import load_checkpoint
 
 health = [json.loads(line) for line in (RESULTS / "tokenizer_sweep_health.jsonl").read_text().splitlines() if line.strip()]
 print(format_health(summarize_health(health, "test")))  # every multi-granular variant the sweep has run
