@@ -248,14 +248,22 @@ def _run_min(run_time: str) -> int:
     return max(1, round(v if m.group(2) == "min" else v / 60))
 
 
-def exercise_times(path=EXERCISE_TIMES, label: str = "idle") -> dict:
-    """(notebook stem, exercise number) -> the last row measured with ``label`` (``solution_s``, the run time
-    of the exercise's cells with the solution; ``wrong_attempt_s``, one wrong attempt run first, and what it
-    was). {} where the file is missing: the budgets then count no wrong attempt."""
+def exercise_times(path=EXERCISE_TIMES, label: str | None = None) -> dict:
+    """(notebook stem, exercise number) -> its measured row (``solution_s``, the run time of the exercise's
+    cells with the solution; ``wrong_attempt_s``, one wrong attempt run first, and what it was): of the
+    machine states measured (an idle machine, a busy one: the row's ``label``), the slowest, so a budget holds
+    on a student's laptop that is doing something else; ``label``: that state's rows only. {} where the file is
+    missing: the budgets then count no wrong attempt."""
     from .fileio import read_jsonl
 
-    return {(r["notebook"], r["exercise"]): r for r in read_jsonl(path) if r.get("label") == label} \
-        if Path(path).is_file() else {}
+    out: dict = {}
+    for r in read_jsonl(path) if Path(path).is_file() else []:
+        if label is not None and r.get("label") != label:
+            continue
+        key, cost = (r["notebook"], r["exercise"]), r["solution_s"] + r["wrong_attempt_s"]
+        if key not in out or cost >= out[key]["solution_s"] + out[key]["wrong_attempt_s"]:
+            out[key] = r
+    return out
 
 
 def _wrong_min(times: dict, stem: str, e) -> float:
@@ -385,7 +393,8 @@ def _sessions_markdown(notebooks_dir) -> list[str]:
            f"reading at {WORDS_PER_MIN} words a minute, the cells run live (their run time measured when the "
            f"stored notebook was executed, on a 2-core CPU), {MIN_PER_EXERCISE} minutes per build exercise plus "
            "the measured run of one wrong attempt before the solution (`scripts/exercise_times.py`, "
-           f"`results/exercise_times.jsonl`), and {PREDICT_MIN} per predict question; {OPENING_MIN} minutes of "
+           "`results/exercise_times.jsonl`: the slowest of the machine states measured, a 2-core machine idle or "
+           f"with another process on each core), and {PREDICT_MIN} per predict question; {OPENING_MIN} minutes of "
            "each session open and close it. A "
            f"cell that ran longer than {LIVE_MAX_S} s is shown from its stored output (run it before class). "
            "Investigate exercises are homework. The cut list is what to leave out when time runs short: the "

@@ -49,7 +49,7 @@ def test_a_part_counts_reading_live_cells_stored_cells_and_its_exercises():
     assert timed.class_min == round(part.reading_min + 36 / 60 + G.MIN_PER_EXERCISE + 48 / 60, 1)
 
 
-def test_exercise_times_reads_the_last_row_of_a_label(tmp_path):
+def test_exercise_times_keeps_the_slowest_machine_state(tmp_path):
     from m3g_lite.fileio import append_jsonl
 
     path = tmp_path / "t.jsonl"
@@ -57,6 +57,19 @@ def test_exercise_times_reads_the_last_row_of_a_label(tmp_path):
     base = {"notebook": "09_lesson", "exercise": 1, "solution_s": 1.0, "wrong_attempt": "w"}
     append_jsonl(path, [{**base, "label": "idle", "wrong_attempt_s": 2.0}, {**base, "label": "busy", "wrong_attempt_s": 5.0},
                         {**base, "label": "idle", "wrong_attempt_s": 3.0}])
-    assert G.exercise_times(path)[("09_lesson", 1)]["wrong_attempt_s"] == 3.0
-    assert G.exercise_times(path, label="busy")[("09_lesson", 1)]["wrong_attempt_s"] == 5.0
+    assert G.exercise_times(path)[("09_lesson", 1)]["label"] == "busy"  # the budget holds on a busy laptop too
+    assert G.exercise_times(path, label="idle")[("09_lesson", 1)]["wrong_attempt_s"] == 3.0
 
+
+
+def test_every_exercise_of_notebooks_01_07_is_measured():
+    """results/exercise_times.jsonl holds a row for each exercise the notebooks pose now, and each build
+    exercise's wrong attempt printed its slip's own hint (scripts/exercise_times.py checks it as it measures)."""
+    times = G.exercise_times()
+    posed = [(p.stem, e) for p in sorted(NOTEBOOKS.glob("0[1-7]*.ipynb")) for e in G.exercises(json.loads(p.read_text()))[1]]
+    assert posed and {(stem, e.number) for stem, e in posed} <= set(times)
+    for stem, e in posed:
+        r = times[(stem, e.number)]
+        assert r["solution_s"] >= 0 and r["wrong_attempt_s"] >= 0
+        if r["wrong_attempt"].startswith("slip"):
+            assert r["slip_hint_printed"] is True, (stem, e.number)
