@@ -80,6 +80,7 @@ def load_clip(npz_path, wav_path=None, textgrid_path=None, clip_id: str | None =
     """
     from . import audio as audio_mod
     from . import text as text_mod
+    from . import textgrid as textgrid_mod
 
     npz_path = Path(npz_path)
     motion = Motion.load(npz_path)
@@ -89,12 +90,12 @@ def load_clip(npz_path, wav_path=None, textgrid_path=None, clip_id: str | None =
     except DataError:
         speaker = None
     feats, words, intervals = None, None, None
-    tiers = text_mod.read_textgrid(textgrid_path) if textgrid_path is not None else None
+    tiers = textgrid_mod.read_textgrid(textgrid_path) if textgrid_path is not None else None
     T = len(motion)
     if wav_path is not None:
         samples, sr = audio_mod.load_audio(wav_path)
         if tiers is not None:
-            text_mod.check_duration(tiers, len(samples) / sr, textgrid_path)
+            textgrid_mod.check_duration(tiers, len(samples) / sr, textgrid_path)
         feats = audio_mod.frame_features(samples, sr=sr, fps=FPS, bands=True)
         Ta = len(feats)
         if abs(Ta - T) > 1:
@@ -107,7 +108,7 @@ def load_clip(npz_path, wav_path=None, textgrid_path=None, clip_id: str | None =
         motion = motion.slice(0, T) if T < len(motion) else motion
         feats = feats[:T]
     if tiers is not None:
-        intervals = text_mod.word_tier(tiers, textgrid_path)
+        intervals = textgrid_mod.word_tier(tiers, textgrid_path)
         words = text_mod.words_per_frame(intervals, T, fps=FPS)
     return Clip(clip_id, motion, feats, words, intervals, speaker, Path(wav_path) if wav_path else None)
 

@@ -115,7 +115,8 @@ def _shipped_vocab():
 def speech_inputs(wav, transcript: str | None = None, textgrid=None, vocab=None, min_frames: int = 8) -> SpeechInputs:
     """Features of a speech file (any rate: resampled to 16 kHz) and its words, per motion frame."""
     from .audio import frame_features, load_audio
-    from .text import check_duration, read_textgrid, word_indices_per_frame, word_tier
+    from .textgrid import check_duration, read_textgrid, word_tier
+    from .text import word_indices_per_frame
 
     vocab = vocab or _shipped_vocab()
     path = Path(wav) if isinstance(wav, (str, Path)) else None

@@ -94,7 +94,7 @@ def test_corpus_loads_through_data_without_warnings():
 def test_audio_textgrid_and_motion_durations_agree_within_one_frame():
     import soundfile as sf
 
-    from m3g_lite.text import read_textgrid
+    from m3g_lite.textgrid import read_textgrid
 
     for folder in (CORPUS, SLICE):
         for i in _ids(folder):

@@ -10,7 +10,7 @@ from m3g_lite.audio import write_wav
 from m3g_lite.cli import main
 from m3g_lite.data import Beat2Folder, FeatureStats, Windows, speaker_of, summarize
 from m3g_lite.motion import Motion
-from m3g_lite.text import write_textgrid
+from m3g_lite.textgrid import write_textgrid
 
 SR = 16000
 

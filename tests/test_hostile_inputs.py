@@ -215,7 +215,7 @@ def test_textgrid_without_a_words_tier_is_named_not_guessed(tmp_path, capsys):
     """Several tiers and none called "words": an error naming them (the first tier could be phones)."""
     import soundfile as sf
 
-    from m3g_lite.text import write_textgrid
+    from m3g_lite.textgrid import write_textgrid
 
     end = sf.info(str(WAV)).duration  # the TextGrid must cover the audio, or that error comes first
     tg = write_textgrid(tmp_path / "x.TextGrid", {"phones": [(0.0, 0.5, "HH")], "notes": [(0.0, 0.5, "x")]}, xmax=end)
@@ -371,7 +371,7 @@ def test_a_checkpoint_of_another_config_names_the_fields_that_differ(tmp_path, c
 def test_a_textgrid_is_as_long_as_its_header_says(tmp_path):
     """Praat's xmax, not the last interval's end: a grid whose words stop at 1 s in 3 s of audio fits 3 s."""
     from m3g_lite.errors import DataError
-    from m3g_lite.text import check_duration, read_textgrid
+    from m3g_lite.textgrid import check_duration, read_textgrid
 
     tg = tmp_path / "x.TextGrid"
     tg.write_text('File type = "ooTextFile"\nObject class = "TextGrid"\n\nxmin = 0\nxmax = 3\ntiers? <exists>\n'

@@ -19,7 +19,7 @@ PACKAGE = ROOT / "m3g_lite"
 
 LAYERS: dict[str, list[str]] = {
     "plumbing": ["errors", "bounds", "paths", "fileio", "_env", "runtime"],
-    "data": ["rotations", "skeleton", "motion", "bvh", "audio", "text", "align", "data"],
+    "data": ["rotations", "skeleton", "motion", "bvh", "audio", "textgrid", "text", "align", "data"],
     "corpus": ["corpus"],  # the package and its modules, in any order among themselves
     "model": ["losses", "quantize", "tcn", "smoothing", "tokenizer", "fusion", "attention", "predictor"],
     "running": ["checkpoint", "train", "face_readout", "stage1", "stage2", "generate", "stream"],

@@ -1,4 +1,4 @@
-"""Tests of m3g_lite.text: TextGrids, words per frame, word vectors, vocab.pkl."""
+"""Tests of m3g_lite.textgrid and m3g_lite.text: TextGrids, words per frame, word vectors, vocab.pkl."""
 from __future__ import annotations
 
 import os
@@ -9,7 +9,7 @@ import types
 import numpy as np
 import pytest
 
-from m3g_lite import text
+from m3g_lite import text, textgrid
 from m3g_lite.errors import DataError
 from m3g_lite.text import WordVectors
 
@@ -62,8 +62,8 @@ def assert_tiers_close(a, b):
 
 
 def test_round_trip(tmp_path):
-    path = text.write_textgrid(tmp_path / "a.TextGrid", TIERS)
-    assert_tiers_close(text.read_textgrid(path), TIERS)
+    path = textgrid.write_textgrid(tmp_path / "a.TextGrid", TIERS)
+    assert_tiers_close(textgrid.read_textgrid(path), TIERS)
     body = path.read_text()
     assert body.startswith('File type = "ooTextFile"') and "intervals [1]:" in body  # long format
     assert '"say ""hi"""' in body                                                  # Praat's quote escape
@@ -72,10 +72,10 @@ def test_round_trip(tmp_path):
 def test_short_format_and_points(tmp_path):
     path = tmp_path / "short.TextGrid"
     path.write_text(SHORT)
-    tiers = text.read_textgrid(path)
+    tiers = textgrid.read_textgrid(path)
     assert tiers["words"] == [(0.0, 0.4, ""), (0.4, 1.0, "yes"), (1.0, 1.5, "")]
     assert tiers["beats"] == [(0.25, 0.25, "b1"), (0.75, 0.75, "b2")]
-    again = text.read_textgrid(text.write_textgrid(tmp_path / "long.TextGrid", tiers))
+    again = textgrid.read_textgrid(textgrid.write_textgrid(tmp_path / "long.TextGrid", tiers))
     assert_tiers_close(again, tiers)  # the point tier stays a point tier
 
 
@@ -86,17 +86,17 @@ def test_legacy_short_header(tmp_path):
     assert lines[0] == 'File type = "ooTextFile"'
     path.write_text("\n".join(['File type = "ooTextFile short"', *lines[1:]]) + "\n")
     (tmp_path / "short.TextGrid").write_text(SHORT)
-    assert text.read_textgrid(path) == text.read_textgrid(tmp_path / "short.TextGrid")
+    assert textgrid.read_textgrid(path) == textgrid.read_textgrid(tmp_path / "short.TextGrid")
 
 
 def test_utf16_file(tmp_path):
     path = tmp_path / "u16.TextGrid"
     path.write_bytes(SHORT.replace('"yes"', '"café"').encode("utf-16"))  # Praat's non-ASCII encoding
-    assert text.read_textgrid(path)["words"][1][2] == "café"
+    assert textgrid.read_textgrid(path)["words"][1][2] == "café"
 
 
 def test_writer_fills_gaps(tmp_path):
-    tiers = text.read_textgrid(text.write_textgrid(tmp_path / "g.TextGrid", {"words": [(0.5, 1.0, "hi")]},
+    tiers = textgrid.read_textgrid(textgrid.write_textgrid(tmp_path / "g.TextGrid", {"words": [(0.5, 1.0, "hi")]},
                                                    xmax=2.0))
     assert tiers["words"] == [(0.0, 0.5, ""), (0.5, 1.0, "hi"), (1.0, 2.0, "")]
 
@@ -132,23 +132,23 @@ def test_bad_textgrids_name_file_and_field(tmp_path, case):
     path = tmp_path / f"{case}.TextGrid"
     path.write_text(content)
     with pytest.raises(DataError) as e:
-        text.read_textgrid(path)
+        textgrid.read_textgrid(path)
     assert str(path) in str(e.value)
     assert e.value.field == field and f"field '{field}'" in str(e.value)
 
 
 def test_missing_textgrid(tmp_path):
     with pytest.raises(DataError, match="field 'file'") as e:
-        text.read_textgrid(tmp_path / "none.TextGrid")
+        textgrid.read_textgrid(tmp_path / "none.TextGrid")
     assert "none.TextGrid" in str(e.value)
 
 
 def test_check_duration():
-    assert text.check_duration(TIERS, 1.5 + 0.02, "x.TextGrid") == pytest.approx(-0.02)
-    text.check_duration(TIERS, 1.5 - 0.03, "x.TextGrid")
+    assert textgrid.check_duration(TIERS, 1.5 + 0.02, "x.TextGrid") == pytest.approx(-0.02)
+    textgrid.check_duration(TIERS, 1.5 - 0.03, "x.TextGrid")
     for audio_s in (1.5 + 0.05, 1.5 - 0.05):
         with pytest.raises(DataError, match="x.TextGrid: field 'xmax'"):
-            text.check_duration(TIERS, audio_s, "x.TextGrid")
+            textgrid.check_duration(TIERS, audio_s, "x.TextGrid")
 
 
 def test_words_per_frame():

@@ -105,7 +105,7 @@ def make_clip(out_dir, style: SpeakerStyle, number: int, seed: int = 0, sentence
 
 def _write_clip(out_dir: Path, cid: str, speech: Speech, motion, events, meta: dict) -> None:
     from ..audio import write_wav
-    from ..text import write_textgrid
+    from ..textgrid import write_textgrid
 
     motion.save(out_dir / "smplxflame_30" / f"{cid}.npz")
     write_wav(out_dir / "wave16k" / f"{cid}.wav", speech.samples, SAMPLE_RATE)
@@ -117,7 +117,7 @@ def speech_from_files(wav_path, textgrid_path, annotation_path) -> tuple[Speech,
     """Rebuild a clip's :class:`Speech` from its files (what :func:`regenerate_motion` animates)."""
     import soundfile as sf
 
-    from ..text import read_textgrid
+    from ..textgrid import read_textgrid
 
     samples, sr = sf.read(str(wav_path), dtype="int16")
     if sr != SAMPLE_RATE:

@@ -219,11 +219,11 @@ predict.reveal("contact", my_prediction, measured=round(100 * float(contacts[:, 
 # The transcript comes from the TextGrid's word tier.
 
 # %%
-from m3g_lite import audio, text
+from m3g_lite import audio, textgrid
 
 samples, sr = audio.load_audio(paths.wav)
 feats = audio.frame_features(samples, sr=sr)
-tiers = text.read_textgrid(paths.textgrid)
+tiers = textgrid.read_textgrid(paths.textgrid)
 words = [w for w in tiers["words"] if w[2].strip()]
 print(f"audio {len(samples) / sr:.2f} s at {sr} Hz -> features {feats.shape}; motion {len(motion)} frames")
 print("tiers:", list(tiers), "| first words:", " ".join(w[2] for w in words[:8]))
