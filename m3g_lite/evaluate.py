@@ -74,7 +74,8 @@ from .generate import FACE_READOUT, generate_motion
 from .smoothing import DECODE_SIGMA
 from .motion import Motion
 from .paths import CHECKPOINTS
-from .predictor import M3G, PredictorConfig
+from .bundle import M3G
+from .predictor import PredictorConfig
 from .seedstats import seed_summary
 from .tokenizer import token_lengths
 

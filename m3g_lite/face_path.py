@@ -2,7 +2,7 @@
 
 The corpus drives the mouth from the speech (expression 0 is the amplitude times how open the phone is), so
 the face is the one stream the speech determines. :func:`face_path` follows the speech along the face's path
-through a trained :class:`m3g_lite.predictor.M3G`, on windows of a :class:`m3g_lite.data.Windows`:
+through a trained :class:`m3g_lite.bundle.M3G`, on windows of a :class:`m3g_lite.data.Windows`:
 
 - ``alpha_face``, ``alpha_body``: Eq. 8's mean weight of the audio features in the fused features (1 - alpha
   weighs the words), for the face stream and the body stream;

@@ -52,7 +52,7 @@ from .bounds import SEED, TEMPERATURE
 from .errors import DataError
 from .motion import BODY_PARTS, FPS, Motion
 from .paths import CHECKPOINTS
-from .predictor import M3G
+from .bundle import M3G
 from .smoothing import DECODE_SIGMA
 from .tokenizer import token_lengths, token_size
 

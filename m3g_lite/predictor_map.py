@@ -1,13 +1,13 @@
 """A map of M3G's token predictor, drawn from the model itself.
 
-:func:`trace` runs one forward pass of an :class:`~m3g_lite.predictor.M3G` (and its target computation)
+:func:`trace` runs one forward pass of an :class:`~m3g_lite.bundle.M3G` (and its target computation)
 with a forward hook on every block of :data:`BLOCKS`, and records what each block received and
 returned: the shapes on the map are measured, not typed in, so the map follows the configuration (a
 switched-off block, another G or width). :func:`draw` lays the blocks out in the order the data flows
 (rows: the paper's equations, top to bottom; columns: the face stream, the body stream, the three body
 parts) and colours each by the object that owns it:
 
-* :class:`~m3g_lite.predictor.M3G` is the bundle: it owns the three below, computes the targets and
+* :class:`~m3g_lite.bundle.M3G` is the bundle: it owns the three below, computes the targets and
   the losses, and is what a checkpoint holds;
 * :class:`~m3g_lite.predictor.TokenPredictor` (``M3G.predictor``): Eq. 8-10, shared by every part;
 * ``_PartBranch`` (``TokenPredictor.branches[part]``): Eq. 11-16, one per part;

@@ -19,7 +19,7 @@ test split of ``data_samples``).
 What it is, in the terms of the code (each choice commented where it is made):
 
 - inputs: the audio columns normalised by the training frames' mean and std (as
-  :meth:`m3g_lite.predictor.M3G.fit_stats`), each frame with its ``context``
+  :meth:`m3g_lite.bundle.M3G.fit_stats`), each frame with its ``context``
   neighbours either side (edge frames repeated), plus a constant 1: with the
   defaults 2 x 13 + 1 = 27 numbers a frame. The words and the speaker, which the
   predictor also reads, are left out: the baseline is of the audio alone;

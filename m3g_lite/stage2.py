@@ -27,7 +27,8 @@ import torch
 
 from .data import HOLDOUT, Beat2Folder, Clip, Split, Windows, split_folder
 from .errors import DataError
-from .predictor import M3G, PredictorConfig
+from .bundle import M3G
+from .predictor import PredictorConfig
 from .stage1 import tokenizers_from_checkpoint, tokenizers_from_config
 from .text import WordVectors
 from .tokenizer import PartTokenizers, token_size, token_sizes

@@ -57,7 +57,7 @@ from .bounds import LOOKAHEAD, SEED, TEMPERATURE
 from .errors import DataError
 from .generate import DEFAULT_TEMPERATURE, FACE_READOUT, _check_readout, _expected_face, _plain_convolutions
 from .motion import BODY_PARTS, FPS, Motion
-from .predictor import M3G
+from .bundle import M3G
 from .smoothing import DECODE_SIGMA, radius, smooth_time
 from .tokenizer import token_size
 

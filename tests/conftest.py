@@ -17,7 +17,8 @@ def tiny_m3g():
     """A factory of tiny, untrained M3G bundles (seeded, eval mode): ``tiny_m3g(**PredictorConfig overrides)``."""
     import numpy as np
 
-    from m3g_lite.predictor import M3G, PredictorConfig
+    from m3g_lite.bundle import M3G
+    from m3g_lite.predictor import PredictorConfig
     from m3g_lite.tokenizer import PartTokenizers, part_config
 
     def make(**overrides):

@@ -13,7 +13,7 @@ import torch
 from m3g_lite.errors import DataError
 from m3g_lite.generate import DEFAULT_CHECKPOINT, drift, generate_motion, speech_inputs
 from m3g_lite.motion import Motion
-from m3g_lite.predictor import M3G
+from m3g_lite.bundle import M3G
 from m3g_lite.tokenizer import token_lengths, token_size
 
 torch.set_num_threads(1)

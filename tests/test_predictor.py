@@ -10,8 +10,8 @@ import torch
 from m3g_lite.attention import SAN, TCAT, MultiGranularPositions, sinusoidal, token_times
 from m3g_lite.errors import DataError
 from m3g_lite.fusion import AudioTextFusion
-from m3g_lite.predictor import (M3G, CoarseToFineHeads, MultiGranularTCN, PredictorConfig, TokenPredictor, hint_dim,
-                                mean_views)
+from m3g_lite.bundle import M3G
+from m3g_lite.predictor import (CoarseToFineHeads, MultiGranularTCN, PredictorConfig, TokenPredictor, hint_dim, mean_views)
 from m3g_lite.tokenizer import PartTokenizers, part_config, token_lengths
 from m3g_lite.train import TrainConfig, train
 

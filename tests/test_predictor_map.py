@@ -51,7 +51,8 @@ def test_every_block_of_the_shipped_model_is_traced_with_its_shapes(batch):
 
 def test_the_map_follows_an_ablated_configuration(batch):
     from m3g_lite.ablation import tokenizers_from_checkpoint
-    from m3g_lite.predictor import M3G, PredictorConfig
+    from m3g_lite.bundle import M3G
+    from m3g_lite.predictor import PredictorConfig
 
     tok = tokenizers_from_checkpoint(ROOT / "checkpoints" / "tokenizer_mgvqvae.pt")
     model = M3G(tok, PredictorConfig(speakers=(1, 2, 3, 4), use_full_body=False, separate_body_latents=False,

@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from m3g_lite.motion import FEATURE_DIM
-from m3g_lite.predictor import M3G
+from m3g_lite.bundle import M3G
 from m3g_lite.stage2 import majority_accuracy, scored_tokens, token_accuracy
 from m3g_lite.train import collate
 

@@ -28,7 +28,7 @@
 #   root drift over a minute;
 # - stream it: audio in 100 ms chunks, motion out 0.43 s behind the speech, and measure what that costs.
 #
-# **Modules explained:** `m3g_lite.predictor` (`TokenPredictor`, `M3G`), `m3g_lite.attention`
+# **Modules explained:** `m3g_lite.predictor` (`TokenPredictor`), `m3g_lite.bundle` (`M3G`), `m3g_lite.attention`
 # (`SAN`, `TCAT`), `m3g_lite.fusion`, `m3g_lite.stage2` (data, training, token accuracy),
 # `m3g_lite.generate` (windowed generation, `python -m m3g_lite generate`), `m3g_lite.stream` and
 # `m3g_lite.stream_quality` (streaming, `generate --stream`), `m3g_lite.predictor_map` (the map).
@@ -90,7 +90,8 @@ print({k: (v.shape if hasattr(v, "shape") else v) for k, v in item.items()})
 # width is m3g_lite's choice (the paper gives none).
 
 # %%
-from m3g_lite.predictor import M3G, PredictorConfig, mean_views
+from m3g_lite.bundle import M3G
+from m3g_lite.predictor import PredictorConfig, mean_views
 from m3g_lite.train import collate
 
 torch.manual_seed(0)
