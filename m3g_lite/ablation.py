@@ -21,7 +21,7 @@ from .motion import Motion
 from .stage1 import (TOKENIZER_STEPS, VARIANTS, TokenizerData, load_or_train_tokenizers,  # noqa: F401
                      tokenizer_data, tokenizers_from_checkpoint, tokenizers_from_config, train_tokenizers,
                      variant_config)
-from .tokenizer import PART_NAMES, PartTokenizers
+from .part_tokenizers import PART_NAMES, PartTokenizers
 from .train import TrainConfig
 
 __all__ = ["VARIANTS", "variant_config", "TokenizerData", "tokenizer_data", "train_tokenizers",

@@ -1,6 +1,6 @@
 """The M3G bundle: a frozen set of part tokenizers and the token predictor, the unit that stage 2 trains.
 
-:class:`M3G` holds the :class:`~m3g_lite.tokenizer.PartTokenizers` (frozen, always in eval mode) and the
+:class:`M3G` holds the :class:`~m3g_lite.part_tokenizers.PartTokenizers` (frozen, always in eval mode) and the
 :class:`~m3g_lite.predictor.TokenPredictor` (Eq. 8-17). It turns a batch of training windows into the
 predictor's four inputs (normalised audio, word vectors, the masked body hints of Eq. 9, the speaker),
 computes the targets (tokens Q and codes F^) from the ground-truth motion, and the loss of Eq. 14 and 17.
@@ -25,7 +25,7 @@ from .fileio import to_plain
 from .losses import LossOutput
 from .motion import BODY_PARTS
 from .predictor import SAMPLE_TEMPERATURE, PredictorConfig, PredictorOutput, TokenPredictor, hint_dim, require_body_parts
-from .tokenizer import PartTokenizers
+from .part_tokenizers import PartTokenizers
 
 __all__ = ["M3GConfig", "M3G"]
 

@@ -55,7 +55,8 @@ from .metrics import JRMSE_UNITS, PAPER_SCALE, format_jrmse
 from .motion import FEATURE_DIM, Motion, part_features
 from .quantize import perplexity
 from .skeleton import PARTS
-from .tokenizer import MGVQVAE, PartTokenizers, _evaluating, token_size
+from .part_tokenizers import PartTokenizers, _evaluating
+from .tokenizer import MGVQVAE, token_size
 
 __all__ = ["LEVELS", "COLUMNS", "SeriesStats", "FreezeRow", "FreezeReport", "StepRow", "CumulativeReport",
            "CarryTable", "input_dependence", "part_input_dependence", "series_usage", "freeze_series",

@@ -231,14 +231,14 @@ FLOOR_SHARE = 0.5  # the goal: upper-body JRMSE at most half the training-mean f
 
 
 def beats_the_floor(tok, quiet: bool = False):
-    """``tok``: a :class:`~m3g_lite.tokenizer.PartTokenizers` with the upper body, trained by you (not the
+    """``tok``: a :class:`~m3g_lite.part_tokenizers.PartTokenizers` with the upper body, trained by you (not the
     shipped checkpoint). Passes when its upper-body JRMSE on the held-out clips is at most half that of the
     training-mean floor (the average training pose, held still: notebook 03, section 5)."""
     from .ablation import evaluate_tokenizers
     from .floors import training_mean
     from .metrics import jrmse
     from .stage1 import tokenizer_data
-    from .tokenizer import PartTokenizers
+    from .part_tokenizers import PartTokenizers
     from .checkpoint import load_checkpoint
 
     name = "beats_the_floor"
@@ -299,7 +299,7 @@ DEAD_LATENT = 0.01       # input dependence at or below this: the latent is the 
 def coarse_series_alive(make_config, steps: int = CHECK_STEPS, seed: int = 0, quiet: bool = False):
     """``make_config(part)`` -> a ``TokenizerConfig``: does every series of the upper body (G = 4) stay alive?
 
-    Trains an upper-body :class:`~m3g_lite.tokenizer.PartTokenizers` built from ``make_config("upper")`` for
+    Trains an upper-body :class:`~m3g_lite.part_tokenizers.PartTokenizers` built from ``make_config("upper")`` for
     ``steps`` (at most ``CHECK_STEPS``, the shipped tokenizers' 1500) optimizer steps on the course corpus
     (batch 32, 1 CPU thread, ``seed``: the same config gives the same report on one machine), then measures
     every token series on the held-out clips: its perplexity, the codes it used, the input dependence of its
@@ -317,7 +317,8 @@ def coarse_series_alive(make_config, steps: int = CHECK_STEPS, seed: int = 0, qu
     from .motion import PART_DIMS
     from .robustness import ALIVE
     from .stage1 import tokenizer_data
-    from .tokenizer import PartTokenizers, TokenizerConfig, part_config
+    from .part_tokenizers import PartTokenizers, part_config
+    from .tokenizer import TokenizerConfig
     from .train import TrainConfig, train
 
     if not 1 <= steps <= CHECK_STEPS:

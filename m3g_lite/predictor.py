@@ -16,7 +16,7 @@ From speech to the tokenizers' tokens, every part and granularity at once::
 
 Each line is one module below (or in the two modules named), written so a
 reader can hold the equation next to it. :class:`m3g_lite.bundle.M3G` bundles a frozen
-:class:`~m3g_lite.tokenizer.PartTokenizers` with the predictor: it computes
+:class:`~m3g_lite.part_tokenizers.PartTokenizers` with the predictor: it computes
 the targets (tokens Q and codes F^) from ground-truth motion, the losses, and
 is what one checkpoint holds (:mod:`m3g_lite.generate` needs nothing else).
 
@@ -61,7 +61,8 @@ from .errors import DataError
 from .fusion import AudioTextFusion
 from .motion import BODY_PARTS, PART_DIMS, PART_NAMES
 from .tcn import TCNEncoder
-from .tokenizer import PartTokenizers, token_lengths, token_sizes
+from .part_tokenizers import PartTokenizers
+from .tokenizer import token_lengths, token_sizes
 
 __all__ = ["PredictorConfig", "PredictorOutput", "mean_views", "MultiGranularTCN", "CoarseToFineHeads",
            "TokenPredictor", "BODY_PARTS", "SEED_FRAMES", "hint_dim", "require_body_parts"]

@@ -11,7 +11,7 @@ parts) and colours each by the object that owns it:
   the losses, and is what a checkpoint holds;
 * :class:`~m3g_lite.predictor.TokenPredictor` (``M3G.predictor``): Eq. 8-10, shared by every part;
 * ``_PartBranch`` (``TokenPredictor.branches[part]``): Eq. 11-16, one per part;
-* :class:`~m3g_lite.tokenizer.PartTokenizers` (``M3G.tokenizers``, frozen): the tokens Q and codes F^
+* :class:`~m3g_lite.part_tokenizers.PartTokenizers` (``M3G.tokenizers``, frozen): the tokens Q and codes F^
   that the heads are trained to predict (Eq. 2-4).
 
 Shapes: B batch, T frames, T' = T padded to a multiple of 2^(G-1), G granularities.

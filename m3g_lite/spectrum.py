@@ -34,7 +34,7 @@ import torch
 
 from .granularity import freeze_series
 from .seedstats import log2_slope
-from .tokenizer import PartTokenizers
+from .part_tokenizers import PartTokenizers
 
 __all__ = ["SEGMENT", "SeriesSpectrum", "series_spectrum", "median_frequency", "centroid", "format_series_spectrum",
            "centroid_slope", "SlopeTest", "centroid_slope_test"]

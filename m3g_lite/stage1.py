@@ -32,7 +32,8 @@ import torch
 from .data import HOLDOUT, Beat2Folder, Clip, Split, Windows, split_folder
 from .errors import DataError
 from .motion import Motion
-from .tokenizer import LEGACY_FIELDS, PART_NAMES, PartTokenizers, TokenizerConfig, part_config, vqvae_part_config
+from .part_tokenizers import LEGACY_FIELDS, PART_NAMES, PartTokenizers, part_config, vqvae_part_config
+from .tokenizer import TokenizerConfig
 from .checkpoint import fit_checkpoint, load_checkpoint
 from .train import TrainConfig, TrainResult, load_or_train, train
 

@@ -31,7 +31,8 @@ from .bundle import M3G
 from .predictor import PredictorConfig
 from .stage1 import tokenizers_from_checkpoint, tokenizers_from_config
 from .text import WordVectors
-from .tokenizer import PartTokenizers, token_size, token_sizes
+from .part_tokenizers import PartTokenizers
+from .tokenizer import token_size, token_sizes
 from .checkpoint import Checkpoint, fit_checkpoint, load_checkpoint, rewrite_weights
 from .train import TrainConfig, TrainResult, collate, train
 

@@ -268,7 +268,7 @@ class Streamer:
     def _emit(self, new: dict, ahead: dict) -> Motion:
         """Blended model-side frames {part: (n, C)} -> Motion: low-passed with the last emitted frames before
         them and this step's provisional ones after them, then converted as offline converts a whole clip
-        (:meth:`m3g_lite.tokenizer.PartTokenizers.motion_from_model`), the translation continuing from the
+        (:meth:`m3g_lite.part_tokenizers.PartTokenizers.motion_from_model`), the translation continuing from the
         last emitted frame: that frame goes first, already placed, and is dropped again."""
         r = radius(self.sigma)
         sm = {}

@@ -43,7 +43,7 @@ from torch.utils.flop_counter import FlopCounterMode  # noqa: E402
 from m3g_lite.fileio import append_jsonl, read_jsonl  # noqa: E402
 from m3g_lite.robustness import held_out_clips, run_health  # noqa: E402
 from m3g_lite.stage1 import tokenizer_data, train_tokenizers, variant_config  # noqa: E402
-from m3g_lite.tokenizer import PartTokenizers  # noqa: E402
+from m3g_lite.part_tokenizers import PartTokenizers  # noqa: E402
 from m3g_lite.checkpoint import load_checkpoint, save_checkpoint
 from m3g_lite.train import TrainConfig, collate  # noqa: E402
 

@@ -46,7 +46,7 @@ from m3g_lite.heldout import heldout_set  # noqa: E402
 from m3g_lite.robustness import held_out_clips, run_health  # noqa: E402
 from m3g_lite.stage1 import (TOKENIZER_STEPS, tokenizer_data, tokenizers_from_checkpoint,  # noqa: E402
                              train_tokenizers, variant_config)
-from m3g_lite.tokenizer import PartTokenizers  # noqa: E402
+from m3g_lite.part_tokenizers import PartTokenizers  # noqa: E402
 from m3g_lite.stage2 import (PREDICTOR_STEPS, ablation_config, m3g_from_checkpoint, predictor_data,  # noqa: E402
                              train_predictor)
 from m3g_lite.checkpoint import load_checkpoint

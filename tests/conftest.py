@@ -19,7 +19,7 @@ def tiny_m3g():
 
     from m3g_lite.bundle import M3G
     from m3g_lite.predictor import PredictorConfig
-    from m3g_lite.tokenizer import PartTokenizers, part_config
+    from m3g_lite.part_tokenizers import PartTokenizers, part_config
 
     def make(**overrides):
         torch.manual_seed(0)

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import torch
 
-from m3g_lite.tokenizer import PartTokenizers, part_config
+from m3g_lite.part_tokenizers import PartTokenizers, part_config
 from m3g_lite.train import TrainConfig, train
 
 

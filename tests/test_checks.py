@@ -14,7 +14,8 @@ from torch import nn
 
 from m3g_lite import checks, outcomes, slips
 from m3g_lite.guide import check_hints as _check_hints
-from m3g_lite.tokenizer import TokenizerConfig, part_config, token_size
+from m3g_lite.part_tokenizers import part_config
+from m3g_lite.tokenizer import TokenizerConfig, token_size
 
 torch.set_num_threads(1)
 

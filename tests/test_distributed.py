@@ -36,7 +36,7 @@ def test_two_processes_match_one_on_the_same_batches(tmp_path):
         assert torch.allclose(r0[k], one[k], atol=1e-6, rtol=1e-5), f"{k}: 2 processes vs 1 differ"
     # and training did something: the weights moved from their initial values
     torch.manual_seed(0)
-    from m3g_lite.tokenizer import PartTokenizers, part_config
+    from m3g_lite.part_tokenizers import PartTokenizers, part_config
 
     init = PartTokenizers(lambda p: part_config(p, hidden=8, latent_dim=8, codebook_size=16, granularities=2,
                                                 scaled=True, scaled_init="pytorch", reset_dead_codes=False,

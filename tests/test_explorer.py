@@ -9,7 +9,7 @@ matplotlib.use("Agg")
 from m3g_lite.ablation import variant_config
 from m3g_lite.explorer import TokenizerExplorer, plot_token_timelines, token_change_rates
 from m3g_lite.motion import Motion
-from m3g_lite.tokenizer import PartTokenizers
+from m3g_lite.part_tokenizers import PartTokenizers
 
 
 def test_change_rates_count_new_tokens_per_second():

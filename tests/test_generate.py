@@ -365,7 +365,7 @@ def test_the_plain_loop_is_the_batched_path_with_one_chain(tiny_m3g, coarse_inpu
 @pytest.mark.parametrize("sigma", [0.0, 0.75, 3.0])
 def test_motion_from_model_in_chunks_equals_one_pass(model, monkeypatch, sigma):
     """A long clip is converted 2048 frames at a time: the same numbers as the whole clip at once."""
-    import m3g_lite.tokenizer as tk
+    import m3g_lite.part_tokenizers as tk
 
     rng = np.random.default_rng(0)
     outputs = {p: torch.from_numpy(rng.normal(size=(5000, d)).astype(np.float32))

@@ -12,7 +12,8 @@ from m3g_lite.granularity import (COLUMNS, carry_table, cumulative_decoding, for
                                   part_input_dependence, series_usage)
 from m3g_lite.metrics import jrmse
 from m3g_lite.motion import Motion, part_features
-from m3g_lite.tokenizer import MGVQVAE, PartTokenizers, part_config
+from m3g_lite.part_tokenizers import PartTokenizers, part_config
+from m3g_lite.tokenizer import MGVQVAE
 
 TINY = dict(hidden=8, latent_dim=8, codebook_size=16, n_res=1)
 

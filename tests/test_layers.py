@@ -21,7 +21,7 @@ LAYERS: dict[str, list[str]] = {
     "plumbing": ["errors", "bounds", "paths", "fileio", "_env", "runtime"],
     "data": ["rotations", "skeleton", "motion", "bvh", "audio", "textgrid", "text", "align", "data"],
     "corpus": ["corpus"],  # the package and its modules, in any order among themselves
-    "model": ["losses", "quantize", "tcn", "smoothing", "tokenizer", "fusion", "attention", "predictor", "bundle"],
+    "model": ["losses", "quantize", "tcn", "smoothing", "tokenizer", "part_tokenizers", "fusion", "attention", "predictor", "bundle"],
     "running": ["checkpoint", "train", "face_readout", "stage1", "stage2", "generate", "stream"],
     "measuring": ["seedstats", "feature_net", "metrics", "pairing", "ridge", "floors", "evaluate", "smoothing_fit",
                   "granularity", "spectrum", "ablation", "robustness", "generation_ablation", "stream_quality", "learning_curves", "heldout",

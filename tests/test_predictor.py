@@ -12,7 +12,8 @@ from m3g_lite.errors import DataError
 from m3g_lite.fusion import AudioTextFusion
 from m3g_lite.bundle import M3G
 from m3g_lite.predictor import (CoarseToFineHeads, MultiGranularTCN, PredictorConfig, TokenPredictor, hint_dim, mean_views)
-from m3g_lite.tokenizer import PartTokenizers, part_config, token_lengths
+from m3g_lite.part_tokenizers import PartTokenizers, part_config
+from m3g_lite.tokenizer import token_lengths
 from m3g_lite.train import TrainConfig, train
 
 torch.set_num_threads(1)

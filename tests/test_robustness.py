@@ -7,7 +7,7 @@ import torch
 from m3g_lite.errors import DataError
 from m3g_lite.robustness import (ALIVE, format_health, healthy_seeds, held_out_clips, summarize_health,
                                  sweep_health)
-from m3g_lite.tokenizer import PartTokenizers, part_config
+from m3g_lite.part_tokenizers import PartTokenizers, part_config
 from m3g_lite.checkpoint import save_checkpoint
 
 pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py

@@ -10,8 +10,8 @@ from torch import nn
 from m3g_lite import tcn
 from m3g_lite.motion import FEATURE_DIM, Motion, PART_DIMS
 from m3g_lite.rotations import axis_angle_to_rot6d
-from m3g_lite.tokenizer import (MGVQVAE, PART_NAMES, VQVAE, PartTokenizers, TokenizerConfig, geodesic_loss,
-                                part_config, vqvae_part_config)
+from m3g_lite.part_tokenizers import PART_NAMES, PartTokenizers, part_config, vqvae_part_config
+from m3g_lite.tokenizer import MGVQVAE, VQVAE, TokenizerConfig, geodesic_loss
 from m3g_lite.checkpoint import load_checkpoint, save_checkpoint
 from m3g_lite.train import TrainConfig, train
 
@@ -305,7 +305,7 @@ def test_translation_is_velocity_inside_and_round_trips():
 
 
 def _lower_columns():
-    from m3g_lite.tokenizer import _PART_COLUMNS
+    from m3g_lite.part_tokenizers import _PART_COLUMNS
     return _PART_COLUMNS["lower"]
 
 

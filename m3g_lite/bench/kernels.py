@@ -202,7 +202,7 @@ def bench_tokenizer(batch: int = 32, frames: int = 64, repeats: int = 5, threads
     """
     import warnings
 
-    from ..tokenizer import PartTokenizers, part_config, vqvae_part_config
+    from ..part_tokenizers import PartTokenizers, part_config, vqvae_part_config
 
     before = torch.get_num_threads()
     torch.set_num_threads(threads)

@@ -25,8 +25,8 @@
 #   (JRMSE, with its units);
 # - see the original and the reconstruction side by side.
 #
-# **Modules explained:** `m3g_lite.tcn` (encoders and decoders), `m3g_lite.tokenizer` (`VQVAE`,
-# `PartTokenizers`), `m3g_lite.quantize`, `m3g_lite.train` (`train`, `load_or_train`),
+# **Modules explained:** `m3g_lite.tcn` (encoders and decoders), `m3g_lite.tokenizer` (`VQVAE`),
+# `m3g_lite.part_tokenizers` (`PartTokenizers`), `m3g_lite.quantize`, `m3g_lite.train` (`train`, `load_or_train`),
 # `m3g_lite.metrics` (`jrmse`), `m3g_lite.ablation` (data and training helpers), `m3g_lite.slides`
 # (renders for a slide).
 #
@@ -84,7 +84,8 @@ print("training windows:", len(data.train), "| one window:", data.train[0]["feat
 # decoder turns the codes back into 78 channels per frame.
 
 # %%
-from m3g_lite.tokenizer import VQVAE, part_config, vqvae_part_config
+from m3g_lite.part_tokenizers import part_config, vqvae_part_config
+from m3g_lite.tokenizer import VQVAE
 
 cfg = vqvae_part_config("upper")
 model = VQVAE(cfg)
@@ -118,7 +119,7 @@ print("recon     ", tuple(out.recon.shape))
 
 # %%
 batch = {"features": torch.from_numpy(np.stack([data.train[i]["features"] for i in range(16)]))}
-from m3g_lite.tokenizer import PartTokenizers
+from m3g_lite.part_tokenizers import PartTokenizers
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")  # statistics are fitted below; this is only a look at the terms

@@ -26,7 +26,7 @@
 # - read the paper's reconstruction tables in miniature, with their floors, mean ± std over seeds,
 #   Welch's t-test and an effect size, and say plainly what reproduces and what does not.
 #
-# **Modules explained:** `m3g_lite.tokenizer` (`MGVQVAE`, `PartTokenizers`), `m3g_lite.tcn`
+# **Modules explained:** `m3g_lite.tokenizer` (`MGVQVAE`), `m3g_lite.part_tokenizers` (`PartTokenizers`), `m3g_lite.tcn`
 # (`ScaledConv1d`: Eq. 6 and its initialisation; `TransTCNDecoder`: Eq. 5), `m3g_lite.granularity`
 # (input dependence, freezing a series, coarse-to-fine decoding), `m3g_lite.robustness` (the same
 # measurements on every seed of the sweep), `m3g_lite.floors`,
@@ -292,7 +292,7 @@ predict.reveal("dead_series", my_prediction,
 # (the same random numbers for every row):
 
 # %%
-from m3g_lite.tokenizer import PartTokenizers, part_config
+from m3g_lite.part_tokenizers import PartTokenizers, part_config
 
 fresh = {}
 for name, overrides in (("literal: Eq. 6 on PyTorch's weights", dict(scaled=True, scaled_init="pytorch")),
@@ -1240,7 +1240,7 @@ checks.mean_pool(pool)
 
 # %%
 from m3g_lite import outcomes
-from m3g_lite.tokenizer import part_config
+from m3g_lite.part_tokenizers import part_config
 
 # SOLUTION: return the literal recipe's TokenizerConfig with the changes the check's numbers point at
 def make_config(part):
