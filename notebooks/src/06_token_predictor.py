@@ -795,16 +795,16 @@ else:
     print("the three readings are not all in the results yet: bash scripts/evaluate_all.sh runs them")
 
 # %% [markdown]
-# *Takeaway:* a null result, measured over two or three training seeds per reading on 63 new clips:
+# *Takeaway:* a null result, measured over three training seeds per reading on 63 new clips:
 # neither chosen reading differs from the soft one beyond seed noise on any column (no `*`). As
-# sizes, the chosen readings have a little lower FGD and a little higher synchrony, and jerkier
-# motion (Accel, decoded as the paper does, without the low-pass of section 5); their token
-# accuracies are the soft model's. Exposure bias would show as the teacher-forced reading
-# (`chosen-coarse`) falling behind the one trained on its own samples (`chosen-coarse+ss`) once they
-# generate; the two are within noise of each other on every column. So the incoherence of the soft
-# reading is not what holds the motion back here, and the shipped model keeps it;
-# `train-predictor --ablation chosen-coarse` trains the other. The third seed of `full` and
-# `chosen-coarse+ss` comes with the rest of the ablation.
+# sizes, the chosen readings follow the speech a little more (Sync gap 0.130 and 0.126 against 0.113,
+# below the 0.024 that three seeds can detect; notebook 07, section 7b), have a little lower FGD, and
+# are jerkier (Accel 2.75 and 2.68 against 2.45, decoded as the paper does, without the low-pass of
+# section 5); their token accuracies are the soft model's (0.20-0.22). Exposure bias would show as
+# the teacher-forced reading (`chosen-coarse`) falling behind the one trained on its own samples
+# (`chosen-coarse+ss`) once they generate; the two are within noise of each other on every column.
+# So the incoherence of the soft reading is not what holds the motion back here, and the shipped
+# model keeps it; `train-predictor --ablation chosen-coarse` trains the other.
 
 # %% [markdown]
 # ## 8. Take it to Blender

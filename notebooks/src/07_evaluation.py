@@ -912,16 +912,33 @@ if hfull is not None:
            for m in ("FGD", "MSE", "Sync gap")})
 
 # %% [markdown]
-# *Takeaway:* so far this is a table of sizes, not of tests: `full` has two training seeds, most rows
-# one, and the tokenizer rows none yet (the first lines say which), so a Welch test has almost no
-# power here (the last line). Two things it already shows. With today's read-out the face no longer
-# tells the rows apart: every row's face MSE sits within a few hundredths of `full`'s, far below the
-# statue, where the 4-clip table's old read-out put them all near the statue. And `frame-audio`
-# repeats what the 4-clip table found for it: the lowest FGD of the trained rows, the jerkiest motion
-# (its Accel is the one `*`, against `full`), and the smallest Sync gap, near the data's own. The
-# question of notebook 06's section 7 (the coarse series read as chosen tokens, with or without
-# scheduled sampling) is answered there from the same rows. The remaining rows and seeds are the
-# next runs of `scripts/evaluate_all.sh`'s last command.
+# *Takeaway:* every predictor row now has three trained models, each generating at 5 seeds on the
+# 63 held-out clips (the first lines say so; the tokenizer rows `no-transtcn` and `G=1`..`G=5` need
+# the sweep's tokenizers, which this checkout does not keep, so section 7's table is their only
+# one). The table holds 90 Welch tests (10 rows x 9 columns) at p < 0.05, so about four or five `*`
+# are expected by chance; it marks six (the printed lines list five: BC is left out, jitter raises
+# it), and none would pass a Bonferroni bar (0.05 / 90). Read them as leads, with the last line's
+# smallest detectable differences beside them:
+#
+# - **The full-body latent (Eq. 15) is the one switch that moves a paired column:** without it the
+#   motion follows its speech about 40 % less (Sync gap 0.066 against `full`'s 0.113, p = 0.005; the
+#   ground truth's is 0.072). That is the direction of the paper's Table 3. The 4-clip table could
+#   not show it: there its seeds spread from about zero to `full`'s level.
+# - **The face does not tell the rows apart:** every row's face MSE is within 0.03 of `full`'s (3.51-3.54
+#   x1e-3, under the 0.029 the test can detect), all about 21 % below the statue (4.461) and below
+#   the ridge (3.689).
+# - **No listening deviation earns its place:** `frame-audio` has the lowest mean FGD but with a spread
+#   that hides it, and it is significantly jerkier (Accel 2.87 against 2.45); `band-audio`'s FGD
+#   spreads widest (training seed 2 at 0.80, the others 0.23-0.32). `seed-dropout` lowers FGD (0.198 against 0.279,
+#   p = 0.011) at no significant cost elsewhere. It is one test of 90, and the 4-clip table showed
+#   no such gain, so it is a lead to re-test with more trained models, not a default.
+# - **Without separate body latents** the motion is jerkier (Accel 2.71, p = 0.045), as on the 4 clips.
+# - **Every trained row follows its speech:** each row's mean Sync gap is at least the ground truth's
+#   0.072, except `no-full-body` (0.066); `full`'s is 1.57 times the data's. No row beats the ridge from
+#   audio on a paired column (the `full vs ridge` line; ridge Sync gap 0.151).
+#
+# The two readings of Eq. 16's coarse input are notebook 06's section 7 question, answered there from
+# these rows.
 
 # %% [markdown]
 # ## 8. What reproduces, what does not, and why
