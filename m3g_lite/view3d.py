@@ -63,7 +63,8 @@ def _with_secret(viewer, src, **kwargs):
     from trame_pyvista.jupyter import Widget
     from trame_server.protocol import CoreServer
 
-    kwargs.pop("host", None), kwargs.pop("protocol", None)
+    for url_only in ("host", "protocol"):  # pyvista passes them to its URL builder; the widget takes neither
+        kwargs.pop(url_only, None)
     return Widget(viewer, f"{src}&secret={CoreServer.authentication_token}", **kwargs)
 
 

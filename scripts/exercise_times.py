@@ -29,7 +29,6 @@ import copy
 import os
 import platform
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -94,20 +93,17 @@ def wrong_attempt(nb, e) -> tuple[list, str]:
 def measure(path: Path) -> tuple[list[dict], float]:
     nb = nbformat.read(path, as_version=4)
     posed = sorted(exercises(nb)[1], key=lambda e: e.cells[0] if e.cells else -1)
-    what, inserted = {}, 0
+    what = {}
     for e in reversed(posed):  # from the end, so earlier indices hold
         cells, what[e.number] = wrong_attempt(nb, e)
         for c in cells:
             c.metadata[WRONG] = e.number
         if cells:
             nb.cells[e.cells[0]:e.cells[0]] = cells
-            inserted += len(cells)
-    with tempfile.TemporaryDirectory() as tmp:  # the notebook's folder: it reads ../data_samples etc.
-        t0 = time.perf_counter()
-        NotebookClient(nb, kernel_name="m3g_lite", timeout=900, record_timing=True,
-                       resources={"metadata": {"path": str(path.parent)}}).execute()
-        total = time.perf_counter() - t0
-        del tmp
+    t0 = time.perf_counter()  # run where the notebook lives: it reads ../data_samples etc.
+    NotebookClient(nb, kernel_name="m3g_lite", timeout=900, record_timing=True,
+                   resources={"metadata": {"path": str(path.parent)}}).execute()
+    total = time.perf_counter() - t0
     wrong_s: dict[int, float] = {}
     hints: dict[int, str] = {}
     printed: dict[int, str] = {}
