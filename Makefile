@@ -41,7 +41,7 @@ TEST_WORKERS ?= 2
 XDIST := $(if $(filter 0,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadfile)
 
 NBVAL_FLAGS := --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg \
-               --nbval-cell-timeout 600 -p no:cacheprovider
+               --nbval-cell-timeout 600 --nbval-kernel-startup-timeout 180 -p no:cacheprovider
 
 .PHONY: help setup lab test nbval kernels notebooks refresh-notebooks clean-cache
 

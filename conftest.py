@@ -27,3 +27,44 @@ if _WORKER:
         except OSError:  # another run of the same worker id made it first
             shutil.rmtree(partial, ignore_errors=True)
     os.environ["NUMBA_CACHE_DIR"] = str(mine)
+
+
+# nbval starts one kernel per notebook and gives it --nbval-kernel-startup-timeout seconds to answer (60 by
+# default); a kernel that does not answer fails every cell of its notebook. Seen once on this project's CI
+# (stop 39): notebook 07's kernel did not answer in 60 s while the other 162 cells passed in 168 s, and nbval
+# had sent the kernel's stderr to /dev/null, so nothing said why. Intermittent start-up hangs of ipykernel 7
+# are reported elsewhere too (jupyter_client's wait_for_ready waits for a kernel_info reply and then for an
+# IOPub message; a kernel that never sends the second is alive and silent). Two things here: the kernel's stderr goes
+# to a file, and a kernel that does not start is stopped (nbval does that) and started once more on fresh
+# ports, with a warning that quotes the failed kernel's stderr. A notebook whose kernel fails twice fails.
+NBVAL_KERNEL_TRIES = 2
+
+
+def _start_kernel_with_retry(original, tries=NBVAL_KERNEL_TRIES):
+    """Wrap nbval's ``start_new_kernel(startup_timeout, kernel_name, **kwargs)``: see the comment above."""
+    import tempfile
+    import warnings
+
+    def start(startup_timeout=60, kernel_name="python", **kwargs):
+        for attempt in range(1, tries + 1):
+            with tempfile.TemporaryFile(mode="w+", prefix="nbval-kernel-") as err:
+                kwargs["stderr"] = err  # nbval passes /dev/null here; the kernel process keeps its own copy
+                try:
+                    return original(startup_timeout=startup_timeout, kernel_name=kernel_name, **kwargs)
+                except RuntimeError as exc:
+                    err.seek(0)
+                    tail = err.read()[-2000:].strip() or "(the kernel wrote nothing to stderr)"
+                    if attempt == tries:
+                        raise RuntimeError(f"{exc} (try {attempt} of {tries}); the kernel's stderr:\n{tail}") from exc
+                    warnings.warn(f"nbval: the notebook kernel did not start ({exc}), try {attempt} of {tries}; "
+                                  f"starting another. Its stderr:\n{tail}", RuntimeWarning, stacklevel=2)
+
+    return start
+
+
+def pytest_configure(config):
+    if config.pluginmanager.hasplugin("nbval"):
+        import nbval.kernel
+        if not getattr(nbval.kernel.start_new_kernel, "_m3g_retry", False):
+            nbval.kernel.start_new_kernel = _start_kernel_with_retry(nbval.kernel.start_new_kernel)
+            nbval.kernel.start_new_kernel._m3g_retry = True

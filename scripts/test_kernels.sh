@@ -25,6 +25,6 @@ eval "$("$PY" scripts/cpu_kernels.py --env "$SETTING")"
 echo "[kernels $SETTING] $("$PY" scripts/cpu_kernels.py --expect "$SETTING")"
 "$PY" -m pytest tests/test_audio.py tests/test_stream.py -q -p no:cacheprovider "$@"
 MPLBACKEND=module://matplotlib_inline.backend_inline "$PY" -m pytest --nbval "${NOTEBOOKS[@]}" \
-    --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg --nbval-cell-timeout 600 \
+    --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg --nbval-cell-timeout 600 --nbval-kernel-startup-timeout 180 \
     -p no:cacheprovider -q "$@"
 echo "[kernels $SETTING] passed"
