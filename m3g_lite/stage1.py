@@ -21,7 +21,7 @@ path term are in every variant, the VQ-VAE's included (m3g_lite.tokenizer.Tokeni
 
 Data: windows of the folder's train split (64 frames, stride 20 as EMAGE), whole clips of its test
 split (else val) for evaluation; a folder without such a split is cut in time instead
-(:func:`m3g_lite.data.split_folder`). Comparing variants is :mod:`m3g_lite.ablation`'s.
+(:func:`m3g_lite.data.split_folder`). Comparing variants is :mod:`m3g_lite.experiments.ablate_tokenizer`'s.
 """
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """Stage 2 of M3G: training the token predictor on a BEAT2-layout folder, and loading it back.
 
 The paper trains in two stages (its "Overall workflow"): the MGVQ-VAE first
-(:mod:`m3g_lite.ablation` trains it), then the predictor against the frozen
+(:mod:`m3g_lite.experiments.ablate_tokenizer` trains it), then the predictor against the frozen
 tokenizer's tokens and codes (Eq. 14, 17). This module is the second stage:
 
 - :func:`predictor_data`: train / val windows with audio, words and speaker,

@@ -20,7 +20,7 @@ import torch  # noqa: E402
 
 from m3g_lite.fileio import append_jsonl, read_jsonl  # noqa: E402
 from m3g_lite.granularity import freeze_effect, series_usage  # noqa: E402
-from m3g_lite.outcomes import LITERAL_RECIPE  # noqa: E402
+from m3g_lite.course.outcomes import LITERAL_RECIPE  # noqa: E402
 from m3g_lite.stage1 import tokenizer_data  # noqa: E402
 from m3g_lite.part_tokenizers import PartTokenizers, part_config  # noqa: E402
 from m3g_lite.train import TrainConfig, train  # noqa: E402

@@ -5,14 +5,14 @@ instructor notebook top to bottom (nbclient, the m3g_lite kernel, the headless s
 with one wrong attempt run just before each exercise's own cells, as a student's first try:
 
 * a build exercise: the exercise's function replaced by the first wrong answer its check recognises
-  (:data:`m3g_lite.slips.SLIPS`, the slip the guide lists first), then the exercise's check cells, which
+  (:data:`m3g_lite.course.slips.SLIPS`, the slip the guide lists first), then the exercise's check cells, which
   print that slip's hint; then the solution's cells, as the notebook holds them;
 * an investigate exercise: its cells run once more before (a first configuration that does not yet pass
   costs what the passing one costs: the same training, the same measurement);
 * a predict exercise: nothing more (a wrong guess costs no run; its time is the lesson cell's).
 
 An exercise's own cells are the cells after the one that poses it (``**Exercise N · Kind · Title.**``,
-read by m3g_lite.guide.exercises) up to the next markdown cell; their time is the wall time nbclient
+read by m3g_lite.course.guide.exercises) up to the next markdown cell; their time is the wall time nbclient
 records for each. Prints one row per exercise and the slowest, and with ``--results`` appends the rows
 (one per exercise, with the machine's cores and load) to a JSON-lines file, which the instructor's guide
 reads for its exercise budgets (results/exercise_times.jsonl). Run it on an idle machine and again with
@@ -39,8 +39,8 @@ import nbformat  # noqa: E402
 from nbclient import NotebookClient  # noqa: E402
 
 from m3g_lite.fileio import append_jsonl  # noqa: E402
-from m3g_lite.guide import cell_seconds, exercises  # noqa: E402
-from m3g_lite.slips import SLIPS  # noqa: E402
+from m3g_lite.course.guide import cell_seconds, exercises  # noqa: E402
+from m3g_lite.course.slips import SLIPS  # noqa: E402
 
 LIMIT_S = 120.0
 HEADLESS = {"MPLBACKEND": "Agg", "VTK_DEFAULT_OPENGL_WINDOW": "vtkEGLRenderWindow", "PYVISTA_OFF_SCREEN": "true",
@@ -80,7 +80,7 @@ def wrong_attempt(nb, e) -> tuple[list, str]:
                 # the slip in place of the student's function, then the check call(s) alone (a solution cell
                 # often defines the function and checks it in one cell: its definition would undo the swap)
                 calls = "\n".join(_check_statements(c.source, check) for c in runs)
-                cell = nbformat.v4.new_code_cell(f"from m3g_lite import checks\nfrom m3g_lite.slips import slip as _slip\n"
+                cell = nbformat.v4.new_code_cell(f"from m3g_lite.course import checks\nfrom m3g_lite.course.slips import slip as _slip\n"
                                                  f"{name} = _slip({check!r}, {slip.name!r}).wrong\n{calls}")
                 cell.metadata["hint"] = slip.hint  # the check must print it (kept in the row)
                 return [cell], f"slip '{slip.name}' ({slip.what})"

@@ -3,7 +3,7 @@
 Trains each predictor as scripts/train_predictor.sh does (batch 32, seed 0, one thread) but to --steps
 (default 4000), and at steps 0, 250, 500, 1000, 1500, 2000, 3000, 4000 scores it on the validation split
 (never the test split), one JSON line per evaluation appended to results/predictor_learning_curves.jsonl
-(m3g_lite.learning_curves says what each line holds). G=4 (checkpoints/tokenizer_mgvqvae.pt) runs first,
+(m3g_lite.experiments.learning_curves says what each line holds). G=4 (checkpoints/tokenizer_mgvqvae.pt) runs first,
 then G=1 (checkpoints/tokenizer_vqvae.pt, the single-granular baseline). About 11 minutes per 1000 steps
 on one thread, plus a minute or so per evaluation. Resumable: kill it and run it again; the training
 checkpoints are in .cache/learning_curves/ and evaluations already in the results file are skipped.
@@ -19,7 +19,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from m3g_lite.learning_curves import CurveConfig, run_curve  # noqa: E402
+from m3g_lite.experiments.learning_curves import CurveConfig, run_curve  # noqa: E402
 
 # tokenizer -> the shipped predictor trained on it with the same recipe for 1000 steps (compared at step 1000)
 SHIPPED = {"checkpoints/tokenizer_mgvqvae.pt": "checkpoints/predictor_m3g.pt",

@@ -6,7 +6,7 @@ scored on the course's held-out corpus (m3g_lite.heldout: generator seed 1, 63 c
 on first use) with every frame given one gesture level (the shortest gesture of the part covering it,
 m3g_lite.granularity.level_masks). One row per (recipe, part, seed) goes to
 results/level_seeds.jsonl: frames per level and, per series, the freeze ratio on each level's frames. A rerun
-skips the rows there. Summary: m3g_lite.robustness.level_summary.
+skips the rows there. Summary: m3g_lite.experiments.sweep_health.level_summary.
 
     .venv/bin/python scripts/level_seeds.py [--recipe shipped] [--parts upper hands]   # seconds per kept model
 """

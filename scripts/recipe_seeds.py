@@ -3,9 +3,9 @@
 For each part in --parts, recipe in --recipes and seed 0-4: train that part's tokenizer alone (batch 32, one
 thread, the corpus's train split; 1500 steps unless the recipe says otherwise), keep it in
 .cache/recipe_seeds/<recipe>/, and measure on the test and the val clips its JRMSE and, for every token
-series, the freeze ratio and the perplexity (m3g_lite.robustness.run_health). Rows go to
+series, the freeze ratio and the perplexity (m3g_lite.experiments.sweep_health.run_health). Rows go to
 results/recipe_seeds.jsonl, one per (part, recipe, seed, split); a rerun skips the (part, recipe, seed)
-triples there. Summaries: m3g_lite.robustness.recipe_summary.
+triples there. Summaries: m3g_lite.experiments.sweep_health.recipe_summary.
 
 The recipes (overrides of part_config / vqvae_part_config):
   shipped            the shipped MGVQ-VAE recipe (unscaled convs, codebook cures, coarse-to-fine dropout 0.5)
@@ -41,7 +41,7 @@ import torch  # noqa: E402
 from torch.utils.flop_counter import FlopCounterMode  # noqa: E402
 
 from m3g_lite.fileio import append_jsonl, read_jsonl  # noqa: E402
-from m3g_lite.robustness import held_out_clips, run_health  # noqa: E402
+from m3g_lite.experiments.sweep_health import held_out_clips, run_health  # noqa: E402
 from m3g_lite.stage1 import tokenizer_data, train_tokenizers, variant_config  # noqa: E402
 from m3g_lite.part_tokenizers import PartTokenizers  # noqa: E402
 from m3g_lite.checkpoint import load_checkpoint, save_checkpoint

@@ -43,7 +43,7 @@ sys.path.insert(0, str(ROOT))
 from m3g_lite.evaluate import METRICS, PAIRED, generate_for, score  # noqa: E402
 from m3g_lite.fileio import append_jsonl, read_jsonl  # noqa: E402
 from m3g_lite.heldout import heldout_set  # noqa: E402
-from m3g_lite.robustness import held_out_clips, run_health  # noqa: E402
+from m3g_lite.experiments.sweep_health import held_out_clips, run_health  # noqa: E402
 from m3g_lite.stage1 import (TOKENIZER_STEPS, tokenizer_data, tokenizers_from_checkpoint,  # noqa: E402
                              train_tokenizers, variant_config)
 from m3g_lite.part_tokenizers import PartTokenizers  # noqa: E402
@@ -115,7 +115,7 @@ def main() -> int:
         append_jsonl(OUT, [{"row": "ground truth", "train_seed": None, "test_set": test_set,
                             **{k: s[k] for k in (*METRICS, *PAIRED)}}])
     data = predictor_data(ROOT / "data_samples")
-    # Each tokenizer's own health, once: does every upper and hands series carry information (m3g_lite.robustness)?
+    # Each tokenizer's own health, once: does every upper and hands series carry information (m3g_lite.experiments.sweep_health)?
     for key in dict.fromkeys(ROWS[r][0] for r in args.rows):
         if key == "vqvae" or (f"tokenizer {key}", None) in done:
             continue

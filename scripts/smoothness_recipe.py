@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from m3g_lite import pairing as P  # noqa: E402
-from m3g_lite.ablation import evaluate_tokenizers  # noqa: E402
+from m3g_lite.experiments.ablate_tokenizer import evaluate_tokenizers  # noqa: E402
 from m3g_lite.fileio import append_jsonl, read_jsonl  # noqa: E402
 from m3g_lite.stage1 import tokenizer_data, train_tokenizers  # noqa: E402
 from m3g_lite.train import TrainConfig  # noqa: E402

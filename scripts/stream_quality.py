@@ -3,13 +3,13 @@
     python scripts/stream_quality.py [--seeds 5] [--results results/stream_quality.jsonl]
 
 Appends one row per (method, generation seed) as it goes and skips rows already there, so a stopped run
-resumes. About a minute per seed on 2 cores. Notebook 06 reads the file (m3g_lite.stream_quality).
+resumes. About a minute per seed on 2 cores. Notebook 06 reads the file (m3g_lite.experiments.stream_quality).
 """
 import argparse
 import time
 
 from m3g_lite.bench import DATA_SAMPLES
-from m3g_lite.stream_quality import RESULTS, format_stream_quality, run_stream_quality, summarize_stream_quality
+from m3g_lite.experiments.stream_quality import RESULTS, format_stream_quality, run_stream_quality, summarize_stream_quality
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

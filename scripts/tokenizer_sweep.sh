@@ -21,6 +21,6 @@ common=(--data data_samples --steps "$STEPS" --batch-size 32 --threads 1 --json 
 "$PY" -m m3g_lite ablate-tokenizer "${common[@]}" --variants mgvqvae --granularities 1 2 3 5 --seeds 3 \
     --results results/tokenizer_sweep_granularity.jsonl > /dev/null
 # Per kept run: does every token series carry information? (freeze ratios on the test and val clips;
-# the rule that picks the shipped MGVQ-VAE seed reads the val rows, m3g_lite.robustness)
+# the rule that picks the shipped MGVQ-VAE seed reads the val rows, m3g_lite.experiments.sweep_health)
 "$PY" -m m3g_lite sweep-health --save-dir "$SAVE" --data data_samples --results results/tokenizer_sweep_health.jsonl \
     > /dev/null

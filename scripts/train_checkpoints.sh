@@ -10,7 +10,7 @@ THREADS=${THREADS:-1}
 "$PY" -m m3g_lite train-tokenizer --data data_samples --variant vqvae --steps "$STEPS" --batch-size 32 \
     --threads "$THREADS" --seed 0 --ship -o checkpoints/tokenizer_vqvae.pt
 # The MGVQ-VAE ships seed 1: seeds are tried in order and the first whose every token series of the
-# upper body and the hands carries information on the VAL clips ships (m3g_lite.robustness.healthy_seeds;
+# upper body and the hands carries information on the VAL clips ships (m3g_lite.experiments.sweep_health.healthy_seeds;
 # freezing any series must raise the part's JRMSE by >= 5 %). In seed 0 the hands' 8-frame series died
 # (x1.00, input dependence 0.02). The same runs are seed 0 and 1 of scripts/tokenizer_sweep.sh.
 "$PY" -m m3g_lite train-tokenizer --data data_samples --variant mgvqvae --granularities 4 --steps "$STEPS" \

@@ -1,5 +1,5 @@
 """Each exercise check passes a correct answer and fails plausible wrong ones, saying why: a wrong answer the check
-recognises (m3g_lite.slips) gets the hint for that slip."""
+recognises (m3g_lite.course.slips) gets the hint for that slip."""
 from __future__ import annotations
 
 import functools
@@ -12,8 +12,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from m3g_lite import checks, outcomes, slips
-from m3g_lite.guide import check_hints as _check_hints
+from m3g_lite.course import checks, outcomes, slips
+from m3g_lite.course.guide import check_hints as _check_hints
 from m3g_lite.part_tokenizers import part_config
 from m3g_lite.tokenizer import TokenizerConfig, token_size
 
@@ -228,7 +228,7 @@ def test_check_passes_the_answer_and_fails_the_slip(name, good, bad, why, capsys
 
 
 # ---- the slips: each wrong answer a class writes gets the hint for that slip -------------------------------
-# Written the way a student writes them (loops, other idioms), not copied from m3g_lite.slips: the checks must
+# Written the way a student writes them (loops, other idioms), not copied from m3g_lite.course.slips: the checks must
 # recognise a slip by what the answer returns, however it is written.
 
 def rot6d_unnormalised(d6):  # "the first two rows are given, the third is their cross product"
@@ -482,7 +482,7 @@ def beat_all_pairs(on, bt, s):
     return np.mean([np.exp(-(o - b) ** 2 / (2 * s * s)) for o in on for b in bt])
 
 
-# check -> (a wrong answer, the slip of m3g_lite.slips it must be recognised as); the PAIRS' wrong answers first
+# check -> (a wrong answer, the slip of m3g_lite.course.slips it must be recognised as); the PAIRS' wrong answers first
 SLIPPED = {
     "rot6d_to_matrix": [(rot6d_columns, "columns"), (rot6d_unnormalised, "as_given"),
                         (rot6d_no_projection, "not_perpendicular"), (rot6d_cross_swapped, "left_handed")],
@@ -566,7 +566,7 @@ def test_a_right_answer_passes_as_before_and_is_no_slip(name, good, capsys):
 
 @pytest.mark.parametrize("name", sorted(slips.SLIPS))
 def test_every_slip_fails_its_check_and_is_only_itself(name):
-    """Each slip, as m3g_lite.slips writes it, fails the check whatever the inputs (four seeds), and on the
+    """Each slip, as m3g_lite.course.slips writes it, fails the check whatever the inputs (four seeds), and on the
     probe no other slip of the check behaves as it does, so the order of the list never chooses the hint."""
     probe = slips.PROBES[name]
     for s in slips.SLIPS[name]:
@@ -630,7 +630,7 @@ def test_errors_and_missing_returns_are_reported(capsys):
 
 
 def test_ema_reference_is_the_library_update():
-    from m3g_lite.checks import _ema_reference
+    from m3g_lite.course.checks import _ema_reference
     from m3g_lite.quantize import QuantizerConfig, VectorQuantizer
 
     g = torch.Generator().manual_seed(0)

@@ -36,7 +36,7 @@ def test_a_verb_imports_only_its_own_group():
     loaded = set(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split())
     assert "m3g_lite.cli.generate" in loaded
     assert not loaded & {"m3g_lite.cli.data", "m3g_lite.cli.course", "m3g_lite.cli.measure", "m3g_lite.cli.train",
-                         "m3g_lite.corpus", "m3g_lite.guide", "m3g_lite.evaluate"}
+                         "m3g_lite.corpus", "m3g_lite.course.guide", "m3g_lite.evaluate"}
 
 
 @pytest.mark.parametrize("verb", verbs())

@@ -205,7 +205,7 @@ def _tiny_notebook(title: str) -> nbformat.NotebookNode:
 
 @pytest.mark.parametrize("edition, folder", [("instructor", "notebooks"), ("student", "student")])
 def test_the_site_front_page_has_a_colab_badge_per_lesson(tmp_path, edition, folder):
-    from m3g_lite.site import build_site
+    from m3g_lite.course.site import build_site
 
     nbs = tmp_path / "nbs"
     nbs.mkdir()

@@ -1,4 +1,4 @@
-"""The figures worth a slide (m3g_lite.decks): the guide's thumbnails, and the slide decks opened in Chromium."""
+"""The figures worth a slide (m3g_lite.course.decks): the guide's thumbnails, and the slide decks opened in Chromium."""
 from __future__ import annotations
 
 import html
@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from m3g_lite import decks, guide
+from m3g_lite.course import decks, guide
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = ROOT / "notebooks"
@@ -109,7 +109,7 @@ def test_every_slide_of_every_deck_renders_in_chromium(tmp_path):
     from PIL import Image
     from playwright.sync_api import sync_playwright
 
-    from m3g_lite import site
+    from m3g_lite.course import site
 
     site.copy_mathjax(tmp_path)
     written = site._decks(tmp_path, NOTEBOOKS, [guide.lesson_info(json.loads(p.read_text()), p.stem)

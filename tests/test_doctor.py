@@ -1,4 +1,4 @@
-"""The doctor (m3g_lite.doctor): the Python range, a fix for every platform, the course's report the same on
+"""The doctor (m3g_lite.course.doctor): the Python range, a fix for every platform, the course's report the same on
 every machine, and no failing check without a reason.
 
 Platforms and versions are faked (``sys.platform``, ``sys.version_info``, ``shutil.which``): nothing here
@@ -15,7 +15,7 @@ import pytest
 from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 
-from m3g_lite import doctor
+from m3g_lite.course import doctor
 from m3g_lite.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -9,7 +9,7 @@ from pathlib import Path
 import nbformat
 import pytest
 
-from m3g_lite.edition import (STUDENT_DIR, build_student_edition, check_student_edition, solution_cells,
+from m3g_lite.course.edition import (STUDENT_DIR, build_student_edition, check_student_edition, solution_cells,
                               stub_source, student_notebook)
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -75,7 +75,7 @@ def test_the_committed_student_edition_is_up_to_date():
 
 
 def test_every_coding_exercise_has_a_stub_and_a_check():
-    from m3g_lite.checks import CHECKS
+    from m3g_lite.course.checks import CHECKS
 
     for key, names in CHECKS.items():
         path = next((ROOT / "notebooks").glob(f"{key}_*.ipynb"))
@@ -111,10 +111,10 @@ def test_student_edition_runs_up_to_its_first_stub(name):
     assert failed == [first], f"{name}: the first error is in cell {failed}, the first stub is cell {first}"
 
 
-# ---- the instructor's guide and the instructor-only answers (m3g_lite.guide) --------------------------
+# ---- the instructor's guide and the instructor-only answers (m3g_lite.course.guide) --------------------------
 
 def test_instructor_only_cells_stay_out_of_the_student_edition(tmp_path):
-    from m3g_lite.edition import INSTRUCTOR_ONLY
+    from m3g_lite.course.edition import INSTRUCTOR_ONLY
 
     nb = small_notebook()
     nb["cells"].insert(2, json.loads(nbformat.writes(nbformat.v4.new_notebook(cells=[
@@ -130,7 +130,7 @@ def test_instructor_only_cells_stay_out_of_the_student_edition(tmp_path):
 
 
 def test_every_shipped_notebook_answers_its_conceptual_questions_for_the_instructor_only():
-    from m3g_lite.edition import instructor_only
+    from m3g_lite.course.edition import instructor_only
 
     for p in sorted((ROOT / "notebooks").glob("*.ipynb")):
         nb = json.loads(p.read_text())
@@ -148,7 +148,7 @@ def test_every_shipped_notebook_answers_its_conceptual_questions_for_the_instruc
 
 
 def test_the_guide_is_read_from_the_notebooks_and_the_checks(tmp_path):
-    from m3g_lite.guide import check_guide, check_hints, guide_markdown, write_guide
+    from m3g_lite.course.guide import check_guide, check_hints, guide_markdown, write_guide
 
     hints = check_hints()
     assert set(hints) >= {"rot6d_to_matrix", "nearest_code", "coarse_series_alive", "clip_repaired"}

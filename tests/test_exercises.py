@@ -1,11 +1,11 @@
 """Every notebook 01-07 has exercises of the three kinds, all checked, numbered one to one between the list under
-'## Exercises' and the cells that pose them (m3g_lite.guide.exercise_problems), in both editions."""
+'## Exercises' and the cells that pose them (m3g_lite.course.guide.exercise_problems), in both editions."""
 import copy
 import json
 
 import pytest
 
-from m3g_lite.guide import KINDS, exercise_problems, exercises
+from m3g_lite.course.guide import KINDS, exercise_problems, exercises
 from m3g_lite.paths import NOTEBOOKS, STUDENT
 
 COURSE = sorted(p.name for p in NOTEBOOKS.glob("0[1-7]*.ipynb"))

@@ -6,7 +6,7 @@ import pytest
 
 matplotlib.use("Agg")
 
-from m3g_lite.ablation import variant_config
+from m3g_lite.stage1 import variant_config
 from m3g_lite.explorer import TokenizerExplorer, plot_token_timelines, token_change_rates
 from m3g_lite.motion import Motion
 from m3g_lite.part_tokenizers import PartTokenizers

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from m3g_lite.ablation import tokenizer_data
+from m3g_lite.stage1 import tokenizer_data
 from m3g_lite.data import Clip
 from m3g_lite.floors import (RIDGE_NAME, best_model_scores, clip_mean, flag_columns, floor_table, format_floor_rows,
                              kmeans_frames, mean_pose_motion, no_translation, ridge_from_audio, training_mean)

@@ -312,7 +312,7 @@ def test_carry_table_on_a_folder_shifts_gestures_to_the_held_out_end():
 
 
 def test_shipped_checkpoint_on_one_held_out_clip():
-    from m3g_lite.ablation import tokenizers_from_checkpoint
+    from m3g_lite.stage1 import tokenizers_from_checkpoint
 
     tok = tokenizers_from_checkpoint("checkpoints/tokenizer_mgvqvae.pt")
     clip = {"2_awb_0_1_1": Motion.load("data_samples/smplxflame_30/2_awb_0_1_1.npz").slice(0, 160)}

@@ -1,30 +1,22 @@
-"""Generated motion follows a real person's speech (scripts/human_speech.py; issue 30, deliverable 5).
+"""Generated motion follows a real person's speech (m3g_lite.experiments.human_speech, run by
+scripts/human_speech.py; issue 30, deliverable 5).
 
 The recordings (LJ Speech, public domain) live beside the checkout in ../shared/real_speech/ljspeech
 (or $M3G_REAL_SPEECH), never in the repository: the tests that read them skip, with the reason, where
 they are absent."""
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
+from m3g_lite.experiments import human_speech
 from m3g_lite.generate import DEFAULT_CHECKPOINT
 
-ROOT = Path(__file__).resolve().parent.parent
 
 
-def _load_script():
-    spec = importlib.util.spec_from_file_location("human_speech", ROOT / "scripts" / "human_speech.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
-    return script
-
-
-HS = _load_script()
+HS = human_speech
 FOLDER = HS.speech_folder()
 needs_speech = pytest.mark.skipif(
     not HS.utterances(FOLDER),

@@ -1,4 +1,4 @@
-"""``python -m m3g_lite lab``: the set-up without make (m3g_lite.lab).
+"""``python -m m3g_lite lab``: the set-up without make (m3g_lite.course.lab).
 
 The kernel spec is written into a temporary prefix (never the venv's), the JupyterLab command is built and
 compared with the Makefile's ``lab`` target without starting a server, and ``lab --check`` starts the course
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from m3g_lite import lab
+from m3g_lite.course import lab
 from m3g_lite._env import cache_dir
 from m3g_lite.cli import main
 

@@ -24,11 +24,11 @@ LAYERS: dict[str, list[str]] = {
     "model": ["losses", "quantize", "tcn", "smoothing", "tokenizer", "part_tokenizers", "fusion", "attention", "predictor", "bundle"],
     "running": ["checkpoint", "train", "face_readout", "stage1", "stage2", "generate", "stream"],
     "measuring": ["seedstats", "feature_net", "metrics", "pairing", "ridge", "floors", "evaluate", "smoothing_fit",
-                  "granularity", "spectrum", "ablation", "robustness", "generation_ablation", "stream_quality", "learning_curves", "heldout",
-                  "face_path"],
+                  "granularity", "spectrum", "heldout", "face_path"],
+    "experiments": ["experiments"],  # the package: the studies behind the measuring verbs, each run -> results/
     "pictures": ["viz", "render", "view3d", "slides", "predictor_map", "widgets", "explorer"],
-    # bench/ and course/ (the Colab set-up, more course tooling to come): packages
-    "course": ["course", "slips", "checks", "outcomes", "predict", "doctor", "lab", "edition", "decks", "guide", "site", "bench"],
+    # course/ (what the notebooks and the instructor use around the model) and bench/: packages
+    "course": ["course", "bench"],
     "cli": ["cli", "__main__", "corpus.__main__", ""],  # "": the package __init__ (re-exports, lazy submodules)
 }
 ORDER = [m for layer in LAYERS.values() for m in layer]
@@ -51,13 +51,15 @@ def rank(name: str) -> int:
     raise KeyError(name)
 
 
-PACKAGES = ("corpus", "cli", "bench", "course")  # sub-packages: their modules import each other in this order
+PACKAGES = ("corpus", "cli", "bench", "course", "experiments")  # sub-packages: their modules import each other in this order
 INNER: dict[str, list[str]] = {  # within a sub-package, top down: a module imports only siblings listed before it
     "cli": ["values", "options", "course", "data", "generate", "measure", "train", ""],
     "corpus": ["curves", "styles", "transcripts", "stats", "hands", "grammar", "arms", "lower", "speech", "face",
                "gestures", "animate", "build", "", "__main__"],
     "bench": ["common", "generation", "kernels", "streaming", ""],
-    "course": ["colab", ""],
+    "course": ["colab", "slips", "checks", "outcomes", "predict", "doctor", "lab", "edition", "decks", "guide", "site", ""],
+    "experiments": ["ablate_tokenizer", "hands_capacity", "sweep_health", "ablate_predictor", "stream_quality",
+                    "learning_curves", "human_speech", ""],
 }
 
 

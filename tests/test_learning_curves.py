@@ -1,11 +1,11 @@
-"""Reading the learning curves back (m3g_lite.learning_curves): grouped by G, sorted by step, the best step found."""
+"""Reading the learning curves back (m3g_lite.experiments.learning_curves): grouped by G, sorted by step, the best step found."""
 import json
 
 import matplotlib
 
 matplotlib.use("Agg")
 
-from m3g_lite.learning_curves import best_step, load_curves, plot_curves  # noqa: E402
+from m3g_lite.experiments.learning_curves import best_step, load_curves, plot_curves  # noqa: E402
 
 
 def _line(g, step, loss, readout="expected"):

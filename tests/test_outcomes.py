@@ -1,4 +1,4 @@
-"""The investigate / repair checks (m3g_lite.outcomes): each passes the instructor edition's solution, fails
+"""The investigate / repair checks (m3g_lite.course.outcomes): each passes the instructor edition's solution, fails
 the plausible half-way answers with the hint that fits what they got wrong, and never states the answer."""
 import dataclasses
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from m3g_lite import outcomes
+from m3g_lite.course import outcomes
 from m3g_lite import pairing as P
 
 
@@ -110,7 +110,7 @@ def tok_data():
 
 
 def _trained(data, steps, batch):
-    from m3g_lite.ablation import train_tokenizers
+    from m3g_lite.stage1 import train_tokenizers
     from m3g_lite.train import TrainConfig
 
     torch.manual_seed(0)
@@ -120,7 +120,7 @@ def _trained(data, steps, batch):
 
 
 def test_beats_the_floor_grades_a_short_run_a_longer_run_and_refuses_the_shipped_one(tok_data):
-    from m3g_lite.ablation import load_or_train_tokenizers
+    from m3g_lite.stage1 import load_or_train_tokenizers
     from m3g_lite.paths import CHECKPOINTS
 
     r = outcomes.beats_the_floor(_trained(tok_data, 60, 16), quiet=True)  # section 4's live run

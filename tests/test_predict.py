@@ -1,7 +1,7 @@
-"""Predict, then run (m3g_lite.predict): deterministic text, clear errors."""
+"""Predict, then run (m3g_lite.course.predict): deterministic text, clear errors."""
 import pytest
 
-from m3g_lite import predict
+from m3g_lite.course import predict
 
 
 def test_reveal_sets_the_prediction_beside_the_measurement(capsys):

@@ -50,7 +50,7 @@ def test_every_block_of_the_shipped_model_is_traced_with_its_shapes(batch):
 
 
 def test_the_map_follows_an_ablated_configuration(batch):
-    from m3g_lite.ablation import tokenizers_from_checkpoint
+    from m3g_lite.stage1 import tokenizers_from_checkpoint
     from m3g_lite.bundle import M3G
     from m3g_lite.predictor import PredictorConfig
 

@@ -1,7 +1,7 @@
-"""The instructor guide's session plans (m3g_lite.guide.session_plans) on the committed notebooks."""
+"""The instructor guide's session plans (m3g_lite.course.guide.session_plans) on the committed notebooks."""
 import json
 
-from m3g_lite import guide as G
+from m3g_lite.course import guide as G
 from m3g_lite.paths import NOTEBOOKS
 
 

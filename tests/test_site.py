@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from m3g_lite.course.colab import colab_url
-from m3g_lite.site import build_site
+from m3g_lite.course.site import build_site
 
 ROOT = Path(__file__).resolve().parent.parent
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")

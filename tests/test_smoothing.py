@@ -73,7 +73,7 @@ def test_generation_keeps_its_tokens_and_only_the_decoding_changes(tiny_m3g, one
 
 @pytest.fixture(scope="module")
 def shipped():
-    from m3g_lite.ablation import tokenizer_data, tokenizers_from_checkpoint
+    from m3g_lite.stage1 import tokenizer_data, tokenizers_from_checkpoint
 
     torch.set_num_threads(1)
     return tokenizers_from_checkpoint(TOKENIZER), tokenizer_data(ROOT / "data_samples")

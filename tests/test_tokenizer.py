@@ -453,7 +453,7 @@ def test_loss_logs_usage_and_perplexity_per_series():
 
 
 def test_checkpoints_from_before_the_new_fields_still_load(tmp_path):
-    from m3g_lite.ablation import tokenizers_from_checkpoint
+    from m3g_lite.stage1 import tokenizers_from_checkpoint
     from m3g_lite.checkpoint import _unpack
 
     tok = PartTokenizers(lambda p: part_config(p, scaled_init="pytorch", **TINY), parts=("upper", "lower"))

@@ -5,15 +5,15 @@ import json
 import sys
 from pathlib import Path
 
-from ..guide import GUIDE
+from ..course.guide import GUIDE
 from ..paths import NOTEBOOKS, STUDENT
 from . import options
 from . import values as V
 
 
 def _student_edition(args) -> int:
-    from ..edition import build_student_edition, check_student_edition, solution_cells
-    from ..guide import check_guide, write_guide
+    from ..course.edition import build_student_edition, check_student_edition, solution_cells
+    from ..course.guide import check_guide, write_guide
 
     if args.check:
         problems = check_student_edition(args.source, args.output) + check_guide(args.guide, args.source)
@@ -30,7 +30,7 @@ def _student_edition(args) -> int:
 
 
 def _site(args) -> int:
-    from ..site import build_site
+    from ..course.site import build_site
 
     pages = build_site(args.output, args.edition)
     size = sum(p.stat().st_size for p in pages) / 1e6
@@ -45,7 +45,7 @@ def _bench(args) -> int:
 
 
 def _lab(args) -> int:
-    from ..lab import check_lab, open_lab
+    from ..course.lab import check_lab, open_lab
 
     if args.check:
         print(check_lab(args.passed_on, prefix=args.prefix))

@@ -96,7 +96,7 @@ def _export(args) -> int:
 
 
 def _doctor(args) -> int:
-    from ..doctor import failed, report, run_checks, warm_jit_cache
+    from ..course.doctor import failed, report, run_checks, warm_jit_cache
 
     if args.warm:  # before the checks, so the JIT cache's check sees the result (and --json stays one object)
         said = warm_jit_cache()
@@ -160,7 +160,7 @@ def register(sub) -> None:
                    help="a .npy of your SMPL-X model's (55, 3) rest joints in metres (default: m3g_lite's skeleton)")
     p.set_defaults(func=_export)
 
-    from ..doctor import python_range  # stdlib only: cheap at parser time
+    from ..course.doctor import python_range  # stdlib only: cheap at parser time
 
     p = sub.add_parser("doctor", help="check the course environment and say how to fix it",
                        description=f"The course's checks (Python {python_range()}, the pinned packages, the corpus) and "

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from ..evaluate import METHODS, PAIRED
-from ..generation_ablation import ROWS, SWEEP_DIR
+from ..experiments.ablate_predictor import ROWS, SWEEP_DIR
 from ..paths import CHECKPOINTS, portable
 from ..stage1 import TOKENIZER_STEPS, VARIANTS
 from ..stage2 import PREDICTOR_STEPS
@@ -20,7 +20,7 @@ def _log(args):
 
 
 def _ablate_tokenizer(args) -> int:
-    from ..ablation import format_tokenizer_table, run_ablation, summarize_results
+    from ..experiments.ablate_tokenizer import format_tokenizer_table, run_ablation, summarize_results
 
     out = run_ablation(args.data, tuple(args.parts), tuple(args.granularities), tuple(args.variants), args.steps,
                        args.seeds, args.batch_size, args.threads, log=_log(args), results=args.results,
@@ -39,7 +39,7 @@ def _ablate_tokenizer(args) -> int:
 def _sweep_health(args) -> int:
     import torch
 
-    from ..robustness import format_health, summarize_health, sweep_health
+    from ..experiments.sweep_health import format_health, summarize_health, sweep_health
 
     torch.set_num_threads(args.threads)
     rows = sweep_health(args.save_dir, args.data, args.results, tuple(args.splits), tuple(args.parts),
@@ -106,7 +106,7 @@ def _evaluate(args) -> int:
 
 def _ablate_predictor(args) -> int:
     from ..evaluate import format_table, test_clips
-    from ..generation_ablation import baseline_rows, run_generation_ablation, summarize_ablation
+    from ..experiments.ablate_predictor import baseline_rows, run_generation_ablation, summarize_ablation
 
     held = None
     if args.heldout_seed is not None:

@@ -45,7 +45,7 @@ def _one_writer(verb):
 def _train_tokenizer(args) -> int:
     import torch
 
-    from ..ablation import evaluate_tokenizers
+    from ..experiments.ablate_tokenizer import evaluate_tokenizers
     from ..stage1 import tokenizer_data, train_tokenizers
     from ..train import TrainConfig
 

@@ -21,7 +21,7 @@
 # - know the one setup call that opens every notebook, and why it fixes the thread count;
 # - know how to fix what is missing.
 #
-# **Modules used:** `m3g_lite.doctor` (the checks), `m3g_lite.runtime` (the setup call).
+# **Modules used:** `m3g_lite.course.doctor` (the checks), `m3g_lite.runtime` (the setup call).
 #
 # If you got here with `make lab` or `python -m m3g_lite lab`, the course's checks below all say `OK`.
 # Each check that fails prints the command that fixes it on your system (Linux, macOS or Windows).
@@ -78,7 +78,7 @@ print(rt)
 # this kernel would end the notebook.
 
 # %%
-from m3g_lite.doctor import report, run_checks
+from m3g_lite.course.doctor import report, run_checks
 
 checks = run_checks()
 # The course's checks only (part="course"): each passing one prints its verdict, never a version,

@@ -188,7 +188,7 @@ print(f"round trip through features: largest rotation-matrix entry error {err:.0
 # you run the cell after the next one.
 
 # %%
-from m3g_lite import predict
+from m3g_lite.course import predict
 
 predict.ask("contact", "the percentage of this clip's frames in which the left ankle is planted", lo=0, hi=100)
 my_prediction = None  # your number, before you run the next cell
@@ -295,11 +295,11 @@ show_pose(motion, frame=90)
 # ## Exercises
 #
 # Every exercise is checked, and each takes under 2 minutes on 2 cores. Three kinds:
-# - **Build**: write a piece of the pipeline from its description. `m3g_lite.checks` runs it on fresh
+# - **Build**: write a piece of the pipeline from its description. `m3g_lite.course.checks` runs it on fresh
 #   inputs against the library and, when it is wrong, prints a hint for the slip it sees.
-# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.predict`
+# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.course.predict`
 #   sets it beside the measurement (`predict.summary()` lists yours).
-# - **Investigate**: reach a goal by experiment. `m3g_lite.outcomes` measures what you made and, when
+# - **Investigate**: reach a goal by experiment. `m3g_lite.course.outcomes` measures what you made and, when
 #   the goal is missed, says what its numbers point at.
 #
 # 1. **Build · Rot6D by hand.** Write `my_rot6d_to_matrix(d6)`: six numbers per rotation in, the
@@ -348,7 +348,7 @@ show_pose(motion, frame=90)
 # %% [markdown]
 # ## Checked exercises
 #
-# Each exercise ends with a call to `m3g_lite.checks` or `m3g_lite.outcomes`. In the instructor edition
+# Each exercise ends with a call to `m3g_lite.course.checks` or `m3g_lite.course.outcomes`. In the instructor edition
 # the solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
 # student-edition` replaces it by a stub that raises `NotImplementedError` and states the goal.
 
@@ -356,7 +356,7 @@ show_pose(motion, frame=90)
 # **Exercise 1 · Build · Rot6D by hand.**
 
 # %%
-from m3g_lite import checks
+from m3g_lite.course import checks
 
 # SOLUTION: return the rotation matrices whose first two rows the six numbers give, made orthonormal as the library does
 def my_rot6d_to_matrix(d6):
@@ -374,7 +374,7 @@ checks.rot6d_to_matrix(my_rot6d_to_matrix)
 # **Exercise 2 · Build · Foot contacts.**
 
 # %%
-from m3g_lite import checks
+from m3g_lite.course import checks
 
 # SOLUTION: return a (T, 4) array of 0/1 labels, 1 where that foot joint is planted (section 5's definition)
 def my_foot_contacts(joints, threshold=0.01):
@@ -394,7 +394,7 @@ checks.foot_contacts(my_foot_contacts)
 # %%
 import dataclasses
 
-from m3g_lite import outcomes
+from m3g_lite.course import outcomes
 
 broken = outcomes.broken_clip()
 print(f"{len(broken)} frames ({broken.duration:.1f} s); pelvis path {np.ptp(broken.trans, axis=0).round(2)} (trans units)")

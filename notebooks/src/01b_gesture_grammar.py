@@ -120,7 +120,7 @@ for st in SPEAKERS:
 # number into `my_prediction` before you run the cell after the next one.
 
 # %%
-from m3g_lite import predict
+from m3g_lite.course import predict
 
 predict.ask("beat", "the median duration, in frames at 30 fps, of the corpus's beat gestures", lo=1, hi=128)
 my_prediction = None  # your number, before you run the next cell
@@ -286,11 +286,11 @@ for key, ref in BEAT2_REFERENCE.items():
 # ## Exercises
 #
 # Every exercise is checked, and each takes under 2 minutes on 2 cores. Three kinds:
-# - **Build**: write a piece of the pipeline from its description. `m3g_lite.checks` runs it on fresh
+# - **Build**: write a piece of the pipeline from its description. `m3g_lite.course.checks` runs it on fresh
 #   inputs against the library and, when it is wrong, prints a hint for the slip it sees.
-# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.predict`
+# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.course.predict`
 #   sets it beside the measurement (`predict.summary()` lists yours).
-# - **Investigate**: reach a goal by experiment. `m3g_lite.outcomes` measures what you made and, when
+# - **Investigate**: reach a goal by experiment. `m3g_lite.course.outcomes` measures what you made and, when
 #   the goal is missed, says what its numbers point at.
 #
 # 1. **Build · Which granularity for which gesture?** Write `my_granularity_of(duration_frames, sizes)`:
@@ -324,7 +324,7 @@ for key, ref in BEAT2_REFERENCE.items():
 # %% [markdown]
 # ## Checked exercises
 #
-# Each exercise ends with a call to `m3g_lite.checks` or `m3g_lite.outcomes`. In the instructor edition
+# Each exercise ends with a call to `m3g_lite.course.checks` or `m3g_lite.course.outcomes`. In the instructor edition
 # the solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
 # student-edition` replaces it by a stub that raises `NotImplementedError` and states the goal.
 
@@ -332,7 +332,7 @@ for key, ref in BEAT2_REFERENCE.items():
 # **Exercise 1 · Build · Which granularity for which gesture?**
 
 # %%
-from m3g_lite import checks
+from m3g_lite.course import checks
 
 # SOLUTION: return the element of sizes nearest to the duration on a log-2 axis (the smaller one on a tie)
 def my_granularity_of(duration_frames, sizes=(1, 2, 4, 8, 16)):
@@ -347,7 +347,7 @@ checks.granularity_of(my_granularity_of)
 # **Exercise 2 · Build · How much of a clip does each level fill?**
 
 # %%
-from m3g_lite import checks
+from m3g_lite.course import checks
 
 # SOLUTION: return the fraction (0..1) of the n_frames frames that lie inside at least one gesture of the level
 def my_gesture_share(annotations, level, n_frames):
@@ -368,7 +368,7 @@ checks.gesture_share(my_gesture_share)
 # %%
 import dataclasses
 
-from m3g_lite import outcomes
+from m3g_lite.course import outcomes
 from m3g_lite.corpus import speaker_by_id
 
 

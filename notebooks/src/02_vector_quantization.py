@@ -334,7 +334,7 @@ plt.show()
 # number beside the measured one.
 
 # %%
-from m3g_lite import predict
+from m3g_lite.course import predict
 
 predict.ask("collapse", "32 codes start in a small blob at (4, 4), away from every point. After 300 steps "
             "of plain gradient updates, how many of them will win at least one point?", lo=0, hi=32)
@@ -700,11 +700,11 @@ print("toy == library:", all(checks.values()))
 # ## Exercises
 #
 # Every exercise is checked, and each takes under 2 minutes on 2 cores. Three kinds:
-# - **Build**: write a piece of the pipeline from its description. `m3g_lite.checks` runs it on fresh
+# - **Build**: write a piece of the pipeline from its description. `m3g_lite.course.checks` runs it on fresh
 #   inputs against the library and, when it is wrong, prints a hint for the slip it sees.
-# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.predict`
+# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.course.predict`
 #   sets it beside the measurement (`predict.summary()` lists yours).
-# - **Investigate**: reach a goal by experiment. `m3g_lite.outcomes` measures what you made and, when
+# - **Investigate**: reach a goal by experiment. `m3g_lite.course.outcomes` measures what you made and, when
 #   the goal is missed, says what its numbers point at.
 #
 # 1. **Build · Nearest-code search for large N.** Write `nearest_chunked(z, C, chunk=1024)`: the same
@@ -767,7 +767,7 @@ print("toy == library:", all(checks.values()))
 # %% [markdown]
 # ## Checked exercises
 #
-# Each exercise ends with a call to `m3g_lite.checks` or `m3g_lite.outcomes`. In the instructor edition
+# Each exercise ends with a call to `m3g_lite.course.checks` or `m3g_lite.course.outcomes`. In the instructor edition
 # the solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
 # student-edition` replaces it by a stub that raises `NotImplementedError` and states the goal.
 
@@ -775,7 +775,7 @@ print("toy == library:", all(checks.values()))
 # **Exercise 1 · Build · Nearest-code search for large N.**
 
 # %%
-from m3g_lite import checks
+from m3g_lite.course import checks
 
 # SOLUTION: return the index of the nearest code for every row of z, the library's tokens exactly, holding at most (chunk, K) distances at a time
 def nearest_chunked(z, C, chunk=1024):
@@ -789,7 +789,7 @@ checks.nearest_code(nearest_chunked)
 # **Exercise 2 · Build · The EMA update.**
 
 # %%
-from m3g_lite import checks
+from m3g_lite.course import checks
 
 # SOLUTION: return (codebook, embed_sum, count) after one EMA step on the batch z and its indices, as QuantizerConfig(ema=True) updates them
 def ema_step(codebook, embed_sum, count, z, indices, decay=0.99, eps=1e-5):
@@ -809,7 +809,7 @@ checks.ema_step(ema_step)
 # `ToyVQ(32, 78)` from its own start, trained like section 4's codebooks.
 
 # %%
-from m3g_lite import outcomes
+from m3g_lite.course import outcomes
 
 torch.manual_seed(0)
 plain_motion = ToyVQ(32, 78)
@@ -818,7 +818,7 @@ outcomes.motion_codebook(plain_motion)
 
 
 # %%
-from m3g_lite import outcomes
+from m3g_lite.course import outcomes
 # SOLUTION: return a 32-code quantizer for the (N, 78) upper-body frames, trained with fit_codebook for at most 500 steps, that stays alive
 def my_motion_codebook():
     """-> a trained quantizer with a (32, 78) codebook."""

@@ -27,7 +27,7 @@
 #
 # **Modules explained:** `m3g_lite.tcn` (encoders and decoders), `m3g_lite.tokenizer` (`VQVAE`),
 # `m3g_lite.part_tokenizers` (`PartTokenizers`), `m3g_lite.quantize`, `m3g_lite.train` (`train`, `load_or_train`),
-# `m3g_lite.metrics` (`jrmse`), `m3g_lite.ablation` (data and training helpers), `m3g_lite.slides`
+# `m3g_lite.metrics` (`jrmse`), `m3g_lite.experiments.ablate_tokenizer` (data and training helpers), `m3g_lite.slides`
 # (renders for a slide).
 #
 # The single-granular VQ-VAE is the tokenizer of EMAGE and the baseline of the paper's Table 4:
@@ -69,7 +69,7 @@ CHECKPOINTS = Path("../checkpoints")
 # the test clips whole for evaluation.
 
 # %%
-from m3g_lite.ablation import tokenizer_data
+from m3g_lite.stage1 import tokenizer_data
 
 data = tokenizer_data(DATA)
 print(data.how)
@@ -135,7 +135,7 @@ print({k: round(float(v), 4) for k, v in terms.items() if k.split("/")[1] in ("r
 # the one training loop of the course; under tests it prints nothing but its result.)
 
 # %%
-from m3g_lite.ablation import train_tokenizers
+from m3g_lite.stage1 import train_tokenizers
 from m3g_lite.train import TrainConfig
 
 live, result = train_tokenizers(data, "vqvae", 1, ("upper",), TrainConfig(steps=60, batch_size=16, log_every=20))
@@ -163,7 +163,7 @@ assert all(a > b for a, b in zip(losses, losses[1:])) and losses[-1] < losses[0]
 # `load_or_train` loads it when it matches the model's configuration, or trains it otherwise.
 
 # %%
-from m3g_lite.ablation import load_or_train_tokenizers
+from m3g_lite.stage1 import load_or_train_tokenizers
 
 vq_tok = load_or_train_tokenizers(CHECKPOINTS / "tokenizer_vqvae.pt", data, variant="vqvae")
 print("parts:", vq_tok.parts)
@@ -183,7 +183,7 @@ print("codebook use in the last training batches:",
 # picture.
 
 # %%
-from m3g_lite.ablation import evaluate_tokenizers
+from m3g_lite.experiments.ablate_tokenizer import evaluate_tokenizers
 from m3g_lite.metrics import format_jrmse
 
 scores = evaluate_tokenizers(vq_tok, data.eval_motions)
@@ -203,7 +203,7 @@ for part, s in scores.items():
 # column cannot rank tokenizers.
 
 # %%
-from m3g_lite.ablation import format_tokenizer_table, summarize_results
+from m3g_lite.experiments.ablate_tokenizer import format_tokenizer_table, summarize_results
 from m3g_lite.floors import floor_table
 
 floors = floor_table(data)
@@ -229,7 +229,7 @@ print(format_tokenizer_table(summarize_results(rows), floors))
 # wrist be, on average?
 
 # %%
-from m3g_lite import predict
+from m3g_lite.course import predict
 
 predict.ask("wrist", "the mean distance, in cm, between the original and the reconstructed right wrist "
             "over 6 s of a held-out clip", lo=0, hi=50)
@@ -338,11 +338,11 @@ print(f"{len(tokens)} tokens, {len(set(tokens.tolist()))} distinct, the token ch
 # ## Exercises
 #
 # Every exercise is checked, and each takes under 2 minutes on 2 cores. Three kinds:
-# - **Build**: write a piece of the pipeline from its description. `m3g_lite.checks` runs it on fresh
+# - **Build**: write a piece of the pipeline from its description. `m3g_lite.course.checks` runs it on fresh
 #   inputs against the library and, when it is wrong, prints a hint for the slip it sees.
-# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.predict`
+# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.course.predict`
 #   sets it beside the measurement (`predict.summary()` lists yours).
-# - **Investigate**: reach a goal by experiment. `m3g_lite.outcomes` measures what you made and, when
+# - **Investigate**: reach a goal by experiment. `m3g_lite.course.outcomes` measures what you made and, when
 #   the goal is missed, says what its numbers point at.
 #
 # 1. **Build · The geodesic loss.** Write `my_geodesic(pred6d, target6d)`: the mean angle, in radians,
@@ -383,7 +383,7 @@ print(f"{len(tokens)} tokens, {len(set(tokens.tolist()))} distinct, the token ch
 # %% [markdown]
 # ## Checked exercises
 #
-# Each exercise ends with a call to `m3g_lite.checks` or `m3g_lite.outcomes`. In the instructor edition
+# Each exercise ends with a call to `m3g_lite.course.checks` or `m3g_lite.course.outcomes`. In the instructor edition
 # the solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
 # student-edition` replaces it by a stub that raises `NotImplementedError` and states the goal.
 
@@ -391,7 +391,7 @@ print(f"{len(tokens)} tokens, {len(set(tokens.tolist()))} distinct, the token ch
 # **Exercise 1 · Build · The geodesic loss.**
 
 # %%
-from m3g_lite import checks
+from m3g_lite.course import checks
 
 # SOLUTION: return the mean angle (radians) between the predicted and target rotations, finite in value and gradient everywhere
 from m3g_lite.rotations import rot6d_to_matrix
@@ -411,7 +411,7 @@ checks.geodesic_loss(my_geodesic)
 # **Exercise 2 · Build · The velocity term.**
 
 # %%
-from m3g_lite import checks
+from m3g_lite.course import checks
 
 # SOLUTION: return Eq. 7's L_vel, a scalar: how far the two sequences' frame-to-frame changes differ (L1)
 import torch.nn.functional as F
@@ -429,13 +429,13 @@ checks.velocity_loss(my_velocity_loss)
 # the floor.
 
 # %%
-from m3g_lite import outcomes
+from m3g_lite.course import outcomes
 
 outcomes.beats_the_floor(live)
 
 
 # %%
-from m3g_lite import outcomes
+from m3g_lite.course import outcomes
 # SOLUTION: return an upper-body PartTokenizers you trained (in under 2 minutes) to at most half the floor's JRMSE
 def my_tokenizer():
     """-> PartTokenizers with the upper body, trained here."""

@@ -28,9 +28,9 @@
 #
 # **Modules explained:** `m3g_lite.tokenizer` (`MGVQVAE`), `m3g_lite.part_tokenizers` (`PartTokenizers`), `m3g_lite.tcn`
 # (`ScaledConv1d`: Eq. 6 and its initialisation; `TransTCNDecoder`: Eq. 5), `m3g_lite.granularity`
-# (input dependence, freezing a series, coarse-to-fine decoding), `m3g_lite.robustness` (the same
+# (input dependence, freezing a series, coarse-to-fine decoding), `m3g_lite.experiments.sweep_health` (the same
 # measurements on every seed of the sweep), `m3g_lite.floors`,
-# `m3g_lite.ablation` (the tables), `m3g_lite.explorer` (timelines and the explorer widget).
+# `m3g_lite.experiments.ablate_tokenizer` (the tables), `m3g_lite.explorer` (timelines and the explorer widget).
 
 # %%
 # Colab only: fetch the course (code and data) and install what Colab lacks. Anywhere else this does nothing.
@@ -57,7 +57,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-from m3g_lite.ablation import load_or_train_tokenizers, tokenizer_data, tokenizers_from_checkpoint
+from m3g_lite.stage1 import load_or_train_tokenizers, tokenizer_data, tokenizers_from_checkpoint
 from m3g_lite.stage1 import SHIPPED_VARIANT  # "mgvqvae": the variant the shipped checkpoint was trained as
 from m3g_lite.corpus import load_annotations
 
@@ -254,7 +254,7 @@ print("same VQ loss:", bool(torch.allclose(my_vq, out.vq_loss)))
 # after the next one.
 
 # %%
-from m3g_lite import predict
+from m3g_lite.course import predict
 
 predict.ask("dead_series", "the perplexity of the literal reading's upper-body 8-frame token series on the "
             "held-out clips", lo=1, hi=256)
@@ -455,7 +455,7 @@ for p in ("upper", "hands"):
 # here only below 0.05 / 12 (Bonferroni), and the frequency test below remains the prespecified one.
 
 # %%
-from m3g_lite.robustness import level_preference
+from m3g_lite.experiments.sweep_health import level_preference
 
 lv_rows = [json.loads(line) for line in (RESULTS / "level_seeds.jsonl").read_text().splitlines() if line.strip()]
 print(lv_rows[0]["test_set"], "| part by part")
@@ -584,7 +584,7 @@ for recipe, p in ((r, p) for r in ("shipped", "tcn-decoder") for p in ("upper", 
 # that is dead in one run may be alive in the next: the same recipe and the same data order, another
 # random start. Before saying "the recipe kills the hands' 8-frame series" (or "every series carries
 # information"), measure it on every run of the sweep (section 6 trains 5 seeds of this recipe and
-# keeps each checkpoint). `m3g_lite.robustness.sweep_health` does that once per kept run, on the
+# keeps each checkpoint). `m3g_lite.experiments.sweep_health.sweep_health` does that once per kept run, on the
 # test clips and on the validation clips, and appends a row per run to
 # `results/tokenizer_sweep_health.jsonl`; here are the sweep's rows, summarised over
 # seeds, then the hands' series seed by seed with the two diagnostics of section 3. The sweep ran
@@ -593,7 +593,7 @@ for recipe, p in ((r, p) for r in ("shipped", "tcn-decoder") for p in ("upper", 
 # gives the sweep's seed-0 row to the last digit) and measured by `sweep-health` the same way.
 
 # %%
-from m3g_lite.robustness import ALIVE, format_health, healthy_seeds, summarize_health
+from m3g_lite.experiments.sweep_health import ALIVE, format_health, healthy_seeds, summarize_health
 from m3g_lite.checkpoint import load_checkpoint
 
 health = [json.loads(line) for line in (RESULTS / "tokenizer_sweep_health.jsonl").read_text().splitlines() if line.strip()]
@@ -660,7 +660,7 @@ print("shipped:", SHIPPED_VARIANT, "seed", shipped_seed)
 #   (`torch.utils.flop_counter`, forward and backward).
 
 # %%
-from m3g_lite.robustness import format_recipes, recipe_summary
+from m3g_lite.experiments.sweep_health import format_recipes, recipe_summary
 
 rec_rows = [json.loads(line) for line in (RESULTS / "recipe_seeds.jsonl").read_text().splitlines() if line.strip()]
 rec = {(r.part, r.recipe): r for r in recipe_summary(rec_rows, "test")}
@@ -676,7 +676,7 @@ for p, r in sorted(budget.items()):
           f"(x{f['mgvqvae'] / f['vqvae']:.2f}); time x{t['mgvqvae'] / t['vqvae']:.1f} on this machine")
 
 # %%
-from m3g_lite.robustness import recipe_difference
+from m3g_lite.experiments.sweep_health import recipe_difference
 
 for p in ("upper", "hands"):
     print(f"{p}:")
@@ -751,7 +751,7 @@ else:
               + ", ".join(f"{sp} {all(min(f) >= ALIVE for f in fr.values())} (weakest x{min(min(f) for f in fr.values()):.4f})"
                           for sp, fr in r["freeze"].items())
               + "; test JRMSE x1e-2 " + ", ".join(f"{p} {v / 1e-2:.3f}" for p, v in r["jrmse"]["test"].items()))
-    from m3g_lite.robustness import held_out_clips, run_health  # the measurement the script's health row made
+    from m3g_lite.experiments.sweep_health import held_out_clips, run_health  # the measurement the script's health row made
 
     shipped_health = run_health(mg_tok, held_out_clips(DATA, "test"))
     print("  the shipped bundle's test JRMSE x1e-2: " + ", ".join(f"{p} {h['jrmse'] / 1e-2:.3f}"
@@ -801,7 +801,7 @@ else:
 # flags any column which cannot rank the variants (its best variant is within 20 % of a constant).
 
 # %%
-from m3g_lite.ablation import format_tokenizer_table, summarize_results
+from m3g_lite.experiments.ablate_tokenizer import format_tokenizer_table, summarize_results
 from m3g_lite.floors import floor_table
 
 rows = []
@@ -1056,7 +1056,8 @@ print(f"ground truth bandwidth: {gt_bw:.1f} Hz (95 % of the velocity's power bel
 # only what holds on any CPU: the two-granularity model is ahead at this point.
 
 # %%
-from m3g_lite.ablation import evaluate_tokenizers, train_tokenizers
+from m3g_lite.experiments.ablate_tokenizer import evaluate_tokenizers
+from m3g_lite.stage1 import train_tokenizers
 from m3g_lite.train import TrainConfig
 
 small = TrainConfig(steps=60, batch_size=16, log_every=30)
@@ -1123,11 +1124,11 @@ explorer
 # ## Exercises
 #
 # Every exercise is checked, and each takes under 2 minutes on 2 cores. Three kinds:
-# - **Build**: write a piece of the pipeline from its description. `m3g_lite.checks` runs it on fresh
+# - **Build**: write a piece of the pipeline from its description. `m3g_lite.course.checks` runs it on fresh
 #   inputs against the library and, when it is wrong, prints a hint for the slip it sees.
-# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.predict`
+# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.course.predict`
 #   sets it beside the measurement (`predict.summary()` lists yours).
-# - **Investigate**: reach a goal by experiment. `m3g_lite.outcomes` measures what you made and, when
+# - **Investigate**: reach a goal by experiment. `m3g_lite.course.outcomes` measures what you made and, when
 #   the goal is missed, says what its numbers point at.
 #
 # 1. **Build · Kernel scaling.** Write `MyScaledConv1d`, a drop-in `nn.Conv1d` that computes Eq. 6,
@@ -1182,7 +1183,7 @@ explorer
 # %% [markdown]
 # ## Checked exercises
 #
-# Each exercise ends with a call to `m3g_lite.checks` or `m3g_lite.outcomes`. In the instructor edition
+# Each exercise ends with a call to `m3g_lite.course.checks` or `m3g_lite.course.outcomes`. In the instructor edition
 # the solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
 # student-edition` replaces it by a stub that raises `NotImplementedError` and states the goal.
 
@@ -1190,7 +1191,7 @@ explorer
 # **Exercise 1 · Build · Kernel scaling.**
 
 # %%
-from m3g_lite import checks
+from m3g_lite.course import checks
 
 # SOLUTION: a drop-in nn.Conv1d whose output is Eq. 6's, Conv(f, ks, s, p) / ks, bias included
 from torch import nn
@@ -1209,7 +1210,7 @@ checks.scaled_conv(MyScaledConv1d)
 # **Exercise 2 · Build · Mean pooling over 2^i frames.**
 
 # %%
-from m3g_lite import checks
+from m3g_lite.course import checks
 
 # SOLUTION: return (B, ceil(T / 2^i), D), the mean of every block of 2^i consecutive frames (the last block completed with the last frame)
 def pool(h, i):
@@ -1239,7 +1240,7 @@ checks.mean_pool(pool)
 # start: a change that revives the series only sometimes is not a repair.)
 
 # %%
-from m3g_lite import outcomes
+from m3g_lite.course import outcomes
 from m3g_lite.part_tokenizers import part_config
 
 # SOLUTION: return the literal recipe's TokenizerConfig with the changes the check's numbers point at

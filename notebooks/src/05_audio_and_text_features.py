@@ -222,7 +222,7 @@ print("Eq. 8 holds:", torch.allclose(out.fused, out.alpha * out.rhythm + (1 - ou
 # Write your number into `my_prediction` before you run the cell after the next one.
 
 # %%
-from m3g_lite import predict
+from m3g_lite.course import predict
 
 predict.ask("alpha_body", "the body stream's mean alpha over this clip (0: only words, 1: only audio)", lo=0, hi=1)
 my_prediction = None  # your number, before you run the next cell
@@ -287,11 +287,11 @@ plt.show()
 # ## Exercises
 #
 # Every exercise is checked, and each takes under 2 minutes on 2 cores. Three kinds:
-# - **Build**: write a piece of the pipeline from its description. `m3g_lite.checks` runs it on fresh
+# - **Build**: write a piece of the pipeline from its description. `m3g_lite.course.checks` runs it on fresh
 #   inputs against the library and, when it is wrong, prints a hint for the slip it sees.
-# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.predict`
+# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.course.predict`
 #   sets it beside the measurement (`predict.summary()` lists yours).
-# - **Investigate**: reach a goal by experiment. `m3g_lite.outcomes` measures what you made and, when
+# - **Investigate**: reach a goal by experiment. `m3g_lite.course.outcomes` measures what you made and, when
 #   the goal is missed, says what its numbers point at.
 #
 # 1. **Build · Pooling onto motion frames.** Write `pool_max(fine, frame_of, T)`: values on the 10 ms
@@ -343,7 +343,7 @@ plt.show()
 # %% [markdown]
 # ## Checked exercises
 #
-# Each exercise ends with a call to `m3g_lite.checks` or `m3g_lite.outcomes`. In the instructor edition
+# Each exercise ends with a call to `m3g_lite.course.checks` or `m3g_lite.course.outcomes`. In the instructor edition
 # the solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
 # student-edition` replaces it by a stub that raises `NotImplementedError` and states the goal.
 
@@ -351,7 +351,7 @@ plt.show()
 # **Exercise 1 · Build · Pooling onto motion frames.**
 
 # %%
-from m3g_lite import checks
+from m3g_lite.course import checks
 
 # SOLUTION: return (T,) values: for each motion frame the largest fine value whose frame_of is that frame
 def pool_max(fine, frame_of, T):
@@ -366,7 +366,7 @@ checks.pool_max(pool_max)
 # **Exercise 2 · Build · One fusion step.**
 
 # %%
-from m3g_lite import checks
+from m3g_lite.course import checks
 
 # SOLUTION: return (f, alpha): Eq. 8's fused (T, d) feature and the (T, d) weight on r, from the two logits per channel
 def fusion_step(r, c, logits):
@@ -382,7 +382,7 @@ checks.fusion_step(fusion_step)
 # has the two envelopes: the joints' speed per frame, and the audio's onset strength per frame.
 
 # %%
-from m3g_lite import outcomes
+from m3g_lite.course import outcomes
 from m3g_lite import pairing as P
 
 case = outcomes.late_audio()

@@ -31,7 +31,7 @@
 # **Modules explained:** `m3g_lite.predictor` (`TokenPredictor`), `m3g_lite.bundle` (`M3G`), `m3g_lite.attention`
 # (`SAN`, `TCAT`), `m3g_lite.fusion`, `m3g_lite.stage2` (data, training, token accuracy),
 # `m3g_lite.generate` (windowed generation, `python -m m3g_lite generate`), `m3g_lite.stream` and
-# `m3g_lite.stream_quality` (streaming, `generate --stream`), `m3g_lite.predictor_map` (the map).
+# `m3g_lite.experiments.stream_quality` (streaming, `generate --stream`), `m3g_lite.predictor_map` (the map).
 #
 # Stage 2 of M3G: the tokenizers of notebooks 03-04 are frozen; the predictor learns to produce
 # their tokens from speech.
@@ -72,7 +72,7 @@ DATA, CHECKPOINTS, RESULTS = Path("../data_samples"), Path("../checkpoints"), Pa
 # granularity.
 
 # %%
-from m3g_lite.ablation import tokenizers_from_checkpoint
+from m3g_lite.stage1 import tokenizers_from_checkpoint
 from m3g_lite.stage2 import predictor_data
 
 data = predictor_data(DATA)
@@ -240,7 +240,7 @@ print(", ".join(f"{k} {v:.0f}" for k, v in prof.items()))
 # held-out windows?
 
 # %%
-from m3g_lite import predict
+from m3g_lite.course import predict
 
 predict.ask("face_acc", "the held-out accuracy, in %, of the face's 8-frame tokens with the clip's own speech",
             lo=0, hi=100)
@@ -291,7 +291,7 @@ predict.reveal("face_acc", my_prediction, measured=round(100 * acc["own"]["face"
 # without its channel gains (fitted once a training has ended, they are not part of a curve).
 
 # %%
-from m3g_lite.learning_curves import best_step, load_curves, plot_curves
+from m3g_lite.experiments.learning_curves import best_step, load_curves, plot_curves
 
 curves = load_curves(RESULTS / "predictor_learning_curves.jsonl")
 for g, rows in curves.items():
@@ -696,7 +696,7 @@ print(f"right-wrist speed: ground truth {v_true.mean():.2f}, offline {v_off.mean
 
 # %%
 from m3g_lite.fileio import read_jsonl
-from m3g_lite.stream_quality import RESULTS, format_stream_quality, paired_difference, summarize_stream_quality
+from m3g_lite.experiments.stream_quality import RESULTS, format_stream_quality, paired_difference, summarize_stream_quality
 
 rows = read_jsonl(Path("..") / RESULTS)
 print(format_stream_quality(summarize_stream_quality(rows)))
@@ -775,7 +775,7 @@ for name in (*ABLATIONS, *DEVIATIONS):
 
 # %%
 from m3g_lite.evaluate import METRICS, PAIRED, format_table
-from m3g_lite.generation_ablation import load_results, summarize_ablation
+from m3g_lite.experiments.ablate_predictor import load_results, summarize_ablation
 
 RESULTS = Path("../results")
 readings = ("full", "chosen-coarse", "chosen-coarse+ss")
@@ -877,11 +877,11 @@ Image(filename=str(NOTEBOOKS / "figures" / "06_blender_still.png"), width=300)
 # ## Exercises
 #
 # Every exercise is checked, and each takes under 2 minutes on 2 cores. Three kinds:
-# - **Build**: write a piece of the pipeline from its description. `m3g_lite.checks` runs it on fresh
+# - **Build**: write a piece of the pipeline from its description. `m3g_lite.course.checks` runs it on fresh
 #   inputs against the library and, when it is wrong, prints a hint for the slip it sees.
-# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.predict`
+# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.course.predict`
 #   sets it beside the measurement (`predict.summary()` lists yours).
-# - **Investigate**: reach a goal by experiment. `m3g_lite.outcomes` measures what you made and, when
+# - **Investigate**: reach a goal by experiment. `m3g_lite.course.outcomes` measures what you made and, when
 #   the goal is missed, says what its numbers point at.
 #
 # 1. **Build · Coarse to fine.** Write `coarse_upsample(probs, W, n_fine)`: the coarser series' token
@@ -948,7 +948,7 @@ Image(filename=str(NOTEBOOKS / "figures" / "06_blender_still.png"), width=300)
 # %% [markdown]
 # ## Checked exercises
 #
-# Each exercise ends with a call to `m3g_lite.checks` or `m3g_lite.outcomes`. In the instructor edition
+# Each exercise ends with a call to `m3g_lite.course.checks` or `m3g_lite.course.outcomes`. In the instructor edition
 # the solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
 # student-edition` replaces it by a stub that raises `NotImplementedError` and states the goal.
 
@@ -956,7 +956,7 @@ Image(filename=str(NOTEBOOKS / "figures" / "06_blender_still.png"), width=300)
 # **Exercise 1 · Build · Coarse to fine.**
 
 # %%
-from m3g_lite import checks
+from m3g_lite.course import checks
 
 # SOLUTION: return (B, n_fine, h): every fine token gets the projected probabilities of the coarse token it lies in
 def coarse_upsample(probs, W, n_fine):
@@ -970,7 +970,7 @@ checks.coarse_upsample(coarse_upsample)
 # **Exercise 2 · Build · The masked hints.**
 
 # %%
-from m3g_lite import checks
+from m3g_lite.course import checks
 
 # SOLUTION: return (B, T, C + 1): the features with frames from `known` on set to zero, and a last channel that is 1 where a frame is known
 def hint_mask(body, known):
@@ -987,7 +987,7 @@ checks.hint_mask(hint_mask)
 # clips at the temperature you give it (about 10 s a call): measure a few temperatures with it, quietly.
 
 # %%
-from m3g_lite import outcomes
+from m3g_lite.course import outcomes
 
 
 # SOLUTION: return the temperature (a number) at which the generated wrist speed is within 5 % of the ground truth's

@@ -32,7 +32,7 @@
 # `face_lvd`), `m3g_lite.feature_net` (FGD's network), `m3g_lite.pairing` (paired metrics),
 # `m3g_lite.smoothing` (the low-pass after the decoder) and `m3g_lite.smoothing_fit` (its width),
 # `m3g_lite.evaluate` (the tables), `m3g_lite.heldout` (a held-out set with power, the table over training seeds),
-# `m3g_lite.generation_ablation` (Tables 3 and 2 for generation).
+# `m3g_lite.experiments.ablate_predictor` (Tables 3 and 2 for generation).
 #
 # The runs behind the tables take hours on a 2-core CPU (the ablation alone about 11 minutes of one
 # core per trained model), so the notebook loads their results (`results/evaluation.json` and
@@ -219,7 +219,7 @@ for d, v in zip(shifts, curve):
 # above)? Write your number into `my_prediction` before you run the cell after the next one.
 
 # %%
-from m3g_lite import predict
+from m3g_lite.course import predict
 
 predict.ask("bc_noise", "the BC of this ground-truth clip with 0.02 rad of noise on every joint angle", lo=0, hi=1)
 my_prediction = None  # your number, before you run the next cell
@@ -761,7 +761,7 @@ print(format_table(summarize(rows)))
 # ## 7. Ablations (the paper's Table 3, and Table 2's generation half, in miniature)
 #
 # `python -m m3g_lite ablate-predictor --data data_samples --results results/predictor_ablation.jsonl`
-# (`m3g_lite/generation_ablation.py`) trains one predictor per row and training seed, 1000 steps
+# (`m3g_lite/experiments/ablate_predictor.py`) trains one predictor per row and training seed, 1000 steps
 # each like the shipped model, and lets each trained model generate at 5 generation seeds.
 # Three kinds of row:
 #
@@ -795,7 +795,7 @@ print(format_table(summarize(rows)))
 
 # %%
 from m3g_lite.evaluate import PAIRED
-from m3g_lite.generation_ablation import ROWS, baseline_rows, load_results, summarize_ablation
+from m3g_lite.experiments.ablate_predictor import ROWS, baseline_rows, load_results, summarize_ablation
 
 ab_rows = load_results(RESULTS / "predictor_ablation.jsonl")
 # The floors under the trained rows (deterministic, computed here in seconds): ground truth, the ridge from
@@ -857,7 +857,7 @@ for name in dict.fromkeys(r["ablation"] for r in ab_rows):
 # of the lines: it rewards jitter (section 2), so "higher" is not "better" there.
 
 # %%
-from m3g_lite.generation_ablation import significant_differences
+from m3g_lite.experiments.ablate_predictor import significant_differences
 
 sig = significant_differences(ab["summary"])  # BC left out: jitter raises it (section 2)
 print("\n".join(sig) if sig else "no row differs significantly from the full model on any column")
@@ -1053,11 +1053,11 @@ if hfull is not None:
 # ## Exercises
 #
 # Every exercise is checked, and each takes under 2 minutes on 2 cores. Three kinds:
-# - **Build**: write a piece of the pipeline from its description. `m3g_lite.checks` runs it on fresh
+# - **Build**: write a piece of the pipeline from its description. `m3g_lite.course.checks` runs it on fresh
 #   inputs against the library and, when it is wrong, prints a hint for the slip it sees.
-# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.predict`
+# - **Predict**: inside the lesson, write a number down before a cell measures it; `m3g_lite.course.predict`
 #   sets it beside the measurement (`predict.summary()` lists yours).
-# - **Investigate**: reach a goal by experiment. `m3g_lite.outcomes` measures what you made and, when
+# - **Investigate**: reach a goal by experiment. `m3g_lite.course.outcomes` measures what you made and, when
 #   the goal is missed, says what its numbers point at.
 #
 # 1. **Build · Diversity by hand.** Write `my_diversity(motion)`: the L1 diversity of one clip in
@@ -1120,7 +1120,7 @@ if hfull is not None:
 # %% [markdown]
 # ## Checked exercises
 #
-# Each exercise ends with a call to `m3g_lite.checks` or `m3g_lite.outcomes`. In the instructor edition
+# Each exercise ends with a call to `m3g_lite.course.checks` or `m3g_lite.course.outcomes`. In the instructor edition
 # the solution is filled in (between `# SOLUTION` and `# END SOLUTION`); `python -m m3g_lite
 # student-edition` replaces it by a stub that raises `NotImplementedError` and states the goal.
 
@@ -1128,7 +1128,7 @@ if hfull is not None:
 # **Exercise 1 · Build · Diversity by hand.**
 
 # %%
-from m3g_lite import checks
+from m3g_lite.course import checks
 
 # SOLUTION: return the clip's L1 diversity in metres, as metrics.diversity computes it
 def my_diversity(motion):
@@ -1144,7 +1144,7 @@ checks.diversity(my_diversity)
 # **Exercise 2 · Build · BC's score for one joint.**
 
 # %%
-from m3g_lite import checks
+from m3g_lite.course import checks
 
 # SOLUTION: return the mean, over the onsets, of the Gaussian score of the distance to the nearest beat
 def beat_score(onsets, beats, sigma=0.3):
@@ -1160,7 +1160,7 @@ checks.beat_score(beat_score)
 # the width you give it (about 10 s a call): measure a few widths with it, quietly.
 
 # %%
-from m3g_lite import outcomes
+from m3g_lite.course import outcomes
 
 
 # SOLUTION: return the decode_sigma (frames) at which the generated wrist acceleration is within 10 % of the ground truth's

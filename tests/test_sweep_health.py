@@ -1,11 +1,11 @@
-"""Per-seed health of a tokenizer sweep (m3g_lite.robustness): freeze ratios of every kept run, resumable."""
+"""Per-seed health of a tokenizer sweep (m3g_lite.experiments.sweep_health): freeze ratios of every kept run, resumable."""
 import json
 
 import pytest
 import torch
 
 from m3g_lite.errors import DataError
-from m3g_lite.robustness import (ALIVE, format_health, healthy_seeds, held_out_clips, summarize_health,
+from m3g_lite.experiments.sweep_health import (ALIVE, format_health, healthy_seeds, held_out_clips, summarize_health,
                                  sweep_health)
 from m3g_lite.part_tokenizers import PartTokenizers, part_config
 from m3g_lite.checkpoint import save_checkpoint
@@ -86,7 +86,7 @@ def _recipe_row(part, recipe, seed, jrmse, freeze, split="test"):
 
 
 def test_recipe_summary_counts_alive_seeds_and_pairs_by_seed():
-    from m3g_lite.robustness import format_recipes, recipe_summary
+    from m3g_lite.experiments.sweep_health import format_recipes, recipe_summary
 
     rows = [_recipe_row("upper", "shipped", s, 1.0 + 0.1 * s, [2.0, 1.2, 1.0 if s == 1 else 1.1]) for s in range(3)]
     rows += [_recipe_row("upper", "other", s, 0.9 + 0.1 * s + 0.01 * s * s, [2.0, 1.3, 1.2]) for s in range(3)]
@@ -100,7 +100,7 @@ def test_recipe_summary_counts_alive_seeds_and_pairs_by_seed():
     from scipy import stats
     want = stats.ttest_rel([0.9, 1.01, 1.14], [1.0, 1.1, 1.2]).pvalue
     assert got["other"].p == pytest.approx(want)
-    from m3g_lite.robustness import recipe_difference
+    from m3g_lite.experiments.sweep_health import recipe_difference
     d = recipe_difference(rows, "upper", "other", "shipped")
     assert d.n == 3 and d.mean == pytest.approx(-0.25 / 3) and d.p == pytest.approx(want)
     assert recipe_difference(rows, "upper", "other", "vq").n == 2
@@ -110,7 +110,7 @@ def test_recipe_summary_counts_alive_seeds_and_pairs_by_seed():
 
 
 def test_level_preference_slope_rises_when_coarse_series_favour_long_gestures():
-    from m3g_lite.robustness import level_preference
+    from m3g_lite.experiments.sweep_health import level_preference
 
     def row(seed, prefs):
         return {"recipe": "shipped", "part": "hands", "seed": seed, "frames_per_token": [1, 2, 4, 8],

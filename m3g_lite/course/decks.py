@@ -6,7 +6,7 @@ rule for every figure). :func:`figure_slides` reads each such figure from the ex
 
 * :func:`write_thumbnails` writes the guide's pictures (``docs/figures/``, at most 480 px wide, quantized
   to 128 colours: the guide on GitHub and on the course site shows each figure it recommends);
-* :func:`deck_html` makes the slide deck of one teaching session (:func:`m3g_lite.guide.session_plans`):
+* :func:`deck_html` makes the slide deck of one teaching session (:func:`m3g_lite.course.guide.session_plans`):
   a title slide (the notebooks, their learning goals, the session's minutes), for each notebook the
   session starts the paper's equations it teaches (:data:`EQUATIONS`, typeset by MathJax), one slide per
   figure of the session's parts with its takeaway, and a closing slide (the exercises done in class, the
@@ -16,7 +16,7 @@ Design choice: the deck is one HTML file of the project's own (16:9 slides, arro
 to move, ``#N`` in the address opens slide N, printing gives one slide per page: a PDF handout), not
 Jupyter's slides export, because that export loads reveal.js from a CDN and no package on PyPI ships
 reveal.js to bundle. Nothing in a deck needs the network: images are data URIs, MathJax is the course
-site's local copy (``../mathjax/``, :func:`m3g_lite.site.copy_mathjax`), the script is the page's own.
+site's local copy (``../mathjax/``, :func:`m3g_lite.course.site.copy_mathjax`), the script is the page's own.
 """
 from __future__ import annotations
 
@@ -87,7 +87,7 @@ def _thumbnail(data: bytes) -> bytes:
 def write_thumbnails(folder, figures: list[FigureSlide]) -> list[Path]:
     """The thumbnail of each figure in ``folder`` (each written whole); other PNGs there are removed, so the
     folder holds exactly the guide's pictures. Returns the files, in the figures' order."""
-    from .fileio import atomic_write
+    from ..fileio import atomic_write
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -223,8 +223,8 @@ def _slide(title: str, body: str, foot: str, sub: str = "") -> str:
 
 def deck_html(session, n_sessions: int, lessons: dict[str, dict], figures: list[FigureSlide],
               mathjax_url: str = "../mathjax/MathJax.js?config=TeX-AMS-MML_HTMLorMML-full,Safe") -> str:
-    """The deck of one session (a :class:`m3g_lite.guide.Session`). ``lessons``: stem -> its title and goals
-    (:func:`m3g_lite.guide.lesson_info`); ``figures``: the course's figure slides (those of the session's
+    """The deck of one session (a :class:`m3g_lite.course.guide.Session`). ``lessons``: stem -> its title and goals
+    (:func:`m3g_lite.course.guide.lesson_info`); ``figures``: the course's figure slides (those of the session's
     parts are used); ``mathjax_url``: where MathJax is, relative to the deck."""
     stems = list(dict.fromkeys(q.stem for q in session.parts))
     parts = {(q.stem, q.section) for q in session.parts}

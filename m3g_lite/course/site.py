@@ -11,9 +11,9 @@ by MathJax 2.7, the version nbconvert's pages are written for, copied into
 ``DIR/mathjax/`` from the PyPI package ``jupyter-server-mathjax`` (which ships it
 for Jupyter), so a page opened from disk shows lesson 02's formulas typeset.
 
-The student edition (``student/``, :mod:`m3g_lite.edition`) gives the same site
+The student edition (``student/``, :mod:`m3g_lite.course.edition`) gives the same site
 with the exercise solutions replaced by stubs and the answers left out; the instructor
-edition adds ``guide.html``, the instructor's guide (:mod:`m3g_lite.guide`).
+edition adds ``guide.html``, the instructor's guide (:mod:`m3g_lite.course.guide`).
 """
 from __future__ import annotations
 
@@ -22,10 +22,10 @@ import json
 import re
 from pathlib import Path
 
-from .course.colab import colab_url
+from .colab import colab_url
 from .decks import md_inline
 from .guide import lesson_info  # noqa: F401 -- re-exported: the front page and the guide read lessons alike
-from .paths import NOTEBOOKS, STUDENT
+from ..paths import NOTEBOOKS, STUDENT
 
 __all__ = ["lesson_info", "build_site", "copy_mathjax", "MATHJAX_URL"]
 
@@ -88,7 +88,7 @@ def _guide_page(out: Path, notebooks_dir: Path, nav: str) -> Path:
 
     import nbformat
 
-    from .fileio import atomic_write
+    from ..fileio import atomic_write
     from .guide import guide_markdown
 
     nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_markdown_cell(guide_markdown(notebooks_dir))])
@@ -103,10 +103,10 @@ def _guide_page(out: Path, notebooks_dir: Path, nav: str) -> Path:
 
 
 def _decks(out: Path, src: Path, infos: list[dict]) -> list[Path]:
-    """``decks/session_N.html`` (m3g_lite.decks) for every session of the guide's plans, and ``figures/``: the
+    """``decks/session_N.html`` (m3g_lite.course.decks) for every session of the guide's plans, and ``figures/``: the
     guide page's pictures. Returns the decks, in session order."""
     from .decks import deck_html, write_thumbnails
-    from .fileio import atomic_write
+    from ..fileio import atomic_write
     from .guide import FIGURES, guide_figures, session_plans
 
     figures = guide_figures(src)
@@ -124,7 +124,7 @@ def _decks(out: Path, src: Path, infos: list[dict]) -> list[Path]:
 
 def build_site(out_dir, edition: str = "instructor", notebooks_dir=None) -> list[Path]:
     """Write the site; returns the pages written (index first)."""
-    from .fileio import atomic_write
+    from ..fileio import atomic_write
 
     if edition not in ("instructor", "student"):
         raise ValueError(f"site: edition must be 'instructor' or 'student', got {edition!r}")
@@ -152,7 +152,7 @@ def build_site(out_dir, edition: str = "instructor", notebooks_dir=None) -> list
             f.write(page)
         pages.append(out / f"{p.stem}.html")
     decks = []
-    if edition == "instructor":  # the instructor's guide (m3g_lite.guide) and one slide deck per session
+    if edition == "instructor":  # the instructor's guide (m3g_lite.course.guide) and one slide deck per session
         decks = _decks(out, src, infos)
         links = ['<a href="index.html">course front page</a>'] + [
             f'<a href="decks/{d.name}">slides of session {k}</a>' for k, d in enumerate(decks, 1)]

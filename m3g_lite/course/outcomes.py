@@ -1,13 +1,13 @@
 """Checks for the investigate / repair exercises: they measure what the student made.
 
-A *build* exercise (:mod:`m3g_lite.checks`) has a reference answer: the student's function is
+A *build* exercise (:mod:`m3g_lite.course.checks`) has a reference answer: the student's function is
 compared with the library's on fresh inputs. An *investigate / repair* exercise has none. The
 student reaches an outcome: a broken clip repaired, a codebook kept alive, a temperature found.
 The check measures that outcome on the course corpus, prints the numbers next to the goal, and
 when the goal is missed, a hint chosen by *what* the numbers show. The hint never gives the answer.
 A notebook calls them as it calls the build checks::
 
-    from m3g_lite import outcomes
+    from m3g_lite.course import outcomes
     outcomes.clip_repaired(my_repair(outcomes.broken_clip()))
 
 With the instructor edition's solution each exercise runs in well under 2 minutes on 2 cores
@@ -25,8 +25,8 @@ import numpy as np
 import torch
 
 from .checks import CheckResult
-from .paths import CHECKPOINTS, DATA_SAMPLES
-from .runtime import approx  # a number of the student's live-trained model: its last digits vary with the CPU
+from ..paths import CHECKPOINTS, DATA_SAMPLES
+from ..runtime import approx  # a number of the student's live-trained model: its last digits vary with the CPU
 
 __all__ = ["CASES", "OUTCOMES", "broken_clip", "clip_repaired", "own_speaker", "motion_codebook", "beats_the_floor",
            "coarse_series_alive", "LITERAL_RECIPE", "ALIVE_PERPLEXITY", "CHECK_STEPS", "LateAudio", "late_audio", "audio_realigned",
@@ -47,7 +47,7 @@ def _verdict(name: str, ok: bool, head: str, lines: list[str], hint: str = "", q
 
 
 def _folder():
-    from .data import Beat2Folder
+    from ..data import Beat2Folder
 
     return Beat2Folder(_CORPUS)
 
@@ -70,13 +70,13 @@ def broken_clip():
 def clip_repaired(motion, quiet: bool = False):
     """``motion``: your repair of :func:`broken_clip`. Passes when every joint of every frame (forward
     kinematics, metres) is within 1 mm of the original clip's."""
-    from .motion import Motion
+    from ..motion import Motion
 
     name = "clip_repaired"
     if not isinstance(motion, Motion):
         return _verdict(name, False, "not a Motion", [f"  x  got {type(motion).__name__}, expected m3g_lite.motion.Motion "
                                                       "(dataclasses.replace(broken, ...) makes one)"], quiet=quiet)
-    from .audio import load_audio
+    from ..audio import load_audio
 
     f = _folder()
     orig = f.load(BROKEN_CLIP).motion
@@ -117,10 +117,10 @@ def _wrist_speeds(style, seed: int) -> np.ndarray:
     import tempfile
     from pathlib import Path
 
-    from .corpus import make_clip
-    from .motion import Motion
-    from .pairing import WRIST_JOINTS
-    from .viz import joint_speed
+    from ..corpus import make_clip
+    from ..motion import Motion
+    from ..pairing import WRIST_JOINTS
+    from ..viz import joint_speed
 
     with tempfile.TemporaryDirectory() as tmp:
         info = make_clip(Path(tmp), style, number=90, seed=seed, sentences=list(OWN_SENTENCES))
@@ -133,7 +133,7 @@ def own_speaker(style, seeds: tuple[int, ...] = (0, 1), quiet: bool = False):
     fixed sentences with it and with speaker 2 (``seeds``); passes when your speaker's mean left-wrist
     speed is at least 1.35x speaker 2's and at least 1.3x your speaker's own right wrist (a lively,
     left-handed speaker). About 1 s (flite and the animation)."""
-    from .corpus import SpeakerStyle, speaker_by_id
+    from ..corpus import SpeakerStyle, speaker_by_id
 
     name = "own_speaker"
     if not isinstance(style, SpeakerStyle):
@@ -172,7 +172,7 @@ CODEBOOK_K, MIN_LIVE, MAX_ANGLE_DEG = 32, 28, 3.5
 
 
 def _upper_frames(split: str) -> torch.Tensor:
-    from .motion import Motion, part_features
+    from ..motion import Motion, part_features
 
     f = _folder()
     return torch.from_numpy(np.concatenate([part_features(Motion.load(f.paths(i).npz).to_features())["upper"]
@@ -185,7 +185,7 @@ def motion_codebook(vq, quiet: bool = False):
     notebook 02's ``ToyVQ`` and the library's ``VectorQuantizer`` do. Measured on the validation clips'
     frames: passes when at least 28 of the 32 codes win a frame and the mean joint-angle error is at
     most 3.5 degrees."""
-    from . import rotations as R
+    from .. import rotations as R
 
     name = "motion_codebook"
     book = getattr(vq, "codebook", None)
@@ -234,12 +234,12 @@ def beats_the_floor(tok, quiet: bool = False):
     """``tok``: a :class:`~m3g_lite.part_tokenizers.PartTokenizers` with the upper body, trained by you (not the
     shipped checkpoint). Passes when its upper-body JRMSE on the held-out clips is at most half that of the
     training-mean floor (the average training pose, held still: notebook 03, section 5)."""
-    from .ablation import evaluate_tokenizers
-    from .floors import training_mean
-    from .metrics import jrmse
-    from .stage1 import tokenizer_data
-    from .part_tokenizers import PartTokenizers
-    from .checkpoint import load_checkpoint
+    from ..experiments.ablate_tokenizer import evaluate_tokenizers
+    from ..floors import training_mean
+    from ..metrics import jrmse
+    from ..stage1 import tokenizer_data
+    from ..part_tokenizers import PartTokenizers
+    from ..checkpoint import load_checkpoint
 
     name = "beats_the_floor"
     if not isinstance(tok, PartTokenizers) or "upper" not in tok.parts:
@@ -286,7 +286,7 @@ LITERAL_RECIPE = {"scaled": True, "scaled_init": "pytorch", "reset_dead_codes": 
                   "drop_fine": 0.0}
 # Every series must be alive by both of the course's tests (notebook 04, section 3): it uses codes (perplexity at
 # least ALIVE_PERPLEXITY, 2 bits per token) and it carries information (freezing it raises the upper body's error
-# by at least 5 %: m3g_lite.robustness.ALIVE). Measured (scripts/exercise4_configs.py,
+# by at least 5 %: m3g_lite.experiments.sweep_health.ALIVE). Measured (scripts/exercise4_configs.py,
 # results/exercise4_configs.jsonl): at 300 steps no recipe has a coarse series that carries anything (freeze
 # x1.00-1.01 for the 4- and 8-frame series of every config and seed, the shipped one's included, while
 # perplexities reach 2-12, so a perplexity-only check passed dead series); at the shipped tokenizers' 1500 steps
@@ -306,20 +306,20 @@ def coarse_series_alive(make_config, steps: int = CHECK_STEPS, seed: int = 0, qu
     latents (:func:`m3g_lite.granularity.input_dependence`, over 64-frame windows) and its freeze ratio (the
     upper body's error with the series frozen to its most frequent token over the error with every token
     real, :func:`m3g_lite.granularity.freeze_effect`). Passes when every series has perplexity at least
-    ``ALIVE_PERPLEXITY`` and freeze ratio at least :data:`m3g_lite.robustness.ALIVE`. The hint on failure
+    ``ALIVE_PERPLEXITY`` and freeze ratio at least :data:`m3g_lite.experiments.sweep_health.ALIVE`. The hint on failure
     names what failed in the dead series: latents that do not depend on the input (the encoder), latents
     that do but land on few codes (the codebook), or codes that are used but carry nothing (no reason for
     the series to carry anything of its own). Takes about a minute at 1500 steps. Leaves the caller's torch
     RNG and thread count as they were; ``make_config`` raising ``NotImplementedError`` (the student
     edition's stub) propagates.
     """
-    from .granularity import freeze_effect, part_input_dependence, series_usage
-    from .motion import PART_DIMS
-    from .robustness import ALIVE
-    from .stage1 import tokenizer_data
-    from .part_tokenizers import PartTokenizers, part_config
-    from .tokenizer import TokenizerConfig
-    from .train import TrainConfig, train
+    from ..granularity import freeze_effect, part_input_dependence, series_usage
+    from ..motion import PART_DIMS
+    from ..experiments.sweep_health import ALIVE
+    from ..stage1 import tokenizer_data
+    from ..part_tokenizers import PartTokenizers, part_config
+    from ..tokenizer import TokenizerConfig
+    from ..train import TrainConfig, train
 
     if not 1 <= steps <= CHECK_STEPS:
         raise ValueError(f"outcomes.coarse_series_alive: steps must be 1..{CHECK_STEPS} (the check trains on a CPU), "
@@ -449,7 +449,7 @@ class LateAudio(NamedTuple):
 def late_audio(seed: int = 0) -> LateAudio:
     """The speech of a corpus clip, delayed by an unknown 0.2-0.8 s (``seed`` picks it), as a recording
     whose audio and video drifted apart would be."""
-    from .audio import load_audio
+    from ..audio import load_audio
 
     f = _folder()
     speech = load_audio(f.paths(LATE_CLIP).wav)
@@ -463,7 +463,7 @@ def audio_realigned(case: LateAudio, samples, quiet: bool = False):
     """``samples``: your repair of ``case.samples`` (the same length, at ``case.sr``). Passes when it lines up
     with the clip's original recording within 3 frames (0.1 s), measured by the lag at which their onset
     envelopes agree best."""
-    from .pairing import lagged_correlation, onset_envelope
+    from ..pairing import lagged_correlation, onset_envelope
 
     name = "audio_realigned"
     if not isinstance(case, LateAudio):
@@ -475,7 +475,7 @@ def audio_realigned(case: LateAudio, samples, quiet: bool = False):
                         [f"  x  {len(x)} samples, the clip has {len(case.samples)} (keep the length: pad what you cut)"],
                         quiet=quiet)
     T = len(case.motion)
-    from .audio import load_audio
+    from ..audio import load_audio
 
     orig = load_audio(_folder().paths(case.clip_id).wav).samples
     lags = list(range(-45, 46))
@@ -502,8 +502,8 @@ ACCEL_RANGE = (0.9, 1.1)     # notebook 07's goal: wrist acceleration within 10 
 
 def _generated(temperature: float | None, decode_sigma: float | None):
     """The shipped M3G on the corpus's test clips (audio + words, their speakers, seed 0): (generated, real)."""
-    from .generate import generate_motion, speech_inputs
-    from .stage2 import m3g_from_checkpoint
+    from ..generate import generate_motion, speech_inputs
+    from ..stage2 import m3g_from_checkpoint
 
     model = m3g_from_checkpoint(CHECKPOINTS / "predictor_m3g.pt")
     f = _folder()
@@ -531,7 +531,7 @@ def lively_temperature(temperature, quiet: bool = False):
     """``temperature``: the sampling temperature you found. The shipped M3G generates the test clips at it
     (every other setting the default); passes when the generated wrists move, on average, within 5 % of the
     ground truth's speed. Prints what that costs in acceleration (jitter). About 10 s."""
-    from .pairing import WRIST_JOINTS, relative_smoothness
+    from ..pairing import WRIST_JOINTS, relative_smoothness
 
     name = "lively_temperature"
     t, problem = _number(temperature, "temperature", 0, 5)
@@ -556,7 +556,7 @@ def smooth_as_data(decode_sigma, quiet: bool = False):
     generates the test clips with it (default temperature, seed 0); passes when the generated wrists'
     mean acceleration is within 10 % of the ground truth's. Prints the wrist speed and the lag-0 synchrony
     next to it (what the blur costs). About 10 s."""
-    from .pairing import WRIST_JOINTS, lagged_correlation, onset_envelope, relative_smoothness, speed_envelope
+    from ..pairing import WRIST_JOINTS, lagged_correlation, onset_envelope, relative_smoothness, speed_envelope
 
     name = "smooth_as_data"
     s, problem = _number(decode_sigma, "decode_sigma", 0, 8, "frames")
@@ -576,7 +576,7 @@ def smooth_as_data(decode_sigma, quiet: bool = False):
     return _verdict(name, False, "jerkier than the data" if rough else "smoother than the data", lines, hint, quiet)
 
 
-# notebook -> the investigate checks its exercises end with (m3g_lite.checks.CHECKS has the build checks)
+# notebook -> the investigate checks its exercises end with (m3g_lite.course.checks.CHECKS has the build checks)
 OUTCOMES = {"01": ("clip_repaired",), "01b": ("own_speaker",), "02": ("motion_codebook",), "03": ("beats_the_floor",),
             "04": ("coarse_series_alive",), "05": ("audio_realigned",), "06": ("lively_temperature",),
             "07": ("smooth_as_data",)}

@@ -41,16 +41,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .evaluate import (CHECKPOINTS, GROUND_TRUTH, METRICS, PAIRED, RIDGE, TRAINING_MEAN, fit_floor_rows, generate_for,
+from ..evaluate import (CHECKPOINTS, GROUND_TRUTH, METRICS, PAIRED, RIDGE, TRAINING_MEAN, fit_floor_rows, generate_for,
                        held_out, paired_gap_test, score, summarize, test_clips, with_detectable)
-from .fileio import append_jsonl, atomic_write, read_jsonl
-from .stage2 import ABLATIONS, DEVIATIONS, PREDICTOR_STEPS
+from ..fileio import append_jsonl, atomic_write, read_jsonl
+from ..stage2 import ABLATIONS, DEVIATIONS, PREDICTOR_STEPS
 
 __all__ = ["ROWS", "TOKENIZER_ROWS", "BASELINE_ROWS", "SWEEP_DIR", "run_generation_ablation", "load_results",
            "baseline_rows", "summarize_ablation", "significant_differences"]
 
 SWEEP_DIR = Path(".cache/sweep")
-# row name -> the sweep checkpoint its predictor is trained on (m3g_lite.ablation.run_ablation's names)
+# row name -> the sweep checkpoint its predictor is trained on (m3g_lite.experiments.ablate_tokenizer.run_ablation's names)
 TOKENIZER_ROWS = {
     "no-transtcn": "tcn-decoder_G4_seed0.pt",  # Table 3: w/o TransTCN
     "G=1": "mgvqvae_G1_seed0.pt",  # Table 2, generation half; G=1 is the VQ-VAE bit for bit (notebook 04)
@@ -94,8 +94,8 @@ def run_generation_ablation(root, rows=None, steps: int = PREDICTOR_STEPS, seeds
     """
     import torch
 
-    from .errors import DataError
-    from .stage2 import predictor_data, token_accuracy
+    from ..errors import DataError
+    from ..stage2 import predictor_data, token_accuracy
 
     rows = list(rows or ROWS)
     unknown = [r for r in rows if r not in ROWS]
@@ -155,10 +155,10 @@ def _trained(name: str, seed: int, data, tokenizer: Path, steps: int, batch_size
              save_dir) -> tuple:
     """(model, training seconds) of one (row, training seed): loaded from ``save_dir`` where a finished run
     is kept there, else trained (and kept there, written whole at the end, when ``save_dir`` is given)."""
-    from .stage1 import tokenizers_from_checkpoint
-    from .stage2 import ablation_config, m3g_from_checkpoint, train_predictor
-    from .checkpoint import load_checkpoint
-    from .train import TrainConfig
+    from ..stage1 import tokenizers_from_checkpoint
+    from ..stage2 import ablation_config, m3g_from_checkpoint, train_predictor
+    from ..checkpoint import load_checkpoint
+    from ..train import TrainConfig
 
     ck = Path(save_dir) / f"{name}_seed{seed}.pt" if save_dir is not None else None
     done = ck.with_suffix(".json") if ck is not None else None  # written after the checkpoint: the run finished
@@ -187,7 +187,7 @@ def baseline_rows(root, rows=BASELINE_ROWS, heldout=None) -> list[dict]:
     The ridge reads the full predictor's audio columns (``ablation_config("full").audio_dim``) and, like
     the training mean, is fitted on the training clips of the same split. A few seconds: nothing trains.
     """
-    from .stage2 import ablation_config
+    from ..stage2 import ablation_config
 
     unknown = [r for r in rows if r not in BASELINE_ROWS]
     if unknown:
@@ -229,7 +229,7 @@ def significant_differences(summary: list[dict], columns=("FGD", "Diversity", "M
     """One line per (row, column) of :func:`summarize_ablation`'s summary whose Welch p against "full" is below
     0.05, saying which way it goes: better or worse by the column's arrow (Accel: closer to the data's 1).
     BC is left out by default: jitter raises it (notebook 07, section 2), so higher is not better there."""
-    from .evaluate import HIGHER_IS_BETTER
+    from ..evaluate import HIGHER_IS_BETTER
 
     full = next((e for e in summary if e["ablation"] == "full"), None)
     out = []

@@ -2,7 +2,7 @@
 
 Every build exercise of notebooks 01-07 ends with one call::
 
-    from m3g_lite import checks
+    from m3g_lite.course import checks
     checks.rot6d_to_matrix(my_rot6d_to_matrix)
 
 Each check runs the student's function on several *cases* (new random inputs
@@ -10,7 +10,7 @@ each run, plus the edge cases that catch common slips), compares with the
 reference implementation, and prints one line per case: what was expected
 (shape, dtype, value) and what came back, where the largest difference is, and
 a hint. When the answer behaves as one of the plausible wrong answers the check
-knows (:mod:`m3g_lite.slips`: a missing crop, no root removal, an MSE velocity
+knows (:mod:`m3g_lite.course.slips`: a missing crop, no root removal, an MSE velocity
 loss, ...), the hint answers that slip; otherwise it is the check's general hint.
 It returns a :class:`CheckResult`
 (``bool(result)`` is ``passed``). A stub that still raises ``NotImplementedError``
@@ -22,7 +22,7 @@ the instructor edition calls nothing else), so a passing check means "agrees
 with m3g_lite", nothing more.
 
 These are the checks of the *build* exercises. The investigate / repair exercises have no reference
-answer: their checks measure what the student made (:mod:`m3g_lite.outcomes`).
+answer: their checks measure what the student made (:mod:`m3g_lite.course.outcomes`).
 
 Shapes: B batch, T frames, N vectors, K codes, D width, J joints.
 """
@@ -45,7 +45,7 @@ class CheckResult(NamedTuple):
     passed: bool
     name: str
     lines: list[str]  # one per case
-    slip: str = ""    # the recognised slip's name (m3g_lite.slips), "" when none was
+    slip: str = ""    # the recognised slip's name (m3g_lite.course.slips), "" when none was
 
     def __bool__(self) -> bool:
         return self.passed
@@ -131,7 +131,7 @@ def _rng(seed: int | None) -> np.random.Generator:
 
 def rot6d_to_matrix(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
     """``fn(d6)``: (..., 6) numpy, rows convention -> (..., 3, 3) rotation matrices (Gram-Schmidt)."""
-    from .rotations import axis_angle_to_rot6d, rot6d_to_matrix as ref
+    from ..rotations import axis_angle_to_rot6d, rot6d_to_matrix as ref
 
     r = _rng(seed)
     real = axis_angle_to_rot6d(r.normal(size=(50, 3)))                      # real rotations
@@ -148,7 +148,7 @@ def rot6d_to_matrix(fn, seed: int | None = None, quiet: bool = False) -> CheckRe
 
 def foot_contacts(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
     """``fn(joints, threshold)``: (T, 55, 3) metres -> (T, 4) float {0, 1} for joints 7, 8, 10, 11."""
-    from .skeleton import FOOT_JOINTS
+    from ..skeleton import FOOT_JOINTS
 
     def ref(j, th):
         feet = j[:, list(FOOT_JOINTS)]
@@ -258,8 +258,8 @@ def ema_step(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
 
 def geodesic_loss(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
     """``fn(pred6d, target6d)``: (..., 6 J) torch -> () mean geodesic angle in radians."""
-    from .rotations import axis_angle_to_rot6d
-    from .tokenizer import geodesic_loss as ref
+    from ..rotations import axis_angle_to_rot6d
+    from ..tokenizer import geodesic_loss as ref
 
     r = _rng(seed)
     a = torch.from_numpy(axis_angle_to_rot6d(r.normal(size=(8, 13, 3))).reshape(8, 78)).float()
@@ -296,7 +296,7 @@ def velocity_loss(fn, seed: int | None = None, quiet: bool = False) -> CheckResu
 def scaled_conv(cls, seed: int | None = None, quiet: bool = False) -> CheckResult:
     """``cls(in_channels, out_channels, kernel_size, stride=1, padding=0)``: an ``nn.Conv1d`` whose
     output (bias included) is divided by the kernel size (Eq. 6)."""
-    from .tcn import ScaledConv1d
+    from ..tcn import ScaledConv1d
 
     g = torch.Generator().manual_seed(seed if seed is not None else 0)
     cases = []
@@ -325,9 +325,9 @@ def scaled_conv(cls, seed: int | None = None, quiet: bool = False) -> CheckResul
 def mean_pool(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
     """``fn(h, i)``: (B, T, D) -> (B, ceil(T / 2^i), D), means of blocks of 2^i frames, T padded by
     repeating the last frame (Eq. 11's mean view)."""
-    from .predictor import mean_views
+    from ..predictor import mean_views
 
-    from .tokenizer import token_size
+    from ..tokenizer import token_size
 
     def ref(h, i):
         m = token_size(i)
@@ -421,8 +421,8 @@ def hint_mask(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
 
 def diversity(fn, seed: int | None = None, quiet: bool = False) -> CheckResult:
     """``fn(motion)`` -> L1div in metres (``m3g_lite.metrics.diversity``)."""
-    from .metrics import diversity as ref
-    from .motion import Motion
+    from ..metrics import diversity as ref
+    from ..motion import Motion
 
     r = _rng(seed)
     moving = Motion(r.normal(0, 0.3, (40, 55, 3)), np.zeros((40, 100)), r.normal(0, 1, (40, 3)))

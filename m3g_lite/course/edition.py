@@ -34,7 +34,7 @@ import json
 import re
 from pathlib import Path
 
-from . import paths
+from .. import paths
 
 __all__ = ["SOLUTION", "END", "INSTRUCTOR_ONLY", "instructor_only", "stub_source", "student_notebook", "build_student_edition", "check_student_edition",
            "solution_cells", "INSTRUCTOR_DIR", "STUDENT_DIR", "MANIFEST"]
@@ -195,8 +195,8 @@ def build_student_edition(src_dir=INSTRUCTOR_DIR, out_dir=STUDENT_DIR, force: bo
     there (the hashes in ``out_dir/.student-edition.json``) is neither overwritten nor removed, and nothing
     is written: a DataError names it (``force``: overwrite it). A notebook this tool never wrote (a
     student's own) is never removed."""
-    from .errors import DataError
-    from .fileio import atomic_write
+    from ..errors import DataError
+    from ..fileio import atomic_write
 
     out_dir = Path(out_dir)
     editions = _editions(Path(src_dir))

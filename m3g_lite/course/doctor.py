@@ -145,7 +145,7 @@ def check_package(name: str, want: str | None) -> Check:
 
 def check_course_data() -> Check:
     """Is the committed corpus (``data_samples/``) beside the package, as in a clone?"""
-    from ._env import project_root
+    from .._env import project_root
 
     root = project_root()
     ds = root / "data_samples" if root else None
@@ -198,7 +198,7 @@ def check_ffmpeg() -> Check:
 
 def check_rendering() -> Check:
     """Does VTK render offscreen here (probed in a child process: m3g_lite.render.can_render_offscreen)?"""
-    from .render import can_render_offscreen
+    from ..render import can_render_offscreen
 
     ok, why = can_render_offscreen()
     fix = for_platform(
@@ -244,7 +244,7 @@ def warm_jit_cache() -> str:
     saying how long it took. The set-up's step 4 does the same for ``make lab``."""
     import time
 
-    from .audio import warm_up
+    from ..audio import warm_up
 
     t0 = time.perf_counter()
     warm_up()

@@ -2,7 +2,7 @@
 
 Inside a notebook's flow, before a number or a figure::
 
-    from m3g_lite import predict
+    from m3g_lite.course import predict
     predict.ask("collapse", "Of the 32 codes, how many will still win a point after 300 steps of plain "
                 "gradient updates?", lo=0, hi=32)
     my_prediction = None  # <- your number, before you run the next cell

@@ -1,8 +1,8 @@
 """Comparing tokenizers on any BEAT2-layout folder: the paper's Tables 2 and 4 in miniature.
 
 The verb ``ablate-tokenizer`` (and notebooks 03-04) use this module: every variant of
-:data:`m3g_lite.stage1.VARIANTS` (training and loading live there; their names are re-exported
-here) at several seeds, scored by JRMSE per part (:mod:`m3g_lite.metrics`) over all held-out
+:data:`m3g_lite.stage1.VARIANTS` (training and loading live there, and are imported from there) at
+several seeds, scored by JRMSE per part (:mod:`m3g_lite.metrics`) over all held-out
 frames, summarised as mean ± std with Welch's test against the MGVQ-VAE.
 """
 from __future__ import annotations
@@ -13,20 +13,16 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .fileio import append_jsonl, read_jsonl
-from .metrics import TABLE_PARTS, jrmse, mean_angle_deg
-from .seedstats import seed_summary
-from .motion import Motion
-# stage 1's names, re-exported: the notebooks import them from here
-from .stage1 import (TOKENIZER_STEPS, VARIANTS, TokenizerData, load_or_train_tokenizers,  # noqa: F401
-                     tokenizer_data, tokenizers_from_checkpoint, tokenizers_from_config, train_tokenizers,
-                     variant_config)
-from .part_tokenizers import PART_NAMES, PartTokenizers
-from .train import TrainConfig
+from ..fileio import append_jsonl, read_jsonl
+from ..metrics import TABLE_PARTS, jrmse, mean_angle_deg
+from ..seedstats import seed_summary
+from ..motion import Motion
+from ..stage1 import TOKENIZER_STEPS, VARIANTS, tokenizer_data, train_tokenizers
+from ..part_tokenizers import PART_NAMES, PartTokenizers
+from ..train import TrainConfig
 
-__all__ = ["VARIANTS", "variant_config", "TokenizerData", "tokenizer_data", "train_tokenizers",
-           "load_or_train_tokenizers", "tokenizers_from_checkpoint", "tokenizers_from_config",
-           "evaluate_tokenizers", "run_ablation", "summarize_results", "format_tokenizer_table"]
+__all__ = ["evaluate_tokenizers", "run_ablation", "summarize_results", "format_tokenizer_table"]
+
 
 def evaluate_tokenizers(tok: PartTokenizers, motions: list[Motion]) -> dict[str, dict[str, float]]:
     """{part: {"jrmse": ..., "angle_deg": ...}} over all frames of ``motions`` (frame-weighted means)."""
@@ -49,7 +45,7 @@ def evaluate_tokenizers(tok: PartTokenizers, motions: list[Motion]) -> dict[str,
 
 def series_health(tok: PartTokenizers, motions: list[Motion]) -> dict[str, dict[str, list[float]]]:
     """{part: {"perplexity": [...], "usage": [...]}} per token series, over the tokens of ``motions``."""
-    from .granularity import series_usage
+    from ..granularity import series_usage
 
     out = {}
     for p in tok.parts:
@@ -105,7 +101,7 @@ def run_ablation(root, parts=PART_NAMES, granularities=(4,), variants=VARIANTS,
         log(f"{variant:11s} G={g} seed={seed}: " + ", ".join(f"{p} {s['jrmse']:.4g}" for p, s in scores.items())
             + f"  ({secs:.0f} s)")
     rows = [r for r in rows if r["part"] in (*parts, "global") and r["variant"] in variants and r["seed"] < seeds]
-    from .floors import floor_table
+    from ..floors import floor_table
 
     columns = (*parts, "global") if "lower" in parts else tuple(parts)
     return {"data": str(root), "held_out": data.how, "steps": steps, "seeds": seeds, "batch_size": batch_size,
@@ -136,7 +132,7 @@ def format_tokenizer_table(summary: list[dict], floors: dict | None = None) -> s
     under the variants and a "floor check" row that flags each column whose best variant is not
     clearly below the best floor (such a column cannot rank the variants on this data).
     """
-    from .metrics import PAPER_SCALE
+    from ..metrics import PAPER_SCALE
 
     parts = [p for p in TABLE_PARTS if any(s["part"] == p for s in summary)]
     keys = sorted({(s["variant"], s["granularities"]) for s in summary}, key=lambda k: (VARIANTS.index(k[0]) if k[0] in VARIANTS else 9, k[1]))
@@ -155,7 +151,7 @@ def format_tokenizer_table(summary: list[dict], floors: dict | None = None) -> s
             row += f"{txt:>22s}"
         lines.append(row)
     if floors:
-        from .floors import best_model_scores, flag_columns, format_floor_rows
+        from ..floors import best_model_scores, flag_columns, format_floor_rows
 
         lines.append("-" * len(head))
         lines += format_floor_rows(floors, parts, flags=flag_columns(best_model_scores(summary), floors)).splitlines()

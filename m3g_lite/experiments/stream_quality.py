@@ -25,9 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .evaluate import CHECKPOINTS, generate_for, score, test_clips
-from .fileio import append_jsonl, read_jsonl
-from .pairing import relative_smoothness
+from ..evaluate import CHECKPOINTS, generate_for, score, test_clips
+from ..fileio import append_jsonl, read_jsonl
+from ..pairing import relative_smoothness
 
 __all__ = ["METHODS", "RESULTS", "run_stream_quality", "summarize_stream_quality", "paired_difference",
            "format_stream_quality"]
@@ -46,8 +46,8 @@ COLUMNS = ("Sync", "Sync gap", "BC excess", "Accel", "Jerk", "FGD", "BC", "Diver
 
 
 def _generate(kind: str, arg, model, clip, wav_samples, other, seed: int):
-    from .audio import loudest_db
-    from .stream import StreamConfig, stream_motion
+    from ..audio import loudest_db
+    from ..stream import StreamConfig, stream_motion
 
     if kind in ("offline", "other"):  # vocab None: audio only
         return generate_for(model, clip, None, seed, driver=clip if kind == "offline" else other), None
@@ -69,8 +69,8 @@ def run_stream_quality(root, seeds: int = 5, checkpoint=CHECKPOINTS / "predictor
     accelerations, and for streams the compute per chunk (median, p95, ms) and the latency."""
     import torch
 
-    from .audio import load_audio
-    from .stage2 import m3g_from_checkpoint
+    from ..audio import load_audio
+    from ..stage2 import m3g_from_checkpoint
 
     path = Path(results) if results is not None else None
     out = read_jsonl(path) if path is not None and path.exists() else []

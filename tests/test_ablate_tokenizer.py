@@ -5,8 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from m3g_lite.ablation import (format_tokenizer_table, run_ablation, summarize_results, tokenizer_data,
-                               tokenizers_from_checkpoint, variant_config)
+from m3g_lite.experiments.ablate_tokenizer import format_tokenizer_table, run_ablation, summarize_results
+from m3g_lite.stage1 import tokenizer_data, tokenizers_from_checkpoint, variant_config
 from m3g_lite.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -29,11 +29,11 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
-from .data import Beat2Folder
-from .errors import DataError
-from .fileio import atomic_write
-from .motion import Motion
-from .tokenizer import token_size
+from ..data import Beat2Folder
+from ..errors import DataError
+from ..fileio import atomic_write
+from ..motion import Motion
+from ..tokenizer import token_size
 
 __all__ = ["ALIVE", "held_out_clips", "run_health", "sweep_health", "summarize_health", "format_health",
            "healthy_seeds", "RecipeRow", "recipe_summary", "RecipeDifference", "recipe_difference", "format_recipes", "LevelPreference", "level_preference"]
@@ -59,7 +59,7 @@ def run_health(tok, motions: Mapping[str, Motion], parts: Sequence[str] = ("uppe
     """One bundle on some clips: {part: {"jrmse", "freeze": [per series], "input_dependence": [...],
     "perplexity": [...]}}. Freeze ratios as :func:`m3g_lite.granularity.freeze_effect` (no level
     breakdown); input dependence on windows of ``window`` frames cut back to back from the clips."""
-    from .granularity import freeze_effect, part_input_dependence, series_usage
+    from ..granularity import freeze_effect, part_input_dependence, series_usage
 
     report = freeze_effect(tok, motions, parts)
     L = min(window, min(len(m) for m in motions.values()))
@@ -79,8 +79,8 @@ def sweep_health(save_dir, root, results, splits: Sequence[str] = ("test", "val"
                  parts: Sequence[str] = ("upper", "hands"), log=print) -> list[dict]:
     """:func:`run_health` for every multi-granular run kept in ``save_dir``, each split; rows appended to
     ``results`` (JSON lines) as they are measured, runs already there skipped. Returns every row."""
-    from .fileio import read_jsonl
-    from .stage1 import tokenizers_from_checkpoint
+    from ..fileio import read_jsonl
+    from ..stage1 import tokenizers_from_checkpoint
 
     save_dir, results = Path(save_dir), Path(results)
     if not save_dir.is_dir():
@@ -182,7 +182,7 @@ class RecipeDifference(NamedTuple):
 
 def recipe_difference(rows: Sequence[Mapping], part: str, a: str, b: str, split: str = "test") -> RecipeDifference:
     """Recipe ``a`` against ``b`` on ``part``, paired by seed (same seed: same data order)."""
-    from .seedstats import paired_p
+    from ..seedstats import paired_p
 
     def jrmse(recipe):
         return {r["seed"]: r["jrmse"] for r in rows if r["part"] == part and r["recipe"] == recipe and r["split"] == split}
@@ -243,7 +243,7 @@ def level_preference(rows: Sequence[Mapping], part: str, levels: tuple[str, str]
     than ``levels[0]``'s, and whether that grows with the token's size."""
     from scipy import stats
 
-    from .seedstats import log2_slope
+    from ..seedstats import log2_slope
 
     mine = sorted((r for r in rows if r["part"] == part and r["recipe"] == recipe), key=lambda r: r["seed"])
     if not mine:

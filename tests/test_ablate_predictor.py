@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from m3g_lite import generation_ablation as GA
+from m3g_lite.experiments import ablate_predictor as GA
 from m3g_lite.errors import DataError
 from m3g_lite.evaluate import METRICS, PAIRED
 
@@ -47,7 +47,7 @@ def test_missing_sweep_checkpoint_fails_before_any_training(tmp_path):
 
 
 def test_tokenizer_rows_name_sweep_checkpoints():
-    from m3g_lite.ablation import VARIANTS
+    from m3g_lite.stage1 import VARIANTS
 
     for name, file in GA.TOKENIZER_ROWS.items():
         variant, g, seed = file.removesuffix(".pt").rsplit("_", 2)

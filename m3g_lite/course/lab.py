@@ -26,9 +26,9 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-from ._env import cache_dir, project_root
-from .errors import DataError
-from .paths import PACKAGE_DIR
+from .._env import cache_dir, project_root
+from ..errors import DataError
+from ..paths import PACKAGE_DIR
 
 __all__ = ["KERNEL_NAME", "KERNEL_DISPLAY", "kernel_env", "kernel_dir", "stale_reason", "install_kernel",
            "ensure_kernel", "lab_argv", "lab_env", "course_root", "start_course_kernel", "check_lab", "run_server",

@@ -43,19 +43,19 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .data import Beat2Folder, Windows
-from .errors import DataError
-from .evaluate import generate_for, score
-from .fileio import append_jsonl, read_jsonl
-from .floors import training_mean
-from .generate import FACE_READOUT
-from .smoothing import DECODE_SIGMA
-from .stage1 import tokenizers_from_checkpoint
-from .stage2 import (_build, checked_clip, ablation_config, majority_accuracy, predictor_data, token_accuracy,
+from ..data import Beat2Folder, Windows
+from ..errors import DataError
+from ..evaluate import generate_for, score
+from ..fileio import append_jsonl, read_jsonl
+from ..floors import training_mean
+from ..generate import FACE_READOUT
+from ..smoothing import DECODE_SIGMA
+from ..stage1 import tokenizers_from_checkpoint
+from ..stage2 import (_build, checked_clip, ablation_config, majority_accuracy, predictor_data, token_accuracy,
                      TokenCache)
-from .tokenizer import token_sizes
-from .checkpoint import load_checkpoint, save_checkpoint
-from .train import TrainConfig, train, validation_loss
+from ..tokenizer import token_sizes
+from ..checkpoint import load_checkpoint, save_checkpoint
+from ..train import TrainConfig, train, validation_loss
 
 __all__ = ["CurveConfig", "ValidationSplit", "validation_split", "references", "evaluate_point", "run_curve",
            "load_curves", "best_step", "plot_curves"]
@@ -180,7 +180,7 @@ def _shipped_diff(model, path: Path) -> float | None:
     """Max |weight difference| of ``model``'s predictor against a shipped checkpoint (None when absent)."""
     if not path.exists():
         return None
-    from .stage2 import m3g_from_checkpoint
+    from ..stage2 import m3g_from_checkpoint
 
     shipped = m3g_from_checkpoint(path).state_dict()
     return max(float((v.float() - shipped[k].float()).abs().max()) for k, v in model.state_dict().items()

@@ -1,6 +1,6 @@
 """The wrong answers a class writes for each build exercise, recognised by what they return.
 
-A failing build check (:mod:`m3g_lite.checks`) says which case failed and by how much; this module says
+A failing build check (:mod:`m3g_lite.course.checks`) says which case failed and by how much; this module says
 *why*, when the answer is one of the plausible slips listed here, so the hint printed answers the slip
 the student made instead of listing every way to go wrong. Each :class:`Slip` is the exercise's function
 written with that one mistake (``wrong``) and the hint that answers it.
@@ -12,7 +12,7 @@ gives the hint. Recognition is by behaviour only, never by reading the answer's 
 writing a slip is recognised; an answer with two slips at once, or one not listed, gets the check's
 general hint.
 
-The instructor's guide lists every slip and its hint per exercise (:mod:`m3g_lite.guide`);
+The instructor's guide lists every slip and its hint per exercise (:mod:`m3g_lite.course.guide`);
 ``tests/test_checks.py`` feeds each check independently written wrong answers and checks that each one
 is answered by its own hint, and that every slip here fails its check.
 
@@ -30,7 +30,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .tokenizer import token_size
+from ..tokenizer import token_size
 
 __all__ = ["Slip", "Probe", "SLIPS", "PROBES", "recognise", "slip"]
 
@@ -281,7 +281,7 @@ def _ema_inputs():
 # ---- notebook 03: geodesic_loss, velocity_loss --------------------------------------------------------
 
 def _angles(p, t, transpose=True, joint_major=False, clamp=True):
-    from .rotations import rot6d_to_matrix
+    from ..rotations import rot6d_to_matrix
 
     def mats(x):
         x = x.reshape(*x.shape[:-1], 6, -1).transpose(-1, -2) if joint_major else x.reshape(*x.shape[:-1], -1, 6)
@@ -320,7 +320,7 @@ def _geodesic_call(f, p, t):
 
 
 def _geodesic_inputs():
-    from .rotations import axis_angle_to_rot6d
+    from ..rotations import axis_angle_to_rot6d
 
     r = np.random.default_rng(0)
     a = torch.from_numpy(axis_angle_to_rot6d(r.normal(size=(6, 13, 3))).reshape(6, 78)).float()
@@ -554,7 +554,7 @@ def _diversity_call(f, motion):
 
 
 def _diversity_inputs():
-    from .motion import Motion
+    from ..motion import Motion
 
     r = np.random.default_rng(0)
     return [(Motion(r.normal(0, 0.3, (16, 55, 3)), np.zeros((16, 100)), r.normal(0, 1, (16, 3))),)]

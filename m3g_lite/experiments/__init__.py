@@ -1,0 +1,1 @@
+"""The experiments behind the measuring verbs: each runs, appends its results, summarises and formats."""
