@@ -27,41 +27,37 @@ decoding integrates it over the whole clip, so errors add up. :func:`drift`
 reports how far the root wanders; the shipped model's figure over 60 s is in
 notebook 06 and ``bench generate``.
 
-Transcript modes (``SpeechInputs.mode``): "textgrid" (word timings given),
-"aligned transcript" (a plain string, aligned offline by pocketsphinx), or
-"audio only" (no words, or alignment failed: the "w/o text" input, words all
-silence, said in ``notes``).
+A recording and its words become the predictor's per-frame inputs in :mod:`m3g_lite.inputs`
+(:func:`~m3g_lite.inputs.speech_inputs`).
 
 Shapes: T frames, L window, O overlap, S stride, G granularities, N_i tokens of series i, d fused width.
 """
 from __future__ import annotations
 
 import contextlib
-import functools
 import time
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-import threadpoolctl
 import torch
 
 from .bounds import DECODE_SIGMA as _SIGMA_RANGE
 from ._env import release_memory
 from .bounds import SEED, TEMPERATURE
 from .errors import DataError
+from .inputs import SpeechInputs, speech_inputs
 from .motion import BODY_PARTS, FPS, Motion
 from .paths import CHECKPOINTS
 from .bundle import M3G
 from .smoothing import DECODE_SIGMA
 from .tokenizer import token_lengths, token_size
 
-__all__ = ["DEFAULT_TEMPERATURE", "SpeechInputs", "speech_inputs", "Generation", "generate_motion", "generate_reference", "generate_file", "drift",
-           "silence_note", "DEFAULT_CHECKPOINT", "WINDOW"]
+__all__ = ["DEFAULT_TEMPERATURE", "Generation", "generate_motion", "generate_reference", "generate_file", "drift",
+           "DEFAULT_CHECKPOINT", "WINDOW"]
 
 DEFAULT_CHECKPOINT = CHECKPOINTS / "predictor_m3g.pt"
 WINDOW = 64  # frames per predictor window: the training length (m3g_lite.data.Windows)
-SILENCE_RMS = 1e-4  # peak frame amplitude below this: the file is silent
 # How tokens are read from the predicted distributions (the paper does not say). Measured on the
 # corpus's val split (4 clips, shipped model, right wrist, ratios to the ground truth's mean speed /
 # mean acceleration): argmax everywhere 0.46 / 0.93 (a calm speaker); sampling every series at
@@ -82,76 +78,6 @@ DEFAULT_TEMPERATURE = 0.8
 FACE_READOUTS = ("expected", "tokens")
 FACE_READOUT = "expected"
 WINDOWS_PER_CHAIN, MAX_CHAINS = 4, 8  # generate_motion's default batching of windows (see its docstring)
-
-
-class SpeechInputs(NamedTuple):
-    audio: np.ndarray            # (T, 5) onset strength, amplitude, 3 band energies per frame (audio.frame_features)
-    words: np.ndarray            # (T,) int64 vocabulary indices (all 0 in audio-only mode)
-    intervals: list              # [(start_s, end_s, word)] used ([] in audio-only mode)
-    mode: str                    # "textgrid" | "aligned transcript" | "audio only"
-    notes: list[str]             # what happened, for the user (alignment failure, silence, ...)
-    samples: np.ndarray          # (N,) float32 16 kHz
-    source: Path | None
-
-
-def silence_note(samples: np.ndarray, feats: np.ndarray | None = None) -> list[str]:
-    """The note a silent recording (16 kHz samples) gets: its loudest frame below SILENCE_RMS; 0 or 1 notes.
-    ``feats``: the recording's frame features where they are already computed (else computed here)."""
-    if feats is None:
-        from .audio import SAMPLE_RATE, frame_features
-
-        with threadpoolctl.threadpool_limits(limits=1, user_api="blas"):
-            feats = frame_features(samples, sr=SAMPLE_RATE)  # (T, 2)
-    return ["the audio is silent: the speaker will stand nearly still"] if float(feats[:, 1].max()) < SILENCE_RMS else []
-
-
-@functools.cache
-def _shipped_vocab():
-    from .text import WordVectors
-
-    return WordVectors.load()  # read once per process (7 ms, 2 % of generating a minute)
-
-
-def speech_inputs(wav, transcript: str | None = None, textgrid=None, vocab=None, min_frames: int = 8) -> SpeechInputs:
-    """Features of a speech file (any rate: resampled to 16 kHz) and its words, per motion frame."""
-    from .audio import frame_features, load_audio
-    from .textgrid import check_duration, read_textgrid, word_tier
-    from .text import word_indices_per_frame
-
-    vocab = vocab or _shipped_vocab()
-    path = Path(wav) if isinstance(wav, (str, Path)) else None
-    if path is not None and not path.is_file():
-        raise DataError(path, "file", "a speech recording (.wav, .flac, ...)", "no such file")
-    samples, sr = load_audio(wav) if path is not None else load_audio(*wav)
-    # One BLAS thread for the features (their mel filterbank is a matrix product): OpenBLAS's worker threads
-    # keep spinning after a call and then compete with torch's for the two cores (measured when the features
-    # still came from librosa: generation 0.35 s -> 0.26 s for 60 s).
-    with threadpoolctl.threadpool_limits(limits=1, user_api="blas"):
-        feats = frame_features(samples, sr=sr, bands=True)  # (T, 5): every predictor reads what it needs
-    T = len(feats)
-    if T < min_frames:
-        raise DataError(path, "duration", f"at least {min_frames} motion frames ({min_frames / FPS:.2f} s) of audio, "
-                        "the largest token granularity", f"{len(samples) / sr:.3f} s ({T} frames)")
-    notes = silence_note(samples, feats)
-    intervals, mode = [], "audio only"
-    if textgrid is not None:
-        tiers = read_textgrid(textgrid)
-        check_duration(tiers, len(samples) / sr, textgrid)
-        intervals, mode = word_tier(tiers, textgrid), "textgrid"
-    elif transcript is not None and transcript.strip():
-        from .align import align_transcript
-
-        al = align_transcript(samples, transcript, sr)
-        if al.ok:
-            intervals, mode = al.intervals, "aligned transcript"
-            notes.append(f"transcript aligned by pocketsphinx ({len(intervals)} words, "
-                         f"{al.agreement:.0%} heard by free recognition)")
-        else:
-            notes.append(f"alignment failed: {al.reason}; generating from audio only")
-    else:
-        notes.append("no transcript: generating from audio only (the 'w/o text' input)")
-    words = word_indices_per_frame(intervals, T, vocab) if intervals else np.zeros(T, np.int64)
-    return SpeechInputs(feats, words, list(intervals), mode, notes, samples, path)
 
 
 class Generation(NamedTuple):
@@ -497,7 +423,7 @@ def generate_file(wav, output, transcript: str | None = None, textgrid=None, spe
     model = model or m3g_from_checkpoint(checkpoint)
     if speaker is not None:
         model.speaker_index(torch.tensor([int(speaker)]))  # an unknown id fails here, before any work
-    inputs = speech_inputs(wav, transcript, textgrid, min_frames=2 ** (model.config.predictor.granularities - 1))
+    inputs = speech_inputs(wav, transcript, textgrid, min_frames=token_size(model.config.predictor.granularities - 1))
     gen = generate_motion(model, inputs.audio, inputs.words, speaker, temperature=temperature, seed=seed,
                           decode_sigma=decode_sigma)
     gen.motion.save(output, compressed=False)  # deflate took 0.17 s for 60 s of motion: longer than generating it

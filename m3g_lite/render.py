@@ -1,4 +1,4 @@
-"""3D renders of a motion clip: frames, GIF/MP4 files, notebook animations.
+"""3D renders of a motion clip: frames, GIF/MP4 files (encoded by :mod:`m3g_lite.video`), notebook animations.
 
 The skeleton is drawn as bones (tubes) and joint spheres coloured by body part
 (:data:`m3g_lite.viz.PART_COLORS`) over a checkerboard floor at the feet; the
@@ -28,16 +28,15 @@ import signal
 import subprocess
 import sys
 import tempfile
-import wave
 from pathlib import Path
 
 import numpy as np
 
 from .bounds import Whole
 from .errors import DataError
-from .fileio import atomic_path
 from .skeleton import FOOT_JOINTS, REST_JOINTS
-from .viz import FLOOR_COLORS, HEAD_RADIUS, JOINT_PART, PART_COLORS, _BONES, _load_audio_any, head_center, plot_pose
+from .video import write_animation
+from .viz import FLOOR_COLORS, HEAD_RADIUS, JOINT_PART, PART_COLORS, _BONES, head_center, plot_pose
 
 __all__ = ["Camera", "can_render_offscreen", "render_frames", "still_image", "save_animation", "show_animation",
            "render_side_by_side", "check_extent"]
@@ -356,77 +355,6 @@ def still_image(motion, frame: int = 0, size=DEFAULT_SIZE, camera: Camera | None
     return _render(motion.joints(), [int(frame)], size, camera or Camera(), backend, getattr(motion, "source", None))[0]
 
 
-# ------------------------------------------------------------ encoders
-def _gif_durations_ms(n: int, fps: float) -> list[int]:
-    """Per-frame delays in whole centiseconds (GIF's unit) whose running sum tracks n / fps.
-
-    33.3 ms frames cannot be stored exactly: a constant 30 ms plays 11 % fast, so
-    the delays alternate (e.g. 60/70/70 ms at 15 fps) and the clip keeps its length.
-    """
-    ends = np.round(np.arange(1, n + 1) * 100.0 / fps).astype(int)  # centiseconds
-    cs = np.diff(np.concatenate([[0], ends]))
-    return [int(max(2, c)) * 10 for c in cs]  # browsers slow delays under 20 ms down to 100 ms
-
-
-def _encode_gif(frames: np.ndarray, path: Path, fps: float) -> None:
-    """Looping GIF, one palette for the whole clip (no dithering: flat colours compress well)."""
-    from PIL import Image
-
-    # Palette from a montage of up to 8 frames spread over the clip, so all frames share it.
-    pick = frames[np.linspace(0, len(frames) - 1, min(8, len(frames))).astype(int)]
-    montage = Image.fromarray(np.concatenate(list(pick), axis=0))
-    palette = montage.quantize(colors=64, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
-    images = [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
-    images[0].save(path, format="GIF", save_all=True, append_images=images[1:], loop=0,
-                   duration=_gif_durations_ms(len(frames), fps), optimize=False, disposal=1)
-
-
-def _write_wav(samples: np.ndarray, sr: int, path: Path) -> None:
-    pcm = (np.clip(samples, -1, 1) * 32767).astype("<i2")
-    with wave.open(str(path), "wb") as w:
-        w.setnchannels(1)
-        w.setsampwidth(2)
-        w.setframerate(sr)
-        w.writeframes(pcm.tobytes())
-
-
-def _ffmpeg_exe() -> str:
-    import imageio_ffmpeg
-
-    return os.environ.get("IMAGEIO_FFMPEG_EXE") or imageio_ffmpeg.get_ffmpeg_exe()
-
-
-def _encode_mp4(frames: np.ndarray, path: Path, fps: float, audio=None) -> None:
-    """H.264 yuv420p (plays everywhere), optional AAC audio cut to the video's length.
-
-    One encoder thread and bit-exact flags: the same frames give the same bytes
-    on the same machine (nbval compares embedded videos byte for byte).
-    """
-    import imageio_ffmpeg
-
-    n, h, w, _ = frames.shape
-    with tempfile.TemporaryDirectory(prefix="m3g_mp4_") as tmp:
-        audio_path, params = None, []
-        if audio is not None:
-            samples, sr = _load_audio_any(audio)
-            keep = int(round(n / fps * sr))  # trim (or pad with silence) to exactly the video's duration
-            samples = np.pad(samples[:keep], (0, max(0, keep - len(samples))))
-            audio_path = str(Path(tmp) / "audio.wav")
-            _write_wav(samples, sr, Path(audio_path))
-            params += ["-c:a", "aac", "-b:a", "64k"]  # no -shortest: it can drop the last video frame
-        params += ["-threads", "1", "-preset", "medium", "-crf", "23", "-movflags", "+faststart",
-                   "-fflags", "+bitexact", "-flags:v", "+bitexact", "-flags:a", "+bitexact", "-map_metadata", "-1"]
-        writer = imageio_ffmpeg.write_frames(str(path), (w, h), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
-                                             quality=None, macro_block_size=16, ffmpeg_log_level="error",
-                                             output_params=params, audio_path=audio_path)
-        writer.send(None)  # start ffmpeg
-        try:
-            for f in frames:
-                writer.send(np.ascontiguousarray(f))
-        finally:
-            writer.close()
-
-
 def render_side_by_side(motions, labels=None, size=SMALL_SIZE, every: int = 1, camera: Camera | None = None,
                         backend: str = "auto") -> np.ndarray:
     """Several clips rendered next to each other, e.g. original | reconstruction: (N, H, k W, 3) uint8.
@@ -490,17 +418,7 @@ def save_animation(motion, out_path, audio=None, fps: float | None = None, size=
     else:  # a GIF's palette is drawn from frames spread over the whole clip: it needs them all
         fps = float(fps or motion.fps / every)
         frames = render_frames(motion, size=size, every=every, camera=camera, backend=backend)
-    return _write_animation(frames, out, fps, audio)
-
-
-def _write_animation(frames, out: Path, fps: float, audio=None) -> Path:
-    """Frames (N, H, W, 3) to ``out`` (.gif, or .mp4 with ``audio``), atomically: a failure keeps the old file."""
-    with atomic_path(out) as tmp:
-        if out.suffix.lower() == ".gif":
-            _encode_gif(frames, tmp, fps)
-        else:
-            _encode_mp4(frames, tmp, fps, audio)
-    return out
+    return write_animation(frames, out, fps, audio)
 
 
 class _Frames:

@@ -132,7 +132,7 @@ def save_slide_animation(motions, out_path, labels=None, audio=None, size=SLIDE_
                          fill: float = FILL, backend: str = "auto") -> Path:
     """The clips side by side as a looping GIF or an MP4 (with ``audio``: a path or (samples, sr)), under
     their labels, camera fitted; written atomically (:func:`m3g_lite.render.save_animation`'s encoders)."""
-    from .render import _write_animation
+    from .video import write_animation
 
     out = Path(out_path)
     ext = out.suffix.lower()
@@ -140,4 +140,4 @@ def save_slide_animation(motions, out_path, labels=None, audio=None, size=SLIDE_
         raise ValueError(f"{out}: a slide animation is .gif or .mp4, got {out.suffix or 'no extension'!r}")
     motions = list(motions) if isinstance(motions, (list, tuple)) else [motions]
     frames = slide_frames(motions, labels, size, every=every, fill=fill, backend=backend)
-    return _write_animation(frames, out, float(motions[0].fps / every), audio)
+    return write_animation(frames, out, float(motions[0].fps / every), audio)

@@ -28,7 +28,8 @@ def main() -> int:
 
     from m3g_lite.bvh import write_bvh
     from m3g_lite.data import Beat2Folder
-    from m3g_lite.generate import generate_motion, speech_inputs
+    from m3g_lite.generate import generate_motion
+    from m3g_lite.inputs import speech_inputs
     from m3g_lite.skeleton import JOINT_NAMES
     from m3g_lite.stage2 import load_or_train_m3g, predictor_data
 

@@ -11,7 +11,8 @@ import pytest
 import torch
 
 from m3g_lite.errors import DataError
-from m3g_lite.generate import DEFAULT_CHECKPOINT, drift, generate_motion, speech_inputs
+from m3g_lite.generate import DEFAULT_CHECKPOINT, drift, generate_motion
+from m3g_lite.inputs import speech_inputs
 from m3g_lite.motion import Motion
 from m3g_lite.bundle import M3G
 from m3g_lite.tokenizer import token_lengths, token_size

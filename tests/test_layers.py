@@ -19,14 +19,14 @@ PACKAGE = ROOT / "m3g_lite"
 
 LAYERS: dict[str, list[str]] = {
     "plumbing": ["errors", "bounds", "paths", "fileio", "_env", "runtime"],
-    "data": ["rotations", "skeleton", "motion", "bvh", "audio", "textgrid", "text", "align", "data"],
+    "data": ["rotations", "skeleton", "motion", "bvh", "audio", "textgrid", "text", "align", "data", "inputs"],
     "corpus": ["corpus"],  # the package and its modules, in any order among themselves
     "model": ["losses", "quantize", "tcn", "smoothing", "tokenizer", "part_tokenizers", "fusion", "attention", "predictor", "bundle"],
     "running": ["checkpoint", "train", "face_readout", "stage1", "stage2", "generate", "stream"],
     "measuring": ["seedstats", "feature_net", "metrics", "pairing", "ridge", "floors", "evaluate", "smoothing_fit",
                   "granularity", "spectrum", "heldout", "face_path"],
     "experiments": ["experiments"],  # the package: the studies behind the measuring verbs, each run -> results/
-    "pictures": ["viz", "render", "view3d", "slides", "predictor_map", "widgets", "explorer"],
+    "pictures": ["viz", "video", "render", "view3d", "slides", "predictor_map", "widgets", "explorer"],
     # course/ (what the notebooks and the instructor use around the model) and bench/: packages
     "course": ["course", "bench"],
     "cli": ["cli", "__main__", "corpus.__main__", ""],  # "": the package __init__ (re-exports, lazy submodules)

@@ -9,7 +9,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from m3g_lite import DataError, render, viz  # noqa: E402
+from m3g_lite import DataError, render, video, viz  # noqa: E402
 from m3g_lite.motion import Motion  # noqa: E402
 from m3g_lite.skeleton import JOINT_NAMES  # noqa: E402
 
@@ -152,9 +152,9 @@ def test_save_gif_reads_back_all_frames(tmp_path):
 
 
 def test_gif_delays_keep_real_time():
-    d = render._gif_durations_ms(300, 30)
+    d = video.gif_delays_ms(300, 30)
     assert set(d) <= {30, 40} and abs(sum(d) - 10_000) <= 10
-    assert render._gif_durations_ms(3, 15) == [70, 60, 70]
+    assert video.gif_delays_ms(3, 15) == [70, 60, 70]
 
 
 def _streams(path):
@@ -207,7 +207,7 @@ def test_unknown_extension_is_a_data_error(tmp_path):
     assert e.value.field == "out" and e.value.expected == ".gif or .mp4" and "clip.avi" in str(e.value)
 
 
-@pytest.mark.parametrize("ext, encoder", [(".gif", "_encode_gif"), (".mp4", "_encode_mp4")])
+@pytest.mark.parametrize("ext, encoder", [(".gif", "encode_gif"), (".mp4", "encode_mp4")])
 def test_save_is_atomic(tmp_path, monkeypatch, ext, encoder):
     target = tmp_path / f"clip{ext}"
     target.write_bytes(b"previous version")
@@ -216,7 +216,7 @@ def test_save_is_atomic(tmp_path, monkeypatch, ext, encoder):
         path.write_bytes(b"partial")
         raise RuntimeError("disk full (test)")
 
-    monkeypatch.setattr(render, encoder, half_written)
+    monkeypatch.setattr(video, encoder, half_written)
     with pytest.raises(RuntimeError, match="disk full"):
         render.save_animation(waving_motion(3), target, size=SIZE)
     assert target.read_bytes() == b"previous version"
@@ -342,7 +342,7 @@ def test_mp4_frames_are_streamed_and_the_bytes_are_those_of_the_whole_array(tmp_
     kw = dict(size=(96, 96), backend="matplotlib")
     streamed = R.save_animation(m, tmp_path / "s.mp4", every=2, **kw)
     frames = R.render_frames(m, every=2, **kw)
-    R._encode_mp4(frames, tmp_path / "a.mp4", m.fps / 2)
+    video.encode_mp4(frames, tmp_path / "a.mp4", m.fps / 2)
     assert streamed.read_bytes() == (tmp_path / "a.mp4").read_bytes()
     seen = []
     real = R._render_iter

@@ -39,7 +39,8 @@ def generate_worker(seconds: float, repeats: int, threads: int, flops: bool = Fa
     import tempfile
     from pathlib import Path
 
-    from ..generate import generate_file, generate_motion, speech_inputs
+    from ..generate import generate_file, generate_motion
+    from ..inputs import speech_inputs
     from ..stage2 import m3g_from_checkpoint
 
     torch.set_num_threads(threads)

@@ -71,7 +71,8 @@ def bench_stream(seconds: float = 60.0, chunk_s: float = 0.1) -> dict:
             for h in hogs:
                 h.kill()
                 h.wait()
-    from ..generate import generate_motion, speech_inputs
+    from ..generate import generate_motion
+    from ..inputs import speech_inputs
 
     before = torch.get_num_threads()
     torch.set_num_threads(1)  # offline generation of the same speech at its default 1 thread, from audio alone

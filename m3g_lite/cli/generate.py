@@ -24,7 +24,8 @@ def _stream(args) -> int:
     """``generate --stream``: the wav pushed in chunks as if it arrived live (m3g_lite.stream)."""
     from ..audio import load_audio
     from ..errors import DataError
-    from ..generate import drift, silence_note
+    from ..generate import drift
+    from ..inputs import silence_note
     from ..pairing import synchrony_figures
     from ..stage2 import m3g_from_checkpoint
     from ..stream import StreamConfig, stream_figures, stream_motion

@@ -502,7 +502,8 @@ ACCEL_RANGE = (0.9, 1.1)     # notebook 07's goal: wrist acceleration within 10 
 
 def _generated(temperature: float | None, decode_sigma: float | None):
     """The shipped M3G on the corpus's test clips (audio + words, their speakers, seed 0): (generated, real)."""
-    from ..generate import generate_motion, speech_inputs
+    from ..generate import generate_motion
+    from ..inputs import speech_inputs
     from ..stage2 import m3g_from_checkpoint
 
     model = m3g_from_checkpoint(CHECKPOINTS / "predictor_m3g.pt")

@@ -95,7 +95,8 @@ def seed_shift_test(speeds: list[np.ndarray], onset: np.ndarray) -> dict:
 
 def study(folder=None, seeds: int = SEEDS, model=None, log=print) -> dict:
     """Every figure of results/human_speech.json (see the module docstring)."""
-    from ..generate import DEFAULT_CHECKPOINT, DEFAULT_TEMPERATURE, generate_motion, speech_inputs
+    from ..generate import DEFAULT_CHECKPOINT, DEFAULT_TEMPERATURE, generate_motion
+    from ..inputs import speech_inputs
     from ..paths import portable
     from ..stage2 import m3g_from_checkpoint
 

@@ -176,7 +176,7 @@ plt.show()
 # transcript:
 
 # %%
-from m3g_lite.generate import speech_inputs
+from m3g_lite.inputs import speech_inputs
 
 transcript = " ".join(w for _, _, w in clip.word_intervals if w.strip())
 aligned = speech_inputs(folder.paths(CLIP).wav, transcript=transcript)

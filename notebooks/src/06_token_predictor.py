@@ -353,7 +353,8 @@ plt.show()
 
 # %%
 from m3g_lite.data import Beat2Folder
-from m3g_lite.generate import drift, generate_motion, speech_inputs
+from m3g_lite.generate import drift, generate_motion
+from m3g_lite.inputs import speech_inputs
 from m3g_lite.skeleton import JOINT_NAMES
 from m3g_lite.smoothing import DECODE_SIGMA
 from m3g_lite.viz import joint_speed
