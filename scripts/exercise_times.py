@@ -39,7 +39,7 @@ import nbformat  # noqa: E402
 from nbclient import NotebookClient  # noqa: E402
 
 from m3g_lite.fileio import append_jsonl  # noqa: E402
-from m3g_lite.course.guide import cell_seconds, exercises  # noqa: E402
+from m3g_lite.course.lessons import cell_seconds, exercises  # noqa: E402
 from m3g_lite.course.slips import SLIPS  # noqa: E402
 
 LIMIT_S = 120.0

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from m3g_lite.course import decks, guide
+from m3g_lite.course import decks, guide, sessions
+from m3g_lite.course.lessons import lesson_info
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = ROOT / "notebooks"
@@ -21,8 +22,8 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 def course():
     """(sessions, lessons, figures) of the shipped notebooks, as the site builds its decks from them."""
     paths = sorted(NOTEBOOKS.glob("*.ipynb"))
-    lessons = {p.stem: guide.lesson_info(json.loads(p.read_text()), p.stem) for p in paths}
-    return guide.session_plans(NOTEBOOKS), lessons, guide.guide_figures(NOTEBOOKS)
+    lessons = {p.stem: lesson_info(json.loads(p.read_text()), p.stem) for p in paths}
+    return sessions.session_plans(NOTEBOOKS), lessons, guide.guide_figures(NOTEBOOKS)
 
 
 def test_every_figure_of_a_session_is_on_exactly_one_slide(course):
@@ -112,9 +113,9 @@ def test_every_slide_of_every_deck_renders_in_chromium(tmp_path):
     from m3g_lite.course import site
 
     site.copy_mathjax(tmp_path)
-    written = site._decks(tmp_path, NOTEBOOKS, [guide.lesson_info(json.loads(p.read_text()), p.stem)
+    written = site._decks(tmp_path, NOTEBOOKS, [lesson_info(json.loads(p.read_text()), p.stem)
                                                 for p in sorted(NOTEBOOKS.glob("*.ipynb"))])
-    assert len(written) == len(guide.session_plans(NOTEBOOKS))
+    assert len(written) == len(sessions.session_plans(NOTEBOOKS))
     remote = []
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, headless=True,

@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from m3g_lite.course.guide import KINDS, exercise_problems, exercises
+from m3g_lite.course.lessons import KINDS, exercise_problems, exercises
 from m3g_lite.paths import NOTEBOOKS, STUDENT
 
 COURSE = sorted(p.name for p in NOTEBOOKS.glob("0[1-7]*.ipynb"))

@@ -7,9 +7,9 @@ import pytest
 import torch
 
 from m3g_lite.errors import DataError
-from m3g_lite.granularity import (COLUMNS, carry_table, cumulative_decoding, format_carry_table, format_cumulative,
-                                  format_freeze_effect, freeze_effect, freeze_series, input_dependence, level_masks,
+from m3g_lite.granularity import (COLUMNS, cumulative_decoding, freeze_effect, freeze_series, input_dependence, level_masks,
                                   part_input_dependence, series_usage)
+from m3g_lite.granularity_report import carry_table, format_carry_table, format_cumulative, format_freeze_effect
 from m3g_lite.metrics import jrmse
 from m3g_lite.motion import Motion, part_features
 from m3g_lite.part_tokenizers import PartTokenizers, part_config

@@ -6,7 +6,7 @@ rule for every figure). :func:`figure_slides` reads each such figure from the ex
 
 * :func:`write_thumbnails` writes the guide's pictures (``docs/figures/``, at most 480 px wide, quantized
   to 128 colours: the guide on GitHub and on the course site shows each figure it recommends);
-* :func:`deck_html` makes the slide deck of one teaching session (:func:`m3g_lite.course.guide.session_plans`):
+* :func:`deck_html` makes the slide deck of one teaching session (:func:`m3g_lite.course.sessions.session_plans`):
   a title slide (the notebooks, their learning goals, the session's minutes), for each notebook the
   session starts the paper's equations it teaches (:data:`EQUATIONS`, typeset by MathJax), one slide per
   figure of the session's parts with its takeaway, and a closing slide (the exercises done in class, the
@@ -223,7 +223,7 @@ def _slide(title: str, body: str, foot: str, sub: str = "") -> str:
 
 def deck_html(session, n_sessions: int, lessons: dict[str, dict], figures: list[FigureSlide],
               mathjax_url: str = "../mathjax/MathJax.js?config=TeX-AMS-MML_HTMLorMML-full,Safe") -> str:
-    """The deck of one session (a :class:`m3g_lite.course.guide.Session`). ``lessons``: stem -> its title and goals
+    """The deck of one session (a :class:`m3g_lite.course.sessions.Session`). ``lessons``: stem -> its title and goals
     (:func:`m3g_lite.course.guide.lesson_info`); ``figures``: the course's figure slides (those of the session's
     parts are used); ``mathjax_url``: where MathJax is, relative to the deck."""
     stems = list(dict.fromkeys(q.stem for q in session.parts))

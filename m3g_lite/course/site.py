@@ -24,10 +24,10 @@ from pathlib import Path
 
 from .colab import colab_url
 from .decks import md_inline
-from .guide import lesson_info  # noqa: F401 -- re-exported: the front page and the guide read lessons alike
+from .lessons import lesson_info
 from ..paths import NOTEBOOKS, STUDENT
 
-__all__ = ["lesson_info", "build_site", "copy_mathjax", "MATHJAX_URL"]
+__all__ = ["build_site", "copy_mathjax", "MATHJAX_URL"]
 
 _STYLE = """
 body{font-family:system-ui,-apple-system,'DejaVu Sans',sans-serif;max-width:1000px;margin:2em auto;padding:0 1em;
@@ -107,7 +107,8 @@ def _decks(out: Path, src: Path, infos: list[dict]) -> list[Path]:
     guide page's pictures. Returns the decks, in session order."""
     from .decks import deck_html, write_thumbnails
     from ..fileio import atomic_write
-    from .guide import FIGURES, guide_figures, session_plans
+    from .guide import FIGURES, guide_figures
+    from .sessions import session_plans
 
     figures = guide_figures(src)
     write_thumbnails(out / FIGURES, figures)

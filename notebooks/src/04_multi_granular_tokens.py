@@ -261,7 +261,8 @@ predict.ask("dead_series", "the perplexity of the literal reading's upper-body 8
 my_prediction = None  # your number, before you run the next cell
 
 # %%
-from m3g_lite.granularity import format_input_dependence, freeze_effect, part_input_dependence, series_usage
+from m3g_lite.granularity import freeze_effect, part_input_dependence, series_usage
+from m3g_lite.granularity_report import format_input_dependence
 
 windows = torch.from_numpy(np.stack([data.train[i]["features"] for i in range(0, len(data.train), 8)]))  # (B, 64, 437)
 print(f"{len(windows)} training windows of {windows.shape[1]} frames")
@@ -394,10 +395,10 @@ print("max possible (a new token every token):", [round(30 / s, 2) for s in c.si
 # now names it). The first lines printed below count the frames of each level.
 
 # %%
-from m3g_lite.granularity import carry_table
+from m3g_lite.granularity_report import carry_table
 
 table = carry_table(mg_tok, DATA, parts=("upper", "hands"))
-from m3g_lite.granularity import format_cumulative, format_freeze_effect
+from m3g_lite.granularity_report import format_cumulative, format_freeze_effect
 
 for p in ("upper", "hands"):
     fr = table.freeze.frames[p]
