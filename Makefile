@@ -3,14 +3,14 @@
 #   make test   set up .venv if needed, then run the unit tests and every notebook (nbval)
 # Helpers: make setup | make refresh-notebooks | make clean-cache | make help
 #
-# Set-up lives in scripts/setup_env.sh (idempotent: about a second when done).
+# Set-up lives in scripts/tools/setup_env.sh (idempotent: about a second when done).
 
 SHELL := /bin/bash
 .SHELLFLAGS := -eu -o pipefail -c
 .DEFAULT_GOAL := help
 
 # The environment's folder and Python: `make test PYTHON=python3.13 VENV=$(CURDIR)/.venv313` keeps a
-# second one beside the first (scripts/setup_env.sh reads both).
+# second one beside the first (scripts/tools/setup_env.sh reads both).
 VENV ?= $(CURDIR)/.venv
 export VENV
 ifdef PYTHON
@@ -48,7 +48,7 @@ NBVAL_FLAGS := --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cf
 help:
 	@echo "make lab          set up .venv (first time ~2-3 min), open JupyterLab on notebooks/"
 	@echo "make test         set up .venv, run unit tests (pytest tests) and all notebooks (nbval)"
-	@echo "make setup        only the set-up (scripts/setup_env.sh)"
+	@echo "make setup        only the set-up (scripts/tools/setup_env.sh)"
 	@echo "make notebooks    bring notebooks/*.ipynb in line with notebooks/src/*.py (jupytext) and run them"
 	@echo "make refresh-notebooks  re-run all notebooks in place in the test environment (NOTEBOOKS=... for some)"
 	@echo "make nbval NB=... nbval on some notebooks only"
@@ -56,7 +56,7 @@ help:
 	@echo "make clean-cache  delete .cache/ (numba, matplotlib, pyvista caches)"
 
 setup:
-	@bash scripts/setup_env.sh
+	@bash scripts/tools/setup_env.sh
 
 # A person's JupyterLab: on-screen rendering allowed, the Jupyter backend of
 # pyvista left to its default (interactive). The course kernel is the default
@@ -95,7 +95,7 @@ test: setup
 	    echo "no notebooks in $(NOTEBOOK_DIR) yet: nbval step skipped"; \
 	fi
 
-# Another CPU's kernels on this machine (scripts/cpu_kernels.py): the tests that compare two implementations
+# Another CPU's kernels on this machine (scripts/tools/cpu_kernels.py): the tests that compare two implementations
 # and nbval of the notebooks that train live, e.g. make kernels KERNELS="avx2 sse42".
 KERNELS ?= avx2
 kernels: export MPLBACKEND := Agg
@@ -104,7 +104,7 @@ kernels: export PYVISTA_OFF_SCREEN := true
 kernels: export PYVISTA_JUPYTER_BACKEND := static
 kernels: export TQDM_DISABLE := 1
 kernels: setup
-	@for k in $(KERNELS); do PY="$(PY)" bash scripts/test_kernels.sh "$$k" $(XDIST) $(PYTEST_ARGS); done
+	@for k in $(KERNELS); do PY="$(PY)" bash scripts/tools/test_kernels.sh "$$k" $(XDIST) $(PYTEST_ARGS); done
 
 # nbval on some notebooks only: make nbval NB=notebooks/01_motion_as_data.ipynb
 NB ?= $(NOTEBOOK_DIR)
@@ -118,7 +118,7 @@ refresh-notebooks: setup
 	    echo "== executing $$nb"; \
 	    MPLBACKEND=$(INLINE_MPL) $(VENV)/bin/jupyter nbconvert --to notebook --execute --inplace \
 	        --ExecutePreprocessor.kernel_name=m3g_lite --ExecutePreprocessor.timeout=600 "$$nb"; \
-	    $(PY) scripts/strip_widget_state.py "$$nb"; \
+	    $(PY) scripts/tools/strip_widget_state.py "$$nb"; \
 	done
 
 # Each notebook is paired with its source notebooks/src/NAME.py by jupytext (the ipynb's metadata says so;

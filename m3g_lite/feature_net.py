@@ -7,7 +7,7 @@ only with another FGD computed by the *same* network. EMAGE (Liu et al.,
 CVPR 2024) ships a skeleton-convolution auto-encoder trained on BEAT2 (330-d
 Rot6D in, stride 2 per layer, 240-d features); its weights are BEAT2-derived
 and are not redistributed here. This module is the course's stand-in, trained on
-``data_samples`` by ``scripts/train_feature_net.sh``:
+``data_samples`` by ``scripts/recipes/train_feature_net.sh``:
 
     x (B, T, 330) Rot6D of all 55 joints
       -> conv k3 -> 3 x [LeakyReLU, conv k4 s2]  -> conv k3 -> z (B, T/8, F)   encoder: one feature per 8 frames

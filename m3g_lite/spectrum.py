@@ -17,7 +17,7 @@ series also shifts the mean pose, a 0 Hz offset that is not motion); the Rot6D c
 (rotations, one unit; the lower body's translation and contacts are left out); the data's own
 spectrum (each clip's Rot6D) printed beside as the reference.
 
-The hypothesis tested with power (issue 31), fixed before its runs (``scripts/spectrum_seeds.py``): per part
+The hypothesis tested with power (issue 31), fixed before its runs (``scripts/experiments/spectrum_seeds.py``): per part
 and seed, the slope of log(centroid) on log2(frames per token) over the G series (least squares); H0: the
 mean slope over seeds is 0; the test: Student's one-sample t-test of the seeds' slopes, two-sided, at 5 %
 (:func:`centroid_slope_test`). A negative mean slope that the test finds means coarser series carry

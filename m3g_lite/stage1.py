@@ -11,7 +11,7 @@ A *variant* names one tokenizer row of the paper's tables (:data:`VARIANTS`):
     tcn-decoder      a plain TCN decoder instead of TransTCN (Table 3 "w/o TransTCN"); every upper and hands
                      series lives in 5 of 5 seeds, but the predictor on it stops following the speech
     part-tuned       TransTCN everywhere, each body part with the recipe under which its series lived in 5 of 5
-                     seeds when trained part by part (scripts/recipe_seeds.py): the upper body with Eq. 6, the
+                     seeds when trained part by part (scripts/experiments/recipe_seeds.py): the upper body with Eq. 6, the
                      compensated start and Adam's step x ks ("compensated-step", no dropout), the hands with
                      heavier coarse-to-fine dropout (0.75); lower body and face as mgvqvae. A candidate, not
                      shipped (:data:`SHIPPED_VARIANT`)
@@ -40,7 +40,7 @@ from .train import TrainConfig, TrainResult, load_or_train, train
 __all__ = ["TOKENIZER_STEPS", "VARIANTS", "SHIPPED_VARIANT", "variant_config", "TokenizerData", "tokenizer_data",
            "train_tokenizers", "load_or_train_tokenizers", "tokenizers_from_checkpoint", "tokenizers_from_config"]
 
-TOKENIZER_STEPS = 1500  # the shipped tokenizers' recipe (scripts/train_checkpoints.sh); the CLI's default too
+TOKENIZER_STEPS = 1500  # the shipped tokenizers' recipe (scripts/recipes/train_checkpoints.sh); the CLI's default too
 VARIANTS = ("vqvae", "mgvqvae", "eq6-compensated", "eq6-literal", "plain-sum", "tcn-decoder", "part-tuned")
 _VARIANT_FIELDS = {"mgvqvae": {}, "eq6-compensated": dict(scaled=True, scaled_init="compensated"),
                    "eq6-literal": dict(scaled=True, scaled_init="pytorch"), "plain-sum": dict(drop_fine=0.0),
@@ -51,11 +51,11 @@ _VARIANT_FIELDS = {"mgvqvae": {}, "eq6-compensated": dict(scaled=True, scaled_in
 # 0.156 +- 0.004)
 _PART_FIELDS = {"part-tuned": {"upper": dict(scaled=True, scaled_init="compensated-step", drop_fine=0.0),
                                "hands": dict(drop_fine=0.75)}}
-# The variant checkpoints/tokenizer_mgvqvae.pt is (scripts/train_checkpoints.sh; the notebooks load it with it).
+# The variant checkpoints/tokenizer_mgvqvae.pt is (scripts/recipes/train_checkpoints.sh; the notebooks load it with it).
 # Still the paper's TransTCN decoders. "tcn-decoder" keeps every upper and hands series alive in 5 of 5 seeds
-# where this one loses a hands series in two (scripts/recipe_seeds.py, the sweep's health rows), but the
+# where this one loses a hands series in two (scripts/experiments/recipe_seeds.py, the sweep's health rows), but the
 # shipped predictor trained on it stops following the speech (held-out Sync gap about 0 against the ground
-# truth's 0.072) unless its body stream also hears each frame's audio (scripts/reship_diagnosis.py,
+# truth's 0.072) unless its body stream also hears each frame's audio (scripts/experiments/reship_diagnosis.py,
 # notebook 04 section 5): shipping it means changing the predictor too, and re-measuring notebooks 05-07.
 SHIPPED_VARIANT = "mgvqvae"
 

@@ -39,7 +39,7 @@ from .train import TrainConfig, TrainResult, collate, train
 __all__ = ["PREDICTOR_STEPS", "ABLATIONS", "DEVIATIONS", "ablation_config", "PredictorData", "predictor_data", "TokenCache", "train_predictor",
            "load_or_train_m3g", "m3g_from_checkpoint", "token_accuracy", "majority_accuracy", "scored_tokens", "SPEECH", "checked_clip"]
 
-PREDICTOR_STEPS = 1000  # the shipped predictors' recipe (scripts/train_predictor.sh); the CLI's default too
+PREDICTOR_STEPS = 1000  # the shipped predictors' recipe (scripts/recipes/train_predictor.sh); the CLI's default too
 
 # name -> the PredictorConfig switch it turns off (Table 3 of the paper)
 ABLATIONS = {

@@ -20,7 +20,7 @@ made (stride-2 halvings, no normalisation layers: a norm would undo Eq. 6). The 
 
 - the paper's reconstruction table (Table 4) has Eq. 6 winning in every part, e.g. upper body JRMSE
   2.972 against the unscaled 3.181 (x1e-2, p < 0.0001);
-- here it loses (``scripts/recipe_seeds.py``, upper body alone, seeds 0-4, 1500 steps, no dropout): the
+- here it loses (``scripts/experiments/recipe_seeds.py``, upper body alone, seeds 0-4, 1500 steps, no dropout): the
   compensated start's held-out JRMSE is about 40 % above the unscaled network's, and some of its coarse
   series carry nothing. The cause is Adam's step, not the function Eq. 6 computes: "compensated-step",
   which keeps Eq. 6's forward pass and start but scales each conv's step by ks, matches the unscaled

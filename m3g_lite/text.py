@@ -133,7 +133,7 @@ class WordVectors:
         """The shipped table (GloVe 6B 50-d subset, public domain; assets/README.md)."""
         path = Path(path)
         if not path.is_file():
-            raise DataError(path, "file", "the word-vector table (build it with scripts/build_word_vectors.py)",
+            raise DataError(path, "file", "the word-vector table (build it with scripts/recipes/build_word_vectors.py)",
                             got="no such file")
         z = load_numpy(path, "the word-vector table (an .npz of words and vectors)")
         if not isinstance(z, np.lib.npyio.NpzFile):

@@ -83,13 +83,13 @@ def test_sweep_appends_runs_and_resumes_without_redoing_them(tmp_path):
 
 
 def test_the_part_tuned_variant_is_the_part_by_part_recipes_that_lived():
-    """stage1's "part-tuned" gives each part the recipe of scripts/recipe_seeds.py that kept every series of
+    """stage1's "part-tuned" gives each part the recipe of scripts/experiments/recipe_seeds.py that kept every series of
     that part alive in 5 of 5 seeds (upper: compensated-step; hands: dropout-0.75), the others mgvqvae's."""
     import importlib.util
 
     from m3g_lite.stage1 import variant_config
 
-    spec = importlib.util.spec_from_file_location("recipe_seeds", ROOT / "scripts" / "recipe_seeds.py")
+    spec = importlib.util.spec_from_file_location("recipe_seeds", ROOT / "scripts" / "experiments" / "recipe_seeds.py")
     recipes = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(recipes)
     for part, recipe in (("upper", "compensated-step"), ("hands", "dropout-0.75")):

@@ -185,7 +185,7 @@ def _signals():
 
 
 # Two implementations of the same sums round differently in the last bits, and how depends on the kernels the
-# CPU gets (OpenBLAS, NumPy's dispatched loops), not on the code. scripts/kernel_tolerances.py measured the
+# CPU gets (OpenBLAS, NumPy's dispatched loops), not on the code. scripts/experiments/kernel_tolerances.py measured the
 # largest difference, on every corpus clip under the native AVX-512, forced AVX2 and forced SSE4.2 kernels of
 # one machine: 1.5e-7 of the array's largest value (mel power 6e-8, onset 1.5e-7, RMS 0). The tests allow
 # 1e-5 of it: a bug moves these numbers by whole percents, a CPU by float32's last digit.

@@ -17,7 +17,7 @@ from m3g_lite.skeleton import JOINT_NAMES, PARENTS, REST_JOINTS, forward_kinemat
 ROOT = Path(__file__).resolve().parent.parent
 NPZ = ROOT / "data_samples" / "smplxflame_30" / "1_kal_0_1_1.npz"
 WAV = ROOT / "data_samples" / "wave16k" / "1_kal_0_1_1.wav"
-BLENDER_SCRIPT = ROOT / "scripts" / "blender_bvh.py"
+BLENDER_SCRIPT = ROOT / "scripts" / "tools" / "blender_bvh.py"
 needs_blender = pytest.mark.skipif(shutil.which("blender") is None, reason="blender not installed (.ci/run installs it)")
 
 

@@ -180,12 +180,12 @@ def _first_code(cells):
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_every_notebook_opens_with_the_bootstrap(path):
     """The first code cell of the notebook and of its jupytext source is exactly the bootstrap, with no output
-    (``python scripts/add_colab_cell.py`` puts it there; ``make refresh-notebooks`` may number it, which nbval
+    (``python scripts/tools/add_colab_cell.py`` puts it there; ``make refresh-notebooks`` may number it, which nbval
     does not compare)."""
     import jupytext
 
     cell = _first_code(nbformat.read(path, as_version=4).cells)
-    assert cell.source == colab.bootstrap_cell(), f"{path.name}: run python scripts/add_colab_cell.py"
+    assert cell.source == colab.bootstrap_cell(), f"{path.name}: run python scripts/tools/add_colab_cell.py"
     assert cell.outputs == []
     src = jupytext.read(path.parent / "src" / f"{path.stem}.py", fmt="py:percent")
     assert _first_code(src.cells).source == colab.bootstrap_cell()
@@ -218,7 +218,7 @@ def test_the_site_front_page_has_a_colab_badge_per_lesson(tmp_path, edition, fol
     assert "colab-badge.svg" not in index  # a link in the page's own style: nothing loaded from the network
 
 
-# ---- scripts/add_colab_cell.py -----------------------------------------------------------------------------
+# ---- scripts/tools/add_colab_cell.py -----------------------------------------------------------------------------
 
 def _only_added(old: str, new: str) -> bool:
     import difflib
@@ -230,7 +230,7 @@ def _only_added(old: str, new: str) -> bool:
 def _load_script():
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location("add_colab_cell", ROOT / "scripts" / "add_colab_cell.py")
+    spec = importlib.util.spec_from_file_location("add_colab_cell", ROOT / "scripts" / "tools" / "add_colab_cell.py")
     script = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(script)
     return script

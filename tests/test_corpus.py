@@ -363,7 +363,7 @@ def test_every_corpus_word_has_a_shipped_vector():
     vocab = (Path(__file__).resolve().parents[1] / "m3g_lite/corpus/vocabulary.txt").read_text().split()
     table = WordVectors.load()
     missing = [w for w in vocab if w not in table]
-    assert vocab and not missing, f"words without a vector: {missing[:10]} (rerun scripts/build_word_vectors.py)"
+    assert vocab and not missing, f"words without a vector: {missing[:10]} (rerun scripts/recipes/build_word_vectors.py)"
 
 
 def test_every_beat_has_its_finger_flick_on_the_hands():

@@ -161,7 +161,7 @@ def test_makefile_defines_the_readme_targets():
         assert re.search(rf"^{re.escape(target)}:(?!=)", makefile, flags=re.MULTILINE), (
             f"Makefile has no `{target}:` rule"
         )
-    assert "scripts/setup_env.sh" in makefile
+    assert "scripts/tools/setup_env.sh" in makefile
     assert (ROOT / ".ci" / "run").stat().st_mode & 0o111, ".ci/run is not executable"
 
 

@@ -1,5 +1,5 @@
 """Generated motion follows a real person's speech (m3g_lite.experiments.human_speech, run by
-scripts/human_speech.py; issue 30, deliverable 5).
+scripts/experiments/human_speech.py; issue 30, deliverable 5).
 
 The recordings (LJ Speech, public domain) live beside the checkout in ../shared/real_speech/ljspeech
 (or $M3G_REAL_SPEECH), never in the repository: the tests that read them skip, with the reason, where

@@ -36,8 +36,8 @@ def test_the_kernel_spec_written_into_a_prefix(tmp_path):
 
 
 def test_the_set_up_script_registers_the_same_kernel():
-    """scripts/setup_env.sh step 3 and lab write the same name, display name and environment variables."""
-    script = (ROOT / "scripts" / "setup_env.sh").read_text()
+    """scripts/tools/setup_env.sh step 3 and lab write the same name, display name and environment variables."""
+    script = (ROOT / "scripts" / "tools" / "setup_env.sh").read_text()
     assert f'KERNEL_NAME="{lab.KERNEL_NAME}"' in script and f'KERNEL_DISPLAY="{lab.KERNEL_DISPLAY}"' in script
     assert set(re.findall(r"--env (\w+)", script)) == set(lab.kernel_env())
 

@@ -43,6 +43,10 @@ def test_every_script_has_its_row_in_the_index():
     index = (ROOT / "scripts" / "README.md").read_text()
     rows = {line.split("|")[1].strip().strip("`"): [c.strip() for c in line.strip("|").split("|")]
             for line in index.splitlines() if line.startswith("| `")}
-    on_disk = {p.name for p in (ROOT / "scripts").iterdir() if p.is_file() and p.name != "README.md"}
+    scripts = ROOT / "scripts"
+    on_disk = {p.relative_to(scripts).as_posix() for p in scripts.rglob("*")
+               if p.is_file() and p.name != "README.md" and "__pycache__" not in p.parts}
     assert on_disk == set(rows), f"not indexed: {sorted(on_disk - set(rows))}; indexed but gone: {sorted(set(rows) - on_disk)}"
     assert all(cells[1] in ("recipe", "experiment", "tool") and cells[2] for cells in rows.values())
+    # each in its kind's folder, none loose at the top
+    assert {name: f"{cells[1]}s" for name, cells in rows.items()} == {name: name.split("/")[0] for name in rows}

@@ -44,7 +44,7 @@ def test_a_part_counts_reading_live_cells_stored_cells_and_its_exercises():
     assert part.live_s == 36 and [e.number for e in part.in_class] == [1] and [e.number for e in part.homework] == [2]
     assert part.class_min == round(part.reading_min + 36 / 60 + G.MIN_PER_EXERCISE, 1)
     assert cell_seconds({"metadata": {}}) == 0.0  # never executed: no time
-    # a measured wrong attempt of the build exercise (scripts/exercise_times.py) adds its run to the part
+    # a measured wrong attempt of the build exercise (scripts/experiments/exercise_times.py) adds its run to the part
     row = {"solution_s": 6.0, "wrong_attempt_s": 48.0, "wrong_attempt": "slip 'x' (a slip)"}
     _, timed = G.lesson_parts(nb, "09_lesson", times={("09_lesson", 1): row, ("09_lesson", 2): row})
     assert timed.class_min == round(part.reading_min + 36 / 60 + G.MIN_PER_EXERCISE + 48 / 60, 1)
@@ -65,7 +65,7 @@ def test_exercise_times_keeps_the_slowest_machine_state(tmp_path):
 
 def test_every_exercise_of_notebooks_01_07_is_measured():
     """results/exercise_times.jsonl holds a row for each exercise the notebooks pose now, and each build
-    exercise's wrong attempt printed its slip's own hint (scripts/exercise_times.py checks it as it measures)."""
+    exercise's wrong attempt printed its slip's own hint (scripts/experiments/exercise_times.py checks it as it measures)."""
     times = G.exercise_times()
     posed = [(p.stem, e) for p in sorted(NOTEBOOKS.glob("0[1-7]*.ipynb")) for e in exercises(json.loads(p.read_text()))[1]]
     assert posed and {(stem, e.number) for stem, e in posed} <= set(times)

@@ -37,7 +37,7 @@ def streamed_features(x: np.ndarray, chunk: int, loudest=None) -> np.ndarray:
 
 # Streamed and offline features are two code paths over the same samples (blocks of other lengths through
 # OpenBLAS's matrix products), so they agree to float32 rounding, and how they round depends on the CPU's
-# kernels. Measured by scripts/kernel_tolerances.py under the native AVX-512, forced AVX2 and SSE4.2 kernels:
+# kernels. Measured by scripts/experiments/kernel_tolerances.py under the native AVX-512, forced AVX2 and SSE4.2 kernels:
 # at most 3.8e-8 of the largest feature (3.8e-6 absolute). Allowed: 1e-5 of it.
 RTOL = 1e-5
 

@@ -9,10 +9,10 @@ clones the repository (the code, and with it the corpus ``data_samples/`` and th
 nothing and prints nothing, so its stored output stays empty and nbval passes unchanged.
 
 The repository lives in ONE place, :data:`COURSE_REPOSITORY` ("OWNER/NAME" on GitHub): the badges
-are built from it, and ``scripts/add_colab_cell.py`` writes it into the bootstrap cell of every
+are built from it, and ``scripts/tools/add_colab_cell.py`` writes it into the bootstrap cell of every
 notebook (a test checks that each notebook holds exactly :func:`bootstrap_cell`). A fork sets its
 own: change the constant, or set ``M3G_COURSE_REPOSITORY=owner/name`` while building the site and
-running ``scripts/add_colab_cell.py``.
+running ``scripts/tools/add_colab_cell.py``.
 """
 from __future__ import annotations
 
@@ -38,7 +38,7 @@ BRANCH = "main"  # the branch the badges open (the clone takes the repository's 
 # The badge image Colab publishes; the README shows it. The course site draws its own (no remote loads).
 BADGE_IMAGE = "https://colab.research.google.com/assets/colab-badge.svg"
 
-# The line the bootstrap cell is recognised by (scripts/add_colab_cell.py refreshes the cell holding it).
+# The line the bootstrap cell is recognised by (scripts/tools/add_colab_cell.py refreshes the cell holding it).
 MARKER = 'if "google.colab" in sys.modules:'
 
 # What a lesson may import: pyproject.toml's dependencies (the library) and its "course" extra (the widgets

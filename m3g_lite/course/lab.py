@@ -6,7 +6,7 @@ what ``make lab`` does after its pip step:
 
 1. registers the Jupyter kernel ``m3g_lite`` ("Python (m3g_lite)") for the interpreter running it, with the
    course's cache folders in the kernel's environment, when it is missing or points elsewhere
-   (scripts/setup_env.sh step 3: ``ipykernel install --sys-prefix``, or ``--user`` when ``sys.prefix`` is not
+   (scripts/tools/setup_env.sh step 3: ``ipykernel install --sys-prefix``, or ``--user`` when ``sys.prefix`` is not
    writable);
 2. opens JupyterLab on the clone with ``notebooks/`` shown and the course kernel the default (the Makefile's
    ``lab`` target's flags).
@@ -43,7 +43,7 @@ PROBE = "import m3g_lite; print(m3g_lite.__file__)"
 # ----------------------------------------------------------------------------- the kernel spec
 def kernel_env() -> dict[str, str]:
     """The environment the course kernel starts with: the project's cache folders, so notebooks reuse the warmed
-    numba cache (the same values as scripts/setup_env.sh step 3; m3g_lite._env picks the same folders)."""
+    numba cache (the same values as scripts/tools/setup_env.sh step 3; m3g_lite._env picks the same folders)."""
     cache = cache_dir()
     return {"NUMBA_CACHE_DIR": str(cache / "numba"), "MPLCONFIGDIR": str(cache / "matplotlib"),
             "PYVISTA_USERDATA_PATH": str(cache / "pyvista"),

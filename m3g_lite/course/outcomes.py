@@ -11,7 +11,7 @@ A notebook calls them as it calls the build checks::
     outcomes.clip_repaired(my_repair(outcomes.broken_clip()))
 
 With the instructor edition's solution each exercise runs in well under 2 minutes on 2 cores
-(``python scripts/exercise_times.py`` measures every exercise of the course). A stub that raises
+(``python scripts/experiments/exercise_times.py`` measures every exercise of the course). A stub that raises
 ``NotImplementedError`` is not caught here either: the student edition stops there.
 
 Shapes: T frames, J joints, K codes.
@@ -286,7 +286,7 @@ LITERAL_RECIPE = {"scaled": True, "scaled_init": "pytorch", "reset_dead_codes": 
                   "drop_fine": 0.0}
 # Every series must be alive by both of the course's tests (notebook 04, section 3): it uses codes (perplexity at
 # least ALIVE_PERPLEXITY, 2 bits per token) and it carries information (freezing it raises the upper body's error
-# by at least 5 %: m3g_lite.experiments.sweep_health.ALIVE). Measured (scripts/exercise4_configs.py,
+# by at least 5 %: m3g_lite.experiments.sweep_health.ALIVE). Measured (scripts/experiments/exercise4_configs.py,
 # results/exercise4_configs.jsonl): at 300 steps no recipe has a coarse series that carries anything (freeze
 # x1.00-1.01 for the 4- and 8-frame series of every config and seed, the shipped one's included, while
 # perplexities reach 2-12, so a perplexity-only check passed dead series); at the shipped tokenizers' 1500 steps

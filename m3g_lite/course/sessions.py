@@ -5,7 +5,7 @@ measured run time of its cells (the executed notebook's cell timestamps), the ce
 the exercises done in class and as homework, and a cut list per session. The assumptions below are
 m3g_lite's (printed with the plans in the instructor's guide, :mod:`m3g_lite.course.guide`); the run
 times of the exercises, with the solution and with one wrong attempt first, are measured by
-``scripts/exercise_times.py`` (:data:`EXERCISE_TIMES`).
+``scripts/experiments/exercise_times.py`` (:data:`EXERCISE_TIMES`).
 """
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ OPENING_MIN = 5            # opening and wrap-up of each session, not given to a
 LIVE_MAX_S = 60            # a cell that ran longer than this is shown stored (run before class), not run live
 PREDICT_MIN = 3            # class time per predict question: write a number, run the cell, compare
 CUT_MIN = 10               # each session's cut list frees at least this much (when its parts allow it)
-# each exercise's measured run time, with the solution and with one wrong attempt first (scripts/exercise_times.py)
+# each exercise's measured run time, with the solution and with one wrong attempt first (scripts/experiments/exercise_times.py)
 EXERCISE_TIMES = ROOT / "results" / "exercise_times.jsonl"
 
 
@@ -172,7 +172,7 @@ def sessions_markdown(notebooks_dir) -> list[str]:
            "left to reading). Each part is a `##` section of a notebook, in course order; its minutes are "
            f"reading at {WORDS_PER_MIN} words a minute, the cells run live (their run time measured when the "
            f"stored notebook was executed, on a 2-core CPU), {MIN_PER_EXERCISE} minutes per build exercise plus "
-           "the measured run of one wrong attempt before the solution (`scripts/exercise_times.py`, "
+           "the measured run of one wrong attempt before the solution (`scripts/experiments/exercise_times.py`, "
            "`results/exercise_times.jsonl`: the slowest of the machine states measured, a 2-core machine idle or "
            f"with another process on each core), and {PREDICT_MIN} per predict question; {OPENING_MIN} minutes of "
            "each session open and close it. A "

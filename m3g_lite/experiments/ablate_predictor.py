@@ -9,7 +9,7 @@ MSE, LVD) and its paired ones (Sync, Sync gap, Accel). Two kinds of row:
 - **deviations** (:data:`m3g_lite.stage2.DEVIATIONS`): the full predictor with one of m3g_lite's
   listening changes turned on (a frame-wise audio path into the body stream, seed-frame dropout);
 - **tokenizer rows** (:data:`TOKENIZER_ROWS`): the full predictor trained on another tokenizer of
-  the sweep (``scripts/tokenizer_sweep.sh`` keeps them in ``.cache/sweep``): ``no-transtcn`` is
+  the sweep (``scripts/experiments/tokenizer_sweep.sh`` keeps them in ``.cache/sweep``): ``no-transtcn`` is
   Table 3's "w/o TransTCN" (the MGVQ-VAE with a plain TCN decoder), ``G=1`` .. ``G=5`` are
   Table 2's generation half (the number of granularities). They are all sweep seed 0, and so is
   ``G=4``: compare ``no-transtcn`` with ``G=4`` (same tokenizer seed, one change), and ``G=4``
@@ -105,7 +105,7 @@ def run_generation_ablation(root, rows=None, steps: int = PREDICTOR_STEPS, seeds
     missing = {r: p for r, p in tok_paths.items() if not p.exists()}
     if missing:  # before any training: a missing sweep checkpoint should not cost an hour first
         r, p = next(iter(missing.items()))
-        raise DataError(p, "file", f"the tokenizer of row {r!r} (bash scripts/tokenizer_sweep.sh writes it)",
+        raise DataError(p, "file", f"the tokenizer of row {r!r} (bash scripts/experiments/tokenizer_sweep.sh writes it)",
                         "no such file")
     torch.set_num_threads(threads)
     if heldout is None:

@@ -5,7 +5,7 @@ clips, in three settings (:data:`SETTINGS`): the shipped one (width 40, 1500 ste
 twice the steps (3000). If both variants gain much from either, the hands column of the sweep measures a
 shared limit, not the granularities. :func:`run_hands_capacity` is resumable: each finished run appends one
 row to the results file, and a rerun skips the runs already there. One torch thread: rows reproduce bit for
-bit. ``python scripts/hands_capacity.py`` runs it (``results/tokenizer_hands_capacity.jsonl``; the test at
+bit. ``python scripts/experiments/hands_capacity.py`` runs it (``results/tokenizer_hands_capacity.jsonl``; the test at
 power, twice the steps at 5 seeds, ``results/tokenizer_hands_steps.jsonl``).
 """
 from __future__ import annotations

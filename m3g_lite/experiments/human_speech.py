@@ -16,7 +16,7 @@ controls. The must-show (issue 30): at least 4 of the 5 pass.
 So that the reader sees the test can fail, the same test runs on a control that must not pass: each
 recording's audio against the motion generated from *the next* recording (cyclically), cut to the shorter.
 
-``python scripts/human_speech.py [--speech DIR] [--seeds 5] [--out results/human_speech.json]`` runs :func:`study`
+``python scripts/experiments/human_speech.py [--speech DIR] [--seeds 5] [--out results/human_speech.json]`` runs :func:`study`
 and writes ``results/human_speech.json``.
 """
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Learning curves of the token predictor (stage 2): is it under-trained? (issue 30)
 
-The shipped predictors (``scripts/train_predictor.sh``) train 1000 steps of batch 32 at seed 0 on one
+The shipped predictors (``scripts/recipes/train_predictor.sh``) train 1000 steps of batch 32 at seed 0 on one
 thread. :func:`run_curve` trains the same recipe further (4000 steps by default, 4x) and, at each
 step of :attr:`CurveConfig.eval_steps`, scores the model on the folder's **validation** split (the
 ``val`` clips of ``train_test_split.csv``, which neither training nor ``evaluate`` uses; the test
@@ -70,7 +70,7 @@ class CurveConfig:
     data: str = "data_samples"
     steps: int = 4000                                      # 4x the shipped predictors' 1000
     eval_steps: tuple[int, ...] = (0, 250, 500, 1000, 1500, 2000, 3000, 4000)
-    batch_size: int = 32                                   # the shipped recipe (scripts/train_predictor.sh)
+    batch_size: int = 32                                   # the shipped recipe (scripts/recipes/train_predictor.sh)
     seed: int = 0
     threads: int = 1
     gen_seeds: tuple[int, ...] = (0, 1)                    # generation seeds per evaluation

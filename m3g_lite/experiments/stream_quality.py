@@ -16,7 +16,7 @@ column is read against: offline generation driven by another clip's speech ("off
 whose Sync gap is what motion unrelated to its speech gets). A difference stream minus offline is paired
 per (clip, seed): :func:`paired_difference`.
 
-``python scripts/stream_quality.py`` appends one row per (method, seed) to ``results/stream_quality.jsonl``
+``python scripts/experiments/stream_quality.py`` appends one row per (method, seed) to ``results/stream_quality.jsonl``
 and resumes; notebook 06 reads it.
 """
 from __future__ import annotations

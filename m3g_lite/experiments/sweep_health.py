@@ -159,7 +159,7 @@ def healthy_seeds(rows: Sequence[Mapping], variant: str = "mgvqvae", granulariti
     return sorted(s for s, got in by_seed.items() if all(p in got and min(got[p]["freeze"]) >= ALIVE for p in parts))
 
 
-# ---- recipes over seeds (scripts/recipe_seeds.py, scripts/level_seeds.py) -------------------------------------
+# ---- recipes over seeds (scripts/experiments/recipe_seeds.py, scripts/experiments/level_seeds.py) -------------------------------------
 
 class RecipeRow(NamedTuple):
     part: str

@@ -159,7 +159,7 @@ assert all(a > b for a, b in zip(losses, losses[1:])) and losses[-1] < losses[0]
 # deviations from the paper's plain VQ (`TokenizerConfig(codebook_init=..., reset_dead_codes=...)`),
 # notebook 02's answers to its collapse. The next cell prints the usage of the shipped tokenizer
 # after 1500 steps. A useful tokenizer needs thousands of steps. The course ships one trained
-# on the whole corpus for 1500 steps (the command is in `scripts/train_checkpoints.sh`), and
+# on the whole corpus for 1500 steps (the command is in `scripts/recipes/train_checkpoints.sh`), and
 # `load_or_train` loads it when it matches the model's configuration, or trains it otherwise.
 
 # %%

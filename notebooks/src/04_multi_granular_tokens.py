@@ -444,7 +444,7 @@ for p in ("upper", "hands"):
 
 # %% [markdown]
 # **Over five seeds and the large held-out set.** One tokenizer and four test clips cannot say
-# whether a preference is the recipe's or the seed's. `scripts/level_seeds.py` scores the five
+# whether a preference is the recipe's or the seed's. `scripts/experiments/level_seeds.py` scores the five
 # seeds of the shipped recipe trained part by part (the runs of the frequency test below) on the
 # 63-clip held-out corpus (`m3g_lite.heldout`, 956 s) and writes `results/level_seeds.jsonl`. For
 # each pair of levels (short, long) and each seed, the *preference* of series i is its freeze ratio
@@ -541,7 +541,7 @@ for p, sp in spectra.items():
 # (`m3g_lite.spectrum`'s docstring): per part and seed, the slope of log(centroid) on log2(frames
 # per token) over the four series; the hypothesis "coarser series carry slower motion" predicts a
 # negative slope; the test is Student's one-sample t-test of the seeds' slopes against 0, two-sided,
-# at 5 %. `scripts/spectrum_seeds.py` trains the shipped recipe part by part (upper body, hands) at
+# at 5 %. `scripts/experiments/spectrum_seeds.py` trains the shipped recipe part by part (upper body, hands) at
 # seeds 0-4 and writes each run's centroids to `results/spectrum_seeds.jsonl`; the cell prints the
 # verdict the numbers give.
 
@@ -553,7 +553,7 @@ spec_rows = [json.loads(line) for line in spec_path.read_text().splitlines() if 
 for recipe, p in ((r, p) for r in ("shipped", "tcn-decoder") for p in ("upper", "hands")):
     rows_p = sorted((r for r in spec_rows if r["part"] == p and r["recipe"] == recipe), key=lambda r: r["seed"])
     if len(rows_p) < 2:
-        print(f"{recipe} {p:5s}: {len(rows_p)} seed(s) run; the test needs at least 2 (python scripts/spectrum_seeds.py)")
+        print(f"{recipe} {p:5s}: {len(rows_p)} seed(s) run; the test needs at least 2 (python scripts/experiments/spectrum_seeds.py)")
         continue
     print(f"-- {recipe}" + (" (the shipped recipe: the test as prespecified)" if recipe == "shipped"
                             else " (run afterwards: issue 31's candidate recipe)"))
@@ -621,7 +621,7 @@ print("shipped:", SHIPPED_VARIANT, "seed", shipped_seed)
 # dead series' input dependence had fallen below 0.1 while every live series sits at 0.2 or more: the
 # position code of section 3, in a recipe that usually avoids it. So the shipped tokenizer is the first
 # seed whose every upper and hands series is alive on the *validation* clips, a rule fixed before its
-# test figures were read (`scripts/train_checkpoints.sh`); sections 3-5 were measured on it. With the
+# test figures were read (`scripts/recipes/train_checkpoints.sh`); sections 3-5 were measured on it. With the
 # "w/o TransTCN" decoders (`tcn-decoder`: upsample, then convs) every upper and hands series is alive
 # in all five seeds, on the test clips and on the validation clips (its weakest hands series, in any
 # seed and split, at x1.09): the recipe issue 31 asks for. Why it does not ship yet is the last part of the
@@ -643,7 +643,7 @@ print("shipped:", SHIPPED_VARIANT, "seed", shipped_seed)
 # The sweep trains all four parts at once and three seeds per variant. Three questions need more:
 # does any recipe keep every upper and hands series alive in **every** seed; *why* does Eq. 6's
 # compensated start lose; and does the MGVQ-VAE still win when the VQ-VAE gets the same compute?
-# `scripts/recipe_seeds.py` trains one part at a time, seeds 0-4, 1500 steps, and writes
+# `scripts/experiments/recipe_seeds.py` trains one part at a time, seeds 0-4, 1500 steps, and writes
 # `results/recipe_seeds.jsonl` (JRMSE and each series' freeze ratio on the test and the validation
 # clips). Its recipes:
 #
@@ -728,9 +728,9 @@ for p in ("upper", "hands"):
 # %% [markdown]
 # **Why `tcn-decoder` is not shipped yet: the predictor on it.** A tokenizer is shipped for the
 # predictor built on it, and issue 30's must-shows hold that predictor to following the speech in
-# every training seed. So before replacing the shipped file, `scripts/reship_diagnosis.py` trained
+# every training seed. So before replacing the shipped file, `scripts/experiments/reship_diagnosis.py` trained
 # the shipped predictor recipe on a `tcn-decoder` bundle (seed 0, the command of
-# `scripts/train_checkpoints.sh` with that variant) at training seeds 0-2 and scored it on the
+# `scripts/recipes/train_checkpoints.sh` with that variant) at training seeds 0-2 and scored it on the
 # 63-clip held-out corpus (`results/reship_diagnosis.jsonl`), next to two candidate cures: the body
 # stream also hearing each frame's fused audio (`frame-audio`, a deviation of notebook 06), and the
 # Eq. 12 views of the audio trained with Eq. 6's step compensated (`step-views`, this section's
@@ -744,7 +744,7 @@ diag_path = RESULTS / "reship_diagnosis.jsonl"
 diag = [json.loads(line) for line in diag_path.read_text().splitlines() if line.strip()] if diag_path.exists() else []
 truth = next((r for r in diag if r["row"] == "ground truth"), None)
 if truth is None:
-    print("not run yet (python scripts/reship_diagnosis.py)")
+    print("not run yet (python scripts/experiments/reship_diagnosis.py)")
 else:
     print(diag[0]["test_set"], f"| ground truth's Sync gap {truth['Sync gap']:.3f}")
     for r in (r for r in diag if r["row"].startswith("tokenizer ")):  # a tokenizer's own health, once
@@ -792,7 +792,7 @@ else:
 # "unscaled" row plus the repairs of section 3); `eq6-compensated` and `eq6-literal`, the same with
 # Eq. 6's division in its two readings (the paper's "MGVQ-VAE" row); `plain-sum`, without
 # coarse-to-fine dropout; `tcn-decoder`. Every configuration was trained for 1500 steps (batch 32) on the corpus's train
-# split and evaluated on its test clips, by the resumable sweep `scripts/tokenizer_sweep.sh`, which
+# split and evaluated on its test clips, by the resumable sweep `scripts/experiments/tokenizer_sweep.sh`, which
 # appends each finished run to `results/tokenizer_sweep_*.jsonl`. At a given seed every variant sees
 # the same batches in the same order and starts from the same random numbers. The column `n` of the
 # summary says how many seeds each row has: the sweep takes hours on a 2-core CPU and was filled in
@@ -865,7 +865,7 @@ else:
 
 # %% [markdown]
 # **Why the hands may not separate the two.** A measured check, not a guess: the script
-# `scripts/hands_capacity.py` trains hands-only tokenizers of both kinds at the shipped setting,
+# `scripts/experiments/hands_capacity.py` trains hands-only tokenizers of both kinds at the shipped setting,
 # at twice the width (80) and for twice the steps (3000), one seed each, and appends each run to
 # `results/tokenizer_hands_capacity.jsonl`. Next to them, the k-means floor of the table above.
 
@@ -886,7 +886,7 @@ for setting in dict.fromkeys(r["setting"] for r in cap):
 
 # %% [markdown]
 # One seed says little. Twice the steps is the setting that moved both variants most, so it was rerun
-# at five seeds (`scripts/hands_capacity.py --settings "steps x2" --seeds 5`, about 12 minutes of one
+# at five seeds (`scripts/experiments/hands_capacity.py --settings "steps x2" --seeds 5`, about 12 minutes of one
 # core per seed, in `results/tokenizer_hands_steps.jsonl`). At a given seed both variants see the same
 # batches in the same order, so the two runs of a seed form a pair. Below are the pairs, Welch's test,
 # which ignores the pairing, the paired t-test, which uses it, and Hedges' g.
@@ -927,7 +927,7 @@ else:
 #
 # Notebook 07 finds generated motion about twice as jerky as the data. Before blaming the predictor,
 # ask the tokenizer: the predictor can only choose tokens, and the decoder turns any tokens into
-# motion. `scripts/reconstruction_smoothness.py` puts the test clips through every tokenizer the
+# motion. `scripts/experiments/reconstruction_smoothness.py` puts the test clips through every tokenizer the
 # sweep kept and divides the reconstruction's mean acceleration (and jerk, and speed) of the
 # gesturing joints by the ground truth's, averaged over clips: 1 is as smooth as the data
 # (`results/tokenizer_smoothness.jsonl`). For the VQ-VAE and the MGVQ-VAE it also decodes the
@@ -967,7 +967,7 @@ if len(mg) > 1 and len(vq) > 1:
 # - the multi-granular tokenizer is smoother than the single-granular one: the printed Welch line
 #   compares them over the sweep's seeds. Coarse tokens cannot snap every frame.
 #
-# Can the recipe fix it, and at what price? `scripts/smoothness_recipe.py` retrains the upper body
+# Can the recipe fix it, and at what price? `scripts/experiments/smoothness_recipe.py` retrains the upper body
 # and hands (seed 1, the shipped seed) with Eq. 7's acceleration term weighted more than the paper's
 # 1, and for twice the steps (`results/tokenizer_smoothness_recipe.jsonl`):
 
@@ -1251,7 +1251,7 @@ def make_config(part):
     The literal recipe: part_config(part, scaled=True, scaled_init="pytorch", reset_dead_codes=False,
     codebook_init="random", drop_fine=0.0).
     """
-    # Measured over seeds 0-4 at the check's 1500 steps (scripts/exercise4_configs.py,
+    # Measured over seeds 0-4 at the check's 1500 steps (scripts/experiments/exercise4_configs.py,
     # results/exercise4_configs.jsonl): the literal recipe's 8-frame latent barely depends on the input
     # (~1e-4: Eq. 6 on PyTorch's weights starts encoder 3's output about 4^3 times too small); with the
     # codebook cures alone its 8-frame series stays on about one code in 5 of 5 seeds; with Eq. 6's

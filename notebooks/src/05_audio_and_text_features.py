@@ -213,7 +213,7 @@ print("Eq. 8 holds:", torch.allclose(out.fused, out.alpha * out.rhythm + (1 - ou
 # %% [markdown]
 # ## 6. What a trained model listens to
 #
-# The shipped model (notebook 06 trains it; `scripts/train_predictor.sh` made it) returns the
+# The shipped model (notebook 06 trains it; `scripts/recipes/train_predictor.sh` made it) returns the
 # alpha of both streams when it generates. Averaged over the 64 channels, alpha per frame says
 # how much of the fused feature comes from the audio at that instant.
 #

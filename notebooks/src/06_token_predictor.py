@@ -224,7 +224,7 @@ print(", ".join(f"{k} {v:.0f}" for k, v in prof.items()))
 # ## 4. The shipped model: token accuracy per part and granularity
 #
 # `checkpoints/predictor_m3g.pt` was trained 1000 steps, batch 32, on one CPU thread in about 11
-# minutes (`scripts/train_predictor.sh`). An accuracy means little alone, so it comes with three
+# minutes (`scripts/recipes/train_predictor.sh`). An accuracy means little alone, so it comes with three
 # baselines, all on the held-out windows and all leaving out the tokens of the 8 seeded frames
 # (the predictor is given that motion, Eq. 9, so predicting it is no test):
 #
@@ -279,7 +279,7 @@ predict.reveal("face_acc", my_prediction, measured=round(100 * acc["own"]["face"
 # ### 4b. Is the predictor under-trained? Learning curves to 4x the steps
 #
 # 1000 steps take about 8 minutes on one thread, so "train longer" is the first fix anyone suggests.
-# `scripts/learning_curves.py` trains the shipped recipe (batch 32, seed 0, one thread, Adam at a
+# `scripts/experiments/learning_curves.py` trains the shipped recipe (batch 32, seed 0, one thread, Adam at a
 # constant rate) to 4000 steps, for G=4 (the shipped M3G's tokenizer) and G=1 (the single-granular
 # baseline's), and at each marked step scores the model on the corpus's **validation** split (4 clips
 # that neither training nor the test tables use). Each line has the validation loss, token accuracy
@@ -688,7 +688,7 @@ print(f"right-wrist speed: ground truth {v_true.mean():.2f}, offline {v_off.mean
 # below measures on every clip. One clip and one seed cannot say whether it follows the speech as well;
 # the table can.
 #
-# **Streaming against offline, on every test clip and 5 seeds** (`python scripts/stream_quality.py` wrote
+# **Streaming against offline, on every test clip and 5 seeds** (`python scripts/experiments/stream_quality.py` wrote
 # `results/stream_quality.jsonl`, in about 5 minutes). Every row generates from audio alone, seeded by the clip's
 # first frames. The columns that can see what streaming might break are the paired Sync gap (does each motion
 # follow *its own* speech more than the others'? notebook 07, section 5) and Accel and Jerk (the ground truth's
@@ -793,7 +793,7 @@ if {r["ablation"] for r in cr} == set(readings):
         accs = {r["seed"]: np.mean([np.mean(v) for v in r["token_accuracy"].values()]) for r in cr if r["ablation"] == n}
         print(f"  {n:>17}: " + ", ".join(f"seed {k} {v:.3f}" for k, v in sorted(accs.items())))
 else:
-    print("the three readings are not all in the results yet: bash scripts/evaluate_all.sh runs them")
+    print("the three readings are not all in the results yet: bash scripts/experiments/evaluate_all.sh runs them")
 
 # %% [markdown]
 # *Takeaway:* a null result, measured over three training seeds per reading on 63 new clips:
@@ -824,7 +824,7 @@ else:
 # Y-up into Blender's Z-up. `tests/test_bvh.py` opens a generated clip with that importer, headless,
 # and checks every joint against `forward_kinematics`: all within 1 mm. Below, section 5's generation
 # as BVH (the start of the file), and one frame of it that Blender rendered headless from such a file
-# (`scripts/blender_still.py`: the same clip and seed, the frame where the right wrist is highest).
+# (`scripts/experiments/blender_still.py`: the same clip and seed, the frame where the right wrist is highest).
 
 # %%
 from IPython.display import Image

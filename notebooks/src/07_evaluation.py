@@ -36,8 +36,8 @@
 #
 # The runs behind the tables take hours on a 2-core CPU (the ablation alone about 11 minutes of one
 # core per trained model), so the notebook loads their results (`results/evaluation.json` and
-# `results/predictor_ablation.jsonl`, written by `scripts/evaluate_all.sh`, which resumes where it
-# stopped; `results/evaluation_heldout.json`, written by `scripts/heldout_evaluation.py`) and reruns a
+# `results/predictor_ablation.jsonl`, written by `scripts/experiments/evaluate_all.sh`, which resumes where it
+# stopped; `results/evaluation_heldout.json`, written by `scripts/experiments/heldout_evaluation.py`) and reruns a
 # small piece live.
 
 # %%
@@ -354,10 +354,10 @@ for m in ("FGD", "Diversity", "MSE", "LVD"):
 # wrong with that, and both did. FGD is a distance between two Gaussians fitted to the clips' window
 # features, so on 4 clips it is estimated from few windows of few speakers. And the training seed
 # moves a trained model as much as many design switches do (section 7). So
-# `scripts/heldout_evaluation.py` scores every row again on a second corpus made by the same
+# `scripts/experiments/heldout_evaluation.py` scores every row again on a second corpus made by the same
 # generator at seed 1 (`m3g_lite.heldout`: 16 minutes, 63 clips, text, timing and motion that no
 # checkpoint has seen; it takes about 10 s to make and is cached, never committed). The predictors are
-# trained at seeds 0 (the shipped checkpoints), 1 and 2 (`scripts/train_seeds.sh`, the same recipe),
+# trained at seeds 0 (the shipped checkpoints), 1 and 2 (`scripts/experiments/train_seeds.sh`, the same recipe),
 # and each generates at 5 seeds. A row's ± and Welch's `*` are now over its **training** seeds (the
 # 5 generation seeds of each are averaged first); rows that do not depend on a trained predictor run
 # once (n=1). The script takes about 14 minutes of one core; the notebook loads what it wrote.
@@ -881,7 +881,7 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 # are new: `chosen-coarse` and `chosen-coarse+ss` are notebook 06's section 7 question (does the
 # finer head do better seeing the token chosen above it, teacher-forced, with or without scheduled
 # sampling?), now over training seeds instead of one. The run is the last command of
-# `scripts/evaluate_all.sh`, about 15 minutes of one core per model, and resumes where it stopped;
+# `scripts/experiments/evaluate_all.sh`, about 15 minutes of one core per model, and resumes where it stopped;
 # the cell prints how far it has got. The floors (ground truth, ridge, statue) are section 4b's rows,
 # computed on the same clips. The last line says the smallest difference from `full` that a row with
 # `full`'s seed spread could show (80 % power at 5 %; none while `full` has a single seed).

@@ -12,9 +12,9 @@
 # evaluation.json is written to a temporary name first and renamed, so a failed run loses nothing; the
 # ablation appends one finished (row, training seed) at a time and skips those already there, so it can be
 # stopped and resumed. Its tokenizer rows (no-transtcn, G=1..5) need the sweep's checkpoints in
-# .cache/sweep (bash scripts/tokenizer_sweep.sh).
+# .cache/sweep (bash scripts/experiments/tokenizer_sweep.sh).
 set -euo pipefail
-cd "$(dirname "${BASH_SOURCE[0]}")/.."
+cd "$(dirname "${BASH_SOURCE[0]}")/../.."
 PY=${PY:-.venv/bin/python}
 mkdir -p results
 "$PY" -m m3g_lite evaluate --data data_samples --seeds "${SEEDS:-5}" --threads "${THREADS:-1}" --json \

@@ -6,9 +6,9 @@ or a stored notebook output that holds on one CPU can fail on another. The setti
 run the kernels another CPU would pick, so a developer sees what that CPU would show (``.ci/run`` runs the
 numerics-sensitive tests and the live-training notebooks under each).
 
-    python scripts/cpu_kernels.py                 # what runs here now
-    python scripts/cpu_kernels.py --env avx2      # the shell exports that force a setting
-    python scripts/cpu_kernels.py --expect avx2   # exit 1 unless the forced kernels took effect
+    python scripts/tools/cpu_kernels.py                 # what runs here now
+    python scripts/tools/cpu_kernels.py --env avx2      # the shell exports that force a setting
+    python scripts/tools/cpu_kernels.py --expect avx2   # exit 1 unless the forced kernels took effect
 
 Each variable is read when its library loads, so the exports must come before Python starts:
   ATEN_CPU_CAPABILITY      torch's own vectorised kernels (``torch.backends.cpu.get_cpu_capability()``)

@@ -2,8 +2,8 @@
 
 Run by Blender's Python, not the course's (it needs ``bpy``):
 
-    blender -b --factory-startup --python scripts/blender_bvh.py -- positions CLIP.bvh OUT.json [FRAME ...]
-    blender -b --factory-startup --python scripts/blender_bvh.py -- still CLIP.bvh OUT.png FRAME
+    blender -b --factory-startup --python scripts/tools/blender_bvh.py -- positions CLIP.bvh OUT.json [FRAME ...]
+    blender -b --factory-startup --python scripts/tools/blender_bvh.py -- still CLIP.bvh OUT.png FRAME
 
 ``positions``: the world position of every bone's head at the given frames (0-based; default the first, the
 middle and the last), turned back from Blender's Z-up into the file's Y-up, in metres, as JSON

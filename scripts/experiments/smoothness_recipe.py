@@ -8,7 +8,7 @@ parts, and the reconstruction's acceleration and speed of the gesturing joints o
 Settings: the shipped one; Eq. 7's acceleration term weighted x3 and x10 (a deviation: the paper
 weights every term 1); twice the steps. Resumable: one JSON line per finished setting.
 
-    .venv/bin/python scripts/smoothness_recipe.py [--results results/tokenizer_smoothness_recipe.jsonl]
+    .venv/bin/python scripts/experiments/smoothness_recipe.py [--results results/tokenizer_smoothness_recipe.jsonl]
 """
 import argparse
 import json
@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402

@@ -3,7 +3,7 @@
 Issue 31's recipe search found one tokenizer recipe whose every upper and hands series carries information
 in 5 of 5 seeds: the "w/o TransTCN" decoders (stage1 variant ``tcn-decoder``). Before it replaces the shipped
 tokenizer, the predictor built on it has to pass issue 30's must-shows. Trained with the shipped predictor
-recipe (1000 steps, batch 32, one thread) on that tokenizer (seed 0, the recipe of scripts/train_checkpoints.sh
+recipe (1000 steps, batch 32, one thread) on that tokenizer (seed 0, the recipe of scripts/recipes/train_checkpoints.sh
 with ``--variant tcn-decoder --seed 0``), it does not: its motion stops following the speech. This script
 measures that and the candidate cures, one row per (predictor row, training seed), on the 16-minute held-out
 corpus (m3g_lite.heldout, generator seed 1, every clip), each trained model generating at --gen-seeds
@@ -23,7 +23,7 @@ generation seeds with evaluate's default decoding (the low-pass on, as the "M3G"
 Rows go to results/reship_diagnosis.jsonl (a rerun skips the rows there; the ground truth's own row and each
 tokenizer's health row, its series' freeze ratios on the corpus's test and val clips, are written once). Models are kept in .cache/reship_diagnosis/ (the tokenizer too), trained here where missing.
 
-    .venv/bin/python scripts/reship_diagnosis.py [--rows full frame-audio] [--seeds 0 1 2] [--gen-seeds 3]
+    .venv/bin/python scripts/experiments/reship_diagnosis.py [--rows full frame-audio] [--seeds 0 1 2] [--gen-seeds 3]
 """
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from m3g_lite.evaluate import METRICS, PAIRED, generate_for, score  # noqa: E402
@@ -66,7 +66,7 @@ HANDS_ONLY = KEEP / "tokenizer_tcn-hands_seed0.pt"
 
 def tokenizer_path(name: str) -> Path:
     """The VQ-VAE: the shipped file. The TCN-decoder tokenizer at seed 0: trained here as
-    scripts/train_checkpoints.sh trains the shipped MGVQ-VAE, with ``--variant tcn-decoder --seed 0``."""
+    scripts/recipes/train_checkpoints.sh trains the shipped MGVQ-VAE, with ``--variant tcn-decoder --seed 0``."""
     if name == "vqvae":
         return ROOT / "checkpoints" / "tokenizer_vqvae.pt"
     if name == "tcn-hands":  # per part: the hands' decoders as tcn-decoder's, every other part as mgvqvae's

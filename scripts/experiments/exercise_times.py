@@ -18,7 +18,7 @@ records for each. Prints one row per exercise and the slowest, and with ``--resu
 reads for its exercise budgets (results/exercise_times.jsonl). Run it on an idle machine and again with
 another process on a core (``--label busy``): a student's laptop is rarely idle.
 
-    .venv/bin/python scripts/exercise_times.py [--results results/exercise_times.jsonl] [--label idle]
+    .venv/bin/python scripts/experiments/exercise_times.py [--results results/exercise_times.jsonl] [--label idle]
                                                [notebooks/03_vqvae_tokenizer.ipynb ...]
 """
 from __future__ import annotations
@@ -32,7 +32,7 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 import nbformat  # noqa: E402

@@ -1,6 +1,6 @@
 """Put the Colab bootstrap (m3g_lite.course.colab.bootstrap_cell) into every notebook and its jupytext source.
 
-    python scripts/add_colab_cell.py [--check] [--notebooks DIR]
+    python scripts/tools/add_colab_cell.py [--check] [--notebooks DIR]
 
 For each ``DIR/NAME.ipynb`` (default ``notebooks/``) and its source ``DIR/src/NAME.py`` (percent format) the
 bootstrap becomes the first code cell: right after the opening markdown cell (the title and learning
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import nbformat
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))  # the checkout's m3g_lite, installed or not
 
 from m3g_lite.course.colab import bootstrap_cell, is_bootstrap  # noqa: E402

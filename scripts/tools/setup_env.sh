@@ -21,7 +21,7 @@
 #   PYVISTA_USERDATA_PATH=.cache/pyvista
 set -euo pipefail
 
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 cd "$ROOT"
 VENV="${VENV:-$ROOT/.venv}"  # another folder for a second Python, e.g. VENV=.venv313 PYTHON=python3.13
 VPY="$VENV/bin/python"

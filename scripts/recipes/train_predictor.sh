@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # The shipped predictor checkpoints (checkpoints/predictor_m3g.pt, predictor_vqvae.pt): exactly how they were made.
-# Needs checkpoints/tokenizer_mgvqvae.pt (scripts/train_checkpoints.sh). Run from the repository
+# Needs checkpoints/tokenizer_mgvqvae.pt (scripts/recipes/train_checkpoints.sh). Run from the repository
 # root in the course environment; prints held-out token accuracy and the training time.
 set -euo pipefail
-cd "$(dirname "${BASH_SOURCE[0]}")/.."
+cd "$(dirname "${BASH_SOURCE[0]}")/../.."
 PY=${PY:-.venv/bin/python}
 STEPS=${STEPS:-1000}
 THREADS=${THREADS:-1}

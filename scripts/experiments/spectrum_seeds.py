@@ -1,7 +1,7 @@
 """Issue 31's prespecified test of "coarse series carry slow motion", over five seeds (notebook 04).
 
 For each part in --parts and seeds 0-4: that part's tokenizer trained alone with recipe --recipe (G = 4,
-1500 steps, batch 32, one thread, the corpus), as scripts/recipe_seeds.py keeps it in
+1500 steps, batch 32, one thread, the corpus), as scripts/experiments/recipe_seeds.py keeps it in
 .cache/recipe_seeds/<recipe>/ (trained there the same way where it is missing), and measure what each
 series contributes in frequency on the held-out clips (m3g_lite.spectrum.series_spectrum:
 the centroid of the spectrum of what freezing the series changes). Rows go to results/spectrum_seeds.jsonl
@@ -9,7 +9,7 @@ the centroid of the spectrum of what freezing the series changes). Rows go to re
 m3g_lite.spectrum.centroid_slope_test, fixed before any of these rows existed, for the shipped recipe
 (the default here); "tcn-decoder" (issue 31's candidate recipe) was run afterwards.
 
-    .venv/bin/python scripts/spectrum_seeds.py [--recipe shipped] [--parts upper hands]
+    .venv/bin/python scripts/experiments/spectrum_seeds.py [--recipe shipped] [--parts upper hands]
     # seconds per kept model, about 1-2 minutes of one core per run to train
 """
 import argparse
@@ -18,9 +18,9 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "scripts"))
+sys.path.insert(0, str(ROOT / "scripts" / "experiments"))  # recipe_seeds, beside this script
 
 import torch  # noqa: E402
 

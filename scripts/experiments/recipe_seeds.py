@@ -24,7 +24,7 @@ The recipes (overrides of part_config / vqvae_part_config):
   vqvae-flops        the VQ-VAE given the MGVQ-VAE's training FLOPs: steps = 1500 x the ratio of FLOPs per
                      training step (torch.utils.flop_counter, forward + backward)
 
-    .venv/bin/python scripts/recipe_seeds.py [--parts upper hands] [--recipes shipped no-dropout ...]
+    .venv/bin/python scripts/experiments/recipe_seeds.py [--parts upper hands] [--recipes shipped no-dropout ...]
     # about 1-1.5 minutes of one core per 1500-step run
 """
 import argparse
@@ -34,7 +34,7 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 import torch  # noqa: E402

@@ -1,6 +1,6 @@
 """Drop the stored widget state from executed notebooks: large, machine-specific, and nbval does not need it.
 
-    python scripts/strip_widget_state.py notebooks/04_multi_granular_tokens.ipynb ...
+    python scripts/tools/strip_widget_state.py notebooks/04_multi_granular_tokens.ipynb ...
 
 (``make refresh-notebooks`` calls it after executing each notebook.)
 """

@@ -1,7 +1,7 @@
 """Fit the face read-out's per-channel gains (m3g_lite.face_readout) of M3G checkpoints trained before
 train_predictor fitted them, and write them into each checkpoint (its weights and everything else kept).
 
-    .venv/bin/python scripts/fit_face_readout.py checkpoints/predictor_m3g.pt checkpoints/predictor_vqvae.pt \
+    .venv/bin/python scripts/recipes/fit_face_readout.py checkpoints/predictor_m3g.pt checkpoints/predictor_vqvae.pt \
         .cache/train_seeds/predictor_*_seed?.pt
 
 Fitted on the training windows of data_samples (the clips every checkpoint here was trained on), a few seconds
@@ -11,7 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 import torch  # noqa: E402

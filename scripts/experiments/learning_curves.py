@@ -1,6 +1,6 @@
 """Learning curves of the token predictor to 4x the shipped steps, G=4 and G=1 (issue 30: under-training?).
 
-Trains each predictor as scripts/train_predictor.sh does (batch 32, seed 0, one thread) but to --steps
+Trains each predictor as scripts/recipes/train_predictor.sh does (batch 32, seed 0, one thread) but to --steps
 (default 4000), and at steps 0, 250, 500, 1000, 1500, 2000, 3000, 4000 scores it on the validation split
 (never the test split), one JSON line per evaluation appended to results/predictor_learning_curves.jsonl
 (m3g_lite.experiments.learning_curves says what each line holds). G=4 (checkpoints/tokenizer_mgvqvae.pt) runs first,
@@ -8,15 +8,15 @@ then G=1 (checkpoints/tokenizer_vqvae.pt, the single-granular baseline). About 1
 on one thread, plus a minute or so per evaluation. Resumable: kill it and run it again; the training
 checkpoints are in .cache/learning_curves/ and evaluations already in the results file are skipped.
 
-    nice -n 19 .venv/bin/python scripts/learning_curves.py
-    .venv/bin/python scripts/learning_curves.py --steps 20 --eval-every 10 \\
+    nice -n 19 .venv/bin/python scripts/experiments/learning_curves.py
+    .venv/bin/python scripts/experiments/learning_curves.py --steps 20 --eval-every 10 \\
         --results /tmp/lc_test.jsonl --cache-dir /tmp/lc_test     # a quick check
 """
 import argparse
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from m3g_lite.experiments.learning_curves import CurveConfig, run_curve  # noqa: E402

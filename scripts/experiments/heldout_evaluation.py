@@ -1,11 +1,11 @@
 """The evaluation with power (issue 30, item 4): 3 training seeds x 5 generation seeds on a 16-minute held-out set.
 
-    .venv/bin/python scripts/heldout_evaluation.py            # resumes; ~2 min a training seed on one core
+    .venv/bin/python scripts/experiments/heldout_evaluation.py            # resumes; ~2 min a training seed on one core
 
 - the held-out set: the corpus generator at seed 1, 16 minutes, every clip (m3g_lite.heldout), made on demand
   in .cache/heldout/ (about 10 s) and never committed;
-- training seed 0: the shipped checkpoints (scripts/train_predictor.sh); seeds 1 and 2: the same recipe at
-  other seeds (scripts/train_seeds.sh, in .cache/train_seeds/); a seed whose pair is not there is skipped
+- training seed 0: the shipped checkpoints (scripts/recipes/train_predictor.sh); seeds 1 and 2: the same recipe at
+  other seeds (scripts/experiments/train_seeds.sh, in .cache/train_seeds/); a seed whose pair is not there is skipped
   and the output says so;
 - rows: results/evaluation_heldout.jsonl, one write per training seed (a rerun skips the seeds there);
 - summary: results/evaluation_heldout.json (written to a temporary name, then renamed): the table over
@@ -25,7 +25,7 @@ from pathlib import Path
 
 import torch
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from m3g_lite.evaluate import PAIRED, format_table  # noqa: E402
@@ -68,7 +68,7 @@ def main() -> int:
     held = heldout_set(args.heldout_seed, args.minutes)
     found, missing = pairs(args.seeds_dir, args.train_seeds)
     if missing:
-        print(f"training seeds {missing}: no finished checkpoints in {args.seeds_dir} (bash scripts/train_seeds.sh); "
+        print(f"training seeds {missing}: no finished checkpoints in {args.seeds_dir} (bash scripts/experiments/train_seeds.sh); "
               "skipped", file=sys.stderr)
     train_clips = predictor_data(ROOT / "data_samples").train.clips  # what the ridge and the mean floor fit on
     rows = evaluate_training_seeds(found, held, train_clips, args.gen_seeds, results=args.results,

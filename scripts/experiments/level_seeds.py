@@ -1,6 +1,6 @@
 """Issue 31 item 1 over five seeds: what freezing each series does on each gesture level (notebook 04, section 5).
 
-For each part in --parts and seeds 0-4: the part's tokenizer of recipe --recipe as scripts/recipe_seeds.py
+For each part in --parts and seeds 0-4: the part's tokenizer of recipe --recipe as scripts/experiments/recipe_seeds.py
 keeps it (.cache/recipe_seeds/<recipe>/<part>_seed<s>.pt; trained here the same way where it is missing),
 scored on the course's held-out corpus (m3g_lite.heldout: generator seed 1, 63 clips, 956 s; made and cached
 on first use) with every frame given one gesture level (the shortest gesture of the part covering it,
@@ -8,16 +8,16 @@ m3g_lite.granularity.level_masks). One row per (recipe, part, seed) goes to
 results/level_seeds.jsonl: frames per level and, per series, the freeze ratio on each level's frames. A rerun
 skips the rows there. Summary: m3g_lite.experiments.sweep_health.level_summary.
 
-    .venv/bin/python scripts/level_seeds.py [--recipe shipped] [--parts upper hands]   # seconds per kept model
+    .venv/bin/python scripts/experiments/level_seeds.py [--recipe shipped] [--parts upper hands]   # seconds per kept model
 """
 import argparse
 import json
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "scripts"))
+sys.path.insert(0, str(ROOT / "scripts" / "experiments"))  # recipe_seeds, beside this script
 
 import torch  # noqa: E402
 

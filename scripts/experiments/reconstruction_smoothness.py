@@ -2,14 +2,14 @@
 motion is jerkier than the data, and the tokenizer's decoder is where most of it comes from.)
 
 For every tokenizer the sweep kept (``.cache/sweep/<variant>_G<g>_seed<s>.pt``, written by
-``scripts/tokenizer_sweep.sh``), the held-out test clips go through the tokens and back, and each
+``scripts/experiments/tokenizer_sweep.sh``), the held-out test clips go through the tokens and back, and each
 reconstruction's mean acceleration and jerk of the gesturing joints (m3g_lite.pairing.smoothness) and
 mean joint speed are divided by the ground truth's, then averaged over clips (1 = as smooth as the data).
 Also the "continuous" reading of the shipped recipe's seeds: the same decoders fed the encoders' latents
 without quantisation, which says whether the jitter comes from the codes or from the decoder itself.
 Resumable: one JSON line per checkpoint; a rerun skips the files already in the results.
 
-    .venv/bin/python scripts/reconstruction_smoothness.py [--sweep-dir .cache/sweep]
+    .venv/bin/python scripts/experiments/reconstruction_smoothness.py [--sweep-dir .cache/sweep]
         [--results results/tokenizer_smoothness.jsonl]
 """
 import argparse
@@ -18,7 +18,7 @@ import re
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 import torch  # noqa: E402
 

@@ -1,7 +1,7 @@
 """Does generated motion follow *human* speech? Runs :mod:`m3g_lite.experiments.human_speech` (its docstring
 says what, on which recordings, and the must-show) and writes results/human_speech.json.
 
-    .venv/bin/python scripts/human_speech.py [--speech DIR] [--seeds 5] [--out results/human_speech.json]
+    .venv/bin/python scripts/experiments/human_speech.py [--speech DIR] [--seeds 5] [--out results/human_speech.json]
 """
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import json
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from m3g_lite.experiments.human_speech import DEFAULT_SPEECH, ENV, N_RECORDINGS, SEEDS, study  # noqa: E402

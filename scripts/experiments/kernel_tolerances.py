@@ -1,12 +1,12 @@
 """Measure how far two implementations of the same numbers drift apart under each CPU kernel setting.
 
 The tolerances of tests/test_audio.py and tests/test_stream.py come from this script's figures. For each
-setting of scripts/cpu_kernels.py a child process computes both sides of every comparison the tests make
+setting of scripts/tools/cpu_kernels.py a child process computes both sides of every comparison the tests make
 (our NumPy spectra against librosa's calls; streamed features against offline ones); the parent prints the
 largest difference within each setting (what a test must tolerate) and between settings (how much the
 same code moves from one CPU to another, which is what a stored notebook output must not print).
 
-    .venv/bin/python scripts/kernel_tolerances.py            # every setting this machine offers
+    .venv/bin/python scripts/experiments/kernel_tolerances.py            # every setting this machine offers
 """
 from __future__ import annotations
 
@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "scripts"))
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "scripts" / "tools"))
 from cpu_kernels import SETTINGS  # noqa: E402
 
 
@@ -74,7 +74,7 @@ def main() -> int:
         for name, setting in SETTINGS.items():
             out = Path(tmp) / f"{name}.npz"
             env = {**os.environ, **setting["env"]}
-            subprocess.run([sys.executable, str(ROOT / "scripts" / "cpu_kernels.py"), "--expect", name],
+            subprocess.run([sys.executable, str(ROOT / "scripts" / "tools" / "cpu_kernels.py"), "--expect", name],
                            env=env, check=True, stdout=subprocess.DEVNULL)
             subprocess.run([sys.executable, __file__, "--child", str(out)], env=env, check=True)
             with np.load(out) as z:

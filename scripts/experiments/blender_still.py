@@ -2,10 +2,10 @@
 
 The same generation as notebook 06, section 5 (the shipped M3G, the first held-out clip of speaker 2 with
 its TextGrid, seed 0, 2 torch threads), written with ``m3g_lite.bvh.write_bvh``, imported by Blender's own
-BVH importer headless and rendered with Cycles on the CPU (``scripts/blender_bvh.py still``) at the frame
+BVH importer headless and rendered with Cycles on the CPU (``scripts/tools/blender_bvh.py still``) at the frame
 where the right wrist is highest; then reduced to a 64-colour PNG so the notebook stays small.
 
-    .venv/bin/python scripts/blender_still.py [--out notebooks/figures/06_blender_still.png]   # needs blender
+    .venv/bin/python scripts/experiments/blender_still.py [--out notebooks/figures/06_blender_still.png]   # needs blender
 """
 import argparse
 import subprocess
@@ -13,7 +13,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 import m3g_lite  # noqa: E402  (sets the headless environment first)
@@ -42,7 +42,7 @@ def main() -> int:
     frame = int(gen.motion.joints()[:, JOINT_NAMES.index("right_wrist"), 1].argmax())
     with tempfile.TemporaryDirectory() as tmp:
         bvh, png = write_bvh(gen.motion, Path(tmp) / "generated.bvh"), Path(tmp) / "still.png"
-        subprocess.run(["blender", "-b", "--factory-startup", "--python", str(ROOT / "scripts" / "blender_bvh.py"),
+        subprocess.run(["blender", "-b", "--factory-startup", "--python", str(ROOT / "scripts" / "tools" / "blender_bvh.py"),
                         "--", "still", str(bvh), str(png), str(frame)], check=True, capture_output=True)
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)

@@ -2,11 +2,11 @@
 # The tokenizer tables of notebook 04 (paper Tables 2-4 in miniature), resumable: every finished run
 # appends its rows to results/tokenizer_sweep_*.jsonl and a rerun skips what is there, so the sweep
 # can be stopped (Ctrl-C, a lost session) and started again. Seed 0 of the VQ-VAE and seed 1 of the
-# MGVQ-VAE (G=4) are the shipped checkpoints (scripts/train_checkpoints.sh trains exactly those).
+# MGVQ-VAE (G=4) are the shipped checkpoints (scripts/recipes/train_checkpoints.sh trains exactly those).
 # One CPU thread per run: results reproduce bit for bit at a fixed thread count.
 # Measured cost at 1 thread: see the "seconds" field of each row.
 set -euo pipefail
-cd "$(dirname "${BASH_SOURCE[0]}")/.."
+cd "$(dirname "${BASH_SOURCE[0]}")/../.."
 PY=${PY:-.venv/bin/python}
 STEPS=${STEPS:-1500}
 SAVE=${SAVE:-.cache/sweep}

@@ -1,6 +1,6 @@
 """Streaming against offline generation on the corpus's test split: results/stream_quality.jsonl.
 
-    python scripts/stream_quality.py [--seeds 5] [--results results/stream_quality.jsonl]
+    python scripts/experiments/stream_quality.py [--seeds 5] [--results results/stream_quality.jsonl]
 
 Appends one row per (method, generation seed) as it goes and skips rows already there, so a stopped run
 resumes. About a minute per seed on 2 cores. Notebook 06 reads the file (m3g_lite.experiments.stream_quality).

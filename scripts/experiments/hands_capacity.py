@@ -1,15 +1,15 @@
 """Why the MGVQ-VAE does not beat the VQ-VAE on the hands (notebook 04, section 6): width or budget?
 Runs :mod:`m3g_lite.experiments.hands_capacity` (its docstring says what), resumable.
 
-    .venv/bin/python scripts/hands_capacity.py [--seeds 1] [--results results/tokenizer_hands_capacity.jsonl]
+    .venv/bin/python scripts/experiments/hands_capacity.py [--seeds 1] [--results results/tokenizer_hands_capacity.jsonl]
     # the test at power: twice the steps, 5 seeds (about 12 minutes of one core per seed)
-    .venv/bin/python scripts/hands_capacity.py --settings "steps x2" --seeds 5 --results results/tokenizer_hands_steps.jsonl
+    .venv/bin/python scripts/experiments/hands_capacity.py --settings "steps x2" --seeds 5 --results results/tokenizer_hands_steps.jsonl
 """
 import argparse
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from m3g_lite.experiments.hands_capacity import SETTINGS, run_hands_capacity  # noqa: E402
 

@@ -5,7 +5,7 @@ thread, the corpus; 300 steps, the check's budget, or --steps), then measure on 
 freeze ratio (m3g_lite.granularity.freeze_effect). Rows are appended to results/exercise4_configs.jsonl (a
 rerun skips the (config, seed) pairs there), so the check's thresholds rest on measured numbers.
 
-    .venv/bin/python scripts/exercise4_configs.py [--steps 300] [--configs NAME ...]   # 300 steps: ~15 s a run
+    .venv/bin/python scripts/experiments/exercise4_configs.py [--steps 300] [--configs NAME ...]   # 300 steps: ~15 s a run
 """
 import argparse
 import json
@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 import torch  # noqa: E402

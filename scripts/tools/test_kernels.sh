@@ -1,14 +1,14 @@
 #!/usr/bin/env bash
-# The tests another CPU would fail first, run here with that CPU's kernels forced (scripts/cpu_kernels.py):
+# The tests another CPU would fail first, run here with that CPU's kernels forced (scripts/tools/cpu_kernels.py):
 #   1. the comparisons of two implementations (tests/test_audio.py, tests/test_stream.py), whose tolerances
-#      scripts/kernel_tolerances.py measured under these settings;
+#      scripts/experiments/kernel_tolerances.py measured under these settings;
 #   2. nbval of the notebooks that train live (00 prints the environment; 02-04 train quantizers and
 #      tokenizers), whose stored outputs print CPU-dependent numbers behind "≈" and assert the verdict.
-# Usage: bash scripts/test_kernels.sh SETTING [pytest args]   (SETTING: avx2, sse42, native)
+# Usage: bash scripts/tools/test_kernels.sh SETTING [pytest args]   (SETTING: avx2, sse42, native)
 # Called by `make kernels` and .ci/run; run it from the repository root with the course environment built.
 set -euo pipefail
-cd "$(dirname "${BASH_SOURCE[0]}")/.."
-SETTING=${1:?usage: scripts/test_kernels.sh SETTING [pytest args]}
+cd "$(dirname "${BASH_SOURCE[0]}")/../.."
+SETTING=${1:?usage: scripts/tools/test_kernels.sh SETTING [pytest args]}
 shift
 PY=${PY:-.venv/bin/python}
 export NUMBA_CACHE_DIR="${NUMBA_CACHE_DIR:-$PWD/.cache/numba}"
@@ -20,9 +20,9 @@ export CI="${CI:-true}" VTK_DEFAULT_OPENGL_WINDOW=vtkEGLRenderWindow PYVISTA_OFF
 NOTEBOOKS=(notebooks/00_setup.ipynb notebooks/02_vector_quantization.ipynb notebooks/03_vqvae_tokenizer.ipynb
            notebooks/04_multi_granular_tokens.ipynb)
 
-eval "$("$PY" scripts/cpu_kernels.py --env "$SETTING")"
+eval "$("$PY" scripts/tools/cpu_kernels.py --env "$SETTING")"
 # The variables are read when each library loads: check in a fresh process that they took effect.
-echo "[kernels $SETTING] $("$PY" scripts/cpu_kernels.py --expect "$SETTING")"
+echo "[kernels $SETTING] $("$PY" scripts/tools/cpu_kernels.py --expect "$SETTING")"
 "$PY" -m pytest tests/test_audio.py tests/test_stream.py -q -p no:cacheprovider "$@"
 MPLBACKEND=module://matplotlib_inline.backend_inline "$PY" -m pytest --nbval "${NOTEBOOKS[@]}" \
     --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg --nbval-cell-timeout 600 --nbval-kernel-startup-timeout 180 \
