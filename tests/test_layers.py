@@ -182,3 +182,36 @@ def test_the_package_lists_its_submodules_for_tab_completion():
     public = {p.stem for p in PACKAGE.glob("*.py") if not p.name.startswith("_")} | {
         p.name for p in PACKAGE.iterdir() if p.is_dir() and (p / "__init__.py").exists() and not p.name.startswith("_")}
     assert public <= set(dir(m3g_lite))
+
+
+def lines_per_layer() -> dict[str, tuple[int, int]]:
+    """{layer: (modules, lines)} of the package, by LAYERS (a listed package counts all its modules)."""
+    def path(name):
+        return (PACKAGE / name.replace(".", "/") if name else PACKAGE / "__init__").with_suffix(".py")
+
+    listed = {path(n) for names in LAYERS.values() for n in names if n not in PACKAGES}  # e.g. corpus.__main__
+    out = {}
+    for layer, names in LAYERS.items():
+        paths = []
+        for name in names:
+            if name in PACKAGES:
+                paths += [p for p in MODULES if p.is_relative_to(PACKAGE / name) and p not in listed]
+            else:
+                paths.append(path(name))
+        paths = [p for p in dict.fromkeys(paths) if p.exists()]
+        out[layer] = (len(paths), sum(len(p.read_text().splitlines()) for p in paths))
+    return out
+
+
+def test_the_readme_states_the_lines_per_layer():
+    """The README's table "Lines per layer" holds each layer's module count exactly and its lines within 10 %
+    (rounded there to tens), as measured here: the figures are the package's, not typed in once."""
+    text = (ROOT / "README.md").read_text()
+    section = text.split("Lines per layer", 1)[1].split("\n\n", 2)[1]
+    rows = {c[0]: c[1:] for c in ([x.strip() for x in line.strip("|").split("|")] for line in section.splitlines()
+                                  if line.startswith("| ") and not line.startswith("| layer"))}
+    measured = lines_per_layer()
+    assert set(rows) == set(measured), (sorted(rows), sorted(measured))
+    for layer, (modules, lines) in measured.items():
+        stated_modules, stated_lines = int(rows[layer][0]), int(rows[layer][1].replace(",", ""))
+        assert stated_modules == modules and abs(stated_lines - lines) <= 0.1 * lines, (layer, rows[layer], modules, lines)

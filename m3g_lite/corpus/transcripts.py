@@ -23,7 +23,7 @@ import numpy as np
 
 from ..errors import DataError
 
-__all__ = ["Sentence", "TEMPLATES", "SLOTS", "parse_sentence", "random_sentence", "random_script", "vocabulary",
+__all__ = ["Sentence", "TEMPLATES", "SLOTS", "parse_sentence", "random_sentence", "vocabulary",
            "FUNCTION_WORDS"]
 
 SLOTS: dict[str, tuple[str, ...]] = {
@@ -191,17 +191,6 @@ def random_sentence(rng: np.random.Generator, avoid: set[int] = frozenset()) -> 
         if content:
             s = dataclasses.replace(s, emphasis=(int(content[rng.integers(len(content))]),))
     return k, s
-
-
-def random_script(rng: np.random.Generator, n_sentences: int) -> list[Sentence]:
-    """``n_sentences`` sentences with no template repeated within any 6 in a row."""
-    recent: list[int] = []
-    out = []
-    for _ in range(n_sentences):
-        k, s = random_sentence(rng, avoid=set(recent[-6:]))
-        recent.append(k)
-        out.append(s)
-    return out
 
 
 def vocabulary() -> list[str]:
