@@ -264,7 +264,7 @@ def floor_table(data, parts: Sequence[str] = TABLE_PARTS, kmeans_K: int = 256,
 # The part of a variant's cell after its mean: " ± 0.123" and the p-value mark ("*" or " ").
 # Floor cells are padded by as much, so their numbers stand under the variants' means.
 _STD_SLOT = 9
-_NAME_W, _CELL_W = 18, 22  # the column widths of m3g_lite.experiments.ablate_tokenizer.format_tokenizer_table
+_NAME_W, _CELL_W = 18, 22  # the column widths of m3g_lite.experiments.ablate_tokenizer.format_summary
 
 
 def _row(name: str, cells: list[str]) -> str:
@@ -276,7 +276,7 @@ def _row(name: str, cells: list[str]) -> str:
 
 def format_floor_rows(floors: Mapping[str, Mapping[str, float]], parts: Sequence[str] | None = None,
                       flags: Mapping[str, str] | None = None, header: bool = False) -> str:
-    """Floor rows in the layout of :func:`m3g_lite.experiments.ablate_tokenizer.format_tokenizer_table` (paper scaling per column),
+    """Floor rows in the layout of :func:`m3g_lite.experiments.ablate_tokenizer.format_summary` (paper scaling per column),
     to print under a variants table; ``flags`` (from :func:`flag_columns`) adds a "floor check" row.
 
     A cell of exactly 0 prints "0.000 (copied)": that floor copies the part from the clip.
@@ -349,7 +349,7 @@ def flag_columns(model_scores: Mapping[str, float], floors: Mapping[str, Mapping
 
 
 def best_model_scores(summary: Iterable[Mapping]) -> dict[str, float]:
-    """{part: lowest mean JRMSE over the rows} of :func:`m3g_lite.experiments.ablate_tokenizer.summarize_results`'s summary."""
+    """{part: lowest mean JRMSE over the rows} of :func:`m3g_lite.experiments.ablate_tokenizer.summarize`'s summary."""
     best: dict[str, float] = {}
     for s in summary:
         best[s["part"]] = min(best.get(s["part"], math.inf), float(s["mean"]))

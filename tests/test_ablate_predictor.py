@@ -24,7 +24,7 @@ def test_summary_averages_generation_seeds_before_the_test():
     rows = [_row("full", 0, 0, 1.0), _row("full", 0, 1, 3.0), _row("full", 1, 0, 4.0), _row("full", 1, 1, 4.0),
             _row("no-text", 0, 0, 10.0), _row("no-text", 0, 1, 10.0), _row("no-text", 1, 0, 12.0),
             _row("no-text", 1, 1, 12.0)]
-    out = GA.summarize_ablation(rows)
+    out = GA.summarize(rows)
     full = next(e for e in out["summary"] if e["ablation"] == "full")
     other = next(e for e in out["summary"] if e["ablation"] == "no-text")
     assert full["n"] == 2 and other["n"] == 2  # the unit is the trained model, not the generation
@@ -37,12 +37,12 @@ def test_summary_averages_generation_seeds_before_the_test():
 
 def test_unknown_row_is_refused():
     with pytest.raises(ValueError, match="no-such-row"):
-        GA.run_generation_ablation(ROOT / "data_samples", ["no-such-row"])
+        GA.run(ROOT / "data_samples", ["no-such-row"])
 
 
 def test_missing_sweep_checkpoint_fails_before_any_training(tmp_path):
     with pytest.raises(DataError) as e:
-        GA.run_generation_ablation(ROOT / "data_samples", ["full", "no-transtcn"], sweep_dir=tmp_path)
+        GA.run(ROOT / "data_samples", ["full", "no-transtcn"], sweep_dir=tmp_path)
     assert "tcn-decoder_G4_seed0.pt" in str(e.value) and "tokenizer_sweep.sh" in str(e.value)
 
 
@@ -73,12 +73,12 @@ def test_runs_resume_from_the_results_file(tmp_path, monkeypatch, tiny_m3g):
     results = tmp_path / "rows.jsonl"
     kw = dict(rows=["full"], steps=2, seeds=2, gen_seeds=2, tokenizer=ROOT / "checkpoints" / "tokenizer_mgvqvae.pt",
               results=results)
-    first = GA.run_generation_ablation(ROOT / "data_samples", **kw)
+    first = GA.run(ROOT / "data_samples", **kw)
     assert calls == [0, 1] and len(first) == 4
     assert [(r["seed"], r["gen_seed"]) for r in first] == [(0, 0), (0, 1), (1, 0), (1, 1)]
     lines = results.read_text().splitlines()
     results.write_text("\n".join(lines[:3]) + "\n")  # seed 1 lost its last generation seed (a kill)
-    again = GA.run_generation_ablation(ROOT / "data_samples", **kw)
+    again = GA.run(ROOT / "data_samples", **kw)
     assert calls == [0, 1, 1] and len(again) == 4
 
 
@@ -90,7 +90,7 @@ def test_baseline_rows_join_the_summary_and_the_ridge_check():
     rows = [_row("full", s, g, 2.0 + s) for s in range(2) for g in range(2)]
     baselines = [_row(GROUND_TRUTH, 0, 0, 2.5, gaps=()), _row(RIDGE, 0, 0, 1.0, gaps=()),
                  _row(TRAINING_MEAN, 0, 0, 9.0, gaps=())]
-    out = GA.summarize_ablation(rows, baselines)
+    out = GA.summarize(rows, baselines)
     by = {e["ablation"]: e for e in out["summary"]}
     assert set(by) == {"full", GROUND_TRUTH, RIDGE, TRAINING_MEAN}
     assert by[RIDGE]["n"] == 1 and by[RIDGE]["FGD"]["p_vs_full"] is None and by["full"]["n"] == 2
@@ -100,7 +100,7 @@ def test_baseline_rows_join_the_summary_and_the_ridge_check():
     # full (2.5) is worse than the ridge (1.0) on the lower-is-better columns; on BC and Diversity it equals the
     # ground truth (2.5), which the ridge does not: better there
     assert check.count("not better") == 3
-    assert GA.summarize_ablation(rows)["summary"] == [e for e in out["summary"] if e["ablation"] == "full"]
+    assert GA.summarize(rows)["summary"] == [e for e in out["summary"] if e["ablation"] == "full"]
 
 
 def test_baseline_rows_on_the_corpus():
@@ -144,8 +144,8 @@ def test_kept_models_are_scored_again_without_training_and_one_file_holds_one_te
     held = HeldOut(tmp_path / "heldout", 7, 1.0, clips[:2], wavs[:2])
     kw = dict(rows=["full"], steps=2, seeds=1, gen_seeds=1, tokenizer=ROOT / "checkpoints" / "tokenizer_mgvqvae.pt",
               heldout=held, save_dir=tmp_path / "kept")
-    first = GA.run_generation_ablation(ROOT / "data_samples", **kw)
-    again = GA.run_generation_ablation(ROOT / "data_samples", **kw)  # no results file: scored again, not trained
+    first = GA.run(ROOT / "data_samples", **kw)
+    again = GA.run(ROOT / "data_samples", **kw)  # no results file: scored again, not trained
     assert calls == [0] and (tmp_path / "kept" / "full_seed0.pt").exists()
     assert first[0]["test_set"] == again[0]["test_set"] == "held-out corpus: generator seed 7, 2 clips, " \
         f"{sum(len(c) for c in clips[:2]) / 30:.0f} s"
@@ -153,7 +153,7 @@ def test_kept_models_are_scored_again_without_training_and_one_file_holds_one_te
     results = tmp_path / "rows.jsonl"
     results.write_text(json.dumps({**first[0], "test_set": "another set"}) + "\n")
     with pytest.raises(DataError) as e:
-        GA.run_generation_ablation(ROOT / "data_samples", **kw, results=results)
+        GA.run(ROOT / "data_samples", **kw, results=results)
     assert "rows.jsonl" in str(e.value) and "another set" in str(e.value)
 
 
@@ -162,7 +162,7 @@ def test_every_cell_says_the_smallest_difference_its_seeds_could_detect():
 
     rows = [_row("full", s, 0, v) for s, v in enumerate((1.0, 2.0, 3.0))] + \
         [_row("no-text", s, 0, v) for s, v in enumerate((2.0, 2.5, 3.0))]
-    by = {e["ablation"]: e for e in GA.summarize_ablation(rows)["summary"]}
+    by = {e["ablation"]: e for e in GA.summarize(rows)["summary"]}
     assert by["no-text"]["FGD"]["detectable"] == pytest.approx(detectable_difference(0.5, 3, 1.0, 3))
     assert by["full"]["FGD"]["detectable"] == pytest.approx(detectable_difference(1.0, 3, 1.0, 3))
 
@@ -170,11 +170,11 @@ def test_every_cell_says_the_smallest_difference_its_seeds_could_detect():
 def test_significant_differences_say_which_way_by_each_columns_arrow():
     rows = [_row("full", s, 0, v) for s, v in enumerate((1.0, 1.1, 0.9))] + \
         [_row("no-text", s, 0, v) for s, v in enumerate((3.0, 3.1, 2.9))]
-    lines = GA.significant_differences(GA.summarize_ablation(rows)["summary"])
+    lines = GA.significant_differences(GA.summarize(rows)["summary"])
     by = {ln.split(":")[1].split()[0]: ln for ln in lines}
     assert "worse" in by["FGD"]  # lower is better: 3 is worse than 1
     assert "better" in by["Sync"]  # higher is better
     assert "worse" in by["Accel"]  # 1 is best: 3 is further from it than 1
     assert not any(ln.startswith("no-text: BC significantly") for ln in lines)  # left out: jitter raises it
     same = [_row(n, s, 0, 1.0 + 0.1 * s) for n in ("full", "no-text") for s in range(3)]
-    assert GA.significant_differences(GA.summarize_ablation(same)["summary"]) == []
+    assert GA.significant_differences(GA.summarize(same)["summary"]) == []

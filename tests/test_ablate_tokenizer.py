@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from m3g_lite.experiments.ablate_tokenizer import format_tokenizer_table, run_ablation, summarize_results
+from m3g_lite.experiments import ablate_tokenizer
 from m3g_lite.stage1 import tokenizer_data, tokenizers_from_checkpoint, variant_config
 from m3g_lite.cli import main
 
@@ -37,16 +37,16 @@ def test_folder_without_split_is_cut_in_time(tmp_path):
 
 
 def test_ablation_rows_summary_and_table():
-    out = run_ablation(SLICE, parts=("upper",), granularities=(2,), variants=("vqvae", "mgvqvae"), steps=3,
+    out = ablate_tokenizer.run(SLICE, parts=("upper",), granularities=(2,), variants=("vqvae", "mgvqvae"), steps=3,
                        seeds=2, batch_size=4, log=lambda *_: None)
     rows = out["results"]
     assert {(r["variant"], r["granularities"], r["seed"]) for r in rows} == {
         ("vqvae", 1, 0), ("vqvae", 1, 1), ("mgvqvae", 2, 0), ("mgvqvae", 2, 1)}
     assert all(r["part"] == "upper" and r["jrmse"] > 0 for r in rows)
-    summary = summarize_results(rows, reference=("mgvqvae", 2))
+    summary = ablate_tokenizer.summarize(rows, reference=("mgvqvae", 2))
     vq = next(s for s in summary if s["variant"] == "vqvae")
     assert vq["n"] == 2 and vq["p_vs_reference"] is not None and 0 <= vq["p_vs_reference"] <= 1
-    table = format_tokenizer_table(summary)
+    table = ablate_tokenizer.format_summary(summary)
     assert "vqvae G=1" in table and "upper x1e-2" in table
 
 
@@ -64,11 +64,11 @@ def test_sweep_appends_runs_and_resumes_without_redoing_them(tmp_path):
     path = tmp_path / "sweep.jsonl"
     kw = dict(parts=("upper",), granularities=(2,), variants=("vqvae", "mgvqvae"), steps=2, batch_size=4,
               log=lambda *_: None, results=path)
-    first = run_ablation(SLICE, seeds=1, **kw)
+    first = ablate_tokenizer.run(SLICE, seeds=1, **kw)
     lines = path.read_text().splitlines()
     assert len(lines) == 2 and len(first["results"]) == 2
     runs = []
-    second = run_ablation(SLICE, seeds=2, **{**kw, "log": runs.append})  # seed 0 is read back, seed 1 is run
+    second = ablate_tokenizer.run(SLICE, seeds=2, **{**kw, "log": runs.append})  # seed 0 is read back, seed 1 is run
     assert len(runs) == 2 and all("seed=1" in r for r in runs)
     assert len(path.read_text().splitlines()) == 4 and path.read_text().startswith("\n".join(lines))
     assert sorted((r["variant"], r["seed"]) for r in second["results"]) == [
@@ -77,7 +77,7 @@ def test_sweep_appends_runs_and_resumes_without_redoing_them(tmp_path):
     assert len(row["perplexity"]) == 2 and len(row["usage"]) == 2  # per token series
     with open(path, "a") as f:
         f.write('{"variant": "vqvae", "gran')  # a run killed while writing its line
-    third = run_ablation(SLICE, seeds=2, **kw)
+    third = ablate_tokenizer.run(SLICE, seeds=2, **kw)
     assert len(third["results"]) == 4
     assert "floors" in third and "training mean" in third["floors"]
 

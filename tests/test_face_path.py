@@ -1,8 +1,8 @@
-"""The face's path (m3g_lite.face_path): the probe measures what it should, and the shipped M3G's face hears the speech."""
+"""The face's path (m3g_lite.experiments.face_path): the probe measures what it should, and the shipped M3G's face hears the speech."""
 import numpy as np
 import pytest
 
-from m3g_lite.face_path import face_path, probe_r2
+from m3g_lite.experiments.face_path import face_path, probe_r2
 from m3g_lite.paths import CHECKPOINTS, DATA_SAMPLES
 
 CKPT = CHECKPOINTS / "predictor_m3g.pt"

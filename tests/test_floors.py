@@ -180,7 +180,7 @@ def test_floor_table_on_the_corpus(corpus):
     # The pose floors stand at the first frame too: one "global" value for all four rows.
     assert len({cols["global"] for cols in table.values()}) == 1
     assert all(0 < km[p] < tm[p] for p in POSE)
-    # Rows line up with ablation.format_tokenizer_table's columns, also under a name longer than its column.
+    # Rows line up with ablate_tokenizer.format_summary's columns, also under a name longer than its column.
     rows = format_floor_rows(table, header=True).splitlines()
     assert all(len(r) == len(rows[0]) for r in rows[2:-1]) and "(copied)" in rows[4]
     with pytest.raises(ValueError, match="floor_table: parts"):

@@ -20,7 +20,7 @@ def test_a_rerun_skips_the_runs_already_in_the_results(tmp_path, monkeypatch):
 
     monkeypatch.setattr(hc, "train_tokenizers", fake_train)
     with pytest.raises(KeyboardInterrupt):
-        hc.run_hands_capacity(DATA_SAMPLES, results, seeds=1, settings=["shipped"], log=lambda _: None)
+        hc.run(DATA_SAMPLES, results, seeds=1, settings=["shipped"], log=lambda _: None)
     assert trained == [("mgvqvae", 1500, 40, ("hands",))]  # the vqvae row was there: only mgvqvae ran
     assert read_jsonl(results) == [done]  # the killed run left no partial row
 

@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 
 from m3g_lite import heldout as H
+from m3g_lite.experiments import heldout_evaluation as HE
+from m3g_lite.seedstats import detectable_difference
 from m3g_lite.errors import DataError
 from m3g_lite.evaluate import GROUND_TRUTH, METRIC_TABLE
 
@@ -16,7 +18,7 @@ def test_the_detectable_difference_is_found_with_the_asked_power():
     from scipy import stats
 
     for (sa, na, sb, nb) in [(1.0, 3, 1.0, 3), (0.5, 3, 2.0, 5), (1.0, 1, 1.0, 3)]:
-        d = H.detectable_difference(sa, na, sb, nb)
+        d = detectable_difference(sa, na, sb, nb)
         va = sa ** 2 / na if na > 1 else 0.0
         vb = sb ** 2 / nb
         se = np.sqrt(va + vb)
@@ -24,8 +26,8 @@ def test_the_detectable_difference_is_found_with_the_asked_power():
         crit = stats.t.ppf(0.975, df)
         power = stats.nct.sf(crit, df, d / se) + stats.nct.cdf(-crit, df, d / se)  # Welch's test at that difference
         assert 0.75 < power < 0.85, (sa, na, sb, nb, d, power)
-    assert H.detectable_difference(0.0, 3, 0.0, 3) is None  # no spread on either side: nothing to go on
-    assert H.detectable_difference(1.0, 3, 1.0, 3) > H.detectable_difference(1.0, 10, 1.0, 10)  # more seeds, finer
+    assert detectable_difference(0.0, 3, 0.0, 3) is None  # no spread on either side: nothing to go on
+    assert detectable_difference(1.0, 3, 1.0, 3) > detectable_difference(1.0, 10, 1.0, 10)  # more seeds, finer
 
 
 def _rows(method, train_seed, values, gen_seeds=2):
@@ -40,14 +42,14 @@ def test_summary_averages_generation_seeds_then_tests_over_training_seeds():
         rows += _rows("M3G", s, {**base, "Sync gap": 0.1 + shift})
         rows += _rows("single-granular", s, {**base, "FGD": 5.0 + shift})
     rows += _rows(GROUND_TRUTH, None, {**base, "Sync gap": 0.2}, gen_seeds=1)
-    out = H.summarize_training_seeds(rows)
+    out = HE.summarize(rows)
     by = {e["method"]: e for e in out["summary"]}
     assert by["M3G"]["n"] == 3 and by["single-granular"]["n"] == 3 and by[GROUND_TRUTH]["n"] == 1
     # the mean over generation seeds (+0.00, +0.01) of each training seed, then over training seeds
     assert by["M3G"]["Sync gap"]["mean"] == pytest.approx(0.1 + 0.2 + 0.005)
     assert by["M3G"]["Sync gap"]["std"] == pytest.approx(0.2)
     assert by["single-granular"]["FGD"]["p_vs_M3G"] < 0.01  # 5.x against 1.x, three seeds a side
-    assert by["single-granular"]["FGD"]["detectable"] == pytest.approx(H.detectable_difference(0.2, 3, 0.0, 3))
+    assert by["single-granular"]["FGD"]["detectable"] == pytest.approx(detectable_difference(0.2, 3, 0.0, 3))
     assert out["per_training_seed"]["M3G"]["1"]["Sync gap"] == pytest.approx(0.305)
     assert out["sync_gap_vs_truth"]["2"] == pytest.approx(0.505 / 0.2)
 
@@ -61,19 +63,19 @@ def test_the_evaluation_runs_each_training_seed_once_and_resumes(tmp_path, monke
 
     import m3g_lite.stage2 as S
 
-    monkeypatch.setattr(H, "evaluate_methods", fake_evaluate)
+    monkeypatch.setattr(HE, "evaluate_methods", fake_evaluate)
     monkeypatch.setattr(S, "m3g_from_checkpoint", lambda path: str(path))
     held = H.HeldOut(tmp_path, 1, 1.0, [], [])
     results = tmp_path / "rows.jsonl"
     pairs = {0: ("a0", "b0"), 1: ("a1", "b1")}
-    rows = H.evaluate_training_seeds(pairs, held, [], 2, results=results)
+    rows = HE.run(pairs, held, [], 2, results=results)
     assert [c[0] for c in calls] == ["a0", "a0", "a1"]  # seed 0's rows, the rows run once, seed 1's rows
-    assert calls[1][1] == H.ONCE and calls[0][1] == calls[2][1] == H.PER_TRAINING_SEED
+    assert calls[1][1] == HE.ONCE and calls[0][1] == calls[2][1] == HE.PER_TRAINING_SEED
     assert {r["train_seed"] for r in rows} == {0, 1, None}
     calls.clear()
-    again = H.evaluate_training_seeds({**pairs, 2: ("a2", "b2")}, held, [], 2, results=results)
-    assert calls == [("a2", H.PER_TRAINING_SEED)]  # only the new seed; the rows run once are not run again
-    assert len(again) == len(rows) + len(H.PER_TRAINING_SEED)
+    again = HE.run({**pairs, 2: ("a2", "b2")}, held, [], 2, results=results)
+    assert calls == [("a2", HE.PER_TRAINING_SEED)]  # only the new seed; the rows run once are not run again
+    assert len(again) == len(rows) + len(HE.PER_TRAINING_SEED)
 
 
 def test_seed_0_is_refused_it_is_the_training_corpus(tmp_path):
@@ -106,7 +108,7 @@ def test_the_tokenizer_ceiling_scores_each_tokenizer_with_and_without_the_low_pa
     folder = Beat2Folder(DATA_SAMPLES)
     clips = [checked_clip(folder.load(i)) for i in folder.ids("test")[:2]]
     held = H.HeldOut(DATA_SAMPLES, 0, 0.0, clips, [c.wav_path for c in clips])
-    rows = H.tokenizer_ceiling(held, {"G=4": tokenizers_from_checkpoint(CHECKPOINTS / "tokenizer_mgvqvae.pt")})
+    rows = HE.tokenizer_ceiling(held, {"G=4": tokenizers_from_checkpoint(CHECKPOINTS / "tokenizer_mgvqvae.pt")})
     assert [(r["tokenizer"], r["decode_sigma"]) for r in rows] == [("G=4", DECODE_SIGMA), ("G=4", 0.0)]
     smooth, raw = rows
     assert set(METRIC_TABLE) <= set(smooth)
@@ -121,13 +123,13 @@ def test_swap_part_takes_one_parts_joints_and_what_goes_with_them():
     rng = np.random.default_rng(0)
     a, b = (Motion(rng.normal(0, 0.2, (5, 55, 3)), rng.normal(size=(5, 100)), rng.normal(size=(5, 3)))
             for _ in range(2))
-    hands = H.swap_part(a, b, "hands")
+    hands = HE.swap_part(a, b, "hands")
     assert np.array_equal(hands.poses[:, list(PARTS["hands"])], b.poses[:, list(PARTS["hands"])])
     assert np.array_equal(hands.poses[:, list(PARTS["upper"])], a.poses[:, list(PARTS["upper"])])
     assert np.array_equal(hands.trans, a.trans) and np.array_equal(hands.expressions, a.expressions)
-    assert np.array_equal(H.swap_part(a, b, "lower").trans, b.trans)
-    assert np.array_equal(H.swap_part(a, b, "face").expressions, b.expressions)
-    eyes = H.swap_part(a, b, "none")  # the joints of no part: the eyes
+    assert np.array_equal(HE.swap_part(a, b, "lower").trans, b.trans)
+    assert np.array_equal(HE.swap_part(a, b, "face").expressions, b.expressions)
+    eyes = HE.swap_part(a, b, "none")  # the joints of no part: the eyes
     moved = np.flatnonzero((eyes.poses != a.poses).any(axis=(0, 2)))
     assert len(moved) > 0 and not any(j in js for js in PARTS.values() for j in moved)
 
@@ -144,7 +146,7 @@ def test_fgd_by_part_is_zero_for_a_perfect_tokenizer_except_where_it_smooths():
     folder = Beat2Folder(DATA_SAMPLES)
     clips = [checked_clip(folder.load(i)) for i in folder.ids("test")[:2]]
     held = H.HeldOut(DATA_SAMPLES, 0, 0.0, clips, [c.wav_path for c in clips])
-    out = H.fgd_by_part(held, Perfect())
+    out = HE.fgd_by_part(held, Perfect())
     assert set(out) == {"face only", "upper only", "hands only", "lower only", "none only", "every part",
                         "ground truth low-passed"}
     assert all(abs(v) < 1e-9 for k, v in out.items() if k != "ground truth low-passed")

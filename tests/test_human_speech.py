@@ -58,7 +58,7 @@ def test_generated_motion_follows_real_speech_on_4_of_5_recordings():
     before = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        out = HS.study(FOLDER, log=lambda *_: None)
+        out = HS.run(FOLDER, log=lambda *_: None)
     finally:
         torch.set_num_threads(before)
     table = [(r["seconds"], r["synchrony"], r["shifted_p95"], r["p"]) for r in out["recordings"]]

@@ -24,7 +24,7 @@ LAYERS: dict[str, list[str]] = {
     "model": ["losses", "quantize", "tcn", "smoothing", "tokenizer", "part_tokenizers", "fusion", "attention", "predictor", "bundle"],
     "running": ["checkpoint", "train", "face_readout", "stage1", "stage2", "generate", "stream"],
     "measuring": ["seedstats", "feature_net", "metrics", "pairing", "ridge", "floors", "evaluate", "smoothing_fit",
-                  "granularity", "granularity_report", "spectrum", "heldout", "face_path"],
+                  "granularity", "granularity_report", "spectrum", "heldout"],
     "experiments": ["experiments"],  # the package: the studies behind the measuring verbs, each run -> results/
     "pictures": ["viz", "video", "render", "view3d", "slides", "predictor_map", "widgets", "explorer"],
     # course/ (what the notebooks and the instructor use around the model) and bench/: packages
@@ -60,7 +60,7 @@ INNER: dict[str, list[str]] = {  # within a sub-package, top down: a module impo
     "course": ["colab", "slips", "checks", "outcomes", "predict", "doctor", "lab", "edition", "decks", "lessons",
                "sessions", "guide", "site", ""],
     "experiments": ["ablate_tokenizer", "hands_capacity", "sweep_health", "ablate_predictor", "stream_quality",
-                    "learning_curves", "human_speech", ""],
+                    "learning_curves", "human_speech", "heldout_evaluation", "face_path", ""],
 }
 
 

@@ -5,7 +5,8 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-from m3g_lite.experiments.learning_curves import best_step, load_curves, plot_curves  # noqa: E402
+from m3g_lite.experiments.learning_curves import best_step, plot_curves
+from m3g_lite.experiments import learning_curves  # noqa: E402
 
 
 def _line(g, step, loss, readout="expected"):
@@ -19,7 +20,7 @@ def test_curves_are_grouped_sorted_and_their_best_step_skips_the_untrained_model
     rows = [_line(4, 1000, 12.0), _line(1, 500, 19.0), _line(4, 0, 5.0, None), _line(4, 500, 11.0, None),
             _line(1, 1000, 20.0)]
     path.write_text("".join(json.dumps(r) + "\n" for r in rows))
-    curves = load_curves(path)
+    curves = learning_curves.load(path)
     assert list(curves) == [4, 1] and [r["step"] for r in curves[4]] == [0, 500, 1000]
     assert best_step(curves[4]) == 500  # step 0's loss is lower, but it is no candidate
     assert best_step([r for r in curves[4] if r["face_readout"] == "expected"], "face_mse") == 1000

@@ -5,8 +5,8 @@ import pytest
 import torch
 
 from m3g_lite.errors import DataError
-from m3g_lite.experiments.sweep_health import (ALIVE, format_health, healthy_seeds, held_out_clips, summarize_health,
-                                 sweep_health)
+from m3g_lite.experiments.sweep_health import ALIVE, healthy_seeds, held_out_clips
+from m3g_lite.experiments import sweep_health
 from m3g_lite.part_tokenizers import PartTokenizers, part_config
 from m3g_lite.checkpoint import save_checkpoint
 
@@ -37,7 +37,7 @@ def test_sweep_health_measures_each_kept_run_finds_a_dead_series_and_resumes(tmp
     (save / "notes.pt").write_text("not a sweep run")
     results = tmp_path / "health.jsonl"
     logged = []
-    rows = sweep_health(save, "data_samples", results, splits=("test",), log=logged.append)
+    rows = sweep_health.run(save, "data_samples", results, splits=("test",), log=logged.append)
     assert len(logged) == 2 and len(rows) == 4
     assert [json.loads(line) for line in results.read_text().splitlines()] == rows
     by = {(r["seed"], r["part"]): r for r in rows}
@@ -45,15 +45,15 @@ def test_sweep_health_measures_each_kept_run_finds_a_dead_series_and_resumes(tmp
     assert by[(1, "hands")]["input_dependence"][1] == 0.0
     assert all(len(r["freeze"]) == len(r["perplexity"]) == 2 and r["jrmse"] > 0 for r in rows)
     # resumed: nothing left to measure, the same rows back
-    assert sweep_health(save, "data_samples", results, splits=("test",), log=logged.append) == rows
+    assert sweep_health.run(save, "data_samples", results, splits=("test",), log=logged.append) == rows
     assert len(logged) == 2
-    summary = {(s["part"], s["series"]): s for s in summarize_health(rows, "test")}
+    summary = {(s["part"], s["series"]): s for s in sweep_health.summarize(rows, "test")}
     hands_2 = summary[("hands", 1)]
     both = {seed: by[(seed, "hands")]["freeze"][1] for seed in (0, 1)}
     assert hands_2["n"] == 2 and hands_2["worst"] == min(both.values())
     assert hands_2["worst_seed"] == min(both, key=both.get)
     assert hands_2["alive"] == int(by[(0, "hands")]["freeze"][1] >= ALIVE)
-    text = format_health(summarize_health(rows, "test"))
+    text = sweep_health.format_summary(sweep_health.summarize(rows, "test"))
     assert f"(seed {hands_2['worst_seed']}: x{hands_2['worst']:.3f})" in text and "upper" in text
     assert 1 not in healthy_seeds(rows, "mgvqvae", 2, split="test")
 
@@ -75,7 +75,7 @@ def test_missing_split_and_missing_folder_are_named(tmp_path):
     with pytest.raises(DataError, match="train_test_split.csv.*val"):
         held_out_clips("data_samples/slice", "val")
     with pytest.raises(DataError, match="no such folder"):
-        sweep_health(tmp_path / "nowhere", "data_samples", tmp_path / "h.jsonl")
+        sweep_health.run(tmp_path / "nowhere", "data_samples", tmp_path / "h.jsonl")
 
 
 # ---- recipes and gesture levels over seeds ------------------------------------------------------------------

@@ -20,33 +20,33 @@ def _log(args):
 
 
 def _ablate_tokenizer(args) -> int:
-    from ..experiments.ablate_tokenizer import format_tokenizer_table, run_ablation, summarize_results
+    from ..experiments import ablate_tokenizer
 
-    out = run_ablation(args.data, tuple(args.parts), tuple(args.granularities), tuple(args.variants), args.steps,
+    out = ablate_tokenizer.run(args.data, tuple(args.parts), tuple(args.granularities), tuple(args.variants), args.steps,
                        args.seeds, args.batch_size, args.threads, log=_log(args), results=args.results,
                        save_dir=args.save_dir)
     ref = ("mgvqvae", 4 if 4 in args.granularities else args.granularities[-1])
-    out["summary"] = summarize_results(out["results"], reference=ref)
+    out["summary"] = ablate_tokenizer.summarize(out["results"], reference=ref)
     out["reference"] = list(ref)
     if args.json:
         print(strict_json(out))
     else:
         print(f"data: {args.data} ({out['held_out']}); {args.steps} steps, {args.seeds} seeds")
-        print(format_tokenizer_table(out["summary"], out.get("floors")))
+        print(ablate_tokenizer.format_summary(out["summary"], out.get("floors")))
     return 0
 
 
 def _sweep_health(args) -> int:
     import torch
 
-    from ..experiments.sweep_health import format_health, summarize_health, sweep_health
+    from ..experiments import sweep_health
 
     torch.set_num_threads(args.threads)
-    rows = sweep_health(args.save_dir, args.data, args.results, tuple(args.splits), tuple(args.parts),
+    rows = sweep_health.run(args.save_dir, args.data, args.results, tuple(args.splits), tuple(args.parts),
                         log=lambda msg: print(msg, file=sys.stderr, flush=True))
     for split in args.splits:
         print(f"{split} split:")
-        print(format_health(summarize_health(rows, split)))
+        print(sweep_health.format_summary(sweep_health.summarize(rows, split)))
     return 0
 
 
@@ -106,14 +106,15 @@ def _evaluate(args) -> int:
 
 def _ablate_predictor(args) -> int:
     from ..evaluate import format_table, test_clips
-    from ..experiments.ablate_predictor import baseline_rows, run_generation_ablation, summarize_ablation
+    from ..experiments.ablate_predictor import baseline_rows
+    from ..experiments import ablate_predictor
 
     held = None
     if args.heldout_seed is not None:
         from ..heldout import HELDOUT_MINUTES, heldout_set
 
         held = heldout_set(args.heldout_seed, HELDOUT_MINUTES)  # made first (about 10 s) where it is not cached
-    rows = run_generation_ablation(args.data, args.ablations, args.steps, args.seeds, args.gen_seeds, args.batch_size,
+    rows = ablate_predictor.run(args.data, args.ablations, args.steps, args.seeds, args.gen_seeds, args.batch_size,
                                    args.threads, args.tokenizer, args.sweep_dir, args.results, heldout=held,
                                    save_dir=args.save_dir, log=_log(args))
     _, _, how = test_clips(args.data)
@@ -122,7 +123,7 @@ def _ablate_predictor(args) -> int:
     baselines = baseline_rows(args.data, heldout=held)  # ground truth, ridge from audio, training mean: no training
     out = {"data": str(args.data), "held_out": how, "steps": args.steps, "seeds": args.seeds,
            "gen_seeds": args.gen_seeds, "batch_size": args.batch_size, "results": rows, "baselines": baselines,
-           **summarize_ablation(rows, baselines)}
+           **ablate_predictor.summarize(rows, baselines)}
     if args.json:
         print(strict_json(out))
     else:

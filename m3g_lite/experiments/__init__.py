@@ -1,22 +1,22 @@
 """The experiments behind the measuring verbs and the results files, one module per verb or question.
 
-Each follows one pattern: *run* trains and measures what is not yet in its results file, appending one
-JSON line per finished run (a kill loses at most that run, a rerun resumes); *summarise* reads the rows
-back as mean ± std over seeds with its test; *format* prints the summary as the notebooks and the verbs
-show it. ``results/README.md`` says which file each writes, who reads it and what it costs.
+Each follows one pattern, under the same names: ``run`` trains and measures what is not yet in its results
+file, appending one JSON line per finished run (a kill loses at most that run, a rerun resumes); ``load``
+reads a results file back where rows need filtering; ``summarize`` turns the rows into mean ± std over
+seeds with its test; ``format_summary`` prints the summary as the notebooks and the verbs show it (where a
+module has none, :func:`m3g_lite.evaluate.format_table` prints its summary). Call them through the module:
+``ablate_predictor.summarize(rows)``. ``results/README.md`` says which file each writes, who reads it and
+what it costs.
 
-=====================  ==========================  =====================================  ==========================
-module                 run                         summarise                              format
-=====================  ==========================  =====================================  ==========================
-``ablate_tokenizer``   ``run_ablation``            ``summarize_results``                  ``format_tokenizer_table``
-``hands_capacity``     ``run_hands_capacity``      (notebook 04 section 6)                (notebook 04 section 6)
-``sweep_health``       ``sweep_health``            ``summarize_health``,                  ``format_health``,
-                                                   ``recipe_summary``                     ``format_recipes``
-``ablate_predictor``   ``run_generation_ablation`` ``summarize_ablation``,                ``evaluate.format_table``
-                                                   ``significant_differences``
-``stream_quality``     ``run_stream_quality``      ``summarize_stream_quality``,          ``format_stream_quality``
-                                                   ``paired_difference``
-``learning_curves``    ``run_curve``               ``load_curves``, ``best_step``         ``plot_curves``
-``human_speech``       ``study`` (one JSON file)   (inside ``study``: the must-show)      ``scripts/.../human_speech.py``
-=====================  ==========================  =====================================  ==========================
+- ``ablate_tokenizer`` (``ablate-tokenizer``): run, summarize, format_summary;
+- ``hands_capacity``: run (notebook 04 section 6 reads its rows);
+- ``sweep_health`` (``sweep-health``): run, summarize, format_summary; the recipe comparison
+  ``recipe_summary`` / ``format_recipes``;
+- ``ablate_predictor`` (``ablate-predictor``): run, load, summarize, and ``significant_differences``;
+- ``heldout_evaluation``: run, summarize, and what explains them (FGD on few clips, the tokenizers' ceiling,
+  FGD part by part, the face's channel gains);
+- ``stream_quality``: run, summarize, format_summary, and ``paired_difference``;
+- ``learning_curves``: run, load, ``best_step``, ``plot_curves``;
+- ``human_speech``: run (one JSON file, its must-show inside);
+- ``face_path``: ``face_path`` measures in memory (notebook 06 section 5a prints it).
 """

@@ -42,15 +42,16 @@ from pathlib import Path
 import numpy as np
 
 from ..evaluate import (CHECKPOINTS, GROUND_TRUTH, METRICS, PAIRED, RIDGE, TRAINING_MEAN, fit_floor_rows, generate_for,
-                       held_out, paired_gap_test, score, summarize, test_clips, with_detectable)
+                       held_out, paired_gap_test, score, test_clips, with_detectable)
+from ..evaluate import summarize as summarize_columns  # this module's own summarize is the ablation's
 from ..fileio import append_jsonl, atomic_write, read_jsonl
 from ..stage2 import ABLATIONS, DEVIATIONS, PREDICTOR_STEPS
 
-__all__ = ["ROWS", "TOKENIZER_ROWS", "BASELINE_ROWS", "SWEEP_DIR", "run_generation_ablation", "load_results",
-           "baseline_rows", "summarize_ablation", "significant_differences"]
+__all__ = ["ROWS", "TOKENIZER_ROWS", "BASELINE_ROWS", "SWEEP_DIR", "run", "load",
+           "baseline_rows", "summarize", "significant_differences"]
 
 SWEEP_DIR = Path(".cache/sweep")
-# row name -> the sweep checkpoint its predictor is trained on (m3g_lite.experiments.ablate_tokenizer.run_ablation's names)
+# row name -> the sweep checkpoint its predictor is trained on (m3g_lite.experiments.ablate_tokenizer.run's names)
 TOKENIZER_ROWS = {
     "no-transtcn": "tcn-decoder_G4_seed0.pt",  # Table 3: w/o TransTCN
     "G=1": "mgvqvae_G1_seed0.pt",  # Table 2, generation half; G=1 is the VQ-VAE bit for bit (notebook 04)
@@ -67,7 +68,7 @@ ROWS = (*ABLATIONS, *DEVIATIONS, *TOKENIZER_ROWS)
 BASELINE_ROWS = (GROUND_TRUTH, RIDGE, TRAINING_MEAN)
 
 
-def load_results(path, steps: int | None = None, gen_seeds: int | None = None) -> list[dict]:
+def load(path, steps: int | None = None, gen_seeds: int | None = None) -> list[dict]:
     """The finished rows of a results file: a (row, training seed) counts once every generation seed
     0..gen_seeds-1 is there (default: as many as the file's most complete run has); a run redone after a
     kill replaces its earlier half. ``steps``: keep only runs of that many training steps."""
@@ -79,10 +80,10 @@ def load_results(path, steps: int | None = None, gen_seeds: int | None = None) -
     return [r for (a, s, g), r in last.items() if (a, s) in done]
 
 
-def run_generation_ablation(root, rows=None, steps: int = PREDICTOR_STEPS, seeds: int = 3, gen_seeds: int = 5,
-                            batch_size: int = 32, threads: int = 1, tokenizer=CHECKPOINTS / "tokenizer_mgvqvae.pt",
-                            sweep_dir=SWEEP_DIR, results: str | Path | None = None, heldout=None,
-                            save_dir: str | Path | None = None, log=lambda msg: None) -> list[dict]:
+def run(root, rows=None, steps: int = PREDICTOR_STEPS, seeds: int = 3, gen_seeds: int = 5,
+        batch_size: int = 32, threads: int = 1, tokenizer=CHECKPOINTS / "tokenizer_mgvqvae.pt",
+        sweep_dir=SWEEP_DIR, results: str | Path | None = None, heldout=None,
+        save_dir: str | Path | None = None, log=lambda msg: None) -> list[dict]:
     """Train and score every (row, training seed); returns one dict per (row, training seed, generation
     seed): {"ablation", "seed", "gen_seed", "tokenizer", "steps", "train_seconds", "test_set", the METRICS and
     PAIRED columns, per-clip values, "token_accuracy"}.
@@ -115,7 +116,7 @@ def run_generation_ablation(root, rows=None, steps: int = PREDICTOR_STEPS, seeds
         clips, wavs = heldout.clips, heldout.wavs
         test_set = _heldout_name(heldout)
     path = Path(results) if results is not None else None
-    out = load_results(path, steps, gen_seeds) if path is not None else []
+    out = load(path, steps, gen_seeds) if path is not None else []
     allowed = {test_set} | ({None} if heldout is None else set())  # None: rows from before rows named their set
     bad = [r for r in out if r.get("test_set") not in allowed]
     if bad:  # one test set per results file: a mixed table would average different clips
@@ -204,7 +205,7 @@ def baseline_rows(root, rows=BASELINE_ROWS, heldout=None) -> list[dict]:
     return out
 
 
-def summarize_ablation(rows: list[dict], baselines: list[dict] | None = None) -> dict:
+def summarize(rows: list[dict], baselines: list[dict] | None = None) -> dict:
     """{"summary": mean ± std over training seeds (generation seeds averaged first) with Welch's p against
     "full" and the smallest difference from "full" the seeds could detect (``detectable``), per row;
     "gap_tests": :func:`m3g_lite.evaluate.paired_gap_test` per row over every clip x generation seed x
@@ -221,12 +222,12 @@ def summarize_ablation(rows: list[dict], baselines: list[dict] | None = None) ->
     names = list(dict.fromkeys(r["ablation"] for r in rows))
     gaps = [paired_gap_test(rows, n, key="ablation") for n in names
             if sum(len(r.get("gap_per_clip", [])) for r in rows if r["ablation"] == n) >= 2]
-    summary = with_detectable(summarize(means, reference="full", key="ablation"), "full", key="ablation")
+    summary = with_detectable(summarize_columns(means, reference="full", key="ablation"), "full", key="ablation")
     return {"summary": summary, "gap_tests": gaps}
 
 
 def significant_differences(summary: list[dict], columns=("FGD", "Diversity", "MSE", "LVD", *PAIRED)) -> list[str]:
-    """One line per (row, column) of :func:`summarize_ablation`'s summary whose Welch p against "full" is below
+    """One line per (row, column) of :func:`summarize`'s summary whose Welch p against "full" is below
     0.05, saying which way it goes: better or worse by the column's arrow (Accel: closer to the data's 1).
     BC is left out by default: jitter raises it (notebook 07, section 2), so higher is not better there."""
     from ..evaluate import HIGHER_IS_BETTER

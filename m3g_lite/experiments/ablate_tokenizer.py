@@ -21,7 +21,7 @@ from ..stage1 import TOKENIZER_STEPS, VARIANTS, tokenizer_data, train_tokenizers
 from ..part_tokenizers import PART_NAMES, PartTokenizers
 from ..train import TrainConfig
 
-__all__ = ["evaluate_tokenizers", "run_ablation", "summarize_results", "format_tokenizer_table"]
+__all__ = ["evaluate_tokenizers", "run", "summarize", "format_summary"]
 
 
 def evaluate_tokenizers(tok: PartTokenizers, motions: list[Motion]) -> dict[str, dict[str, float]]:
@@ -56,9 +56,9 @@ def series_health(tok: PartTokenizers, motions: list[Motion]) -> dict[str, dict[
     return out
 
 
-def run_ablation(root, parts=PART_NAMES, granularities=(4,), variants=VARIANTS,
-                 steps: int = TOKENIZER_STEPS, seeds: int = 3, batch_size: int = 32, threads: int = 1,
-                 log=print, results: str | Path | None = None, save_dir: str | Path | None = None) -> dict:
+def run(root, parts=PART_NAMES, granularities=(4,), variants=VARIANTS,
+        steps: int = TOKENIZER_STEPS, seeds: int = 3, batch_size: int = 32, threads: int = 1,
+        log=print, results: str | Path | None = None, save_dir: str | Path | None = None) -> dict:
     """Train and evaluate every (variant, G, seed); one row per part. The JSON the verb prints.
 
     ``vqvae`` is single-granular, so it runs once per seed whatever ``granularities`` says.
@@ -108,7 +108,7 @@ def run_ablation(root, parts=PART_NAMES, granularities=(4,), variants=VARIANTS,
             "threads": threads, "results": rows, "floors": floor_table(data, parts=columns)}
 
 
-def summarize_results(results: list[dict], reference=("mgvqvae", 4)) -> list[dict]:
+def summarize(results: list[dict], reference=("mgvqvae", 4)) -> list[dict]:
     """Mean ± std over seeds per (variant, G, part), with Welch's t-test and Hedges' g against ``reference``.
 
     ``g_vs_reference`` > 0: this row's error is larger than the reference's, in pooled stds.
@@ -125,7 +125,7 @@ def summarize_results(results: list[dict], reference=("mgvqvae", 4)) -> list[dic
     return out
 
 
-def format_tokenizer_table(summary: list[dict], floors: dict | None = None) -> str:
+def format_summary(summary: list[dict], floors: dict | None = None) -> str:
     """Rows = variant (and G), columns = parts, cells = mean ± std in the paper's table scaling.
 
     ``floors`` ({floor name: {part: JRMSE}}, :func:`m3g_lite.floors.floor_table`) adds the floor rows

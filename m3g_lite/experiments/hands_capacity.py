@@ -3,7 +3,7 @@
 Hands-only tokenizers of both variants, trained on a folder's train split and scored (JRMSE) on its test
 clips, in three settings (:data:`SETTINGS`): the shipped one (width 40, 1500 steps), twice the width (80),
 twice the steps (3000). If both variants gain much from either, the hands column of the sweep measures a
-shared limit, not the granularities. :func:`run_hands_capacity` is resumable: each finished run appends one
+shared limit, not the granularities. :func:`run` is resumable: each finished run appends one
 row to the results file, and a rerun skips the runs already there. One torch thread: rows reproduce bit for
 bit. ``python scripts/experiments/hands_capacity.py`` runs it (``results/tokenizer_hands_capacity.jsonl``; the test at
 power, twice the steps at 5 seeds, ``results/tokenizer_hands_steps.jsonl``).
@@ -21,13 +21,13 @@ from ..stage1 import tokenizer_data, train_tokenizers
 from ..train import TrainConfig
 from .ablate_tokenizer import evaluate_tokenizers
 
-__all__ = ["SETTINGS", "run_hands_capacity"]
+__all__ = ["SETTINGS", "run"]
 
 SETTINGS = {"shipped": (40, 1500), "width x2": (80, 1500), "steps x2": (40, 3000)}  # name: (hidden, steps)
 
 
-def run_hands_capacity(root, results, seeds: int = 1, settings: Sequence[str] = tuple(SETTINGS),
-                       variants: Sequence[str] = ("vqvae", "mgvqvae"), log=print) -> list[dict]:
+def run(root, results, seeds: int = 1, settings: Sequence[str] = tuple(SETTINGS),
+        variants: Sequence[str] = ("vqvae", "mgvqvae"), log=print) -> list[dict]:
     """Train and score every (seed, setting, variant) not yet in ``results`` (JSON lines), appending a row
     {"variant", "setting", "hidden", "steps", "seed", "jrmse", "seconds"} for each; returns all the rows."""
     path = Path(results)

@@ -16,7 +16,7 @@ controls. The must-show (issue 30): at least 4 of the 5 pass.
 So that the reader sees the test can fail, the same test runs on a control that must not pass: each
 recording's audio against the motion generated from *the next* recording (cyclically), cut to the shorter.
 
-``python scripts/experiments/human_speech.py [--speech DIR] [--seeds 5] [--out results/human_speech.json]`` runs :func:`study`
+``python scripts/experiments/human_speech.py [--speech DIR] [--seeds 5] [--out results/human_speech.json]`` runs :func:`run`
 and writes ``results/human_speech.json``.
 """
 from __future__ import annotations
@@ -93,7 +93,7 @@ def seed_shift_test(speeds: list[np.ndarray], onset: np.ndarray) -> dict:
             "per_seed": [round(t.r, 4) for t in tests]}
 
 
-def study(folder=None, seeds: int = SEEDS, model=None, log=print) -> dict:
+def run(folder=None, seeds: int = SEEDS, model=None, log=print) -> dict:
     """Every figure of results/human_speech.json (see the module docstring)."""
     from ..generate import DEFAULT_CHECKPOINT, DEFAULT_TEMPERATURE, generate_motion
     from ..inputs import speech_inputs

@@ -1,7 +1,7 @@
 """Learning curves of the token predictor (stage 2): is it under-trained? (issue 30)
 
 The shipped predictors (``scripts/recipes/train_predictor.sh``) train 1000 steps of batch 32 at seed 0 on one
-thread. :func:`run_curve` trains the same recipe further (4000 steps by default, 4x) and, at each
+thread. :func:`run` trains the same recipe further (4000 steps by default, 4x) and, at each
 step of :attr:`CurveConfig.eval_steps`, scores the model on the folder's **validation** split (the
 ``val`` clips of ``train_test_split.csv``, which neither training nor ``evaluate`` uses; the test
 split is left alone) and appends one JSON line to :attr:`CurveConfig.results`:
@@ -57,8 +57,8 @@ from ..tokenizer import token_sizes
 from ..checkpoint import load_checkpoint, save_checkpoint
 from ..train import TrainConfig, train, validation_loss
 
-__all__ = ["CurveConfig", "ValidationSplit", "validation_split", "references", "evaluate_point", "run_curve",
-           "load_curves", "best_step", "plot_curves"]
+__all__ = ["CurveConfig", "ValidationSplit", "validation_split", "references", "evaluate_point", "run",
+           "load", "best_step", "plot_curves"]
 
 # The columns lifted out of evaluate.score to the top level of each line (the rest stay under "per_seed").
 HEADLINE = {"MSE": "face_mse", "FGD": "fgd", "Sync gap": "sync_gap"}
@@ -187,7 +187,7 @@ def _shipped_diff(model, path: Path) -> float | None:
                if k.startswith("predictor.") and v.numel())
 
 
-def run_curve(cfg: CurveConfig, root: Path, log=print) -> list[dict]:
+def run(cfg: CurveConfig, root: Path, log=print) -> list[dict]:
     """Train and evaluate one (tokenizer, seed) at every step of ``cfg.eval_steps`` not yet in ``cfg.results``
     (paths relative to ``root``, the repository); returns the lines it appended."""
     torch.set_num_threads(cfg.threads)
@@ -259,8 +259,8 @@ def run_curve(cfg: CurveConfig, root: Path, log=print) -> list[dict]:
 
 # ---- reading the curves back (notebook 06) -------------------------------------------------------------
 
-def load_curves(path) -> dict[int, list[dict]]:
-    """{G: its lines of a learning-curves file, sorted by step} (one training seed per G, as run_curve writes)."""
+def load(path) -> dict[int, list[dict]]:
+    """{G: its lines of a learning-curves file, sorted by step} (one training seed per G, as run writes)."""
     curves: dict[int, list[dict]] = {}
     for r in read_jsonl(path):
         curves.setdefault(int(r["G"]), []).append(r)

@@ -29,8 +29,8 @@ from ..evaluate import CHECKPOINTS, generate_for, score, test_clips
 from ..fileio import append_jsonl, read_jsonl
 from ..pairing import relative_smoothness
 
-__all__ = ["METHODS", "RESULTS", "run_stream_quality", "summarize_stream_quality", "paired_difference",
-           "format_stream_quality"]
+__all__ = ["METHODS", "RESULTS", "run", "summarize", "paired_difference",
+           "format_summary"]
 
 RESULTS = Path("results") / "stream_quality.jsonl"
 # method -> how it generates: ("offline", None) | ("stream", (lookahead, floor known ahead)) | ("other", None)
@@ -62,8 +62,8 @@ def _generate(kind: str, arg, model, clip, wav_samples, other, seed: int):
     return motion.slice(0, T), st
 
 
-def run_stream_quality(root, seeds: int = 5, checkpoint=CHECKPOINTS / "predictor_m3g.pt", results=RESULTS,
-                       methods=None, log=lambda msg: None) -> list[dict]:
+def run(root, seeds: int = 5, checkpoint=CHECKPOINTS / "predictor_m3g.pt", results=RESULTS,
+        methods=None, log=lambda msg: None) -> list[dict]:
     """Score every method at generation seeds 0 .. seeds-1 (see the module docstring); rows already in
     ``results`` are kept and skipped. One dict per (method, seed): the :data:`COLUMNS`, per-clip gaps and
     accelerations, and for streams the compute per chunk (median, p95, ms) and the latency."""
@@ -104,7 +104,7 @@ def run_stream_quality(root, seeds: int = 5, checkpoint=CHECKPOINTS / "predictor
     return out
 
 
-def summarize_stream_quality(rows: list[dict]) -> dict[str, dict]:
+def summarize(rows: list[dict]) -> dict[str, dict]:
     """method -> {column: (mean, std over seeds)}, and "seeds"."""
     out = {}
     for name in ("ground truth", *METHODS):
@@ -129,7 +129,7 @@ def paired_difference(rows: list[dict], method: str, base: str = "offline", colu
             "p": float(stats.ttest_1samp(d, 0.0).pvalue)}
 
 
-def format_stream_quality(summary: dict[str, dict]) -> str:
+def format_summary(summary: dict[str, dict]) -> str:
     """The table notebook 06 prints: mean ± std over seeds per method and column."""
     w = max(len(m) for m in summary)
     lines = [f"{'method':<{w}}  seeds  " + "  ".join(f"{c:>15}" for c in COLUMNS)]

@@ -11,7 +11,7 @@ information", it has to know which of the two it is looking at.
 This module runs those measurements over the checkpoints a sweep keeps
 (``ablate-tokenizer --save-dir``, files ``<variant>_G<g>_seed<s>.pt``) and
 appends one row per (run, part, split) to a JSON-lines file, resumable like
-the sweep itself. :func:`summarize_health` then says, per series, the mean
+the sweep itself. :func:`summarize` then says, per series, the mean
 freeze ratio over seeds and in how many seeds it is alive (ratio >= ALIVE).
 
 Verb: ``python -m m3g_lite sweep-health --save-dir .cache/sweep --data data_samples``.
@@ -35,7 +35,7 @@ from ..fileio import atomic_write
 from ..motion import Motion
 from ..tokenizer import token_size
 
-__all__ = ["ALIVE", "held_out_clips", "run_health", "sweep_health", "summarize_health", "format_health",
+__all__ = ["ALIVE", "held_out_clips", "run_health", "run", "summarize", "format_summary",
            "healthy_seeds", "RecipeRow", "recipe_summary", "RecipeDifference", "recipe_difference", "format_recipes", "LevelPreference", "level_preference"]
 
 # A series "carries information" when freezing it raises its part's JRMSE by at least 5 %
@@ -75,8 +75,8 @@ def run_health(tok, motions: Mapping[str, Motion], parts: Sequence[str] = ("uppe
     return out
 
 
-def sweep_health(save_dir, root, results, splits: Sequence[str] = ("test", "val"),
-                 parts: Sequence[str] = ("upper", "hands"), log=print) -> list[dict]:
+def run(save_dir, root, results, splits: Sequence[str] = ("test", "val"),
+        parts: Sequence[str] = ("upper", "hands"), log=print) -> list[dict]:
     """:func:`run_health` for every multi-granular run kept in ``save_dir``, each split; rows appended to
     ``results`` (JSON lines) as they are measured, runs already there skipped. Returns every row."""
     from ..fileio import read_jsonl
@@ -112,7 +112,7 @@ def sweep_health(save_dir, root, results, splits: Sequence[str] = ("test", "val"
     return rows
 
 
-def summarize_health(rows: Sequence[Mapping], split: str = "test") -> list[dict]:
+def summarize(rows: Sequence[Mapping], split: str = "test") -> list[dict]:
     """Per (variant, G, part, series i) on ``split``: mean and std of the freeze ratio over seeds, how many
     seeds have the series alive (ratio >= ALIVE), and the lowest ratio and its seed."""
     groups: dict[tuple, list[tuple[int, float]]] = {}
@@ -131,7 +131,7 @@ def summarize_health(rows: Sequence[Mapping], split: str = "test") -> list[dict]
     return out
 
 
-def format_health(summary: Sequence[Mapping]) -> str:
+def format_summary(summary: Sequence[Mapping]) -> str:
     """One line per (variant, G, part): each series' mean ± std freeze ratio and alive seeds."""
     groups: dict[tuple, list[Mapping]] = {}
     for s in summary:

@@ -203,12 +203,12 @@ for part, s in scores.items():
 # column cannot rank tokenizers.
 
 # %%
-from m3g_lite.experiments.ablate_tokenizer import format_tokenizer_table, summarize_results
+from m3g_lite.experiments import ablate_tokenizer
 from m3g_lite.floors import floor_table
 
 floors = floor_table(data)
 rows = [{"variant": "vqvae", "granularities": 1, "part": p, "seed": 0, "jrmse": s["jrmse"]} for p, s in scores.items()]
-print(format_tokenizer_table(summarize_results(rows), floors))
+print(ablate_tokenizer.format_summary(ablate_tokenizer.summarize(rows), floors))
 
 # %% [markdown]
 # *Takeaway:* read every column against the rows under it. Every column of the VQ-VAE is well below

@@ -585,7 +585,7 @@ for recipe, p in ((r, p) for r in ("shipped", "tcn-decoder") for p in ("upper", 
 # that is dead in one run may be alive in the next: the same recipe and the same data order, another
 # random start. Before saying "the recipe kills the hands' 8-frame series" (or "every series carries
 # information"), measure it on every run of the sweep (section 6 trains 5 seeds of this recipe and
-# keeps each checkpoint). `m3g_lite.experiments.sweep_health.sweep_health` does that once per kept run, on the
+# keeps each checkpoint). `m3g_lite.experiments.sweep_health.run` does that once per kept run, on the
 # test clips and on the validation clips, and appends a row per run to
 # `results/tokenizer_sweep_health.jsonl`; here are the sweep's rows, summarised over
 # seeds, then the hands' series seed by seed with the two diagnostics of section 3. The sweep ran
@@ -594,11 +594,12 @@ for recipe, p in ((r, p) for r in ("shipped", "tcn-decoder") for p in ("upper", 
 # gives the sweep's seed-0 row to the last digit) and measured by `sweep-health` the same way.
 
 # %%
-from m3g_lite.experiments.sweep_health import ALIVE, format_health, healthy_seeds, summarize_health
+from m3g_lite.experiments.sweep_health import ALIVE, healthy_seeds
+from m3g_lite.experiments import sweep_health
 from m3g_lite.checkpoint import load_checkpoint
 
 health = [json.loads(line) for line in (RESULTS / "tokenizer_sweep_health.jsonl").read_text().splitlines() if line.strip()]
-print(format_health(summarize_health(health, "test")))  # every multi-granular variant the sweep has run
+print(sweep_health.format_summary(sweep_health.summarize(health, "test")))  # every multi-granular variant the sweep has run
 for variant in ("mgvqvae", "tcn-decoder"):
     print(f"\n{variant} (G=4), hands, per seed (test clips): freeze ratio / input dependence per series")
     for r in sorted((r for r in health if r["variant"] == variant and r["granularities"] == 4 and r["part"] == "hands"
@@ -802,7 +803,7 @@ else:
 # flags any column which cannot rank the variants (its best variant is within 20 % of a constant).
 
 # %%
-from m3g_lite.experiments.ablate_tokenizer import format_tokenizer_table, summarize_results
+from m3g_lite.experiments import ablate_tokenizer
 from m3g_lite.floors import floor_table
 
 rows = []
@@ -810,9 +811,9 @@ for name in ("tokenizer_sweep_variants.jsonl", "tokenizer_sweep_granularity.json
     path = RESULTS / name
     if path.exists():
         rows += [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-summary = summarize_results(rows, reference=("mgvqvae", 4))
+summary = ablate_tokenizer.summarize(rows, reference=("mgvqvae", 4))
 floors = floor_table(data)
-print(format_tokenizer_table(summary, floors))
+print(ablate_tokenizer.format_summary(summary, floors))
 print("seeds per row:", {f"{s['variant']} G={s['granularities']}": s["n"] for s in summary if s["part"] == "upper"})
 
 # %% [markdown]

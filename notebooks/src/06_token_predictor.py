@@ -291,9 +291,10 @@ predict.reveal("face_acc", my_prediction, measured=round(100 * acc["own"]["face"
 # without its channel gains (fitted once a training has ended, they are not part of a curve).
 
 # %%
-from m3g_lite.experiments.learning_curves import best_step, load_curves, plot_curves
+from m3g_lite.experiments.learning_curves import best_step, plot_curves
+from m3g_lite.experiments import learning_curves
 
-curves = load_curves(RESULTS / "predictor_learning_curves.jsonl")
+curves = learning_curves.load(RESULTS / "predictor_learning_curves.jsonl")
 for g, rows in curves.items():
     print(f"G={g}: lowest validation loss at step {best_step(rows)}; lowest face MSE at step "
           f"{best_step([r for r in rows if r.get('face_readout') == 'expected'], 'face_mse')}")
@@ -571,7 +572,7 @@ print("of those, where the gains bring it to the floor or below:",
 
 # %% [markdown]
 # Three more hypotheses about the face's path, measured on the shipped model
-# (`m3g_lite.face_path.face_path`, 64 random training windows for the probe's fit and 64 windows of
+# (`m3g_lite.experiments.face_path.face_path`, 64 random training windows for the probe's fit and 64 windows of
 # the held-out test clips, `data.val`, for everything else):
 #
 # - *Does Eq. 8 shut the audio out of the face?* Its fusion weight alpha is the share of the audio
@@ -584,7 +585,7 @@ print("of those, where the gains bring it to the floor or below:",
 #   fusion module.
 
 # %%
-from m3g_lite.face_path import face_path
+from m3g_lite.experiments.face_path import face_path
 
 fp = face_path(m3g, data.train, data.val)
 print(f"Eq. 8 audio weight alpha: face {fp.alpha_face:.2f}, body {fp.alpha_body:.2f}")
@@ -697,10 +698,11 @@ print(f"right-wrist speed: ground truth {v_true.mean():.2f}, offline {v_off.mean
 
 # %%
 from m3g_lite.fileio import read_jsonl
-from m3g_lite.experiments.stream_quality import RESULTS, format_stream_quality, paired_difference, summarize_stream_quality
+from m3g_lite.experiments.stream_quality import RESULTS, paired_difference
+from m3g_lite.experiments import stream_quality
 
 rows = read_jsonl(Path("..") / RESULTS)
-print(format_stream_quality(summarize_stream_quality(rows)))
+print(stream_quality.format_summary(stream_quality.summarize(rows)))
 print()
 for m in ("stream A=0", "stream A=4", "stream A=8", "stream A=4, floor known"):
     d, f = paired_difference(rows, m), paired_difference(rows, m, base="offline, other speech")
@@ -776,15 +778,15 @@ for name in (*ABLATIONS, *DEVIATIONS):
 
 # %%
 from m3g_lite.evaluate import METRICS, PAIRED, format_table
-from m3g_lite.experiments.ablate_predictor import load_results, summarize_ablation
+from m3g_lite.experiments import ablate_predictor
 
 RESULTS = Path("../results")
 readings = ("full", "chosen-coarse", "chosen-coarse+ss")
 held_rows = RESULTS / "predictor_ablation_heldout.jsonl"
-cr = [r for r in (load_results(held_rows) if held_rows.exists() else []) if r["ablation"] in readings]
+cr = [r for r in (ablate_predictor.load(held_rows) if held_rows.exists() else []) if r["ablation"] in readings]
 print("training seeds finished:", {n: sorted({r["seed"] for r in cr if r["ablation"] == n}) for n in readings})
 if {r["ablation"] for r in cr} == set(readings):
-    both = summarize_ablation(cr)["summary"]
+    both = ablate_predictor.summarize(cr)["summary"]
     both.sort(key=lambda e: readings.index(e["ablation"]))
     print(format_table(both, key="ablation", metrics=METRICS))
     print(format_table(both, key="ablation", metrics=PAIRED))

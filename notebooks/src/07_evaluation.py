@@ -372,7 +372,7 @@ print(format_table(hv["summary"]))
 # %% [markdown]
 # Each column's **smallest detectable difference** says what three training seeds can resolve: the
 # difference from M3G that Welch's test would find 80 % of the time at p < 0.05, from the two rows'
-# seed spreads (`m3g_lite.heldout.detectable_difference`). A difference smaller than that is not
+# seed spreads (`m3g_lite.seedstats.detectable_difference`). A difference smaller than that is not
 # evidence either way. The next cell prints it for the comparisons the paper's Table 1 makes, with the
 # verdicts computed from the loaded numbers.
 
@@ -420,7 +420,7 @@ for r in hv["tokenizer_ceiling"]:
 #
 # What in a round trip does FGD's feature network react to? It reads the Rot6D of all 55 joints
 # (`m3g_lite.feature_net`), so each part can be tested alone: the held-out clips with *one* part
-# replaced by its reconstruction and everything else left true (`m3g_lite.heldout.fgd_by_part`,
+# replaced by its reconstruction and everything else left true (`m3g_lite.experiments.heldout_evaluation.fgd_by_part`,
 # decoded as the paper does), next to the whole round trip and to the true clips low-passed as
 # generation decodes (what smoothing alone costs).
 
@@ -795,12 +795,13 @@ print(format_table(summarize(rows)))
 
 # %%
 from m3g_lite.evaluate import PAIRED
-from m3g_lite.experiments.ablate_predictor import ROWS, baseline_rows, load_results, summarize_ablation
+from m3g_lite.experiments.ablate_predictor import ROWS, baseline_rows
+from m3g_lite.experiments import ablate_predictor
 
-ab_rows = load_results(RESULTS / "predictor_ablation.jsonl")
+ab_rows = ablate_predictor.load(RESULTS / "predictor_ablation.jsonl")
 # The floors under the trained rows (deterministic, computed here in seconds): ground truth, the ridge from
 # audio and the training mean; the table's last line flags each column where `full` does not beat the ridge.
-ab = summarize_ablation(ab_rows, baselines=baseline_rows(DATA))
+ab = ablate_predictor.summarize(ab_rows, baselines=baseline_rows(DATA))
 ab["summary"].sort(key=lambda e: ROWS.index(e["ablation"]) if e["ablation"] in ROWS else len(ROWS))
 print(f"{len(ab_rows)} runs; steps {sorted({r['steps'] for r in ab_rows})}; generation seeds per model "
       f"{sorted({r['gen_seed'] for r in ab_rows})[-1] + 1}; rows not yet run: {[r for r in ROWS if r not in {e['ablation'] for e in ab['summary']}]}")
@@ -827,7 +828,7 @@ full0 = [r for r in ab_rows if r["ablation"] == "full" and r["seed"] == 0]
 if full0:
     same = all(abs(np.mean([r[m] for r in full0]) - shipped[m]["mean"]) < 1e-9 for m in ("FGD", "Sync", "Accel"))
     print(f"full, training seed 0 == the shipped model's unfiltered evaluation (FGD, Sync, Accel over 5 seeds): {same}")
-short = load_results(RESULTS / "predictor_ablation_300steps.jsonl")
+short = ablate_predictor.load(RESULTS / "predictor_ablation_300steps.jsonl")
 for label, rs in (("300 steps", short), ("1000 steps", full0)):
     if rs:
         print(f"full after {label:>10}: " + ", ".join(f"{m} {np.mean([r[m] for r in rs]):+.3f}" for m in PAIRED))
@@ -888,11 +889,11 @@ for t in sorted(ab["gap_tests"], key=lambda t: ROWS.index(t["method"])):
 
 # %%
 hab_path = RESULTS / "predictor_ablation_heldout.jsonl"
-hab_rows = load_results(hab_path) if hab_path.exists() else []
+hab_rows = ablate_predictor.load(hab_path) if hab_path.exists() else []
 once = [r for r in (json.loads(line) for line in (RESULTS / "evaluation_heldout.jsonl").read_text().splitlines())
         if r["train_seed"] is None and r["method"] in ("ground truth", "ridge from audio", "training mean pose")
         and r.get("seed", 0) == 0]
-hab = summarize_ablation(hab_rows, baselines=[{**r, "ablation": r["method"], "seed": 0, "gen_seed": 0} for r in once])
+hab = ablate_predictor.summarize(hab_rows, baselines=[{**r, "ablation": r["method"], "seed": 0, "gen_seed": 0} for r in once])
 hab["summary"].sort(key=lambda e: ROWS.index(e["ablation"]) if e["ablation"] in ROWS else len(ROWS))
 seeds_done = {}
 for r in hab_rows:

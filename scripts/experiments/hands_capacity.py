@@ -11,7 +11,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from m3g_lite.experiments.hands_capacity import SETTINGS, run_hands_capacity  # noqa: E402
+from m3g_lite.experiments.hands_capacity import SETTINGS  # noqa: E402
+from m3g_lite.experiments import hands_capacity  # noqa: E402
 
 
 def main() -> int:
@@ -22,7 +23,7 @@ def main() -> int:
     ap.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS),
                     help="which settings to run (default: all)")
     args = ap.parse_args()
-    run_hands_capacity(args.data, args.results, seeds=args.seeds, settings=args.settings,
+    hands_capacity.run(args.data, args.results, seeds=args.seeds, settings=args.settings,
                        log=lambda line: print(line, flush=True))
     return 0
 

@@ -11,10 +11,10 @@
 - summary: results/evaluation_heldout.json (written to a temporary name, then renamed): the table over
   training seeds with each column's smallest detectable difference from M3G, the per-seed means, and
   M3G's Sync gap over the ground truth's per training seed, and how often 4 random clips of the set rank the
-  shipped M3G and single-granular models on FGD as all of them do (m3g_lite.heldout.fgd_small_sample), and each
-  tokenizer's own reconstruction with and without the low-pass (m3g_lite.heldout.tokenizer_ceiling), and what
-  FGD reacts to in each reconstruction, one part at a time (m3g_lite.heldout.fgd_by_part), and each M3G's face
-  with and without the read-out's channel gains (m3g_lite.heldout.face_gain_effect).
+  shipped M3G and single-granular models on FGD as all of them do (m3g_lite.experiments.heldout_evaluation.fgd_small_sample), and each
+  tokenizer's own reconstruction with and without the low-pass (m3g_lite.experiments.heldout_evaluation.tokenizer_ceiling), and what
+  FGD reacts to in each reconstruction, one part at a time (m3g_lite.experiments.heldout_evaluation.fgd_by_part), and each M3G's face
+  with and without the read-out's channel gains (m3g_lite.experiments.heldout_evaluation.face_gain_effect).
 """
 from __future__ import annotations
 
@@ -30,9 +30,9 @@ sys.path.insert(0, str(ROOT))
 
 from m3g_lite.evaluate import PAIRED, format_table  # noqa: E402
 from m3g_lite.fileio import atomic_write  # noqa: E402
-from m3g_lite.heldout import (HELDOUT_MINUTES, HELDOUT_SEED, describe, evaluate_training_seeds,  # noqa: E402
-                              face_gain_effect, fgd_by_part, fgd_small_sample, heldout_set,
-                              summarize_training_seeds, tokenizer_ceiling)
+from m3g_lite.experiments import heldout_evaluation  # noqa: E402
+from m3g_lite.experiments.heldout_evaluation import face_gain_effect, fgd_by_part, fgd_small_sample, tokenizer_ceiling  # noqa: E402
+from m3g_lite.heldout import HELDOUT_MINUTES, HELDOUT_SEED, describe, heldout_set  # noqa: E402
 from m3g_lite.stage2 import m3g_from_checkpoint  # noqa: E402
 from m3g_lite.text import WordVectors  # noqa: E402
 from m3g_lite.paths import CHECKPOINTS, portable  # noqa: E402
@@ -71,9 +71,9 @@ def main() -> int:
         print(f"training seeds {missing}: no finished checkpoints in {args.seeds_dir} (bash scripts/experiments/train_seeds.sh); "
               "skipped", file=sys.stderr)
     train_clips = predictor_data(ROOT / "data_samples").train.clips  # what the ridge and the mean floor fit on
-    rows = evaluate_training_seeds(found, held, train_clips, args.gen_seeds, results=args.results,
+    rows = heldout_evaluation.run(found, held, train_clips, args.gen_seeds, results=args.results,
                                    log=lambda m: print(m, file=sys.stderr, flush=True))
-    out = summarize_training_seeds(rows)
+    out = heldout_evaluation.summarize(rows)
     seeds = sorted({r["train_seed"] for r in rows if r["train_seed"] is not None})
     # How a 4-clip test split (data_samples') ranks the shipped pair on FGD, against the whole set's ranking.
     small = fgd_small_sample(held, {"M3G": m3g_from_checkpoint(CHECKPOINTS / "predictor_m3g.pt"),

@@ -13,7 +13,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from m3g_lite.experiments.human_speech import DEFAULT_SPEECH, ENV, N_RECORDINGS, SEEDS, study  # noqa: E402
+from m3g_lite.experiments.human_speech import DEFAULT_SPEECH, ENV, N_RECORDINGS, SEEDS  # noqa: E402
+from m3g_lite.experiments import human_speech  # noqa: E402
 
 
 def main() -> int:
@@ -27,7 +28,7 @@ def main() -> int:
     from m3g_lite.fileio import atomic_write
 
     torch.set_num_threads(1)
-    result = study(args.speech, args.seeds)
+    result = human_speech.run(args.speech, args.seeds)
     with atomic_write(Path(args.out), "w") as f:  # a temporary file beside it, renamed on success
         json.dump(result, f, indent=1)
     m, c = result["must_show"], result["control_mismatched_motion"]

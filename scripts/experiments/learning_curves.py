@@ -19,7 +19,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from m3g_lite.experiments.learning_curves import CurveConfig, run_curve  # noqa: E402
+from m3g_lite.experiments.learning_curves import CurveConfig  # noqa: E402
+from m3g_lite.experiments import learning_curves  # noqa: E402
 
 # tokenizer -> the shipped predictor trained on it with the same recipe for 1000 steps (compared at step 1000)
 SHIPPED = {"checkpoints/tokenizer_mgvqvae.pt": "checkpoints/predictor_m3g.pt",
@@ -45,7 +46,7 @@ def main() -> int:
         cfg = CurveConfig(tokenizer=tok, steps=args.steps, eval_steps=eval_steps, seed=args.seed,
                           gen_seeds=tuple(range(args.gen_seeds)), results=args.results, cache_dir=args.cache_dir,
                           shipped=SHIPPED.get(tok))
-        run_curve(cfg, ROOT, log=lambda msg: print(msg, flush=True))
+        learning_curves.run(cfg, ROOT, log=lambda msg: print(msg, flush=True))
     return 0
 
 

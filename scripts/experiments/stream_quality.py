@@ -9,7 +9,8 @@ import argparse
 import time
 
 from m3g_lite.bench import DATA_SAMPLES
-from m3g_lite.experiments.stream_quality import RESULTS, format_stream_quality, run_stream_quality, summarize_stream_quality
+from m3g_lite.experiments.stream_quality import RESULTS
+from m3g_lite.experiments import stream_quality
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -17,6 +18,6 @@ if __name__ == "__main__":
     ap.add_argument("--results", default=str(RESULTS))
     args = ap.parse_args()
     t0 = time.time()
-    rows = run_stream_quality(DATA_SAMPLES, seeds=args.seeds, results=args.results,
+    rows = stream_quality.run(DATA_SAMPLES, seeds=args.seeds, results=args.results,
                               log=lambda m: print(f"[{time.time() - t0:5.0f} s] {m}", flush=True))
-    print(format_stream_quality(summarize_stream_quality(rows)))
+    print(stream_quality.format_summary(stream_quality.summarize(rows)))

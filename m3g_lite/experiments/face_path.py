@@ -25,7 +25,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from .motion import FEATURE_SLICES
+from ..motion import FEATURE_SLICES
 
 __all__ = ["FacePath", "face_path", "probe_r2"]
 
@@ -55,7 +55,7 @@ def probe_r2(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, y_tes
 
 
 def _batch(windows, n: int, seed: int):
-    from .train import collate
+    from ..train import collate
 
     idx = np.random.default_rng(seed).choice(len(windows), min(n, len(windows)), replace=False)
     return collate([windows[int(i)] for i in sorted(idx)])
