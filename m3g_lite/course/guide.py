@@ -32,7 +32,7 @@ from pathlib import Path
 from ..paths import NOTEBOOKS, ROOT
 from .decks import figure_file, figure_slides, write_thumbnails
 from .edition import instructor_only
-from .lessons import CHECK_CALL, _home, cell_text, exercises, lesson_info, word_count
+from .lessons import CHECK_CALL, cell_text, check_module, exercises, lesson_info, word_count
 from .sessions import MIN_PER_EXERCISE, WORDS_PER_MIN, exercise_times, measured, run_min, sessions_markdown, wrong_min
 from .slips import SLIPS
 
@@ -143,8 +143,8 @@ def guide_markdown(notebooks_dir=NOTEBOOKS) -> str:
                     "with the hint the check prints when it recognises that one, then the hint for any other)", ""]
             number = {c.split(".", 1)[1]: e.number for e in plan["exercises"] for c in e.calls if "." in c}
             for n, doc, hint in plan["checks"]:
-                head = f"- `{_home(n)}.{n}`" + (f" (exercise {number[n]})" if n in number else "") + f": {doc}"
-                known = SLIPS.get(n, ()) if _home(n) == "checks" else ()
+                head = f"- `{check_module(n)}.{n}`" + (f" (exercise {number[n]})" if n in number else "") + f": {doc}"
+                known = SLIPS.get(n, ()) if check_module(n) == "checks" else ()
                 if known:  # a build check: the slips it recognises, then its general hint
                     out.append(f"{head} Wrong answers and the hint each gets:")
                     out += [f"  - {s.what}: *{s.hint}*" for s in known]

@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 from .outcomes import CASES, OUTCOMES
 
-__all__ = ["KINDS", "Exercise", "exercises", "exercise_problems", "lesson_info", "cell_seconds", "CHECK_CALL",
+__all__ = ["KINDS", "Exercise", "exercises", "exercise_problems", "lesson_info", "cell_seconds", "CHECK_CALL", "check_module",
            "cell_text", "word_count"]
 
 CHECK_CALL = re.compile(r"\b(?:checks|outcomes)\.([a-z_0-9]+)\(")
@@ -34,7 +34,7 @@ class Exercise(NamedTuple):
     cells: tuple = ()    # indices of its code cells (those after the cell that poses it, to the next markdown)
 
 
-def _home(name: str) -> str:
+def check_module(name: str) -> str:
     """The module a check lives in: 'outcomes' for the investigate checks, else 'checks'."""
     return "outcomes" if any(name in names for names in OUTCOMES.values()) else "checks"
 
@@ -62,7 +62,7 @@ def exercises(nb: dict) -> tuple[list[tuple[int, str, str]], list[Exercise]]:
                     break
                 own.append(k2)
                 code = cell_text(c2)
-                calls += [f"{_home(n)}.{n}" for n in CHECK_CALL.findall(code) if n not in CASES]
+                calls += [f"{check_module(n)}.{n}" for n in CHECK_CALL.findall(code) if n not in CASES]
                 calls += [f"predict:{q}" for q in _ASK_CALL.findall(code)]
             posed.append(Exercise(int(head[1]), head[2], _title(head[3]), tuple(dict.fromkeys(calls)), tuple(own)))
     return listed, posed
