@@ -14,10 +14,19 @@ A *variant* names one tokenizer row of the paper's tables (:data:`VARIANTS`):
                      seeds when trained part by part (scripts/experiments/recipe_seeds.py): the upper body with Eq. 6, the
                      compensated start and Adam's step x ks ("compensated-step", no dropout), the hands with
                      heavier coarse-to-fine dropout (0.75); lower body and face as mgvqvae. A candidate, not
-                     shipped (:data:`SHIPPED_VARIANT`)
+                     shipped (:data:`SHIPPED_VARIANT`); its rows were trained jointly (see below)
+    part-recipes     each part with the recipe whose series lived in 5 of 5 seeds part by part, keeping the
+                     margin: the upper body as part-tuned's (Eq. 6, compensated start, Adam's step x ks, no
+                     dropout), the hands with tcn-decoder's TCN decoders, lower body and face as mgvqvae
 
 The codebook cures (k-means start, dead-code reset), the constant-channel mask and the translation
 path term are in every variant, the VQ-VAE's included (m3g_lite.tokenizer.TokenizerConfig).
+
+Training: each part's tokenizer trains on its own (:func:`train_parts`): its own seed, initial weights, data
+order, dropout draws, optimizer and gradient clip, so a part comes out the same whichever parts train beside
+it. ``joint=True`` trains the bundle as one model (the sum of the parts' losses, one clip on the global
+gradient norm), as every tokenizer was trained before; there the face's gradient norm (about 3x the hands')
+sets how far the global clip scales the hands' and upper body's steps, in 99 % of steps.
 
 Data: windows of the folder's train split (64 frames, stride 20 as EMAGE), whole clips of its test
 split (else val) for evaluation; a folder without such a split is cut in time instead
@@ -26,6 +35,7 @@ split (else val) for evaluation; a folder without such a split is cut in time in
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import torch
 
@@ -34,23 +44,27 @@ from .errors import DataError
 from .motion import Motion
 from .part_tokenizers import LEGACY_FIELDS, PART_NAMES, PartTokenizers, part_config, vqvae_part_config
 from .tokenizer import TokenizerConfig
-from .checkpoint import fit_checkpoint, load_checkpoint
+from .checkpoint import fit_checkpoint, load_checkpoint, save_checkpoint
 from .train import TrainConfig, TrainResult, load_or_train, train
 
 __all__ = ["TOKENIZER_STEPS", "VARIANTS", "SHIPPED_VARIANT", "variant_config", "TokenizerData", "tokenizer_data",
-           "train_tokenizers", "load_or_train_tokenizers", "tokenizers_from_checkpoint", "tokenizers_from_config"]
+           "train_tokenizers", "train_parts", "load_or_train_tokenizers", "tokenizers_from_checkpoint", "tokenizers_from_config"]
 
 TOKENIZER_STEPS = 1500  # the shipped tokenizers' recipe (scripts/recipes/train_checkpoints.sh); the CLI's default too
-VARIANTS = ("vqvae", "mgvqvae", "eq6-compensated", "eq6-literal", "plain-sum", "tcn-decoder", "part-tuned")
+VARIANTS = ("vqvae", "mgvqvae", "eq6-compensated", "eq6-literal", "plain-sum", "tcn-decoder", "part-tuned",
+            "part-recipes")
 _VARIANT_FIELDS = {"mgvqvae": {}, "eq6-compensated": dict(scaled=True, scaled_init="compensated"),
                    "eq6-literal": dict(scaled=True, scaled_init="pytorch"), "plain-sum": dict(drop_fine=0.0),
-                   "tcn-decoder": dict(decoder="tcn"), "part-tuned": {}}
+                   "tcn-decoder": dict(decoder="tcn"), "part-tuned": {}, "part-recipes": {}}
 # variants whose parts differ: part -> its fields, on top of the variant's (the part-by-part recipe rows of
 # results/recipe_seeds.jsonl that kept every series alive in 5 of 5 seeds: "compensated-step" upper JRMSE
 # 0.085 +- 0.008 against the shipped recipe's 0.110 +- 0.007 x1e-2, "dropout-0.75" hands 0.160 +- 0.005 against
 # 0.156 +- 0.004)
-_PART_FIELDS = {"part-tuned": {"upper": dict(scaled=True, scaled_init="compensated-step", drop_fine=0.0),
-                               "hands": dict(drop_fine=0.75)}}
+_UPPER_STEP = dict(scaled=True, scaled_init="compensated-step", drop_fine=0.0)
+_PART_FIELDS = {"part-tuned": {"upper": _UPPER_STEP, "hands": dict(drop_fine=0.75)},
+                # m3g_lite's choice: hands with TCN decoders, not part-tuned's dropout 0.75, whose weakest series
+                # part by part was x1.052 (at the bar) where the TCN decoders' was x1.067 (val) / x1.093 (test)
+                "part-recipes": {"upper": _UPPER_STEP, "hands": dict(decoder="tcn")}}
 # The variant checkpoints/tokenizer_mgvqvae.pt is (scripts/recipes/train_checkpoints.sh; the notebooks load it with it).
 # Still the paper's TransTCN decoders. "tcn-decoder" keeps every upper and hands series alive in 5 of 5 seeds
 # where this one loses a hands series in two (scripts/experiments/recipe_seeds.py, the sweep's health rows), but the
@@ -110,15 +124,83 @@ def tokenizer_data(root, length: int = 64, stride: int = 20, max_train_clips: in
 
 def train_tokenizers(data: TokenizerData, variant: str = SHIPPED_VARIANT, granularities: int = 4,
                      parts=PART_NAMES, cfg: TrainConfig = TrainConfig(steps=TOKENIZER_STEPS, batch_size=32),
-                     checkpoint=None, progress=None, overrides=None) -> tuple[PartTokenizers, TrainResult]:
+                     checkpoint=None, progress=None, overrides=None,
+                     joint: bool = False) -> tuple[PartTokenizers, TrainResult]:
     """Build one variant's part tokenizers, fit their normalisation on the training windows, train.
 
-    ``overrides``: TokenizerConfig fields set for every part (e.g. ``{"hidden": 80}``)."""
+    ``overrides``: TokenizerConfig fields set for every part (e.g. ``{"hidden": 80}``). ``joint``: train the
+    bundle as one model (the way before :func:`train_parts`; one part trains the same either way)."""
     torch.manual_seed(cfg.seed)
     tok = PartTokenizers(lambda p: variant_config(variant, p, granularities, **(overrides or {})), parts=parts)
     tok.fit_stats([c.motion.to_features() for c in data.train.clips])
-    result = train(tok, data.train, None, cfg, checkpoint=checkpoint, progress=progress)
-    return tok, result
+    if joint or len(tok.parts) == 1:
+        return tok, train(tok, data.train, None, cfg, checkpoint=checkpoint, progress=progress)
+    return tok, train_parts(tok, data, cfg, checkpoint=checkpoint, progress=progress)
+
+
+def part_checkpoint(checkpoint, part: str) -> Path:
+    """Where :func:`train_parts` keeps one part's run while the bundle trains: beside the bundle's file."""
+    checkpoint = Path(checkpoint)
+    return checkpoint.with_name(f"{checkpoint.stem}.{part}{checkpoint.suffix}")
+
+
+def train_parts(bundle: PartTokenizers, data: TokenizerData, cfg: TrainConfig, checkpoint=None,
+                progress=None) -> TrainResult:
+    """Train each part of ``bundle`` on its own, in place: the part is built afresh after seeding torch with
+    ``cfg.seed`` (as :func:`train_tokenizers` builds a bundle of that part alone), normalised on the training
+    windows and trained with its own optimizer and gradient clip. So a part's weights do not depend on which
+    other parts are in the bundle (tests/test_stage1.py), and a part trained alone
+    (scripts/experiments/recipe_seeds.py) is the part a bundle ships.
+
+    m3g_lite's choice, the paper being silent on how its part tokenizers train: one model over all parts
+    couples them through the random stream (a part's initial weights and dropout draws depend on the parts
+    built and drawn before it) and through the one clip on the global gradient norm, which the face's large
+    gradients trigger in 99 % of steps, scaling every other part's step by the face's norm.
+
+    With ``checkpoint``, each part's run is kept (and resumed) in :func:`part_checkpoint` and removed once the
+    bundle is saved there; a bundle already trained to ``cfg.steps`` there is loaded instead."""
+    checkpoint = Path(checkpoint) if checkpoint is not None else None
+    if checkpoint is not None and checkpoint.exists():
+        try:
+            ck = load_checkpoint(checkpoint, bundle)
+        except DataError:  # another model's file: trained anew, and overwritten at the end
+            ck = None
+        if ck is not None and ck.step >= cfg.steps:
+            bundle.eval()
+            return TrainResult(list(ck.history), ck.step, 0.0, checkpoint)
+    clips = [c.motion.to_features() for c in data.train.clips]
+    results = {}
+    for p, config in bundle.config.parts:
+        torch.manual_seed(cfg.seed)
+        one = PartTokenizers({p: config})
+        one.fit_stats(clips)
+        path = part_checkpoint(checkpoint, p) if checkpoint is not None else None
+        results[p] = train(one, data.train, None, cfg, checkpoint=path, progress=progress)
+        bundle.tokenizers[p].load_state_dict(one.tokenizers[p].state_dict())
+        for stat in ("mean", "std"):
+            getattr(bundle, f"{p}_{stat}").copy_(getattr(one, f"{p}_{stat}"))
+    bundle.stats_fitted.fill_(True)
+    history = _merge_histories([r.history for r in results.values()])
+    step = min(r.steps_done for r in results.values())
+    if checkpoint is not None:
+        save_checkpoint(checkpoint, bundle, None, step, history, train_config=cfg)
+        for p in results:
+            part_checkpoint(checkpoint, p).unlink(missing_ok=True)
+    bundle.eval()
+    return TrainResult(history, step, sum(r.seconds for r in results.values()), checkpoint,
+                       min(r.steps_run for r in results.values()))
+
+
+def _merge_histories(histories: list[list[dict]]) -> list[dict]:
+    """The parts' histories as one bundle's: per logged step, every part's terms ("upper/rec", ...) and the
+    summed loss, as one joint run logs them."""
+    merged: dict[int, dict] = {}
+    for history in histories:
+        for entry in history:
+            row = merged.setdefault(entry["step"], {"step": entry["step"], "loss": 0.0})
+            row["loss"] += entry["loss"]
+            row.update({k: v for k, v in entry.items() if k not in ("step", "loss")})
+    return [merged[s] for s in sorted(merged)]
 
 
 def load_or_train_tokenizers(checkpoint, data: TokenizerData | None = None, variant: str = SHIPPED_VARIANT,
@@ -135,7 +217,9 @@ def load_or_train_tokenizers(checkpoint, data: TokenizerData | None = None, vari
         if data is None:
             raise ValueError(f"no usable checkpoint at {checkpoint} and no data given to train one")
         model.fit_stats([c.motion.to_features() for c in data.train.clips])
-        return train(model, data.train, None, cfg, checkpoint=checkpoint, progress=None)
+        if len(model.parts) == 1:
+            return train(model, data.train, None, cfg, checkpoint=checkpoint, progress=None)
+        return train_parts(model, data, cfg, checkpoint=checkpoint)
 
     model, _ = load_or_train(make, checkpoint, cfg=cfg, train_fn=fit)
     return model

@@ -55,7 +55,7 @@ def _train_tokenizer(args) -> int:
                       device=args.device, save_every=args.save_every)
     t0 = time.perf_counter()
     tok, res = train_tokenizers(data, args.variant, args.granularities, tuple(args.parts), cfg,
-                                checkpoint=args.output, progress=None if not args.json else False)
+                                checkpoint=args.output, progress=None if not args.json else False, joint=args.joint)
     if args.ship:
         _ship(args.output, tok, cfg)
     scores = evaluate_tokenizers(tok, data.eval_motions)
@@ -150,6 +150,9 @@ def register(sub) -> None:
     p.add_argument("--variant", default=SHIPPED_VARIANT, choices=VARIANTS,
                    help=f"which tokenizer (default {SHIPPED_VARIANT}, the shipped recipe)")
     options.granularities(p)
+    p.add_argument("--joint", action="store_true",
+                   help="train the parts as one model (one optimizer, one gradient clip, one random stream), as "
+                        "the tokenizers trained before each part trained on its own (m3g_lite.stage1.train_parts)")
     options.output(p, "checkpoint path (.pt); an existing one is resumed")
     options.ship(p)
     p.set_defaults(func=_train_tokenizer)

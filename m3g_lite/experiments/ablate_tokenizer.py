@@ -83,7 +83,8 @@ def run(root, parts=PART_NAMES, granularities=(4,), variants=VARIANTS,
         t0 = time.perf_counter()
         cfg = TrainConfig(steps=steps, batch_size=batch_size, seed=seed, threads=threads, log_every=max(steps // 10, 1))
         ck = None if save_dir is None else Path(save_dir) / f"{variant}_G{g}_seed{seed}.pt"
-        tok, res = train_tokenizers(data, variant, g, parts, cfg, checkpoint=ck, progress=False)
+        # joint: the sweep's rows (results/tokenizer_sweep_*.jsonl) were all trained so; one rule per table
+        tok, res = train_tokenizers(data, variant, g, parts, cfg, checkpoint=ck, progress=False, joint=True)
         scores = evaluate_tokenizers(tok, data.eval_motions)
         health = series_health(tok, data.eval_motions)
         secs = time.perf_counter() - t0

@@ -19,6 +19,8 @@ generation seeds with evaluate's default decoding (the low-pass on, as the "M3G"
                  M3G would be compared with, if frame-audio became the predictor's default
     tcn-hands    the shipped predictor recipe on a bundle whose hands decode with TCNs (the part whose series die
                  under TransTCN) and whose other parts keep the shipped TransTCN decoders, seed 0
+    part-recipes the shipped predictor recipe on stage1's ``part-recipes`` bundle at seed 0, each part trained
+                 on its own (m3g_lite.stage1.train_parts): the re-ship candidate of issue 31 item 4
 
 Rows go to results/reship_diagnosis.jsonl (a rerun skips the rows there; the ground truth's own row and each
 tokenizer's health row, its series' freeze ratios on the corpus's test and val clips, are written once). Models are kept in .cache/reship_diagnosis/ (the tokenizer too), trained here where missing.
@@ -57,11 +59,14 @@ KEEP = ROOT / ".cache" / "reship_diagnosis"
 FRAME = {"body_audio": "attention+frame"}
 ROWS = {"full": ("tcn-decoder", {}), "frame-audio": ("tcn-decoder", FRAME),  # row: (tokenizer, predictor overrides)
         "step-views": ("tcn-decoder", {"tcn_init": "compensated-step"}),
-        "single-granular frame-audio": ("vqvae", FRAME), "tcn-hands": ("tcn-hands", {})}
+        "single-granular frame-audio": ("vqvae", FRAME), "tcn-hands": ("tcn-hands", {}),
+        "part-recipes": ("part-recipes", {})}
 TOKENIZER = KEEP / "tokenizer_tcn-decoder_seed0.pt"
 TOKENIZERS = {"tcn-decoder": "tcn-decoder seed 0", "vqvae": "checkpoints/tokenizer_vqvae.pt",
-              "tcn-hands": "TCN hands, TransTCN elsewhere, seed 0"}
+              "tcn-hands": "TCN hands, TransTCN elsewhere, seed 0",
+              "part-recipes": "part-recipes seed 0, each part trained on its own"}
 HANDS_ONLY = KEEP / "tokenizer_tcn-hands_seed0.pt"
+PART_RECIPES = KEEP / "tokenizer_part-recipes_seed0.pt"
 
 
 def tokenizer_path(name: str) -> Path:
@@ -79,6 +84,13 @@ def tokenizer_path(name: str) -> Path:
             tok.fit_stats([c.motion.to_features() for c in data.train.clips])
             train(tok, data.train, None, cfg, checkpoint=HANDS_ONLY, progress=False)
         return HANDS_ONLY
+    if name == "part-recipes":  # the recipe of scripts/recipes/train_checkpoints.sh with --variant part-recipes --seed 0
+        if not PART_RECIPES.exists():
+            PART_RECIPES.parent.mkdir(parents=True, exist_ok=True)
+            cfg = TrainConfig(steps=TOKENIZER_STEPS, batch_size=32, seed=0, threads=1)
+            train_tokenizers(tokenizer_data(ROOT / "data_samples"), "part-recipes", 4, cfg=cfg, checkpoint=PART_RECIPES,
+                             progress=False)
+        return PART_RECIPES
     if not TOKENIZER.exists():
         TOKENIZER.parent.mkdir(parents=True, exist_ok=True)
         cfg = TrainConfig(steps=TOKENIZER_STEPS, batch_size=32, seed=0, threads=1)
