@@ -17,7 +17,7 @@ A *variant* names one tokenizer row of the paper's tables (:data:`VARIANTS`):
                      shipped (:data:`SHIPPED_VARIANT`); its rows were trained jointly (see below)
     part-recipes     each part with the recipe whose series lived in 5 of 5 seeds part by part, keeping the
                      margin: the upper body as part-tuned's (Eq. 6, compensated start, Adam's step x ks, no
-                     dropout), the hands with tcn-decoder's TCN decoders, lower body and face as mgvqvae
+                     dropout), the hands and the face with tcn-decoder's TCN decoders, the lower body as mgvqvae
 
 The codebook cures (k-means start, dead-code reset), the constant-channel mask and the translation
 path term are in every variant, the VQ-VAE's included (m3g_lite.tokenizer.TokenizerConfig).
@@ -64,13 +64,18 @@ _UPPER_STEP = dict(scaled=True, scaled_init="compensated-step", drop_fine=0.0)
 _PART_FIELDS = {"part-tuned": {"upper": _UPPER_STEP, "hands": dict(drop_fine=0.75)},
                 # m3g_lite's choice: hands with TCN decoders, not part-tuned's dropout 0.75, whose weakest series
                 # part by part was x1.052 (at the bar) where the TCN decoders' was x1.067 (val) / x1.093 (test)
-                "part-recipes": {"upper": _UPPER_STEP, "hands": dict(decoder="tcn")}}
-# The variant checkpoints/tokenizer_mgvqvae.pt is (scripts/recipes/train_checkpoints.sh; the notebooks load it with it).
-# Still the paper's TransTCN decoders. "tcn-decoder" keeps every upper and hands series alive in 5 of 5 seeds
-# where this one loses a hands series in two (scripts/experiments/recipe_seeds.py, the sweep's health rows), but the
-# shipped predictor trained on it stops following the speech (held-out Sync gap about 0 against the ground
-# truth's 0.072) unless its body stream also hears each frame's audio (scripts/experiments/reship_diagnosis.py,
-# notebook 04 section 5): shipping it means changing the predictor too, and re-measuring notebooks 05-07.
+                # the face with TCN decoders too: the predictor's face MSE on the held-out corpus was 3.46-3.48 x1e-3
+                # on a bundle whose face decodes so, 3.53-3.63 on TransTCN faces (results/reship_diagnosis.jsonl),
+                # against issue 30's bar of 20 % below the statue (3.57); the face has its own stream in the
+                # predictor (Eq. 8), so its decoder leaves the body's timing alone
+                "part-recipes": {"upper": _UPPER_STEP, "hands": dict(decoder="tcn"), "face": dict(decoder="tcn")}}
+# The variant checkpoints/tokenizer_mgvqvae.pt is (scripts/recipes/train_checkpoints.sh; the notebooks load it with it):
+# the paper's TransTCN decoders, trained jointly (--joint), seed 1 by a selection rule. "tcn-decoder" keeps every
+# upper and hands series alive in 5 of 5 seeds, but the shipped predictor trained on it stops following the
+# speech (held-out Sync gap about 0 against the ground truth's 0.072; scripts/experiments/reship_diagnosis.py,
+# notebook 04 section 5). "part-recipes" keeps them alive in 5 of 5 seeds (each part trained on its own, so its
+# parts are recipe_seeds.py's runs) and the predictor on it keeps following the speech; it replaces this one when
+# the predictors and every measurement downstream (notebooks 04-08, results/) are re-made on it.
 SHIPPED_VARIANT = "mgvqvae"
 
 

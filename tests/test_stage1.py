@@ -55,4 +55,5 @@ def test_part_recipes_names_each_parts_recipe():
     assert variant_config("part-recipes", "hands", 4).decoder == "tcn"
     upper = variant_config("part-recipes", "upper", 4)
     assert (upper.scaled, upper.scaled_init, upper.drop_fine) == (True, "compensated-step", 0.0)
-    assert variant_config("part-recipes", "face", 4) == variant_config("mgvqvae", "face", 4)
+    assert variant_config("part-recipes", "face", 4) == variant_config("tcn-decoder", "face", 4)
+    assert variant_config("part-recipes", "lower", 4) == variant_config("mgvqvae", "lower", 4)

@@ -590,7 +590,7 @@ for recipe, p in ((r, p) for r in ("shipped", "tcn-decoder") for p in ("upper", 
 # `results/tokenizer_sweep_health.jsonl`; here are the sweep's rows, summarised over
 # seeds, then the hands' series seed by seed with the two diagnostics of section 3. The sweep ran
 # `tcn-decoder` at seeds 0-2; its seeds 3 and 4 were trained for this section with
-# `python -m m3g_lite train-tokenizer --variant tcn-decoder --seed S` (the sweep's run: its seed 0
+# `python -m m3g_lite train-tokenizer --variant tcn-decoder --seed S --joint` (the sweep's run: its seed 0
 # gives the sweep's seed-0 row to the last digit) and measured by `sweep-health` the same way.
 
 # %%
@@ -783,6 +783,68 @@ else:
 # tokenizer yet: the shipped one keeps TransTCN (and a hands series that dies in two seeds of five).
 # Reconstruction and generation disagree about the decoder, the paper's Table 3 question read on a
 # paired metric; a recipe for the next attempt is TCN hands with more seeds of the bundle.
+
+# %% [markdown]
+# **Why a bundle loses what its parts kept.** The recipe runs train one part at a time. The same
+# recipes put together (`part-tuned`: the upper body's `compensated-step`, the hands' `dropout-0.75`)
+# and trained as one bundle at seeds 0-4 (`results/part_tuned_health.jsonl`) lost series the parts had
+# kept. A bundle trained as one model (the sum of the four parts' losses, one optimizer) couples its
+# parts in two ways. The first is one random stream: a part's first weights and its dropout draws
+# depend on the parts built and drawn before it, so "seed 3" of a bundle is another draw than seed 3
+# of the part alone. The second is one gradient clip on the norm of *all* gradients
+# (`TrainConfig.grad_clip`, the course's safety net). `scripts/experiments/bundle_coupling.py` measures
+# the second: each part's gradient norm and how often the clip scales it, trained jointly and alone
+# (`results/bundle_coupling.jsonl`, the shipped recipe, seed 0).
+
+# %%
+from m3g_lite.experiments import sweep_health as sh
+
+tuned = [json.loads(line) for line in (RESULTS / "part_tuned_health.jsonl").read_text().splitlines() if line.strip()]
+print("part-tuned trained as one bundle, seeds 0-4 (test clips):")
+print(sh.format_summary(sh.summarize(tuned, "test")))
+for split in ("test", "val"):
+    print(f"  seeds whose every upper and hands series is alive on the {split} clips: "
+          f"{sh.healthy_seeds(tuned, 'part-tuned', 4, split=split)}")
+coupling = [json.loads(line) for line in (RESULTS / "bundle_coupling.jsonl").read_text().splitlines() if line.strip()]
+print("\nthe global clip, trained jointly vs alone: share of steps it scales, mean factor, median norm before it")
+for r in coupling:
+    print(f"  {r['how']:5s} {r['part']:5s} steps {r['steps'][0]:3d}-{r['steps'][1]:3d}: clipped {r['clipped_fraction']:4.0%}"
+          f"  factor {r['mean_clip_scale']:.2f}  norm {r['median_norm']:.2f}")
+
+# %% [markdown]
+# *Takeaway:* trained alone, the upper body and the hands are clipped only in their first 50 steps or so;
+# trained jointly, nearly every step is clipped, because the face's and the lower body's gradients (three
+# to seven times the hands') push the total over the threshold, so the hands' and the upper body's steps
+# are scaled by a factor (about 0.6) that those two parts set. Adam divides a step by the gradient's running size, so a constant factor would
+# change nothing; this one changes from step to step with the face's own noise. Together with the shared
+# random stream, a part in a bundle does not train as the part did alone, and the recipe runs' "5 of 5"
+# said nothing about the bundle. The course's fix is the rule, not a tuned knob: every part now trains
+# on its own (`m3g_lite.stage1.train_parts`: its own seed, initial weights, data order, dropout draws,
+# optimizer and clip), so the part a bundle ships *is* the part the recipe runs measured (a test checks
+# that a part comes out the same alone and in a bundle). The paper does not say how its part tokenizers
+# train; EMAGE, whose part split M3G follows, trains a separate VQ-VAE per part.
+#
+# With that rule a bundle's health is its parts' health, and the recipe runs give it over five seeds.
+# `part-recipes` takes for each part the recipe with the widest margin there: the upper body's
+# `compensated-step` (Eq. 6's forward pass, its step compensated, no dropout) and the hands' TCN
+# decoders (TransTCN elsewhere, because it is the other parts' TCN decoders that cost the predictor its
+# timing, above); the lower body and the face as the shipped recipe.
+
+# %%
+recipe = {"upper": "compensated-step", "hands": "tcn-decoder"}  # stage1's part-recipes: which recipe row each part is
+for split in ("test", "val"):
+    rows = [r for r in rec_rows if r["split"] == split and recipe.get(r["part"]) == r["recipe"]]
+    alive = {s: all(min(r["freeze"]) >= ALIVE for r in rows if r["seed"] == s) for s in sorted({r["seed"] for r in rows})}
+    weakest = {p: min(min(r["freeze"]) for r in rows if r["part"] == p) for p in recipe}
+    print(f"part-recipes, {split} clips: every upper and hands series alive in seeds "
+          f"{[s for s, a in alive.items() if a]} of {list(alive)}; weakest series "
+          + ", ".join(f"{p} x{w:.3f}" for p, w in weakest.items()))
+part_rows = next((r for r in diag if r["row"] == "tokenizer part-recipes"), None)
+if part_rows is not None:  # the seed-0 bundle as train-tokenizer made it: the parts of the recipe runs, unchanged
+    same = all(part_rows["freeze"][sp][p] == next(r["freeze"] for r in rec_rows if r["split"] == sp and r["seed"] == 0
+                                                  and r["part"] == p and r["recipe"] == recipe[p])
+               for sp in ("test", "val") for p in recipe)
+    print("the seed-0 bundle's freeze ratios equal its parts' recipe rows:", same)
 
 # %% [markdown]
 # ## 6. The paper's tables in miniature, with their floors

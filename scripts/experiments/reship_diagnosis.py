@@ -21,6 +21,9 @@ generation seeds with evaluate's default decoding (the low-pass on, as the "M3G"
                  under TransTCN) and whose other parts keep the shipped TransTCN decoders, seed 0
     part-recipes the shipped predictor recipe on stage1's ``part-recipes`` bundle at seed 0, each part trained
                  on its own (m3g_lite.stage1.train_parts): the re-ship candidate of issue 31 item 4
+    part-recipes-transtcn-face
+                 the same with the face's TransTCN decoders (the mgvqvae face): the first candidate, whose face
+                 MSE missed issue 30's bar (why part-recipes' face decodes with TCNs)
 
 Rows go to results/reship_diagnosis.jsonl (a rerun skips the rows there; the ground truth's own row and each
 tokenizer's health row, its series' freeze ratios on the corpus's test and val clips, are written once). Models are kept in .cache/reship_diagnosis/ (the tokenizer too), trained here where missing.
@@ -47,7 +50,7 @@ from m3g_lite.fileio import append_jsonl, read_jsonl  # noqa: E402
 from m3g_lite.heldout import heldout_set  # noqa: E402
 from m3g_lite.experiments.sweep_health import held_out_clips, run_health  # noqa: E402
 from m3g_lite.stage1 import (TOKENIZER_STEPS, tokenizer_data, tokenizers_from_checkpoint,  # noqa: E402
-                             train_tokenizers, variant_config)
+                             train_parts, train_tokenizers, variant_config)
 from m3g_lite.part_tokenizers import PartTokenizers  # noqa: E402
 from m3g_lite.stage2 import (PREDICTOR_STEPS, ablation_config, m3g_from_checkpoint, predictor_data,  # noqa: E402
                              train_predictor)
@@ -60,13 +63,13 @@ FRAME = {"body_audio": "attention+frame"}
 ROWS = {"full": ("tcn-decoder", {}), "frame-audio": ("tcn-decoder", FRAME),  # row: (tokenizer, predictor overrides)
         "step-views": ("tcn-decoder", {"tcn_init": "compensated-step"}),
         "single-granular frame-audio": ("vqvae", FRAME), "tcn-hands": ("tcn-hands", {}),
-        "part-recipes": ("part-recipes", {})}
+        "part-recipes": ("part-recipes", {}), "part-recipes-transtcn-face": ("part-recipes-transtcn-face", {})}
 TOKENIZER = KEEP / "tokenizer_tcn-decoder_seed0.pt"
 TOKENIZERS = {"tcn-decoder": "tcn-decoder seed 0", "vqvae": "checkpoints/tokenizer_vqvae.pt",
               "tcn-hands": "TCN hands, TransTCN elsewhere, seed 0",
-              "part-recipes": "part-recipes seed 0, each part trained on its own"}
+              "part-recipes": "part-recipes seed 0, each part trained on its own",
+              "part-recipes-transtcn-face": "part-recipes with the TransTCN face, seed 0, each part trained on its own"}
 HANDS_ONLY = KEEP / "tokenizer_tcn-hands_seed0.pt"
-PART_RECIPES = KEEP / "tokenizer_part-recipes_seed0.pt"
 
 
 def tokenizer_path(name: str) -> Path:
@@ -84,18 +87,22 @@ def tokenizer_path(name: str) -> Path:
             tok.fit_stats([c.motion.to_features() for c in data.train.clips])
             train(tok, data.train, None, cfg, checkpoint=HANDS_ONLY, progress=False)
         return HANDS_ONLY
-    if name == "part-recipes":  # the recipe of scripts/recipes/train_checkpoints.sh with --variant part-recipes --seed 0
-        if not PART_RECIPES.exists():
-            PART_RECIPES.parent.mkdir(parents=True, exist_ok=True)
+    if name.startswith("part-recipes"):  # scripts/recipes/train_checkpoints.sh with --variant part-recipes --seed 0
+        path = KEEP / f"tokenizer_{name}_seed0.pt"
+        if not path.exists():
+            path.parent.mkdir(parents=True, exist_ok=True)
             cfg = TrainConfig(steps=TOKENIZER_STEPS, batch_size=32, seed=0, threads=1)
-            train_tokenizers(tokenizer_data(ROOT / "data_samples"), "part-recipes", 4, cfg=cfg, checkpoint=PART_RECIPES,
-                             progress=False)
-        return PART_RECIPES
+            data = tokenizer_data(ROOT / "data_samples")
+            face = "mgvqvae" if name.endswith("transtcn-face") else "part-recipes"
+            tok = PartTokenizers(lambda p: variant_config(face if p == "face" else "part-recipes", p, 4))
+            tok.fit_stats([c.motion.to_features() for c in data.train.clips])
+            train_parts(tok, data, cfg, checkpoint=path)
+        return path
     if not TOKENIZER.exists():
         TOKENIZER.parent.mkdir(parents=True, exist_ok=True)
         cfg = TrainConfig(steps=TOKENIZER_STEPS, batch_size=32, seed=0, threads=1)
         train_tokenizers(tokenizer_data(ROOT / "data_samples"), "tcn-decoder", 4, cfg=cfg, checkpoint=TOKENIZER,
-                         progress=False)
+                         progress=False, joint=True)  # the sweep's rule, as it was trained
     return TOKENIZER
 
 

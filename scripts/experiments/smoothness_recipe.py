@@ -48,7 +48,7 @@ def main() -> int:
         steps, over = SETTINGS[name]
         t0 = time.perf_counter()
         cfg = TrainConfig(steps=steps, batch_size=32, seed=1, threads=1, log_every=steps // 10)
-        tok, _ = train_tokenizers(data, "mgvqvae", 4, ("upper", "hands"), cfg, overrides=over)
+        tok, _ = train_tokenizers(data, "mgvqvae", 4, ("upper", "hands"), cfg, overrides=over, joint=True)  # as its rows were made
         recs = [tok.reconstruct(m) for m in gts]
         ev = evaluate_tokenizers(tok, gts)
         rel = P.relative_smoothness(recs, gts)
