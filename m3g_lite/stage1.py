@@ -166,13 +166,13 @@ def train_parts(bundle: PartTokenizers, data: TokenizerData, cfg: TrainConfig, c
     bundle is saved there; a bundle already trained to ``cfg.steps`` there is loaded instead."""
     checkpoint = Path(checkpoint) if checkpoint is not None else None
     if checkpoint is not None and checkpoint.exists():
-        try:
-            ck = load_checkpoint(checkpoint, bundle)
-        except DataError:  # another model's file: trained anew, and overwritten at the end
-            ck = None
-        if ck is not None and ck.step >= cfg.steps:
-            bundle.eval()
-            return TrainResult(list(ck.history), ck.step, 0.0, checkpoint)
+        ck = load_checkpoint(checkpoint, bundle)  # another model's file is refused, naming what differs (as train's)
+        if ck.step < cfg.steps:  # only a joint run saves a bundle part-way: restarting it part by part would lose it
+            raise DataError(checkpoint, "step", f"a bundle trained to {cfg.steps} steps, or none (each part resumes from "
+                            "its own file; a bundle saved part-way was trained as one model: --joint resumes it)",
+                            f"{ck.step} steps")
+        bundle.eval()
+        return TrainResult(list(ck.history), ck.step, 0.0, checkpoint)
     clips = [c.motion.to_features() for c in data.train.clips]
     results = {}
     for p, config in bundle.config.parts:

@@ -57,3 +57,20 @@ def test_part_recipes_names_each_parts_recipe():
     assert (upper.scaled, upper.scaled_init, upper.drop_fine) == (True, "compensated-step", 0.0)
     assert variant_config("part-recipes", "face", 4) == variant_config("tcn-decoder", "face", 4)
     assert variant_config("part-recipes", "lower", 4) == variant_config("mgvqvae", "lower", 4)
+
+
+def test_a_joint_bundle_saved_part_way_is_not_restarted_part_by_part(tmp_path, one_thread):
+    import pytest
+
+    from m3g_lite.errors import DataError
+
+    data = tokenizer_data(SLICE)
+    path = tmp_path / "tok.pt"
+    train_tokenizers(data, "mgvqvae", 2, ("upper", "hands"), CFG, checkpoint=path, joint=True)
+    before = path.read_bytes()
+    more = TrainConfig(steps=6, batch_size=4, log_every=2, seed=3, threads=1)
+    with pytest.raises(DataError, match=r"tok\.pt: field 'step': expected a bundle trained to 6 steps.*--joint"):
+        train_tokenizers(data, "mgvqvae", 2, ("upper", "hands"), more, checkpoint=path)
+    assert path.read_bytes() == before  # nothing on disk lost
+    _, res = train_tokenizers(data, "mgvqvae", 2, ("upper", "hands"), more, checkpoint=path, joint=True)
+    assert res.steps_done == 6 and res.steps_run == 2  # --joint resumes it

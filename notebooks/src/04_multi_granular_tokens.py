@@ -737,8 +737,11 @@ for p in ("upper", "hands"):
 # Eq. 12 views of the audio trained with Eq. 6's step compensated (`step-views`, this section's
 # finding applied to the predictor). Then a question of where: a bundle with TCN decoders for the
 # hands only, the part whose series die under TransTCN, and the shipped TransTCN decoders everywhere
-# else (`tcn-hands`, seed 0; its own series health is printed first). Sync gap: how much more the gesturing joints move on the speech's
-# onsets than off them (notebook 07), against the same motion shifted in time.
+# else (`tcn-hands`, seed 0; its own series health is printed first). Last, the candidate the next
+# subsection builds, `part-recipes` (each part trained on its own with its own recipe), first with the
+# shipped TransTCN face (`part-recipes-transtcn-face`), then with the face's TCN decoders. Sync gap: how
+# much more the gesturing joints move on the speech's onsets than off them (notebook 07), against the
+# same motion shifted in time.
 
 # %%
 diag_path = RESULTS / "reship_diagnosis.jsonl"
@@ -776,13 +779,15 @@ else:
 # seed), while the single-granular baseline with the same change follows the speech in every seed.
 # Where the timing is lost: with TCN decoders for the hands alone the unchanged predictor follows the
 # speech in all three seeds (1.1-1.6 times the ground truth's gap), so it is the other parts' TCN
-# decoders that cost it. That bundle is no finished recipe either: at its one seed the upper body's
+# decoders that cost it (the `part-recipes` rows, whose face decodes with TCNs too, narrow it to the
+# upper or the lower body's). That bundle is no finished recipe either: at its one seed the upper body's
 # 8-frame series falls just short of the threshold on both splits (the printed weakest ratios),
 # its upper-body error is higher than the shipped bundle's, and the face MSE of its predictors
 # (3.63-3.67 x1e-3) is above the shipped M3G's on the same corpus (notebook 07's held-out table). So the course does not ship a new
 # tokenizer yet: the shipped one keeps TransTCN (and a hands series that dies in two seeds of five).
 # Reconstruction and generation disagree about the decoder, the paper's Table 3 question read on a
-# paired metric; a recipe for the next attempt is TCN hands with more seeds of the bundle.
+# paired metric. The next subsection finds why bundles and parts disagree, and builds the candidate
+# after `tcn-hands` from it (`part-recipes`, the last rows above).
 
 # %% [markdown]
 # **Why a bundle loses what its parts kept.** The recipe runs train one part at a time. The same
@@ -813,7 +818,7 @@ for r in coupling:
 
 # %% [markdown]
 # *Takeaway:* trained alone, the upper body and the hands are clipped only in their first 50 steps or so;
-# trained jointly, nearly every step is clipped, because the face's and the lower body's gradients (three
+# trained jointly, nearly every step is clipped, because the face's and the lower body's gradients (two
 # to seven times the hands') push the total over the threshold, so the hands' and the upper body's steps
 # are scaled by a factor (about 0.6) that those two parts set. Adam divides a step by the gradient's running size, so a constant factor would
 # change nothing; this one changes from step to step with the face's own noise. Together with the shared
@@ -845,6 +850,34 @@ if part_rows is not None:  # the seed-0 bundle as train-tokenizer made it: the p
                                                   and r["part"] == p and r["recipe"] == recipe[p])
                for sp in ("test", "val") for p in recipe)
     print("the seed-0 bundle's freeze ratios equal its parts' recipe rows:", same)
+# issue 30's bars for a shipped M3G, per training seed, against the held-out floors of notebook 07's table
+held_rows = {r["method"]: r for r in json.loads((RESULTS / "evaluation_heldout.json").read_text())["summary"]}
+statue, ridge = held_rows["training mean pose"]["MSE"]["mean"], held_rows["ridge from audio"]["MSE"]["mean"]
+single_fgd = held_rows["single-granular"]["FGD"]["mean"]
+print(f"bars: Sync gap >= 0.9x the ground truth's, face MSE >= 20 % below the statue ({statue / 1e-3:.3f} x1e-3) "
+      f"and below the ridge ({ridge / 1e-3:.3f}), FGD <= single-granular's ({single_fgd / 1e-3:.2f} x1e-3)")
+for name in ("part-recipes-transtcn-face", "part-recipes"):
+    for r in sorted((r for r in diag if r["row"] == name), key=lambda r: r["train_seed"]):
+        below = 1 - r["MSE"] / statue
+        print(f"  {name:26s} seed {r['train_seed']}: Sync gap {r['Sync gap'] / truth['Sync gap']:.2f}x, "
+              f"face MSE {r['MSE'] / 1e-3:.3f} ({below:.1%} below the statue{'' if below >= 0.2 else ', short'}), "
+              f"FGD {r['FGD'] / 1e-3:.2f}")
+
+# %% [markdown]
+# *Takeaway:* with each part trained on its own, `part-recipes` keeps every upper and hands series
+# alive in 5 of 5 seeds on both splits (the weakest printed above), and its seed-0 bundle, made by
+# `train-tokenizer`, holds those very parts: the series health of the bundle and of the recipe runs
+# agree to the last digit. The predictor trained on it follows the speech in every training seed
+# (Sync gap 1.25-1.39 times the ground truth's) with an FGD below the single-granular model's in each.
+# The face is where it falls short. With the shipped TransTCN face the face MSE was 18.7-19.3 % below
+# the statue in both seeds run; with the face's TCN decoders it is 19.5, 20.9 and 21.4 %, so training
+# seed 0 misses issue 30's 20 % bar by half a point. The shipped M3G sits at 20.6-21.0 % (notebook 07):
+# the bar lies inside the spread between training seeds. So the course does not swap the shipped
+# tokenizer yet. A swap retrains both predictors and re-measures notebooks 04-08, and it waits for a face
+# that clears the bar in every seed. The face has its own fusion and input layers in the predictor
+# (`m3g_lite/predictor.py`), but it shares the speaker embedding, the optimizer's one gradient clip
+# and the random stream with the body. So a new body tokenizer moves the face too: the coupling this
+# section found in the tokenizer, one stage later.
 
 # %% [markdown]
 # ## 6. The paper's tables in miniature, with their floors
@@ -1170,9 +1203,13 @@ explorer
 # - One run is one seed: the shipped recipe keeps every upper-body series alive in 3 of 5 seeds and
 #   every hands series in none when a part is trained alone, and the sweep's bundles lose a hands
 #   series in two of five. With the "w/o TransTCN" decoders every series lives in 5 of 5 seeds of
-#   both parts, bundles included; the shipped seed is still the one a rule on the validation clips
-#   picked, because the shipped predictor trained on the TCN-decoder tokenizer stops following the
-#   speech (section 5's last table): a tokenizer is judged by the predictor built on it too.
+#   both parts, bundles included, but the shipped predictor trained on that tokenizer stops following
+#   the speech: a tokenizer is judged by the predictor built on it too. A bundle trained as one model
+#   does not train its parts as they train alone (one random stream, one gradient clip that the face
+#   and lower body trigger in nearly every step), so each part now trains on its own, and
+#   `part-recipes` keeps every upper and hands series alive in 5 of 5 seeds. Its predictor follows the
+#   speech in every training seed, but one seed's face misses issue 30's bar by half a point, so the
+#   shipped seed is still the one a rule on the validation clips picked.
 # - Tables 2-4 in miniature, with floors, Welch's test and Hedges' g: over 5 seeds the MGVQ-VAE beats
 #   the VQ-VAE significantly on face, upper body, lower body and translation, and on the upper body
 #   it stays ahead when the VQ-VAE gets the same training time or FLOPs. On the hands it does not at

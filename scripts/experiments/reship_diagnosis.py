@@ -67,8 +67,8 @@ ROWS = {"full": ("tcn-decoder", {}), "frame-audio": ("tcn-decoder", FRAME),  # r
 TOKENIZER = KEEP / "tokenizer_tcn-decoder_seed0.pt"
 TOKENIZERS = {"tcn-decoder": "tcn-decoder seed 0", "vqvae": "checkpoints/tokenizer_vqvae.pt",
               "tcn-hands": "TCN hands, TransTCN elsewhere, seed 0",
-              "part-recipes": "part-recipes seed 0, each part trained on its own",
-              "part-recipes-transtcn-face": "part-recipes with the TransTCN face, seed 0, each part trained on its own"}
+              "part-recipes": "part-recipes seed 0 (parts alone)",
+              "part-recipes-transtcn-face": "part-recipes, TransTCN face, seed 0"}
 HANDS_ONLY = KEEP / "tokenizer_tcn-hands_seed0.pt"
 
 
