@@ -874,10 +874,9 @@ for name in ("part-recipes-transtcn-face", "part-recipes"):
 # seed 0 misses issue 30's 20 % bar by half a point. The shipped M3G sits at 20.6-21.0 % (notebook 07):
 # the bar lies inside the spread between training seeds. So the course does not swap the shipped
 # tokenizer yet. A swap retrains both predictors and re-measures notebooks 04-08, and it waits for a face
-# that clears the bar in every seed. The face has its own fusion and input layers in the predictor
-# (`m3g_lite/predictor.py`), but it shares the speaker embedding, the optimizer's one gradient clip
-# and the random stream with the body. So a new body tokenizer moves the face too: the coupling this
-# section found in the tokenizer, one stage later.
+# that clears the bar in every seed. Why that one seed's face falls short is not settled here: the
+# face has its own fusion and input layers in the predictor (`m3g_lite/predictor.py`), and the spread
+# between training seeds (3.51-3.59 x1e-3) is wider than the shipped M3G's (3.52-3.54).
 
 # %% [markdown]
 # ## 6. The paper's tables in miniature, with their floors
