@@ -25,8 +25,9 @@ path term are in every variant, the VQ-VAE's included (m3g_lite.tokenizer.Tokeni
 Training: each part's tokenizer trains on its own (:func:`train_parts`): its own seed, initial weights, data
 order, dropout draws, optimizer and gradient clip, so a part comes out the same whichever parts train beside
 it. ``joint=True`` trains the bundle as one model (the sum of the parts' losses, one clip on the global
-gradient norm), as every tokenizer was trained before; there the face's gradient norm (about 3x the hands')
-sets how far the global clip scales the hands' and upper body's steps, in 99 % of steps.
+gradient norm), as every tokenizer was trained before; there the face's and lower body's gradients (2-7x
+the hands', scripts/experiments/bundle_coupling.py) set how far the global clip scales the hands' and upper
+body's steps, in 99 % of steps.
 
 Data: windows of the folder's train split (64 frames, stride 20 as EMAGE), whole clips of its test
 split (else val) for evaluation; a folder without such a split is cut in time instead
@@ -48,7 +49,7 @@ from .checkpoint import fit_checkpoint, load_checkpoint, save_checkpoint
 from .train import TrainConfig, TrainResult, load_or_train, train
 
 __all__ = ["TOKENIZER_STEPS", "VARIANTS", "SHIPPED_VARIANT", "variant_config", "TokenizerData", "tokenizer_data",
-           "train_tokenizers", "train_parts", "load_or_train_tokenizers", "tokenizers_from_checkpoint", "tokenizers_from_config"]
+           "train_tokenizers", "train_parts", "part_checkpoint", "load_or_train_tokenizers", "tokenizers_from_checkpoint", "tokenizers_from_config"]
 
 TOKENIZER_STEPS = 1500  # the shipped tokenizers' recipe (scripts/recipes/train_checkpoints.sh); the CLI's default too
 VARIANTS = ("vqvae", "mgvqvae", "eq6-compensated", "eq6-literal", "plain-sum", "tcn-decoder", "part-tuned",
@@ -67,15 +68,17 @@ _PART_FIELDS = {"part-tuned": {"upper": _UPPER_STEP, "hands": dict(drop_fine=0.7
                 # the face with TCN decoders too: the predictor's face MSE on the held-out corpus was 3.46-3.48 x1e-3
                 # on a bundle whose face decodes so, 3.53-3.63 on TransTCN faces (results/reship_diagnosis.jsonl),
                 # against issue 30's bar of 20 % below the statue (3.57); the face has its own stream in the
-                # predictor (Eq. 8), so its decoder leaves the body's timing alone
+                # predictor (Eq. 8), so its decoder leaves the body's timing alone. On part-recipes itself the face
+                # came out 3.51-3.59 over training seeds 0-2: seed 0 still short of the bar (notebook 04 section 5)
                 "part-recipes": {"upper": _UPPER_STEP, "hands": dict(decoder="tcn"), "face": dict(decoder="tcn")}}
 # The variant checkpoints/tokenizer_mgvqvae.pt is (scripts/recipes/train_checkpoints.sh; the notebooks load it with it):
 # the paper's TransTCN decoders, trained jointly (--joint), seed 1 by a selection rule. "tcn-decoder" keeps every
 # upper and hands series alive in 5 of 5 seeds, but the shipped predictor trained on it stops following the
 # speech (held-out Sync gap about 0 against the ground truth's 0.072; scripts/experiments/reship_diagnosis.py,
 # notebook 04 section 5). "part-recipes" keeps them alive in 5 of 5 seeds (each part trained on its own, so its
-# parts are recipe_seeds.py's runs) and the predictor on it keeps following the speech; it replaces this one when
-# the predictors and every measurement downstream (notebooks 04-08, results/) are re-made on it.
+# parts are recipe_seeds.py's runs) and the predictor on it keeps following the speech, but its face misses issue
+# 30's bar (20 % below the statue) at training seed 0 by half a point; it is not shipped until a predictor on it
+# clears that bar in every seed and every measurement downstream (notebooks 04-08, results/) is re-made on it.
 SHIPPED_VARIANT = "mgvqvae"
 
 
@@ -137,10 +140,10 @@ def train_tokenizers(data: TokenizerData, variant: str = SHIPPED_VARIANT, granul
     bundle as one model (the way before :func:`train_parts`; one part trains the same either way)."""
     torch.manual_seed(cfg.seed)
     tok = PartTokenizers(lambda p: variant_config(variant, p, granularities, **(overrides or {})), parts=parts)
-    tok.fit_stats([c.motion.to_features() for c in data.train.clips])
     if joint or len(tok.parts) == 1:
+        tok.fit_stats([c.motion.to_features() for c in data.train.clips])
         return tok, train(tok, data.train, None, cfg, checkpoint=checkpoint, progress=progress)
-    return tok, train_parts(tok, data, cfg, checkpoint=checkpoint, progress=progress)
+    return tok, train_parts(tok, data, cfg, checkpoint=checkpoint, progress=progress)  # it normalises each part
 
 
 def part_checkpoint(checkpoint, part: str) -> Path:
@@ -159,8 +162,8 @@ def train_parts(bundle: PartTokenizers, data: TokenizerData, cfg: TrainConfig, c
 
     m3g_lite's choice, the paper being silent on how its part tokenizers train: one model over all parts
     couples them through the random stream (a part's initial weights and dropout draws depend on the parts
-    built and drawn before it) and through the one clip on the global gradient norm, which the face's large
-    gradients trigger in 99 % of steps, scaling every other part's step by the face's norm.
+    built and drawn before it) and through the one clip on the global gradient norm, which the face's and the
+    lower body's gradients trigger in 99 % of steps, scaling the other parts' steps by a factor they set.
 
     With ``checkpoint``, each part's run is kept (and resumed) in :func:`part_checkpoint` and removed once the
     bundle is saved there; a bundle already trained to ``cfg.steps`` there is loaded instead."""
@@ -221,10 +224,10 @@ def load_or_train_tokenizers(checkpoint, data: TokenizerData | None = None, vari
     def fit(model):
         if data is None:
             raise ValueError(f"no usable checkpoint at {checkpoint} and no data given to train one")
+        if len(model.parts) > 1:
+            return train_parts(model, data, cfg, checkpoint=checkpoint)  # it normalises each part
         model.fit_stats([c.motion.to_features() for c in data.train.clips])
-        if len(model.parts) == 1:
-            return train(model, data.train, None, cfg, checkpoint=checkpoint, progress=None)
-        return train_parts(model, data, cfg, checkpoint=checkpoint)
+        return train(model, data.train, None, cfg, checkpoint=checkpoint, progress=None)
 
     model, _ = load_or_train(make, checkpoint, cfg=cfg, train_fn=fit)
     return model

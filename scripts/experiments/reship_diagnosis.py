@@ -95,8 +95,7 @@ def tokenizer_path(name: str) -> Path:
             data = tokenizer_data(ROOT / "data_samples")
             face = "mgvqvae" if name.endswith("transtcn-face") else "part-recipes"
             tok = PartTokenizers(lambda p: variant_config(face if p == "face" else "part-recipes", p, 4))
-            tok.fit_stats([c.motion.to_features() for c in data.train.clips])
-            train_parts(tok, data, cfg, checkpoint=path)
+            train_parts(tok, data, cfg, checkpoint=path)  # each part built, normalised and trained on its own
         return path
     if not TOKENIZER.exists():
         TOKENIZER.parent.mkdir(parents=True, exist_ok=True)
