@@ -12,6 +12,7 @@ loads it only when the stored config is the model's (a mismatch names the leaf t
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import warnings
 from pathlib import Path
 
@@ -24,7 +25,7 @@ from .fileio import atomic_write, machine_errors, refused_pickle
 from .fileio import to_plain as _plain
 
 __all__ = ["FORMAT", "VERSION", "Checkpoint", "CHECKPOINT_FILE", "save_checkpoint", "load_checkpoint", "rewrite_weights",
-           "fit_checkpoint"]
+           "fit_checkpoint", "weights_id"]
 
 FORMAT = "m3g_lite.checkpoint"  # marks our files among other torch pickles
 VERSION = 2                     # bump when the payload's keys change meaning (2: model_state packed, see _pack)
@@ -101,6 +102,17 @@ def _unpack(path: Path, stored) -> dict:
     if any(offset[d] != t.numel() for d, t in stored["data"].items()):
         raise DataError(path, "model_state", "packed tensors that add up to their entries", "values left over")
     return state
+
+
+def weights_id(state: dict, prefix: str = "") -> str:
+    """Which weights these are, by content: 12 hex digits of a SHA-256 over the names and bytes of the entries
+    of ``state`` under ``prefix`` (prefix removed), in name order. Stored weights are not recomputed, so the
+    id is the same on every CPU; a predictor's ``weights_id(state, "tokenizers.")`` is its tokenizer's id."""
+    h = hashlib.sha256()
+    for name in sorted(k for k in state if k.startswith(prefix)):
+        h.update(name[len(prefix):].encode())
+        h.update(state[name].detach().cpu().contiguous().numpy().tobytes())
+    return h.hexdigest()[:12]
 
 
 def save_checkpoint(path: str | Path, model: nn.Module, optimizer: torch.optim.Optimizer | None, step: int,

@@ -178,3 +178,43 @@ def test_significant_differences_say_which_way_by_each_columns_arrow():
     assert not any(ln.startswith("no-text: BC significantly") for ln in lines)  # left out: jitter raises it
     same = [_row(n, s, 0, 1.0 + 0.1 * s) for n in ("full", "no-text") for s in range(3)]
     assert GA.significant_differences(GA.summarize(same)["summary"]) == []
+
+
+def test_a_results_file_holds_one_tokenizer_and_kept_models_of_another_are_trained_again(tmp_path, monkeypatch,
+                                                                                       tiny_m3g):
+    """Rows and kept models name their tokenizer by its weights (checkpoint.weights_id): a resume against
+    another tokenizer is refused, naming the file and the field, and a kept model of another is not reused.
+    Rows without the field were trained on the MGVQ-VAE shipped when they were written (LEGACY_TOKENIZER_ID)."""
+    import m3g_lite.stage2 as stage2
+    from m3g_lite.checkpoint import load_checkpoint, save_checkpoint, weights_id
+    from m3g_lite.train import TrainResult
+
+    calls = []
+
+    def fake_train(data, tok, config, cfg, checkpoint=None, progress=None):
+        calls.append(cfg.seed)
+        model = tiny_m3g(speakers=data.speakers)
+        save_checkpoint(checkpoint, model, None, cfg.steps, [])
+        return model, TrainResult(history=[], steps_done=cfg.steps, seconds=1.5, checkpoint=checkpoint)
+
+    monkeypatch.setattr(stage2, "train_predictor", fake_train)
+    monkeypatch.setattr(stage2, "token_accuracy", lambda model, windows: {"upper": [0.5]})
+    monkeypatch.setattr(GA, "score", lambda gt, gen, wavs: {m: 1.0 for m in (*METRICS, *PAIRED)})
+    monkeypatch.setattr(GA, "generate_for", lambda model, clip, vocab, seed, decode_sigma: clip.motion)
+    shipped = ROOT / "checkpoints" / "tokenizer_mgvqvae.pt"
+    kw = dict(rows=["full"], steps=2, seeds=1, gen_seeds=1, tokenizer=shipped, save_dir=tmp_path / "kept")
+    results = tmp_path / "rows.jsonl"
+    first = GA.run(ROOT / "data_samples", **kw, results=results)
+    assert first[0]["tokenizer_id"] == weights_id(load_checkpoint(shipped).model_state)
+    legacy = {k: v for k, v in first[0].items() if k != "tokenizer_id"}  # a row as the first runs wrote it
+    monkeypatch.setattr(GA, "LEGACY_TOKENIZER_ID", "f" * 12)  # as if the shipped tokenizer had changed since
+    (tmp_path / "old.jsonl").write_text(json.dumps(legacy) + "\n")
+    with pytest.raises(DataError) as e:
+        GA.run(ROOT / "data_samples", **kw, results=tmp_path / "old.jsonl")
+    assert "old.jsonl" in str(e.value) and "tokenizer_id" in str(e.value) and "f" * 12 in str(e.value)
+    note = tmp_path / "kept" / "full_seed0.json"
+    note.write_text(json.dumps({**json.loads(note.read_text()), "tokenizer_id": "0" * 12}))
+    GA.run(ROOT / "data_samples", **kw)  # the kept model is another tokenizer's: trained again
+    assert calls == [0, 0]
+    GA.run(ROOT / "data_samples", **kw)  # now kept on this one: loaded
+    assert calls == [0, 0]

@@ -230,3 +230,17 @@ def test_progress_follows_tqdm_disable_in_a_terminal(monkeypatch):
 def test_model_without_loss_is_refused():
     with pytest.raises(TypeError, match="loss"):
         train(nn.Linear(2, 2), points(8), cfg=CFG)
+
+
+def test_weights_id_names_the_weights_by_content():
+    """The same tensors give the same id whatever their order; one changed value, or a name, gives another;
+    under a prefix the id is that sub-state's, as a predictor's tokenizers.* are its tokenizer's."""
+    from m3g_lite.checkpoint import weights_id
+
+    a = {"w": torch.arange(6.0).reshape(2, 3), "b": torch.zeros(3)}
+    assert weights_id(a) == weights_id(dict(reversed(list(a.items())))) and len(weights_id(a)) == 12
+    changed = {**a, "w": a["w"].clone()}
+    changed["w"][0, 0] += 1e-6
+    assert weights_id(changed) != weights_id(a)
+    assert weights_id({"v": a["w"], "b": a["b"]}) != weights_id(a)
+    assert weights_id({f"tokenizers.{k}": v for k, v in a.items()} | {"head": torch.ones(1)}, "tokenizers.") == weights_id(a)

@@ -5,7 +5,8 @@ on the folder's test split, with the columns of :mod:`m3g_lite.evaluate` (FGD, B
 MSE, LVD) and its paired ones (Sync, Sync gap, Accel). Two kinds of row:
 
 - **predictor ablations** (:data:`m3g_lite.stage2.ABLATIONS`): the full predictor and each of
-  Table 3's predictor switches turned off, all on the shipped tokenizer;
+  Table 3's predictor switches turned off, all on one tokenizer (``tokenizer``: the shipped one by default;
+  results/predictor_ablation*.jsonl were run on the MGVQ-VAE shipped before ``part-recipes``);
 - **deviations** (:data:`m3g_lite.stage2.DEVIATIONS`): the full predictor with one of m3g_lite's
   listening changes turned on (a frame-wise audio path into the body stream, seed-frame dropout);
 - **tokenizer rows** (:data:`TOKENIZER_ROWS`): the full predictor trained on another tokenizer of
@@ -13,7 +14,7 @@ MSE, LVD) and its paired ones (Sync, Sync gap, Accel). Two kinds of row:
   Table 3's "w/o TransTCN" (the MGVQ-VAE with a plain TCN decoder), ``G=1`` .. ``G=5`` are
   Table 2's generation half (the number of granularities). They are all sweep seed 0, and so is
   ``G=4``: compare ``no-transtcn`` with ``G=4`` (same tokenizer seed, one change), and ``G=4``
-  with ``full`` (the shipped tokenizer is sweep seed 1) to see what the tokenizer's seed alone does.
+  with ``full`` (in the stored rows, whose tokenizer was sweep seed 1) to see what the tokenizer's seed alone does.
 
 Every row decodes its tokens as the paper does (no low-pass: ``decode_sigma=0``, so its Accel column
 reads about 2x, where ``evaluate``'s M3G row, filtered, reads about 1.3x). Every row is trained like
@@ -41,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..checkpoint import load_checkpoint, weights_id
 from ..evaluate import (CHECKPOINTS, GROUND_TRUTH, METRICS, PAIRED, RIDGE, TRAINING_MEAN, fit_floor_rows, generate_for,
                        held_out, paired_gap_test, score, test_clips, with_detectable)
 from ..evaluate import summarize as summarize_columns  # this module's own summarize is the ablation's
@@ -80,6 +82,18 @@ def load(path, steps: int | None = None, gen_seeds: int | None = None) -> list[d
     return [r for (a, s, g), r in last.items() if (a, s) in done]
 
 
+# The tokenizer every row of results/predictor_ablation*.jsonl without a "tokenizer_id" was trained on:
+# checkpoints/tokenizer_mgvqvae.pt as shipped then (mgvqvae, seed 1; checkpoint.weights_id of its weights). A resume
+# against another tokenizer is refused, so one results file never mixes two (the first rows named only the file);
+# a re-shipped tokenizer starts a new file.
+LEGACY_TOKENIZER_ID = "cb1533662702"
+
+
+def _row_tokenizer(r: dict) -> str | None:
+    """The tokenizer id a stored row was trained on (None: a sweep row written before rows named it)."""
+    return r.get("tokenizer_id", None if r["ablation"] in TOKENIZER_ROWS else LEGACY_TOKENIZER_ID)
+
+
 def run(root, rows=None, steps: int = PREDICTOR_STEPS, seeds: int = 3, gen_seeds: int = 5,
         batch_size: int = 32, threads: int = 1, tokenizer=CHECKPOINTS / "tokenizer_mgvqvae.pt",
         sweep_dir=SWEEP_DIR, results: str | Path | None = None, heldout=None,
@@ -108,6 +122,7 @@ def run(root, rows=None, steps: int = PREDICTOR_STEPS, seeds: int = 3, gen_seeds
         r, p = next(iter(missing.items()))
         raise DataError(p, "file", f"the tokenizer of row {r!r} (bash scripts/experiments/tokenizer_sweep.sh writes it)",
                         "no such file")
+    tok_ids = {r: weights_id(load_checkpoint(p).model_state) for r, p in tok_paths.items()}
     torch.set_num_threads(threads)
     if heldout is None:
         clips, wavs, how = test_clips(root)
@@ -122,6 +137,12 @@ def run(root, rows=None, steps: int = PREDICTOR_STEPS, seeds: int = 3, gen_seeds
     if bad:  # one test set per results file: a mixed table would average different clips
         raise DataError(path, "test_set", f"rows scored on {test_set!r}",
                         bad[0].get("test_set") or "rows of the folder's test split")
+    stale = [r for r in out if r["ablation"] in tok_ids and _row_tokenizer(r) not in (None, tok_ids[r["ablation"]])]
+    if stale:  # one tokenizer per row and file: rows trained on another would be read as this one's
+        r = stale[0]
+        raise DataError(path, "tokenizer_id", f"rows trained on {tok_paths[r['ablation']]} (weights "
+                        f"{tok_ids[r['ablation']]}); write a new results file for another tokenizer",
+                        f"row {r['ablation']!r} seed {r['seed']} trained on weights {_row_tokenizer(r)}")
     done = {(r["ablation"], r["seed"]) for r in out}
     data = predictor_data(root)
     vocab = data.train.vocab
@@ -130,7 +151,8 @@ def run(root, rows=None, steps: int = PREDICTOR_STEPS, seeds: int = 3, gen_seeds
         for name in rows:
             if (name, s) in done:
                 continue
-            model, seconds = _trained(name, s, data, tok_paths[name], steps, batch_size, threads, save_dir)
+            model, seconds = _trained(name, s, data, tok_paths[name], tok_ids[name], steps, batch_size, threads,
+                                      save_dir)
             acc = token_accuracy(model, data.val)
             new = []
             for g in range(gen_seeds):
@@ -138,7 +160,7 @@ def run(root, rows=None, steps: int = PREDICTOR_STEPS, seeds: int = 3, gen_seeds
                 # changes no token and moves every row's Accel alike; rows run before it existed stay comparable.
                 gen = [generate_for(model, c, vocab, g, decode_sigma=0.0) for c in clips]
                 new.append({"ablation": name, "seed": s, "gen_seed": g, "tokenizer": tok_paths[name].name,
-                            "steps": steps, "train_seconds": seconds, "test_set": test_set, "token_accuracy": acc,
+                            "tokenizer_id": tok_ids[name], "steps": steps, "train_seconds": seconds, "test_set": test_set, "token_accuracy": acc,
                             **score(gt, gen, wavs)})
             out += new
             if path is not None:
@@ -152,19 +174,21 @@ def _heldout_name(h) -> str:
     return f"held-out corpus: generator seed {h.seed}, {len(h.clips)} clips, {h.seconds:.0f} s"
 
 
-def _trained(name: str, seed: int, data, tokenizer: Path, steps: int, batch_size: int, threads: int,
-             save_dir) -> tuple:
+def _trained(name: str, seed: int, data, tokenizer: Path, tokenizer_id: str, steps: int, batch_size: int,
+             threads: int, save_dir) -> tuple:
     """(model, training seconds) of one (row, training seed): loaded from ``save_dir`` where a finished run
-    is kept there, else trained (and kept there, written whole at the end, when ``save_dir`` is given)."""
+    on the same tokenizer (``tokenizer_id``) is kept there, else trained (and kept there, written whole at the
+    end, when ``save_dir`` is given)."""
     from ..stage1 import tokenizers_from_checkpoint
     from ..stage2 import ablation_config, m3g_from_checkpoint, train_predictor
-    from ..checkpoint import load_checkpoint
     from ..train import TrainConfig
 
     ck = Path(save_dir) / f"{name}_seed{seed}.pt" if save_dir is not None else None
     done = ck.with_suffix(".json") if ck is not None else None  # written after the checkpoint: the run finished
-    if done is not None and done.exists() and ck.exists() and load_checkpoint(ck).step == steps:
-        return m3g_from_checkpoint(ck), json.loads(done.read_text())["train_seconds"]
+    note = json.loads(done.read_text()) if done is not None and done.exists() else None
+    if note is not None and note.get("tokenizer_id", LEGACY_TOKENIZER_ID) == tokenizer_id and ck.exists() \
+            and load_checkpoint(ck).step == steps:  # kept on another tokenizer: trained again, on this one
+        return m3g_from_checkpoint(ck), note["train_seconds"]
     config = ablation_config("full" if name in TOKENIZER_ROWS else name)
     cfg = TrainConfig(steps=steps, batch_size=batch_size, seed=seed, threads=threads, log_every=steps)
     if ck is not None:
@@ -176,7 +200,7 @@ def _trained(name: str, seed: int, data, tokenizer: Path, steps: int, batch_size
     if done is not None:
         with atomic_write(done, "w") as f:
             f.write(json.dumps({"row": name, "seed": seed, "steps": steps, "train_seconds": seconds,
-                                "tokenizer": Path(tokenizer).name}))
+                                "tokenizer": Path(tokenizer).name, "tokenizer_id": tokenizer_id}))
     return model, seconds
 
 
