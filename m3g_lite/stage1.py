@@ -18,6 +18,7 @@ A *variant* names one tokenizer row of the paper's tables (:data:`VARIANTS`):
     part-recipes     each part with the recipe whose series lived in 5 of 5 seeds part by part, keeping the
                      margin: the upper body as part-tuned's (Eq. 6, compensated start, Adam's step x ks, no
                      dropout), the hands and the face with tcn-decoder's TCN decoders, the lower body as mgvqvae
+    tuned-tcn-face   part-recipes with part-tuned's hands (TransTCN, coarse-to-fine dropout 0.75)
 
 The codebook cures (k-means start, dead-code reset), the constant-channel mask and the translation
 path term are in every variant, the VQ-VAE's included (m3g_lite.tokenizer.TokenizerConfig).
@@ -27,7 +28,10 @@ order, dropout draws, optimizer and gradient clip, so a part comes out the same 
 it. ``joint=True`` trains the bundle as one model (the sum of the parts' losses, one clip on the global
 gradient norm), as every tokenizer was trained before; there the face's and lower body's gradients (2-7x
 the hands', scripts/experiments/bundle_coupling.py) set how far the global clip scales the hands' and upper
-body's steps, in 99 % of steps.
+body's steps, in 99 % of steps. Caveat, measured downstream: the shipped predictor recipe on bundles trained
+part by part followed a real reader's voice less often than on the jointly trained shipped bundle, the
+shipped recipe's own parts trained alone included (scripts/experiments/reship_diagnosis.py's "real speech" rows;
+one tokenizer seed per bundle, notebook 04 section 5), so the shipped checkpoints keep ``--joint``.
 
 Data: windows of the folder's train split (64 frames, stride 20 as EMAGE), whole clips of its test
 split (else val) for evaluation; a folder without such a split is cut in time instead
@@ -53,10 +57,11 @@ __all__ = ["TOKENIZER_STEPS", "VARIANTS", "SHIPPED_VARIANT", "variant_config", "
 
 TOKENIZER_STEPS = 1500  # the shipped tokenizers' recipe (scripts/recipes/train_checkpoints.sh); the CLI's default too
 VARIANTS = ("vqvae", "mgvqvae", "eq6-compensated", "eq6-literal", "plain-sum", "tcn-decoder", "part-tuned",
-            "part-recipes")
+            "part-recipes", "tuned-tcn-face")
 _VARIANT_FIELDS = {"mgvqvae": {}, "eq6-compensated": dict(scaled=True, scaled_init="compensated"),
                    "eq6-literal": dict(scaled=True, scaled_init="pytorch"), "plain-sum": dict(drop_fine=0.0),
-                   "tcn-decoder": dict(decoder="tcn"), "part-tuned": {}, "part-recipes": {}}
+                   "tcn-decoder": dict(decoder="tcn"), "part-tuned": {}, "part-recipes": {},
+                   "tuned-tcn-face": {}}
 # variants whose parts differ: part -> its fields, on top of the variant's (the part-by-part recipe rows of
 # results/recipe_seeds.jsonl that kept every series alive in 5 of 5 seeds: "compensated-step" upper JRMSE
 # 0.085 +- 0.008 against the shipped recipe's 0.110 +- 0.007 x1e-2, "dropout-0.75" hands 0.160 +- 0.005 against
@@ -69,16 +74,20 @@ _PART_FIELDS = {"part-tuned": {"upper": _UPPER_STEP, "hands": dict(drop_fine=0.7
                 # on a bundle whose face decodes so, 3.53-3.63 on TransTCN faces (results/reship_diagnosis.jsonl),
                 # against issue 30's bar of 20 % below the statue (3.57); the face has its own stream in the
                 # predictor (Eq. 8), so its decoder leaves the body's timing alone. On part-recipes itself the face
-                # came out 3.51-3.59 over training seeds 0-2: seed 0 still short of the bar (notebook 04 section 5)
-                "part-recipes": {"upper": _UPPER_STEP, "hands": dict(decoder="tcn"), "face": dict(decoder="tcn")}}
+                # came out 3.51-3.59 over training seeds 0-4: seeds 0, 3 and 4 short of the bar (notebook 04 section 5)
+                "part-recipes": {"upper": _UPPER_STEP, "hands": dict(decoder="tcn"), "face": dict(decoder="tcn")},
+                # part-recipes with part-tuned's TransTCN hands (dropout 0.75): does the hands' TCN decoder cost
+                # the predictor real speech? (part-recipes' predictors followed 8 of 25 real recordings)
+                "tuned-tcn-face": {"upper": _UPPER_STEP, "hands": dict(drop_fine=0.75), "face": dict(decoder="tcn")}}
 # The variant checkpoints/tokenizer_mgvqvae.pt is (scripts/recipes/train_checkpoints.sh; the notebooks load it with it):
 # the paper's TransTCN decoders, trained jointly (--joint), seed 1 by a selection rule. "tcn-decoder" keeps every
 # upper and hands series alive in 5 of 5 seeds, but the shipped predictor trained on it stops following the
 # speech (held-out Sync gap about 0 against the ground truth's 0.072; scripts/experiments/reship_diagnosis.py,
 # notebook 04 section 5). "part-recipes" keeps them alive in 5 of 5 seeds (each part trained on its own, so its
-# parts are recipe_seeds.py's runs) and the predictor on it keeps following the speech, but its face misses issue
-# 30's bar (20 % below the statue) at training seed 0 by half a point; it is not shipped until a predictor on it
-# clears that bar in every seed and every measurement downstream (notebooks 04-08, results/) is re-made on it.
+# parts are recipe_seeds.py's runs) and the predictor on it follows the corpus's speech, but not a real reader's:
+# at training seed 0 it passes 1 of 5 recordings of issue 30's real-speech test (at least 4 are needed; 8 of 25
+# over seeds 0-4, against 13 of 15 for the shipped recipe's seeds 0-2), and its face is 19.5 % below the statue
+# there (the bar: 20 %). So it is not shipped (scripts/experiments/reship_diagnosis.py, its "real speech" rows).
 SHIPPED_VARIANT = "mgvqvae"
 
 

@@ -24,11 +24,21 @@ generation seeds with evaluate's default decoding (the low-pass on, as the "M3G"
     part-recipes-transtcn-face
                  the same with the face's TransTCN decoders (the mgvqvae face): the first candidate, whose face
                  MSE missed issue 30's bar (why part-recipes' face decodes with TCNs)
+    tuned-tcn-face
+                 part-recipes with part-tuned's hands (TransTCN, dropout 0.75): do the hands' TCN decoders cost
+                 the predictor a real voice?
+    mgvqvae-alone
+                 the shipped recipe (mgvqvae) with each part trained on its own (train-tokenizer without --joint),
+                 seed 0: does training the parts alone cost it?
 
 Rows go to results/reship_diagnosis.jsonl (a rerun skips the rows there; the ground truth's own row and each
 tokenizer's health row, its series' freeze ratios on the corpus's test and val clips, are written once). Models are kept in .cache/reship_diagnosis/ (the tokenizer too), trained here where missing.
 
     .venv/bin/python scripts/experiments/reship_diagnosis.py [--rows full frame-audio] [--seeds 0 1 2] [--gen-seeds 3]
+        [--real-speech-only]
+
+Each kept model also gets a "real speech ROW" row: issue 30's real-speech must-show (5 recordings of a real
+reader, m3g_lite.experiments.human_speech), next to the shipped recipe's training seeds (row "shipped").
 """
 from __future__ import annotations
 
@@ -46,6 +56,8 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from m3g_lite.evaluate import METRICS, PAIRED, generate_for, score  # noqa: E402
+from m3g_lite.experiments import human_speech  # noqa: E402
+from m3g_lite.paths import CHECKPOINTS, portable  # noqa: E402
 from m3g_lite.fileio import append_jsonl, read_jsonl  # noqa: E402
 from m3g_lite.heldout import heldout_set  # noqa: E402
 from m3g_lite.experiments.sweep_health import held_out_clips, run_health  # noqa: E402
@@ -63,12 +75,15 @@ FRAME = {"body_audio": "attention+frame"}
 ROWS = {"full": ("tcn-decoder", {}), "frame-audio": ("tcn-decoder", FRAME),  # row: (tokenizer, predictor overrides)
         "step-views": ("tcn-decoder", {"tcn_init": "compensated-step"}),
         "single-granular frame-audio": ("vqvae", FRAME), "tcn-hands": ("tcn-hands", {}),
-        "part-recipes": ("part-recipes", {}), "part-recipes-transtcn-face": ("part-recipes-transtcn-face", {})}
+        "part-recipes": ("part-recipes", {}), "part-recipes-transtcn-face": ("part-recipes-transtcn-face", {}),
+        "tuned-tcn-face": ("tuned-tcn-face", {}), "mgvqvae-alone": ("mgvqvae-alone", {})}
 TOKENIZER = KEEP / "tokenizer_tcn-decoder_seed0.pt"
 TOKENIZERS = {"tcn-decoder": "tcn-decoder seed 0", "vqvae": "checkpoints/tokenizer_vqvae.pt",
               "tcn-hands": "TCN hands, TransTCN elsewhere, seed 0",
               "part-recipes": "part-recipes seed 0 (parts alone)",
-              "part-recipes-transtcn-face": "part-recipes, TransTCN face, seed 0"}
+              "part-recipes-transtcn-face": "part-recipes, TransTCN face, seed 0",
+              "tuned-tcn-face": "tuned-tcn-face seed 0 (parts alone)",
+              "mgvqvae-alone": "mgvqvae seed 0, parts alone"}
 HANDS_ONLY = KEEP / "tokenizer_tcn-hands_seed0.pt"
 
 
@@ -87,14 +102,15 @@ def tokenizer_path(name: str) -> Path:
             tok.fit_stats([c.motion.to_features() for c in data.train.clips])
             train(tok, data.train, None, cfg, checkpoint=HANDS_ONLY, progress=False)
         return HANDS_ONLY
-    if name.startswith("part-recipes"):  # scripts/recipes/train_checkpoints.sh with --variant part-recipes --seed 0
+    if name.startswith("part-recipes") or name in ("tuned-tcn-face", "mgvqvae-alone"):  # train-tokenizer --seed 0
         path = KEEP / f"tokenizer_{name}_seed0.pt"
         if not path.exists():
             path.parent.mkdir(parents=True, exist_ok=True)
             cfg = TrainConfig(steps=TOKENIZER_STEPS, batch_size=32, seed=0, threads=1)
             data = tokenizer_data(ROOT / "data_samples")
-            face = "mgvqvae" if name.endswith("transtcn-face") else "part-recipes"
-            tok = PartTokenizers(lambda p: variant_config(face if p == "face" else "part-recipes", p, 4))
+            body = "part-recipes" if name.startswith("part-recipes") else name.removesuffix("-alone")
+            face = "mgvqvae" if name.endswith("transtcn-face") else body
+            tok = PartTokenizers(lambda p: variant_config(face if p == "face" else body, p, 4))
             train_parts(tok, data, cfg, checkpoint=path)  # each part built, normalised and trained on its own
         return path
     if not TOKENIZER.exists():
@@ -122,9 +138,14 @@ def main() -> int:
     ap.add_argument("--rows", nargs="+", default=list(ROWS), choices=list(ROWS))
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--gen-seeds", type=int, default=3)
+    ap.add_argument("--real-speech-only", action="store_true",
+                    help="only the real-speech rows, of the models already kept (nothing is trained)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     done = {(r["row"], r["train_seed"]) for r in read_jsonl(OUT)} if OUT.exists() else set()
+    if args.real_speech_only:
+        real_speech(args.rows, args.seeds, done)
+        return 0
     held = heldout_set()
     test_set = f"held-out corpus: generator seed {held.seed}, {len(held.clips)} clips, {held.seconds:.0f} s"
     gt = [c.motion for c in held.clips]
@@ -157,7 +178,36 @@ def main() -> int:
                     "sync_gap_per_gen_seed": [p["Sync gap"] for p in per]}
             append_jsonl(OUT, [line])
             print(json.dumps(line), flush=True)
+    real_speech(args.rows, args.seeds, done)
     return 0
+
+
+def real_speech(rows, seeds, done) -> None:
+    """Issue 30's real-speech must-show on every kept model (m3g_lite.experiments.human_speech: the shift test
+    on 5 recordings of a real reader, 5 generation seeds each; >= 4 of 5 must pass), and on the shipped recipe's
+    own training seeds (row "shipped": checkpoints/predictor_m3g.pt, .cache/train_seeds/ where there) and the
+    shipped single-granular model's (row "shipped single-granular") for comparison; one row "real speech ROW" per model. Skipped, with a line, where the recordings are absent."""
+    folder = human_speech.speech_folder()
+    if not folder.is_dir():
+        print(f"real speech: no recordings in {folder} (see ../shared/real_speech/README); skipped", file=sys.stderr)
+        return
+    models = {("shipped", 0): CHECKPOINTS / "predictor_m3g.pt",
+              **{("shipped", s): ROOT / ".cache" / "train_seeds" / f"predictor_m3g_seed{s}.pt" for s in (1, 2)},
+              ("shipped single-granular", 0): CHECKPOINTS / "predictor_vqvae.pt",
+              **{("shipped single-granular", s): ROOT / ".cache" / "train_seeds" / f"predictor_vqvae_seed{s}.pt"
+                 for s in (1, 2)},
+              **{(r, s): KEEP / f"{r.replace(' ', '_')}_seed{s}.pt" for r in rows for s in seeds}}
+    for (row, seed), path in models.items():
+        name = f"real speech {row}"
+        if (name, seed) in done or not path.exists() or load_checkpoint(path).step != PREDICTOR_STEPS:
+            continue
+        out = human_speech.run(folder, model=m3g_from_checkpoint(path), log=lambda m: None)
+        recs = out["recordings"]
+        line = {"row": name, "train_seed": seed, "checkpoint": portable(path), "passed": out["must_show"]["passed"],
+                "of": len(recs), **{k: [r[k] for r in recs] for k in ("synchrony", "shifted_p95", "p")},
+                "control_passed": out["control_mismatched_motion"]["passed"]}
+        append_jsonl(OUT, [line])
+        print(json.dumps(line), flush=True)
 
 
 if __name__ == "__main__":
