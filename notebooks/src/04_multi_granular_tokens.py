@@ -739,7 +739,9 @@ for p in ("upper", "hands"):
 # hands only, the part whose series die under TransTCN, and the shipped TransTCN decoders everywhere
 # else (`tcn-hands`, seed 0; its own series health is printed first). Last, the candidate the next
 # subsection builds, `part-recipes` (each part trained on its own with its own recipe), first with the
-# shipped TransTCN face (`part-recipes-transtcn-face`), then with the face's TCN decoders. Sync gap: how
+# shipped TransTCN face (`part-recipes-transtcn-face`), then with the face's TCN decoders, and two rows
+# that ask where its loss of a real voice comes from (`tuned-tcn-face`, `mgvqvae-alone`; the end of this
+# section says what they test). Sync gap: how
 # much more the gesturing joints move on the speech's onsets than off them (notebook 07), against the
 # same motion shifted in time.
 
@@ -761,7 +763,8 @@ else:
     shipped_health = run_health(mg_tok, held_out_clips(DATA, "test"))
     print("  the shipped bundle's test JRMSE x1e-2: " + ", ".join(f"{p} {h['jrmse'] / 1e-2:.3f}"
                                                              for p, h in shipped_health.items()))
-    for name in dict.fromkeys(r["row"] for r in diag if r["row"] != "ground truth" and not r["row"].startswith("tokenizer ")):
+    for name in dict.fromkeys(r["row"] for r in diag if r["row"] != "ground truth"
+                              and not r["row"].startswith(("tokenizer ", "real speech "))):
         rs = sorted((r for r in diag if r["row"] == name), key=lambda r: r["train_seed"])
         print(f"  {name:28s} on {rs[0]['tokenizer']:30s} Sync gap per training seed "
               + ", ".join(f"{r['train_seed']}: {r['Sync gap']:+.3f} ({r['Sync gap'] / truth['Sync gap']:+.2f}x)" for r in rs)
@@ -827,7 +830,8 @@ for r in coupling:
 # on its own (`m3g_lite.stage1.train_parts`: its own seed, initial weights, data order, dropout draws,
 # optimizer and clip), so the part a bundle ships *is* the part the recipe runs measured (a test checks
 # that a part comes out the same alone and in a bundle). The paper does not say how its part tokenizers
-# train; EMAGE, whose part split M3G follows, trains a separate VQ-VAE per part.
+# train; EMAGE, whose part split M3G follows, trains a separate VQ-VAE per part. (The real-speech rows
+# at the end of this section put a question mark on this rule for the predictor's sake.)
 #
 # With that rule a bundle's health is its parts' health, and the recipe runs give it over five seeds.
 # `part-recipes` takes for each part the recipe with the widest margin there: the upper body's
@@ -836,47 +840,106 @@ for r in coupling:
 # timing, above); the lower body and the face as the shipped recipe.
 
 # %%
-recipe = {"upper": "compensated-step", "hands": "tcn-decoder"}  # stage1's part-recipes: which recipe row each part is
-for split in ("test", "val"):
-    rows = [r for r in rec_rows if r["split"] == split and recipe.get(r["part"]) == r["recipe"]]
-    alive = {s: all(min(r["freeze"]) >= ALIVE for r in rows if r["seed"] == s) for s in sorted({r["seed"] for r in rows})}
-    weakest = {p: min(min(r["freeze"]) for r in rows if r["part"] == p) for p in recipe}
-    print(f"part-recipes, {split} clips: every upper and hands series alive in seeds "
-          f"{[s for s, a in alive.items() if a]} of {list(alive)}; weakest series "
-          + ", ".join(f"{p} x{w:.3f}" for p, w in weakest.items()))
-part_rows = next((r for r in diag if r["row"] == "tokenizer part-recipes"), None)
-if part_rows is not None:  # the seed-0 bundle as train-tokenizer made it: the parts of the recipe runs, unchanged
-    same = all(part_rows["freeze"][sp][p] == next(r["freeze"] for r in rec_rows if r["split"] == sp and r["seed"] == 0
-                                                  and r["part"] == p and r["recipe"] == recipe[p])
-               for sp in ("test", "val") for p in recipe)
-    print("the seed-0 bundle's freeze ratios equal its parts' recipe rows:", same)
+# which recipe row of the recipe runs each part of a candidate is (stage1's part-recipes and tuned-tcn-face)
+candidates = {"part-recipes": {"upper": "compensated-step", "hands": "tcn-decoder"},
+              "tuned-tcn-face": {"upper": "compensated-step", "hands": "dropout-0.75"}}
+for cand, parts_of in candidates.items():
+    for split in ("test", "val"):
+        rows = [r for r in rec_rows if r["split"] == split and parts_of.get(r["part"]) == r["recipe"]]
+        alive = {s: all(min(r["freeze"]) >= ALIVE for r in rows if r["seed"] == s) for s in sorted({r["seed"] for r in rows})}
+        weakest = {p: min(min(r["freeze"]) for r in rows if r["part"] == p) for p in parts_of}
+        print(f"{cand}, {split} clips: every upper and hands series alive in seeds "
+              f"{[s for s, a in alive.items() if a]} of {list(alive)}; weakest series "
+              + ", ".join(f"{p} x{w:.3f}" for p, w in weakest.items()))
+for cand, recipe in candidates.items():
+    part_rows = next((r for r in diag if r["row"] == f"tokenizer {cand}"), None)
+    if part_rows is not None:  # the seed-0 bundle as train-tokenizer made it: the parts of the recipe runs, unchanged
+        same = all(part_rows["freeze"][sp][p] == next(r["freeze"] for r in rec_rows if r["split"] == sp and r["seed"] == 0
+                                                      and r["part"] == p and r["recipe"] == recipe[p])
+                   for sp in ("test", "val") for p in recipe)
+        print(f"{cand}: the seed-0 bundle's freeze ratios equal its parts' recipe rows:", same)
 # issue 30's bars for a shipped M3G, per training seed, against the held-out floors of notebook 07's table
 held_rows = {r["method"]: r for r in json.loads((RESULTS / "evaluation_heldout.json").read_text())["summary"]}
 statue, ridge = held_rows["training mean pose"]["MSE"]["mean"], held_rows["ridge from audio"]["MSE"]["mean"]
 single_fgd = held_rows["single-granular"]["FGD"]["mean"]
 print(f"bars: Sync gap >= 0.9x the ground truth's, face MSE >= 20 % below the statue ({statue / 1e-3:.3f} x1e-3) "
       f"and below the ridge ({ridge / 1e-3:.3f}), FGD <= single-granular's ({single_fgd / 1e-3:.2f} x1e-3)")
-for name in ("part-recipes-transtcn-face", "part-recipes"):
+for name in ("part-recipes-transtcn-face", "part-recipes", "tuned-tcn-face", "mgvqvae-alone"):
     for r in sorted((r for r in diag if r["row"] == name), key=lambda r: r["train_seed"]):
         below = 1 - r["MSE"] / statue
         print(f"  {name:26s} seed {r['train_seed']}: Sync gap {r['Sync gap'] / truth['Sync gap']:.2f}x, "
               f"face MSE {r['MSE'] / 1e-3:.3f} ({below:.1%} below the statue{'' if below >= 0.2 else ', short'}), "
               f"FGD {r['FGD'] / 1e-3:.2f}")
+# issue 30's real-speech bar (>= 4 of 5 recordings of a real reader follow their speech) on every kept model
+from m3g_lite.seedstats import seed_summary
+
+speech = [r for r in diag if r["row"].startswith("real speech ")]
+by_row = {name: sorted((r for r in speech if r["row"] == name), key=lambda r: r["train_seed"])
+          for name in dict.fromkeys(r["row"] for r in speech)}
+ref = by_row.get("real speech shipped", [])
+tok_of = {r["row"]: r["tokenizer"] for r in diag if "overrides" in r}  # a candidate row's tokenizer
+print("\nreal speech: recordings that pass the shift test (of 5) per training seed; over the seeds, recordings passed"
+      "\nand mean synchrony; Welch's p of the per-seed values against the shipped recipe's seeds")
+for name, rs in by_row.items():
+    p_pass = seed_summary([r["passed"] for r in rs], [r["passed"] for r in ref]).p if rs is not ref else None
+    p_sync = seed_summary([np.mean(r["synchrony"]) for r in rs], [np.mean(r["synchrony"]) for r in ref]).p \
+        if rs is not ref else None
+    row = name[len("real speech "):]
+    label = row if row not in tok_of else f"{row} on {tok_of[row]}"
+    seeds = f"seed {rs[0]['train_seed']}" if len(rs) == 1 else f"seeds {rs[0]['train_seed']}-{rs[-1]['train_seed']}"
+    print(f"  {label}, {seeds}: " + ", ".join(str(r["passed"]) for r in rs)
+          + f"  | {sum(r['passed'] for r in rs)} of {sum(r['of'] for r in rs)}, synchrony "
+          f"{np.mean([np.mean(r['synchrony']) for r in rs]):+.3f}"
+          + ("" if p_pass is None else f" | p {p_pass:.2g} (passes), {p_sync:.2g} (synchrony)"))
 
 # %% [markdown]
 # *Takeaway:* with each part trained on its own, `part-recipes` keeps every upper and hands series
 # alive in 5 of 5 seeds on both splits (the weakest printed above), and its seed-0 bundle, made by
 # `train-tokenizer`, holds those very parts: the series health of the bundle and of the recipe runs
-# agree to the last digit. The predictor trained on it follows the speech in every training seed
-# (Sync gap 1.25-1.39 times the ground truth's) with an FGD below the single-granular model's in each.
-# The face is where it falls short. With the shipped TransTCN face the face MSE was 18.7-19.3 % below
-# the statue in both seeds run; with the face's TCN decoders it is 19.5, 20.9 and 21.4 %, so training
-# seed 0 misses issue 30's 20 % bar by half a point. The shipped M3G sits at 20.6-21.0 % (notebook 07):
-# the bar lies inside the spread between training seeds. So the course does not swap the shipped
-# tokenizer yet. A swap retrains both predictors and re-measures notebooks 04-08, and it waits for a face
-# that clears the bar in every seed. Why that one seed's face falls short is not settled here: the
-# face has its own fusion and input layers in the predictor (`m3g_lite/predictor.py`), and the spread
-# between training seeds (3.51-3.59 x1e-3) is wider than the shipped M3G's (3.52-3.54).
+# agree to the last digit. On the corpus's held-out speech (flite voices) the predictor trained on it
+# follows the speech in every training seed (Sync gap 1.25-1.59 times the ground truth's, seeds 0-4)
+# with an FGD below the single-granular model's in each. Its face is 19.5, 20.9, 21.4, 19.7 and 19.6 %
+# below the statue: 20.6 % on average over seeds 0-2, but three single seeds a few tenths short of 20 %.
+#
+# **Real speech is where it fails.** The last table runs issue 30's real-speech test on every kept
+# model (`m3g_lite.experiments.human_speech`, the README's `results/human_speech.json`: five recordings
+# of a real reader, LJ Speech, never committed; a recording passes when the motion's speed follows the
+# speech's onsets beyond 95 % of time-shifted controls; the shipped model must pass 4 of 5). The shipped M3G's own
+# recipe passes 5, 3 and 5 recordings at its training seeds 0-2 (13 of 15). The predictor on
+# `part-recipes` passes 1, 3, 1, 1 and 2 (8 of 25; Welch's p = 0.031 on the per-seed counts), about
+# the single-granular model's 4 of 15; its mean synchrony is lower too, but within the seeds' noise
+# (p = 0.23). So the course does not ship it: at training seed 0, the seed a shipped checkpoint is,
+# it fails the bar (1 of 5 against at least 4). The other rows place it. The `tcn-decoder`
+# predictors follow no recording at all, as they follow none of the corpus's speech. `tcn-hands`
+# (TCN decoders on the hands only) passes 2, 5 and 0: the widest spread of any row, and within noise
+# of the shipped recipe (p = 0.31). Two readings follow. The real-speech test is sensitive to the
+# training seed even for the shipped recipe (its seed 1 would fail it), so one model passing it says
+# little about a recipe, and a comparison needs several training seeds, as here. And a candidate
+# that follows the corpus's voices in every seed can still lose a real one: the flite voices of the
+# corpus are the only speech the predictor ever trained on, and which of `part-recipes`' changes
+# (its upper body's Eq. 6, its TCN hands and face, each part trained alone) costs the real voice is
+# open.
+#
+# `tuned-tcn-face` asks whether the hands' TCN decoders are the cause: `part-recipes` with the hands
+# of `part-tuned` (TransTCN, coarse-to-fine dropout 0.75; alive in 5 of 5 seeds part by part, with the
+# thinnest margin, printed above). They are not: its predictors pass 1, 2 and 1 real recordings (4 of
+# 15, p = 0.029 against the shipped recipe), as few as `part-recipes`', while their Sync gap on the
+# corpus's voices is the highest of any row (1.39-1.81 times the ground truth's). Its face, the same
+# face tokenizer, sits at 19.5-21.5 % again. So following the corpus's voices does not predict
+# following a real one. What the
+# two candidates share is the upper body's recipe (Eq. 6 with its step given back, no dropout), the
+# TCN face, and parts trained alone. `mgvqvae-alone` changes only the last: the shipped recipe, each
+# part trained on its own, seed 0 (its hands' series are not all alive: the recipe runs found that
+# recipe part by part alive in 0 of 5 seeds on the hands; the row asks about the voice, not the series).
+# Its predictors pass 0, 3 and 2 recordings (5 of 15, p = 0.078), and their face is 17.9-19.1 % below
+# the statue, short of the bar in every seed, while their Sync gap on the corpus is fine (1.33-2.0
+# times). So the shipped recipe with its parts trained alone loses the real voice and the face
+# too, and the one thing all three candidates share is that their parts trained alone. That
+# points at the training rule, not at any part's recipe, with a caveat these rows cannot remove:
+# each row is one tokenizer (seed 0 here, seed 1 for the shipped one), and the predictor's training
+# seeds do not sample the tokenizer's. A joint bundle's parts train with the global clip that the
+# face and lower body set (above); why that would help the predictor follow a real voice is open,
+# and the test that would settle it is several tokenizer seeds per rule.
 
 # %% [markdown]
 # ## 6. The paper's tables in miniature, with their floors
@@ -1207,8 +1270,11 @@ explorer
 #   does not train its parts as they train alone (one random stream, one gradient clip that the face
 #   and lower body trigger in nearly every step), so each part now trains on its own, and
 #   `part-recipes` keeps every upper and hands series alive in 5 of 5 seeds. Its predictor follows the
-#   speech in every training seed, but one seed's face misses issue 30's bar by half a point, so the
-#   shipped seed is still the one a rule on the validation clips picked.
+#   corpus's speech in every training seed but a real reader's far less often than the shipped
+#   recipe's (8 of 25 recordings against 13 of 15; 1 of 5 at seed 0), so the shipped seed is still the
+#   one a rule on the validation clips picked. The shipped recipe with its parts trained alone loses
+#   the real voice too (5 of 15): the training rule, not a part's recipe, is the lead (one tokenizer
+#   seed per row). A real voice is a test the corpus cannot stand in for.
 # - Tables 2-4 in miniature, with floors, Welch's test and Hedges' g: over 5 seeds the MGVQ-VAE beats
 #   the VQ-VAE significantly on face, upper body, lower body and translation, and on the upper body
 #   it stays ahead when the VQ-VAE gets the same training time or FLOPs. On the hands it does not at
