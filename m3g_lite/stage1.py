@@ -28,10 +28,10 @@ order, dropout draws, optimizer and gradient clip, so a part comes out the same 
 it. ``joint=True`` trains the bundle as one model (the sum of the parts' losses, one clip on the global
 gradient norm), as every tokenizer was trained before; there the face's and lower body's gradients (2-7x
 the hands', scripts/experiments/bundle_coupling.py) set how far the global clip scales the hands' and upper
-body's steps, in 99 % of steps. Caveat, measured downstream: the shipped predictor recipe on bundles trained
-part by part followed a real reader's voice less often than on the jointly trained shipped bundle, the
-shipped recipe's own parts trained alone included (scripts/experiments/reship_diagnosis.py's "real speech" rows;
-one tokenizer seed per bundle, notebook 04 section 5), so the shipped checkpoints keep ``--joint``.
+body's steps, in 99 % of steps. Measured downstream (scripts/experiments/reship_diagnosis.py's "real speech"
+rows, notebook 04 section 5): the shipped predictor recipe follows a real reader's voice on the shipped bundle
+(seed 1) far more often than on any seed-0 bundle, trained jointly or part by part alike: the tokenizer's
+draw, not the rule.
 
 Data: windows of the folder's train split (64 frames, stride 20 as EMAGE), whole clips of its test
 split (else val) for evaluation; a folder without such a split is cut in time instead
@@ -87,7 +87,8 @@ _PART_FIELDS = {"part-tuned": {"upper": _UPPER_STEP, "hands": dict(drop_fine=0.7
 # parts are recipe_seeds.py's runs) and the predictor on it follows the corpus's speech, but not a real reader's:
 # at training seed 0 it passes 1 of 5 recordings of issue 30's real-speech test (at least 4 are needed; 8 of 25
 # over seeds 0-4, against 13 of 15 for the shipped recipe's seeds 0-2), and its face is 19.5 % below the statue
-# there (the bar: 20 %). So it is not shipped (scripts/experiments/reship_diagnosis.py, its "real speech" rows).
+# there (the bar: 20 %). So it is not shipped (scripts/experiments/reship_diagnosis.py, its "real speech" rows;
+# the shipped command itself at seed 0, --joint, does no better on real speech: the draw, not the recipe).
 SHIPPED_VARIANT = "mgvqvae"
 
 

@@ -739,9 +739,9 @@ for p in ("upper", "hands"):
 # hands only, the part whose series die under TransTCN, and the shipped TransTCN decoders everywhere
 # else (`tcn-hands`, seed 0; its own series health is printed first). Last, the candidate the next
 # subsection builds, `part-recipes` (each part trained on its own with its own recipe), first with the
-# shipped TransTCN face (`part-recipes-transtcn-face`), then with the face's TCN decoders, and two rows
-# that ask where its loss of a real voice comes from (`tuned-tcn-face`, `mgvqvae-alone`; the end of this
-# section says what they test). Sync gap: how
+# shipped TransTCN face (`part-recipes-transtcn-face`), then with the face's TCN decoders, and three rows
+# that ask where its loss of a real voice comes from (`tuned-tcn-face`, `mgvqvae-alone`, `mgvqvae-joint`;
+# the end of this section says what they test). Sync gap: how
 # much more the gesturing joints move on the speech's onsets than off them (notebook 07), against the
 # same motion shifted in time.
 
@@ -830,8 +830,7 @@ for r in coupling:
 # on its own (`m3g_lite.stage1.train_parts`: its own seed, initial weights, data order, dropout draws,
 # optimizer and clip), so the part a bundle ships *is* the part the recipe runs measured (a test checks
 # that a part comes out the same alone and in a bundle). The paper does not say how its part tokenizers
-# train; EMAGE, whose part split M3G follows, trains a separate VQ-VAE per part. (The real-speech rows
-# at the end of this section put a question mark on this rule for the predictor's sake.)
+# train; EMAGE, whose part split M3G follows, trains a separate VQ-VAE per part.
 #
 # With that rule a bundle's health is its parts' health, and the recipe runs give it over five seeds.
 # `part-recipes` takes for each part the recipe with the widest margin there: the upper body's
@@ -864,7 +863,7 @@ statue, ridge = held_rows["training mean pose"]["MSE"]["mean"], held_rows["ridge
 single_fgd = held_rows["single-granular"]["FGD"]["mean"]
 print(f"bars: Sync gap >= 0.9x the ground truth's, face MSE >= 20 % below the statue ({statue / 1e-3:.3f} x1e-3) "
       f"and below the ridge ({ridge / 1e-3:.3f}), FGD <= single-granular's ({single_fgd / 1e-3:.2f} x1e-3)")
-for name in ("part-recipes-transtcn-face", "part-recipes", "tuned-tcn-face", "mgvqvae-alone"):
+for name in ("part-recipes-transtcn-face", "part-recipes", "tuned-tcn-face", "mgvqvae-alone", "mgvqvae-joint"):
     for r in sorted((r for r in diag if r["row"] == name), key=lambda r: r["train_seed"]):
         below = 1 - r["MSE"] / statue
         print(f"  {name:26s} seed {r['train_seed']}: Sync gap {r['Sync gap'] / truth['Sync gap']:.2f}x, "
@@ -934,12 +933,15 @@ for name, rs in by_row.items():
 # Its predictors pass 0, 3 and 2 recordings (5 of 15, p = 0.078), and their face is 17.9-19.1 % below
 # the statue, short of the bar in every seed, while their Sync gap on the corpus is fine (1.33-2.0
 # times). So the shipped recipe with its parts trained alone loses the real voice and the face
-# too, and the one thing all three candidates share is that their parts trained alone. That
-# points at the training rule, not at any part's recipe, with a caveat these rows cannot remove:
-# each row is one tokenizer (seed 0 here, seed 1 for the shipped one), and the predictor's training
-# seeds do not sample the tokenizer's. A joint bundle's parts train with the global clip that the
-# face and lower body set (above); why that would help the predictor follow a real voice is open,
-# and the test that would settle it is several tokenizer seeds per rule.
+# too. That left one suspect all three candidates share, the per-part training rule, and one
+# confound: each of these tokenizers is seed 0, the shipped one seed 1. `mgvqvae-joint` separates
+# the two: the shipped command itself (`--joint`) at seed 0, the seed the selection rule passed over.
+# Its predictors pass 1, 2 and 0 recordings (3 of 15), no more than the parts trained alone, and
+# their face is 19.3-20.1 % below the statue. So it is not the rule: it is the tokenizer's draw. Every seed-0 bundle measured here, whatever its
+# recipe or rule, gives predictors that follow a real voice in 3-8 of 15 (or 25) recordings; the
+# shipped bundle, seed 1, gives 13 of 15. Issue 30's real-speech bar was passed on that one draw.
+# What makes a draw follow a real voice is open; the next measurement is tokenizer seeds per recipe,
+# each with several predictor seeds, which the real-speech rows now make cheap to score.
 
 # %% [markdown]
 # ## 6. The paper's tables in miniature, with their floors
@@ -1272,9 +1274,10 @@ explorer
 #   `part-recipes` keeps every upper and hands series alive in 5 of 5 seeds. Its predictor follows the
 #   corpus's speech in every training seed but a real reader's far less often than the shipped
 #   recipe's (8 of 25 recordings against 13 of 15; 1 of 5 at seed 0), so the shipped seed is still the
-#   one a rule on the validation clips picked. The shipped recipe with its parts trained alone loses
-#   the real voice too (5 of 15): the training rule, not a part's recipe, is the lead (one tokenizer
-#   seed per row). A real voice is a test the corpus cannot stand in for.
+#   one a rule on the validation clips picked. The shipped command at seed 0 loses the real voice
+#   too (3 of 15), with its parts trained jointly or alone: it is the tokenizer's draw, and the
+#   shipped seed-1 bundle is the draw that follows a real voice. A real voice is a test the corpus
+#   cannot stand in for.
 # - Tables 2-4 in miniature, with floors, Welch's test and Hedges' g: over 5 seeds the MGVQ-VAE beats
 #   the VQ-VAE significantly on face, upper body, lower body and translation, and on the upper body
 #   it stays ahead when the VQ-VAE gets the same training time or FLOPs. On the hands it does not at

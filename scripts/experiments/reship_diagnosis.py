@@ -30,6 +30,9 @@ generation seeds with evaluate's default decoding (the low-pass on, as the "M3G"
     mgvqvae-alone
                  the shipped recipe (mgvqvae) with each part trained on its own (train-tokenizer without --joint),
                  seed 0: does training the parts alone cost it?
+    mgvqvae-joint
+                 the shipped recipe and rule (--joint) at seed 0, the seed the rule passed over (its hands'
+                 8-frame series is dead): mgvqvae-alone's control at the same tokenizer seed
 
 Rows go to results/reship_diagnosis.jsonl (a rerun skips the rows there; the ground truth's own row and each
 tokenizer's health row, its series' freeze ratios on the corpus's test and val clips, are written once). Models are kept in .cache/reship_diagnosis/ (the tokenizer too), trained here where missing.
@@ -76,14 +79,16 @@ ROWS = {"full": ("tcn-decoder", {}), "frame-audio": ("tcn-decoder", FRAME),  # r
         "step-views": ("tcn-decoder", {"tcn_init": "compensated-step"}),
         "single-granular frame-audio": ("vqvae", FRAME), "tcn-hands": ("tcn-hands", {}),
         "part-recipes": ("part-recipes", {}), "part-recipes-transtcn-face": ("part-recipes-transtcn-face", {}),
-        "tuned-tcn-face": ("tuned-tcn-face", {}), "mgvqvae-alone": ("mgvqvae-alone", {})}
+        "tuned-tcn-face": ("tuned-tcn-face", {}), "mgvqvae-alone": ("mgvqvae-alone", {}),
+        "mgvqvae-joint": ("mgvqvae-joint", {})}
 TOKENIZER = KEEP / "tokenizer_tcn-decoder_seed0.pt"
 TOKENIZERS = {"tcn-decoder": "tcn-decoder seed 0", "vqvae": "checkpoints/tokenizer_vqvae.pt",
               "tcn-hands": "TCN hands, TransTCN elsewhere, seed 0",
               "part-recipes": "part-recipes seed 0 (parts alone)",
               "part-recipes-transtcn-face": "part-recipes, TransTCN face, seed 0",
               "tuned-tcn-face": "tuned-tcn-face seed 0 (parts alone)",
-              "mgvqvae-alone": "mgvqvae seed 0, parts alone"}
+              "mgvqvae-alone": "mgvqvae seed 0, parts alone",
+              "mgvqvae-joint": "mgvqvae seed 0, trained jointly"}
 HANDS_ONLY = KEEP / "tokenizer_tcn-hands_seed0.pt"
 
 
@@ -112,6 +117,14 @@ def tokenizer_path(name: str) -> Path:
             face = "mgvqvae" if name.endswith("transtcn-face") else body
             tok = PartTokenizers(lambda p: variant_config(face if p == "face" else body, p, 4))
             train_parts(tok, data, cfg, checkpoint=path)  # each part built, normalised and trained on its own
+        return path
+    if name == "mgvqvae-joint":  # train-tokenizer --variant mgvqvae --joint --seed 0: the shipped command at seed 0
+        path = KEEP / "tokenizer_mgvqvae-joint_seed0.pt"
+        if not path.exists():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            cfg = TrainConfig(steps=TOKENIZER_STEPS, batch_size=32, seed=0, threads=1)
+            train_tokenizers(tokenizer_data(ROOT / "data_samples"), "mgvqvae", 4, cfg=cfg, checkpoint=path,
+                             progress=False, joint=True)
         return path
     if not TOKENIZER.exists():
         TOKENIZER.parent.mkdir(parents=True, exist_ok=True)
