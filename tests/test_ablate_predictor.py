@@ -119,12 +119,10 @@ def test_baseline_rows_on_the_corpus():
         GA.baseline_rows(ROOT / "data_samples", rows=("M3G",))
 
 
-def test_kept_models_are_scored_again_without_training_and_one_file_holds_one_test_set(tmp_path, monkeypatch,
-                                                                                        tiny_m3g):
-    """save_dir keeps each trained model and a rerun loads it (re-scoring: no training); rows name their test
-    set (the held-out corpus here), and a results file of another set is refused, naming the file."""
+def _fake_training(monkeypatch, tiny_m3g) -> list[int]:
+    """Training, scoring and generation replaced by instant stand-ins: each "training" saves a tiny model to its
+    checkpoint and records its seed in the returned list."""
     import m3g_lite.stage2 as stage2
-    from m3g_lite.heldout import HeldOut
     from m3g_lite.checkpoint import save_checkpoint
     from m3g_lite.train import TrainResult
 
@@ -140,6 +138,16 @@ def test_kept_models_are_scored_again_without_training_and_one_file_holds_one_te
     monkeypatch.setattr(stage2, "token_accuracy", lambda model, windows: {"upper": [0.5]})
     monkeypatch.setattr(GA, "score", lambda gt, gen, wavs: {m: 1.0 for m in (*METRICS, *PAIRED)})
     monkeypatch.setattr(GA, "generate_for", lambda model, clip, vocab, seed, decode_sigma: clip.motion)
+    return calls
+
+
+def test_kept_models_are_scored_again_without_training_and_one_file_holds_one_test_set(tmp_path, monkeypatch,
+                                                                                        tiny_m3g):
+    """save_dir keeps each trained model and a rerun loads it (re-scoring: no training); rows name their test
+    set (the held-out corpus here), and a results file of another set is refused, naming the file."""
+    from m3g_lite.heldout import HeldOut
+
+    calls = _fake_training(monkeypatch, tiny_m3g)
     clips, wavs, _ = GA.test_clips(ROOT / "data_samples")
     held = HeldOut(tmp_path / "heldout", 7, 1.0, clips[:2], wavs[:2])
     kw = dict(rows=["full"], steps=2, seeds=1, gen_seeds=1, tokenizer=ROOT / "checkpoints" / "tokenizer_mgvqvae.pt",
@@ -185,22 +193,9 @@ def test_a_results_file_holds_one_tokenizer_and_kept_models_of_another_are_train
     """Rows and kept models name their tokenizer by its weights (checkpoint.weights_id): a resume against
     another tokenizer is refused, naming the file and the field, and a kept model of another is not reused.
     Rows without the field were trained on the MGVQ-VAE shipped when they were written (LEGACY_TOKENIZER_ID)."""
-    import m3g_lite.stage2 as stage2
-    from m3g_lite.checkpoint import load_checkpoint, save_checkpoint, weights_id
-    from m3g_lite.train import TrainResult
+    from m3g_lite.checkpoint import load_checkpoint, weights_id
 
-    calls = []
-
-    def fake_train(data, tok, config, cfg, checkpoint=None, progress=None):
-        calls.append(cfg.seed)
-        model = tiny_m3g(speakers=data.speakers)
-        save_checkpoint(checkpoint, model, None, cfg.steps, [])
-        return model, TrainResult(history=[], steps_done=cfg.steps, seconds=1.5, checkpoint=checkpoint)
-
-    monkeypatch.setattr(stage2, "train_predictor", fake_train)
-    monkeypatch.setattr(stage2, "token_accuracy", lambda model, windows: {"upper": [0.5]})
-    monkeypatch.setattr(GA, "score", lambda gt, gen, wavs: {m: 1.0 for m in (*METRICS, *PAIRED)})
-    monkeypatch.setattr(GA, "generate_for", lambda model, clip, vocab, seed, decode_sigma: clip.motion)
+    calls = _fake_training(monkeypatch, tiny_m3g)
     shipped = ROOT / "checkpoints" / "tokenizer_mgvqvae.pt"
     kw = dict(rows=["full"], steps=2, seeds=1, gen_seeds=1, tokenizer=shipped, save_dir=tmp_path / "kept")
     results = tmp_path / "rows.jsonl"

@@ -5,8 +5,8 @@ on the folder's test split, with the columns of :mod:`m3g_lite.evaluate` (FGD, B
 MSE, LVD) and its paired ones (Sync, Sync gap, Accel). Two kinds of row:
 
 - **predictor ablations** (:data:`m3g_lite.stage2.ABLATIONS`): the full predictor and each of
-  Table 3's predictor switches turned off, all on one tokenizer (``tokenizer``: the shipped one by default;
-  results/predictor_ablation*.jsonl were run on the MGVQ-VAE shipped before ``part-recipes``);
+  Table 3's predictor switches turned off, all on one tokenizer (``tokenizer``: the shipped one by default,
+  which results/predictor_ablation*.jsonl were run on; each row names it, ``tokenizer_id``);
 - **deviations** (:data:`m3g_lite.stage2.DEVIATIONS`): the full predictor with one of m3g_lite's
   listening changes turned on (a frame-wise audio path into the body stream, seed-frame dropout);
 - **tokenizer rows** (:data:`TOKENIZER_ROWS`): the full predictor trained on another tokenizer of
@@ -160,8 +160,8 @@ def run(root, rows=None, steps: int = PREDICTOR_STEPS, seeds: int = 3, gen_seeds
                 # changes no token and moves every row's Accel alike; rows run before it existed stay comparable.
                 gen = [generate_for(model, c, vocab, g, decode_sigma=0.0) for c in clips]
                 new.append({"ablation": name, "seed": s, "gen_seed": g, "tokenizer": tok_paths[name].name,
-                            "tokenizer_id": tok_ids[name], "steps": steps, "train_seconds": seconds, "test_set": test_set, "token_accuracy": acc,
-                            **score(gt, gen, wavs)})
+                            "tokenizer_id": tok_ids[name], "steps": steps, "train_seconds": seconds,
+                            "test_set": test_set, "token_accuracy": acc, **score(gt, gen, wavs)})
             out += new
             if path is not None:
                 append_jsonl(path, new)  # appended whole: a kill loses at most this (row, seed)

@@ -915,9 +915,9 @@ for name, rs in by_row.items():
 # training seed even for the shipped recipe (its seed 1 would fail it), so one model passing it says
 # little about a recipe, and a comparison needs several training seeds, as here. And a candidate
 # that follows the corpus's voices in every seed can still lose a real one: the flite voices of the
-# corpus are the only speech the predictor ever trained on, and which of `part-recipes`' changes
-# (its upper body's Eq. 6, its TCN hands and face, each part trained alone) costs the real voice is
-# open.
+# corpus are the only speech the predictor ever trained on. Which of `part-recipes`' changes (its
+# upper body's Eq. 6, its TCN hands and face, each part trained alone) costs the real voice is what
+# the next rows ask.
 #
 # `tuned-tcn-face` asks whether the hands' TCN decoders are the cause: `part-recipes` with the hands
 # of `part-tuned` (TransTCN, coarse-to-fine dropout 0.75; alive in 5 of 5 seeds part by part, with the

@@ -81,7 +81,11 @@ ROWS = {"full": ("tcn-decoder", {}), "frame-audio": ("tcn-decoder", FRAME),  # r
         "part-recipes": ("part-recipes", {}), "part-recipes-transtcn-face": ("part-recipes-transtcn-face", {}),
         "tuned-tcn-face": ("tuned-tcn-face", {}), "mgvqvae-alone": ("mgvqvae-alone", {}),
         "mgvqvae-joint": ("mgvqvae-joint", {})}
-TOKENIZER = KEEP / "tokenizer_tcn-decoder_seed0.pt"
+# tokenizers whose parts each train on its own (stage1.train_parts): name -> (the variant of the body parts, the face's)
+PARTS_ALONE = {"part-recipes": ("part-recipes", "part-recipes"), "part-recipes-transtcn-face": ("part-recipes", "mgvqvae"),
+               "tuned-tcn-face": ("tuned-tcn-face", "tuned-tcn-face"), "mgvqvae-alone": ("mgvqvae", "mgvqvae")}
+# tokenizers trained as one model (--joint, the sweep's rule and the shipped command's): name -> variant
+JOINT = {"tcn-decoder": "tcn-decoder", "mgvqvae-joint": "mgvqvae"}
 TOKENIZERS = {"tcn-decoder": "tcn-decoder seed 0", "vqvae": "checkpoints/tokenizer_vqvae.pt",
               "tcn-hands": "TCN hands, TransTCN elsewhere, seed 0",
               "part-recipes": "part-recipes seed 0 (parts alone)",
@@ -93,8 +97,9 @@ HANDS_ONLY = KEEP / "tokenizer_tcn-hands_seed0.pt"
 
 
 def tokenizer_path(name: str) -> Path:
-    """The VQ-VAE: the shipped file. The TCN-decoder tokenizer at seed 0: trained here as
-    scripts/recipes/train_checkpoints.sh trains the shipped MGVQ-VAE, with ``--variant tcn-decoder --seed 0``."""
+    """The VQ-VAE: the shipped file. Every other tokenizer at seed 0, kept in KEEP and trained here where missing:
+    as scripts/recipes/train_checkpoints.sh trains the shipped MGVQ-VAE (:data:`JOINT`), or part by part
+    (:data:`PARTS_ALONE`); ``tcn-hands`` as its own bundle."""
     if name == "vqvae":
         return ROOT / "checkpoints" / "tokenizer_vqvae.pt"
     if name == "tcn-hands":  # per part: the hands' decoders as tcn-decoder's, every other part as mgvqvae's
@@ -107,31 +112,18 @@ def tokenizer_path(name: str) -> Path:
             tok.fit_stats([c.motion.to_features() for c in data.train.clips])
             train(tok, data.train, None, cfg, checkpoint=HANDS_ONLY, progress=False)
         return HANDS_ONLY
-    if name.startswith("part-recipes") or name in ("tuned-tcn-face", "mgvqvae-alone"):  # train-tokenizer --seed 0
-        path = KEEP / f"tokenizer_{name}_seed0.pt"
-        if not path.exists():
-            path.parent.mkdir(parents=True, exist_ok=True)
-            cfg = TrainConfig(steps=TOKENIZER_STEPS, batch_size=32, seed=0, threads=1)
-            data = tokenizer_data(ROOT / "data_samples")
-            body = "part-recipes" if name.startswith("part-recipes") else name.removesuffix("-alone")
-            face = "mgvqvae" if name.endswith("transtcn-face") else body
+    path = KEEP / f"tokenizer_{name}_seed0.pt"  # train-tokenizer --variant V --seed 0 [--joint] made the same file
+    if not path.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        cfg = TrainConfig(steps=TOKENIZER_STEPS, batch_size=32, seed=0, threads=1)
+        data = tokenizer_data(ROOT / "data_samples")
+        if name in PARTS_ALONE:
+            body, face = PARTS_ALONE[name]
             tok = PartTokenizers(lambda p: variant_config(face if p == "face" else body, p, 4))
             train_parts(tok, data, cfg, checkpoint=path)  # each part built, normalised and trained on its own
-        return path
-    if name == "mgvqvae-joint":  # train-tokenizer --variant mgvqvae --joint --seed 0: the shipped command at seed 0
-        path = KEEP / "tokenizer_mgvqvae-joint_seed0.pt"
-        if not path.exists():
-            path.parent.mkdir(parents=True, exist_ok=True)
-            cfg = TrainConfig(steps=TOKENIZER_STEPS, batch_size=32, seed=0, threads=1)
-            train_tokenizers(tokenizer_data(ROOT / "data_samples"), "mgvqvae", 4, cfg=cfg, checkpoint=path,
-                             progress=False, joint=True)
-        return path
-    if not TOKENIZER.exists():
-        TOKENIZER.parent.mkdir(parents=True, exist_ok=True)
-        cfg = TrainConfig(steps=TOKENIZER_STEPS, batch_size=32, seed=0, threads=1)
-        train_tokenizers(tokenizer_data(ROOT / "data_samples"), "tcn-decoder", 4, cfg=cfg, checkpoint=TOKENIZER,
-                         progress=False, joint=True)  # the sweep's rule, as it was trained
-    return TOKENIZER
+        else:
+            train_tokenizers(data, JOINT[name], 4, cfg=cfg, checkpoint=path, progress=False, joint=True)
+    return path
 
 
 def trained(row: str, seed: int, data) -> tuple:
@@ -199,7 +191,8 @@ def real_speech(rows, seeds, done) -> None:
     """Issue 30's real-speech must-show on every kept model (m3g_lite.experiments.human_speech: the shift test
     on 5 recordings of a real reader, 5 generation seeds each; >= 4 of 5 must pass), and on the shipped recipe's
     own training seeds (row "shipped": checkpoints/predictor_m3g.pt, .cache/train_seeds/ where there) and the
-    shipped single-granular model's (row "shipped single-granular") for comparison; one row "real speech ROW" per model. Skipped, with a line, where the recordings are absent."""
+    shipped single-granular model's (row "shipped single-granular") for comparison; one row "real speech ROW"
+    per model. Skipped, with a line, where the recordings are absent."""
     folder = human_speech.speech_folder()
     if not folder.is_dir():
         print(f"real speech: no recordings in {folder} (see ../shared/real_speech/README); skipped", file=sys.stderr)
