@@ -20,6 +20,7 @@ Shapes: T frames.
 from __future__ import annotations
 
 import shutil
+import tempfile
 from pathlib import Path
 from typing import NamedTuple
 
@@ -53,16 +54,25 @@ def heldout_folder(seed: int = HELDOUT_SEED, minutes: float = HELDOUT_MINUTES, r
 
 def _make(folder: Path, seed: int, minutes: float) -> None:
     """Write the corpus into a temporary sibling folder, then rename it: a run stopped half-way leaves no
-    half corpus where the next run would take it for a whole one."""
+    half corpus where the next run would take it for a whole one. Each run writes its own temporary folder,
+    so runs that start at once (experiment workers side by side) do not write into one; the first to finish
+    renames its corpus into place, the others find it there (the same seed makes the same corpus) and drop
+    theirs."""
     from .corpus import make_samples
 
     if seed == 0:
         raise DataError(folder, "seed", "a seed other than 0 (seed 0 is the training corpus, data_samples/)", seed)
-    tmp = folder.with_name(folder.name + ".partial")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.parent.mkdir(parents=True, exist_ok=True)
-    make_samples(tmp, seed=seed, minutes=minutes, overwrite=False, with_slice=False)
-    tmp.rename(folder)
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=folder.name + ".partial.", dir=folder.parent))
+    try:
+        make_samples(tmp, seed=seed, minutes=minutes, overwrite=False, with_slice=False)
+        try:
+            tmp.rename(folder)
+        except OSError:  # another run renamed its corpus into place first
+            if not (folder / "train_test_split.csv").exists():
+                raise
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def heldout_set(seed: int = HELDOUT_SEED, minutes: float = HELDOUT_MINUTES, folder: Path | None = None) -> HeldOut:

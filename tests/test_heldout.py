@@ -1,6 +1,7 @@
 """The held-out set with power (m3g_lite.heldout): made on demand, every clip new; the evaluation over training
 seeds resumes, runs the seed-independent rows once, and says what difference each column can detect."""
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -87,7 +88,7 @@ def test_seed_0_is_refused_it_is_the_training_corpus(tmp_path):
 def test_the_set_is_made_once_in_one_rename_and_every_clip_is_evaluated(tmp_path):
     folder = tmp_path / "seed3"
     h = H.heldout_set(3, 0.6, folder=folder)
-    assert folder.is_dir() and not (tmp_path / "seed3.partial").exists()
+    assert folder.is_dir() and not list(tmp_path.glob("seed3.partial*"))
     splits = (folder / "train_test_split.csv").read_text().splitlines()[1:]
     assert len(h.clips) == len(splits) >= 4  # every clip, whatever its row in the folder's own split
     assert {c.speaker for c in h.clips} == {1, 2, 3, 4}  # the training corpus's speakers
@@ -96,6 +97,25 @@ def test_the_set_is_made_once_in_one_rename_and_every_clip_is_evaluated(tmp_path
     stamp = (folder / "train_test_split.csv").stat().st_mtime_ns
     assert len(H.heldout_set(3, 0.6, folder=folder).clips) == len(h.clips)  # cached: not made again
     assert (folder / "train_test_split.csv").stat().st_mtime_ns == stamp
+
+
+def test_a_run_that_finds_the_set_made_meanwhile_keeps_it_and_drops_its_own(tmp_path, monkeypatch):
+    import m3g_lite.corpus as C
+
+    folder = tmp_path / "seed3"
+    written = []
+
+    def other_run_finishes_first(out_dir, **kw):  # this run's copy, and meanwhile another run's, renamed first
+        written.append(Path(out_dir))
+        assert Path(out_dir).parent == tmp_path and Path(out_dir) != folder
+        (Path(out_dir) / "train_test_split.csv").write_text("mine\n")
+        folder.mkdir()
+        (folder / "train_test_split.csv").write_text("theirs\n")
+
+    monkeypatch.setattr(C, "make_samples", other_run_finishes_first)
+    H._make(folder, 3, 0.5)
+    assert (folder / "train_test_split.csv").read_text() == "theirs\n"  # the first corpus in place is kept
+    assert not written[0].exists() and sorted(tmp_path.iterdir()) == [folder]  # this run's copy is gone
 
 
 def test_the_tokenizer_ceiling_scores_each_tokenizer_with_and_without_the_low_pass():
