@@ -33,12 +33,21 @@ generation seeds with evaluate's default decoding (the low-pass on, as the "M3G"
     mgvqvae-joint
                  the shipped recipe and rule (--joint) at seed 0, the seed the rule passed over (its hands'
                  8-frame series is dead): mgvqvae-alone's control at the same tokenizer seed
+    mgvqvae-joint seed2 (3, 4)
+                 the shipped command (--joint) at tokenizer seeds 2-4: with seed 0 (mgvqvae-joint) and the shipped
+                 seed 1 ("shipped"), how often does a draw of the shipped recipe give a predictor that follows a
+                 real voice (issue 30's must-show)? The rate that decides whether one seed can ship with no rule
 
 Rows go to results/reship_diagnosis.jsonl (a rerun skips the rows there; the ground truth's own row and each
 tokenizer's health row, its series' freeze ratios on the corpus's test and val clips, are written once). Models are kept in .cache/reship_diagnosis/ (the tokenizer too), trained here where missing.
 
     .venv/bin/python scripts/experiments/reship_diagnosis.py [--rows full frame-audio] [--seeds 0 1 2] [--gen-seeds 3]
         [--real-speech-only]
+
+``--audio-only`` scores every kept model (and the shipped ones) on the same corpus from its audio alone (no
+words: the input the real-speech test gives, whose recordings come without transcripts), one row "audio only
+ROW" per model at generation seeds 0 .. --gen-seeds - 1: does a model that loses a real voice lose the corpus's
+voices too once their words are gone?
 
 Each kept model also gets a "real speech ROW" row: issue 30's real-speech must-show (5 recordings of a real
 reader, m3g_lite.experiments.human_speech), next to the shipped recipe's training seeds (row "shipped").
@@ -80,7 +89,10 @@ ROWS = {"full": ("tcn-decoder", {}), "frame-audio": ("tcn-decoder", FRAME),  # r
         "single-granular frame-audio": ("vqvae", FRAME), "tcn-hands": ("tcn-hands", {}),
         "part-recipes": ("part-recipes", {}), "part-recipes-transtcn-face": ("part-recipes-transtcn-face", {}),
         "tuned-tcn-face": ("tuned-tcn-face", {}), "mgvqvae-alone": ("mgvqvae-alone", {}),
-        "mgvqvae-joint": ("mgvqvae-joint", {})}
+        "mgvqvae-joint": ("mgvqvae-joint", {}),
+        **{f"mgvqvae-joint seed{s}": (f"mgvqvae-joint seed{s}", {}) for s in (2, 3, 4)}}
+# tokenizers at another seed than 0: name -> (the tokenizer's recipe name, its training seed)
+DRAWS = {f"mgvqvae-joint seed{s}": ("mgvqvae-joint", s) for s in (2, 3, 4)}
 # tokenizers whose parts each train on its own (stage1.train_parts): name -> (the variant of the body parts, the face's)
 PARTS_ALONE = {"part-recipes": ("part-recipes", "part-recipes"), "part-recipes-transtcn-face": ("part-recipes", "mgvqvae"),
                "tuned-tcn-face": ("tuned-tcn-face", "tuned-tcn-face"), "mgvqvae-alone": ("mgvqvae", "mgvqvae")}
@@ -92,14 +104,15 @@ TOKENIZERS = {"tcn-decoder": "tcn-decoder seed 0", "vqvae": "checkpoints/tokeniz
               "part-recipes-transtcn-face": "part-recipes, TransTCN face, seed 0",
               "tuned-tcn-face": "tuned-tcn-face seed 0 (parts alone)",
               "mgvqvae-alone": "mgvqvae seed 0, parts alone",
-              "mgvqvae-joint": "mgvqvae seed 0, trained jointly"}
+              "mgvqvae-joint": "mgvqvae seed 0, trained jointly",
+              **{f"mgvqvae-joint seed{s}": f"mgvqvae seed {s}, trained jointly" for s in (2, 3, 4)}}
 HANDS_ONLY = KEEP / "tokenizer_tcn-hands_seed0.pt"
 
 
 def tokenizer_path(name: str) -> Path:
-    """The VQ-VAE: the shipped file. Every other tokenizer at seed 0, kept in KEEP and trained here where missing:
-    as scripts/recipes/train_checkpoints.sh trains the shipped MGVQ-VAE (:data:`JOINT`), or part by part
-    (:data:`PARTS_ALONE`); ``tcn-hands`` as its own bundle."""
+    """The VQ-VAE: the shipped file. Every other tokenizer at seed 0 (or the seed :data:`DRAWS` gives), kept in
+    KEEP and trained here where missing: as scripts/recipes/train_checkpoints.sh trains the shipped MGVQ-VAE
+    (:data:`JOINT`), or part by part (:data:`PARTS_ALONE`); ``tcn-hands`` as its own bundle."""
     if name == "vqvae":
         return ROOT / "checkpoints" / "tokenizer_vqvae.pt"
     if name == "tcn-hands":  # per part: the hands' decoders as tcn-decoder's, every other part as mgvqvae's
@@ -112,10 +125,11 @@ def tokenizer_path(name: str) -> Path:
             tok.fit_stats([c.motion.to_features() for c in data.train.clips])
             train(tok, data.train, None, cfg, checkpoint=HANDS_ONLY, progress=False)
         return HANDS_ONLY
-    path = KEEP / f"tokenizer_{name}_seed0.pt"  # train-tokenizer --variant V --seed 0 [--joint] made the same file
+    name, seed = DRAWS.get(name, (name, 0))
+    path = KEEP / f"tokenizer_{name}_seed{seed}.pt"  # train-tokenizer --variant V --seed S [--joint] makes the same file
     if not path.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
-        cfg = TrainConfig(steps=TOKENIZER_STEPS, batch_size=32, seed=0, threads=1)
+        cfg = TrainConfig(steps=TOKENIZER_STEPS, batch_size=32, seed=seed, threads=1)
         data = tokenizer_data(ROOT / "data_samples")
         if name in PARTS_ALONE:
             body, face = PARTS_ALONE[name]
@@ -145,6 +159,8 @@ def main() -> int:
     ap.add_argument("--gen-seeds", type=int, default=3)
     ap.add_argument("--real-speech-only", action="store_true",
                     help="only the real-speech rows, of the models already kept (nothing is trained)")
+    ap.add_argument("--audio-only", action="store_true",
+                    help="only the audio-only rows (the corpus without its words), of the models already kept")
     args = ap.parse_args()
     torch.set_num_threads(1)
     done = {(r["row"], r["train_seed"]) for r in read_jsonl(OUT)} if OUT.exists() else set()
@@ -154,6 +170,9 @@ def main() -> int:
     held = heldout_set()
     test_set = f"held-out corpus: generator seed {held.seed}, {len(held.clips)} clips, {held.seconds:.0f} s"
     gt = [c.motion for c in held.clips]
+    if args.audio_only:
+        audio_only(args.rows, args.seeds, done, held, test_set, args.gen_seeds)
+        return 0
     if ("ground truth", None) not in done:
         s = score(gt, gt, held.wavs)
         append_jsonl(OUT, [{"row": "ground truth", "train_seed": None, "test_set": test_set,
@@ -197,21 +216,41 @@ def real_speech(rows, seeds, done) -> None:
     if not folder.is_dir():
         print(f"real speech: no recordings in {folder} (see ../shared/real_speech/README); skipped", file=sys.stderr)
         return
+    for (row, seed), path in kept_models(rows, seeds, "real speech", done):
+        name = f"real speech {row}"
+        out = human_speech.run(folder, model=m3g_from_checkpoint(path), log=lambda m: None)
+        recs = out["recordings"]
+        line = {"row": name, "train_seed": seed, "checkpoint": portable(path), "passed": out["must_show"]["passed"],
+                "of": len(recs), **{k: [r[k] for r in recs] for k in ("synchrony", "shifted_p95", "p")},
+                "control_passed": out["control_mismatched_motion"]["passed"]}
+        append_jsonl(OUT, [line])
+        print(json.dumps(line), flush=True)
+
+
+def kept_models(rows, seeds, prefix: str, done) -> list[tuple[tuple[str, int], Path]]:
+    """((row, training seed), checkpoint) of every finished model without a "PREFIX ROW" row yet: the shipped
+    recipe's own training seeds (row "shipped": checkpoints/predictor_m3g.pt, .cache/train_seeds/ where there),
+    the shipped single-granular model's, and the kept models of ``rows`` x ``seeds``."""
     models = {("shipped", 0): CHECKPOINTS / "predictor_m3g.pt",
               **{("shipped", s): ROOT / ".cache" / "train_seeds" / f"predictor_m3g_seed{s}.pt" for s in (1, 2)},
               ("shipped single-granular", 0): CHECKPOINTS / "predictor_vqvae.pt",
               **{("shipped single-granular", s): ROOT / ".cache" / "train_seeds" / f"predictor_vqvae_seed{s}.pt"
                  for s in (1, 2)},
               **{(r, s): KEEP / f"{r.replace(' ', '_')}_seed{s}.pt" for r in rows for s in seeds}}
-    for (row, seed), path in models.items():
-        name = f"real speech {row}"
-        if (name, seed) in done or not path.exists() or load_checkpoint(path).step != PREDICTOR_STEPS:
-            continue
-        out = human_speech.run(folder, model=m3g_from_checkpoint(path), log=lambda m: None)
-        recs = out["recordings"]
-        line = {"row": name, "train_seed": seed, "checkpoint": portable(path), "passed": out["must_show"]["passed"],
-                "of": len(recs), **{k: [r[k] for r in recs] for k in ("synchrony", "shifted_p95", "p")},
-                "control_passed": out["control_mismatched_motion"]["passed"]}
+    return [(key, path) for key, path in models.items() if (f"{prefix} {key[0]}", key[1]) not in done
+            and path.exists() and load_checkpoint(path).step == PREDICTOR_STEPS]
+
+
+def audio_only(rows, seeds, done, held, test_set: str, gen_seeds: int) -> None:
+    """Each kept model on the held-out corpus from its audio alone (``vocab`` None: no words, the real-speech
+    test's input), at generation seeds 0 .. gen_seeds - 1; one row "audio only ROW" per model."""
+    gt = [c.motion for c in held.clips]
+    for (row, seed), path in kept_models(rows, seeds, "audio only", done):
+        model = m3g_from_checkpoint(path)
+        per = [score(gt, [generate_for(model, c, None, g) for c in held.clips], held.wavs) for g in range(gen_seeds)]
+        line = {"row": f"audio only {row}", "train_seed": seed, "checkpoint": portable(path), "gen_seeds": gen_seeds,
+                "test_set": test_set, **{k: float(np.mean([p[k] for p in per])) for k in (*METRICS, *PAIRED)},
+                "sync_gap_per_gen_seed": [p["Sync gap"] for p in per]}
         append_jsonl(OUT, [line])
         print(json.dumps(line), flush=True)
 
