@@ -171,6 +171,8 @@ def main() -> int:
     test_set = f"held-out corpus: generator seed {held.seed}, {len(held.clips)} clips, {held.seconds:.0f} s"
     gt = [c.motion for c in held.clips]
     if args.audio_only:
+        if ("audio features", None) not in done:
+            audio_features(held)
         audio_only(args.rows, args.seeds, done, held, test_set, args.gen_seeds)
         return 0
     if ("ground truth", None) not in done:
@@ -241,16 +243,57 @@ def kept_models(rows, seeds, prefix: str, done) -> list[tuple[tuple[str, int], P
             and path.exists() and load_checkpoint(path).step == PREDICTOR_STEPS]
 
 
+def audio_features(held) -> None:
+    """How the real reader's audio differs from the corpus's, as the predictor sees it: per recording (the
+    real-speech test's 5) and per held-out clip, the share of quiet frames (amplitude below 5 % of that
+    recording's loudest frame: m3g_lite's threshold, a rough pause count) and percentiles of the onset and
+    amplitude columns after the shipped predictor's normalisation (the training corpus's mean and std, the same
+    for every predictor trained on data_samples/); the mean over recordings (clips) of each. One row, written once
+    (with --audio-only); skipped where the recordings are absent."""
+    from m3g_lite.inputs import speech_inputs
+    from m3g_lite.audio import SAMPLE_RATE
+
+    folder = human_speech.speech_folder()
+    if not folder.is_dir():
+        print(f"audio features: no recordings in {folder}; skipped", file=sys.stderr)
+        return
+    model = m3g_from_checkpoint(CHECKPOINTS / "predictor_m3g.pt")
+    mean, std = model.audio_mean.double().numpy()[:2], model.audio_std.double().numpy()[:2]
+
+    def stats(audios) -> dict:
+        per = []
+        for a in audios:  # (T, >=2): onset, amplitude
+            z = (np.asarray(a, np.float64)[:, :2] - mean) / std
+            per.append([float(np.mean(a[:, 1] < 0.05 * a[:, 1].max())),
+                        *np.percentile(z[:, 0], [50, 90, 99]), float(np.median(z[:, 1]))])
+        m = np.mean(per, axis=0)
+        return {"n": len(per), "quiet_share": float(m[0]), "onset_z_p50": float(m[1]), "onset_z_p90": float(m[2]),
+                "onset_z_p99": float(m[3]), "amplitude_z_p50": float(m[4])}
+
+    real = [speech_inputs((r.samples, SAMPLE_RATE)).audio for r in human_speech.recordings(folder)]
+    line = {"row": "audio features", "train_seed": None, "real speech": stats(real),
+            "held-out corpus": stats([c.audio for c in held.clips])}
+    append_jsonl(OUT, [line])
+    print(json.dumps(line), flush=True)
+
+
 def audio_only(rows, seeds, done, held, test_set: str, gen_seeds: int) -> None:
     """Each kept model on the held-out corpus from its audio alone (``vocab`` None: no words, the real-speech
-    test's input), at generation seeds 0 .. gen_seeds - 1; one row "audio only ROW" per model."""
+    test's input), at generation seeds 0 .. gen_seeds - 1; one row "audio only ROW" per model. Its pair with
+    the words is the model's corpus row (its first gen_seeds generation seeds: the same motion, as generation is
+    seeded), or, for a model without one (the shipped ones), ``with_words_sync_gap_per_gen_seed`` here."""
     gt = [c.motion for c in held.clips]
+    vocab = predictor_data(ROOT / "data_samples").train.vocab
     for (row, seed), path in kept_models(rows, seeds, "audio only", done):
         model = m3g_from_checkpoint(path)
         per = [score(gt, [generate_for(model, c, None, g) for c in held.clips], held.wavs) for g in range(gen_seeds)]
         line = {"row": f"audio only {row}", "train_seed": seed, "checkpoint": portable(path), "gen_seeds": gen_seeds,
                 "test_set": test_set, **{k: float(np.mean([p[k] for p in per])) for k in (*METRICS, *PAIRED)},
                 "sync_gap_per_gen_seed": [p["Sync gap"] for p in per]}
+        if (row, seed) not in done:  # no corpus row of this model: its pair with the words, measured here
+            line["with_words_sync_gap_per_gen_seed"] = [
+                score(gt, [generate_for(model, c, vocab, g) for c in held.clips], held.wavs)["Sync gap"]
+                for g in range(gen_seeds)]
         append_jsonl(OUT, [line])
         print(json.dumps(line), flush=True)
 
