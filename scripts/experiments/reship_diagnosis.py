@@ -163,7 +163,7 @@ def main() -> int:
                     help="only the audio-only rows (the corpus without its words), of the models already kept")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    done = {(r["row"], r["train_seed"]) for r in read_jsonl(OUT)} if OUT.exists() else set()
+    done = rows_done()
     if args.real_speech_only:
         real_speech(args.rows, args.seeds, done)
         return 0
@@ -204,8 +204,13 @@ def main() -> int:
                     "sync_gap_per_gen_seed": [p["Sync gap"] for p in per]}
             append_jsonl(OUT, [line])
             print(json.dumps(line), flush=True)
-    real_speech(args.rows, args.seeds, done)
+    real_speech(args.rows, args.seeds, rows_done())  # read again: runs beside this one may have written some
     return 0
+
+
+def rows_done() -> set:
+    """(row, training seed) of every row of OUT."""
+    return {(r["row"], r["train_seed"]) for r in read_jsonl(OUT)} if OUT.exists() else set()
 
 
 def real_speech(rows, seeds, done) -> None:
