@@ -30,8 +30,9 @@ gradient norm), as every tokenizer was trained before; there the face's and lowe
 the hands', scripts/experiments/bundle_coupling.py) set how far the global clip scales the hands' and upper
 body's steps, in 99 % of steps. Measured downstream (scripts/experiments/reship_diagnosis.py's "real speech"
 rows, notebook 04 section 5): the shipped predictor recipe follows a real reader's voice on the shipped bundle
-(seed 1) far more often than on any seed-0 bundle, trained jointly or part by part alike: the tokenizer's
-draw, not the rule.
+(seed 1) more often than on any seed-0 bundle, trained jointly or part by part alike, so not for the rule;
+over five draws of the shipped recipe (seeds 0-4, three predictors each) the draws differ no more than the
+predictor's training seeds do (p = 0.09), and 4 of the 15 models clear issue 30's real-speech bar.
 
 Data: windows of the folder's train split (64 frames, stride 20 as EMAGE), whole clips of its test
 split (else val) for evaluation; a folder without such a split is cut in time instead
@@ -86,9 +87,11 @@ _PART_FIELDS = {"part-tuned": {"upper": _UPPER_STEP, "hands": dict(drop_fine=0.7
 # notebook 04 section 5). "part-recipes" keeps them alive in 5 of 5 seeds (each part trained on its own, so its
 # parts are recipe_seeds.py's runs) and the predictor on it follows the corpus's speech, but not a real reader's:
 # at training seed 0 it passes 1 of 5 recordings of issue 30's real-speech test (at least 4 are needed; 8 of 25
-# over seeds 0-4, against 13 of 15 for the shipped recipe's seeds 0-2), and its face is 19.5 % below the statue
-# there (the bar: 20 %). So it is not shipped (scripts/experiments/reship_diagnosis.py, its "real speech" rows;
-# the shipped command itself at seed 0, --joint, does no better on real speech: the draw, not the recipe).
+# over seeds 0-4, against 13 of 15 for the shipped model's seeds 0-2), and its face is 19.5 % below the statue
+# there (the bar: 20 %). So it is not shipped (scripts/experiments/reship_diagnosis.py, its "real speech" rows).
+# Against all five draws of the shipped recipe it is not significantly worse on real speech (1.6 recordings a
+# model against 2.67, p = 0.09), but no seed-0 model of either recipe can be counted on to clear that bar
+# (4 of the shipped recipe's 15 models do, 0 of part-recipes' 5), so seed 0 with no rule cannot ship yet.
 SHIPPED_VARIANT = "mgvqvae"
 
 

@@ -763,8 +763,7 @@ else:
     shipped_health = run_health(mg_tok, held_out_clips(DATA, "test"))
     print("  the shipped bundle's test JRMSE x1e-2: " + ", ".join(f"{p} {h['jrmse'] / 1e-2:.3f}"
                                                              for p, h in shipped_health.items()))
-    for name in dict.fromkeys(r["row"] for r in diag if r["row"] != "ground truth"
-                              and not r["row"].startswith(("tokenizer ", "real speech "))):
+    for name in dict.fromkeys(r["row"] for r in diag if "overrides" in r):  # the rows of a trained predictor
         rs = sorted((r for r in diag if r["row"] == name), key=lambda r: r["train_seed"])
         print(f"  {name:28s} on {rs[0]['tokenizer']:30s} Sync gap per training seed "
               + ", ".join(f"{r['train_seed']}: {r['Sync gap']:+.3f} ({r['Sync gap'] / truth['Sync gap']:+.2f}x)" for r in rs)
@@ -863,7 +862,8 @@ statue, ridge = held_rows["training mean pose"]["MSE"]["mean"], held_rows["ridge
 single_fgd = held_rows["single-granular"]["FGD"]["mean"]
 print(f"bars: Sync gap >= 0.9x the ground truth's, face MSE >= 20 % below the statue ({statue / 1e-3:.3f} x1e-3) "
       f"and below the ridge ({ridge / 1e-3:.3f}), FGD <= single-granular's ({single_fgd / 1e-3:.2f} x1e-3)")
-for name in ("part-recipes-transtcn-face", "part-recipes", "tuned-tcn-face", "mgvqvae-alone", "mgvqvae-joint"):
+for name in ("part-recipes-transtcn-face", "part-recipes", "tuned-tcn-face", "mgvqvae-alone", "mgvqvae-joint",
+             *(f"mgvqvae-joint seed{s}" for s in (2, 3, 4))):
     for r in sorted((r for r in diag if r["row"] == name), key=lambda r: r["train_seed"]):
         below = 1 - r["MSE"] / statue
         print(f"  {name:26s} seed {r['train_seed']}: Sync gap {r['Sync gap'] / truth['Sync gap']:.2f}x, "
@@ -878,7 +878,7 @@ by_row = {name: sorted((r for r in speech if r["row"] == name), key=lambda r: r[
 ref = by_row.get("real speech shipped", [])
 tok_of = {r["row"]: r["tokenizer"] for r in diag if "overrides" in r}  # a candidate row's tokenizer
 print("\nreal speech: recordings that pass the shift test (of 5) per training seed; over the seeds, recordings passed"
-      "\nand mean synchrony; Welch's p of the per-seed values against the shipped recipe's seeds")
+      "\nand mean synchrony; Welch's p of the per-seed values against the shipped model's (one tokenizer draw, seeds 0-2)")
 for name, rs in by_row.items():
     p_pass = seed_summary([r["passed"] for r in rs], [r["passed"] for r in ref]).p if rs is not ref else None
     p_sync = seed_summary([np.mean(r["synchrony"]) for r in rs], [np.mean(r["synchrony"]) for r in ref]).p \
@@ -904,7 +904,8 @@ for name, rs in by_row.items():
 # model (`m3g_lite.experiments.human_speech`, the README's `results/human_speech.json`: five recordings
 # of a real reader, LJ Speech, never committed; a recording passes when the motion's speed follows the
 # speech's onsets beyond 95 % of time-shifted controls; the shipped model must pass 4 of 5). The shipped M3G's own
-# recipe passes 5, 3 and 5 recordings at its training seeds 0-2 (13 of 15). The predictor on
+# recipe, on the shipped tokenizer, passes 5, 3 and 5 recordings at its training seeds 0-2 (13 of 15; the
+# p-values of the table are against these three models, one tokenizer draw). The predictor on
 # `part-recipes` passes 1, 3, 1, 1 and 2 (8 of 25; Welch's p = 0.031 on the per-seed counts), about
 # the single-granular model's 4 of 15; its mean synchrony is lower too, but within the seeds' noise
 # (p = 0.23). So the course does not ship it: at training seed 0, the seed a shipped checkpoint is,
@@ -937,11 +938,113 @@ for name, rs in by_row.items():
 # confound: each of these tokenizers is seed 0, the shipped one seed 1. `mgvqvae-joint` separates
 # the two: the shipped command itself (`--joint`) at seed 0, the seed the selection rule passed over.
 # Its predictors pass 1, 2 and 0 recordings (3 of 15), no more than the parts trained alone, and
-# their face is 19.3-20.1 % below the statue. So it is not the rule: it is the tokenizer's draw. Every seed-0 bundle measured here, whatever its
-# recipe or rule, gives predictors that follow a real voice in 3-8 of 15 (or 25) recordings; the
-# shipped bundle, seed 1, gives 13 of 15. Issue 30's real-speech bar was passed on that one draw.
-# What makes a draw follow a real voice is open; the next measurement is tokenizer seeds per recipe,
-# each with several predictor seeds, which the real-speech rows now make cheap to score.
+# their face is 19.3-20.1 % below the statue. So it is not the rule. Every seed-0 bundle measured here,
+# whatever its recipe or rule, gives predictors that follow a real voice in 3-8 of 15 (or 25)
+# recordings, the shipped bundle (seed 1) 13 of 15. Is that the tokenizer's draw, or were the seed-0
+# bundles compared with a lucky one? The next rows measure the shipped recipe at four more draws.
+
+# %% [markdown]
+# **How often does a draw follow a real voice?** If the draw decides, the question for a recipe is a
+# rate. `mgvqvae-joint seed2` to `seed4` are the shipped command at tokenizer seeds 2-4 (the sweep's
+# runs of those seeds: the next cell checks that their series health is the sweep's), each with the
+# predictor trained at seeds 0-2 by the shipped predictor recipe. With seed 0 (`mgvqvae-joint`) and
+# seed 1 (the shipped bundle, row `shipped`) they are five draws of the shipped recipe. For each draw:
+# whether every upper and hands series is alive (the sweep's health rows, section 5's rule), the real
+# recordings its three predictors pass, and whether the model `scripts/recipes/train_predictor.sh`
+# would ship on it (training seed 0) passes issue 30's bar.
+
+# %%
+from m3g_lite.experiments.human_speech import MUST_PASS
+
+draw_rows = {0: "mgvqvae-joint", 1: "shipped", **{s: f"mgvqvae-joint seed{s}" for s in (2, 3, 4)}}
+alive_in = {split: healthy_seeds(health, "mgvqvae", 4, split=split) for split in ("test", "val")}
+print(f"the shipped recipe (mgvqvae, G=4, --joint) by tokenizer seed: every upper and hands series alive (>= x{ALIVE}),"
+      f"\nreal recordings passed (of 5) per predictor training seed, and the seed-0 predictor against the bar (>= {MUST_PASS})")
+ships, pairs = [], []
+for s, row in draw_rows.items():
+    rs = by_row.get(f"real speech {row}", [])
+    if not rs:
+        print(f"  tokenizer seed {s}: not run yet (scripts/experiments/reship_diagnosis.py --rows '{row}')")
+        continue
+    ships.append(rs[0]["train_seed"] == 0 and rs[0]["passed"] >= MUST_PASS)
+    pairs += [r["passed"] >= MUST_PASS for r in rs]
+    print(f"  tokenizer seed {s}: alive on val {s in alive_in['val']}, test {s in alive_in['test']} | passes "
+          + ", ".join(str(r["passed"]) for r in rs) + f" ({sum(r['passed'] for r in rs)} of {sum(r['of'] for r in rs)})"
+          + f" | seed-0 predictor {'passes' if ships[-1] else 'fails'}")
+print(f"draws whose seed-0 predictor passes: {sum(ships)} of {len(ships)}; "
+      f"models (draw, training seed) that pass: {sum(pairs)} of {len(pairs)}")
+# does the draw decide? One-way ANOVA of the per-model passes across the draws, the shipped draw against the
+# other four, and part-recipes (one draw, 5 training seeds) against the shipped recipe's every model
+from scipy import stats
+
+per_draw = {s: [r["passed"] for r in by_row.get(f"real speech {row}", [])] for s, row in draw_rows.items()}
+if all(len(v) > 1 for v in per_draw.values()):
+    pooled = [x for v in per_draw.values() for x in v]
+    rest = [x for s, v in per_draw.items() if s != 1 for x in v]
+    recipes = [r["passed"] for r in by_row.get("real speech part-recipes", [])]
+    print(f"passes per model by draw, one-way ANOVA: p = {stats.f_oneway(*per_draw.values()).pvalue:.2f}; "
+          f"the shipped draw ({np.mean(per_draw[1]):.2f} a model) against the other four ({np.mean(rest):.2f}): "
+          f"Welch p = {seed_summary(per_draw[1], rest).p:.2f}")
+    print(f"part-recipes ({np.mean(recipes):.2f} a model, {len(recipes)} training seeds) against the shipped recipe's "
+          f"{len(pooled)} models ({np.mean(pooled):.2f}): Welch p = {seed_summary(recipes, pooled).p:.2f}; models that "
+          f"pass: {sum(x >= MUST_PASS for x in recipes)} of {len(recipes)} against {sum(x >= MUST_PASS for x in pooled)} "
+          f"of {len(pooled)}")
+for s in (2, 3, 4):  # the draws measured here are the sweep's runs of those seeds (the same command)
+    mine = next((r for r in diag if r["row"] == f"tokenizer mgvqvae-joint seed{s}"), None)
+    if mine is not None:
+        sweep_of = {(r["split"], r["part"]): r["freeze"] for r in health
+                    if r["variant"] == "mgvqvae" and r["granularities"] == 4 and r["seed"] == s}
+        same = all(abs(a - b) < 1e-3 for sp, fr in mine["freeze"].items() for p, f in fr.items()
+                   for a, b in zip(f, sweep_of[(sp, p)]))
+        print(f"  tokenizer seed {s}: its freeze ratios equal the sweep's seed-{s} run's (within 1e-3): {same}")
+# the real-speech test gives a model the audio alone (its recordings come without transcripts): do the draws
+# that lose a real voice lose the corpus's timing too once its words are gone? (generation seed 0 each way)
+alone = [r for r in diag if r["row"].startswith("audio only ")]
+if alone:
+    print("\nthe held-out corpus with its words -> from its audio alone, generation seed 0: Sync gap (x the ground truth's);"
+          "\nand the same model's real recordings passed")
+for r in alone:
+    name = r["row"][len("audio only "):]
+    pair = next((t for t in diag if t["row"] == name and t["train_seed"] == r["train_seed"] and "overrides" in t), None)
+    words = pair["sync_gap_per_gen_seed"][0] if pair else r["with_words_sync_gap_per_gen_seed"][0]
+    real = next((t for t in speech if t["row"] == f"real speech {name}" and t["train_seed"] == r["train_seed"]), None)
+    print(f"  {name}, training seed {r['train_seed']}: {words / truth['Sync gap']:.2f}x -> "
+          f"{r['sync_gap_per_gen_seed'][0] / truth['Sync gap']:.2f}x | real recordings passed "
+          + ("-" if real is None else f"{real['passed']} of {real['of']}"))
+feat = next((r for r in diag if r["row"] == "audio features"), None)  # what differs in a real voice
+if feat is not None:
+    print("\nthe audio as the predictor sees it (normalised by the training corpus), mean over recordings / clips:")
+    for src in ("real speech", "held-out corpus"):
+        f = feat[src]
+        print(f"  {src:15s} ({f['n']:2d}): quiet frames {f['quiet_share']:.0%} | onset z median {f['onset_z_p50']:+.2f}, "
+              f"90th {f['onset_z_p90']:.2f}, 99th {f['onset_z_p99']:.2f} | amplitude z median {f['amplitude_z_p50']:+.2f}")
+
+# %% [markdown]
+# *Takeaway:* five draws of the shipped recipe, three predictors each. Their predictors pass 3, 13,
+# 8, 10 and 6 of 15 real recordings. The shipped draw is the best of the five, but the draws differ
+# no more than the training seeds make them differ (one-way ANOVA over the 15 models, p = 0.09; the
+# shipped draw against the other four, p = 0.06). So "the tokenizer's draw decides", the reading the
+# rows above suggested, is not established: the seed-0 bundles had been compared with the luckiest of
+# five draws. Against the recipe's fifteen models (2.67 recordings a model) `part-recipes` (1.6) is
+# not significantly worse either (p = 0.09). What the table does establish is how rarely one model
+# clears issue 30's bar: 4 of the shipped recipe's 15 models pass 4 of 5 recordings (2 of the 5
+# seed-0 predictors, the ones `scripts/recipes/train_predictor.sh` would ship), and none of
+# `part-recipes`' 5. Series health does not predict it: seed 3, alive on both splits, gives a seed-0
+# predictor that fails; seed 4, whose hands lose their 2-frame series, gives one that passes. Only
+# the shipped seed 1 has both, and the rule that picked it looked at series health alone. So no
+# recipe measured here can ship seed 0 with no rule and keep issue 30's real-speech bar: the shipped
+# recipe's seed 0 fails both, `part-recipes`' seed 0 keeps its series and fails the voice, and a
+# seed-0 model of either clears the voice about one time in four.
+#
+# Why a real voice is harder, first what it is not: its missing words. The real-speech test gives a
+# model the audio alone (these recordings come without transcripts), but on the corpus the same M3G
+# models keep their timing without words: their Sync gap does not fall when the words are removed,
+# for the draws that lose a real voice as for the shipped model (the audio-only table
+# above; only the single-granular model's falls, 1.25 to 1.05 times). What differs is the audio. The real reader
+# pauses less (27 % quiet frames against the corpus's 42 %), and her onset envelope has less contrast:
+# its quiet frames sit higher and its peaks lower than flite's (last table). A predictor trained only
+# on flite's sharp, isolated onsets meets a denser, softer envelope. More voices in the training
+# corpus, or the audio augmented in training, are the candidates; this notebook does not test them.
 
 # %% [markdown]
 # ## 6. The paper's tables in miniature, with their floors
@@ -1272,12 +1375,15 @@ explorer
 #   does not train its parts as they train alone (one random stream, one gradient clip that the face
 #   and lower body trigger in nearly every step), so each part now trains on its own, and
 #   `part-recipes` keeps every upper and hands series alive in 5 of 5 seeds. Its predictor follows the
-#   corpus's speech in every training seed but a real reader's far less often than the shipped
-#   recipe's (8 of 25 recordings against 13 of 15; 1 of 5 at seed 0), so the shipped seed is still the
-#   one a rule on the validation clips picked. The shipped command at seed 0 loses the real voice
-#   too (3 of 15), with its parts trained jointly or alone: it is the tokenizer's draw, and the
-#   shipped seed-1 bundle is the draw that follows a real voice. A real voice is a test the corpus
-#   cannot stand in for.
+#   corpus's speech in every training seed but a real reader's less often than the shipped model's
+#   seeds (8 of 25 recordings against 13 of 15; 1 of 5 at seed 0), so the shipped seed is still the
+#   one a rule on the validation clips picked. Over five draws of the shipped recipe, three
+#   predictors each, 4 of 15 models clear issue 30's real-speech bar (2 of the 5 seed-0 ones), the
+#   draws differ no more than the training seeds do (p = 0.09), and `part-recipes` is within that
+#   noise too (p = 0.09); only the shipped seed 1 both keeps every series and clears the bar. So no
+#   recipe measured ships seed 0 with no rule and keeps that bar. A real voice is not hard for want of
+#   its words (the models keep their timing on the corpus without them) but for its denser, softer
+#   onsets: a test the corpus cannot stand in for.
 # - Tables 2-4 in miniature, with floors, Welch's test and Hedges' g: over 5 seeds the MGVQ-VAE beats
 #   the VQ-VAE significantly on face, upper body, lower body and translation, and on the upper body
 #   it stays ahead when the VQ-VAE gets the same training time or FLOPs. On the hands it does not at
