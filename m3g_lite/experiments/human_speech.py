@@ -93,8 +93,12 @@ def seed_shift_test(speeds: list[np.ndarray], onset: np.ndarray) -> dict:
             "per_seed": [round(t.r, 4) for t in tests]}
 
 
-def run(folder=None, seeds: int = SEEDS, model=None, log=print) -> dict:
-    """Every figure of results/human_speech.json (see the module docstring)."""
+def run(folder=None, seeds: int = SEEDS, model=None, log=print, audio_map=None) -> dict:
+    """Every figure of results/human_speech.json (see the module docstring).
+
+    ``audio_map``, a diagnostic: a function (T, C) frame features -> (T, C) applied to each recording's features
+    before the model hears them (scripts/experiments/reship_diagnosis.py --matched: the voice's levels remapped
+    onto the corpus's). The motion is still tested against the recording's own onset envelope."""
     from ..generate import DEFAULT_CHECKPOINT, DEFAULT_TEMPERATURE, generate_motion
     from ..inputs import speech_inputs
     from ..paths import portable
@@ -107,7 +111,8 @@ def run(folder=None, seeds: int = SEEDS, model=None, log=print) -> dict:
     for rec in recs:
         inputs = speech_inputs((rec.samples, SAMPLE_RATE))  # audio only: these files have no transcripts
         onsets.append(P.onset_envelope(inputs.audio))
-        speeds.append([P.speed_envelope(generate_motion(model, inputs.audio, seed=s).motion) for s in range(seeds)])
+        heard = inputs.audio if audio_map is None else audio_map(inputs.audio)
+        speeds.append([P.speed_envelope(generate_motion(model, heard, seed=s).motion) for s in range(seeds)])
     rows, control = [], []
     for i, rec in enumerate(recs):
         own = {"utterances": f"{rec.utterances[0]}..{rec.utterances[-1]}", "n_utterances": len(rec.utterances),

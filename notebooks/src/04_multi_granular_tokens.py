@@ -1018,6 +1018,19 @@ if feat is not None:
         f = feat[src]
         print(f"  {src:15s} ({f['n']:2d}): quiet frames {f['quiet_share']:.0%} | onset z median {f['onset_z_p50']:+.2f}, "
               f"90th {f['onset_z_p90']:.2f}, 99th {f['onset_z_p99']:.2f} | amplitude z median {f['amplitude_z_p50']:+.2f}")
+# is it the levels? The same recordings with their onset and amplitude remapped by rank onto the training corpus's
+# values (reship_diagnosis.level_matcher): every onset and pause keeps its time, the levels become flite's. The
+# motion is tested against the recordings' own onsets, the same 5 generation seeds; the pair is one model's.
+levels = [r for r in diag if r["row"].startswith("corpus levels ")]
+if levels:
+    print("\nreal recordings passed (of 5) on their own levels -> on the corpus's, and mean synchrony over the 5")
+    for r in levels:
+        print(f"  {r['row'][len('corpus levels '):]}, training seed {r['train_seed']}: {r['passed_own']} -> "
+              f"{r['passed_corpus']} | synchrony {np.mean(r['synchrony_own']):+.3f} -> {np.mean(r['synchrony_corpus']):+.3f}")
+    change = [np.mean(r["synchrony_corpus"]) - np.mean(r["synchrony_own"]) for r in levels]
+    print(f"change in mean synchrony, corpus levels - own, over the {len(change)} models: {np.mean(change):+.3f} "
+          f"+- {np.std(change, ddof=1):.3f}; paired t-test p = "
+          f"{stats.ttest_rel([np.mean(r['synchrony_corpus']) for r in levels], [np.mean(r['synchrony_own']) for r in levels]).pvalue:.2f}")
 
 # %% [markdown]
 # *Takeaway:* five draws of the shipped recipe, three predictors each. Their predictors pass 3, 13,
@@ -1040,11 +1053,17 @@ if feat is not None:
 # model the audio alone (these recordings come without transcripts), but on the corpus the same M3G
 # models keep their timing without words: their Sync gap does not fall when the words are removed,
 # for the draws that lose a real voice as for the shipped model (the audio-only table
-# above; only the single-granular model's falls, 1.25 to 1.05 times). What differs is the audio. The real reader
-# pauses less (27 % quiet frames against the corpus's 42 %), and her onset envelope has less contrast:
-# its quiet frames sit higher and its peaks lower than flite's (last table). A predictor trained only
-# on flite's sharp, isolated onsets meets a denser, softer envelope. More voices in the training
-# corpus, or the audio augmented in training, are the candidates; this notebook does not test them.
+# above; only the single-granular model's falls, 1.25 to 1.05 times). The audio does differ. The real
+# reader pauses less (27 % quiet frames against the corpus's 42 %), and her onset envelope has less
+# contrast: its quiet frames sit higher and its peaks lower than flite's (the audio table). But those
+# levels are not what the predictors miss. With each recording's onset and amplitude remapped by rank
+# onto the corpus's values (every frame keeps its place in time, the levels become flite's), the five
+# models pass 6 of 25 recordings instead of 9, and their mean synchrony changes by -0.001 +- 0.023
+# (paired t-test p = 0.95, last table): no failing model is rescued, and the shipped model loses two
+# recordings. What a rank map keeps is the time structure, where the onsets fall and how densely, and
+# that is the suspect left: a real reader's rhythm is not flite's. More voices in the training corpus,
+# or training audio varied in speaking rate and pausing, are the candidates; this notebook does not
+# test them.
 
 # %% [markdown]
 # ## 6. The paper's tables in miniature, with their floors
@@ -1382,8 +1401,9 @@ explorer
 #   draws differ no more than the training seeds do (p = 0.09), and `part-recipes` is within that
 #   noise too (p = 0.09); only the shipped seed 1 both keeps every series and clears the bar. So no
 #   recipe measured ships seed 0 with no rule and keeps that bar. A real voice is not hard for want of
-#   its words (the models keep their timing on the corpus without them) but for its denser, softer
-#   onsets: a test the corpus cannot stand in for.
+#   its words (the models keep their timing on the corpus without them), nor for its levels (remapped
+#   onto the corpus's, they rescue no model); its rhythm is the suspect left, and a real voice is a
+#   test the corpus cannot stand in for.
 # - Tables 2-4 in miniature, with floors, Welch's test and Hedges' g: over 5 seeds the MGVQ-VAE beats
 #   the VQ-VAE significantly on face, upper body, lower body and translation, and on the upper body
 #   it stays ahead when the VQ-VAE gets the same training time or FLOPs. On the hands it does not at

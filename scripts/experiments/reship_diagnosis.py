@@ -42,12 +42,17 @@ Rows go to results/reship_diagnosis.jsonl (a rerun skips the rows there; the gro
 tokenizer's health row, its series' freeze ratios on the corpus's test and val clips, are written once). Models are kept in .cache/reship_diagnosis/ (the tokenizer too), trained here where missing.
 
     .venv/bin/python scripts/experiments/reship_diagnosis.py [--rows full frame-audio] [--seeds 0 1 2] [--gen-seeds 3]
-        [--real-speech-only]
+        [--real-speech-only | --audio-only | --matched]
 
 ``--audio-only`` scores every kept model (and the shipped ones) on the same corpus from its audio alone (no
 words: the input the real-speech test gives, whose recordings come without transcripts), one row "audio only
 ROW" per model at generation seeds 0 .. --gen-seeds - 1: does a model that loses a real voice lose the corpus's
 voices too once their words are gone?
+
+``--matched`` asks whether the levels of a real voice are what the predictors miss: each kept model of --rows x
+--seeds (trained here where its cache is gone) and the shipped ones take the real-speech test twice, on the
+recordings' own features and with their onset and amplitude remapped by rank onto the training corpus's
+(:func:`level_matcher`: the timing kept, the levels the corpus's); one row "corpus levels ROW" per model.
 
 Each kept model also gets a "real speech ROW" row: issue 30's real-speech must-show (5 recordings of a real
 reader, m3g_lite.experiments.human_speech), next to the shipped recipe's training seeds (row "shipped").
@@ -154,16 +159,23 @@ def trained(row: str, seed: int, data) -> tuple:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rows", nargs="+", default=list(ROWS), choices=list(ROWS))
+    ap.add_argument("--rows", nargs="+", default=None, choices=list(ROWS),
+                    help="default: every row (with --matched: none, the shipped models alone)")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--gen-seeds", type=int, default=3)
     ap.add_argument("--real-speech-only", action="store_true",
                     help="only the real-speech rows, of the models already kept (nothing is trained)")
     ap.add_argument("--audio-only", action="store_true",
                     help="only the audio-only rows (the corpus without its words), of the models already kept")
+    ap.add_argument("--matched", action="store_true",
+                    help="only the corpus-levels rows: the real-speech test on the voice's own and the corpus's levels")
     args = ap.parse_args()
     torch.set_num_threads(1)
     done = rows_done()
+    if args.matched:
+        matched(args.rows or [], args.seeds, done)
+        return 0
+    args.rows = args.rows or list(ROWS)
     if args.real_speech_only:
         real_speech(args.rows, args.seeds, done)
         return 0
@@ -230,6 +242,53 @@ def real_speech(rows, seeds, done) -> None:
         line = {"row": name, "train_seed": seed, "checkpoint": portable(path), "passed": out["must_show"]["passed"],
                 "of": len(recs), **{k: [r[k] for r in recs] for k in ("synchrony", "shifted_p95", "p")},
                 "control_passed": out["control_mismatched_motion"]["passed"]}
+        append_jsonl(OUT, [line])
+        print(json.dumps(line), flush=True)
+
+
+def level_matcher(clips):
+    """The map of the --matched rows: each column the predictors read (onset, amplitude) remapped by its rank
+    onto the pooled values of ``clips`` (quantile matching: the frame at the recording's q-th quantile gets the
+    corpus's q-th quantile; tied frames share their middle rank), the other columns left as they are. Monotone
+    per column, so every onset and pause keeps its time and only the levels change: the recording's quiet share
+    and onset contrast become the corpus's."""
+    from scipy.stats import rankdata
+
+    ref = [np.sort(np.concatenate([c.audio[:, k] for c in clips]).astype(np.float64)) for k in (0, 1)]
+
+    def remap(audio: np.ndarray) -> np.ndarray:  # (T, C) -> (T, C)
+        out = np.array(audio, np.float32, copy=True)
+        for k, values in enumerate(ref):
+            out[:, k] = np.quantile(values, (rankdata(audio[:, k]) - 0.5) / len(audio))
+        return out
+
+    return remap
+
+
+def matched(rows, seeds, done) -> None:
+    """The "corpus levels ROW" rows (see the module docstring): per model, the real-speech test's passes,
+    per-recording synchrony and p on the recordings' own levels and on the corpus's, the same recordings and
+    generation seeds. Kept models of ``rows`` x ``seeds`` whose cache is gone are trained again first (the
+    recipe is seeded; their "real speech" row says what the first training gave). Skipped where the recordings
+    are absent."""
+    folder = human_speech.speech_folder()
+    if not folder.is_dir():
+        print(f"corpus levels: no recordings in {folder}; skipped", file=sys.stderr)
+        return
+    data = predictor_data(ROOT / "data_samples")
+    for row in rows:
+        for seed in seeds:
+            trained(row, seed, data)  # loads a finished kept model, trains a missing one
+    # onto the training clips' levels: those the predictors learned from (the held-out corpus is the same
+    # generator's; its quiet share, 42 %, is the training clips' 44 %), both columns at once
+    remap = level_matcher(data.train.clips)
+    for (row, seed), path in kept_models(rows, seeds, "corpus levels", done):
+        model = m3g_from_checkpoint(path)
+        out = {name: human_speech.run(folder, model=model, log=lambda m: None, audio_map=f)
+               for name, f in (("own", None), ("corpus", remap))}
+        line = {"row": f"corpus levels {row}", "train_seed": seed, "checkpoint": portable(path),
+                **{f"{k}_{name}": ([r[k] for r in o["recordings"]] if k != "passed" else o["must_show"]["passed"])
+                   for name, o in out.items() for k in ("passed", "synchrony", "p")}}
         append_jsonl(OUT, [line])
         print(json.dumps(line), flush=True)
 
