@@ -1018,6 +1018,13 @@ if feat is not None:
         f = feat[src]
         print(f"  {src:15s} ({f['n']:2d}): quiet frames {f['quiet_share']:.0%} | onset z median {f['onset_z_p50']:+.2f}, "
               f"90th {f['onset_z_p90']:.2f}, 99th {f['onset_z_p99']:.2f} | amplitude z median {f['amplitude_z_p50']:+.2f}")
+rhythm = next((r for r in diag if r["row"] == "audio rhythm"), None)  # and its timing: onsets and pauses
+if rhythm is not None:
+    for src in ("real speech", "training corpus"):
+        f = rhythm[src]
+        print(f"  {src:15s} ({f['n']:2d}): onset peaks {f['onset_peaks_per_s']:.1f} a second, "
+              f"{f['onset_peaks_per_speaking_s']:.1f} a speaking second | pauses (>= 0.2 s quiet) "
+              f"{f['pauses_per_s']:.2f} a second, {f['mean_pause_s']:.2f} s long")
 # is it the levels? The same recordings with their onset and amplitude remapped by rank onto the training corpus's
 # values (reship_diagnosis.level_matcher): every onset and pause keeps its time, the levels become flite's. The
 # motion is tested against the recordings' own onsets, the same 5 generation seeds; the pair is one model's.
@@ -1060,10 +1067,14 @@ if levels:
 # onto the corpus's values (every frame keeps its place in time, the levels become flite's), the five
 # models pass 6 of 25 recordings instead of 9, and their mean synchrony changes by -0.001 +- 0.023
 # (paired t-test p = 0.95, last table): no failing model is rescued, and the shipped model loses two
-# recordings. What a rank map keeps is the time structure, where the onsets fall and how densely, and
-# that is the suspect left: a real reader's rhythm is not flite's. More voices in the training corpus,
-# or training audio varied in speaking rate and pausing, are the candidates; this notebook does not
-# test them.
+# recordings. What a rank map keeps is the time structure, and there the two differ in one way (the
+# rhythm lines of the audio table): the reader speaks at about flite's syllable rate (4.4 onset peaks
+# a speaking second against 4.0) but pauses less and half as long (0.35 pauses a second of 0.39 s
+# against 0.44 of 0.83 s; the 0.3 s between her sentences are the test's joins). On the corpus the
+# long pauses are where speech and stillness part most plainly; in a real reader's speech a
+# predictor has to follow the onsets inside the speech. That is the suspect left, measured but not
+# tested: training audio with a reader's shorter pauses (the corpus script's `pause_after`), or more
+# voices, are the candidates, and this notebook does not train them.
 
 # %% [markdown]
 # ## 6. The paper's tables in miniature, with their floors
@@ -1402,8 +1413,8 @@ explorer
 #   noise too (p = 0.09); only the shipped seed 1 both keeps every series and clears the bar. So no
 #   recipe measured ships seed 0 with no rule and keeps that bar. A real voice is not hard for want of
 #   its words (the models keep their timing on the corpus without them), nor for its levels (remapped
-#   onto the corpus's, they rescue no model); its rhythm is the suspect left, and a real voice is a
-#   test the corpus cannot stand in for.
+#   onto the corpus's, they rescue no model); its shorter pauses are the suspect left, and a real voice
+#   is a test the corpus cannot stand in for.
 # - Tables 2-4 in miniature, with floors, Welch's test and Hedges' g: over 5 seeds the MGVQ-VAE beats
 #   the VQ-VAE significantly on face, upper body, lower body and translation, and on the upper body
 #   it stays ahead when the VQ-VAE gets the same training time or FLOPs. On the hands it does not at

@@ -52,7 +52,8 @@ voices too once their words are gone?
 ``--matched`` asks whether the levels of a real voice are what the predictors miss: each kept model of --rows x
 --seeds (trained here where its cache is gone) and the shipped ones take the real-speech test twice, on the
 recordings' own features and with their onset and amplitude remapped by rank onto the training corpus's
-(:func:`level_matcher`: the timing kept, the levels the corpus's); one row "corpus levels ROW" per model.
+(:func:`level_matcher`: the timing kept, the levels the corpus's); one row "corpus levels ROW" per model, and
+one "audio rhythm" row: the onset peaks and pauses a second of the real recordings and of the training clips.
 
 Each kept model also gets a "real speech ROW" row: issue 30's real-speech must-show (5 recordings of a real
 reader, m3g_lite.experiments.human_speech), next to the shipped recipe's training seeds (row "shipped").
@@ -265,6 +266,44 @@ def level_matcher(clips):
     return remap
 
 
+def audio_rhythm(folder, clips) -> None:
+    """What a rank map keeps, measured: the rhythm of the real recordings and of the training clips, mean over
+    recordings (clips) of the onset peaks a second (of the whole and of its speaking frames, those not quiet) and
+    of the pauses (runs of quiet frames of >= 0.2 s) a second and their mean length. One row "audio rhythm",
+    written once (with --matched)."""
+    from scipy.signal import find_peaks
+
+    from m3g_lite.audio import SAMPLE_RATE
+    from m3g_lite.inputs import speech_inputs
+    from m3g_lite.motion import FPS
+
+    model = m3g_from_checkpoint(CHECKPOINTS / "predictor_m3g.pt")
+    mean, std = model.audio_mean.double().numpy()[0], model.audio_std.double().numpy()[0]
+
+    def stats(audios) -> dict:
+        per = []
+        for a in audios:  # (T, >=2): onset, amplitude
+            # a peak: a local maximum of the normalised onset above 1 (one std over the training mean), >= 0.1 s
+            # (3 frames) from the next: a choice, a rough syllable count
+            peaks, _ = find_peaks((a[:, 0] - mean) / std, height=1.0, distance=3)
+            quiet = a[:, 1] < 0.05 * a[:, 1].max()  # audio_features' quiet frames
+            edges = np.flatnonzero(np.diff(np.r_[0, quiet.astype(np.int8), 0]))  # starts and ends of quiet runs
+            runs = edges[1::2] - edges[::2]
+            pauses = runs[runs >= round(0.2 * FPS)]  # a pause: >= 0.2 s quiet (a choice: shorter gaps are stops)
+            seconds = len(a) / FPS
+            per.append([len(peaks) / seconds, len(peaks) / max((~quiet).sum() / FPS, 1e-9), len(pauses) / seconds,
+                        float(pauses.mean()) / FPS if len(pauses) else 0.0])
+        m = np.mean(per, axis=0)
+        return {"n": len(per), "onset_peaks_per_s": float(m[0]), "onset_peaks_per_speaking_s": float(m[1]),
+                "pauses_per_s": float(m[2]), "mean_pause_s": float(m[3])}
+
+    real = [speech_inputs((r.samples, SAMPLE_RATE)).audio for r in human_speech.recordings(folder)]
+    line = {"row": "audio rhythm", "train_seed": None, "real speech": stats(real),
+            "training corpus": stats([c.audio for c in clips])}
+    append_jsonl(OUT, [line])
+    print(json.dumps(line), flush=True)
+
+
 def matched(rows, seeds, done) -> None:
     """The "corpus levels ROW" rows (see the module docstring): per model, the real-speech test's passes,
     per-recording synchrony and p on the recordings' own levels and on the corpus's, the same recordings and
@@ -276,6 +315,8 @@ def matched(rows, seeds, done) -> None:
         print(f"corpus levels: no recordings in {folder}; skipped", file=sys.stderr)
         return
     data = predictor_data(ROOT / "data_samples")
+    if ("audio rhythm", None) not in done:
+        audio_rhythm(folder, data.train.clips)
     for row in rows:
         for seed in seeds:
             trained(row, seed, data)  # loads a finished kept model, trains a missing one
