@@ -273,12 +273,9 @@ def audio_rhythm(folder, clips) -> None:
     written once (with --matched)."""
     from scipy.signal import find_peaks
 
-    from m3g_lite.audio import SAMPLE_RATE
-    from m3g_lite.inputs import speech_inputs
     from m3g_lite.motion import FPS
 
-    model = m3g_from_checkpoint(CHECKPOINTS / "predictor_m3g.pt")
-    mean, std = model.audio_mean.double().numpy()[0], model.audio_std.double().numpy()[0]
+    mean, std = (v[0] for v in shipped_audio_norm())
 
     def stats(audios) -> dict:
         per = []
@@ -286,7 +283,7 @@ def audio_rhythm(folder, clips) -> None:
             # a peak: a local maximum of the normalised onset above 1 (one std over the training mean), >= 0.1 s
             # (3 frames) from the next: a choice, a rough syllable count
             peaks, _ = find_peaks((a[:, 0] - mean) / std, height=1.0, distance=3)
-            quiet = a[:, 1] < 0.05 * a[:, 1].max()  # audio_features' quiet frames
+            quiet = quiet_frames(a)
             edges = np.flatnonzero(np.diff(np.r_[0, quiet.astype(np.int8), 0]))  # starts and ends of quiet runs
             runs = edges[1::2] - edges[::2]
             pauses = runs[runs >= round(0.2 * FPS)]  # a pause: >= 0.2 s quiet (a choice: shorter gaps are stops)
@@ -297,8 +294,7 @@ def audio_rhythm(folder, clips) -> None:
         return {"n": len(per), "onset_peaks_per_s": float(m[0]), "onset_peaks_per_speaking_s": float(m[1]),
                 "pauses_per_s": float(m[2]), "mean_pause_s": float(m[3])}
 
-    real = [speech_inputs((r.samples, SAMPLE_RATE)).audio for r in human_speech.recordings(folder)]
-    line = {"row": "audio rhythm", "train_seed": None, "real speech": stats(real),
+    line = {"row": "audio rhythm", "train_seed": None, "real speech": stats(real_speech_audio(folder)),
             "training corpus": stats([c.audio for c in clips])}
     append_jsonl(OUT, [line])
     print(json.dumps(line), flush=True)
@@ -321,7 +317,8 @@ def matched(rows, seeds, done) -> None:
         for seed in seeds:
             trained(row, seed, data)  # loads a finished kept model, trains a missing one
     # onto the training clips' levels: those the predictors learned from (the held-out corpus is the same
-    # generator's; its quiet share, 42 %, is the training clips' 44 %), both columns at once
+    # generator's: its quiet share, as audio_features counts it, is 42 %, the training clips' 41 %), both
+    # columns at once
     remap = level_matcher(data.train.clips)
     for (row, seed), path in kept_models(rows, seeds, "corpus levels", done):
         model = m3g_from_checkpoint(path)
@@ -348,35 +345,53 @@ def kept_models(rows, seeds, prefix: str, done) -> list[tuple[tuple[str, int], P
             and path.exists() and load_checkpoint(path).step == PREDICTOR_STEPS]
 
 
+# a quiet frame: amplitude below 5 % of its recording's loudest frame (a choice of this script, a rough pause count)
+QUIET_FRACTION = 0.05
+
+
+def quiet_frames(audio: np.ndarray) -> np.ndarray:
+    """(T, >=2) frame features -> (T,) bool: the quiet frames (:data:`QUIET_FRACTION`)."""
+    return audio[:, 1] < QUIET_FRACTION * audio[:, 1].max()
+
+
+def real_speech_audio(folder) -> list[np.ndarray]:
+    """The frame features (T, 5) of the real-speech test's recordings, as that test computes them."""
+    from m3g_lite.audio import SAMPLE_RATE
+    from m3g_lite.inputs import speech_inputs
+
+    return [speech_inputs((r.samples, SAMPLE_RATE)).audio for r in human_speech.recordings(folder)]
+
+
+def shipped_audio_norm() -> tuple[np.ndarray, np.ndarray]:
+    """The shipped predictor's normalisation of onset and amplitude, (2,) mean and std: the training corpus's,
+    the same for every predictor trained on data_samples/."""
+    model = m3g_from_checkpoint(CHECKPOINTS / "predictor_m3g.pt")
+    return model.audio_mean.double().numpy()[:2], model.audio_std.double().numpy()[:2]
+
+
 def audio_features(held) -> None:
     """How the real reader's audio differs from the corpus's, as the predictor sees it: per recording (the
-    real-speech test's 5) and per held-out clip, the share of quiet frames (amplitude below 5 % of that
-    recording's loudest frame: m3g_lite's threshold, a rough pause count) and percentiles of the onset and
-    amplitude columns after the shipped predictor's normalisation (the training corpus's mean and std, the same
-    for every predictor trained on data_samples/); the mean over recordings (clips) of each. One row, written once
+    real-speech test's 5) and per held-out clip, the share of quiet frames (:func:`quiet_frames`) and percentiles
+    of the onset and amplitude columns after the shipped predictor's normalisation (:func:`shipped_audio_norm`);
+    the mean over recordings (clips) of each. One row, written once
     (with --audio-only); skipped where the recordings are absent."""
-    from m3g_lite.inputs import speech_inputs
-    from m3g_lite.audio import SAMPLE_RATE
-
     folder = human_speech.speech_folder()
     if not folder.is_dir():
         print(f"audio features: no recordings in {folder}; skipped", file=sys.stderr)
         return
-    model = m3g_from_checkpoint(CHECKPOINTS / "predictor_m3g.pt")
-    mean, std = model.audio_mean.double().numpy()[:2], model.audio_std.double().numpy()[:2]
+    mean, std = shipped_audio_norm()
 
     def stats(audios) -> dict:
         per = []
         for a in audios:  # (T, >=2): onset, amplitude
             z = (np.asarray(a, np.float64)[:, :2] - mean) / std
-            per.append([float(np.mean(a[:, 1] < 0.05 * a[:, 1].max())),
+            per.append([float(np.mean(quiet_frames(a))),
                         *np.percentile(z[:, 0], [50, 90, 99]), float(np.median(z[:, 1]))])
         m = np.mean(per, axis=0)
         return {"n": len(per), "quiet_share": float(m[0]), "onset_z_p50": float(m[1]), "onset_z_p90": float(m[2]),
                 "onset_z_p99": float(m[3]), "amplitude_z_p50": float(m[4])}
 
-    real = [speech_inputs((r.samples, SAMPLE_RATE)).audio for r in human_speech.recordings(folder)]
-    line = {"row": "audio features", "train_seed": None, "real speech": stats(real),
+    line = {"row": "audio features", "train_seed": None, "real speech": stats(real_speech_audio(folder)),
             "held-out corpus": stats([c.audio for c in held.clips])}
     append_jsonl(OUT, [line])
     print(json.dumps(line), flush=True)
